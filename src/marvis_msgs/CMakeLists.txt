@@ -1,0 +1,7 @@
+cmake_minimum_required(VERSION 3.10)
+project(marvis_msgs)
+find_package(catkin REQUIRED COMPONENTS message_generation std_msgs geometry_msgs)
+add_message_files(FILES SphericalHarmonics.msg TrackingStatus.msg)
+add_service_files(FILES Reset.srv FinishReconstruction.srv SaveModel.srv LoadModel.srv)
+generate_messages(DEPENDENCIES std_msgs geometry_msgs)
+catkin_package(CATKIN_DEPENDS message_runtime std_msgs geometry_msgs)

@@ -1,0 +1,20 @@
+#!/bin/bash
+# Installs the Debian packages listed in tools/debian-packages.txt that are missing.
+# Does nothing (and needs no network) when all are present.
+set -euo pipefail
+here=$(cd "$(dirname "$0")" && pwd)
+wanted=$(grep -v '^#' "$here/debian-packages.txt" | tr -s ' \n' '\n' | sed '/^$/d' | sort -u)
+missing=()
+for pkg in $wanted; do
+  dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed" || missing+=("$pkg")
+done
+if ((${#missing[@]} == 0)); then
+  echo "install_deps: all $(echo "$wanted" | wc -l) Debian packages present"
+  exit 0
+fi
+echo "install_deps: installing ${#missing[@]} missing Debian packages: ${missing[*]}"
+sudo=""
+[ "$(id -u)" -eq 0 ] || sudo="sudo"
+export DEBIAN_FRONTEND=noninteractive
+$sudo apt-get update -q
+$sudo apt-get install -y -q --no-install-recommends "${missing[@]}"
