@@ -1,0 +1,38 @@
+cmake_minimum_required(VERSION 3.10)
+project(marvis_lighting)
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+
+find_package(catkin REQUIRED)
+find_package(Eigen3 REQUIRED)
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
+find_package(OpenMP REQUIRED)
+
+get_filename_component(_pkg_real "${CMAKE_CURRENT_SOURCE_DIR}" REALPATH)
+get_filename_component(MARVIS_ROOT "${_pkg_real}/../.." ABSOLUTE)
+set(MARVIS_SHARED_DATA "${MARVIS_ROOT}/../shared/data")
+
+catkin_package(INCLUDE_DIRS include ${EIGEN3_INCLUDE_DIR} LIBRARIES marvis_lighting DEPENDS OpenCV)
+
+# --- ROS-free library: SH basis, environment maps, mirror-ball probes -------------------
+add_library(marvis_lighting
+  src/lib/spherical_harmonics.cpp
+  src/lib/environment_map.cpp
+  src/lib/mirror_ball.cpp
+)
+target_include_directories(marvis_lighting PUBLIC include ${EIGEN3_INCLUDE_DIR} ${OpenCV_INCLUDE_DIRS})
+target_link_libraries(marvis_lighting ${OpenCV_LIBS} OpenMP::OpenMP_CXX)
+
+if(CATKIN_ENABLE_TESTING)
+  catkin_add_gtest(test_spherical_harmonics test/test_spherical_harmonics.cpp)
+  target_compile_definitions(test_spherical_harmonics PRIVATE MARVIS_SHARED_DATA="${MARVIS_SHARED_DATA}")
+  target_link_libraries(test_spherical_harmonics marvis_lighting gtest_main)
+endif()
+
+install(TARGETS marvis_lighting
+  ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
+  LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})
+install(DIRECTORY include/ DESTINATION ${CATKIN_GLOBAL_INCLUDE_DESTINATION})
