@@ -18,11 +18,12 @@ set(MARVIS_SHARED_DATA "${MARVIS_ROOT}/../shared/data")
 catkin_package(INCLUDE_DIRS include ${EIGEN3_INCLUDE_DIR} LIBRARIES marvis_lighting DEPENDS OpenCV)
 
 # --- ROS-free library: SH basis, environment maps, mirror-ball probes -------------------
-add_library(marvis_lighting
+add_library(marvis_lighting STATIC
   src/lib/spherical_harmonics.cpp
   src/lib/environment_map.cpp
   src/lib/mirror_ball.cpp
 )
+set_target_properties(marvis_lighting PROPERTIES POSITION_INDEPENDENT_CODE ON)
 target_include_directories(marvis_lighting PUBLIC include ${EIGEN3_INCLUDE_DIR} ${OpenCV_INCLUDE_DIRS})
 target_link_libraries(marvis_lighting ${OpenCV_LIBS} OpenMP::OpenMP_CXX)
 

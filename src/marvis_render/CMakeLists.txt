@@ -17,11 +17,12 @@ set(MARVIS_SHARED_DATA "${MARVIS_ROOT}/../shared/data")
 catkin_package(INCLUDE_DIRS include ${EIGEN3_INCLUDE_DIR} LIBRARIES marvis_render)
 
 # --- ROS-free library: volumes and ray casting ------------------------------------------
-add_library(marvis_render
+add_library(marvis_render STATIC
   src/lib/volume.cpp
   src/lib/volume_io.cpp
   src/lib/iso_surface.cpp
 )
+set_target_properties(marvis_render PROPERTIES POSITION_INDEPENDENT_CODE ON)
 target_include_directories(marvis_render PUBLIC include ${EIGEN3_INCLUDE_DIR})
 target_link_libraries(marvis_render ${ZLIB_LIBRARIES})
 

@@ -1,0 +1,47 @@
+cmake_minimum_required(VERSION 3.10)
+project(marvis_sim)
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+
+find_package(catkin REQUIRED COMPONENTS marvis_render marvis_lighting marvis_tracking roscpp rosbag
+  rosbag_storage cv_bridge sensor_msgs geometry_msgs tf2_msgs tf2_ros image_transport)
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs objdetect videoio)
+find_package(OpenMP REQUIRED)
+
+get_filename_component(_pkg_real "${CMAKE_CURRENT_SOURCE_DIR}" REALPATH)
+get_filename_component(MARVIS_ROOT "${_pkg_real}/../.." ABSOLUTE)
+set(MARVIS_SHARED_DATA "${MARVIS_ROOT}/../shared/data")
+
+catkin_package(INCLUDE_DIRS include LIBRARIES marvis_sim)
+
+# --- ROS-free library: head model, Kinect noise, motion scripts, scene rendering --------
+add_library(marvis_sim STATIC
+  src/lib/kinect_noise.cpp
+  src/lib/head_model.cpp
+  src/lib/motion.cpp
+  src/lib/scene.cpp
+  src/lib/recording.cpp
+)
+set_target_properties(marvis_sim PROPERTIES POSITION_INDEPENDENT_CODE ON)
+target_include_directories(marvis_sim PUBLIC include ${catkin_INCLUDE_DIRS})
+target_link_libraries(marvis_sim ${catkin_LIBRARIES} ${OpenCV_LIBS} OpenMP::OpenMP_CXX)
+
+# --- tools (thin ROS adapters) -----------------------------------------------------------
+add_executable(generate_recording src/tools/generate_recording.cpp)
+target_link_libraries(generate_recording marvis_sim ${catkin_LIBRARIES})
+
+if(CATKIN_ENABLE_TESTING)
+  catkin_add_gtest(test_kinect_noise test/test_kinect_noise.cpp)
+  target_link_libraries(test_kinect_noise marvis_sim gtest_main)
+  catkin_add_gtest(test_head_surface test/test_head_surface.cpp)
+  target_compile_definitions(test_head_surface PRIVATE MARVIS_SHARED_DATA="${MARVIS_SHARED_DATA}")
+  target_link_libraries(test_head_surface marvis_sim gtest_main)
+endif()
+
+install(TARGETS generate_recording RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+
+add_executable(bench_recordings src/tools/bench_recordings.cpp)
+target_link_libraries(bench_recordings marvis_sim ${catkin_LIBRARIES})

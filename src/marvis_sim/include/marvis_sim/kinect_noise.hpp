@@ -1,0 +1,58 @@
+// Depth-sensor model of a Kinect v1 (structured light), after Nguyen, Izadi & Lovell,
+// "Modeling Kinect Sensor Noise for Improved 3D Reconstruction and Tracking" (3DIMPVT 2012):
+//  - axial noise sigma_z(z) = 0.0012 + 0.0019 (z - 0.4)^2 m (z in m, surfaces facing the sensor);
+//  - lateral noise of about 0.8 px: each pixel reports the depth seen a random sub-pixel
+//    offset away, which makes silhouettes ragged;
+//  - disparity quantisation (1/8 px steps of a 7.5 cm baseline, 580 px IR focal length) and
+//    16-bit millimetre output;
+//  - no depth at depth discontinuities (silhouettes), at grazing angles and out of range.
+// The Gaussian part is reduced so that, with the quantisation steps added, the total
+// standard deviation equals the published sigma_z (Sheppard's correction: q^2 / 12 each).
+#pragma once
+
+#include <opencv2/core.hpp>
+
+#include <cstdint>
+#include <random>
+
+namespace marvis_sim {
+
+struct KinectNoiseParams {
+  bool enabled = true;
+  double lateral_sigma_px = 0.8;
+  double baseline_m = 0.075;
+  double ir_focal_px = 580.0;
+  double disparity_step_px = 1.0 / 8.0;
+  double min_range_m = 0.4;
+  double max_range_m = 4.0;
+  double max_incidence_deg = 78.0;   // no return beyond this angle to the surface normal
+  double edge_jump_m = 0.03;         // a neighbour this much farther marks a silhouette
+  double edge_dropout = 0.7;         // probability of losing a silhouette pixel
+};
+
+// The published axial standard deviation (metres) at range z (metres).
+double modelAxialSigma(double z_m);
+// Depth step (metres) of one disparity quantum at range z.
+double disparityStep(double z_m, const KinectNoiseParams& p);
+// Gaussian sigma applied before quantisation, so that the total matches modelAxialSigma.
+double gaussianAxialSigma(double z_m, const KinectNoiseParams& p);
+// Range after disparity quantisation (metres).
+double quantiseDepth(double z_m, const KinectNoiseParams& p);
+
+class KinectNoiseModel {
+ public:
+  explicit KinectNoiseModel(const KinectNoiseParams& params = {}, std::uint64_t seed = 1)
+      : params_(params), rng_(seed) {}
+
+  // clean_depth: CV_32FC1 metres (0 or NaN = no surface); cos_incidence: CV_32FC1, cosine
+  // between the view ray and the surface normal. Returns CV_16UC1 millimetres, 0 = invalid.
+  cv::Mat apply(const cv::Mat& clean_depth, const cv::Mat& cos_incidence);
+
+  const KinectNoiseParams& params() const { return params_; }
+
+ private:
+  KinectNoiseParams params_;
+  std::mt19937_64 rng_;
+};
+
+}  // namespace marvis_sim

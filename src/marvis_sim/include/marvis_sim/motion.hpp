@@ -1,0 +1,54 @@
+// Head trajectories in front of a fixed camera: the pose of the head frame in the colour
+// camera's optical frame (x right, y down, z forward) at 30 Hz.
+#pragma once
+
+#include <Eigen/Geometry>
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace marvis_sim {
+
+struct PoseSample {
+  double time = 0;                                          // seconds from the start
+  Eigen::Isometry3d camera_from_head = Eigen::Isometry3d::Identity();
+};
+using Trajectory = std::vector<PoseSample>;
+
+// Built-in motion scripts:
+//  scan      slow turns, +/-40 deg yaw and +/-20 deg pitch (about 15 s, for reconstruction)
+//  live      natural small head motion (about 20 s)
+//  fast      small motion with bursts of fast translation and rotation (about 15 s)
+//  occlusion small motion while a hand passes in front of the face (about 12 s)
+//  leave     the head leaves the view sideways and comes back (about 14 s)
+//  still     the neutral pose, not moving (noise measurements)
+struct MotionParams {
+  std::string script = "live";
+  double duration_s = 0;        // 0: the script's own length
+  double fps = 30.0;
+  std::uint64_t seed = 1;
+  double distance_m = 0.75;     // head centre in front of the camera at the neutral pose
+};
+
+double defaultDuration(const std::string& script);  // throws on an unknown script
+bool isKnownScript(const std::string& script);
+
+// Head facing the camera, upright, at distance_m on the optical axis.
+Eigen::Isometry3d neutralPose(double distance_m);
+
+Trajectory makeTrajectory(const MotionParams& params);
+
+// TUM RGB-D format: "time tx ty tz qx qy qz qw" per line, '#' comments. Loading resamples
+// to params.fps (linear / slerp) from the first to the last time.
+Trajectory loadTrajectory(const std::string& path, double fps);
+void saveTrajectory(const Trajectory& trajectory, const std::string& path, double time_offset = 0);
+
+// Angle (degrees) between the head's forward axis and the direction from the head to the camera.
+double faceAngleToCamera(const Eigen::Isometry3d& camera_from_head);
+
+// Hand occluder of the `occlusion` script at time t: its pose in the camera frame, or false
+// when no hand is in the scene.
+bool occluderPose(const std::string& script, double t, Eigen::Isometry3d& camera_from_hand);
+
+}  // namespace marvis_sim

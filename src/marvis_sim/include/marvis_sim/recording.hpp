@@ -1,0 +1,94 @@
+// Everything a recording is made of, ROS-free: the configuration, the fixed rig (RGB-D
+// camera and light-probe camera in the world frame) and deterministic frame generation.
+#pragma once
+
+#include "marvis_lighting/mirror_ball.hpp"
+#include "marvis_sim/head_model.hpp"
+#include "marvis_sim/kinect_noise.hpp"
+#include "marvis_sim/motion.hpp"
+#include "marvis_sim/scene.hpp"
+
+#include <memory>
+#include <string>
+
+namespace marvis_sim {
+
+struct HeadPreset {
+  std::string name, file;  // file relative to the data folder's volumes/
+  float iso;
+  HeadAnatomy anatomy;
+};
+// Known heads of ../shared/data/volumes: headsq (CT) and chris_t1 (MRI), ch2 (MRI).
+const HeadPreset* findHeadPreset(const std::string& name);
+
+struct RecordingConfig {
+  std::string volume_path;
+  float iso_value = 500.0f;
+  HeadAnatomy anatomy;
+  std::string environment_path;   // HDR lat-long map
+  std::string face_photo_path;    // empty: plain skin
+  MotionParams motion;
+  std::string trajectory_path;    // TUM file; overrides the motion script when set
+  PinholeCamera camera;
+  KinectNoiseParams noise;
+  double exposure = 0;            // 0: automatic (frontal skin at about 35 % linear)
+  // Light-probe camera: a mirror ball seen by a telecentric webcam.
+  cv::Size probe_size{640, 480};
+  double probe_radius_px = 150;
+  double probe_exposure = 0;      // 0: automatic (mean radiance to 18 % grey)
+  double probe_noise = 0.004;
+};
+
+// The fixed rig, in the world frame (x forward, y left, z up; REP 103).
+struct Rig {
+  Eigen::Isometry3d world_from_camera_link;
+  Eigen::Isometry3d camera_link_from_rgb_optical;
+  Eigen::Isometry3d camera_link_from_depth_optical;
+  Eigen::Isometry3d world_from_probe_optical;
+};
+Rig defaultRig();
+// Rotation from an optical frame (x right, y down, z forward) to its body frame (x forward).
+Eigen::Matrix3d bodyFromOptical();
+
+struct GeneratedFrame {
+  double time = 0;
+  Eigen::Isometry3d camera_from_head;  // ground truth, colour optical frame
+  cv::Mat rgb;                         // CV_8UC3 RGB
+  cv::Mat depth_mm;                    // CV_16UC1, registered to colour
+  cv::Mat probe_rgb;                   // CV_8UC3 RGB
+  cv::Mat label;                       // CV_8UC1 0 background, 1 head, 2 hand
+  bool occluder_present = false;
+};
+
+class RecordingGenerator {
+ public:
+  explicit RecordingGenerator(const RecordingConfig& config);
+  ~RecordingGenerator();
+
+  std::size_t frameCount() const { return trajectory_.size(); }
+  const Trajectory& trajectory() const { return trajectory_; }
+  // Deterministic for the configuration's seed and the frame index.
+  GeneratedFrame frame(std::size_t index) const;
+
+  cv::Mat background() const;  // the static scene without head, noise-free, RGB
+  const HeadModel& head() const { return *head_; }
+  const Rig& rig() const { return rig_; }
+  const RecordingConfig& config() const { return config_; }
+  const SceneLighting& lighting() const { return lighting_; }
+  const marvis_lighting::MirrorBallView& probeView() const { return probe_view_; }
+  double probeExposure() const { return probe_exposure_; }
+
+ private:
+  RecordingConfig config_;
+  Rig rig_;
+  std::unique_ptr<HeadModel> head_;
+  std::unique_ptr<FaceTexture> texture_;
+  SceneLighting lighting_;
+  std::unique_ptr<SceneRenderer> renderer_;
+  Trajectory trajectory_;
+  marvis_lighting::MirrorBallView probe_view_;
+  cv::Mat probe_linear_;
+  double probe_exposure_ = 1;
+};
+
+}  // namespace marvis_sim

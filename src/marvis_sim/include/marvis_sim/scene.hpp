@@ -1,0 +1,92 @@
+// The simulated scene seen by the RGB-D camera: a real head (iso-surface of a CT/MRI),
+// textured with a real face photo, lit by the diffuse SH lighting of a real HDR environment,
+// in front of a static background, optionally with a hand-like occluder.
+#pragma once
+
+#include "marvis_lighting/environment_map.hpp"
+#include "marvis_sim/head_model.hpp"
+
+#include <opencv2/core.hpp>
+
+#include <Eigen/Geometry>
+
+#include <cstdint>
+#include <random>
+
+namespace marvis_sim {
+
+struct PinholeCamera {
+  int width = 640, height = 480;
+  double fx = 525.0, fy = 525.0, cx = 320.0, cy = 240.0;
+  Eigen::Vector3d ray(double u, double v) const { return {(u - cx) / fx, (v - cy) / fy, 1.0}; }
+};
+
+// Albedo of the head: a face photo projected along the head's forward axis onto the face,
+// blended into a matching skin tone elsewhere.
+class FaceTexture {
+ public:
+  // photo_rgb: CV_8UC3 RGB; face_box: the face in the photo (e.g. from the Haar cascade);
+  // nose_tip: head-frame nose position; face_width_m: physical width of face_box.
+  FaceTexture(const cv::Mat& photo_rgb, const cv::Rect& face_box, const Eigen::Vector3d& nose_tip,
+              double face_width_m = 0.135);
+  FaceTexture();  // plain skin, no photo
+
+  // Linear RGB albedo at a head-frame point with outward normal n.
+  Eigen::Vector3d albedo(const Eigen::Vector3d& p_head, const Eigen::Vector3d& n_head) const;
+
+ private:
+  cv::Mat photo_linear_;  // CV_32FC3
+  Eigen::Vector2d nose_px_ = Eigen::Vector2d::Zero(), box_centre_ = Eigen::Vector2d::Zero();
+  Eigen::Vector2d box_half_ = Eigen::Vector2d::Ones();
+  Eigen::Vector3d nose_tip_ = Eigen::Vector3d::Zero();
+  double px_per_m_ = 1.0;
+  Eigen::Vector3d skin_{0.45, 0.3, 0.24};
+};
+
+struct SceneLighting {
+  marvis_lighting::EnvironmentMap environment;  // radiance in the world frame (z up)
+  marvis_lighting::ShCoefficients sh_world;     // its exact SH projection
+  Eigen::Matrix3d R_world_camera = Eigen::Matrix3d::Identity();  // camera optical -> world
+  double exposure = 1.0;                        // linear radiance -> sensor value
+  double colour_noise = 0.004;                  // sensor noise, linear units
+};
+
+struct RenderedFrame {
+  cv::Mat rgb;            // CV_8UC3, RGB
+  cv::Mat depth_m;        // CV_32FC1, clean range along the optical axis, 0 = nothing
+  cv::Mat cos_incidence;  // CV_32FC1
+  cv::Mat label;          // CV_8UC1: 0 background, 1 head, 2 occluder
+};
+
+class SceneRenderer {
+ public:
+  SceneRenderer(const PinholeCamera& camera, const HeadModel& head, const FaceTexture& texture,
+                const SceneLighting& lighting, double wall_distance_m = 2.2);
+
+  // Renders one frame with the head at camera_from_head and, if given, the hand occluder.
+  RenderedFrame render(const Eigen::Isometry3d& camera_from_head, const Eigen::Isometry3d* camera_from_hand,
+                       std::uint64_t noise_seed) const;
+
+  // The static background alone (no head, no hand), noise-free: for compositing.
+  cv::Mat background() const;
+
+  const PinholeCamera& camera() const { return camera_; }
+
+ private:
+  Eigen::Vector3d shade(const Eigen::Vector3d& albedo, const Eigen::Vector3d& normal_camera) const;
+
+  PinholeCamera camera_;
+  const HeadModel& head_;
+  const FaceTexture& texture_;
+  const SceneLighting& lighting_;
+  cv::Mat background_linear_, background_depth_, background_cos_;
+};
+
+// Linear sensor value -> 8-bit sRGB-like (gamma 2.2) with clipping.
+std::uint8_t encodeGamma(double linear);
+
+// Hand-like occluder: a palm and five fingers (capsules), in its own frame (metres).
+bool intersectHand(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir, double& t,
+                   Eigen::Vector3d& normal);
+
+}  // namespace marvis_sim

@@ -1,0 +1,24 @@
+<?xml version="1.0"?>
+<package format="2">
+  <name>marvis_sim</name>
+  <version>0.1.0</version>
+  <description>MARVIS simulated sensor: ground-truth RGB-D and light-probe recordings of real CT/MRI heads (Kinect v1 noise model), written as rosbags, and the tools to check and export them.</description>
+  <maintainer email="dev@marvis.invalid">MARVIS developers</maintainer>
+  <license>BSD-3-Clause</license>
+  <buildtool_depend>catkin</buildtool_depend>
+  <depend>marvis_render</depend>
+  <depend>marvis_lighting</depend>
+  <depend>marvis_tracking</depend>
+  <depend>roscpp</depend>
+  <depend>rosbag</depend>
+  <depend>rosbag_storage</depend>
+  <depend>cv_bridge</depend>
+  <depend>sensor_msgs</depend>
+  <depend>geometry_msgs</depend>
+  <depend>tf2_msgs</depend>
+  <depend>tf2_ros</depend>
+  <depend>image_transport</depend>
+  <depend>libopencv-dev</depend>
+  <test_depend>rostest</test_depend>
+  <test_depend>rosunit</test_depend>
+</package>

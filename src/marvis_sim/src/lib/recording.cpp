@@ -1,0 +1,130 @@
+#include "marvis_sim/recording.hpp"
+
+#include "marvis_render/volume_io.hpp"
+#include "marvis_tracking/face_detector.hpp"
+
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <stdexcept>
+
+namespace marvis_sim {
+
+const HeadPreset* findHeadPreset(const std::string& name) {
+  // headsq: index space has the face to -y and the crown towards low z (no orientation in
+  // its header); chris_t1 and ch2 carry a proper RAS sform, read as LPS. chris_t1's field of
+  // view ends at the nose: 70 mm of tapered extrusion stand in for the jaw and chin.
+  static const HeadPreset presets[] = {
+      {"headsq", "headsq_64x64x93_u16le.mhd", 500.0f, {"-y", "-z"}},
+      {"chris_t1", "chris_t1.nii.gz", 40.0f, {"-y", "+z", 70.0}},
+      {"ch2", "ch2.nii.gz", 40.0f, {"-y", "+z"}},
+  };
+  for (const HeadPreset& p : presets)
+    if (p.name == name) return &p;
+  return nullptr;
+}
+
+Eigen::Matrix3d bodyFromOptical() {
+  Eigen::Matrix3d R;
+  R.col(0) = Eigen::Vector3d(0, -1, 0);  // optical x (right) = body -y
+  R.col(1) = Eigen::Vector3d(0, 0, -1);  // optical y (down)  = body -z
+  R.col(2) = Eigen::Vector3d(1, 0, 0);   // optical z (ahead) = body +x
+  return R;
+}
+
+Rig defaultRig() {
+  Rig rig;
+  rig.world_from_camera_link = Eigen::Isometry3d::Identity();
+  rig.world_from_camera_link.translation() = Eigen::Vector3d(0, 0, 1.2);
+  // As rgbd_launch places them for a Kinect: depth 2 cm, colour 4.5 cm to the right.
+  rig.camera_link_from_rgb_optical = Eigen::Isometry3d::Identity();
+  rig.camera_link_from_rgb_optical.linear() = bodyFromOptical();
+  rig.camera_link_from_rgb_optical.translation() = Eigen::Vector3d(0, -0.045, 0);
+  rig.camera_link_from_depth_optical = rig.camera_link_from_rgb_optical;
+  rig.camera_link_from_depth_optical.translation() = Eigen::Vector3d(0, -0.02, 0);
+  // The probe webcam stands to the left, turned 35 deg towards the mirror ball and 10 deg down.
+  rig.world_from_probe_optical = Eigen::Isometry3d::Identity();
+  rig.world_from_probe_optical.translation() = Eigen::Vector3d(0.2, 0.5, 1.1);
+  rig.world_from_probe_optical.linear() = (Eigen::AngleAxisd(0.61, Eigen::Vector3d::UnitZ()) *
+                                           Eigen::AngleAxisd(0.17, Eigen::Vector3d::UnitY()))
+                                              .toRotationMatrix() *
+                                          bodyFromOptical();
+  return rig;
+}
+
+namespace {
+
+cv::Mat loadPhotoRgb(const std::string& path) {
+  cv::Mat bgr = cv::imread(path, cv::IMREAD_COLOR);
+  if (bgr.empty()) throw std::runtime_error("cannot read face photo '" + path + "'");
+  cv::Mat rgb;
+  cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
+  return rgb;
+}
+
+}  // namespace
+
+RecordingGenerator::RecordingGenerator(const RecordingConfig& config) : config_(config), rig_(defaultRig()) {
+  head_ = std::make_unique<HeadModel>(marvis_render::readVolume(config.volume_path), config.iso_value,
+                                      config.anatomy);
+  if (config.face_photo_path.empty()) {
+    texture_ = std::make_unique<FaceTexture>();
+  } else {
+    const cv::Mat photo = loadPhotoRgb(config.face_photo_path);
+    marvis_tracking::FaceDetectorParams fp;
+    fp.downscale = 1.0;
+    marvis_tracking::FaceDetector detector(fp);
+    const auto box = detector.detect(photo);
+    if (!box) throw std::runtime_error("no face found in photo '" + config.face_photo_path + "'");
+    texture_ = std::make_unique<FaceTexture>(photo, *box, head_->noseTip());
+  }
+
+  lighting_.environment = marvis_lighting::loadEnvironmentMap(config.environment_path);
+  lighting_.sh_world = marvis_lighting::projectToSh(lighting_.environment);
+  lighting_.R_world_camera = (rig_.world_from_camera_link * rig_.camera_link_from_rgb_optical).linear();
+  if (config.exposure > 0) {
+    lighting_.exposure = config.exposure;
+  } else {
+    // Expose for skin facing the camera: albedo 0.3 (luminance) to about 35 % linear, which
+    // leaves headroom for the brighter skin facing the light.
+    const Eigen::Vector3d E = marvis_lighting::irradiance(lighting_.sh_world, lighting_.R_world_camera * Eigen::Vector3d(0, 0, -1));
+    const double lum = 0.2126 * E.x() + 0.7152 * E.y() + 0.0722 * E.z();
+    lighting_.exposure = 0.35 / std::max(1e-6, 0.3 * lum / M_PI);
+  }
+  renderer_ = std::make_unique<SceneRenderer>(config.camera, *head_, *texture_, lighting_);
+
+  trajectory_ = config.trajectory_path.empty() ? makeTrajectory(config.motion)
+                                               : loadTrajectory(config.trajectory_path, config.motion.fps);
+
+  probe_view_.image_size = config.probe_size;
+  probe_view_.centre = Eigen::Vector2d(config.probe_size.width / 2.0, config.probe_size.height / 2.0);
+  probe_view_.radius_px = config.probe_radius_px;
+  probe_view_.R_env_camera = rig_.world_from_probe_optical.linear();
+  probe_linear_ = marvis_lighting::renderMirrorBall(lighting_.environment, probe_view_);
+  probe_exposure_ = config.probe_exposure > 0 ? config.probe_exposure
+                                               : 0.18 / std::max(1e-9, lighting_.environment.meanLuminance());
+}
+
+RecordingGenerator::~RecordingGenerator() = default;
+
+GeneratedFrame RecordingGenerator::frame(std::size_t index) const {
+  if (index >= trajectory_.size()) throw std::out_of_range("frame index past the end of the recording");
+  const PoseSample& pose = trajectory_[index];
+  const std::uint64_t seed = config_.motion.seed * 1000003ULL + index * 7919ULL;
+  GeneratedFrame out;
+  out.time = pose.time;
+  out.camera_from_head = pose.camera_from_head;
+  Eigen::Isometry3d hand;
+  out.occluder_present = occluderPose(config_.motion.script, pose.time, hand);
+  RenderedFrame r = renderer_->render(pose.camera_from_head, out.occluder_present ? &hand : nullptr, seed);
+  KinectNoiseModel noise(config_.noise, seed + 1);
+  out.depth_mm = noise.apply(r.depth_m, r.cos_incidence);
+  out.rgb = r.rgb;
+  out.label = r.label;
+  out.probe_rgb = marvis_lighting::toLdr8(probe_linear_, probe_exposure_, 2.2, config_.probe_noise, seed + 2);
+  return out;
+}
+
+cv::Mat RecordingGenerator::background() const { return renderer_->background(); }
+
+}  // namespace marvis_sim

@@ -1,0 +1,351 @@
+// generate_recording: renders an RGB-D recording of a real CT/MRI head with exact ground
+// truth and writes it as a rosbag (lz4) with the topics, encodings, camera_info and frames
+// of depth_capture. Thin ROS adapter: all rendering lives in the marvis_sim library.
+#include "marvis_sim/recording.hpp"
+
+#include <cv_bridge/cv_bridge.h>
+#include <geometry_msgs/PoseStamped.h>
+#include <geometry_msgs/TransformStamped.h>
+#include <rosbag/bag.h>
+#include <sensor_msgs/CameraInfo.h>
+#include <sensor_msgs/Image.h>
+#include <tf2_msgs/TFMessage.h>
+
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <iostream>
+#include <map>
+#include <sstream>
+#include <sys/stat.h>
+
+using namespace marvis_sim;
+
+namespace {
+
+const char* kUsage = R"(usage: generate_recording --out BAG [options]
+  --head NAME          preset head: headsq (CT), chris_t1 (MRI), ch2 (MRI)   [headsq]
+  --volume PATH        volume file instead of a preset (.mhd .mha .nii .nii.gz)
+  --iso VALUE          skin iso-value (preset's by default)
+  --anterior AXIS --superior AXIS   anatomy of a custom volume, e.g. -y +z
+  --extend-inferior MM continue a head cut off below by a tapered extrusion (preset's)
+  --script NAME        scan | live | fast | occlusion | leave | still       [live]
+  --trajectory FILE    TUM trajectory (time tx ty tz qx qy qz qw) instead of a script
+  --duration S         seconds (script's own length by default)
+  --seed N             random seed; output is deterministic for a seed      [1]
+  --probe PATH         HDR environment (lat-long)                           [grace.hdr]
+  --face PATH          face photo projected on the face, 'none' for skin  [astronaut.png]
+  --data DIR           shared data folder                                   [../shared/data]
+  --no-noise           ideal depth (no sensor noise)
+  --png-dir DIR        also write every Nth frame as PNG (see --png-every)
+  --png-every N        [30]
+  --if-changed         skip when BAG exists and was made from the same inputs
+)";
+
+struct Options {
+  std::string out, head = "headsq", volume, probe, face, data = "../shared/data", png_dir;
+  int png_every = 30;
+  bool if_changed = false;
+  RecordingConfig config;
+  bool iso_set = false, axes_set = false;
+  double extension = -1;  // < 0: the preset's
+};
+
+[[noreturn]] void die(const std::string& message) {
+  std::cerr << "generate_recording: " << message << "\n";
+  std::exit(2);
+}
+
+Options parse(int argc, char** argv) {
+  Options o;
+  std::map<std::string, std::string> values;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "--help" || a == "-h") { std::cout << kUsage; std::exit(0); }
+    if (a == "--no-noise") { o.config.noise.enabled = false; continue; }
+    if (a == "--if-changed") { o.if_changed = true; continue; }
+    if (a.rfind("--", 0) != 0 || i + 1 >= argc) die("bad argument '" + a + "'\n" + kUsage);
+    values[a.substr(2)] = argv[++i];
+  }
+  auto take = [&](const std::string& k, std::string& dst) {
+    auto it = values.find(k);
+    if (it != values.end()) { dst = it->second; values.erase(it); return true; }
+    return false;
+  };
+  std::string s;
+  take("out", o.out);
+  take("head", o.head);
+  take("volume", o.volume);
+  take("probe", o.probe);
+  take("face", o.face);
+  take("data", o.data);
+  take("png-dir", o.png_dir);
+  take("trajectory", o.config.trajectory_path);
+  take("script", o.config.motion.script);
+  try {
+    if (take("iso", s)) { o.config.iso_value = std::stof(s); o.iso_set = true; }
+    if (take("anterior", o.config.anatomy.anterior)) o.axes_set = true;
+    if (take("superior", o.config.anatomy.superior)) o.axes_set = true;
+    if (take("extend-inferior", s)) { o.extension = std::stod(s); }
+    if (take("duration", s)) o.config.motion.duration_s = std::stod(s);
+    if (take("seed", s)) o.config.motion.seed = std::stoull(s);
+    if (take("png-every", s)) o.png_every = std::max(1, std::stoi(s));
+  } catch (const std::exception&) {
+    die("a numeric option has a non-numeric value");
+  }
+  if (!values.empty()) die("unknown option --" + values.begin()->first + "\n" + kUsage);
+  if (o.out.empty()) die(std::string("--out is required\n") + kUsage);
+  if (o.config.trajectory_path.empty() && !isKnownScript(o.config.motion.script))
+    die("unknown script '" + o.config.motion.script + "' (scan, live, fast, occlusion, leave, still)");
+
+  RecordingConfig& c = o.config;
+  if (o.volume.empty()) {
+    const HeadPreset* p = findHeadPreset(o.head);
+    if (!p) die("unknown head '" + o.head + "' (headsq, chris_t1, ch2) - or give --volume");
+    c.volume_path = o.data + "/volumes/" + p->file;
+    if (!o.iso_set) c.iso_value = p->iso;
+    if (!o.axes_set) c.anatomy = p->anatomy;
+  } else {
+    c.volume_path = o.volume;
+    o.head = o.volume.substr(o.volume.find_last_of('/') + 1);
+  }
+  if (o.extension >= 0) c.anatomy.inferior_extension_mm = o.extension;
+  c.environment_path = o.probe.empty() ? o.data + "/probes/grace.hdr" : o.probe;
+  if (o.face.empty()) o.face = o.data + "/faces/astronaut.png";
+  c.face_photo_path = o.face == "none" ? "" : o.face;
+  return o;
+}
+
+// ---- cache key: every input of the output ------------------------------------------------
+
+std::string fileStamp(const std::string& path) {
+  struct stat st {};
+  if (path.empty() || stat(path.c_str(), &st) != 0) return path + ":missing";
+  return path.substr(path.find_last_of('/') + 1) + ":" + std::to_string(st.st_size);
+}
+
+std::string executableHash() {
+  std::ifstream in("/proc/self/exe", std::ios::binary);
+  std::uint64_t h = 1469598103934665603ULL;  // FNV-1a over the binary (which holds all the code)
+  char buf[1 << 16];
+  while (in.read(buf, sizeof(buf)) || in.gcount() > 0) {
+    for (std::streamsize i = 0; i < in.gcount(); ++i) h = (h ^ std::uint8_t(buf[i])) * 1099511628211ULL;
+    if (!in) break;
+  }
+  char hex[17];
+  std::snprintf(hex, sizeof(hex), "%016llx", static_cast<unsigned long long>(h));
+  return hex;
+}
+
+std::string cacheKey(const Options& o) {
+  const RecordingConfig& c = o.config;
+  std::ostringstream k;
+  k << "generator " << executableHash() << "\nvolume " << fileStamp(c.volume_path) << " iso " << c.iso_value
+    << " anterior " << c.anatomy.anterior << " superior " << c.anatomy.superior
+    << " extension " << c.anatomy.inferior_extension_mm
+    << "\nprobe " << fileStamp(c.environment_path) << "\nface " << fileStamp(c.face_photo_path)
+    << "\nscript " << c.motion.script << " trajectory " << fileStamp(c.trajectory_path) << " duration "
+    << c.motion.duration_s << " seed " << c.motion.seed << " noise " << c.noise.enabled << "\n";
+  return k.str();
+}
+
+std::string slurp(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+// ---- ROS messages -------------------------------------------------------------------------
+
+geometry_msgs::TransformStamped toTransform(const Eigen::Isometry3d& T, const std::string& parent,
+                                            const std::string& child, const ros::Time& stamp) {
+  geometry_msgs::TransformStamped m;
+  m.header.stamp = stamp;
+  m.header.frame_id = parent;
+  m.child_frame_id = child;
+  const Eigen::Quaterniond q(T.linear());
+  m.transform.translation.x = T.translation().x();
+  m.transform.translation.y = T.translation().y();
+  m.transform.translation.z = T.translation().z();
+  m.transform.rotation.x = q.x();
+  m.transform.rotation.y = q.y();
+  m.transform.rotation.z = q.z();
+  m.transform.rotation.w = q.w();
+  return m;
+}
+
+sensor_msgs::CameraInfo cameraInfo(int w, int h, double fx, double fy, double cx, double cy,
+                                   const std::string& frame, const ros::Time& stamp) {
+  sensor_msgs::CameraInfo ci;
+  ci.header.frame_id = frame;
+  ci.header.stamp = stamp;
+  ci.width = w;
+  ci.height = h;
+  ci.distortion_model = "plumb_bob";
+  ci.D.assign(5, 0.0);
+  ci.K = {fx, 0, cx, 0, fy, cy, 0, 0, 1};
+  ci.R = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+  ci.P = {fx, 0, cx, 0, 0, fy, cy, 0, 0, 0, 1, 0};
+  return ci;
+}
+
+sensor_msgs::ImagePtr image(const cv::Mat& m, const std::string& encoding, const std::string& frame,
+                            const ros::Time& stamp) {
+  std_msgs::Header h;
+  h.frame_id = frame;
+  h.stamp = stamp;
+  return cv_bridge::CvImage(h, encoding, m).toImageMsg();
+}
+
+// Connection header of a latched topic, as tf_static is: rosbag play then delivers it to
+// late subscribers too. A custom header must carry the type fields itself.
+template <typename M>
+boost::shared_ptr<ros::M_string> latchedHeader() {
+  auto h = boost::make_shared<ros::M_string>();
+  (*h)["type"] = ros::message_traits::DataType<M>::value();
+  (*h)["md5sum"] = ros::message_traits::MD5Sum<M>::value();
+  (*h)["message_definition"] = ros::message_traits::Definition<M>::value();
+  (*h)["latching"] = "1";
+  (*h)["callerid"] = "/generate_recording";
+  return h;
+}
+
+void writeStatic(rosbag::Bag& bag, const RecordingGenerator& gen, const ros::Time& t0) {
+  const Rig& rig = gen.rig();
+  const Eigen::Matrix3d optical = bodyFromOptical();
+  auto opticalOnly = [&]() {
+    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+    T.linear() = optical;
+    return T;
+  };
+  auto shift = [](const Eigen::Vector3d& t) {
+    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+    T.translation() = t;
+    return T;
+  };
+  Eigen::Isometry3d world_from_probe_link = rig.world_from_probe_optical;
+  world_from_probe_link.linear() = rig.world_from_probe_optical.linear() * optical.transpose();
+  tf2_msgs::TFMessage tf;
+  tf.transforms = {
+      toTransform(rig.world_from_camera_link, "world", "camera_link", t0),
+      toTransform(shift(rig.camera_link_from_rgb_optical.translation()), "camera_link", "camera_rgb_frame", t0),
+      toTransform(opticalOnly(), "camera_rgb_frame", "camera_rgb_optical_frame", t0),
+      toTransform(shift(rig.camera_link_from_depth_optical.translation()), "camera_link", "camera_depth_frame", t0),
+      toTransform(opticalOnly(), "camera_depth_frame", "camera_depth_optical_frame", t0),
+      toTransform(world_from_probe_link, "world", "probe_camera_link", t0),
+      toTransform(opticalOnly(), "probe_camera_link", "probe_camera_optical_frame", t0),
+      toTransform(gen.head().headFromVolume().inverse(), "patient_head_gt", "medical_volume_gt", t0)};
+  bag.write("/tf_static", t0, tf, latchedHeader<tf2_msgs::TFMessage>());
+  bag.write("/marvis/ground_truth/background", t0, image(gen.background(), "rgb8", "camera_rgb_optical_frame", t0),
+            latchedHeader<sensor_msgs::Image>());
+}
+
+void writeSidecar(const std::string& path, const Options& o, const RecordingGenerator& gen) {
+  std::ofstream y(path);
+  const RecordingConfig& c = o.config;
+  y << "# generate_recording: what this bag was made from and its fixed ground truth\n";
+  y << "head: " << o.head << "\nvolume: " << c.volume_path << "\niso_value: " << c.iso_value
+    << "\nscript: " << (c.trajectory_path.empty() ? c.motion.script : "file:" + c.trajectory_path)
+    << "\nseed: " << c.motion.seed << "\nframes: " << gen.frameCount() << "\nfps: " << c.motion.fps
+    << "\nenvironment: " << c.environment_path << "\nface_photo: " << c.face_photo_path
+    << "\ndepth_noise: " << (c.noise.enabled ? "kinect_v1_nguyen2012" : "none")
+    << "\nexposure: " << gen.lighting().exposure << "\nprobe_exposure: " << gen.probeExposure()
+    << "\nprobe_ball: {cx: " << gen.probeView().centre.x() << ", cy: " << gen.probeView().centre.y()
+    << ", radius_px: " << gen.probeView().radius_px << "}\n";
+  y << "# pose of the volume's physical frame (LPS, metres) in patient_head_gt, row-major 4x4\n";
+  y << "head_from_volume: [";
+  const Eigen::Matrix4d M = gen.head().headFromVolume().matrix();
+  for (int i = 0; i < 16; ++i) y << (i ? ", " : "") << M(i / 4, i % 4);
+  y << "]\nsh_world_rgb: [";  // exact SH of the environment, in the world frame
+  for (int i = 0; i < 9; ++i) {
+    const Eigen::Vector3d& s = gen.lighting().sh_world.rgb[i];
+    y << (i ? ", " : "") << "[" << s.x() << ", " << s.y() << ", " << s.z() << "]";
+  }
+  y << "]\n";
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  Options o = parse(argc, argv);
+  const std::string key_path = o.out + ".key";
+  std::string key;
+  try {
+    key = cacheKey(o);
+    std::ifstream bag_exists(o.out);
+    if (o.if_changed && bag_exists && slurp(key_path) == key) {
+      std::cout << "generate_recording: " << o.out << " is up to date\n";
+      return 0;
+    }
+    const auto start = std::chrono::steady_clock::now();
+    RecordingGenerator gen(o.config);
+    std::remove(key_path.c_str());  // an interrupted run must not look finished
+
+    rosbag::Bag bag;
+    bag.open(o.out, rosbag::bagmode::Write);
+    bag.setCompression(rosbag::compression::LZ4);
+    const ros::Time t0(1700000000, 0);
+    writeStatic(bag, gen, t0);
+
+    const PinholeCamera& cam = o.config.camera;
+    const std::string rgb_frame = "camera_rgb_optical_frame";
+    const auto& pv = gen.probeView();
+    // Telecentric probe camera: the focal length maps the 5 cm ball to its pixel radius at 1 m.
+    const double probe_f = pv.radius_px / 0.05;
+    for (std::size_t i = 0; i < gen.frameCount(); ++i) {
+      const GeneratedFrame f = gen.frame(i);
+      const ros::Time stamp = t0 + ros::Duration(f.time);
+      bag.write("/camera/rgb/image_raw", stamp, image(f.rgb, "rgb8", rgb_frame, stamp));
+      bag.write("/camera/rgb/camera_info", stamp, cameraInfo(cam.width, cam.height, cam.fx, cam.fy, cam.cx, cam.cy, rgb_frame, stamp));
+      bag.write("/camera/depth_registered/image_raw", stamp, image(f.depth_mm, "16UC1", rgb_frame, stamp));
+      bag.write("/camera/depth_registered/camera_info", stamp,
+                cameraInfo(cam.width, cam.height, cam.fx, cam.fy, cam.cx, cam.cy, rgb_frame, stamp));
+      bag.write("/probe_camera/image_raw", stamp, image(f.probe_rgb, "rgb8", "probe_camera_optical_frame", stamp));
+      bag.write("/probe_camera/camera_info", stamp,
+                cameraInfo(pv.image_size.width, pv.image_size.height, probe_f, probe_f, pv.centre.x(), pv.centre.y(),
+                           "probe_camera_optical_frame", stamp));
+      tf2_msgs::TFMessage tf;
+      tf.transforms.push_back(toTransform(f.camera_from_head, rgb_frame, "patient_head_gt", stamp));
+      bag.write("/tf", stamp, tf);
+      geometry_msgs::PoseStamped pose;
+      pose.header = tf.transforms[0].header;
+      pose.pose.position.x = f.camera_from_head.translation().x();
+      pose.pose.position.y = f.camera_from_head.translation().y();
+      pose.pose.position.z = f.camera_from_head.translation().z();
+      pose.pose.orientation = tf.transforms[0].transform.rotation;
+      bag.write("/marvis/ground_truth/head_pose", stamp, pose);
+      if (!o.png_dir.empty() && i % o.png_every == 0) {
+        char name[64];
+        std::snprintf(name, sizeof(name), "/frame_%04zu", i);
+        cv::Mat bgr;
+        cv::cvtColor(f.rgb, bgr, cv::COLOR_RGB2BGR);
+        cv::imwrite(o.png_dir + name + "_rgb.png", bgr);
+        cv::imwrite(o.png_dir + name + "_depth.png", f.depth_mm);
+        cv::cvtColor(f.probe_rgb, bgr, cv::COLOR_RGB2BGR);
+        cv::imwrite(o.png_dir + name + "_probe.png", bgr);
+      }
+      if ((i + 1) % 60 == 0 || i + 1 == gen.frameCount())
+        std::cout << "generate_recording: " << o.out << ": frame " << i + 1 << "/" << gen.frameCount() << "\n"
+                  << std::flush;
+    }
+    bag.close();
+
+    const std::string stem = o.out.substr(0, o.out.size() - (o.out.size() > 4 && o.out.substr(o.out.size() - 4) == ".bag" ? 4 : 0));
+    cv::Mat bgr;
+    cv::cvtColor(gen.background(), bgr, cv::COLOR_RGB2BGR);
+    cv::imwrite(stem + "_background.png", bgr);
+    saveTrajectory(gen.trajectory(), stem + "_groundtruth.tum", t0.toSec());
+    writeSidecar(stem + ".yaml", o, gen);
+    std::ofstream(key_path) << key;
+    const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    std::printf("generate_recording: wrote %s (%zu frames, %.1f s of %s, %.1f s to make)\n", o.out.c_str(),
+                gen.frameCount(), gen.frameCount() / o.config.motion.fps, o.head.c_str(), secs);
+  } catch (const std::exception& e) {
+    die(e.what());
+  }
+  return 0;
+}

@@ -1,0 +1,90 @@
+#include "marvis_render/volume_io.hpp"
+#include "marvis_sim/head_model.hpp"
+#include "marvis_sim/motion.hpp"
+#include "marvis_sim/scene.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+using namespace marvis_sim;
+
+namespace {
+// A sphere of radius R (mm) as a volume whose values are R^2 - |p - c|^2 (inside > 0).
+marvis_render::Volume sphereVolume(double R, double spacing, int n) {
+  marvis_render::Volume v;
+  v.size = Eigen::Vector3i(n, n, n);
+  v.spacing = Eigen::Vector3d::Constant(spacing);
+  v.data.resize(v.voxelCount());
+  const Eigen::Vector3d c = Eigen::Vector3d::Constant((n - 1) * spacing / 2);
+  for (int k = 0; k < n; ++k)
+    for (int j = 0; j < n; ++j)
+      for (int i = 0; i < n; ++i)
+        v.at(i, j, k) = float(R * R - (Eigen::Vector3d(i, j, k) * spacing - c).squaredNorm());
+  return v;
+}
+
+SceneLighting uniformLighting() {
+  SceneLighting l;
+  l.environment.radiance = cv::Mat(32, 64, CV_32FC3, cv::Scalar::all(1.0));
+  l.sh_world = marvis_lighting::projectToSh(l.environment);
+  l.colour_noise = 0;
+  return l;
+}
+}  // namespace
+
+TEST(HeadSurface, RayCastDepthOfASphereMatchesTheAnalyticValue) {
+  const double R = 80.0, h = 2.0;  // mm
+  HeadModel sphere(sphereVolume(R, h, 96), 0.0f, HeadAnatomy{});
+  // The head frame is centred on the skin box, i.e. on the sphere.
+  EXPECT_LT(sphere.headFromVolume().translation().norm() - 0.095 * std::sqrt(3.0), 0.0);
+  const SceneLighting light = uniformLighting();
+  const FaceTexture skin;
+  PinholeCamera cam;
+  SceneRenderer renderer(cam, sphere, skin, light);
+  const Eigen::Isometry3d pose = neutralPose(0.6);  // sphere centre 0.6 m ahead
+  const RenderedFrame f = renderer.render(pose, nullptr, 1);
+  // Trilinear interpolation of a quadratic errs by at most 3 h^2 / 4 in value, i.e. by
+  // 3 h^2 / (8 R) in radius: 0.019 mm here.
+  const double tol_m = 3 * h * h / (8 * R) / 1000.0 + 1e-7;
+  int checked = 0;
+  for (int v = 0; v < cam.height; v += 7)
+    for (int u = 0; u < cam.width; u += 7) {
+      const Eigen::Vector3d d = cam.ray(u, v);
+      // Analytic: |t d - c|^2 = r^2 with c = (0, 0, 0.6).
+      const double a = d.squaredNorm(), b = -2 * 0.6 * d.z(), c = 0.36 - 0.08 * 0.08;
+      const double disc = b * b - 4 * a * c;
+      if (disc < 0.02 * b * b) {  // misses or grazes the sphere
+        if (disc < 0) EXPECT_NE(f.label.at<uint8_t>(v, u), 1) << u << "," << v;
+        continue;
+      }
+      ASSERT_EQ(f.label.at<uint8_t>(v, u), 1) << u << "," << v;
+      const double t = (-b - std::sqrt(disc)) / (2 * a);
+      EXPECT_NEAR(f.depth_m.at<float>(v, u), t, tol_m / std::sqrt(disc / (b * b)) + 2e-7) << u << "," << v;
+      ++checked;
+    }
+  EXPECT_GT(checked, 500);
+  // The centre pixel looks straight at the sphere: incidence cosine 1.
+  EXPECT_NEAR(f.cos_incidence.at<float>(240, 320), 1.0, 1e-3);
+}
+
+TEST(HeadSurface, RealCtHeadIsPlacedFacingTheCamera) {
+  marvis_render::Volume ct =
+      marvis_render::readVolume(std::string(MARVIS_SHARED_DATA) + "/volumes/headsq_64x64x93_u16le.mhd");
+  HeadModel head(std::move(ct), 500.0f, HeadAnatomy{"-y", "-z"});
+  const Eigen::Vector3d size = head.skinBounds().sizes();
+  // A head: 12-25 cm in each direction.
+  for (int a = 0; a < 3; ++a) {
+    EXPECT_GT(size(a), 0.12) << a;
+    EXPECT_LT(size(a), 0.25) << a;
+  }
+  // The nose is the front-most point: ahead of the centre, near the mid-plane.
+  const Eigen::Vector3d nose = head.noseTip();
+  EXPECT_GT(nose.x(), 0.06);
+  EXPECT_LT(std::abs(nose.y()), 0.021);
+  // Seen from the neutral pose, the nose is the nearest point to the camera.
+  const Eigen::Isometry3d pose = neutralPose(0.75);
+  const Eigen::Vector3d nose_cam = pose * nose;
+  EXPECT_NEAR(nose_cam.z(), 0.75 - nose.x(), 1e-9);
+  EXPECT_LT(std::abs(faceAngleToCamera(pose)), 1e-6);
+}

@@ -1,0 +1,95 @@
+#include "marvis_sim/kinect_noise.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+using namespace marvis_sim;
+
+namespace {
+// Standard deviation of the noisy depth of a fronto-parallel plane at z, over many pixels.
+double measuredSigma(double z, const KinectNoiseParams& p, int frames = 4) {
+  const cv::Mat clean(240, 320, CV_32FC1, cv::Scalar(float(z)));
+  const cv::Mat facing(240, 320, CV_32FC1, cv::Scalar(1.0f));
+  KinectNoiseModel model(p, 42);
+  double sum = 0, sum2 = 0;
+  long n = 0;
+  for (int f = 0; f < frames; ++f) {
+    const cv::Mat mm = model.apply(clean, facing);
+    for (int y = 2; y < mm.rows - 2; ++y)
+      for (int x = 2; x < mm.cols - 2; ++x) {
+        const double e = mm.at<uint16_t>(y, x) / 1000.0 - z;
+        sum += e;
+        sum2 += e * e;
+        ++n;
+      }
+  }
+  const double mean = sum / n;
+  return std::sqrt(sum2 / n - mean * mean);
+}
+}  // namespace
+
+TEST(KinectNoise, ModelIsNguyen2012) {
+  EXPECT_NEAR(modelAxialSigma(0.4), 0.0012, 1e-12);
+  EXPECT_NEAR(modelAxialSigma(0.7), 0.0012 + 0.0019 * 0.09, 1e-12);
+  EXPECT_NEAR(modelAxialSigma(1.4), 0.0031, 1e-12);
+}
+
+TEST(KinectNoise, MeasuredAxialSigmaMatchesTheModel) {
+  KinectNoiseParams p;
+  for (double z : {0.6, 0.7, 1.0, 1.3}) {
+    const double sigma = measuredSigma(z, p);
+    EXPECT_NEAR(sigma / modelAxialSigma(z), 1.0, 0.05) << "z = " << z << " sigma = " << sigma;
+  }
+}
+
+TEST(KinectNoise, DisparityIsQuantised) {
+  KinectNoiseParams p;
+  // Depths from a quantised disparity: consecutive steps are z^2 / (f b) / 8 apart.
+  const double z = 1.0, q = disparityStep(z, p);
+  EXPECT_NEAR(q, 1.0 / (580 * 0.075) / 8, 1e-12);
+  EXPECT_NEAR(quantiseDepth(z, p), quantiseDepth(z + 0.3 * q, p), 0.2 * q);
+  EXPECT_NEAR(quantiseDepth(quantiseDepth(z, p), p), quantiseDepth(z, p), 1e-12);
+  // Far away the depth steps are wider than the published sigma: quantisation dominates.
+  EXPECT_EQ(gaussianAxialSigma(4.0, p), 0.0);
+}
+
+TEST(KinectNoise, DropsGrazingSilhouetteAndOutOfRangePixels) {
+  KinectNoiseParams p;
+  p.lateral_sigma_px = 0;  // keep pixels in place for this test
+  cv::Mat depth(40, 40, CV_32FC1, cv::Scalar(0.8f));
+  cv::Mat cosine(40, 40, CV_32FC1, cv::Scalar(1.0f));
+  depth(cv::Rect(0, 0, 10, 40)).setTo(0.2f);                // too near
+  depth(cv::Rect(30, 0, 10, 40)).setTo(std::nanf(""));      // no surface
+  cosine(cv::Rect(10, 0, 5, 40)).setTo(float(std::cos(85 * M_PI / 180)));  // grazing
+  KinectNoiseModel model(p, 3);
+  const cv::Mat mm = model.apply(depth, cosine);
+  EXPECT_EQ(cv::countNonZero(mm(cv::Rect(0, 0, 15, 40))), 0);
+  EXPECT_EQ(cv::countNonZero(mm(cv::Rect(30, 0, 10, 40))), 0);
+  // Interior pixels all valid, near 800 mm; the silhouette column next to the hole loses most.
+  const cv::Mat inner = mm(cv::Rect(17, 2, 10, 36));
+  EXPECT_EQ(cv::countNonZero(inner), inner.total());
+  double lo, hi;
+  cv::minMaxLoc(inner, &lo, &hi);
+  EXPECT_GT(lo, 790);
+  EXPECT_LT(hi, 810);
+  EXPECT_LT(cv::countNonZero(mm(cv::Rect(29, 0, 1, 40))), 25);
+}
+
+TEST(KinectNoise, DisabledIsExactMillimetres) {
+  KinectNoiseParams p;
+  p.enabled = false;
+  cv::Mat depth(4, 4, CV_32FC1, cv::Scalar(0.7234f));
+  KinectNoiseModel model(p);
+  const cv::Mat mm = model.apply(depth, cv::Mat(4, 4, CV_32FC1, cv::Scalar(1.0f)));
+  EXPECT_EQ(mm.at<uint16_t>(2, 2), 723);
+}
+
+TEST(KinectNoise, DeterministicPerSeed) {
+  KinectNoiseParams p;
+  cv::Mat depth(30, 30, CV_32FC1, cv::Scalar(0.9f)), cosine(30, 30, CV_32FC1, cv::Scalar(1.0f));
+  KinectNoiseModel a(p, 7), b(p, 7), c(p, 8);
+  const cv::Mat da = a.apply(depth, cosine), db = b.apply(depth, cosine), dc = c.apply(depth, cosine);
+  EXPECT_EQ(cv::norm(da, db, cv::NORM_INF), 0.0);
+  EXPECT_GT(cv::norm(da, dc, cv::NORM_INF), 0.0);
+}
