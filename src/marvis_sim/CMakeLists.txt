@@ -45,3 +45,10 @@ install(TARGETS generate_recording RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DEST
 
 add_executable(bench_recordings src/tools/bench_recordings.cpp)
 target_link_libraries(bench_recordings marvis_sim ${catkin_LIBRARIES})
+
+if(CATKIN_ENABLE_TESTING)
+  find_package(rostest REQUIRED)
+  catkin_install_python(PROGRAMS test/check_recording.py DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+  add_rostest(test/replay_headsq.test ARGS root:=${MARVIS_ROOT})
+  add_rostest(test/replay_chris_t1.test ARGS root:=${MARVIS_ROOT})
+endif()

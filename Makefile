@@ -1,0 +1,67 @@
+# MARVIS: two commands on a fresh machine.
+#   make demo   set up what is missing, replay a generated recording through every node,
+#               write the outputs under build/demo/ and say where they are
+#   make test   set up what is missing, run every unit test and rostest; fails on any failure
+#   make bench  every benchmark (build/bench/<name>.json); make bench-<name> for one
+SHELL := /bin/bash
+.SHELLFLAGS := -eo pipefail -c
+ROOT := $(CURDIR)
+DATA ?= $(abspath $(ROOT)/../shared/data)
+ROS := export PATH=/usr/bin:/bin:$$PATH; source $(ROOT)/catkin_ws/devel/setup.bash;
+BIN := $(ROOT)/catkin_ws/devel/lib
+GEN = $(ROS) $(BIN)/marvis_sim/generate_recording --data $(DATA) --if-changed
+
+# Recordings: short ones for the tests (seconds), full-length ones for the demo and the
+# benchmarks. Each is made once and remade only when its inputs (generator binary,
+# volume, probe, photo, script, seed) change: see generate_recording --if-changed.
+TEST_BAGS := bags/test/headsq_scan_3s.bag bags/test/chris_t1_scan_2s.bag
+DEMO_BAG := bags/headsq_live.bag
+HEADS := headsq chris_t1
+SCRIPTS := scan live fast occlusion leave
+FULL_BAGS := $(foreach h,$(HEADS),$(foreach s,$(SCRIPTS),bags/$(h)_$(s).bag))
+
+.PHONY: all deps build test unit-tests demo bench bench-recordings recordings recordings-test clean distclean
+
+all: build
+
+deps:
+	@tools/install_deps.sh
+
+build: deps
+	@tools/catkin.sh | tools/quiet_build.sh
+
+recordings-test: build
+	@mkdir -p bags/test
+	@$(GEN) --out bags/test/headsq_scan_3s.bag --head headsq --script scan --duration 3 --seed 7
+	@$(GEN) --out bags/test/chris_t1_scan_2s.bag --head chris_t1 --script scan --duration 2 --seed 7
+
+recordings: build
+	@for h in $(HEADS); do for s in $(SCRIPTS); do \
+	  $(GEN) --out bags/$${h}_$${s}.bag --head $$h --script $$s --seed 1; done; done
+
+test: build recordings-test
+	@rm -rf catkin_ws/build/test_results
+	@tools/catkin.sh tests 2>&1 | tools/quiet_build.sh
+	@tools/catkin.sh run_tests -j1 2>&1 | tools/quiet_build.sh --tests
+	@tools/test_summary.sh
+
+demo: build
+	@$(GEN) --out $(DEMO_BAG) --head headsq --script live --duration 8 --seed 1
+	@mkdir -p build/demo
+	@$(ROS) roslaunch --wait --skip-log-check $(ROOT)/launch/demo.launch bag:=$(ROOT)/$(DEMO_BAG) out:=$(ROOT)/build/demo 2>&1 | tools/quiet_build.sh --launch
+	@echo "demo outputs in $(ROOT)/build/demo:"; ls -1 build/demo | sed 's/^/  /'
+
+bench: bench-recordings
+
+bench-recordings: build
+	@$(GEN) --out bags/headsq_scan.bag --head headsq --script scan --seed 1
+	@$(GEN) --out bags/chris_t1_scan.bag --head chris_t1 --script scan --seed 1
+	@mkdir -p build/bench
+	@$(ROS) $(BIN)/marvis_sim/bench_recordings --out build/bench/recordings.json bags/headsq_scan.bag bags/chris_t1_scan.bag
+	@../shared/tools/goals . 2>/dev/null || true
+
+clean:
+	rm -rf catkin_ws/build catkin_ws/devel build
+
+distclean: clean
+	rm -rf bags/*.bag bags/*.key bags/*.yaml bags/*.png bags/*.tum bags/test
