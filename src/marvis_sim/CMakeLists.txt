@@ -7,7 +7,7 @@ if(NOT CMAKE_BUILD_TYPE)
 endif()
 
 find_package(catkin REQUIRED COMPONENTS marvis_render marvis_lighting marvis_tracking roscpp rosbag
-  rosbag_storage cv_bridge sensor_msgs geometry_msgs tf2_msgs tf2_ros image_transport)
+  rosbag_storage cv_bridge sensor_msgs geometry_msgs tf2_msgs tf2_ros image_transport message_filters)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs objdetect videoio)
 find_package(OpenMP REQUIRED)
 
@@ -41,7 +41,9 @@ if(CATKIN_ENABLE_TESTING)
   target_link_libraries(test_head_surface marvis_sim gtest_main)
 endif()
 
-install(TARGETS generate_recording RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+
+add_executable(demo_exporter src/tools/demo_exporter.cpp)
+target_link_libraries(demo_exporter marvis_sim ${catkin_LIBRARIES})
 
 add_executable(bench_recordings src/tools/bench_recordings.cpp)
 target_link_libraries(bench_recordings marvis_sim ${catkin_LIBRARIES})
@@ -52,3 +54,5 @@ if(CATKIN_ENABLE_TESTING)
   add_rostest(test/replay_headsq.test ARGS root:=${MARVIS_ROOT})
   add_rostest(test/replay_chris_t1.test ARGS root:=${MARVIS_ROOT})
 endif()
+
+install(TARGETS generate_recording demo_exporter bench_recordings RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})

@@ -18,6 +18,7 @@
   <depend>tf2_msgs</depend>
   <depend>tf2_ros</depend>
   <depend>image_transport</depend>
+  <depend>message_filters</depend>
   <depend>libopencv-dev</depend>
   <test_depend>rostest</test_depend>
   <test_depend>rosunit</test_depend>

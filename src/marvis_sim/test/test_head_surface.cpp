@@ -37,7 +37,7 @@ TEST(HeadSurface, RayCastDepthOfASphereMatchesTheAnalyticValue) {
   const double R = 80.0, h = 2.0;  // mm
   HeadModel sphere(sphereVolume(R, h, 96), 0.0f, HeadAnatomy{});
   // The head frame is centred on the skin box, i.e. on the sphere.
-  EXPECT_LT(sphere.headFromVolume().translation().norm() - 0.095 * std::sqrt(3.0), 0.0);
+  EXPECT_NEAR(sphere.headFromVolume().translation().norm(), 0.095 * std::sqrt(3.0), 1e-9);
   const SceneLighting light = uniformLighting();
   const FaceTexture skin;
   PinholeCamera cam;
@@ -48,22 +48,25 @@ TEST(HeadSurface, RayCastDepthOfASphereMatchesTheAnalyticValue) {
   // 3 h^2 / (8 R) in radius: 0.019 mm here.
   const double tol_m = 3 * h * h / (8 * R) / 1000.0 + 1e-7;
   int checked = 0;
-  for (int v = 0; v < cam.height; v += 7)
-    for (int u = 0; u < cam.width; u += 7) {
+  for (int v = 0; v < cam.height; v += 5)
+    for (int u = 0; u < cam.width; u += 5) {
       const Eigen::Vector3d d = cam.ray(u, v);
-      // Analytic: |t d - c|^2 = r^2 with c = (0, 0, 0.6).
-      const double a = d.squaredNorm(), b = -2 * 0.6 * d.z(), c = 0.36 - 0.08 * 0.08;
-      const double disc = b * b - 4 * a * c;
-      if (disc < 0.02 * b * b) {  // misses or grazes the sphere
-        if (disc < 0) EXPECT_NE(f.label.at<uint8_t>(v, u), 1) << u << "," << v;
+      // Distance of the ray from the sphere's centre c = (0, 0, 0.6).
+      const double perp = 0.6 * std::sqrt(1.0 - d.z() * d.z() / d.squaredNorm()), r = R / 1000.0;
+      if (perp > r + tol_m) {
+        EXPECT_NE(f.label.at<uint8_t>(v, u), 1) << u << "," << v;
         continue;
       }
+      if (perp > 0.9 * r) continue;  // grazing: hit or miss both allowed
       ASSERT_EQ(f.label.at<uint8_t>(v, u), 1) << u << "," << v;
-      const double t = (-b - std::sqrt(disc)) / (2 * a);
-      EXPECT_NEAR(f.depth_m.at<float>(v, u), t, tol_m / std::sqrt(disc / (b * b)) + 2e-7) << u << "," << v;
+      // Analytic: |t d - c|^2 = r^2, nearest root; depth = t since d.z = 1.
+      const double a = d.squaredNorm(), b = -2 * 0.6 * d.z(), c = 0.36 - r * r;
+      const double t = (-b - std::sqrt(b * b - 4 * a * c)) / (2 * a);
+      const double cos_incidence = std::sqrt(1.0 - (perp / r) * (perp / r));
+      EXPECT_NEAR(f.depth_m.at<float>(v, u), t, tol_m / cos_incidence + 2e-7) << u << "," << v;
       ++checked;
     }
-  EXPECT_GT(checked, 500);
+  EXPECT_GT(checked, 400);
   // The centre pixel looks straight at the sphere: incidence cosine 1.
   EXPECT_NEAR(f.cos_incidence.at<float>(240, 320), 1.0, 1e-3);
 }

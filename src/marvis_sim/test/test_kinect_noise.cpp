@@ -7,18 +7,21 @@
 using namespace marvis_sim;
 
 namespace {
-// Standard deviation of the noisy depth of a fronto-parallel plane at z, over many pixels.
-double measuredSigma(double z, const KinectNoiseParams& p, int frames = 4) {
-  const cv::Mat clean(240, 320, CV_32FC1, cv::Scalar(float(z)));
+// Standard deviation of the noisy depth of a fronto-parallel plane near z, over many pixels;
+// the plane steps through one disparity quantum over the frames, as a real surface spans
+// many quantisation phases.
+double measuredSigma(double z, const KinectNoiseParams& p, int frames = 8) {
   const cv::Mat facing(240, 320, CV_32FC1, cv::Scalar(1.0f));
   KinectNoiseModel model(p, 42);
   double sum = 0, sum2 = 0;
   long n = 0;
   for (int f = 0; f < frames; ++f) {
+    const double zf = z + disparityStep(z, p) * ((f + 0.5) / frames - 0.5);
+    const cv::Mat clean(240, 320, CV_32FC1, cv::Scalar(float(zf)));
     const cv::Mat mm = model.apply(clean, facing);
     for (int y = 2; y < mm.rows - 2; ++y)
       for (int x = 2; x < mm.cols - 2; ++x) {
-        const double e = mm.at<uint16_t>(y, x) / 1000.0 - z;
+        const double e = mm.at<uint16_t>(y, x) / 1000.0 - zf;
         sum += e;
         sum2 += e * e;
         ++n;
@@ -37,9 +40,9 @@ TEST(KinectNoise, ModelIsNguyen2012) {
 
 TEST(KinectNoise, MeasuredAxialSigmaMatchesTheModel) {
   KinectNoiseParams p;
-  for (double z : {0.6, 0.7, 1.0, 1.3}) {
+  for (double z : {0.6, 0.7, 1.0, 1.3, 2.5}) {
     const double sigma = measuredSigma(z, p);
-    EXPECT_NEAR(sigma / modelAxialSigma(z), 1.0, 0.05) << "z = " << z << " sigma = " << sigma;
+    EXPECT_NEAR(sigma / modelAxialSigma(z), 1.0, 0.04) << "z = " << z << " sigma = " << sigma;
   }
 }
 
@@ -50,8 +53,9 @@ TEST(KinectNoise, DisparityIsQuantised) {
   EXPECT_NEAR(q, 1.0 / (580 * 0.075) / 8, 1e-12);
   EXPECT_NEAR(quantiseDepth(z, p), quantiseDepth(z + 0.3 * q, p), 0.2 * q);
   EXPECT_NEAR(quantiseDepth(quantiseDepth(z, p), p), quantiseDepth(z, p), 1e-12);
-  // Far away the depth steps are wider than the published sigma: quantisation dominates.
-  EXPECT_EQ(gaussianAxialSigma(4.0, p), 0.0);
+  // Far away the steps grow with z^2: quantisation takes a larger share of the noise.
+  EXPECT_LT(gaussianAxialSigma(3.0, p) / modelAxialSigma(3.0), gaussianAxialSigma(0.7, p) / modelAxialSigma(0.7));
+  EXPECT_GT(gaussianAxialSigma(0.7, p), 0.0);
 }
 
 TEST(KinectNoise, DropsGrazingSilhouetteAndOutOfRangePixels) {

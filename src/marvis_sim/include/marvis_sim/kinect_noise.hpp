@@ -6,8 +6,9 @@
 //  - disparity quantisation (1/8 px steps of a 7.5 cm baseline, 580 px IR focal length) and
 //    16-bit millimetre output;
 //  - no depth at depth discontinuities (silhouettes), at grazing angles and out of range.
-// The Gaussian part is reduced so that, with the quantisation steps added, the total
-// standard deviation equals the published sigma_z (Sheppard's correction: q^2 / 12 each).
+// The Gaussian part is calibrated numerically so that, after disparity quantisation and
+// millimetre rounding, the output's standard deviation equals the published sigma_z
+// (averaged over where the true range falls between two quantisation levels).
 #pragma once
 
 #include <opencv2/core.hpp>

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <vector>
 
 namespace marvis_sim {
 
@@ -11,17 +12,68 @@ double disparityStep(double z, const KinectNoiseParams& p) {
   return z * z * p.disparity_step_px / (p.ir_focal_px * p.baseline_m);
 }
 
-double gaussianAxialSigma(double z, const KinectNoiseParams& p) {
-  const double q = disparityStep(z, p), mm = 0.001;
-  const double var = modelAxialSigma(z) * modelAxialSigma(z) - q * q / 12.0 - mm * mm / 12.0;
-  return var > 0 ? std::sqrt(var) : 0.0;
-}
-
 double quantiseDepth(double z, const KinectNoiseParams& p) {
   const double fb = p.ir_focal_px * p.baseline_m;
   const double disparity = std::round(fb / z / p.disparity_step_px) * p.disparity_step_px;
   return disparity > 0 ? fb / disparity : 0.0;
 }
+
+namespace {
+
+// Standard deviation of the sensor's output around the true range z when Gaussian noise of
+// sigma s is added before disparity quantisation and millimetre rounding, averaged over
+// where z falls between two quantisation levels (a real surface spans many such phases).
+double outputSigma(double z, double s, const KinectNoiseParams& p) {
+  constexpr int kPhases = 16, kNoise = 41;
+  const double q = disparityStep(z, p);
+  double sum = 0, weight = 0;
+  for (int i = 0; i < kPhases; ++i) {
+    const double zt = z + q * ((i + 0.5) / kPhases - 0.5);
+    for (int j = 0; j < kNoise; ++j) {
+      const double n = -4.0 + 8.0 * j / (kNoise - 1);
+      const double w = std::exp(-0.5 * n * n);
+      const double out = std::round(quantiseDepth(zt + s * n, p) * 1000.0) / 1000.0;
+      sum += w * (out - zt) * (out - zt);
+      weight += w;
+    }
+  }
+  return std::sqrt(sum / weight);
+}
+
+// Gaussian sigma that makes outputSigma equal the published sigma_z (bisection).
+double calibrateSigma(double z, const KinectNoiseParams& p) {
+  const double target = modelAxialSigma(z);
+  if (outputSigma(z, 0.0, p) >= target) return 0.0;  // quantisation alone exceeds it
+  double lo = 0.0, hi = target;
+  for (int i = 0; i < 30; ++i) {
+    const double mid = 0.5 * (lo + hi);
+    (outputSigma(z, mid, p) < target ? lo : hi) = mid;
+  }
+  return 0.5 * (lo + hi);
+}
+
+}  // namespace
+
+double gaussianAxialSigma(double z, const KinectNoiseParams& p) {
+  // Tabulated every centimetre from 0.3 m to 5 m on first use, linear in between.
+  struct Table {
+    KinectNoiseParams params;
+    std::vector<double> sigma;
+  };
+  static thread_local Table table;
+  constexpr double z0 = 0.3, dz = 0.01;
+  constexpr int n = 471;
+  if (table.sigma.empty() || table.params.baseline_m != p.baseline_m || table.params.ir_focal_px != p.ir_focal_px ||
+      table.params.disparity_step_px != p.disparity_step_px) {
+    table.params = p;
+    table.sigma.resize(n);
+    for (int i = 0; i < n; ++i) table.sigma[i] = calibrateSigma(z0 + i * dz, p);
+  }
+  const double x = std::clamp((z - z0) / dz, 0.0, n - 1.001);
+  const int i = int(x);
+  return table.sigma[i] + (x - i) * (table.sigma[i + 1] - table.sigma[i]);
+}
+
 
 cv::Mat KinectNoiseModel::apply(const cv::Mat& clean, const cv::Mat& cos_incidence) {
   CV_Assert(clean.type() == CV_32FC1 && cos_incidence.type() == CV_32FC1 &&

@@ -36,7 +36,7 @@ const char* kUsage = R"(usage: generate_recording --out BAG [options]
   --trajectory FILE    TUM trajectory (time tx ty tz qx qy qz qw) instead of a script
   --duration S         seconds (script's own length by default)
   --seed N             random seed; output is deterministic for a seed      [1]
-  --probe PATH         HDR environment (lat-long)                           [grace.hdr]
+  --probe PATH         HDR environment (lat-long)                           [wells.hdr]
   --face PATH          face photo projected on the face, 'none' for skin  [astronaut.png]
   --data DIR           shared data folder                                   [../shared/data]
   --no-noise           ideal depth (no sensor noise)
@@ -113,7 +113,7 @@ Options parse(int argc, char** argv) {
     o.head = o.volume.substr(o.volume.find_last_of('/') + 1);
   }
   if (o.extension >= 0) c.anatomy.inferior_extension_mm = o.extension;
-  c.environment_path = o.probe.empty() ? o.data + "/probes/grace.hdr" : o.probe;
+  c.environment_path = o.probe.empty() ? o.data + "/probes/wells.hdr" : o.probe;
   if (o.face.empty()) o.face = o.data + "/faces/astronaut.png";
   c.face_photo_path = o.face == "none" ? "" : o.face;
   return o;

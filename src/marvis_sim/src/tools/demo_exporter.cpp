@@ -1,0 +1,158 @@
+// demo_exporter: subscribes to a replayed (or live) RGB-D stream and writes what a user wants
+// to look at under an output folder: a video of colour | depth | light probe with the
+// detected face and the ground-truth head axes drawn in, and PNG snapshots. A ROS adapter
+// only: detection comes from marvis_tracking's library.
+#include "marvis_tracking/face_detector.hpp"
+
+#include <cv_bridge/cv_bridge.h>
+#include <message_filters/subscriber.h>
+#include <message_filters/time_synchronizer.h>
+#include <ros/ros.h>
+#include <sensor_msgs/CameraInfo.h>
+#include <sensor_msgs/Image.h>
+#include <tf2_ros/transform_listener.h>
+
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/videoio.hpp>
+
+#include <Eigen/Geometry>
+
+#include <memory>
+
+namespace {
+
+class DemoExporter {
+ public:
+  explicit DemoExporter(ros::NodeHandle& nh, ros::NodeHandle& pnh)
+      : tf_listener_(tf_buffer_),
+        rgb_(nh, "camera/rgb/image_raw", 30),
+        depth_(nh, "camera/depth_registered/image_raw", 30),
+        probe_(nh, "probe_camera/image_raw", 30),
+        sync_(rgb_, depth_, probe_, 30) {
+    pnh.param<std::string>("out", out_, "build/demo");
+    pnh.param<int>("snapshot_every", snapshot_every_, 60);
+    pnh.param<std::string>("head_frame", head_frame_, "patient_head_gt");
+    marvis_tracking::FaceDetectorParams fp;
+    pnh.param<std::string>("cascade", fp.cascade_path, fp.cascade_path);
+    detector_ = std::make_unique<marvis_tracking::FaceDetector>(fp);
+    info_sub_ = nh.subscribe("camera/rgb/camera_info", 1, &DemoExporter::onInfo, this);
+    sync_.registerCallback(&DemoExporter::onFrame, this);
+    ROS_INFO("demo_exporter: writing to %s", out_.c_str());
+  }
+
+  ~DemoExporter() {
+    if (video_.isOpened()) video_.release();
+    if (frames_ > 0)
+      ROS_INFO("demo_exporter: %d frames, face found in %d; wrote %s/recording.avi", frames_, faces_, out_.c_str());
+  }
+
+ private:
+  void onInfo(const sensor_msgs::CameraInfoConstPtr& info) { K_ = info; }
+
+  void onFrame(const sensor_msgs::ImageConstPtr& rgb_msg, const sensor_msgs::ImageConstPtr& depth_msg,
+               const sensor_msgs::ImageConstPtr& probe_msg) {
+    cv::Mat rgb, depth, probe;
+    try {
+      rgb = cv_bridge::toCvCopy(rgb_msg, "bgr8")->image;
+      depth = cv_bridge::toCvShare(depth_msg, "16UC1")->image;
+      probe = cv_bridge::toCvCopy(probe_msg, "bgr8")->image;
+    } catch (const cv_bridge::Exception& e) {
+      ROS_ERROR_THROTTLE(5, "demo_exporter: cannot convert images: %s", e.what());
+      return;
+    }
+    const auto face = detector_->detect(rgb, true);
+    if (face) {
+      ++faces_;
+      cv::rectangle(rgb, *face, cv::Scalar(0, 255, 0), 2);
+      cv::putText(rgb, "face (Viola-Jones)", face->tl() + cv::Point(0, -6), cv::FONT_HERSHEY_SIMPLEX, 0.45,
+                  cv::Scalar(0, 255, 0), 1);
+    }
+    drawHeadAxes(rgb, rgb_msg->header);
+    cv::Mat depth_vis;
+    depth.convertTo(depth_vis, CV_8U, 255.0 / 1500.0);  // 0 .. 1.5 m
+    cv::applyColorMap(depth_vis, depth_vis, cv::COLORMAP_TURBO);
+    depth_vis.setTo(cv::Scalar::all(0), depth == 0);
+    cv::Mat probe_small;
+    cv::resize(probe, probe_small, rgb.size() / 2);
+    cv::Mat depth_small;
+    cv::resize(depth_vis, depth_small, rgb.size() / 2, 0, 0, cv::INTER_NEAREST);
+    cv::Mat right;
+    cv::vconcat(depth_small, probe_small, right);
+    cv::Mat mosaic;
+    cv::hconcat(rgb, right, mosaic);
+    char stamp[64];
+    std::snprintf(stamp, sizeof(stamp), "t = %.2f s", (rgb_msg->header.stamp - first_stamp()).toSec());
+    cv::putText(mosaic, stamp, cv::Point(8, 20), cv::FONT_HERSHEY_SIMPLEX, 0.55, cv::Scalar(255, 255, 255), 1);
+
+    if (!video_.isOpened()) {
+      video_.open(out_ + "/recording.avi", cv::VideoWriter::fourcc('M', 'J', 'P', 'G'), 30.0, mosaic.size());
+      if (!video_.isOpened()) ROS_ERROR("demo_exporter: cannot write %s/recording.avi", out_.c_str());
+    }
+    if (video_.isOpened()) video_.write(mosaic);
+    if (frames_ % snapshot_every_ == 0) {
+      char name[64];
+      std::snprintf(name, sizeof(name), "/frame_%04d.png", frames_);
+      cv::imwrite(out_ + name, mosaic);
+    }
+    if (frames_ == 0) {
+      cv::imwrite(out_ + "/colour_first.png", rgb);
+      cv::imwrite(out_ + "/probe_first.png", probe);
+    }
+    ++frames_;
+    ROS_INFO_THROTTLE(2.0, "demo_exporter: %d frames exported, face found in %d", frames_, faces_);
+  }
+
+  ros::Time first_stamp() {
+    if (first_.isZero()) first_ = ros::Time::now();
+    return first_;
+  }
+
+  // Projects the ground-truth head frame's axes (5 cm) into the colour image.
+  void drawHeadAxes(cv::Mat& bgr, const std_msgs::Header& header) {
+    if (!K_) return;
+    geometry_msgs::TransformStamped t;
+    try {
+      t = tf_buffer_.lookupTransform(header.frame_id, head_frame_, header.stamp, ros::Duration(0.05));
+    } catch (const tf2::TransformException&) {
+      return;  // no ground truth in this stream (e.g. a live camera)
+    }
+    const auto& r = t.transform.rotation;
+    const auto& p = t.transform.translation;
+    const Eigen::Quaterniond q(r.w, r.x, r.y, r.z);
+    const Eigen::Vector3d o(p.x, p.y, p.z);
+    auto project = [&](const Eigen::Vector3d& x) {
+      return cv::Point(int(K_->K[0] * x.x() / x.z() + K_->K[2]), int(K_->K[4] * x.y() / x.z() + K_->K[5]));
+    };
+    const cv::Scalar colours[3] = {cv::Scalar(0, 0, 255), cv::Scalar(0, 255, 0), cv::Scalar(255, 0, 0)};
+    for (int a = 0; a < 3; ++a)
+      cv::line(bgr, project(o), project(o + 0.05 * (q * Eigen::Vector3d::Unit(a))), colours[a], 2);
+  }
+
+  tf2_ros::Buffer tf_buffer_;
+  tf2_ros::TransformListener tf_listener_;
+  message_filters::Subscriber<sensor_msgs::Image> rgb_, depth_, probe_;
+  message_filters::TimeSynchronizer<sensor_msgs::Image, sensor_msgs::Image, sensor_msgs::Image> sync_;
+  ros::Subscriber info_sub_;
+  sensor_msgs::CameraInfoConstPtr K_;
+  std::unique_ptr<marvis_tracking::FaceDetector> detector_;
+  cv::VideoWriter video_;
+  std::string out_, head_frame_;
+  int snapshot_every_ = 60, frames_ = 0, faces_ = 0;
+  ros::Time first_;
+};
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  ros::init(argc, argv, "demo_exporter");
+  ros::NodeHandle nh, pnh("~");
+  try {
+    DemoExporter exporter(nh, pnh);
+    ros::spin();
+  } catch (const std::exception& e) {
+    ROS_FATAL("demo_exporter: %s", e.what());
+    return 1;
+  }
+  return 0;
+}

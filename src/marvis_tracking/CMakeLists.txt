@@ -1,0 +1,81 @@
+cmake_minimum_required(VERSION 3.10)
+project(marvis_tracking)
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+
+find_package(catkin REQUIRED COMPONENTS roscpp nodelet sensor_msgs geometry_msgs image_transport
+  camera_info_manager cv_bridge tf2 tf2_ros marvis_msgs)
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs objdetect)
+find_package(Eigen3 REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(OPENNI2 REQUIRED libopenni2)
+
+# The shared test data lies beside the project's root (../shared/data).
+get_filename_component(_pkg_real "${CMAKE_CURRENT_SOURCE_DIR}" REALPATH)
+get_filename_component(MARVIS_ROOT "${_pkg_real}/../.." ABSOLUTE)
+set(MARVIS_SHARED_DATA "${MARVIS_ROOT}/../shared/data")
+
+catkin_package(
+  INCLUDE_DIRS include
+  LIBRARIES marvis_tracking
+  CATKIN_DEPENDS roscpp nodelet sensor_msgs geometry_msgs image_transport camera_info_manager
+                 cv_bridge tf2 tf2_ros marvis_msgs
+  DEPENDS OpenCV)
+
+# --- ROS-free algorithm library ---------------------------------------------------------
+add_library(marvis_tracking
+  src/lib/face_detector.cpp
+  src/lib/capture_config.cpp
+  src/lib/device_id.cpp
+  src/lib/camera_intrinsics.cpp
+  src/lib/camera_tf_layout.cpp
+  src/lib/frame_pairer.cpp
+  src/lib/frame_conversion.cpp
+  src/lib/openni2_device.cpp
+)
+target_include_directories(marvis_tracking PUBLIC include ${OpenCV_INCLUDE_DIRS} ${EIGEN3_INCLUDE_DIR})
+# OpenNI2 stays private: openni2_device.hpp hides it, so users need not see its headers.
+target_include_directories(marvis_tracking PRIVATE ${OPENNI2_INCLUDE_DIRS})
+target_link_libraries(marvis_tracking ${OpenCV_LIBS} ${OPENNI2_LINK_LIBRARIES})
+
+# --- nodelets: adapt ROS topics, parameters and tf to the library -----------------------
+add_library(marvis_tracking_nodelets
+  src/nodelets/depth_capture_nodelet.cpp
+)
+target_include_directories(marvis_tracking_nodelets SYSTEM PRIVATE ${catkin_INCLUDE_DIRS})
+target_link_libraries(marvis_tracking_nodelets marvis_tracking ${catkin_LIBRARIES})
+add_dependencies(marvis_tracking_nodelets ${catkin_EXPORTED_TARGETS})
+
+# --- unit tests (GoogleTest, no ROS) ----------------------------------------------------
+if(CATKIN_ENABLE_TESTING)
+  catkin_add_gtest(test_face_detector test/test_face_detector.cpp)
+  target_compile_definitions(test_face_detector PRIVATE MARVIS_SHARED_DATA="${MARVIS_SHARED_DATA}")
+  target_link_libraries(test_face_detector marvis_tracking gtest_main)
+
+  catkin_add_gtest(test_capture_logic
+    test/test_capture_config.cpp
+    test/test_device_id.cpp
+    test/test_camera_intrinsics.cpp
+    test/test_camera_tf_layout.cpp
+    test/test_frame_pairer.cpp
+    test/test_frame_conversion.cpp)
+  target_link_libraries(test_capture_logic marvis_tracking gtest_main)
+
+  # The real OpenNI2 runtime without hardware: the error paths of a machine with no camera.
+  catkin_add_gtest(test_openni2_device test/test_openni2_device.cpp)
+  target_include_directories(test_openni2_device PRIVATE ${OPENNI2_INCLUDE_DIRS})
+  target_link_libraries(test_openni2_device marvis_tracking ${OPENNI2_LINK_LIBRARIES} gtest_main)
+
+  # The nodelet in a manager, no camera attached (python3 test script, see the .test file).
+  find_package(rostest REQUIRED)
+  add_rostest(test/depth_capture_no_device.test DEPENDENCIES marvis_tracking_nodelets)
+endif()
+
+install(TARGETS marvis_tracking marvis_tracking_nodelets
+  ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
+  LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})
+install(DIRECTORY include/ DESTINATION ${CATKIN_GLOBAL_INCLUDE_DESTINATION})
+install(FILES nodelet_plugins.xml DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})

@@ -1,0 +1,33 @@
+// Pinhole intrinsics of a camera without a calibration file, from the field of view that the
+// OpenNI2 driver reports. The nodelet turns this into sensor_msgs/CameraInfo.
+#pragma once
+
+#include <array>
+
+#include "marvis_tracking/result.hpp"
+
+namespace marvis_tracking {
+
+struct CameraIntrinsics {
+  int width = 0;
+  int height = 0;
+  double fx = 0.0;
+  double fy = 0.0;
+  double cx = 0.0;
+  double cy = 0.0;
+
+  std::array<double, 9> K() const;                // row-major 3x3
+  std::array<double, 5> D() const { return {}; }  // plumb_bob, no distortion modelled
+  std::array<double, 12> P() const;               // row-major 3x4, no stereo baseline
+};
+
+// fx = width / (2 tan(hfov / 2)), fy = height / (2 tan(vfov / 2)); the principal point is
+// cx = width / 2, cy = height / 2, as SPEC section 1 states the defaults (320, 240 at 640x480).
+// Fails when the size or a field of view (radians, in (0, pi)) is unusable.
+Result<CameraIntrinsics> intrinsicsFromFov(int width, int height, double hfov_rad, double vfov_rad);
+
+// SPEC section 1 defaults for a Kinect-class sensor, fx = fy = 525 at 640x480, scaled to the
+// size: used when a device reports no field of view (some .oni recordings).
+CameraIntrinsics nominalKinectIntrinsics(int width, int height);
+
+}  // namespace marvis_tracking

@@ -1,0 +1,30 @@
+<?xml version="1.0"?>
+<package format="2">
+  <name>marvis_tracking</name>
+  <version>0.1.0</version>
+  <description>MARVIS tracking: RGB-D capture (OpenNI2), face segmentation, KinectFusion reference model and ICP head tracking.</description>
+  <maintainer email="dev@marvis.invalid">MARVIS developers</maintainer>
+  <license>BSD-3-Clause</license>
+  <buildtool_depend>catkin</buildtool_depend>
+  <depend>roscpp</depend>
+  <depend>nodelet</depend>
+  <depend>sensor_msgs</depend>
+  <depend>geometry_msgs</depend>
+  <depend>image_transport</depend>
+  <depend>camera_info_manager</depend>
+  <depend>cv_bridge</depend>
+  <depend>tf2</depend>
+  <depend>tf2_ros</depend>
+  <depend>marvis_msgs</depend>
+  <build_depend>libopenni2-dev</build_depend>
+  <build_depend>eigen</build_depend>
+  <depend>libopencv-dev</depend>
+  <test_depend>rostest</test_depend>
+  <test_depend>rosunit</test_depend>
+  <test_depend>rospy</test_depend>
+  <test_depend>rosnode</test_depend>
+  <test_depend>rosgraph_msgs</test_depend>
+  <export>
+    <nodelet plugin="${prefix}/nodelet_plugins.xml"/>
+  </export>
+</package>

@@ -1,0 +1,111 @@
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <fstream>
+
+#include "marvis_tracking/capture_config.hpp"
+
+using marvis_tracking::CaptureConfig;
+
+namespace {
+
+// True when exactly one error was found and it mentions `fragment`.
+::testing::AssertionResult onlyErrorMentions(const CaptureConfig& config,
+                                             const std::string& fragment) {
+  const auto errors = config.validate();
+  if (errors.size() != 1)
+    return ::testing::AssertionFailure()
+           << errors.size() << " errors: " << marvis_tracking::joinErrors(errors);
+  if (errors.front().find(fragment) == std::string::npos)
+    return ::testing::AssertionFailure() << "'" << errors.front() << "' lacks '" << fragment << "'";
+  return ::testing::AssertionSuccess();
+}
+
+}  // namespace
+
+TEST(CaptureConfig, DefaultsAreTheSpecsKinectSetupAndValid) {
+  const CaptureConfig config;
+  EXPECT_EQ(config.color.width, 640);
+  EXPECT_EQ(config.color.height, 480);
+  EXPECT_EQ(config.depth.fps, 30);
+  EXPECT_TRUE(config.depth_registration);
+  EXPECT_EQ(config.color_frame_id, "camera_rgb_optical_frame");
+  EXPECT_EQ(config.depth_frame_id, "camera_depth_optical_frame");
+  EXPECT_TRUE(config.validate().empty()) << marvis_tracking::joinErrors(config.validate());
+}
+
+TEST(CaptureConfig, RejectsSizesNoSensorOffers) {
+  CaptureConfig config;
+  config.depth_registration = false;
+  config.depth.width = 641;
+  EXPECT_TRUE(onlyErrorMentions(config, "depth size 641x480"));
+  config = CaptureConfig{};
+  config.color.height = 0;
+  config.depth_registration = false;
+  EXPECT_TRUE(onlyErrorMentions(config, "colour size 640x0"));
+}
+
+TEST(CaptureConfig, RejectsUnsupportedFrameRates) {
+  CaptureConfig config;
+  config.color.fps = 29;
+  EXPECT_TRUE(onlyErrorMentions(config, "colour frame rate 29 fps"));
+}
+
+TEST(CaptureConfig, RegistrationNeedsEqualSizes) {
+  CaptureConfig config;
+  config.depth.width = 320;
+  config.depth.height = 240;
+  EXPECT_TRUE(
+      onlyErrorMentions(config, "depth_registration needs depth and colour of the same size"));
+  config.depth_registration = false;
+  EXPECT_TRUE(config.validate().empty());
+}
+
+TEST(CaptureConfig, RejectsAMissingPlaybackFileAndBadDeviceIds) {
+  CaptureConfig config;
+  config.device_id = "/nonexistent/recording.oni";
+  EXPECT_TRUE(
+      onlyErrorMentions(config, "playback file '/nonexistent/recording.oni' does not exist"));
+  config.device_id = "#0";
+  EXPECT_TRUE(onlyErrorMentions(config, "device number from 1"));
+}
+
+TEST(CaptureConfig, AcceptsAnExistingPlaybackFile) {
+  const std::string path = ::testing::TempDir() + "capture_config_test.oni";
+  std::ofstream(path) << "not really a recording";
+  CaptureConfig config;
+  config.device_id = path;
+  EXPECT_TRUE(config.validate().empty());
+  std::remove(path.c_str());
+}
+
+TEST(CaptureConfig, ChecksCameraInfoUrls) {
+  CaptureConfig config;
+  config.color_camera_info_url = "/home/me/rgb.yaml";
+  EXPECT_TRUE(onlyErrorMentions(config, "not a camera_info_manager URL"));
+  config.color_camera_info_url = "file:///nonexistent/rgb.yaml";
+  EXPECT_TRUE(onlyErrorMentions(config, "calibration file '/nonexistent/rgb.yaml' does not exist"));
+  config.color_camera_info_url = "package://marvis_tracking/config/rgb.yaml";
+  config.depth_camera_info_url = "file://${ROS_HOME}/camera_info/${NAME}.yaml";
+  EXPECT_TRUE(config.validate().empty());
+}
+
+TEST(CaptureConfig, ChecksFrameIdsAndTiming) {
+  CaptureConfig config;
+  config.color_frame_id = "/camera_rgb_optical_frame";
+  EXPECT_TRUE(onlyErrorMentions(config, "starts with '/'"));
+  config = CaptureConfig{};
+  config.retry_period_s = 0.0;
+  EXPECT_TRUE(onlyErrorMentions(config, "retry_period"));
+  config = CaptureConfig{};
+  config.sync_tolerance_s = 0.034;  // a whole frame period at 30 fps
+  EXPECT_TRUE(onlyErrorMentions(config, "below one frame period"));
+}
+
+TEST(CaptureConfig, ReportsEveryProblemAtOnce) {
+  CaptureConfig config;
+  config.color.fps = 7;
+  config.depth.fps = 8;
+  config.depth_frame_id.clear();
+  EXPECT_EQ(config.validate().size(), 3u);
+}

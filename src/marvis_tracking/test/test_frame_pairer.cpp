@@ -1,0 +1,103 @@
+#include <gtest/gtest.h>
+
+#include "marvis_tracking/frame_pairer.hpp"
+
+using marvis_tracking::FramePairer;
+using marvis_tracking::TimedFrame;
+
+namespace {
+
+// A 1x1 frame whose pixel carries `tag`, to tell frames apart after pairing.
+TimedFrame frame(std::uint64_t time_us, int tag) {
+  return TimedFrame{time_us, cv::Mat(1, 1, CV_32SC1, cv::Scalar(tag))};
+}
+
+int tagOf(const TimedFrame& f) { return f.image.at<int>(0, 0); }
+
+constexpr std::uint64_t kTolerance = 5000;  // 5 ms
+
+}  // namespace
+
+TEST(FramePairer, PairsFramesWithinTheTolerance) {
+  FramePairer pairer(kTolerance);
+  EXPECT_FALSE(pairer.addDepth(frame(100000, 1)));
+  auto pair = pairer.addColor(frame(103000, 2));
+  ASSERT_TRUE(pair);
+  EXPECT_EQ(tagOf(pair->depth), 1);
+  EXPECT_EQ(tagOf(pair->color), 2);
+  EXPECT_EQ(pairer.droppedCount(), 0u);
+}
+
+TEST(FramePairer, ColourFirstWorksToo) {
+  FramePairer pairer(kTolerance);
+  EXPECT_FALSE(pairer.addColor(frame(100000, 2)));
+  auto pair = pairer.addDepth(frame(99000, 1));
+  ASSERT_TRUE(pair);
+  EXPECT_EQ(tagOf(pair->depth), 1);
+  EXPECT_EQ(tagOf(pair->color), 2);
+}
+
+TEST(FramePairer, DropsFramesWithoutPartner) {
+  FramePairer pairer(kTolerance);
+  EXPECT_FALSE(pairer.addDepth(frame(100000, 1)));
+  // 33 ms later: too far from depth 1, which can never pair now.
+  EXPECT_FALSE(pairer.addColor(frame(133000, 2)));
+  EXPECT_EQ(pairer.droppedCount(), 1u);
+  auto pair = pairer.addDepth(frame(133500, 3));
+  ASSERT_TRUE(pair);
+  EXPECT_EQ(tagOf(pair->depth), 3);
+  EXPECT_EQ(tagOf(pair->color), 2);
+}
+
+TEST(FramePairer, ChoosesTheClosestPartner) {
+  FramePairer pairer(20000);
+  EXPECT_FALSE(pairer.addColor(frame(100000, 10)));
+  EXPECT_FALSE(pairer.addColor(frame(110000, 11)));
+  auto pair = pairer.addDepth(frame(109000, 1));
+  ASSERT_TRUE(pair);
+  EXPECT_EQ(tagOf(pair->color), 11);
+  EXPECT_EQ(pairer.droppedCount(), 1u);  // colour 10 came before the pair
+}
+
+TEST(FramePairer, ExactlyAtTheToleranceStillPairs) {
+  FramePairer pairer(kTolerance);
+  EXPECT_FALSE(pairer.addDepth(frame(100000, 1)));
+  EXPECT_TRUE(pairer.addColor(frame(105000, 2)));
+  EXPECT_FALSE(pairer.addDepth(frame(200000, 3)));
+  EXPECT_FALSE(pairer.addColor(frame(205001, 4)));
+}
+
+TEST(FramePairer, BoundsTheFramesWaitingForASilentStream) {
+  FramePairer pairer(kTolerance, 3);
+  for (int i = 0; i < 10; ++i) EXPECT_FALSE(pairer.addDepth(frame(100000 + 33000 * i, i)));
+  EXPECT_EQ(pairer.droppedCount(), 7u);
+  auto pair = pairer.addColor(frame(100000 + 33000 * 9, 99));
+  ASSERT_TRUE(pair);
+  EXPECT_EQ(tagOf(pair->depth), 9);
+}
+
+TEST(FramePairer, ARestartedClockForgetsStaleFrames) {
+  FramePairer pairer(kTolerance);
+  EXPECT_FALSE(pairer.addColor(frame(9000000, 1)));
+  EXPECT_FALSE(pairer.addColor(frame(1000, 2)));  // a looping recording started over
+  EXPECT_EQ(pairer.droppedCount(), 1u);
+  auto pair = pairer.addDepth(frame(0, 3));
+  ASSERT_TRUE(pair);
+  EXPECT_EQ(tagOf(pair->color), 2);
+}
+
+TEST(FramePairer, PairsAStreamOfSlightlyOffsetFrames) {
+  FramePairer pairer(kTolerance);
+  int pairs = 0;
+  for (int i = 0; i < 30; ++i) {
+    const std::uint64_t t = 1000000 + 33333 * i;
+    if (pairer.addDepth(frame(t, i))) ++pairs;
+    auto pair = pairer.addColor(frame(t + 1200, 100 + i));
+    if (pair) {
+      ++pairs;
+      EXPECT_EQ(tagOf(pair->depth) + 100, tagOf(pair->color));
+    }
+  }
+  EXPECT_EQ(pairs, 30);
+  EXPECT_EQ(pairer.droppedCount(), 0u);
+}
