@@ -48,7 +48,7 @@ test: build recordings-test
 demo: build
 	@$(GEN) --out $(DEMO_BAG) --head headsq --script live --duration 8 --seed 1
 	@mkdir -p build/demo
-	@$(ROS) roslaunch --wait --skip-log-check $(ROOT)/launch/demo.launch bag:=$(ROOT)/$(DEMO_BAG) out:=$(ROOT)/build/demo 2>&1 | tools/quiet_build.sh --launch
+	@$(ROS) roslaunch --skip-log-check $(ROOT)/launch/demo.launch bag:=$(ROOT)/$(DEMO_BAG) out:=$(ROOT)/build/demo 2>&1 | tools/quiet_build.sh --launch
 	@echo "demo outputs in $(ROOT)/build/demo:"; ls -1 build/demo | sed 's/^/  /'
 
 bench: bench-recordings

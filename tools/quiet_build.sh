@@ -11,7 +11,10 @@ while IFS= read -r line; do
   case "$mode" in
     --build) [[ $line =~ (error|Error|warning:|Invoking|\[100%\]\ Built\ target\ (generate_recording|marvis_)) ]] && printf '%s\n' "$line" ;;
     --tests) [[ $line =~ (\[\ *(FAILED|PASSED)\ *\]|Failure|error:|Error|FAILURE|\[ROSTEST\]|SUMMARY|\*\ RESULT) ]] && printf '%s\n' "$line" ;;
-    *) printf '%s\n' "$line" ;;
+    # The replay ending shuts the launch down on purpose: say so instead of the red banner.
+    *) [[ $line =~ (REQUIRED\ process|process\ has\ finished\ cleanly|log\ file:|Initiating\ shutdown|^.\[0m$|^=+) ]] && continue
+       [[ $line =~ killing\ on\ exit ]] && continue
+       printf '%s\n' "$line" ;;
   esac
 done
 exit 0

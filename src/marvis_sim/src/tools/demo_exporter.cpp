@@ -70,7 +70,7 @@ class DemoExporter {
     }
     drawHeadAxes(rgb, rgb_msg->header);
     cv::Mat depth_vis;
-    depth.convertTo(depth_vis, CV_8U, 255.0 / 1500.0);  // 0 .. 1.5 m
+    depth.convertTo(depth_vis, CV_8U, 255.0 / 2500.0);  // 0 .. 2.5 m
     cv::applyColorMap(depth_vis, depth_vis, cv::COLORMAP_TURBO);
     depth_vis.setTo(cv::Scalar::all(0), depth == 0);
     cv::Mat probe_small;
