@@ -6,31 +6,6 @@
 
 using namespace marvis_sim;
 
-namespace {
-// Standard deviation of the noisy depth of a fronto-parallel plane near z, over many pixels;
-// the plane steps through one disparity quantum over the frames, as a real surface spans
-// many quantisation phases.
-double measuredSigma(double z, const KinectNoiseParams& p, int frames = 8) {
-  const cv::Mat facing(240, 320, CV_32FC1, cv::Scalar(1.0f));
-  KinectNoiseModel model(p, 42);
-  double sum = 0, sum2 = 0;
-  long n = 0;
-  for (int f = 0; f < frames; ++f) {
-    const double zf = z + disparityStep(z, p) * ((f + 0.5) / frames - 0.5);
-    const cv::Mat clean(240, 320, CV_32FC1, cv::Scalar(float(zf)));
-    const cv::Mat mm = model.apply(clean, facing);
-    for (int y = 2; y < mm.rows - 2; ++y)
-      for (int x = 2; x < mm.cols - 2; ++x) {
-        const double e = mm.at<uint16_t>(y, x) / 1000.0 - zf;
-        sum += e;
-        sum2 += e * e;
-        ++n;
-      }
-  }
-  const double mean = sum / n;
-  return std::sqrt(sum2 / n - mean * mean);
-}
-}  // namespace
 
 TEST(KinectNoise, ModelIsNguyen2012) {
   EXPECT_NEAR(modelAxialSigma(0.4), 0.0012, 1e-12);
@@ -41,7 +16,7 @@ TEST(KinectNoise, ModelIsNguyen2012) {
 TEST(KinectNoise, MeasuredAxialSigmaMatchesTheModel) {
   KinectNoiseParams p;
   for (double z : {0.6, 0.7, 1.0, 1.3, 2.5}) {
-    const double sigma = measuredSigma(z, p);
+    const double sigma = measureWallNoise(z, p, 8, 320, 240, 42);
     EXPECT_NEAR(sigma / modelAxialSigma(z), 1.0, 0.04) << "z = " << z << " sigma = " << sigma;
   }
 }

@@ -56,4 +56,10 @@ class KinectNoiseModel {
   std::mt19937_64 rng_;
 };
 
+// Measured standard deviation (metres) of the model's output on a fronto-parallel wall at
+// range z, over `frames` frames of width x height pixels; the wall steps through one
+// disparity quantum over the frames, as a real surface spans every quantisation phase.
+double measureWallNoise(double z, const KinectNoiseParams& params, int frames = 8, int width = 640,
+                        int height = 480, std::uint64_t seed = 2012);
+
 }  // namespace marvis_sim

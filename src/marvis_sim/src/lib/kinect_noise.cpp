@@ -119,4 +119,28 @@ cv::Mat KinectNoiseModel::apply(const cv::Mat& clean, const cv::Mat& cos_inciden
   return out;
 }
 
+double measureWallNoise(double z, const KinectNoiseParams& params, int frames, int width, int height,
+                        std::uint64_t seed) {
+  const cv::Mat facing(height, width, CV_32FC1, cv::Scalar(1.0f));
+  KinectNoiseModel model(params, seed);
+  double sum = 0, sum2 = 0;
+  long n = 0;
+  for (int f = 0; f < frames; ++f) {
+    const double zf = z + disparityStep(z, params) * ((f + 0.5) / frames - 0.5);
+    const cv::Mat mm = model.apply(cv::Mat(height, width, CV_32FC1, cv::Scalar(float(zf))), facing);
+    for (int y = 1; y < mm.rows - 1; ++y)  // the border has fewer neighbours
+      for (int x = 1; x < mm.cols - 1; ++x) {
+        const uint16_t d = mm.at<uint16_t>(y, x);
+        if (!d) continue;
+        const double e = d / 1000.0 - zf;
+        sum += e;
+        sum2 += e * e;
+        ++n;
+      }
+  }
+  if (n == 0) return 0.0;
+  const double mean = sum / n;
+  return std::sqrt(std::max(0.0, sum2 / n - mean * mean));
+}
+
 }  // namespace marvis_sim

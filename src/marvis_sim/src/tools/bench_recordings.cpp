@@ -95,32 +95,6 @@ FaceFigures faceRate(const std::string& path) {
   return fig;
 }
 
-// Noise of a fronto-parallel wall at z, full frames; the wall steps through one disparity
-// quantum over the frames (a real surface spans all quantisation phases).
-double planeNoiseMm(double z, int frames) {
-  KinectNoiseParams p;
-  const cv::Mat facing(480, 640, CV_32FC1, cv::Scalar(1.0f));
-  KinectNoiseModel model(p, 2012);
-  double sum = 0, sum2 = 0;
-  long n = 0;
-  for (int f = 0; f < frames; ++f) {
-    const double zf = z + disparityStep(z, p) * ((f + 0.5) / frames - 0.5);
-    const cv::Mat clean(480, 640, CV_32FC1, cv::Scalar(float(zf)));
-    const cv::Mat mm = model.apply(clean, facing);
-    for (int y = 1; y < mm.rows - 1; ++y)
-      for (int x = 1; x < mm.cols - 1; ++x) {
-        const uint16_t d = mm.at<uint16_t>(y, x);
-        if (!d) continue;
-        const double e = d - zf * 1000.0;
-        sum += e;
-        sum2 += e * e;
-        ++n;
-      }
-  }
-  const double mean = sum / n;
-  return std::sqrt(sum2 / n - mean * mean);
-}
-
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -138,7 +112,7 @@ int main(int argc, char** argv) {
   try {
     std::vector<FaceFigures> faces;
     for (const std::string& b : bags) faces.push_back(faceRate(b));
-    const double sigma = planeNoiseMm(0.7, 20), model = modelAxialSigma(0.7) * 1000.0;
+    const double sigma = measureWallNoise(0.7, KinectNoiseParams{}, 20) * 1000.0, model = modelAxialSigma(0.7) * 1000.0;
     double worst = 1.0;
     for (const FaceFigures& f : faces) worst = std::min(worst, f.rate());
 
@@ -151,7 +125,7 @@ int main(int argc, char** argv) {
     std::printf("%-40s %10.3f %10.3f  (ratio %.3f)\n", "sigma (mm)", sigma, model, sigma / model);
     for (double z : {0.5, 1.0, 1.3, 2.0})
       std::printf("%-40s %10.3f %10.3f\n", ("sigma (mm) at " + std::to_string(z).substr(0, 3) + " m").c_str(),
-                  planeNoiseMm(z, 8), modelAxialSigma(z) * 1000.0);
+                  measureWallNoise(z, KinectNoiseParams{}) * 1000.0, modelAxialSigma(z) * 1000.0);
 
     std::ofstream json(out);
     if (!json) throw std::runtime_error("cannot write " + out);
