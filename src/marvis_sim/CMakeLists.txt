@@ -31,7 +31,7 @@ target_link_libraries(marvis_sim ${catkin_LIBRARIES} ${OpenCV_LIBS} OpenMP::Open
 
 # --- tools (thin ROS adapters) -----------------------------------------------------------
 add_executable(generate_recording src/tools/generate_recording.cpp)
-target_link_libraries(generate_recording marvis_sim ${catkin_LIBRARIES})
+target_link_libraries(generate_recording marvis_sim ${catkin_LIBRARIES} ${CMAKE_DL_LIBS})
 
 if(CATKIN_ENABLE_TESTING)
   catkin_add_gtest(test_kinect_noise test/test_kinect_noise.cpp)

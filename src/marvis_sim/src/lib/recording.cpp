@@ -1,11 +1,13 @@
 #include "marvis_sim/recording.hpp"
 
 #include "marvis_render/volume_io.hpp"
+#include "marvis_tracking/camera_tf_layout.hpp"
 #include "marvis_tracking/face_detector.hpp"
 
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include <algorithm>
 #include <stdexcept>
 
 namespace marvis_sim {
@@ -32,16 +34,35 @@ Eigen::Matrix3d bodyFromOptical() {
   return R;
 }
 
+namespace {
+
+// Pose of `child` in camera_link, chained through depth_capture's static camera frames, so
+// that recordings and the live camera share one layout.
+Eigen::Isometry3d fromCameraLink(const std::string& child) {
+  const auto layout = marvis_tracking::cameraTfLayout("camera");
+  std::string frame = child;
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  while (frame != "camera_link") {
+    auto it = std::find_if(layout.begin(), layout.end(), [&](const auto& t) { return t.child == frame; });
+    if (it == layout.end()) throw std::logic_error("camera tf layout has no frame " + frame);
+    Eigen::Isometry3d step = Eigen::Isometry3d::Identity();
+    step.translation() = Eigen::Vector3d(it->translation[0], it->translation[1], it->translation[2]);
+    step.linear() = Eigen::Quaterniond(it->rotation_xyzw[3], it->rotation_xyzw[0], it->rotation_xyzw[1],
+                                       it->rotation_xyzw[2]).toRotationMatrix();
+    T = step * T;
+    frame = it->parent;
+  }
+  return T;
+}
+
+}  // namespace
+
 Rig defaultRig() {
   Rig rig;
   rig.world_from_camera_link = Eigen::Isometry3d::Identity();
   rig.world_from_camera_link.translation() = Eigen::Vector3d(0, 0, 1.2);
-  // As rgbd_launch places them for a Kinect: depth 2 cm, colour 4.5 cm to the right.
-  rig.camera_link_from_rgb_optical = Eigen::Isometry3d::Identity();
-  rig.camera_link_from_rgb_optical.linear() = bodyFromOptical();
-  rig.camera_link_from_rgb_optical.translation() = Eigen::Vector3d(0, -0.045, 0);
-  rig.camera_link_from_depth_optical = rig.camera_link_from_rgb_optical;
-  rig.camera_link_from_depth_optical.translation() = Eigen::Vector3d(0, -0.02, 0);
+  rig.camera_link_from_rgb_optical = fromCameraLink("camera_rgb_optical_frame");
+  rig.camera_link_from_depth_optical = fromCameraLink("camera_depth_optical_frame");
   // The probe webcam stands to the left, turned 35 deg towards the mirror ball and 10 deg down.
   rig.world_from_probe_optical = Eigen::Isometry3d::Identity();
   rig.world_from_probe_optical.translation() = Eigen::Vector3d(0.2, 0.5, 1.1);

@@ -2,6 +2,7 @@
 // truth and writes it as a rosbag (lz4) with the topics, encodings, camera_info and frames
 // of depth_capture. Thin ROS adapter: all rendering lives in the marvis_sim library.
 #include "marvis_sim/recording.hpp"
+#include "marvis_tracking/camera_tf_layout.hpp"
 
 #include <cv_bridge/cv_bridge.h>
 #include <geometry_msgs/PoseStamped.h>
@@ -13,6 +14,8 @@
 
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+
+#include <dlfcn.h>
 
 #include <chrono>
 #include <cstdio>
@@ -127,9 +130,10 @@ std::string fileStamp(const std::string& path) {
   return path.substr(path.find_last_of('/') + 1) + ":" + std::to_string(st.st_size);
 }
 
-std::string executableHash() {
-  std::ifstream in("/proc/self/exe", std::ios::binary);
-  std::uint64_t h = 1469598103934665603ULL;  // FNV-1a over the binary (which holds all the code)
+// FNV-1a of a file's bytes.
+std::string fileHash(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::uint64_t h = 1469598103934665603ULL;
   char buf[1 << 16];
   while (in.read(buf, sizeof(buf)) || in.gcount() > 0) {
     for (std::streamsize i = 0; i < in.gcount(); ++i) h = (h ^ std::uint8_t(buf[i])) * 1099511628211ULL;
@@ -140,10 +144,19 @@ std::string executableHash() {
   return hex;
 }
 
+// The code that makes a recording: this binary (the simulator, rendering and lighting
+// libraries are linked in statically) and the shared marvis_tracking library it loads.
+std::string codeHash() {
+  Dl_info info{};
+  const std::string tracking =
+      dladdr(reinterpret_cast<void*>(&marvis_tracking::cameraTfLayout), &info) && info.dli_fname ? info.dli_fname : "";
+  return fileHash("/proc/self/exe") + " " + (tracking.empty() ? "-" : fileHash(tracking));
+}
+
 std::string cacheKey(const Options& o) {
   const RecordingConfig& c = o.config;
   std::ostringstream k;
-  k << "generator " << executableHash() << "\nvolume " << fileStamp(c.volume_path) << " iso " << c.iso_value
+  k << "generator " << codeHash() << "\nvolume " << fileStamp(c.volume_path) << " iso " << c.iso_value
     << " anterior " << c.anatomy.anterior << " superior " << c.anatomy.superior
     << " extension " << c.anatomy.inferior_extension_mm
     << "\nprobe " << fileStamp(c.environment_path) << "\nface " << fileStamp(c.face_photo_path)
@@ -222,23 +235,22 @@ void writeStatic(rosbag::Bag& bag, const RecordingGenerator& gen, const ros::Tim
     T.linear() = optical;
     return T;
   };
-  auto shift = [](const Eigen::Vector3d& t) {
-    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-    T.translation() = t;
-    return T;
-  };
   Eigen::Isometry3d world_from_probe_link = rig.world_from_probe_optical;
   world_from_probe_link.linear() = rig.world_from_probe_optical.linear() * optical.transpose();
   tf2_msgs::TFMessage tf;
   tf.transforms = {
       toTransform(rig.world_from_camera_link, "world", "camera_link", t0),
-      toTransform(shift(rig.camera_link_from_rgb_optical.translation()), "camera_link", "camera_rgb_frame", t0),
-      toTransform(opticalOnly(), "camera_rgb_frame", "camera_rgb_optical_frame", t0),
-      toTransform(shift(rig.camera_link_from_depth_optical.translation()), "camera_link", "camera_depth_frame", t0),
-      toTransform(opticalOnly(), "camera_depth_frame", "camera_depth_optical_frame", t0),
       toTransform(world_from_probe_link, "world", "probe_camera_link", t0),
       toTransform(opticalOnly(), "probe_camera_link", "probe_camera_optical_frame", t0),
       toTransform(gen.head().headFromVolume().inverse(), "patient_head_gt", "medical_volume_gt", t0)};
+  // The camera's own frames exactly as depth_capture publishes them.
+  for (const marvis_tracking::StaticTransform& s : marvis_tracking::cameraTfLayout("camera")) {
+    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+    T.translation() = Eigen::Vector3d(s.translation[0], s.translation[1], s.translation[2]);
+    T.linear() = Eigen::Quaterniond(s.rotation_xyzw[3], s.rotation_xyzw[0], s.rotation_xyzw[1], s.rotation_xyzw[2])
+                     .toRotationMatrix();
+    tf.transforms.push_back(toTransform(T, s.parent, s.child, t0));
+  }
   bag.write("/tf_static", t0, tf, latchedHeader<tf2_msgs::TFMessage>());
   bag.write("/marvis/ground_truth/background", t0, image(gen.background(), "rgb8", "camera_rgb_optical_frame", t0),
             latchedHeader<sensor_msgs::Image>());
