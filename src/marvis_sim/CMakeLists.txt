@@ -39,6 +39,9 @@ if(CATKIN_ENABLE_TESTING)
   catkin_add_gtest(test_head_surface test/test_head_surface.cpp)
   target_compile_definitions(test_head_surface PRIVATE MARVIS_SHARED_DATA="${MARVIS_SHARED_DATA}")
   target_link_libraries(test_head_surface marvis_sim gtest_main)
+  catkin_add_gtest(test_recording test/test_recording.cpp)
+  target_compile_definitions(test_recording PRIVATE MARVIS_SHARED_DATA="${MARVIS_SHARED_DATA}")
+  target_link_libraries(test_recording marvis_sim gtest_main)
 endif()
 
 
