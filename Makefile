@@ -7,7 +7,7 @@ SHELL := /bin/bash
 .SHELLFLAGS := -eo pipefail -c
 ROOT := $(CURDIR)
 DATA ?= $(abspath $(ROOT)/../shared/data)
-ROS := export PATH=/usr/bin:/bin:$$PATH; source $(ROOT)/catkin_ws/devel/setup.bash;
+ROS := source $(ROOT)/tools/ros_env.sh;
 BIN := $(ROOT)/catkin_ws/devel/lib
 GEN = $(ROS) $(BIN)/marvis_sim/generate_recording --data $(DATA) --if-changed
 

@@ -5,7 +5,9 @@
 # Usage: tools/catkin.sh [catkin_make arguments, e.g. run_tests or --pkg marvis_sim]
 set -euo pipefail
 top=$(cd "$(dirname "$0")/.." && pwd)
-export PATH=/usr/bin:/bin:/usr/sbin:/sbin:$PATH
+set +u
+source "$top/tools/ros_env.sh"
+set -u
 cd "$top/catkin_ws"
 exec flock /tmp/marvis-build.lock catkin_make -j2 \
   -DCMAKE_BUILD_TYPE=Release -DPYTHON_EXECUTABLE=/usr/bin/python3 -DCATKIN_ENABLE_TESTING=ON "$@"
