@@ -69,6 +69,11 @@ class RecordingReplay(unittest.TestCase):
             dt = np.diff(stamps)
             self.assertTrue(np.allclose(dt, 1.0 / 30.0, atol=1e-3), "%s: not 30 Hz: %s" % (topic, dt[:5]))
 
+    def test_colour_and_depth_are_synchronised(self):
+        rgb = [m.header.stamp for m in self.messages["/camera/rgb/image_raw"]]
+        depth = [m.header.stamp for m in self.messages["/camera/depth_registered/image_raw"]]
+        self.assertEqual(rgb, depth)
+
     def test_encodings_and_sizes(self):
         for topic, enc in [("/camera/rgb/image_raw", "rgb8"), ("/camera/depth_registered/image_raw", "16UC1"),
                            ("/probe_camera/image_raw", "rgb8")]:
