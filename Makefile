@@ -20,7 +20,7 @@ HEADS := headsq chris_t1
 SCRIPTS := scan live fast occlusion leave
 FULL_BAGS := $(foreach h,$(HEADS),$(foreach s,$(SCRIPTS),bags/$(h)_$(s).bag))
 
-.PHONY: all deps build test unit-tests demo bench bench-recordings recordings recordings-test clean distclean
+.PHONY: all deps build test demo bench bench-recordings bench-lighting recordings recordings-test clean distclean
 
 all: build
 
@@ -51,7 +51,7 @@ demo: build
 	@$(ROS) roslaunch --skip-log-check $(ROOT)/launch/demo.launch bag:=$(ROOT)/$(DEMO_BAG) out:=$(ROOT)/build/demo 2>&1 | tools/quiet_build.sh --launch
 	@echo "demo outputs in $(ROOT)/build/demo:"; ls -1 build/demo | sed 's/^/  /'
 
-bench: bench-recordings
+bench: bench-recordings bench-lighting
 
 bench-recordings: build
 	@$(GEN) --out bags/headsq_scan.bag --head headsq --script scan --seed 1
@@ -60,8 +60,18 @@ bench-recordings: build
 	@$(ROS) $(BIN)/marvis_sim/bench_recordings --out build/bench/recordings.json bags/headsq_scan.bag bags/chris_t1_scan.bag
 	@../shared/tools/goals . 2>/dev/null || true
 
+bench-lighting: build
+	@mkdir -p build/bench
+	@$(ROS) $(BIN)/marvis_lighting/bench_lighting --data $(DATA) --out build/bench/lighting.json
+	@../shared/tools/goals . 2>/dev/null || true
+
 clean:
 	rm -rf catkin_ws/build catkin_ws/devel build
 
-distclean: clean
+distbench-lighting: build
+	@mkdir -p build/bench
+	@$(ROS) $(BIN)/marvis_lighting/bench_lighting --data $(DATA) --out build/bench/lighting.json
+	@../shared/tools/goals . 2>/dev/null || true
+
+clean: clean
 	rm -rf bags/*.bag bags/*.key bags/*.yaml bags/*.png bags/*.tum bags/test

@@ -22,6 +22,7 @@ add_library(marvis_lighting STATIC
   src/lib/spherical_harmonics.cpp
   src/lib/environment_map.cpp
   src/lib/mirror_ball.cpp
+  src/lib/light_probe.cpp
 )
 set_target_properties(marvis_lighting PROPERTIES POSITION_INDEPENDENT_CODE ON)
 target_include_directories(marvis_lighting PUBLIC include ${EIGEN3_INCLUDE_DIR} ${OpenCV_INCLUDE_DIRS})
@@ -31,9 +32,16 @@ if(CATKIN_ENABLE_TESTING)
   catkin_add_gtest(test_spherical_harmonics test/test_spherical_harmonics.cpp)
   target_compile_definitions(test_spherical_harmonics PRIVATE MARVIS_SHARED_DATA="${MARVIS_SHARED_DATA}")
   target_link_libraries(test_spherical_harmonics marvis_lighting gtest_main)
+  catkin_add_gtest(test_light_probe test/test_light_probe.cpp)
+  target_compile_definitions(test_light_probe PRIVATE MARVIS_SHARED_DATA="${MARVIS_SHARED_DATA}")
+  target_link_libraries(test_light_probe marvis_lighting gtest_main)
 endif()
 
 install(TARGETS marvis_lighting
   ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})
 install(DIRECTORY include/ DESTINATION ${CATKIN_GLOBAL_INCLUDE_DESTINATION})
+
+# --- benchmark (make bench-lighting) ----------------------------------------------------
+add_executable(bench_lighting src/tools/bench_lighting.cpp)
+target_link_libraries(bench_lighting marvis_lighting)

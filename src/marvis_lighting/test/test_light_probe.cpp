@@ -1,0 +1,100 @@
+#include "marvis_lighting/environment_map.hpp"
+#include "marvis_lighting/light_probe.hpp"
+#include "marvis_lighting/mirror_ball.hpp"
+
+#include <Eigen/Geometry>
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+using namespace marvis_lighting;
+
+namespace {
+double totalSolidAngle(ProbeMapping m, int w) {
+  double sum = 0;
+  for (int y = 0; y < w; ++y)
+    for (int x = 0; x < w; ++x) sum += pixelSolidAngle(m, w, x, y);
+  return sum;
+}
+
+// The w x w bounding square of a ball rendered at its centre, linear RGB.
+cv::Mat renderCrop(const EnvironmentMap& env, int w, const Eigen::Matrix3d& R_env_camera) {
+  MirrorBallView view;
+  view.image_size = cv::Size(w, w);
+  view.centre = Eigen::Vector2d((w - 1) / 2.0, (w - 1) / 2.0);  // pixel centres at integers
+  view.radius_px = w / 2.0;
+  view.R_env_camera = R_env_camera;
+  view.supersample = 4;
+  return renderMirrorBall(env, view);
+}
+}  // namespace
+
+TEST(LightProbe, SolidAnglesCoverTheSphere) {
+  for (ProbeMapping m : {ProbeMapping::kMirrorBall, ProbeMapping::kAngularMap})
+    EXPECT_NEAR(totalSolidAngle(m, 128), 4 * M_PI, 2e-3) << int(m);
+  // The seed's sinc formula is the angular map's exact solid angle inside the disc ...
+  EXPECT_NEAR(seedSincSolidAngle(128, 80, 70) / pixelSolidAngle(ProbeMapping::kAngularMap, 128, 80, 70), 1.0, 1e-3);
+  // ... but not a mirror ball's, which is 16 / w^2 for every interior pixel.
+  EXPECT_NEAR(pixelSolidAngle(ProbeMapping::kMirrorBall, 128, 80, 70), 16.0 / (128 * 128), 1e-12);
+  EXPECT_GT(std::abs(seedSincSolidAngle(128, 120, 64) / pixelSolidAngle(ProbeMapping::kMirrorBall, 128, 120, 64) - 1), 0.5);
+}
+
+TEST(LightProbe, MappingsAgreeAtTheCentreAndDifferElsewhere) {
+  Eigen::Vector3d a, b;
+  ASSERT_TRUE(probeDirection(ProbeMapping::kMirrorBall, 0, 0, a));
+  ASSERT_TRUE(probeDirection(ProbeMapping::kAngularMap, 0, 0, b));
+  EXPECT_TRUE(a.isApprox(b));
+  // Half way out: the mirror ball already reflects 60 deg off the view axis, the angular map 90.
+  ASSERT_TRUE(probeDirection(ProbeMapping::kMirrorBall, 0.5, 0, a));
+  ASSERT_TRUE(probeDirection(ProbeMapping::kAngularMap, 0.5, 0, b));
+  EXPECT_NEAR(std::acos(-a.z()) * 180 / M_PI, 60.0, 1e-9);
+  EXPECT_NEAR(std::acos(-b.z()) * 180 / M_PI, 90.0, 1e-9);
+  EXPECT_FALSE(probeDirection(ProbeMapping::kMirrorBall, 0.8, 0.8, a));
+}
+
+TEST(LightProbe, ConstantEnvironmentGivesOnlyTheDcTerm) {
+  EnvironmentMap env;
+  env.radiance = cv::Mat(64, 128, CV_32FC3, cv::Scalar::all(0.5));
+  const ProbeTable table = makeProbeTable(128);
+  const ShCoefficients sh = estimateShLinear(renderCrop(env, 128, Eigen::Matrix3d::Identity()), table);
+  EXPECT_NEAR(sh.rgb[0].x(), 0.5 * std::sqrt(4 * M_PI), 2e-3);
+  for (int i = 1; i < kShCount; ++i) EXPECT_LT(sh.rgb[i].norm(), 2e-3) << i;
+  // 8-bit path: 0.5 linear encodes to 186 and decodes back within a quantum.
+  cv::Mat ldr = toLdr8(renderCrop(env, 128, Eigen::Matrix3d::Identity()), 1.0);
+  const ShCoefficients sh8 = estimateSh(ldr, table, Linearisation::inverseGamma(2.2));
+  EXPECT_NEAR(sh8.rgb[0].y() / sh.rgb[0].y(), 1.0, 0.01);
+  EXPECT_THROW(estimateSh(cv::Mat(64, 64, CV_8UC3), table, Linearisation::inverseGamma()), std::invalid_argument);
+}
+
+TEST(LightProbe, DirectionalLightGivesTheRightDominantDirection) {
+  // A small bright patch around +x +z (world), nothing else.
+  EnvironmentMap env;
+  env.radiance = cv::Mat(128, 256, CV_32FC3, cv::Scalar::all(0.0));
+  const Eigen::Vector3d light = Eigen::Vector3d(1, 0.3, 1).normalized();
+  for (int y = 0; y < 128; ++y)
+    for (int x = 0; x < 256; ++x)
+      if (latLongDirection((x + 0.5) / 256, (y + 0.5) / 128).dot(light) > std::cos(0.1))
+        env.radiance.at<cv::Vec3f>(y, x) = cv::Vec3f(100, 80, 60);
+  const ShCoefficients truth = projectToSh(env);
+  const DominantLight d = dominantLight(truth);
+  EXPECT_GT(d.direction.dot(light), std::cos(2 * M_PI / 180));
+  EXPECT_GT(d.colour.x(), d.colour.z());
+  // Band 0..2 of a (nearly) directional light: Y_i(l) times its power, for every i.
+  const auto y = shBasis(light);
+  for (int i = 1; i < kShCount; ++i) EXPECT_NEAR(truth.rgb[i].x() / truth.rgb[0].x(), y[i] / y[0], 0.02) << i;
+  // Shading: a surface facing the light is brighter than one facing away.
+  const Eigen::Vector3d albedo(0.5, 0.5, 0.5);
+  EXPECT_GT(shade(truth, d, albedo, light, light).x(), shade(truth, d, albedo, -light, light).x());
+}
+
+TEST(LightProbe, EstimateFromARealProbeMatchesTheTruth) {
+  const EnvironmentMap grace = loadEnvironmentMap(std::string(MARVIS_SHARED_DATA) + "/probes/grace.hdr");
+  const Eigen::Matrix3d R_env_camera =
+      Eigen::AngleAxisd(0.6, Eigen::Vector3d::UnitZ()).toRotationMatrix() *
+      (Eigen::Matrix3d() << 0, 0, 1, -1, 0, 0, 0, -1, 0).finished();  // optical -> body, turned
+  // Truth in the probe camera's frame: sh_cam(d) = sh_world(R_env_camera d).
+  const ShCoefficients truth = rotated(projectToSh(grace), R_env_camera);
+  const ShCoefficients est = estimateShLinear(renderCrop(grace, 256, R_env_camera), makeProbeTable(256));
+  EXPECT_GT(averageRelativeAccuracy(est, truth), 0.9);
+  EXPECT_NEAR(est.rgb[0].x() / truth.rgb[0].x(), 1.0, 0.01);
+}
