@@ -23,6 +23,7 @@ add_library(marvis_lighting STATIC
   src/lib/environment_map.cpp
   src/lib/mirror_ball.cpp
   src/lib/light_probe.cpp
+  src/lib/ball_detector.cpp
 )
 set_target_properties(marvis_lighting PROPERTIES POSITION_INDEPENDENT_CODE ON)
 target_include_directories(marvis_lighting PUBLIC include ${EIGEN3_INCLUDE_DIR} ${OpenCV_INCLUDE_DIRS})

@@ -98,3 +98,44 @@ TEST(LightProbe, EstimateFromARealProbeMatchesTheTruth) {
   EXPECT_GT(averageRelativeAccuracy(est, truth), 0.9);
   EXPECT_NEAR(est.rgb[0].x() / truth.rgb[0].x(), 1.0, 0.01);
 }
+
+#include "marvis_lighting/ball_detector.hpp"
+
+TEST(BallDetector, FindsTheBallInADerivedWebcamImage) {
+  const EnvironmentMap pisa = loadEnvironmentMap(std::string(MARVIS_SHARED_DATA) + "/probes/pisa.hdr");
+  MirrorBallView view;
+  view.centre = Eigen::Vector2d(351.3, 228.6);
+  view.radius_px = 141.7;
+  const cv::Mat ldr = toLdr8(renderMirrorBall(pisa, view), 0.18 / pisa.meanLuminance(), 2.2, 0.004, 3);
+  BallDetector detector;
+  const auto ball = detector.detect(ldr);
+  ASSERT_TRUE(ball.has_value());
+  EXPECT_NEAR(ball->x, 351.3, 1.0);
+  EXPECT_NEAR(ball->y, 228.6, 1.0);
+  EXPECT_NEAR(ball->radius, 141.7, 1.5);
+  // Tracked: the second frame searches near the first ball and finds it again.
+  const auto again = detector.detect(ldr);
+  ASSERT_TRUE(again.has_value());
+  EXPECT_NEAR(again->x, ball->x, 0.5);
+  // Nothing to find in a flat image; bad input is refused clearly.
+  BallDetector fresh;
+  EXPECT_FALSE(fresh.detect(cv::Mat(480, 640, CV_8UC3, cv::Scalar::all(40))).has_value());
+  EXPECT_THROW(fresh.detect(cv::Mat(10, 10, CV_16UC1)), std::invalid_argument);
+}
+
+TEST(BallDetector, CropFeedsTheTablesTheRightPixels) {
+  // Crop of a rendered ball at the exact circle equals rendering the crop directly.
+  const EnvironmentMap wells = loadEnvironmentMap(std::string(MARVIS_SHARED_DATA) + "/probes/wells.hdr");
+  MirrorBallView view;
+  view.centre = Eigen::Vector2d(320, 240);
+  view.radius_px = 150;
+  const cv::Mat image = renderMirrorBall(wells, view);
+  const cv::Mat crop = cropBall(image, Circle{320, 240, 150}, 128);
+  const ShCoefficients a = estimateShLinear(crop, makeProbeTable(128));
+  MirrorBallView direct = view;
+  direct.image_size = cv::Size(128, 128);
+  direct.centre = Eigen::Vector2d(63.5, 63.5);
+  direct.radius_px = 64;
+  const ShCoefficients b = estimateShLinear(renderMirrorBall(wells, direct), makeProbeTable(128));
+  EXPECT_GT(averageRelativeAccuracy(a, b), 0.98);
+}
