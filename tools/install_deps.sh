@@ -8,6 +8,13 @@ missing=()
 for pkg in $wanted; do
   dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed" || missing+=("$pkg")
 done
+# ROS's roslaunch always addresses this machine as 'localhost' (roslaunch/core.py); a minimal
+# root or container without /etc/hosts cannot resolve it and every launch fails.
+if ! getent hosts localhost >/dev/null 2>&1; then
+  echo "install_deps: 'localhost' does not resolve; adding '127.0.0.1 localhost' to /etc/hosts (roslaunch needs it)"
+  if [ "$(id -u)" -eq 0 ]; then echo "127.0.0.1 localhost" >> /etc/hosts
+  else echo "127.0.0.1 localhost" | sudo tee -a /etc/hosts >/dev/null; fi
+fi
 if ((${#missing[@]} == 0)); then
   echo "install_deps: all $(echo "$wanted" | wc -l) Debian packages present"
   exit 0

@@ -1,10 +1,16 @@
 # Sourced by the Makefile and tools/catkin.sh: Debian's ROS first on PATH, the workspace's
-# devel space when built, and a resolvable ROS_HOSTNAME: on machines whose own host name
-# does not resolve (minimal roots, some containers) roscore and rostest fail with
-# "Name or service not known", so fall back to localhost there unless the user set one.
+# devel space when built, and addresses ROS can resolve: on machines whose own host name
+# does not resolve (minimal roots, some containers, no /etc/hosts) roscore, roslaunch and
+# rostest fail with "Name or service not known". Unless the user set them, fall back to
+# localhost, or to 127.0.0.1 where even localhost does not resolve.
 export PATH=/usr/bin:/bin:/usr/sbin:/sbin:$PATH
 if [ -z "${ROS_HOSTNAME:-}" ] && [ -z "${ROS_IP:-}" ] && ! getent hosts "$(hostname)" >/dev/null 2>&1; then
-  export ROS_HOSTNAME=localhost
+  if getent hosts localhost >/dev/null 2>&1; then
+    export ROS_HOSTNAME=localhost
+  else
+    export ROS_IP=127.0.0.1
+    export ROS_MASTER_URI=${ROS_MASTER_URI:-http://127.0.0.1:11311}
+  fi
 fi
 _marvis_top=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 if [ -f "$_marvis_top/catkin_ws/devel/setup.bash" ]; then
