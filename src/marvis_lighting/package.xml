@@ -2,11 +2,23 @@
 <package format="2">
   <name>marvis_lighting</name>
   <version>0.1.0</version>
-  <description>MARVIS lighting: environment maps, mirror-ball light probes and spherical-harmonics lighting estimation.</description>
+  <description>MARVIS lighting: environment maps, mirror-ball light probes and spherical-harmonics lighting estimation (light_probe_sh nodelet).</description>
   <maintainer email="dev@marvis.invalid">MARVIS developers</maintainer>
   <license>BSD-3-Clause</license>
   <buildtool_depend>catkin</buildtool_depend>
   <build_depend>eigen</build_depend>
   <depend>libopencv-dev</depend>
+  <depend>roscpp</depend>
+  <depend>nodelet</depend>
+  <depend>sensor_msgs</depend>
+  <depend>image_transport</depend>
+  <depend>cv_bridge</depend>
+  <depend>tf2_ros</depend>
+  <depend>marvis_msgs</depend>
   <test_depend>rosunit</test_depend>
+  <test_depend>rostest</test_depend>
+  <test_depend>rospy</test_depend>
+  <export>
+    <nodelet plugin="${prefix}/nodelet_plugins.xml"/>
+  </export>
 </package>

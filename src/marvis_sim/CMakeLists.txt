@@ -7,7 +7,7 @@ if(NOT CMAKE_BUILD_TYPE)
 endif()
 
 find_package(catkin REQUIRED COMPONENTS marvis_render marvis_lighting marvis_tracking roscpp rosbag
-  rosbag_storage cv_bridge sensor_msgs geometry_msgs tf2_msgs tf2_ros image_transport message_filters)
+  rosbag_storage cv_bridge sensor_msgs geometry_msgs tf2_msgs tf2_ros image_transport message_filters marvis_msgs)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs objdetect videoio)
 find_package(OpenMP REQUIRED)
 
@@ -47,6 +47,7 @@ endif()
 
 add_executable(demo_exporter src/tools/demo_exporter.cpp)
 target_link_libraries(demo_exporter marvis_sim ${catkin_LIBRARIES})
+add_dependencies(demo_exporter ${catkin_EXPORTED_TARGETS})
 
 add_executable(bench_recordings src/tools/bench_recordings.cpp)
 target_link_libraries(bench_recordings marvis_sim ${catkin_LIBRARIES})

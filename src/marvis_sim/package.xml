@@ -19,6 +19,7 @@
   <depend>tf2_ros</depend>
   <depend>image_transport</depend>
   <depend>message_filters</depend>
+  <depend>marvis_msgs</depend>
   <depend>libopencv-dev</depend>
   <test_depend>rostest</test_depend>
   <test_depend>rosunit</test_depend>

@@ -4,6 +4,8 @@
 // only: detection comes from marvis_tracking's library.
 #include "marvis_tracking/face_detector.hpp"
 
+#include <marvis_msgs/SphericalHarmonics.h>
+
 #include <cv_bridge/cv_bridge.h>
 #include <message_filters/subscriber.h>
 #include <message_filters/time_synchronizer.h>
@@ -37,6 +39,7 @@ class DemoExporter {
     pnh.param<std::string>("cascade", fp.cascade_path, fp.cascade_path);
     detector_ = std::make_unique<marvis_tracking::FaceDetector>(fp);
     info_sub_ = nh.subscribe("camera/rgb/camera_info", 1, &DemoExporter::onInfo, this);
+    sh_sub_ = nh.subscribe("marvis/lighting/sh", 1, &DemoExporter::onLighting, this);
     sync_.registerCallback(&DemoExporter::onFrame, this);
     ROS_INFO("demo_exporter: writing to %s", out_.c_str());
   }
@@ -49,6 +52,16 @@ class DemoExporter {
 
  private:
   void onInfo(const sensor_msgs::CameraInfoConstPtr& info) { K_ = info; }
+  void onLighting(const marvis_msgs::SphericalHarmonicsConstPtr& sh) { sh_ = sh; }
+
+  // The lighting estimate as text: dominant direction (camera frame) and colour.
+  void drawLighting(cv::Mat& bgr) {
+    if (!sh_) return;
+    char text[128];
+    std::snprintf(text, sizeof(text), "light (SH) dir %+.2f %+.2f %+.2f%s", sh_->dominant_direction.x,
+                  sh_->dominant_direction.y, sh_->dominant_direction.z, sh_->stale ? " (stale)" : "");
+    cv::putText(bgr, text, cv::Point(8, bgr.rows - 12), cv::FONT_HERSHEY_SIMPLEX, 0.5, cv::Scalar(255, 255, 255), 1);
+  }
 
   void onFrame(const sensor_msgs::ImageConstPtr& rgb_msg, const sensor_msgs::ImageConstPtr& depth_msg,
                const sensor_msgs::ImageConstPtr& probe_msg) {
@@ -69,6 +82,7 @@ class DemoExporter {
                   cv::Scalar(0, 255, 0), 1);
     }
     drawHeadAxes(rgb, rgb_msg->header);
+    drawLighting(rgb);
     cv::Mat depth_vis;
     depth.convertTo(depth_vis, CV_8U, 255.0 / 2500.0);  // 0 .. 2.5 m
     cv::applyColorMap(depth_vis, depth_vis, cv::COLORMAP_TURBO);
@@ -133,7 +147,8 @@ class DemoExporter {
   tf2_ros::TransformListener tf_listener_;
   message_filters::Subscriber<sensor_msgs::Image> rgb_, depth_, probe_;
   message_filters::TimeSynchronizer<sensor_msgs::Image, sensor_msgs::Image, sensor_msgs::Image> sync_;
-  ros::Subscriber info_sub_;
+  ros::Subscriber info_sub_, sh_sub_;
+  marvis_msgs::SphericalHarmonicsConstPtr sh_;
   sensor_msgs::CameraInfoConstPtr K_;
   std::unique_ptr<marvis_tracking::FaceDetector> detector_;
   cv::VideoWriter video_;

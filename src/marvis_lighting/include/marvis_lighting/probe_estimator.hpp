@@ -1,0 +1,54 @@
+// One light-probe image in, SH lighting out: ball detection (or a fixed circle), crop,
+// checks for unusable images, estimation, optional temporal smoothing and the dominant
+// light. ROS-free, so that the nodelet only adapts topics and tf to it.
+#pragma once
+
+#include "marvis_lighting/ball_detector.hpp"
+#include "marvis_lighting/light_probe.hpp"
+
+#include <optional>
+#include <string>
+
+namespace marvis_lighting {
+
+struct ProbeEstimatorParams {
+  int w = 128;                       // crop size
+  ProbeMapping mapping = ProbeMapping::kMirrorBall;
+  double gamma = 2.2;                // inverse gamma, unless a response curve is given
+  std::string response_curve;        // file of 256 values, 8-bit -> linear
+  std::optional<Circle> fixed_ball;  // skip detection when the ball does not move
+  double smoothing = 0.0;            // 0 = none; else weight of the previous estimate (0..1)
+  double max_saturated = 0.9;        // refuse a probe with more than this share at 255
+  double min_mean = 2.0 / 255.0;     // refuse a probe darker than this (linear mean)
+};
+
+struct ProbeEstimate {
+  ShCoefficients sh;                 // in the probe camera's optical frame
+  DominantLight light;
+  Circle ball;
+};
+
+class ProbeEstimator {
+ public:
+  explicit ProbeEstimator(const ProbeEstimatorParams& params);
+
+  // Estimate from an 8-bit RGB image; on failure, nothing, and `why` says what is wrong.
+  std::optional<ProbeEstimate> update(const cv::Mat& rgb, std::string& why);
+  // Forget the smoothing history and the tracked ball.
+  void reset();
+
+  const ProbeEstimatorParams& params() const { return params_; }
+
+ private:
+  ProbeEstimatorParams params_;
+  ProbeTable table_;
+  Linearisation linearisation_;
+  BallDetector detector_;
+  std::optional<ShCoefficients> smoothed_;
+};
+
+// A sphere rendered with the estimate (diffuse + specular) for debug images, size x size RGB8,
+// seen from the probe camera.
+cv::Mat renderShadedSphere(const ProbeEstimate& estimate, int size, double exposure);
+
+}  // namespace marvis_lighting

@@ -1,0 +1,158 @@
+// LightProbeSh: light-probe webcam image in, marvis/lighting/sh out (9 x RGB SH coefficients
+// and the dominant light, expressed in `target_frame`), plus a debug image. All estimation
+// lives in the ROS-free library (ProbeEstimator); this adapts topics, parameters and tf.
+#include "marvis_lighting/probe_estimator.hpp"
+
+#include <cv_bridge/cv_bridge.h>
+#include <image_transport/image_transport.h>
+#include <marvis_msgs/SphericalHarmonics.h>
+#include <nodelet/nodelet.h>
+#include <pluginlib/class_list_macros.hpp>
+#include <ros/ros.h>
+#include <sensor_msgs/image_encodings.h>
+#include <tf2_ros/transform_listener.h>
+
+#include <Eigen/Geometry>
+
+#include <memory>
+#include <mutex>
+#include <opencv2/imgproc.hpp>
+
+namespace marvis_lighting {
+
+class LightProbeShNodelet : public nodelet::Nodelet {
+ private:
+  void onInit() override {
+    ros::NodeHandle& nh = getNodeHandle();
+    ros::NodeHandle& pnh = getPrivateNodeHandle();
+    ProbeEstimatorParams p;
+    pnh.param("w", p.w, p.w);
+    pnh.param("gamma", p.gamma, p.gamma);
+    pnh.param("response_curve", p.response_curve, p.response_curve);
+    pnh.param("smoothing", p.smoothing, p.smoothing);
+    std::string mapping = "mirror_ball";
+    pnh.param("mapping", mapping, mapping);
+    double bx = 0, by = 0, br = 0;
+    pnh.param("ball_x", bx, bx);
+    pnh.param("ball_y", by, by);
+    pnh.param("ball_radius", br, br);
+    if (br > 0) p.fixed_ball = Circle{bx, by, br};
+    pnh.param("target_frame", target_frame_, std::string("camera_rgb_optical_frame"));
+    pnh.param("debug_exposure", debug_exposure_, 1.0);
+    try {
+      if (mapping == "angular_map") p.mapping = ProbeMapping::kAngularMap;
+      else if (mapping != "mirror_ball") throw std::invalid_argument("mapping must be mirror_ball or angular_map");
+      estimator_ = std::make_unique<ProbeEstimator>(p);
+    } catch (const std::exception& e) {
+      NODELET_FATAL("light_probe_sh: bad parameters: %s; not estimating", e.what());
+      return;
+    }
+    tf_listener_ = std::make_unique<tf2_ros::TransformListener>(tf_buffer_);
+    sh_pub_ = nh.advertise<marvis_msgs::SphericalHarmonics>("marvis/lighting/sh", 5);
+    it_ = std::make_unique<image_transport::ImageTransport>(pnh);
+    debug_pub_ = it_->advertise("debug_image", 1);
+    image_transport::ImageTransport it(nh);
+    image_sub_ = it.subscribe("probe_camera/image_raw", 2, &LightProbeShNodelet::onImage, this);
+    NODELET_INFO("light_probe_sh: w = %d, %s, gamma %.2f, %s ball, smoothing %.2f, SH in '%s'", p.w,
+                 mapping.c_str(), p.gamma, p.fixed_ball ? "fixed" : "detected", p.smoothing,
+                 target_frame_.empty() ? "the probe camera's frame" : target_frame_.c_str());
+  }
+
+  void onImage(const sensor_msgs::ImageConstPtr& msg) {
+    namespace enc = sensor_msgs::image_encodings;
+    cv::Mat rgb;
+    if (msg->encoding == enc::RGB8 || msg->encoding == enc::BGR8 || msg->encoding == enc::RGBA8 ||
+        msg->encoding == enc::BGRA8) {
+      try {
+        rgb = cv_bridge::toCvShare(msg, enc::RGB8)->image;
+      } catch (const cv_bridge::Exception& e) {
+        return fail(msg, std::string("cannot read the image: ") + e.what());
+      }
+    } else {
+      return fail(msg, "unsupported encoding '" + msg->encoding + "' (expected rgb8, bgr8, rgba8 or bgra8)");
+    }
+    std::string why;
+    const auto estimate = estimator_->update(rgb, why);
+    if (!estimate) return fail(msg, why);
+    ProbeEstimate e = *estimate;
+    std::string frame = msg->header.frame_id;
+    if (!target_frame_.empty() && target_frame_ != frame) {
+      try {
+        const auto t = tf_buffer_.lookupTransform(frame, target_frame_, msg->header.stamp, ros::Duration(0.05));
+        const auto& q = t.transform.rotation;
+        const Eigen::Matrix3d R_probe_target = Eigen::Quaterniond(q.w, q.x, q.y, q.z).toRotationMatrix();
+        e.sh = rotated(e.sh, R_probe_target);
+        e.light = dominantLight(e.sh);
+        frame = target_frame_;
+      } catch (const tf2::TransformException& ex) {
+        return fail(msg, "no transform " + msg->header.frame_id + " -> " + target_frame_ + ": " + ex.what());
+      }
+    }
+    last_ = toMessage(e, msg->header.stamp, frame);
+    sh_pub_.publish(last_);
+    if (debug_pub_.getNumSubscribers() > 0) publishDebug(rgb, *estimate, msg->header);
+  }
+
+  // A bad image: say why (a new reason at once, the same one at most every 2 s), keep the
+  // last good estimate and mark it stale.
+  void fail(const sensor_msgs::ImageConstPtr& msg, const std::string& why) {
+    const ros::WallTime now = ros::WallTime::now();
+    if (why != last_warning_ || (now - last_warning_time_).toSec() >= 2.0) {
+      NODELET_WARN("light_probe_sh: %s; keeping the last good estimate", why.c_str());
+      last_warning_ = why;
+      last_warning_time_ = now;
+    }
+    if (!last_) return;
+    marvis_msgs::SphericalHarmonics stale = *last_;
+    stale.header.stamp = msg->header.stamp;
+    stale.stale = true;
+    sh_pub_.publish(stale);
+  }
+
+  static marvis_msgs::SphericalHarmonicsPtr toMessage(const ProbeEstimate& e, const ros::Time& stamp,
+                                                      const std::string& frame) {
+    auto m = boost::make_shared<marvis_msgs::SphericalHarmonics>();
+    m->header.stamp = stamp;
+    m->header.frame_id = frame;
+    for (int i = 0; i < kShCount; ++i) {
+      m->red[i] = float(e.sh.rgb[i].x());
+      m->green[i] = float(e.sh.rgb[i].y());
+      m->blue[i] = float(e.sh.rgb[i].z());
+    }
+    m->dominant_direction.x = e.light.direction.x();
+    m->dominant_direction.y = e.light.direction.y();
+    m->dominant_direction.z = e.light.direction.z();
+    m->dominant_color.r = float(e.light.colour.x());
+    m->dominant_color.g = float(e.light.colour.y());
+    m->dominant_color.b = float(e.light.colour.z());
+    m->dominant_color.a = 1.0f;
+    m->stale = false;
+    return m;
+  }
+
+  // The input with the ball outlined and, beside it, a sphere lit by the estimate.
+  void publishDebug(const cv::Mat& rgb, const ProbeEstimate& e, const std_msgs::Header& header) {
+    cv::Mat out = rgb.clone();
+    cv::circle(out, cv::Point2d(e.ball.x, e.ball.y), int(e.ball.radius), cv::Scalar(0, 255, 0), 2);
+    const int size = std::min(160, std::min(out.rows, out.cols) / 2);
+    renderShadedSphere(e, size, debug_exposure_).copyTo(out(cv::Rect(0, 0, size, size)));
+    debug_pub_.publish(cv_bridge::CvImage(header, sensor_msgs::image_encodings::RGB8, out).toImageMsg());
+  }
+
+  std::unique_ptr<ProbeEstimator> estimator_;
+  tf2_ros::Buffer tf_buffer_;
+  std::unique_ptr<tf2_ros::TransformListener> tf_listener_;
+  std::unique_ptr<image_transport::ImageTransport> it_;
+  image_transport::Subscriber image_sub_;
+  image_transport::Publisher debug_pub_;
+  ros::Publisher sh_pub_;
+  marvis_msgs::SphericalHarmonicsPtr last_;
+  std::string target_frame_;
+  double debug_exposure_ = 1.0;
+  std::string last_warning_;
+  ros::WallTime last_warning_time_;
+};
+
+}  // namespace marvis_lighting
+
+PLUGINLIB_EXPORT_CLASS(marvis_lighting::LightProbeShNodelet, nodelet::Nodelet)

@@ -1,0 +1,130 @@
+#!/usr/bin/env python3
+"""rostest of the light_probe_sh nodelet: bad input (mode bad_input) or a replayed recording (mode replay)."""
+import math
+import os
+import sys
+import threading
+import time
+import unittest
+
+import cv2
+import numpy as np
+import rospy
+import rostest
+import tf2_ros
+import yaml
+from marvis_msgs.msg import SphericalHarmonics
+from rosgraph_msgs.msg import Log
+from sensor_msgs.msg import Image
+
+
+def image_msg(array, encoding):
+    m = Image()
+    m.header.stamp = rospy.Time.now()
+    m.header.frame_id = "probe_camera_optical_frame"
+    m.height, m.width = array.shape[:2]
+    m.encoding = encoding
+    m.step = array.strides[0]
+    m.data = array.tobytes()
+    return m
+
+
+def ball_image(brightness):
+    """A shaded disc on black, brighter at the top, like a ball lit from above."""
+    img = np.zeros((480, 640, 3), np.uint8)
+    yy, xx = np.mgrid[0:480, 0:640]
+    r = np.hypot(xx - 320, yy - 240)
+    shade = np.clip(brightness * (1.2 - (yy - 120) / 240.0), 0, 255)
+    for c in range(3):
+        img[..., c] = np.where(r < 120, shade, 0).astype(np.uint8)
+    return img
+
+
+class Collector:
+    def __init__(self):
+        self.sh, self.logs, self.lock = [], [], threading.Lock()
+        rospy.Subscriber("/marvis/lighting/sh", SphericalHarmonics, self.on_sh, queue_size=500)
+        rospy.Subscriber("/rosout", Log, self.on_log, queue_size=500)
+
+    def on_sh(self, m):
+        with self.lock:
+            self.sh.append(m)
+
+    def on_log(self, m):
+        with self.lock:
+            self.logs.append(m.msg)
+
+    def wait(self, pred, timeout=5.0):
+        start = time.time()
+        while time.time() - start < timeout and not pred():
+            time.sleep(0.05)
+        return pred()
+
+
+class BadInput(unittest.TestCase):
+    def test_bad_input_keeps_the_last_good_estimate(self):
+        c = Collector()
+        pub = rospy.Publisher("/probe_camera/image_raw", Image, queue_size=5)
+        self.assertTrue(c.wait(lambda: pub.get_num_connections() > 0, 20), "nodelet did not subscribe")
+        # Wrong encoding before anything good: a clear warning and nothing published.
+        pub.publish(image_msg(np.zeros((480, 640), np.uint16), "mono16"))
+        self.assertTrue(c.wait(lambda: any("unsupported encoding" in l for l in c.logs)), c.logs)
+        self.assertEqual(c.sh, [])
+        # A good ball: a fresh estimate, lit from above (image up is -y in the optical frame).
+        pub.publish(image_msg(ball_image(180), "rgb8"))
+        self.assertTrue(c.wait(lambda: len(c.sh) == 1), "no estimate for a good probe")
+        good = c.sh[0]
+        self.assertFalse(good.stale)
+        self.assertGreater(good.green[0], 0)
+        self.assertTrue(all(math.isfinite(v) for v in list(good.red) + list(good.green) + list(good.blue)))
+        self.assertLess(good.dominant_direction.y, -0.3)
+        # Black, then saturated: the same coefficients, marked stale, and a warning for each.
+        pub.publish(image_msg(np.zeros((480, 640, 3), np.uint8), "rgb8"))
+        self.assertTrue(c.wait(lambda: len(c.sh) == 2))
+        pub.publish(image_msg(ball_image(255 * 4), "rgb8"))
+        self.assertTrue(c.wait(lambda: len(c.sh) == 3))
+        for m in c.sh[1:]:
+            self.assertTrue(m.stale)
+            self.assertEqual(list(m.green), list(good.green))
+        self.assertTrue(c.wait(lambda: any("no mirror ball" in l or "too dark" in l for l in c.logs)), c.logs)
+        self.assertTrue(c.wait(lambda: any("saturated" in l for l in c.logs)), c.logs)
+
+
+class Replay(unittest.TestCase):
+    def test_keeps_up_and_finds_the_light(self):
+        bag = rospy.get_param("~bag")
+        meta = yaml.safe_load(open(os.path.splitext(bag)[0] + ".yaml"))
+        buf = tf2_ros.Buffer()
+        tf2_ros.TransformListener(buf)
+        c = Collector()
+        start, last, idle = time.time(), -1, 0
+        while idle < 30 and time.time() - start < 70:
+            time.sleep(0.1)
+            n = len(c.sh)
+            idle = idle + 1 if n == last and n > 0 else 0
+            last = n
+        frames = int(meta["frames"])
+        self.assertGreaterEqual(len(c.sh), 0.95 * frames, "%d estimates for %d probe frames" % (len(c.sh), frames))
+        self.assertFalse(any(m.stale for m in c.sh))
+        self.assertEqual(c.sh[0].header.frame_id, "camera_rgb_optical_frame")
+        # The environment's dominant direction (band 1 of its exact grey SH) in the camera's frame.
+        sh = np.array(meta["sh_world_rgb"])
+        grey = sh @ np.array([0.2126, 0.7152, 0.0722])
+        d_world = np.array([grey[3], grey[1], grey[2]])
+        t = buf.lookup_transform("camera_rgb_optical_frame", "world", rospy.Time(0), rospy.Duration(2.0)).transform.rotation
+        x, y, z, w = t.x, t.y, t.z, t.w
+        R = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                      [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                      [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+        truth = R @ d_world / np.linalg.norm(d_world)
+        m = c.sh[-1].dominant_direction
+        est = np.array([m.x, m.y, m.z])
+        angle = math.degrees(math.acos(np.clip(np.dot(truth, est / np.linalg.norm(est)), -1, 1)))
+        self.assertLess(angle, 30.0, "dominant light %.1f deg off (truth %s, estimate %s)" % (angle, truth, est))
+
+
+if __name__ == "__main__":
+    rospy.init_node("check_light_probe_sh")
+    mode = rospy.get_param("~mode")
+    case = BadInput if mode == "bad_input" else Replay
+    rostest.rosrun("marvis_lighting", "light_probe_sh_" + mode, case, sys.argv)
