@@ -15,7 +15,7 @@ GEN = $(ROS) $(BIN)/marvis_sim/generate_recording --data $(DATA) --if-changed
 # benchmarks. Each is made once and remade only when its inputs (generator binary,
 # volume, probe, photo, script, seed) change: see generate_recording --if-changed.
 TEST_BAGS := bags/test/headsq_scan_3s.bag bags/test/chris_t1_scan_2s.bag
-DEMO_BAG := bags/headsq_live.bag
+DEMO_BAG := bags/demo/headsq_live_8s.bag
 HEADS := headsq chris_t1
 SCRIPTS := scan live fast occlusion leave
 FULL_BAGS := $(foreach h,$(HEADS),$(foreach s,$(SCRIPTS),bags/$(h)_$(s).bag))
@@ -46,6 +46,7 @@ test: build recordings-test
 	@tools/test_summary.sh
 
 demo: build
+	@mkdir -p bags/demo
 	@$(GEN) --out $(DEMO_BAG) --head headsq --script live --duration 8 --seed 1
 	@mkdir -p build/demo
 	@$(ROS) roslaunch --skip-log-check $(ROOT)/launch/demo.launch bag:=$(ROOT)/$(DEMO_BAG) out:=$(ROOT)/build/demo 2>&1 | tools/quiet_build.sh --launch
@@ -74,4 +75,4 @@ distbench-lighting: build
 	@../shared/tools/goals . 2>/dev/null || true
 
 clean: clean
-	rm -rf bags/*.bag bags/*.key bags/*.yaml bags/*.png bags/*.tum bags/test
+	rm -rf bags/*.bag bags/*.key bags/*.yaml bags/*.png bags/*.tum bags/test bags/demo
