@@ -52,6 +52,21 @@ TEST(LightProbe, MappingsAgreeAtTheCentreAndDifferElsewhere) {
   EXPECT_FALSE(probeDirection(ProbeMapping::kMirrorBall, 0.8, 0.8, a));
 }
 
+TEST(LightProbe, MappingsRoundTrip) {
+  for (ProbeMapping m : {ProbeMapping::kMirrorBall, ProbeMapping::kAngularMap})
+    for (double a : {-0.9, -0.3, 0.0, 0.45, 0.7})
+      for (double b : {-0.6, 0.1, 0.5}) {
+        if (a * a + b * b > 0.98) continue;
+        Eigen::Vector3d d;
+        ASSERT_TRUE(probeDirection(m, a, b, d));
+        EXPECT_NEAR(d.norm(), 1.0, 1e-12);
+        double a2, b2;
+        probeCoordinates(m, d, a2, b2);
+        EXPECT_NEAR(a2, a, 1e-9) << int(m);
+        EXPECT_NEAR(b2, b, 1e-9) << int(m);
+      }
+}
+
 TEST(LightProbe, ConstantEnvironmentGivesOnlyTheDcTerm) {
   EnvironmentMap env;
   env.radiance = cv::Mat(64, 128, CV_32FC3, cv::Scalar::all(0.5));
@@ -87,16 +102,26 @@ TEST(LightProbe, DirectionalLightGivesTheRightDominantDirection) {
   EXPECT_GT(shade(truth, d, albedo, light, light).x(), shade(truth, d, albedo, -light, light).x());
 }
 
-TEST(LightProbe, EstimateFromARealProbeMatchesTheTruth) {
-  const EnvironmentMap grace = loadEnvironmentMap(std::string(MARVIS_SHARED_DATA) + "/probes/grace.hdr");
+TEST(LightProbe, EstimatesFromRealProbesMatchTheTruthAtW128) {
   const Eigen::Matrix3d R_env_camera =
       Eigen::AngleAxisd(0.6, Eigen::Vector3d::UnitZ()).toRotationMatrix() *
       (Eigen::Matrix3d() << 0, 0, 1, -1, 0, 0, 0, -1, 0).finished();  // optical -> body, turned
-  // Truth in the probe camera's frame: sh_cam(d) = sh_world(R_env_camera d).
-  const ShCoefficients truth = rotated(projectToSh(grace), R_env_camera);
-  const ShCoefficients est = estimateShLinear(renderCrop(grace, 256, R_env_camera), makeProbeTable(256));
-  EXPECT_GT(averageRelativeAccuracy(est, truth), 0.9);
-  EXPECT_NEAR(est.rgb[0].x() / truth.rgb[0].x(), 1.0, 0.01);
+  const ProbeTable table = makeProbeTable(128);
+  for (const std::string name : {"grace", "uffizi", "pisa"}) {
+    const EnvironmentMap env = loadEnvironmentMap(std::string(MARVIS_SHARED_DATA) + "/probes/" + name + ".hdr");
+    // Truth in the probe camera's frame: sh_cam(d) = sh_world(R_env_camera d).
+    const ShCoefficients truth = rotated(projectToSh(env), R_env_camera);
+    const ShCoefficients est = estimateShLinear(renderCrop(env, 128, R_env_camera), table);
+    EXPECT_GE(averageRelativeAccuracy(est, truth), 0.99) << name;
+    EXPECT_NEAR(est.rgb[0].x() / truth.rgb[0].x(), 1.0, 0.005) << name;
+    // The same through 8 bits without clipping (exposure so that the brightest pixel is 1).
+    const cv::Mat linear = renderCrop(env, 128, R_env_camera);
+    double peak;
+    cv::minMaxLoc(linear.reshape(1), nullptr, &peak);
+    ShCoefficients est8 = estimateSh(toLdr8(linear, 1.0 / peak), table, Linearisation::inverseGamma(2.2));
+    for (auto& c : est8.rgb) c *= peak;
+    EXPECT_NEAR(est8.rgb[0].x() / truth.rgb[0].x(), 1.0, 0.05) << name;
+  }
 }
 
 #include "marvis_lighting/ball_detector.hpp"

@@ -29,6 +29,9 @@ enum class ProbeMapping { kMirrorBall, kAngularMap };
 // crop coordinates (a, b) in [-1, 1]^2, for a unit-disc probe image; false outside the disc.
 bool probeDirection(ProbeMapping mapping, double a, double b, Eigen::Vector3d& dir);
 
+// The inverse: normalised crop coordinates (a, b) at which a unit direction is seen.
+void probeCoordinates(ProbeMapping mapping, const Eigen::Vector3d& dir, double& a, double& b);
+
 // Exact solid angle of crop pixel (x, y) of a w x w crop (integrated over the pixel's part
 // inside the disc), and the seed's approximation (2 pi / w)^2 sinc(rho) at its centre.
 double pixelSolidAngle(ProbeMapping mapping, int w, int x, int y);

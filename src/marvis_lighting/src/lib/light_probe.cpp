@@ -36,6 +36,16 @@ bool probeDirection(ProbeMapping mapping, double a, double b, Eigen::Vector3d& d
   return true;
 }
 
+void probeCoordinates(ProbeMapping mapping, const Eigen::Vector3d& dir, double& a, double& b) {
+  const Eigen::Vector3d d = dir.normalized();
+  // Angle from the direction back towards the camera (-z), and the azimuth around it.
+  const double angle = std::acos(std::clamp(-d.z(), -1.0, 1.0));
+  const double planar = std::hypot(d.x(), d.y());
+  const double rho = mapping == ProbeMapping::kMirrorBall ? std::sin(angle / 2) : angle / M_PI;
+  a = planar > 0 ? rho * d.x() / planar : 0.0;
+  b = planar > 0 ? rho * d.y() / planar : 0.0;
+}
+
 double pixelSolidAngle(ProbeMapping mapping, int w, int x, int y) {
   // d_omega = 4 dA (mirror ball) or pi^2 sinc(rho) dA (angular map), integrated over the
   // part of the pixel inside the disc by sub-sampling.

@@ -4,6 +4,7 @@
 // of the 8-bit webcam image (exposure to 18 % mean, clipping, gamma 2.2), the irradiance
 // error over the sphere of normals, and the time per 8-bit image.
 // Usage: bench_lighting [--data DIR] [--out build/bench/lighting.json]
+#include "marvis_lighting/ball_detector.hpp"
 #include "marvis_lighting/environment_map.hpp"
 #include "marvis_lighting/light_probe.hpp"
 #include "marvis_lighting/mirror_ball.hpp"
@@ -106,10 +107,31 @@ int main(int argc, char** argv) {
       }
     }
     std::nth_element(ms128.begin(), ms128.begin() + ms128.size() / 2, ms128.end());
+
+    // Detection and crop, reported apart: a 640x480 webcam frame with the ball at r = 150 px,
+    // tracked from frame to frame as the node does.
+    const EnvironmentMap wells = loadEnvironmentMap(data + "/probes/wells.hdr");
+    MirrorBallView view;
+    view.R_env_camera = R;
+    const cv::Mat frame = toLdr8(renderMirrorBall(wells, view), 0.18 / wells.meanLuminance(), 2.2, 0.004, 1);
+    BallDetector detector;
+    std::vector<double> detect_ms;
+    int found = 0;
+    for (int k = 0; k < 60; ++k) {
+      const auto t0 = std::chrono::steady_clock::now();
+      const auto ball = detector.detect(frame);
+      if (ball) cropBall(frame, *ball, 128), ++found;
+      detect_ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    }
+    std::nth_element(detect_ms.begin(), detect_ms.begin() + detect_ms.size() / 2, detect_ms.end());
+    const double detect_median = detect_ms[detect_ms.size() / 2];
+    std::printf("\nball detection + crop (640x480, tracked): %.2f ms median, found in %d of 60 frames\n",
+                detect_median, found);
     std::ofstream json(out);
     if (!json) throw std::runtime_error("cannot write " + out);
     json << "{\n  \"summary\": {\n    \"ara_w128_min\": " << ara128 << ",\n    \"ara_w128_ldr_min\": " << ara128_ldr
-         << ",\n    \"ms_w128_median\": " << ms128[ms128.size() / 2] << "\n  },\n  \"rows\": [";
+         << ",\n    \"ms_w128_median\": " << ms128[ms128.size() / 2]
+         << ",\n    \"detect_crop_ms_median\": " << detect_median << "\n  },\n  \"rows\": [";
     for (std::size_t i = 0; i < rows.size(); ++i)
       json << (i ? ",\n" : "\n") << "    {\"probe\": \"" << rows[i].probe << "\", \"w\": " << rows[i].w
            << ", \"ara_linear\": " << rows[i].ara_linear << ", \"ara_ldr\": " << rows[i].ara_ldr
