@@ -29,6 +29,10 @@ deps:
 
 build: deps
 	@tools/catkin.sh | tools/quiet_build.sh
+	@# A first configure of a fresh clone caches an environment without the devel space's
+	@# Python path (it did not exist yet), so rostests could not import our messages.
+	@if grep -q "export PYTHONPATH=''" catkin_ws/build/catkin_generated/setup_cached.sh 2>/dev/null; then \
+	  tools/catkin.sh --force-cmake | tools/quiet_build.sh; fi
 
 recordings-test: build
 	@mkdir -p bags/test
@@ -69,10 +73,5 @@ bench-lighting: build
 clean:
 	rm -rf catkin_ws/build catkin_ws/devel build
 
-distbench-lighting: build
-	@mkdir -p build/bench
-	@$(ROS) $(BIN)/marvis_lighting/bench_lighting --data $(DATA) --out build/bench/lighting.json
-	@../shared/tools/goals . 2>/dev/null || true
-
-clean: clean
+distclean: clean
 	rm -rf bags/*.bag bags/*.key bags/*.yaml bags/*.png bags/*.tum bags/test bags/demo
