@@ -16,11 +16,9 @@
 
   <!-- Lighting: SH coefficients of the room from the light probe, in the colour camera's frame. -->
   <node pkg="nodelet" type="nodelet" name="marvis_manager" args="manager" output="screen"/>
-  <node pkg="nodelet" type="nodelet" name="light_probe_sh" args="load marvis_lighting/LightProbeSh marvis_manager"
-        output="screen">
-    <param name="target_frame" value="camera_rgb_optical_frame"/>
-    <param name="smoothing" value="0.5"/>
-  </node>
+  <include file="$(dirname)/lighting.launch">
+    <arg name="manager" value="marvis_manager"/>
+  </include>
 
   <node pkg="marvis_sim" type="demo_exporter" name="demo_exporter" output="screen">
     <param name="out" value="$(arg out)"/>

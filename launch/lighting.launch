@@ -1,0 +1,31 @@
+<!-- Lighting from a light probe: runs light_probe_sh on probe_camera/image_raw (any webcam
+     driver publishing there, or a replayed recording) and publishes marvis/lighting/sh.
+     roslaunch launch/lighting.launch [w:=128] [smoothing:=0.5] [ball_radius:=150 ball_x:=320 ball_y:=240]
+     With no transform from the webcam's frame to target_frame on tf, publish one, e.g.
+     rosrun tf2_ros static_transform_publisher X Y Z YAW PITCH ROLL camera_link probe_camera_optical_frame -->
+<launch>
+  <arg name="w" default="128" doc="crop size of the ball"/>
+  <arg name="gamma" default="2.2"/>
+  <arg name="response_curve" default="" doc="file of 256 linear values for 8-bit 0..255 (instead of gamma)"/>
+  <arg name="smoothing" default="0.5" doc="0 = none; weight of the previous estimate"/>
+  <arg name="ball_x" default="0"/>
+  <arg name="ball_y" default="0"/>
+  <arg name="ball_radius" default="0" doc="> 0: fixed ball, no detection"/>
+  <arg name="mapping" default="mirror_ball" doc="mirror_ball or angular_map"/>
+  <arg name="target_frame" default="camera_rgb_optical_frame" doc="frame of the published SH; empty = the probe's"/>
+  <arg name="manager" default="" doc="load into this nodelet manager; empty = standalone"/>
+
+  <arg name="mode" value="standalone marvis_lighting/LightProbeSh" if="$(eval manager == '')"/>
+  <arg name="mode" value="load marvis_lighting/LightProbeSh $(arg manager)" unless="$(eval manager == '')"/>
+  <node pkg="nodelet" type="nodelet" name="light_probe_sh" args="$(arg mode)" output="screen">
+    <param name="w" value="$(arg w)"/>
+    <param name="gamma" value="$(arg gamma)"/>
+    <param name="response_curve" value="$(arg response_curve)"/>
+    <param name="smoothing" value="$(arg smoothing)"/>
+    <param name="ball_x" value="$(arg ball_x)"/>
+    <param name="ball_y" value="$(arg ball_y)"/>
+    <param name="ball_radius" value="$(arg ball_radius)"/>
+    <param name="mapping" value="$(arg mapping)"/>
+    <param name="target_frame" value="$(arg target_frame)"/>
+  </node>
+</launch>
