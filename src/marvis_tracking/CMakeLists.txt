@@ -9,6 +9,7 @@ endif()
 find_package(catkin REQUIRED COMPONENTS roscpp nodelet sensor_msgs geometry_msgs image_transport
   camera_info_manager cv_bridge tf2 tf2_ros marvis_msgs)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs objdetect)
+find_package(OpenMP REQUIRED)
 find_package(Eigen3 REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(OPENNI2 REQUIRED libopenni2)
@@ -26,8 +27,11 @@ catkin_package(
   DEPENDS OpenCV)
 
 # --- ROS-free algorithm library ---------------------------------------------------------
-add_library(marvis_tracking
+# Static, so that a tool links only the parts it uses (the recording generator's cache key
+# hashes its binary: unrelated tracking code must not invalidate the recordings).
+add_library(marvis_tracking STATIC
   src/lib/face_detector.cpp
+  src/lib/depth_preprocessing.cpp
   src/lib/capture_config.cpp
   src/lib/device_id.cpp
   src/lib/camera_intrinsics.cpp
@@ -39,7 +43,8 @@ add_library(marvis_tracking
 target_include_directories(marvis_tracking PUBLIC include ${OpenCV_INCLUDE_DIRS} ${EIGEN3_INCLUDE_DIR})
 # OpenNI2 stays private: openni2_device.hpp hides it, so users need not see its headers.
 target_include_directories(marvis_tracking PRIVATE ${OPENNI2_INCLUDE_DIRS})
-target_link_libraries(marvis_tracking ${OpenCV_LIBS} ${OPENNI2_LINK_LIBRARIES})
+set_target_properties(marvis_tracking PROPERTIES POSITION_INDEPENDENT_CODE ON)
+target_link_libraries(marvis_tracking ${OpenCV_LIBS} ${OPENNI2_LINK_LIBRARIES} OpenMP::OpenMP_CXX)
 
 # --- nodelets: adapt ROS topics, parameters and tf to the library -----------------------
 add_library(marvis_tracking_nodelets
@@ -51,6 +56,8 @@ add_dependencies(marvis_tracking_nodelets ${catkin_EXPORTED_TARGETS})
 
 # --- unit tests (GoogleTest, no ROS) ----------------------------------------------------
 if(CATKIN_ENABLE_TESTING)
+  catkin_add_gtest(test_depth_preprocessing test/test_depth_preprocessing.cpp)
+  target_link_libraries(test_depth_preprocessing marvis_tracking gtest_main)
   catkin_add_gtest(test_face_detector test/test_face_detector.cpp)
   target_compile_definitions(test_face_detector PRIVATE MARVIS_SHARED_DATA="${MARVIS_SHARED_DATA}")
   target_link_libraries(test_face_detector marvis_tracking gtest_main)

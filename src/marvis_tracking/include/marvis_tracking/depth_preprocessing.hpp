@@ -1,0 +1,48 @@
+// Depth pre-processing of every frame (SPEC section 2): millimetres to metres, the
+// bilateral filter of Eq. 3.2-3.3, the background Z cut, vertex maps, normal maps from the
+// eigenvector of the smallest eigenvalue of each vertex's local covariance, and image
+// pyramids for coarse-to-fine ICP. Depth maps are CV_32FC1 metres, 0 = no measurement;
+// vertex and normal maps are CV_32FC3 with NaN where undefined. Loops are plain per-pixel
+// kernels over raw rows so that a CUDA back end can reuse them.
+#pragma once
+
+#include <opencv2/core.hpp>
+
+#include <vector>
+
+namespace marvis_tracking {
+
+struct Intrinsics {
+  float fx = 525.f, fy = 525.f, cx = 320.f, cy = 240.f;
+  int width = 640, height = 480;
+  // Intrinsics of pyramid level `level` (each level halves the resolution).
+  Intrinsics level(int level) const;
+};
+
+struct BilateralParams {
+  int radius = 3;          // window (2 radius + 1)^2: 7x7 as in the seed (m = n = 3)
+  float sigma_d = 4.5f;    // spatial sigma, pixels
+  float sigma_c = 0.03f;   // range sigma, metres (30 mm)
+};
+
+// CV_16UC1 millimetres -> CV_32FC1 metres; 0 stays 0. Throws std::invalid_argument otherwise.
+cv::Mat depthToMetres(const cv::Mat& depth_mm);
+
+// Edge-preserving smoothing; invalid pixels neither contribute nor get a value.
+cv::Mat bilateralFilterDepth(const cv::Mat& depth_m, const BilateralParams& params = {});
+
+// Sets depth beyond z_max (metres) to 0: the background cut (default 1.3 m in the seed).
+void cutBeyond(cv::Mat& depth_m, float z_max);
+
+// V(u, v) = D(u, v) K^-1 [u v 1]^T.
+cv::Mat vertexMap(const cv::Mat& depth_m, const Intrinsics& K);
+
+// Unit normals facing the camera, from the covariance of the valid vertices within
+// `radius` pixels and `max_distance` metres of each vertex (at least 5 of them).
+cv::Mat normalMap(const cv::Mat& vertices, int radius = 2, float max_distance = 0.02f);
+
+// Level 0 is the input; each next level halves the size, averaging the 2x2 block's pixels
+// that lie within 3 sigma_c of the block's first valid pixel (no blur across edges).
+std::vector<cv::Mat> depthPyramid(const cv::Mat& depth_m, int levels, float sigma_c = 0.03f);
+
+}  // namespace marvis_tracking

@@ -1,0 +1,160 @@
+#include "marvis_tracking/depth_preprocessing.hpp"
+
+#include <Eigen/Eigenvalues>
+
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+
+namespace marvis_tracking {
+namespace {
+
+constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
+
+void requireDepth(const cv::Mat& depth, const char* what) {
+  if (depth.type() != CV_32FC1) throw std::invalid_argument(std::string(what) + ": expected CV_32FC1 depth in metres");
+}
+
+}  // namespace
+
+Intrinsics Intrinsics::level(int l) const {
+  Intrinsics k = *this;
+  for (int i = 0; i < l; ++i) {
+    // Pixel centres: x_next = (x + 0.5) / 2 - 0.5.
+    k.fx /= 2;
+    k.fy /= 2;
+    k.cx = (k.cx + 0.5f) / 2 - 0.5f;
+    k.cy = (k.cy + 0.5f) / 2 - 0.5f;
+    k.width /= 2;
+    k.height /= 2;
+  }
+  return k;
+}
+
+cv::Mat depthToMetres(const cv::Mat& mm) {
+  if (mm.type() != CV_16UC1) throw std::invalid_argument("depthToMetres: expected 16UC1 millimetres");
+  cv::Mat m;
+  mm.convertTo(m, CV_32FC1, 0.001);
+  return m;
+}
+
+cv::Mat bilateralFilterDepth(const cv::Mat& depth, const BilateralParams& p) {
+  requireDepth(depth, "bilateralFilterDepth");
+  cv::Mat out(depth.size(), CV_32FC1, cv::Scalar(0));
+  const int r = p.radius;
+  // Spatial weights once per call: exp(-(du^2 + dv^2) / (2 sigma_d^2)).
+  std::vector<float> spatial((2 * r + 1) * (2 * r + 1));
+  for (int dv = -r; dv <= r; ++dv)
+    for (int du = -r; du <= r; ++du)
+      spatial[(dv + r) * (2 * r + 1) + du + r] = std::exp(-(du * du + dv * dv) / (2 * p.sigma_d * p.sigma_d));
+  const float inv_range = 1.0f / (2 * p.sigma_c * p.sigma_c);
+#pragma omp parallel for schedule(static)
+  for (int v = 0; v < depth.rows; ++v) {
+    float* dst = out.ptr<float>(v);
+    for (int u = 0; u < depth.cols; ++u) {
+      const float z = depth.at<float>(v, u);
+      if (!(z > 0)) continue;
+      float sum = 0, weight = 0;
+      for (int dv = -r; dv <= r; ++dv) {
+        const int y = v + dv;
+        if (y < 0 || y >= depth.rows) continue;
+        const float* row = depth.ptr<float>(y);
+        for (int du = -r; du <= r; ++du) {
+          const int x = u + du;
+          if (x < 0 || x >= depth.cols) continue;
+          const float zn = row[x];
+          if (!(zn > 0)) continue;
+          const float w = spatial[(dv + r) * (2 * r + 1) + du + r] * std::exp(-(zn - z) * (zn - z) * inv_range);
+          sum += w * zn;
+          weight += w;
+        }
+      }
+      dst[u] = sum / weight;
+    }
+  }
+  return out;
+}
+
+void cutBeyond(cv::Mat& depth, float z_max) {
+  requireDepth(depth, "cutBeyond");
+  for (int v = 0; v < depth.rows; ++v) {
+    float* row = depth.ptr<float>(v);
+    for (int u = 0; u < depth.cols; ++u)
+      if (!(row[u] <= z_max)) row[u] = 0;  // also clears NaN
+  }
+}
+
+cv::Mat vertexMap(const cv::Mat& depth, const Intrinsics& K) {
+  requireDepth(depth, "vertexMap");
+  cv::Mat out(depth.size(), CV_32FC3);
+  for (int v = 0; v < depth.rows; ++v) {
+    const float* d = depth.ptr<float>(v);
+    cv::Vec3f* dst = out.ptr<cv::Vec3f>(v);
+    for (int u = 0; u < depth.cols; ++u) {
+      const float z = d[u];
+      dst[u] = z > 0 ? cv::Vec3f((u - K.cx) * z / K.fx, (v - K.cy) * z / K.fy, z) : cv::Vec3f(kNaN, kNaN, kNaN);
+    }
+  }
+  return out;
+}
+
+cv::Mat normalMap(const cv::Mat& vertices, int radius, float max_distance) {
+  if (vertices.type() != CV_32FC3) throw std::invalid_argument("normalMap: expected CV_32FC3 vertices");
+  cv::Mat out(vertices.size(), CV_32FC3, cv::Scalar::all(kNaN));
+  const float max_d2 = max_distance * max_distance;
+#pragma omp parallel for schedule(static)
+  for (int v = 0; v < vertices.rows; ++v)
+    for (int u = 0; u < vertices.cols; ++u) {
+      const cv::Vec3f& c = vertices.at<cv::Vec3f>(v, u);
+      if (std::isnan(c[2])) continue;
+      // Mean and covariance of the neighbours, about the centre vertex for accuracy.
+      Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+      Eigen::Matrix3d outer = Eigen::Matrix3d::Zero();
+      int n = 0;
+      for (int y = std::max(0, v - radius); y <= std::min(vertices.rows - 1, v + radius); ++y)
+        for (int x = std::max(0, u - radius); x <= std::min(vertices.cols - 1, u + radius); ++x) {
+          const cv::Vec3f& q = vertices.at<cv::Vec3f>(y, x);
+          if (std::isnan(q[2])) continue;
+          const Eigen::Vector3d d(q[0] - c[0], q[1] - c[1], q[2] - c[2]);
+          if (d.squaredNorm() > max_d2) continue;
+          sum += d;
+          outer += d * d.transpose();
+          ++n;
+        }
+      if (n < 5) continue;
+      const Eigen::Vector3d mean = sum / n;
+      const Eigen::Matrix3d cov = outer / n - mean * mean.transpose();
+      Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
+      Eigen::Vector3d normal = eig.eigenvectors().col(0);  // smallest eigenvalue first
+      if (normal.dot(Eigen::Vector3d(c[0], c[1], c[2])) > 0) normal = -normal;  // face the camera
+      out.at<cv::Vec3f>(v, u) = cv::Vec3f(float(normal.x()), float(normal.y()), float(normal.z()));
+    }
+  return out;
+}
+
+std::vector<cv::Mat> depthPyramid(const cv::Mat& depth, int levels, float sigma_c) {
+  requireDepth(depth, "depthPyramid");
+  std::vector<cv::Mat> pyramid{depth};
+  for (int l = 1; l < levels; ++l) {
+    const cv::Mat& src = pyramid.back();
+    cv::Mat dst(src.rows / 2, src.cols / 2, CV_32FC1, cv::Scalar(0));
+    for (int v = 0; v < dst.rows; ++v)
+      for (int u = 0; u < dst.cols; ++u) {
+        float ref = 0, sum = 0;
+        int n = 0;
+        for (int k = 0; k < 4; ++k) {
+          const float z = src.at<float>(2 * v + k / 2, 2 * u + k % 2);
+          if (!(z > 0)) continue;
+          if (n == 0) ref = z;
+          if (std::abs(z - ref) > 3 * sigma_c) continue;
+          sum += z;
+          ++n;
+        }
+        if (n) dst.at<float>(v, u) = sum / n;
+      }
+    pyramid.push_back(dst);
+  }
+  return pyramid;
+}
+
+}  // namespace marvis_tracking

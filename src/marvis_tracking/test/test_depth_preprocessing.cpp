@@ -1,0 +1,103 @@
+#include "marvis_tracking/depth_preprocessing.hpp"
+
+#include <Eigen/Core>
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+using namespace marvis_tracking;
+
+namespace {
+double stddev(const cv::Mat& m, const cv::Rect& r, double truth) {
+  double s = 0;
+  int n = 0;
+  for (int v = r.y; v < r.br().y; ++v)
+    for (int u = r.x; u < r.br().x; ++u) {
+      const double e = m.at<float>(v, u) - truth;
+      s += e * e;
+      ++n;
+    }
+  return std::sqrt(s / n);
+}
+}  // namespace
+
+TEST(DepthPreprocessing, MillimetresToMetresAndBadEncodings) {
+  cv::Mat mm(2, 2, CV_16UC1, cv::Scalar(700));
+  mm.at<uint16_t>(0, 0) = 0;
+  const cv::Mat m = depthToMetres(mm);
+  EXPECT_FLOAT_EQ(m.at<float>(1, 1), 0.7f);
+  EXPECT_EQ(m.at<float>(0, 0), 0.0f);
+  EXPECT_THROW(depthToMetres(cv::Mat(2, 2, CV_32FC1)), std::invalid_argument);
+  EXPECT_THROW(bilateralFilterDepth(mm), std::invalid_argument);
+}
+
+TEST(DepthPreprocessing, BilateralSmoothsNoiseButKeepsEdgesAndHoles) {
+  cv::Mat depth(60, 80, CV_32FC1);
+  std::mt19937 rng(1);
+  std::normal_distribution<float> noise(0.f, 0.002f);
+  for (int v = 0; v < depth.rows; ++v)
+    for (int u = 0; u < depth.cols; ++u) depth.at<float>(v, u) = (u < 40 ? 0.7f : 0.9f) + noise(rng);
+  depth.at<float>(30, 20) = 0;  // a hole
+  const cv::Mat f = bilateralFilterDepth(depth);
+  const cv::Rect flat(5, 35, 30, 20);  // away from the hole and the step
+  EXPECT_LT(stddev(f, flat, 0.7), 0.4 * stddev(depth, flat, 0.7));
+  // No mixing across a 20 cm step (far beyond sigma_c = 3 cm).
+  EXPECT_NEAR(f.at<float>(30, 39), 0.7f, 0.003f);
+  EXPECT_NEAR(f.at<float>(30, 40), 0.9f, 0.003f);
+  EXPECT_EQ(f.at<float>(30, 20), 0.0f);
+}
+
+TEST(DepthPreprocessing, CutRemovesTheBackground) {
+  cv::Mat depth(1, 3, CV_32FC1);
+  depth.at<float>(0, 0) = 0.8f;
+  depth.at<float>(0, 1) = 2.2f;
+  depth.at<float>(0, 2) = std::nanf("");
+  cutBeyond(depth, 1.3f);
+  EXPECT_EQ(depth.at<float>(0, 0), 0.8f);
+  EXPECT_EQ(depth.at<float>(0, 1), 0.0f);
+  EXPECT_EQ(depth.at<float>(0, 2), 0.0f);
+}
+
+TEST(DepthPreprocessing, VerticesAndNormalsOfATiltedPlane) {
+  // Plane n . p = d with n = (0, sin 30, -cos 30) (facing the camera), through (0, 0, 0.8).
+  const Intrinsics K;
+  const Eigen::Vector3f n(0, std::sin(0.5236f), -std::cos(0.5236f));
+  const float d = n.dot(Eigen::Vector3f(0, 0, 0.8f));
+  cv::Mat depth(K.height, K.width, CV_32FC1);
+  for (int v = 0; v < K.height; ++v)
+    for (int u = 0; u < K.width; ++u) {
+      const Eigen::Vector3f ray((u - K.cx) / K.fx, (v - K.cy) / K.fy, 1);
+      depth.at<float>(v, u) = d / n.dot(ray);
+    }
+  const cv::Mat V = vertexMap(depth, K);
+  const cv::Vec3f p = V.at<cv::Vec3f>(100, 500);
+  EXPECT_NEAR(n.dot(Eigen::Vector3f(p[0], p[1], p[2])), d, 1e-6);
+  EXPECT_NEAR(p[0], (500 - K.cx) * p[2] / K.fx, 1e-6);
+  const cv::Mat N = normalMap(V);
+  for (const cv::Point q : {cv::Point(320, 240), cv::Point(50, 400), cv::Point(600, 20)}) {
+    const cv::Vec3f m = N.at<cv::Vec3f>(q);
+    EXPECT_NEAR(m[0] * n.x() + m[1] * n.y() + m[2] * n.z(), 1.0, 1e-4) << q;
+  }
+  // No normal where there is no vertex, nor where too few neighbours are valid.
+  depth(cv::Rect(0, 0, 3, 3)).setTo(0);
+  const cv::Mat N2 = normalMap(vertexMap(depth, K));
+  EXPECT_TRUE(std::isnan(N2.at<cv::Vec3f>(1, 1)[0]));
+}
+
+TEST(DepthPreprocessing, PyramidHalvesWithoutBlurringEdges) {
+  cv::Mat depth(8, 8, CV_32FC1, cv::Scalar(1.0f));
+  depth(cv::Rect(0, 0, 4, 8)).setTo(0.5f);
+  depth.at<float>(0, 5) = 0;  // a hole in a 2x2 block
+  depth.at<float>(2, 3) = 1.0f;  // an outlier in a block of 0.5
+  const auto pyr = depthPyramid(depth, 3);
+  ASSERT_EQ(pyr.size(), 3u);
+  EXPECT_EQ(pyr[1].size(), cv::Size(4, 4));
+  EXPECT_EQ(pyr[2].size(), cv::Size(2, 2));
+  EXPECT_FLOAT_EQ(pyr[1].at<float>(0, 2), 1.0f);
+  EXPECT_FLOAT_EQ(pyr[1].at<float>(1, 1), 0.5f);  // the outlier is not averaged in
+  const Intrinsics K1 = Intrinsics().level(1);
+  EXPECT_FLOAT_EQ(K1.fx, 262.5f);
+  EXPECT_FLOAT_EQ(K1.cx, 159.75f);
+  EXPECT_EQ(K1.width, 320);
+}
