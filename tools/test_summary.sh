@@ -1,26 +1,41 @@
 #!/bin/bash
 # Reads the catkin test results (GoogleTest and rostest XML), prints the failures and the
 # closing line 'N passed, N failed', and exits non-zero when anything failed or no test ran.
+# Test cases are counted from the XML files themselves: catkin_test_results adds up the
+# 'tests' attributes of nested suites, which counts every GoogleTest case twice.
 set -uo pipefail
 top=$(cd "$(dirname "$0")/.." && pwd)
 results="$top/catkin_ws/build/test_results"
 export PATH=/usr/bin:/bin:$PATH
-out=$(catkin_test_results --verbose "$results" 2>&1)
+catkin_test_results --verbose "$results" > "$top/build/logs/test_results.txt" 2>&1
 rc=$?
-summary=$(printf '%s\n' "$out" | grep -E '^Summary:' | tail -n 1)
-tests=$(sed -nE 's/.*Summary: ([0-9]+) tests.*/\1/p' <<<"$summary")
-errors=$(sed -nE 's/.* ([0-9]+) errors.*/\1/p' <<<"$summary")
-failures=$(sed -nE 's/.* ([0-9]+) failures.*/\1/p' <<<"$summary")
-skipped=$(sed -nE 's/.* ([0-9]+) skipped.*/\1/p' <<<"$summary")
-tests=${tests:-0}; errors=${errors:-0}; failures=${failures:-0}; skipped=${skipped:-0}
-printf '%s\n' "$out" | grep -vE '^Summary:' | grep -E 'FAIL|ERROR|error|failure' | head -n 40
-failed=$((errors + failures))
-# Every test binary or rostest that never wrote a result counts as a failure too.
-missing=$(grep -l -E 'MISSING-RESULT|missing_result|no test results' -r "$results" 2>/dev/null | wc -l)
-failed=$((failed + missing))
-passed=$((tests - errors - failures - skipped))
-echo "$summary"
+grep -E 'FAIL|ERROR|failure message|error message' "$top/build/logs/test_results.txt" | head -n 40
+counts=$(/usr/bin/python3 - "$results" <<'PY'
+import pathlib, sys, xml.etree.ElementTree as ET
+passed = failed = skipped = 0
+for path in sorted(pathlib.Path(sys.argv[1]).rglob("*.xml")):
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError:
+        failed += 1  # an unreadable result file is a failure
+        print(f"unreadable test result: {path}", file=sys.stderr)
+        continue
+    for case in root.iter("testcase"):
+        if case.find("failure") is not None or case.find("error") is not None:
+            failed += 1
+            print(f"FAILED: {path.parent.name}/{path.name}: {case.get('classname')}.{case.get('name')}", file=sys.stderr)
+        elif case.find("skipped") is not None or case.get("status") == "notrun":
+            skipped += 1
+        else:
+            passed += 1
+print(passed, failed, skipped)
+PY
+)
+read -r passed failed skipped <<<"$counts"
+passed=${passed:-0}; failed=${failed:-1}; skipped=${skipped:-0}
 mkdir -p "$top/build"
-echo "$passed passed, $failed failed" | tee "$top/build/test-summary.txt"
-if ((rc != 0 || failed > 0 || tests == 0)); then exit 1; fi
+line="$passed passed, $failed failed"
+((skipped > 0)) && line="$line, $skipped skipped"
+echo "$line" | tee "$top/build/test-summary.txt"
+if ((rc != 0 || failed > 0 || passed == 0)); then exit 1; fi
 exit 0

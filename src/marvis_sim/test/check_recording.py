@@ -156,4 +156,6 @@ class RecordingReplay(unittest.TestCase):
 
 
 if __name__ == "__main__":
-    rostest.rosrun("marvis_sim", "recording_replay", RecordingReplay, sys.argv)
+    # The recording's name (first plain argument) keeps each replay's result file apart.
+    names = [a for a in sys.argv[1:] if not a.startswith("__") and ":=" not in a]
+    rostest.rosrun("marvis_sim", "recording_replay_" + (names[0] if names else "recording"), RecordingReplay, sys.argv)
