@@ -41,9 +41,11 @@ Eigen::Vector3d FaceTexture::albedo(const Eigen::Vector3d& p, const Eigen::Vecto
   const double w_front = std::clamp((n.x() - 0.1) / 0.3, 0.0, 1.0);
   const double w = w_ellipse * w_front;
   if (w <= 0 || u < 0 || v < 0 || u > photo_linear_.cols - 1 || v > photo_linear_.rows - 1) return skin_;
-  cv::Mat patch;
-  cv::getRectSubPix(photo_linear_, cv::Size(1, 1), cv::Point2f(float(u), float(v)), patch);
-  const cv::Vec3f c = patch.at<cv::Vec3f>(0, 0);
+  // Bilinear lookup (u, v lie inside the photo, checked above).
+  const int x0 = std::min(int(u), photo_linear_.cols - 2), y0 = std::min(int(v), photo_linear_.rows - 2);
+  const float fx = float(u - x0), fy = float(v - y0);
+  const cv::Vec3f c = (1 - fy) * ((1 - fx) * photo_linear_.at<cv::Vec3f>(y0, x0) + fx * photo_linear_.at<cv::Vec3f>(y0, x0 + 1)) +
+                      fy * ((1 - fx) * photo_linear_.at<cv::Vec3f>(y0 + 1, x0) + fx * photo_linear_.at<cv::Vec3f>(y0 + 1, x0 + 1));
   return w * Eigen::Vector3d(c[0], c[1], c[2]) + (1 - w) * skin_;
 }
 
