@@ -7,6 +7,7 @@
 #include "marvis_sim/kinect_noise.hpp"
 #include "marvis_sim/motion.hpp"
 #include "marvis_sim/scene.hpp"
+#include "marvis_tracking/camera_tf_layout.hpp"
 
 #include <memory>
 #include <string>
@@ -43,10 +44,11 @@ struct RecordingConfig {
 struct Rig {
   Eigen::Isometry3d world_from_camera_link;
   Eigen::Isometry3d camera_link_from_rgb_optical;
-  Eigen::Isometry3d camera_link_from_depth_optical;
   Eigen::Isometry3d world_from_probe_optical;
 };
 Rig defaultRig();
+// One transform of depth_capture's static camera layout as an Eigen pose (child in parent).
+Eigen::Isometry3d toIsometry(const marvis_tracking::StaticTransform& t);
 // Rotation from an optical frame (x right, y down, z forward) to its body frame (x forward).
 Eigen::Matrix3d bodyFromOptical();
 

@@ -34,6 +34,14 @@ Eigen::Matrix3d bodyFromOptical() {
   return R;
 }
 
+Eigen::Isometry3d toIsometry(const marvis_tracking::StaticTransform& t) {
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.translation() = Eigen::Vector3d(t.translation[0], t.translation[1], t.translation[2]);
+  T.linear() = Eigen::Quaterniond(t.rotation_xyzw[3], t.rotation_xyzw[0], t.rotation_xyzw[1], t.rotation_xyzw[2])
+                   .toRotationMatrix();
+  return T;
+}
+
 namespace {
 
 // Pose of `child` in camera_link, chained through depth_capture's static camera frames, so
@@ -45,11 +53,7 @@ Eigen::Isometry3d fromCameraLink(const std::string& child) {
   while (frame != "camera_link") {
     auto it = std::find_if(layout.begin(), layout.end(), [&](const auto& t) { return t.child == frame; });
     if (it == layout.end()) throw std::logic_error("camera tf layout has no frame " + frame);
-    Eigen::Isometry3d step = Eigen::Isometry3d::Identity();
-    step.translation() = Eigen::Vector3d(it->translation[0], it->translation[1], it->translation[2]);
-    step.linear() = Eigen::Quaterniond(it->rotation_xyzw[3], it->rotation_xyzw[0], it->rotation_xyzw[1],
-                                       it->rotation_xyzw[2]).toRotationMatrix();
-    T = step * T;
+    T = toIsometry(*it) * T;
     frame = it->parent;
   }
   return T;
@@ -62,7 +66,6 @@ Rig defaultRig() {
   rig.world_from_camera_link = Eigen::Isometry3d::Identity();
   rig.world_from_camera_link.translation() = Eigen::Vector3d(0, 0, 1.2);
   rig.camera_link_from_rgb_optical = fromCameraLink("camera_rgb_optical_frame");
-  rig.camera_link_from_depth_optical = fromCameraLink("camera_depth_optical_frame");
   // The probe webcam stands to the left, turned 35 deg towards the mirror ball and 10 deg down.
   rig.world_from_probe_optical = Eigen::Isometry3d::Identity();
   rig.world_from_probe_optical.translation() = Eigen::Vector3d(0.2, 0.5, 1.1);

@@ -244,13 +244,8 @@ void writeStatic(rosbag::Bag& bag, const RecordingGenerator& gen, const ros::Tim
       toTransform(opticalOnly(), "probe_camera_link", "probe_camera_optical_frame", t0),
       toTransform(gen.head().headFromVolume().inverse(), "patient_head_gt", "medical_volume_gt", t0)};
   // The camera's own frames exactly as depth_capture publishes them.
-  for (const marvis_tracking::StaticTransform& s : marvis_tracking::cameraTfLayout("camera")) {
-    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-    T.translation() = Eigen::Vector3d(s.translation[0], s.translation[1], s.translation[2]);
-    T.linear() = Eigen::Quaterniond(s.rotation_xyzw[3], s.rotation_xyzw[0], s.rotation_xyzw[1], s.rotation_xyzw[2])
-                     .toRotationMatrix();
-    tf.transforms.push_back(toTransform(T, s.parent, s.child, t0));
-  }
+  for (const marvis_tracking::StaticTransform& s : marvis_tracking::cameraTfLayout("camera"))
+    tf.transforms.push_back(toTransform(toIsometry(s), s.parent, s.child, t0));
   bag.write("/tf_static", t0, tf, latchedHeader<tf2_msgs::TFMessage>());
   bag.write("/marvis/ground_truth/background", t0, image(gen.background(), "rgb8", "camera_rgb_optical_frame", t0),
             latchedHeader<sensor_msgs::Image>());
