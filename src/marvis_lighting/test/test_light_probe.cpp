@@ -19,13 +19,7 @@ double totalSolidAngle(ProbeMapping m, int w) {
 
 // The w x w bounding square of a ball rendered at its centre, linear RGB.
 cv::Mat renderCrop(const EnvironmentMap& env, int w, const Eigen::Matrix3d& R_env_camera) {
-  MirrorBallView view;
-  view.image_size = cv::Size(w, w);
-  view.centre = Eigen::Vector2d((w - 1) / 2.0, (w - 1) / 2.0);  // pixel centres at integers
-  view.radius_px = w / 2.0;
-  view.R_env_camera = R_env_camera;
-  view.supersample = 4;
-  return renderMirrorBall(env, view);
+  return renderMirrorBall(env, cropView(w, R_env_camera));
 }
 }  // namespace
 
@@ -157,10 +151,6 @@ TEST(BallDetector, CropFeedsTheTablesTheRightPixels) {
   const cv::Mat image = renderMirrorBall(wells, view);
   const cv::Mat crop = cropBall(image, Circle{320, 240, 150}, 128);
   const ShCoefficients a = estimateShLinear(crop, makeProbeTable(128));
-  MirrorBallView direct = view;
-  direct.image_size = cv::Size(128, 128);
-  direct.centre = Eigen::Vector2d(63.5, 63.5);
-  direct.radius_px = 64;
-  const ShCoefficients b = estimateShLinear(renderMirrorBall(wells, direct), makeProbeTable(128));
+  const ShCoefficients b = estimateShLinear(renderCrop(wells, 128, view.R_env_camera), makeProbeTable(128));
   EXPECT_GT(averageRelativeAccuracy(a, b), 0.98);
 }

@@ -23,6 +23,10 @@ struct MirrorBallView {
   double reflectance = 1.0;
 };
 
+// The ball filling a w x w image exactly, in the pixel convention of cropBall and the SH
+// probe tables (pixel centres at integers, the disc spanning [-0.5, w - 0.5]).
+MirrorBallView cropView(int w, const Eigen::Matrix3d& R_env_camera, int supersample = 4);
+
 // Direction (camera optical frame) that the ball reflects towards the camera at normalised
 // ball coordinates (a, b), a^2 + b^2 <= 1: exact mirror reflection of the view ray.
 Eigen::Vector3d mirrorBallDirection(double a, double b);

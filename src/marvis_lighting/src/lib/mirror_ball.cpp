@@ -14,6 +14,16 @@ Eigen::Vector3d mirrorBallDirection(double a, double b) {
   return v - 2.0 * v.dot(n) * n;
 }
 
+MirrorBallView cropView(int w, const Eigen::Matrix3d& R_env_camera, int supersample) {
+  MirrorBallView view;
+  view.image_size = cv::Size(w, w);
+  view.centre = Eigen::Vector2d((w - 1) / 2.0, (w - 1) / 2.0);
+  view.radius_px = w / 2.0;
+  view.R_env_camera = R_env_camera;
+  view.supersample = supersample;
+  return view;
+}
+
 cv::Mat renderMirrorBall(const EnvironmentMap& env, const MirrorBallView& view) {
   cv::Mat out(view.image_size, CV_32FC3, cv::Scalar::all(0));
   const int s = std::max(1, view.supersample);

@@ -44,15 +44,6 @@ double irradianceError(const ShCoefficients& est, const ShCoefficients& truth) {
   return std::sqrt(sum / ref);
 }
 
-cv::Mat crop(const EnvironmentMap& env, int w, const Eigen::Matrix3d& R) {
-  MirrorBallView view;
-  view.image_size = cv::Size(w, w);
-  view.centre = Eigen::Vector2d((w - 1) / 2.0, (w - 1) / 2.0);
-  view.radius_px = w / 2.0;
-  view.R_env_camera = R;
-  view.supersample = 8;
-  return renderMirrorBall(env, view);
-}
 
 }  // namespace
 
@@ -76,7 +67,7 @@ int main(int argc, char** argv) {
       const double exposure = 0.18 / env.meanLuminance();
       for (int w : {256, 192, 128, 64, 16}) {
         const ProbeTable table = makeProbeTable(w);
-        const cv::Mat linear = crop(env, w, R);
+        const cv::Mat linear = renderMirrorBall(env, cropView(w, R, 8));
         const ShCoefficients est = estimateShLinear(linear, table);
         const cv::Mat ldr = toLdr8(linear, exposure, 2.2);
         ShCoefficients est_ldr = estimateSh(ldr, table, lin);
