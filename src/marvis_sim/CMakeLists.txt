@@ -15,7 +15,7 @@ get_filename_component(_pkg_real "${CMAKE_CURRENT_SOURCE_DIR}" REALPATH)
 get_filename_component(MARVIS_ROOT "${_pkg_real}/../.." ABSOLUTE)
 set(MARVIS_SHARED_DATA "${MARVIS_ROOT}/../shared/data")
 
-catkin_package(INCLUDE_DIRS include LIBRARIES marvis_sim)
+catkin_package(INCLUDE_DIRS include LIBRARIES marvis_sim marvis_sim_bag_frames)
 
 # --- ROS-free library: head model, Kinect noise, motion scripts, scene rendering --------
 add_library(marvis_sim STATIC
@@ -24,10 +24,17 @@ add_library(marvis_sim STATIC
   src/lib/motion.cpp
   src/lib/scene.cpp
   src/lib/recording.cpp
+  src/lib/trajectory_metrics.cpp
 )
 set_target_properties(marvis_sim PROPERTIES POSITION_INDEPENDENT_CODE ON)
 target_include_directories(marvis_sim PUBLIC include ${catkin_INCLUDE_DIRS})
 target_link_libraries(marvis_sim ${catkin_LIBRARIES} ${OpenCV_LIBS} OpenMP::OpenMP_CXX)
+
+# --- recordings as plain frames (rosbag inside, no ROS types in the header) ---------------
+add_library(marvis_sim_bag_frames STATIC src/lib/bag_frames.cpp)
+set_target_properties(marvis_sim_bag_frames PROPERTIES POSITION_INDEPENDENT_CODE ON)
+target_include_directories(marvis_sim_bag_frames PUBLIC include ${catkin_INCLUDE_DIRS})
+target_link_libraries(marvis_sim_bag_frames ${catkin_LIBRARIES} ${OpenCV_LIBS})
 
 # --- tools (thin ROS adapters) -----------------------------------------------------------
 add_executable(generate_recording src/tools/generate_recording.cpp)
@@ -42,6 +49,12 @@ if(CATKIN_ENABLE_TESTING)
   catkin_add_gtest(test_recording test/test_recording.cpp)
   target_compile_definitions(test_recording PRIVATE MARVIS_SHARED_DATA="${MARVIS_SHARED_DATA}")
   target_link_libraries(test_recording marvis_sim gtest_main)
+  catkin_add_gtest(test_trajectory_metrics test/test_trajectory_metrics.cpp)
+  target_compile_definitions(test_trajectory_metrics PRIVATE MARVIS_SHARED_DATA="${MARVIS_SHARED_DATA}")
+  target_link_libraries(test_trajectory_metrics marvis_sim gtest_main)
+  catkin_add_gtest(test_bag_frames test/test_bag_frames.cpp)
+  target_compile_definitions(test_bag_frames PRIVATE MARVIS_ROOT="${MARVIS_ROOT}")
+  target_link_libraries(test_bag_frames marvis_sim_bag_frames gtest_main)
 endif()
 
 

@@ -1,0 +1,56 @@
+// RGB-D frames of a recording (rosbag), read in time order without exposing ROS types:
+// colour, registered depth, the depth camera's intrinsics and, where the bag has it, the
+// ground-truth head pose, paired by their header stamps.
+#pragma once
+
+#include <Eigen/Geometry>
+#include <opencv2/core.hpp>
+
+#include <cstddef>
+#include <memory>
+#include <string>
+
+namespace marvis_sim {
+
+struct RgbdFrame {
+  double stamp = 0;                 // seconds
+  cv::Mat rgb;                      // CV_8UC3, RGB order
+  cv::Mat depth_mm;                 // CV_16UC1, registered to rgb, 0 = no reading
+  double fx = 0, fy = 0, cx = 0, cy = 0;  // from the depth camera_info
+  int width = 0, height = 0;
+  bool has_ground_truth = false;
+  Eigen::Isometry3d camera_from_head_gt = Eigen::Isometry3d::Identity();  // patient_head_gt in the colour optical frame
+};
+
+// Topics as the recordings and depth_capture publish them.
+struct BagTopics {
+  std::string rgb = "/camera/rgb/image_raw";
+  std::string depth = "/camera/depth_registered/image_raw";
+  std::string depth_info = "/camera/depth_registered/camera_info";
+  std::string ground_truth = "/marvis/ground_truth/head_pose";
+};
+
+// Streams the complete frames (colour, depth and depth camera_info with one stamp) of a
+// bag in stamp order; at most a few frames are held in memory. A frame gets its ground
+// truth from the pose with the same stamp; frames without one have has_ground_truth false.
+// Incomplete stamps (a lost image) are skipped. Colour may be rgb8/bgr8/rgba8/bgra8/mono8,
+// depth 16UC1 (mm) or 32FC1 (m).
+class BagFrameReader {
+ public:
+  // Throws std::runtime_error (naming the bag and what is wrong) when the bag cannot be
+  // opened or has no colour, depth or depth camera_info messages.
+  explicit BagFrameReader(const std::string& bag_path, const BagTopics& topics = {});
+  ~BagFrameReader();
+  BagFrameReader(const BagFrameReader&) = delete;
+  BagFrameReader& operator=(const BagFrameReader&) = delete;
+
+  std::size_t size() const;         // number of complete frames (counted when opened)
+  bool next(RgbdFrame& frame);      // the next complete frame in stamp order; false at the end
+  const std::string& path() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace marvis_sim
