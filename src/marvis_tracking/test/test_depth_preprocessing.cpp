@@ -2,6 +2,7 @@
 
 #include <Eigen/Core>
 #include <gtest/gtest.h>
+#include <opencv2/imgproc.hpp>
 
 #include <cmath>
 #include <random>
@@ -100,4 +101,57 @@ TEST(DepthPreprocessing, PyramidHalvesWithoutBlurringEdges) {
   EXPECT_FLOAT_EQ(K1.fx, 262.5f);
   EXPECT_FLOAT_EQ(K1.cx, 159.75f);
   EXPECT_EQ(K1.width, 320);
+}
+
+// OpenCV's bilateral filter on float images uses a disk window; with the same window our
+// filter must give the same answer wherever no pixel is missing (OpenCV fills borders by
+// reflection, so the comparison leaves the 3-pixel border out).
+TEST(DepthPreprocessing, BilateralMatchesOpenCvOnFloatDepth) {
+  cv::Mat depth(48, 64, CV_32FC1);
+  std::mt19937 rng(3);
+  std::normal_distribution<float> noise(0.f, 0.004f);
+  for (int v = 0; v < depth.rows; ++v)
+    for (int u = 0; u < depth.cols; ++u)
+      depth.at<float>(v, u) = 0.6f + 0.002f * u + (u > 30 ? 0.05f : 0.f) + noise(rng);
+  BilateralParams p;
+  p.disk = true;
+  const cv::Mat ours = bilateralFilterDepth(depth, p);
+  cv::Mat theirs;
+  cv::bilateralFilter(depth, theirs, 2 * p.radius + 1, p.sigma_c, p.sigma_d);
+  double worst = 0;
+  for (int v = 3; v < depth.rows - 3; ++v)
+    for (int u = 3; u < depth.cols - 3; ++u)
+      worst = std::max(worst, double(std::abs(ours.at<float>(v, u) - theirs.at<float>(v, u))));
+  EXPECT_LT(worst, 2e-5);  // OpenCV tabulates exp(); 0.02 mm
+}
+
+// Normals of a sphere seen from the camera point from its centre to the vertex.
+TEST(DepthPreprocessing, NormalsOfASphere) {
+  const Intrinsics K;
+  const Eigen::Vector3f c(0.02f, -0.01f, 0.8f);
+  const float r = 0.12f;
+  cv::Mat depth(K.height, K.width, CV_32FC1, cv::Scalar(0));
+  for (int v = 0; v < K.height; ++v)
+    for (int u = 0; u < K.width; ++u) {
+      const Eigen::Vector3f d = Eigen::Vector3f((u - K.cx) / K.fx, (v - K.cy) / K.fy, 1.f);
+      // |t d - c|^2 = r^2, nearest root; t is the depth because d.z = 1.
+      const float a = d.squaredNorm(), b = -2 * d.dot(c), cc = c.squaredNorm() - r * r;
+      const float disc = b * b - 4 * a * cc;
+      if (disc > 0) depth.at<float>(v, u) = (-b - std::sqrt(disc)) / (2 * a);
+    }
+  const cv::Mat n = normalMap(vertexMap(depth, K));
+  const cv::Mat verts = vertexMap(depth, K);
+  int checked = 0;
+  double worst_deg = 0;
+  for (int v = 0; v < K.height; v += 7)
+    for (int u = 0; u < K.width; u += 7) {
+      const cv::Vec3f nv = n.at<cv::Vec3f>(v, u), p = verts.at<cv::Vec3f>(v, u);
+      if (std::isnan(nv[2])) continue;
+      const Eigen::Vector3f truth = (Eigen::Vector3f(p[0], p[1], p[2]) - c).normalized();
+      if (truth.z() > -0.5f) continue;  // grazing rims: the window straddles the silhouette
+      worst_deg = std::max(worst_deg, std::acos(std::min(1.f, truth.dot(Eigen::Vector3f(nv[0], nv[1], nv[2])))) * 180 / M_PI);
+      ++checked;
+    }
+  EXPECT_GT(checked, 500);
+  EXPECT_LT(worst_deg, 1.0);
 }

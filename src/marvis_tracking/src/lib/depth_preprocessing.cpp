@@ -46,7 +46,8 @@ cv::Mat bilateralFilterDepth(const cv::Mat& depth, const BilateralParams& p) {
   std::vector<float> spatial((2 * r + 1) * (2 * r + 1));
   for (int dv = -r; dv <= r; ++dv)
     for (int du = -r; du <= r; ++du)
-      spatial[(dv + r) * (2 * r + 1) + du + r] = std::exp(-(du * du + dv * dv) / (2 * p.sigma_d * p.sigma_d));
+      spatial[(dv + r) * (2 * r + 1) + du + r] =
+          p.disk && du * du + dv * dv > r * r ? 0.f : std::exp(-(du * du + dv * dv) / (2 * p.sigma_d * p.sigma_d));
   const float inv_range = 1.0f / (2 * p.sigma_c * p.sigma_c);
 #pragma omp parallel for schedule(static)
   for (int v = 0; v < depth.rows; ++v) {

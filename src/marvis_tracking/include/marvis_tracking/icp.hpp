@@ -1,0 +1,62 @@
+// Projective point-to-plane ICP of KinectFusion (SPEC section 3, Eq. 3.5): the live
+// vertices, coarse to fine, are associated by projection with the model's ray-cast view
+// (rendered at a reference pose), pairs farther than 10 mm or with normals more than 20 deg
+// apart are rejected, and the 6x6 normal equations are solved by Cholesky. Failure is
+// reported, not hidden: an unsolvable or degenerate system, too few inliers, or a residual
+// that is too large.
+#pragma once
+
+#include "marvis_tracking/depth_preprocessing.hpp"
+#include "marvis_tracking/tsdf_volume.hpp"
+
+#include <Eigen/Geometry>
+#include <opencv2/core.hpp>
+
+#include <string>
+#include <vector>
+
+namespace marvis_tracking {
+
+struct IcpParams {
+  std::vector<int> iterations{10, 5, 4};  // per pyramid level, finest first (as KinectFusion)
+  float max_distance = 0.010f;            // pair rejection, metres
+  float max_angle_deg = 20.f;             // pair rejection, normal angle
+  int min_inliers = 300;                  // at the finest level
+  float min_inlier_ratio = 0.25f;         // inliers / valid live vertices at the finest level
+  float max_rms = 0.004f;                 // point-to-plane RMS (metres) above which it failed
+  // Smallest eigenvalue of the normalised 6x6 system (rotations about the points' centroid
+  // scaled by a 10 cm lever, so that every unknown is in metres) below which the motion is
+  // not determined: a plane, a sphere or a cylinder.
+  float min_eigenvalue = 2e-5f;
+  float convergence = 1e-5f;              // stop when the update moves points less (metres)
+};
+
+// Live frame at every pyramid level (level 0 full resolution): CV_32FC3 camera-frame
+// vertices and normals, NaN where undefined.
+struct LiveFrame {
+  std::vector<cv::Mat> vertices, normals;
+  int validFinest() const;
+};
+
+// Builds the live pyramid from a filtered depth map (CV_32FC1 metres): depth pyramid,
+// vertex maps, covariance normals.
+LiveFrame makeLiveFrame(const cv::Mat& depth_m, const Intrinsics& K, int levels = 3);
+
+struct IcpResult {
+  bool ok = false;
+  std::string failure;                      // why not, when !ok
+  Eigen::Isometry3f camera_from_model = Eigen::Isometry3f::Identity();
+  int inliers = 0, live_points = 0;
+  float rms = 0;                            // point-to-plane RMS of the inliers, metres
+  float min_eigenvalue = 0;
+  int iterations = 0;
+};
+
+// Aligns the live frame to `reference`, the model seen at camera_from_model_ref (its
+// vertices and normals in the camera frame, full resolution, intrinsics K of level 0),
+// starting from the guess camera_from_model_guess.
+IcpResult alignToModel(const LiveFrame& live, const ModelView& reference, const Intrinsics& K,
+                       const Eigen::Isometry3f& camera_from_model_ref,
+                       const Eigen::Isometry3f& camera_from_model_guess, const IcpParams& params = {});
+
+}  // namespace marvis_tracking

@@ -1,0 +1,112 @@
+// The tracker of SPEC section 3, ROS-free: KinectFusion reconstruction of the patient's head
+// (ICP against the model's ray-cast view, then integration), a frozen model during live
+// tracking, and Algorithm 1's recovery generalised: when ICP fails, the head-pose estimator
+// registers the live frame to the model globally and ICP restarts from there; when the head
+// has left the view, the same estimator relocalizes it as soon as it is back.
+//
+// States: RECONSTRUCTING -> (finishReconstruction, or automatically once the views span
+// enough yaw) -> TRACKING <-> LOST. A loss during reconstruction returns to reconstructing.
+#pragma once
+
+#include "marvis_tracking/head_pose_estimator.hpp"
+#include "marvis_tracking/icp.hpp"
+#include "marvis_tracking/marching_cubes.hpp"
+#include "marvis_tracking/tsdf_volume.hpp"
+
+#include <Eigen/Geometry>
+#include <opencv2/core.hpp>
+
+#include <memory>
+#include <string>
+
+namespace marvis_tracking {
+
+enum class TrackingState { Reconstructing, Tracking, Lost };
+const char* toString(TrackingState state);
+
+struct KinfuParams {
+  TsdfParams tsdf;
+  IcpParams icp;
+  HeadPoseEstimatorParams head_pose;
+  int pyramid_levels = 3;
+  float z_min = 0.2f, z_max = 1.3f;       // ray-cast depth range, metres
+  int min_start_points = 2000;            // valid head pixels needed to start the model
+  float head_centre_depth = 0.07f;        // model origin behind the first frame's face centroid, m
+  // Automatic end of reconstruction: after at least min frames, once the integrated views
+  // span this much yaw about the head (0 disables; the service ends it then).
+  int auto_finish_min_frames = 150;
+  float auto_finish_yaw_span_deg = 0.f;
+  float rms_jump_factor = 3.f;            // ICP failed when its RMS exceeds this x the recent RMS ...
+  float rms_jump_floor = 0.0015f;         // ... and this (metres)
+  bool recovery = true;                   // head-pose recovery and relocalization when tracking
+};
+
+struct StageTimes {
+  double maps_ms = 0, icp_ms = 0, integrate_ms = 0, raycast_ms = 0, recovery_ms = 0, mesh_ms = 0;
+  double total() const { return maps_ms + icp_ms + integrate_ms + raycast_ms + recovery_ms; }
+};
+
+struct FrameReport {
+  TrackingState state = TrackingState::Reconstructing;
+  bool tracked = false;      // a pose was estimated for this frame
+  bool recovered = false;    // ... after ICP failed, through the head-pose estimator
+  bool relocalized = false;  // ... after the head had been lost
+  bool integrated = false;
+  IcpResult icp;
+  std::string message;       // why not tracked, or what happened
+  StageTimes times;
+};
+
+class KinfuTracker {
+ public:
+  KinfuTracker(const KinfuParams& params, const Intrinsics& K);
+
+  // One filtered depth frame (CV_32FC1 metres, 0 = none, background cut; during
+  // reconstruction restricted to the head). Throws std::invalid_argument on a wrong type or size.
+  FrameReport process(const cv::Mat& depth_m);
+
+  // Freezes the model, extracts its mesh and trains the head-pose estimator on it.
+  // False (with a reason) when there is no model yet.
+  bool finishReconstruction(std::string* why = nullptr);
+  void reset();
+
+  TrackingState state() const { return state_; }
+  bool hasModel() const { return started_; }
+  bool frozen() const { return frozen_; }
+  const Eigen::Isometry3f& pose() const { return pose_; }   // camera_from_model of the last tracked frame
+  const ModelView& modelView() const { return view_; }     // the model at pose()
+  const TsdfVolume& volume() const { return volume_; }
+  const TriangleMesh& mesh() const { return mesh_; }       // after finishReconstruction / loadModel
+  const Intrinsics& intrinsics() const { return K_; }
+  int integratedFrames() const { return integrated_frames_; }
+
+  // prefix.tsdf (the field) and prefix.ply (its mesh). A loaded model is frozen and the
+  // tracker starts LOST, relocalizing on the next frames. Throw std::runtime_error.
+  void saveModel(const std::string& prefix) const;
+  void loadModel(const std::string& prefix);
+
+ private:
+  void start(const cv::Mat& depth_m, FrameReport& report);
+  bool trackIcp(const LiveFrame& live, const ModelView& ref, const Eigen::Isometry3f& ref_pose,
+                const Eigen::Isometry3f& guess, FrameReport& report);
+  bool recoverWithHeadPose(const LiveFrame& live, FrameReport& report);
+  void integrateAndView(const cv::Mat& depth_m, FrameReport& report);
+  void updateView(FrameReport& report);
+  void freeze();
+  bool coversEnoughViews() const;
+
+  KinfuParams params_;
+  Intrinsics K_;
+  TsdfVolume volume_;
+  HeadPoseEstimator head_pose_;
+  TrackingState state_ = TrackingState::Reconstructing;
+  bool started_ = false, frozen_ = false;
+  Eigen::Isometry3f pose_ = Eigen::Isometry3f::Identity();
+  ModelView view_;
+  TriangleMesh mesh_;
+  int integrated_frames_ = 0;
+  float recent_rms_ = 0;
+  float yaw_min_ = 1e9f, yaw_max_ = -1e9f;
+};
+
+}  // namespace marvis_tracking

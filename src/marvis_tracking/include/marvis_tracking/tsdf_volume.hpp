@@ -1,0 +1,113 @@
+// The reference model of KinectFusion (SPEC section 3): a truncated signed distance field
+// over a 70 x 70 x 140 cm box at 512 voxels across (1.37 mm voxels), stored sparsely in
+// 8^3-voxel blocks that are allocated only where a depth measurement falls (a head fills a
+// few thousand of the 64 x 64 x 128 block slots). Blocks are found through a dense index
+// grid rather than a hash: at this size the grid costs 2 MB and a lookup is one load.
+//
+// Frames: the model frame is `patient_head`; the box is centred on its origin, its long side
+// along the model's z axis (superior). Poses are camera_from_model (camera optical frame).
+// Signed distances are positive outside the surface (in front of it, seen from the camera)
+// and stored normalised by the truncation distance, in [-1, 1].
+#pragma once
+
+#include "marvis_tracking/depth_preprocessing.hpp"
+
+#include <Eigen/Geometry>
+#include <opencv2/core.hpp>
+
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+namespace marvis_tracking {
+
+struct TsdfParams {
+  Eigen::Vector3f size_m{0.70f, 0.70f, 1.40f};  // box edge lengths along model x, y, z
+  int resolution = 512;           // voxels along the shortest edge (256 for the fast option)
+  float truncation_voxels = 8.f;  // truncation distance mu in voxels (8 x 1.37 mm = 10.9 mm)
+  float max_weight = 128.f;       // running-average weight cap: old views fade slowly
+  int allocation_stride = 2;      // every n-th depth pixel allocates blocks (blocks are ~8 px wide)
+};
+
+struct TsdfVoxel {
+  float sdf = 1.f;     // signed distance / mu, clamped to [-1, 1]
+  float weight = 0.f;  // 0: never observed
+};
+
+constexpr int kBlockSide = 8;
+constexpr int kBlockVoxels = kBlockSide * kBlockSide * kBlockSide;
+
+struct TsdfBlock {
+  TsdfVoxel voxels[kBlockVoxels];  // x fastest, then y, then z
+};
+
+// The model seen from a camera: CV_32FC3 vertices and outward normals in the camera frame
+// (NaN where the ray misses) and CV_32FC1 depth z in metres (0 where it misses).
+struct ModelView {
+  cv::Mat vertices, normals, depth;
+};
+
+class TsdfVolume {
+ public:
+  explicit TsdfVolume(const TsdfParams& params = {});
+
+  const TsdfParams& params() const { return params_; }
+  float voxelSize() const { return voxel_size_; }
+  float truncation() const { return voxel_size_ * params_.truncation_voxels; }
+  const Eigen::Vector3i& voxelDims() const { return voxel_dims_; }
+  const Eigen::Vector3i& blockDims() const { return block_dims_; }
+  std::size_t allocatedBlocks() const { return blocks_.size(); }
+  std::size_t memoryBytes() const;
+
+  // Fuses one depth map (CV_32FC1 metres, 0 = none) seen at camera_from_model.
+  // Returns the number of blocks updated.
+  std::size_t integrate(const cv::Mat& depth_m, const Intrinsics& K, const Eigen::Isometry3f& camera_from_model);
+
+  // Ray casts the zero crossing (first crossing from outside to inside, interpolated)
+  // into a view with intrinsics K, for depths in [z_min, z_max].
+  ModelView rayCast(const Intrinsics& K, const Eigen::Isometry3f& camera_from_model, float z_min = 0.2f,
+                    float z_max = 3.0f) const;
+
+  // Trilinear signed distance in metres at a model point; false where any of the eight
+  // voxels is unobserved.
+  bool distanceAt(const Eigen::Vector3f& p_model, float& distance_m) const;
+  // Normalised gradient of the distance (outward normal) by central differences.
+  bool normalAt(const Eigen::Vector3f& p_model, Eigen::Vector3f& normal) const;
+
+  // Voxel centre of integer voxel index (model frame, metres).
+  Eigen::Vector3f voxelCentre(const Eigen::Vector3i& index) const {
+    return origin_ + (index.cast<float>() + Eigen::Vector3f::Constant(0.5f)) * voxel_size_;
+  }
+  const TsdfVoxel* voxel(const Eigen::Vector3i& index) const;
+
+  // Calls f(block_index, block) for every allocated block (block_index in block units).
+  void forEachBlock(const std::function<void(const Eigen::Vector3i&, const TsdfBlock&)>& f) const;
+
+  void clear();
+  // Binary file: parameters, then each allocated block. Throws std::runtime_error.
+  void save(const std::string& path) const;
+  static TsdfVolume load(const std::string& path);
+
+ private:
+  int blockSlot(int bx, int by, int bz) const { return (bz * block_dims_.y() + by) * block_dims_.x() + bx; }
+  int32_t allocate(int bx, int by, int bz);
+  void allocateAlongRays(const cv::Mat& depth_m, const Intrinsics& K, const Eigen::Isometry3f& camera_from_model);
+  void integrateBlock(int32_t block, const cv::Mat& depth_m, const Intrinsics& K,
+                      const Eigen::Isometry3f& camera_from_model);
+  float sampleNormalised(const Eigen::Vector3f& grid, bool& valid) const;  // grid = voxel coords
+
+  TsdfParams params_;
+  float voxel_size_;
+  Eigen::Vector3i voxel_dims_, block_dims_;
+  Eigen::Vector3f origin_;                 // model position of the box's corner
+  std::vector<int32_t> slot_to_block_;     // -1: not allocated
+  std::vector<TsdfBlock> blocks_;
+  std::vector<Eigen::Vector3i> block_coords_;
+  std::vector<uint32_t> block_seen_;       // frame stamp of the last integration that touched it
+  std::vector<int32_t> visible_;           // blocks touched by the current frame
+  uint32_t frame_ = 0;
+  Eigen::Vector3i used_min_, used_max_;    // bounds of allocated blocks (block units)
+};
+
+}  // namespace marvis_tracking

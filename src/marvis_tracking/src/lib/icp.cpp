@@ -1,0 +1,195 @@
+#include "marvis_tracking/icp.hpp"
+
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
+
+#include <cmath>
+#include <omp.h>
+
+namespace marvis_tracking {
+namespace {
+
+constexpr float kLever = 0.10f;  // metres: rotations expressed as displacement at 10 cm
+
+// The 6x6 normal equations, upper triangle and right-hand side, summed over pairs.
+struct NormalEquations {
+  double H[6][6] = {};
+  double g[6] = {};
+  double sum_r2 = 0;
+  int count = 0;
+
+  void add(const float J[6], float r) {
+    for (int i = 0; i < 6; ++i) {
+      for (int j = i; j < 6; ++j) H[i][j] += double(J[i]) * J[j];
+      g[i] += double(J[i]) * r;
+    }
+    sum_r2 += double(r) * r;
+    ++count;
+  }
+  void merge(const NormalEquations& o) {
+    for (int i = 0; i < 6; ++i) {
+      for (int j = i; j < 6; ++j) H[i][j] += o.H[i][j];
+      g[i] += o.g[i];
+    }
+    sum_r2 += o.sum_r2;
+    count += o.count;
+  }
+  Eigen::Matrix<double, 6, 6> matrix() const {
+    Eigen::Matrix<double, 6, 6> m;
+    for (int i = 0; i < 6; ++i)
+      for (int j = i; j < 6; ++j) m(i, j) = m(j, i) = H[i][j];
+    return m;
+  }
+};
+
+// One association and linearisation pass of the live level against the reference view,
+// with the live points moved by A (live camera frame -> reference camera frame).
+NormalEquations accumulate(const cv::Mat& verts, const cv::Mat& norms, const ModelView& ref, const Intrinsics& K,
+                           const Eigen::Isometry3f& A, const Eigen::Vector3f& centre, const IcpParams& p) {
+  const Eigen::Matrix3f R = A.linear();
+  const Eigen::Vector3f t = A.translation();
+  const float max_d2 = p.max_distance * p.max_distance;
+  const float min_cos = std::cos(p.max_angle_deg * float(M_PI) / 180.f);
+  const int rows = verts.rows, cols = verts.cols;
+  NormalEquations total;
+#pragma omp parallel
+  {
+    NormalEquations local;
+#pragma omp for schedule(static) nowait
+    for (int v = 0; v < rows; ++v) {
+      const cv::Vec3f* vr = verts.ptr<cv::Vec3f>(v);
+      const cv::Vec3f* nr = norms.ptr<cv::Vec3f>(v);
+      for (int u = 0; u < cols; ++u) {
+        if (std::isnan(nr[u][2]) || std::isnan(vr[u][2])) continue;
+        const Eigen::Vector3f pl = R * Eigen::Vector3f(vr[u][0], vr[u][1], vr[u][2]) + t;
+        if (pl.z() <= 0) continue;
+        const int x = int(std::lround(K.fx * pl.x() / pl.z() + K.cx));
+        const int y = int(std::lround(K.fy * pl.y() / pl.z() + K.cy));
+        if (x < 0 || y < 0 || x >= ref.vertices.cols || y >= ref.vertices.rows) continue;
+        const cv::Vec3f& qv = ref.vertices.ptr<cv::Vec3f>(y)[x];
+        const cv::Vec3f& qn = ref.normals.ptr<cv::Vec3f>(y)[x];
+        if (std::isnan(qn[2])) continue;
+        const Eigen::Vector3f q(qv[0], qv[1], qv[2]), n(qn[0], qn[1], qn[2]);
+        const Eigen::Vector3f d = pl - q;
+        if (d.squaredNorm() > max_d2) continue;
+        const Eigen::Vector3f nl = R * Eigen::Vector3f(nr[u][0], nr[u][1], nr[u][2]);
+        if (nl.dot(n) < min_cos) continue;
+        const Eigen::Vector3f lever = (pl - centre).cross(n) / kLever;
+        const float J[6] = {lever.x(), lever.y(), lever.z(), n.x(), n.y(), n.z()};
+        local.add(J, d.dot(n));
+      }
+    }
+#pragma omp critical
+    total.merge(local);
+  }
+  return total;
+}
+
+// Rotation about `centre` (angles scaled by the lever) followed by a translation.
+Eigen::Isometry3f increment(const Eigen::Matrix<double, 6, 1>& x, const Eigen::Vector3f& centre) {
+  const Eigen::Vector3f w = x.head<3>().cast<float>() / kLever, t = x.tail<3>().cast<float>();
+  Eigen::Matrix3f R = Eigen::Matrix3f::Identity();
+  if (w.norm() > 1e-12f) R = Eigen::AngleAxisf(w.norm(), w.normalized()).toRotationMatrix();
+  Eigen::Isometry3f d = Eigen::Isometry3f::Identity();
+  d.linear() = R;
+  d.translation() = centre - R * centre + t;
+  return d;
+}
+
+}  // namespace
+
+int LiveFrame::validFinest() const {
+  if (vertices.empty()) return 0;
+  int n = 0;
+  for (int v = 0; v < normals[0].rows; ++v) {
+    const cv::Vec3f* row = normals[0].ptr<cv::Vec3f>(v);
+    for (int u = 0; u < normals[0].cols; ++u) n += !std::isnan(row[u][2]);
+  }
+  return n;
+}
+
+LiveFrame makeLiveFrame(const cv::Mat& depth, const Intrinsics& K, int levels) {
+  LiveFrame f;
+  const std::vector<cv::Mat> pyramid = depthPyramid(depth, levels);
+  for (int l = 0; l < levels; ++l) {
+    f.vertices.push_back(vertexMap(pyramid[std::size_t(l)], K.level(l)));
+    f.normals.push_back(normalMap(f.vertices.back(), l == 0 ? 2 : 1, 0.02f));
+  }
+  return f;
+}
+
+IcpResult alignToModel(const LiveFrame& live, const ModelView& ref, const Intrinsics& K,
+                       const Eigen::Isometry3f& T_ref, const Eigen::Isometry3f& T_guess, const IcpParams& p) {
+  IcpResult result;
+  if (live.vertices.empty() || ref.vertices.empty() || ref.vertices.size() != cv::Size(K.width, K.height)) {
+    result.failure = "no live frame or reference view of the intrinsics' size";
+    return result;
+  }
+  Eigen::Isometry3f A = T_ref * T_guess.inverse();
+  // Rotation centre: the live points' centroid in the reference frame (conditioning only).
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  int n = 0;
+  const cv::Mat& v0 = live.vertices.back();
+  for (int v = 0; v < v0.rows; ++v)
+    for (int u = 0; u < v0.cols; ++u) {
+      const cv::Vec3f& q = v0.at<cv::Vec3f>(v, u);
+      if (!std::isnan(q[2])) { sum += Eigen::Vector3d(q[0], q[1], q[2]); ++n; }
+    }
+  result.live_points = live.validFinest();
+  if (n == 0 || result.live_points == 0) {
+    result.failure = "no valid live depth";
+    return result;
+  }
+  const Eigen::Vector3f centre = A * (sum / n).cast<float>();
+
+  NormalEquations last;
+  const int levels = std::min(int(live.vertices.size()), int(p.iterations.size()));
+  for (int level = levels - 1; level >= 0; --level) {
+    for (int it = 0; it < p.iterations[std::size_t(level)]; ++it) {
+      const NormalEquations eq = accumulate(live.vertices[std::size_t(level)], live.normals[std::size_t(level)], ref,
+                                            K, A, centre, p);
+      last = eq;
+      ++result.iterations;
+      if (eq.count < 6) {
+        result.failure = "no pairs: the live frame does not overlap the model";
+        return result;
+      }
+      const Eigen::Matrix<double, 6, 6> H = eq.matrix();
+      // A near-singular system solves to a wild update: test it before using it.
+      const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> eig(H / eq.count, Eigen::EigenvaluesOnly);
+      result.min_eigenvalue = float(eig.eigenvalues()[0]);
+      if (result.min_eigenvalue < p.min_eigenvalue) {
+        result.inliers = eq.count;
+        result.failure = "degenerate geometry: the motion is not determined (smallest eigenvalue " +
+                         std::to_string(result.min_eigenvalue) + ")";
+        return result;
+      }
+      const Eigen::LLT<Eigen::Matrix<double, 6, 6>> llt(H);
+      if (llt.info() != Eigen::Success) {
+        result.failure = "normal equations not solvable (Cholesky failed)";
+        return result;
+      }
+      Eigen::Matrix<double, 6, 1> g;
+      for (int i = 0; i < 6; ++i) g[i] = eq.g[i];
+      const Eigen::Matrix<double, 6, 1> x = llt.solve(-g);
+      if (!x.allFinite()) {
+        result.failure = "normal equations not solvable";
+        return result;
+      }
+      A = increment(x, centre) * A;
+      if (x.norm() < p.convergence) break;
+    }
+  }
+  result.camera_from_model = A.inverse() * T_ref;
+  result.inliers = last.count;
+  result.rms = float(std::sqrt(last.sum_r2 / std::max(1, last.count)));
+  if (result.inliers < p.min_inliers || result.inliers < p.min_inlier_ratio * result.live_points)
+    result.failure = "too few inliers (" + std::to_string(result.inliers) + " of " +
+                     std::to_string(result.live_points) + ")";
+  else if (result.rms > p.max_rms)
+    result.failure = "residual too large (" + std::to_string(result.rms * 1000) + " mm RMS)";
+  result.ok = result.failure.empty();
+  return result;
+}
+
+}  // namespace marvis_tracking

@@ -1,0 +1,225 @@
+#include "marvis_tracking/kinfu_tracker.hpp"
+
+#include <chrono>
+#include <cmath>
+#include <stdexcept>
+
+namespace marvis_tracking {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double msSince(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
+
+// The model frame `patient_head` at the first frame: REP 103 for a body facing the camera
+// upright (x anterior = towards the camera, y the patient's left = image right, z up).
+Eigen::Matrix3f headFacingCamera() {
+  Eigen::Matrix3f R;
+  R.col(0) = Eigen::Vector3f(0, 0, -1);
+  R.col(1) = Eigen::Vector3f(1, 0, 0);
+  R.col(2) = Eigen::Vector3f(0, -1, 0);
+  return R;
+}
+
+}  // namespace
+
+const char* toString(TrackingState s) {
+  switch (s) {
+    case TrackingState::Reconstructing: return "RECONSTRUCTING";
+    case TrackingState::Tracking: return "TRACKING";
+    case TrackingState::Lost: return "LOST";
+  }
+  return "?";
+}
+
+KinfuTracker::KinfuTracker(const KinfuParams& params, const Intrinsics& K)
+    : params_(params), K_(K), volume_(params.tsdf), head_pose_(params.head_pose) {
+  if (K.width <= 0 || K.height <= 0 || !(K.fx > 0) || !(K.fy > 0))
+    throw std::invalid_argument("KinfuTracker: intrinsics need a positive size and focal length");
+}
+
+void KinfuTracker::reset() {
+  volume_.clear();
+  head_pose_ = HeadPoseEstimator(params_.head_pose);
+  state_ = TrackingState::Reconstructing;
+  started_ = frozen_ = false;
+  pose_ = Eigen::Isometry3f::Identity();
+  view_ = ModelView{};
+  mesh_ = TriangleMesh{};
+  integrated_frames_ = 0;
+  recent_rms_ = 0;
+  yaw_min_ = 1e9f;
+  yaw_max_ = -1e9f;
+}
+
+void KinfuTracker::updateView(FrameReport& report) {
+  const auto t0 = Clock::now();
+  view_ = volume_.rayCast(K_, pose_, params_.z_min, params_.z_max);
+  report.times.raycast_ms += msSince(t0);
+}
+
+void KinfuTracker::integrateAndView(const cv::Mat& depth, FrameReport& report) {
+  const auto t0 = Clock::now();
+  volume_.integrate(depth, K_, pose_);
+  report.times.integrate_ms += msSince(t0);
+  report.integrated = true;
+  ++integrated_frames_;
+  // Yaw of the camera about the head's vertical axis, for the automatic finish.
+  const Eigen::Vector3f cam_in_model = pose_.inverse().translation();
+  const float yaw = std::atan2(cam_in_model.y(), cam_in_model.x()) * 180.f / float(M_PI);
+  yaw_min_ = std::min(yaw_min_, yaw);
+  yaw_max_ = std::max(yaw_max_, yaw);
+  updateView(report);
+}
+
+void KinfuTracker::start(const cv::Mat& depth, FrameReport& report) {
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  int n = 0;
+  for (int v = 0; v < depth.rows; ++v)
+    for (int u = 0; u < depth.cols; ++u)
+      if (const float z = depth.at<float>(v, u); z > 0) {
+        sum += Eigen::Vector3d((u - K_.cx) * z / K_.fx, (v - K_.cy) * z / K_.fy, z);
+        ++n;
+      }
+  if (n < params_.min_start_points) {
+    report.message = "waiting for the head: " + std::to_string(n) + " valid depth pixels";
+    return;
+  }
+  pose_.linear() = headFacingCamera();
+  pose_.translation() = (sum / n).cast<float>() + Eigen::Vector3f(0, 0, params_.head_centre_depth);
+  started_ = true;
+  report.tracked = true;
+  report.message = "model started";
+  integrateAndView(depth, report);
+}
+
+bool KinfuTracker::trackIcp(const LiveFrame& live, const ModelView& ref, const Eigen::Isometry3f& ref_pose,
+                            const Eigen::Isometry3f& guess, FrameReport& report) {
+  const auto t0 = Clock::now();
+  report.icp = alignToModel(live, ref, K_, ref_pose, guess, params_.icp);
+  report.times.icp_ms += msSince(t0);
+  if (report.icp.ok && recent_rms_ > 0 && report.icp.rms > params_.rms_jump_floor &&
+      report.icp.rms > params_.rms_jump_factor * recent_rms_) {
+    report.icp.ok = false;
+    report.icp.failure = "residual jump (" + std::to_string(report.icp.rms * 1000) + " mm RMS against " +
+                         std::to_string(recent_rms_ * 1000) + " mm)";
+  }
+  if (!report.icp.ok) return false;
+  recent_rms_ = recent_rms_ > 0 ? 0.9f * recent_rms_ + 0.1f * report.icp.rms : report.icp.rms;
+  pose_ = report.icp.camera_from_model;
+  return true;
+}
+
+// Global registration to the model, then ICP against the model seen at that pose.
+bool KinfuTracker::recoverWithHeadPose(const LiveFrame& live, FrameReport& report) {
+  if (!params_.recovery || !head_pose_.trained()) return false;
+  const auto t0 = Clock::now();
+  const auto estimate = head_pose_.estimate(live.vertices[0], live.normals[0]);
+  if (!estimate) {
+    report.times.recovery_ms += msSince(t0);
+    return false;
+  }
+  const ModelView guess_view = volume_.rayCast(K_, estimate->camera_from_model, params_.z_min, params_.z_max);
+  const float saved_rms = recent_rms_;
+  recent_rms_ = 0;  // the jump test compares against tracking before the failure: not here
+  IcpResult before = report.icp;
+  const bool ok = trackIcp(live, guess_view, estimate->camera_from_model, estimate->camera_from_model, report);
+  report.times.recovery_ms += msSince(t0);
+  if (!ok) {
+    recent_rms_ = saved_rms;
+    report.icp = before;
+  }
+  return ok;
+}
+
+FrameReport KinfuTracker::process(const cv::Mat& depth) {
+  if (depth.type() != CV_32FC1) throw std::invalid_argument("KinfuTracker: expected CV_32FC1 depth in metres");
+  if (depth.cols != K_.width || depth.rows != K_.height)
+    throw std::invalid_argument("KinfuTracker: depth is " + std::to_string(depth.cols) + "x" +
+                                std::to_string(depth.rows) + " but the intrinsics are " + std::to_string(K_.width) +
+                                "x" + std::to_string(K_.height));
+  FrameReport report;
+  if (!started_) {
+    start(depth, report);
+    report.state = state_;
+    return report;
+  }
+  const auto t0 = Clock::now();
+  const LiveFrame live = makeLiveFrame(depth, K_, params_.pyramid_levels);
+  report.times.maps_ms = msSince(t0);
+
+  const bool was_lost = state_ == TrackingState::Lost;
+  bool ok = trackIcp(live, view_, pose_, pose_, report);
+  if (!ok && recoverWithHeadPose(live, report)) {
+    ok = true;
+    (was_lost ? report.relocalized : report.recovered) = true;
+  }
+  if (ok) {
+    report.tracked = true;
+    if (!frozen_) {
+      state_ = TrackingState::Reconstructing;
+      integrateAndView(depth, report);
+      if (params_.auto_finish_yaw_span_deg > 0 && integrated_frames_ >= params_.auto_finish_min_frames &&
+          coversEnoughViews() && finishReconstruction())
+        report.message = "reconstruction finished: the views span enough yaw";
+    } else {
+      state_ = TrackingState::Tracking;
+      updateView(report);
+    }
+  } else {
+    report.message = report.icp.failure;
+    state_ = TrackingState::Lost;  // the model view stays at the last good pose
+  }
+  report.state = state_;
+  return report;
+}
+
+bool KinfuTracker::coversEnoughViews() const { return yaw_max_ - yaw_min_ >= params_.auto_finish_yaw_span_deg; }
+
+void KinfuTracker::freeze() {
+  frozen_ = true;
+  if (state_ == TrackingState::Reconstructing) state_ = TrackingState::Tracking;
+  if (mesh_.vertices.size() >= 100) {
+    std::vector<Eigen::Vector3f> points, normals;
+    points.reserve(mesh_.vertices.size());
+    normals.reserve(mesh_.vertices.size());
+    for (std::size_t i = 0; i < mesh_.vertices.size(); ++i)
+      if (mesh_.normals[i].squaredNorm() > 0.5f) {
+        points.push_back(mesh_.vertices[i]);
+        normals.push_back(mesh_.normals[i]);
+      }
+    head_pose_.train(points, normals);
+  }
+}
+
+bool KinfuTracker::finishReconstruction(std::string* why) {
+  if (!started_) {
+    if (why) *why = "no model yet: no head has been seen";
+    return false;
+  }
+  if (frozen_) {
+    if (why) *why = "reconstruction already finished";
+    return false;
+  }
+  mesh_ = extractMesh(volume_);
+  freeze();
+  return true;
+}
+
+void KinfuTracker::saveModel(const std::string& prefix) const {
+  if (!started_) throw std::runtime_error("no model to save: reconstruction has not started");
+  volume_.save(prefix + ".tsdf");
+  writePly(frozen_ ? mesh_ : extractMesh(volume_), prefix + ".ply");
+}
+
+void KinfuTracker::loadModel(const std::string& prefix) {
+  TsdfVolume loaded = TsdfVolume::load(prefix + ".tsdf");
+  TriangleMesh mesh = extractMesh(loaded);
+  reset();
+  volume_ = std::move(loaded);
+  mesh_ = std::move(mesh);
+  started_ = true;
+  freeze();
+  state_ = TrackingState::Lost;  // the head's pose is unknown until relocalized
+}
+
+}  // namespace marvis_tracking

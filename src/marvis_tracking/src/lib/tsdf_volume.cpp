@@ -1,0 +1,377 @@
+#include "marvis_tracking/tsdf_volume.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <limits>
+#include <stdexcept>
+
+namespace marvis_tracking {
+namespace {
+
+constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
+constexpr char kMagic[8] = {'M', 'V', 'T', 'S', 'D', 'F', '0', '1'};
+
+int voxelInBlock(int x, int y, int z) { return (z * kBlockSide + y) * kBlockSide + x; }
+
+// Depth at a sub-pixel position: bilinear where the four pixels hold depth within mu of
+// each other (the voxel's own ray, not its pixel centre's: at a slanted surface the
+// difference is a millimetre), else the nearest pixel's.
+inline float depthAt(const cv::Mat& depth, float uf, float vf, float mu) {
+  const int u0 = int(std::floor(uf)), v0 = int(std::floor(vf));
+  if (u0 < 0 || v0 < 0 || u0 + 1 >= depth.cols || v0 + 1 >= depth.rows) {
+    const int u = int(std::lround(uf)), v = int(std::lround(vf));
+    if (u < 0 || v < 0 || u >= depth.cols || v >= depth.rows) return 0.f;
+    return depth.ptr<float>(v)[u];
+  }
+  const float* r0 = depth.ptr<float>(v0);
+  const float* r1 = depth.ptr<float>(v0 + 1);
+  const float a = r0[u0], b = r0[u0 + 1], c = r1[u0], d = r1[u0 + 1];
+  const float au = uf - float(u0), av = vf - float(v0);
+  if (a > 0 && b > 0 && c > 0 && d > 0 && std::max(std::max(a, b), std::max(c, d)) - std::min(std::min(a, b), std::min(c, d)) < mu)
+    return (a + au * (b - a)) * (1.f - av) + (c + au * (d - c)) * av;
+  const float nearest[4] = {a, b, c, d};
+  return nearest[(av >= 0.5f ? 2 : 0) + (au >= 0.5f ? 1 : 0)];
+}
+
+}  // namespace
+
+TsdfVolume::TsdfVolume(const TsdfParams& params) : params_(params) {
+  if (params.resolution < kBlockSide || params.size_m.minCoeff() <= 0 || params.truncation_voxels < 1 ||
+      params.max_weight < 1 || params.allocation_stride < 1)
+    throw std::invalid_argument("TsdfVolume: resolution >= 8, positive size, truncation >= 1 voxel, max_weight >= 1");
+  voxel_size_ = params.size_m.minCoeff() / params.resolution;
+  for (int a = 0; a < 3; ++a) {
+    const int blocks = int(std::ceil(params.size_m[a] / voxel_size_ / kBlockSide - 1e-4f));
+    block_dims_[a] = blocks;
+    voxel_dims_[a] = blocks * kBlockSide;
+  }
+  origin_ = -0.5f * voxel_dims_.cast<float>() * voxel_size_;
+  slot_to_block_.assign(std::size_t(block_dims_.prod()), -1);
+  blocks_.reserve(4096);
+  clear();
+}
+
+void TsdfVolume::clear() {
+  std::fill(slot_to_block_.begin(), slot_to_block_.end(), -1);
+  blocks_.clear();
+  block_coords_.clear();
+  block_seen_.clear();
+  visible_.clear();
+  frame_ = 0;
+  used_min_ = block_dims_;
+  used_max_ = Eigen::Vector3i::Constant(-1);
+}
+
+std::size_t TsdfVolume::memoryBytes() const {
+  return slot_to_block_.size() * sizeof(int32_t) +
+         blocks_.capacity() * (sizeof(TsdfBlock) + sizeof(Eigen::Vector3i) + sizeof(uint32_t));
+}
+
+int32_t TsdfVolume::allocate(int bx, int by, int bz) {
+  int32_t& slot = slot_to_block_[std::size_t(blockSlot(bx, by, bz))];
+  if (slot < 0) {
+    slot = int32_t(blocks_.size());
+    blocks_.emplace_back();
+    block_coords_.emplace_back(bx, by, bz);
+    block_seen_.push_back(0);
+    used_min_ = used_min_.cwiseMin(Eigen::Vector3i(bx, by, bz));
+    used_max_ = used_max_.cwiseMax(Eigen::Vector3i(bx, by, bz));
+  }
+  return slot;
+}
+
+const TsdfVoxel* TsdfVolume::voxel(const Eigen::Vector3i& i) const {
+  if ((i.array() < 0).any() || (i.array() >= voxel_dims_.array()).any()) return nullptr;
+  const int32_t b = slot_to_block_[std::size_t(blockSlot(i.x() / kBlockSide, i.y() / kBlockSide, i.z() / kBlockSide))];
+  if (b < 0) return nullptr;
+  return &blocks_[std::size_t(b)].voxels[voxelInBlock(i.x() % kBlockSide, i.y() % kBlockSide, i.z() % kBlockSide)];
+}
+
+// Every block within mu of a measured surface point, along the viewing ray: the band that
+// the measurement updates (KinectFusion does not carve free space beyond the band).
+void TsdfVolume::allocateAlongRays(const cv::Mat& depth, const Intrinsics& K, const Eigen::Isometry3f& T) {
+  const Eigen::Isometry3f model_from_camera = T.inverse();
+  const float mu = truncation(), block_m = voxel_size_ * kBlockSide;
+  const float inv_block = 1.0f / block_m;
+  const int stride = params_.allocation_stride;
+  ++frame_;
+  visible_.clear();
+  for (int v = 0; v < depth.rows; v += stride) {
+    const float* row = depth.ptr<float>(v);
+    for (int u = 0; u < depth.cols; u += stride) {
+      const float z = row[u];
+      if (!(z > 0)) continue;
+      const Eigen::Vector3f ray((u - K.cx) / K.fx, (v - K.cy) / K.fy, 1.f);
+      const float ray_len = ray.norm();
+      // March the band [d - mu, d + mu] (along the ray) in half-block steps.
+      const float z_lo = z - mu / ray_len, z_hi = z + mu / ray_len, dz = 0.5f * block_m / ray_len;
+      for (float zz = z_lo; zz <= z_hi + 1e-6f; zz += dz) {
+        const Eigen::Vector3f p = model_from_camera * (ray * zz);
+        const Eigen::Vector3f g = (p - origin_) * inv_block;
+        const int bx = int(std::floor(g.x())), by = int(std::floor(g.y())), bz = int(std::floor(g.z()));
+        if (bx < 0 || by < 0 || bz < 0 || bx >= block_dims_.x() || by >= block_dims_.y() || bz >= block_dims_.z())
+          continue;
+        const int32_t b = allocate(bx, by, bz);
+        if (block_seen_[std::size_t(b)] != frame_) {
+          block_seen_[std::size_t(b)] = frame_;
+          visible_.push_back(b);
+        }
+      }
+    }
+  }
+}
+
+// Projective signed distance, measured along the viewing ray: (d - z) |K^-1 u|.
+void TsdfVolume::integrateBlock(int32_t b, const cv::Mat& depth, const Intrinsics& K, const Eigen::Isometry3f& T) {
+  TsdfBlock& block = blocks_[std::size_t(b)];
+  const Eigen::Vector3i base = block_coords_[std::size_t(b)] * kBlockSide;
+  const Eigen::Matrix3f R = T.linear();
+  const Eigen::Vector3f step_x = R.col(0) * voxel_size_;
+  const float mu = truncation(), inv_mu = 1.0f / mu, max_w = params_.max_weight;
+  for (int z = 0; z < kBlockSide; ++z)
+    for (int y = 0; y < kBlockSide; ++y) {
+      Eigen::Vector3f pc = T * voxelCentre(base + Eigen::Vector3i(0, y, z));
+      TsdfVoxel* out = &block.voxels[voxelInBlock(0, y, z)];
+      for (int x = 0; x < kBlockSide; ++x, pc += step_x) {
+        if (pc.z() <= 0) continue;
+        const float inv_z = 1.0f / pc.z();
+        const float d = depthAt(depth, K.fx * pc.x() * inv_z + K.cx, K.fy * pc.y() * inv_z + K.cy, mu);
+        if (!(d > 0)) continue;
+        const float xr = pc.x() * inv_z, yr = pc.y() * inv_z;
+        const float sdf = (d - pc.z()) * std::sqrt(1.f + xr * xr + yr * yr);
+        if (sdf < -mu) continue;  // far behind the surface: occluded, unknown
+        const float tsdf = std::min(1.f, sdf * inv_mu);
+        TsdfVoxel& vox = out[x];
+        vox.sdf = (vox.sdf * vox.weight + tsdf) / (vox.weight + 1.f);
+        vox.weight = std::min(vox.weight + 1.f, max_w);
+      }
+    }
+}
+
+std::size_t TsdfVolume::integrate(const cv::Mat& depth, const Intrinsics& K, const Eigen::Isometry3f& T) {
+  if (depth.type() != CV_32FC1) throw std::invalid_argument("TsdfVolume::integrate: expected CV_32FC1 depth in metres");
+  if (depth.cols != K.width || depth.rows != K.height)
+    throw std::invalid_argument("TsdfVolume::integrate: depth size differs from the intrinsics");
+  allocateAlongRays(depth, K, T);
+  const int n = int(visible_.size());
+#pragma omp parallel for schedule(dynamic, 16)
+  for (int i = 0; i < n; ++i) integrateBlock(visible_[std::size_t(i)], depth, K, T);
+  return visible_.size();
+}
+
+// Trilinear interpolation of the normalised distance at continuous voxel coordinates
+// (voxel centres at integers); invalid when a corner is unobserved.
+float TsdfVolume::sampleNormalised(const Eigen::Vector3f& g, bool& valid) const {
+  const float fx = std::floor(g.x()), fy = std::floor(g.y()), fz = std::floor(g.z());
+  const int x0 = int(fx), y0 = int(fy), z0 = int(fz);
+  const float ax = g.x() - fx, ay = g.y() - fy, az = g.z() - fz;
+  valid = false;
+  if (x0 < 0 || y0 < 0 || z0 < 0 || x0 + 1 >= voxel_dims_.x() || y0 + 1 >= voxel_dims_.y() || z0 + 1 >= voxel_dims_.z())
+    return 1.f;
+  float c[8];
+  const int lx = x0 % kBlockSide, ly = y0 % kBlockSide, lz = z0 % kBlockSide;
+  if (lx < kBlockSide - 1 && ly < kBlockSide - 1 && lz < kBlockSide - 1) {
+    // Common case: all eight corners in one block.
+    const int32_t b = slot_to_block_[std::size_t(blockSlot(x0 / kBlockSide, y0 / kBlockSide, z0 / kBlockSide))];
+    if (b < 0) return 1.f;
+    const TsdfVoxel* v = &blocks_[std::size_t(b)].voxels[voxelInBlock(lx, ly, lz)];
+    const int dy = kBlockSide, dz = kBlockSide * kBlockSide;
+    const TsdfVoxel* corner[8] = {v, v + 1, v + dy, v + dy + 1, v + dz, v + dz + 1, v + dz + dy, v + dz + dy + 1};
+    for (int k = 0; k < 8; ++k) {
+      if (corner[k]->weight <= 0) return 1.f;
+      c[k] = corner[k]->sdf;
+    }
+  } else {
+    for (int k = 0; k < 8; ++k) {
+      const TsdfVoxel* v = voxel(Eigen::Vector3i(x0 + (k & 1), y0 + ((k >> 1) & 1), z0 + (k >> 2)));
+      if (!v || v->weight <= 0) return 1.f;
+      c[k] = v->sdf;
+    }
+  }
+  valid = true;
+  const float c00 = c[0] + ax * (c[1] - c[0]), c10 = c[2] + ax * (c[3] - c[2]);
+  const float c01 = c[4] + ax * (c[5] - c[4]), c11 = c[6] + ax * (c[7] - c[6]);
+  const float c0 = c00 + ay * (c10 - c00), c1 = c01 + ay * (c11 - c01);
+  return c0 + az * (c1 - c0);
+}
+
+bool TsdfVolume::distanceAt(const Eigen::Vector3f& p, float& distance) const {
+  bool valid;
+  const float s = sampleNormalised((p - origin_) / voxel_size_ - Eigen::Vector3f::Constant(0.5f), valid);
+  distance = s * truncation();
+  return valid;
+}
+
+bool TsdfVolume::normalAt(const Eigen::Vector3f& p, Eigen::Vector3f& normal) const {
+  const Eigen::Vector3f g = (p - origin_) / voxel_size_ - Eigen::Vector3f::Constant(0.5f);
+  Eigen::Vector3f grad;
+  for (int a = 0; a < 3; ++a) {
+    Eigen::Vector3f d = Eigen::Vector3f::Zero();
+    d[a] = 1.f;
+    bool v1, v2;
+    const float s1 = sampleNormalised(g + d, v1), s2 = sampleNormalised(g - d, v2);
+    if (!v1 || !v2) return false;
+    grad[a] = s1 - s2;
+  }
+  const float n = grad.norm();
+  if (!(n > 1e-6f)) return false;
+  normal = grad / n;
+  return true;
+}
+
+ModelView TsdfVolume::rayCast(const Intrinsics& K, const Eigen::Isometry3f& T, float z_min, float z_max) const {
+  ModelView view;
+  view.vertices.create(K.height, K.width, CV_32FC3);
+  view.vertices.setTo(cv::Scalar::all(kNaN));
+  view.normals.create(K.height, K.width, CV_32FC3);
+  view.normals.setTo(cv::Scalar::all(kNaN));
+  view.depth.create(K.height, K.width, CV_32FC1);
+  view.depth.setTo(cv::Scalar(0));
+  if (blocks_.empty()) return view;
+
+  // Rays only need to cross the box of allocated blocks (model frame, grid units).
+  const Eigen::Vector3f box_lo = used_min_.cast<float>() * kBlockSide - Eigen::Vector3f::Constant(0.5f);
+  const Eigen::Vector3f box_hi = (used_max_ + Eigen::Vector3i::Ones()).cast<float>() * kBlockSide - Eigen::Vector3f::Constant(0.5f);
+  const Eigen::Isometry3f model_from_camera = T.inverse();
+  const Eigen::Matrix3f R_cm = T.linear();
+  // Camera centre and per-pixel ray directions in grid units (voxel centres at integers).
+  const Eigen::Vector3f origin_g = (model_from_camera.translation() - origin_) / voxel_size_ - Eigen::Vector3f::Constant(0.5f);
+  const Eigen::Matrix3f R_mc = model_from_camera.linear();
+  const float mu_vox = params_.truncation_voxels;
+
+  // Image rectangle that the box of allocated blocks projects to: no ray outside it hits.
+  int u_lo = K.width, u_hi = -1, v_lo = K.height, v_hi = -1;
+  bool behind = false;
+  for (int k = 0; k < 8; ++k) {
+    const Eigen::Vector3f corner_g((k & 1) ? box_hi.x() : box_lo.x(), (k & 2) ? box_hi.y() : box_lo.y(),
+                                   (k & 4) ? box_hi.z() : box_lo.z());
+    const Eigen::Vector3f pc = T * (origin_ + (corner_g + Eigen::Vector3f::Constant(0.5f)) * voxel_size_);
+    if (pc.z() <= 1e-3f) { behind = true; break; }
+    const float u = K.fx * pc.x() / pc.z() + K.cx, v = K.fy * pc.y() / pc.z() + K.cy;
+    u_lo = std::min(u_lo, int(std::floor(u))); u_hi = std::max(u_hi, int(std::ceil(u)));
+    v_lo = std::min(v_lo, int(std::floor(v))); v_hi = std::max(v_hi, int(std::ceil(v)));
+  }
+  if (behind) { u_lo = 0; v_lo = 0; u_hi = K.width - 1; v_hi = K.height - 1; }
+  u_lo = std::max(u_lo, 0); v_lo = std::max(v_lo, 0);
+  u_hi = std::min(u_hi, K.width - 1); v_hi = std::min(v_hi, K.height - 1);
+
+#pragma omp parallel for schedule(dynamic, 4)
+  for (int v = v_lo; v <= v_hi; ++v) {
+    cv::Vec3f* vert_row = view.vertices.ptr<cv::Vec3f>(v);
+    cv::Vec3f* norm_row = view.normals.ptr<cv::Vec3f>(v);
+    float* depth_row = view.depth.ptr<float>(v);
+    for (int u = u_lo; u <= u_hi; ++u) {
+      const Eigen::Vector3f ray_c((u - K.cx) / K.fx, (v - K.cy) / K.fy, 1.f);  // z = 1: t is depth
+      const Eigen::Vector3f dir = R_mc * ray_c / voxel_size_;                   // grid units per metre of z
+      // Slab intersection with the allocated box.
+      float t0 = z_min, t1 = z_max;
+      for (int a = 0; a < 3; ++a) {
+        if (std::abs(dir[a]) < 1e-12f) {
+          if (origin_g[a] < box_lo[a] || origin_g[a] > box_hi[a]) t1 = -1;
+          continue;
+        }
+        float ta = (box_lo[a] - origin_g[a]) / dir[a], tb = (box_hi[a] - origin_g[a]) / dir[a];
+        if (ta > tb) std::swap(ta, tb);
+        t0 = std::max(t0, ta);
+        t1 = std::min(t1, tb);
+      }
+      if (t0 >= t1) continue;
+      const float dir_len = dir.norm();            // voxels per unit t
+      const float min_step = 0.5f / dir_len;       // half a voxel
+      const float block_skip = float(kBlockSide) / dir_len;
+      float t = t0, prev_t = t0, prev_s = 1.f;
+      bool prev_valid = false;
+      while (t < t1) {
+        const Eigen::Vector3f g = origin_g + dir * t;
+        bool valid;
+        const float s = sampleNormalised(g, valid);
+        if (!valid) {
+          // Unobserved: skip a whole block when the block is not allocated, else a voxel.
+          const int bx = int(std::floor(g.x() + 0.5f)) / kBlockSide, by = int(std::floor(g.y() + 0.5f)) / kBlockSide,
+                    bz = int(std::floor(g.z() + 0.5f)) / kBlockSide;
+          const bool empty = bx < 0 || by < 0 || bz < 0 || bx >= block_dims_.x() || by >= block_dims_.y() ||
+                             bz >= block_dims_.z() || slot_to_block_[std::size_t(blockSlot(bx, by, bz))] < 0;
+          prev_valid = false;
+          t += empty ? 0.5f * block_skip : 2.f * min_step;
+          continue;
+        }
+        if (prev_valid && prev_s > 0 && s <= 0) {
+          // Zero crossing between the last two samples: linear interpolation.
+          const float t_hit = prev_t + (t - prev_t) * prev_s / (prev_s - s);
+          const Eigen::Vector3f pc = ray_c * t_hit;
+          const Eigen::Vector3f pm = model_from_camera * pc;
+          Eigen::Vector3f n;
+          if (normalAt(pm, n)) {
+            const Eigen::Vector3f nc = R_cm * n;
+            vert_row[u] = cv::Vec3f(pc.x(), pc.y(), pc.z());
+            norm_row[u] = cv::Vec3f(nc.x(), nc.y(), nc.z());
+            depth_row[u] = pc.z();
+          }
+          break;
+        }
+        if (prev_valid && prev_s < 0 && s > 0) break;  // left a surface from behind: no front face here
+        prev_valid = true;
+        prev_s = s;
+        prev_t = t;
+        // Step by the distance the field promises is free (in voxels), at least half a voxel.
+        t += std::max(min_step, 0.8f * s * mu_vox / dir_len);
+      }
+    }
+  }
+  return view;
+}
+
+void TsdfVolume::forEachBlock(const std::function<void(const Eigen::Vector3i&, const TsdfBlock&)>& f) const {
+  for (std::size_t i = 0; i < blocks_.size(); ++i) f(block_coords_[i], blocks_[i]);
+}
+
+void TsdfVolume::save(const std::string& path) const {
+  std::ofstream out(path, std::ios::binary);
+  if (!out) throw std::runtime_error("cannot write TSDF file " + path);
+  out.write(kMagic, sizeof(kMagic));
+  out.write(reinterpret_cast<const char*>(params_.size_m.data()), 3 * sizeof(float));
+  out.write(reinterpret_cast<const char*>(&params_.resolution), sizeof(int));
+  out.write(reinterpret_cast<const char*>(&params_.truncation_voxels), sizeof(float));
+  out.write(reinterpret_cast<const char*>(&params_.max_weight), sizeof(float));
+  const uint64_t n = blocks_.size();
+  out.write(reinterpret_cast<const char*>(&n), sizeof(n));
+  for (std::size_t i = 0; i < blocks_.size(); ++i) {
+    out.write(reinterpret_cast<const char*>(block_coords_[i].data()), 3 * sizeof(int));
+    out.write(reinterpret_cast<const char*>(&blocks_[i]), sizeof(TsdfBlock));
+  }
+  if (!out) throw std::runtime_error("failed writing TSDF file " + path);
+}
+
+TsdfVolume TsdfVolume::load(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw std::runtime_error("cannot open TSDF file " + path);
+  char magic[sizeof(kMagic)];
+  in.read(magic, sizeof(magic));
+  if (!in || std::memcmp(magic, kMagic, sizeof(kMagic)) != 0)
+    throw std::runtime_error(path + " is not a MARVIS TSDF file");
+  TsdfParams p;
+  in.read(reinterpret_cast<char*>(p.size_m.data()), 3 * sizeof(float));
+  in.read(reinterpret_cast<char*>(&p.resolution), sizeof(int));
+  in.read(reinterpret_cast<char*>(&p.truncation_voxels), sizeof(float));
+  in.read(reinterpret_cast<char*>(&p.max_weight), sizeof(float));
+  uint64_t n = 0;
+  in.read(reinterpret_cast<char*>(&n), sizeof(n));
+  if (!in || p.resolution < kBlockSide || p.resolution > 4096 || !(p.size_m.minCoeff() > 0) || p.size_m.maxCoeff() > 10)
+    throw std::runtime_error(path + ": corrupt TSDF header");
+  TsdfVolume volume(p);
+  if (n > std::size_t(volume.block_dims_.prod())) throw std::runtime_error(path + ": corrupt TSDF block count");
+  for (uint64_t i = 0; i < n; ++i) {
+    Eigen::Vector3i c;
+    in.read(reinterpret_cast<char*>(c.data()), 3 * sizeof(int));
+    if (!in || (c.array() < 0).any() || (c.array() >= volume.block_dims_.array()).any())
+      throw std::runtime_error(path + ": truncated or corrupt TSDF block");
+    const int32_t b = volume.allocate(c.x(), c.y(), c.z());
+    in.read(reinterpret_cast<char*>(&volume.blocks_[std::size_t(b)]), sizeof(TsdfBlock));
+    if (!in) throw std::runtime_error(path + ": truncated TSDF block data");
+  }
+  return volume;
+}
+
+}  // namespace marvis_tracking

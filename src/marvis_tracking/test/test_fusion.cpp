@@ -1,0 +1,209 @@
+// TSDF integration, ray casting, marching cubes and ICP against analytic answers.
+#include "marvis_tracking/icp.hpp"
+#include "marvis_tracking/marching_cubes.hpp"
+#include "marvis_tracking/tsdf_volume.hpp"
+#include "synthetic_scene.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <fstream>
+
+using namespace marvis_tracking;
+using namespace marvis_tracking::test;
+
+namespace {
+
+// Head-like body facing the camera (model x towards the camera, z up) at 0.6 m.
+Eigen::Isometry3f facing(const Eigen::Vector3f& t = Eigen::Vector3f(0, 0, 0.6f)) {
+  Eigen::Isometry3f T = Eigen::Isometry3f::Identity();
+  T.linear().col(0) = Eigen::Vector3f(0, 0, -1);
+  T.linear().col(1) = Eigen::Vector3f(1, 0, 0);
+  T.linear().col(2) = Eigen::Vector3f(0, -1, 0);
+  T.translation() = t;
+  return T;
+}
+
+TsdfVolume fuseViews(const Sdf& sdf, const Intrinsics& K, const std::vector<Eigen::Isometry3f>& views) {
+  TsdfVolume volume;
+  for (const auto& T : views) volume.integrate(renderDepth(sdf, K, T), K, T);
+  return volume;
+}
+
+}  // namespace
+
+TEST(Tsdf, GeometryOfTheDefaultVolume) {
+  const TsdfVolume v;
+  EXPECT_NEAR(v.voxelSize(), 0.7f / 512, 1e-7f);
+  EXPECT_EQ(v.voxelDims(), Eigen::Vector3i(512, 512, 1024));
+  EXPECT_NEAR(v.truncation(), 8 * 0.7f / 512, 1e-6f);
+  EXPECT_THROW(TsdfVolume(TsdfParams{Eigen::Vector3f(0.7f, 0.7f, 1.4f), 4}), std::invalid_argument);
+}
+
+// A fronto-parallel plane: near the optical axis the projective distance is the true one.
+TEST(Tsdf, PlaneMatchesTheSignedDistance) {
+  const Intrinsics K;
+  cv::Mat depth(K.height, K.width, CV_32FC1, cv::Scalar(0.6f));
+  const Eigen::Isometry3f T(Eigen::Translation3f(0, 0, 0.6f));  // plane through the model origin
+  TsdfVolume volume;
+  const std::size_t blocks = volume.integrate(depth, K, T);
+  EXPECT_GT(blocks, 100u);
+  int checked = 0;
+  for (float z = -0.009f; z <= 0.009f; z += 0.0011f)
+    for (float x = -0.03f; x <= 0.03f; x += 0.007f) {
+      float d;
+      ASSERT_TRUE(volume.distanceAt(Eigen::Vector3f(x, 0.01f, z), d));
+      // Model z is camera z: in front of the plane (z < 0) is outside, positive.
+      EXPECT_NEAR(d, -z, 2e-5f) << "x " << x << " z " << z;
+      ++checked;
+    }
+  EXPECT_GT(checked, 100);
+  float d;
+  EXPECT_FALSE(volume.distanceAt(Eigen::Vector3f(0, 0, 0.1f), d));  // behind the band: unobserved
+  EXPECT_THROW(volume.integrate(cv::Mat(K.height, K.width, CV_16UC1), K, T), std::invalid_argument);
+  EXPECT_THROW(volume.integrate(cv::Mat(10, 10, CV_32FC1), K, T), std::invalid_argument);
+}
+
+// A sphere from one view: near the view axis the field is the distance to the sphere, and the
+// ray cast depth is the analytic depth.
+TEST(Tsdf, SphereFieldAndRayCastDepth) {
+  const Intrinsics K;
+  const Sdf ball = sphere(Eigen::Vector3f::Zero(), 0.1f);
+  const Eigen::Isometry3f T(Eigen::Translation3f(0, 0, 0.6f));
+  TsdfVolume volume = fuseViews(ball, K, {T});
+  for (float s = -0.006f; s <= 0.006f; s += 0.002f) {
+    float d;
+    const Eigen::Vector3f p(0.005f, -0.004f, -(0.1f + s));  // just in front of / behind the cap
+    ASSERT_TRUE(volume.distanceAt(p, d));
+    EXPECT_NEAR(d, ball(p), 3e-4f);
+  }
+  const ModelView view = volume.rayCast(K, T);
+  const cv::Mat truth = renderDepth(ball, K, T);
+  int checked = 0;
+  double worst = 0;
+  for (int v = 0; v < K.height; ++v)
+    for (int u = 0; u < K.width; ++u) {
+      const float t = truth.at<float>(v, u);
+      const Eigen::Vector3f p = Eigen::Vector3f((u - K.cx) / K.fx, (v - K.cy) / K.fy, 1.f) * t;
+      // Away from the rim, where the silhouette makes the band one-sided.
+      if (!(t > 0) || (p - Eigen::Vector3f(0, 0, 0.6f)).normalized().z() > -0.6f) continue;
+      ASSERT_GT(view.depth.at<float>(v, u), 0) << u << "," << v;
+      worst = std::max(worst, double(std::abs(view.depth.at<float>(v, u) - t)));
+      const cv::Vec3f n = view.normals.at<cv::Vec3f>(v, u);
+      const Eigen::Vector3f truth_n = (p - Eigen::Vector3f(0, 0, 0.6f)).normalized();
+      EXPECT_GT(truth_n.dot(Eigen::Vector3f(n[0], n[1], n[2])), std::cos(3 * M_PI / 180));
+      ++checked;
+    }
+  EXPECT_GT(checked, 15000);
+  EXPECT_LT(worst, 3e-4);  // 0.3 mm at 1.37 mm voxels
+  // No surface where nothing was seen.
+  EXPECT_EQ(view.depth.at<float>(5, 5), 0.f);
+}
+
+TEST(Tsdf, SaveAndLoadKeepEveryVoxel) {
+  const Intrinsics K;
+  const Eigen::Isometry3f T(Eigen::Translation3f(0, 0, 0.6f));
+  const TsdfVolume volume = fuseViews(sphere(Eigen::Vector3f::Zero(), 0.1f), K, {T});
+  const std::string path = ::testing::TempDir() + "/marvis_sphere.tsdf";
+  volume.save(path);
+  const TsdfVolume loaded = TsdfVolume::load(path);
+  EXPECT_EQ(loaded.allocatedBlocks(), volume.allocatedBlocks());
+  const cv::Mat a = volume.rayCast(K, T).depth, b = loaded.rayCast(K, T).depth;
+  EXPECT_EQ(cv::norm(a, b, cv::NORM_INF), 0.0);
+  // Corrupt and truncated files give clear errors.
+  { std::ofstream(path, std::ios::binary) << "not a tsdf"; }
+  EXPECT_THROW(TsdfVolume::load(path), std::runtime_error);
+  EXPECT_THROW(TsdfVolume::load(path + ".missing"), std::runtime_error);
+  std::remove(path.c_str());
+}
+
+// Every case of the derived marching-cubes table is closed: each edge used by a case's
+// triangles is shared by exactly two of them (inside the cube) or lies on the cube's faces
+// where the neighbour continues it; here: every cut edge is used, no uncut edge is.
+TEST(MarchingCubes, TableUsesExactlyTheCutEdges) {
+  for (int inside = 0; inside < 256; ++inside) {
+    std::array<int, 12> uses{};
+    for (const Eigen::Vector3i& t : cubeCaseTriangles(inside))
+      for (int i = 0; i < 3; ++i) ++uses[std::size_t(t[i])];
+    for (int e = 0; e < 12; ++e) {
+      const Eigen::Vector2i ab = cubeEdgeCorners(e);
+      const bool cut = ((inside >> ab.x()) & 1) != ((inside >> ab.y()) & 1);
+      EXPECT_EQ(cut, uses[std::size_t(e)] > 0) << "case " << inside << " edge " << e;
+    }
+  }
+  EXPECT_TRUE(cubeCaseTriangles(0).empty());
+  EXPECT_TRUE(cubeCaseTriangles(255).empty());
+  EXPECT_EQ(cubeCaseTriangles(1).size(), 1u);
+}
+
+TEST(MarchingCubes, SphereMeshLiesOnTheSphereAndFacesOut) {
+  const Intrinsics K;
+  const Sdf ball = sphere(Eigen::Vector3f::Zero(), 0.1f);
+  std::vector<Eigen::Isometry3f> views;
+  for (float yaw : {-60.f, -30.f, 0.f, 30.f, 60.f})
+    views.push_back(Eigen::Isometry3f(Eigen::Translation3f(0, 0, 0.6f)) * pose(0, yaw, 0, Eigen::Vector3f::Zero()));
+  const TsdfVolume volume = fuseViews(ball, K, views);
+  const TriangleMesh mesh = extractMesh(volume);
+  ASSERT_GT(mesh.triangles.size(), 10000u);
+  double worst = 0, sum2 = 0;
+  for (const auto& p : mesh.vertices) {
+    worst = std::max(worst, double(std::abs(ball(p))));
+    sum2 += double(ball(p)) * ball(p);
+  }
+  EXPECT_LT(std::sqrt(sum2 / mesh.vertices.size()), 2e-4);  // 0.2 mm RMS at 1.37 mm voxels
+  EXPECT_LT(worst, 2e-3);
+  int outward = 0;
+  for (const auto& t : mesh.triangles) {
+    const Eigen::Vector3f a = mesh.vertices[t[0]], b = mesh.vertices[t[1]], c = mesh.vertices[t[2]];
+    outward += (b - a).cross(c - a).dot(a + b + c) > 0;
+  }
+  EXPECT_GT(outward, 0.99 * mesh.triangles.size());
+  const std::string path = ::testing::TempDir() + "/marvis_sphere.ply";
+  writePly(mesh, path);
+  const TriangleMesh back = readPly(path);
+  EXPECT_EQ(back.vertices.size(), mesh.vertices.size());
+  EXPECT_EQ(back.triangles.size(), mesh.triangles.size());
+  std::remove(path.c_str());
+}
+
+// ICP recovers a known 6-DoF motion of the head-like body from the model's ray-cast view.
+TEST(Icp, RecoversAKnownMotion) {
+  const Intrinsics K;
+  const Sdf head = headLike();
+  const Eigen::Isometry3f T0 = facing();
+  const TsdfVolume volume = fuseViews(head, K, {T0, T0 * pose(0, 0, 20, Eigen::Vector3f::Zero()),
+                                                 T0 * pose(0, 0, -20, Eigen::Vector3f::Zero())});
+  const ModelView ref = volume.rayCast(K, T0);
+  const Eigen::Isometry3f motion = pose(2.f, -3.f, 1.5f, Eigen::Vector3f(0.008f, -0.005f, 0.006f));
+  const Eigen::Isometry3f T1 = motion * T0;
+  const LiveFrame live = makeLiveFrame(renderDepth(head, K, T1), K);
+  const IcpResult r = alignToModel(live, ref, K, T0, T0);
+  ASSERT_TRUE(r.ok) << r.failure;
+  EXPECT_LT((r.camera_from_model.translation() - T1.translation()).norm(), 5e-4f);
+  EXPECT_LT(rotationErrorDeg(r.camera_from_model, T1), 0.1f);
+  EXPECT_LT(r.rms, 5e-4f);
+}
+
+TEST(Icp, DetectsDegenerateAndNonOverlappingScenes) {
+  const Intrinsics K;
+  // A plane determines only three of the six degrees of freedom.
+  cv::Mat plane(K.height, K.width, CV_32FC1, cv::Scalar(0.6f));
+  const Eigen::Isometry3f T(Eigen::Translation3f(0, 0, 0.6f));
+  TsdfVolume volume;
+  volume.integrate(plane, K, T);
+  const ModelView ref = volume.rayCast(K, T);
+  const IcpResult flat = alignToModel(makeLiveFrame(plane, K), ref, K, T, T);
+  EXPECT_FALSE(flat.ok);
+  EXPECT_NE(flat.failure.find("degenerate"), std::string::npos) << flat.failure;
+
+  // The head moved 5 cm: projective association finds no pairs within 10 mm.
+  const Sdf head = headLike();
+  const TsdfVolume model = fuseViews(head, K, {facing()});
+  const LiveFrame moved = makeLiveFrame(renderDepth(head, K, facing(Eigen::Vector3f(0.05f, 0, 0.6f))), K);
+  const IcpResult far = alignToModel(moved, model.rayCast(K, facing()), K, facing(), facing());
+  EXPECT_FALSE(far.ok);
+  // Nothing to align.
+  const IcpResult none = alignToModel(makeLiveFrame(cv::Mat(K.height, K.width, CV_32FC1, cv::Scalar(0)), K),
+                                      model.rayCast(K, facing()), K, facing(), facing());
+  EXPECT_FALSE(none.ok);
+}
