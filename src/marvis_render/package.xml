@@ -8,6 +8,7 @@
   <buildtool_depend>catkin</buildtool_depend>
   <build_depend>eigen</build_depend>
   <build_depend>zlib</build_depend>
+  <depend>marvis_lighting</depend>
   <exec_depend>zlib</exec_depend>
   <test_depend>rosunit</test_depend>
 </package>

@@ -1,0 +1,227 @@
+#include "itk_reader.hpp"
+
+#include <itkGDCMImageIO.h>
+#include <itkGDCMImageIOFactory.h>
+#include <itkGDCMSeriesFileNames.h>
+#include <itkImage.h>
+#include <itkImageFileReader.h>
+#include <itkImageIOFactory.h>
+#include <itkImageSeriesReader.h>
+#include <itkMetaImageIOFactory.h>
+#include <itkNiftiImageIOFactory.h>
+#include <itkMetaImageIO.h>
+#include <itkNiftiImageIO.h>
+#include <itkNrrdImageIOFactory.h>
+
+#include <gdcmImage.h>
+#include <gdcmImageReader.h>
+#include <zlib.h>
+
+#include <fstream>
+#include <iterator>
+
+#include <array>
+#include <cmath>
+
+#include <mutex>
+#include <sstream>
+
+namespace marvis_render::itk_reader {
+namespace {
+
+using ImageType = itk::Image<float, 3>;
+
+void registerReaders() {
+  // Explicit registration: no dependence on ITK's CMake-generated factory manager.
+  static std::once_flag once;
+  std::call_once(once, [] {
+    itk::NiftiImageIOFactory::RegisterOneFactory();
+    itk::NrrdImageIOFactory::RegisterOneFactory();
+    itk::MetaImageIOFactory::RegisterOneFactory();
+    itk::GDCMImageIOFactory::RegisterOneFactory();
+  });
+}
+
+[[noreturn]] void fail(const std::string& path, const std::string& what) {
+  throw ItkError(path + ": " + what);
+}
+
+// ITK's messages name the source file and line first; the last line says what went wrong.
+std::string itkReason(const itk::ExceptionObject& e) {
+  std::string d = e.GetDescription();
+  while (!d.empty() && (d.back() == '\n' || d.back() == ' ')) d.pop_back();
+  return d.empty() ? "ITK could not read it" : d;
+}
+
+void checkSize(const std::string& path, const std::array<std::size_t, 3>& dims, std::size_t max_voxels) {
+  double voxels = 1;
+  for (std::size_t d : dims) {
+    if (d < 1) fail(path, "a dimension is 0");
+    voxels *= double(d);
+  }
+  if (voxels > double(max_voxels)) {
+    std::ostringstream s;
+    s << "absurdly large volume (" << dims[0] << " x " << dims[1] << " x " << dims[2] << " voxels, limit "
+      << max_voxels << ")";
+    fail(path, s.str());
+  }
+}
+
+PlainVolume toPlain(ImageType* image, const std::string& description) {
+  PlainVolume v;
+  const auto region = image->GetLargestPossibleRegion();
+  std::size_t count = 1;
+  for (int a = 0; a < 3; ++a) {
+    v.size[a] = int(region.GetSize()[a]);
+    count *= region.GetSize()[a];
+    v.spacing[a] = image->GetSpacing()[a];
+    v.origin[a] = image->GetOrigin()[a];
+    for (int b = 0; b < 3; ++b) v.direction[3 * a + b] = image->GetDirection()(a, b);
+  }
+  const float* p = image->GetBufferPointer();
+  v.data.assign(p, p + count);
+  v.description = description;
+  return v;
+}
+
+std::uintmax_t fileSize(const std::string& path) {
+  std::ifstream in(path, std::ios::binary | std::ios::ate);
+  return in ? std::uintmax_t(in.tellg()) : 0;
+}
+
+std::string folderOf(const std::string& path) {
+  const auto slash = path.rfind('/');
+  return slash == std::string::npos ? std::string() : path.substr(0, slash + 1);
+}
+
+// Decompressed length of a gzip file, or of a plain file (gzread passes those through).
+std::uintmax_t inflatedSize(const std::string& path) {
+  gzFile f = gzopen(path.c_str(), "rb");
+  if (!f) return 0;
+  std::vector<char> buffer(1 << 16);
+  std::uintmax_t total = 0;
+  for (int n; (n = gzread(f, buffer.data(), unsigned(buffer.size()))) > 0;) total += std::uintmax_t(n);
+  int err = Z_OK;
+  gzerror(f, &err);
+  gzclose(f);
+  return err == Z_OK || err == Z_STREAM_END ? total : 0;
+}
+
+// ITK's MetaImage and NIfTI readers accept short data silently (MetaIO only prints a line),
+// so the bytes behind the header are counted here.
+void checkDataPresent(itk::ImageIOBase* io, const std::string& path) {
+  const std::uintmax_t needed = io->GetImageSizeInBytes();
+  auto require = [&](std::uintmax_t available, const std::string& where) {
+    if (available < needed)
+      fail(path, "truncated: " + where + " holds " + std::to_string(available) + " bytes of voxel data, " +
+                     std::to_string(needed) + " needed");
+  };
+  if (auto* meta = dynamic_cast<itk::MetaImageIO*>(io)) {
+    MetaImage* m = meta->GetMetaImagePointer();
+    if (m->CompressedData()) return;  // zlib reports a cut stream itself
+    const std::string data = m->ElementDataFileName();
+    if (data == "LOCAL" || data.empty()) {
+      const std::uintmax_t size = fileSize(path);
+      require(size > std::uintmax_t(m->HeaderSize()) ? size - m->HeaderSize() : 0, "the file");
+    } else if (data.find('%') == std::string::npos && data.rfind("LIST", 0) != 0) {
+      const std::string file = data[0] == '/' ? data : folderOf(path) + data;
+      require(fileSize(file), file);
+    }
+  } else if (dynamic_cast<itk::NiftiImageIO*>(io)) {
+    // Single-file NIfTI: 352-byte header and extensions, then the voxels.
+    const std::string lower = path.size() >= 7 ? path.substr(path.size() - 7) : path;
+    if (lower.find(".nii") == std::string::npos) return;  // .hdr/.img pairs
+    const std::uintmax_t total = inflatedSize(path);
+    require(total > 352 ? total - 352 : 0, "the file");
+  }
+}
+
+// Each slice must hold all of its uncompressed pixel data; GDCM reads cut files quietly.
+void checkDicomSlice(const std::string& dir, const std::string& file) {
+  gdcm::ImageReader reader;
+  reader.SetFileName(file.c_str());
+  if (!reader.Read()) fail(dir, "corrupt DICOM slice " + file);
+  const gdcm::Image& image = reader.GetImage();
+  if (!image.GetDataElement().GetByteValue()) return;  // encapsulated (compressed): the codec checks it
+  const unsigned* dims = image.GetDimensions();
+  const std::uintmax_t needed = std::uintmax_t(dims[0]) * dims[1] * image.GetPixelFormat().GetPixelSize();
+  // The pixel data element (7FE0,0010) starts at its tag; its value follows 8 or 12 bytes on.
+  std::ifstream in(file, std::ios::binary);
+  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::size_t at = bytes.rfind(std::string("\xe0\x7f\x10\x00", 4));
+  if (at == std::string::npos || bytes.size() < at + 8 + needed) fail(dir, "truncated DICOM slice " + file);
+}
+
+}  // namespace
+
+PlainVolume readFile(const std::string& path, std::size_t max_voxels) {
+  registerReaders();
+  itk::ImageIOBase::Pointer io =
+      itk::ImageIOFactory::CreateImageIO(path.c_str(), itk::ImageIOFactory::IOFileModeEnum::ReadMode);
+  if (!io) fail(path, "not a readable volume (unsupported format or corrupt header)");
+  io->SetFileName(path);
+  try {
+    io->ReadImageInformation();
+  } catch (const itk::ExceptionObject& e) {
+    fail(path, "corrupt header: " + itkReason(e));
+  }
+  if (io->GetNumberOfDimensions() < 2 || io->GetNumberOfDimensions() > 3)
+    fail(path, "not a 3-D volume (" + std::to_string(io->GetNumberOfDimensions()) + " dimensions)");
+  if (io->GetNumberOfComponents() != 1) fail(path, "not a scalar volume (" + std::to_string(io->GetNumberOfComponents()) + " components)");
+  std::array<std::size_t, 3> dims{1, 1, 1};
+  for (unsigned a = 0; a < io->GetNumberOfDimensions(); ++a) dims[a] = io->GetDimensions(a);
+  checkSize(path, dims, max_voxels);
+  checkDataPresent(io, path);
+
+  auto reader = itk::ImageFileReader<ImageType>::New();
+  reader->SetFileName(path);
+  reader->SetImageIO(io);
+  try {
+    reader->Update();
+  } catch (const itk::ExceptionObject& e) {
+    fail(path, "cannot read the voxels (truncated or corrupt): " + itkReason(e));
+  }
+  return toPlain(reader->GetOutput(), path + " (" + io->GetNameOfClass() + ")");
+}
+
+PlainVolume readDicomSeries(const std::string& dir, std::size_t max_voxels) {
+  registerReaders();
+  auto names = itk::GDCMSeriesFileNames::New();
+  names->SetUseSeriesDetails(true);
+  names->SetDirectory(dir);
+  std::vector<std::string> files;
+  try {
+    std::size_t best = 0;
+    for (const std::string& uid : names->GetSeriesUIDs()) {
+      const auto f = names->GetFileNames(uid);
+      if (f.size() > best) { best = f.size(); files = f; }
+    }
+  } catch (const itk::ExceptionObject& e) {
+    fail(dir, "cannot list the DICOM series: " + itkReason(e));
+  }
+  if (files.empty()) fail(dir, "directory holds no DICOM series");
+  if (files.size() < 2) fail(dir, "DICOM series has a single slice, not a volume");
+
+  auto io = itk::GDCMImageIO::New();
+  io->SetFileName(files.front());
+  try {
+    io->ReadImageInformation();
+  } catch (const itk::ExceptionObject& e) {
+    fail(dir, "corrupt DICOM slice: " + itkReason(e));
+  }
+  checkSize(dir, {io->GetDimensions(0), io->GetDimensions(1), files.size()}, max_voxels);
+  for (const std::string& f : files) checkDicomSlice(dir, f);
+
+  auto reader = itk::ImageSeriesReader<ImageType>::New();
+  reader->SetImageIO(io);
+  reader->SetFileNames(files);
+  try {
+    reader->Update();
+  } catch (const itk::ExceptionObject& e) {
+    fail(dir, "cannot read the DICOM series (truncated or corrupt slice): " + itkReason(e));
+  }
+  // Geometry only: the reader's meta-data dictionaries (patient name, ID, ...) are dropped.
+  return toPlain(reader->GetOutput(), dir + " (DICOM series, " + std::to_string(files.size()) + " slices)");
+}
+
+}  // namespace marvis_render::itk_reader

@@ -1,0 +1,740 @@
+#include "marvis_render/ray_caster.hpp"
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <thread>
+
+namespace marvis_render {
+
+// ---------------------------------------------------------------------------------------
+// The scene every kernel reads. Positions inside kernels are *padded* index coordinates
+// (index + kPad), so that they are never negative (truncation is floor) and every tap of the
+// tri-cubic filter lies inside the replicated border.
+constexpr int kPad = 3;  // tri-cubic taps of a central difference reach 3 voxels out
+constexpr int kBlock = 8;
+
+struct GradientTexel {
+  std::int16_t g[4];  // x, y, z, unused: aligned 8-byte loads
+};
+
+struct RayCastScene {
+  int nx = 0, ny = 0, nz = 0;             // voxels, unpadded
+  std::ptrdiff_t sy = 0, sz = 0;           // padded strides
+  std::vector<float> data;                 // padded values
+  std::vector<GradientTexel> gradient;     // padded central differences, per index unit
+  float gradient_scale = 1;                // gradient = int16 * gradient_scale
+  float gradient_max = 1;                  // largest magnitude (context-preserving normalisation)
+  int bx = 0, by = 0, bz = 0;              // blocks
+  std::vector<float> block_min, block_max; // over each block's cells, dilated by one voxel
+  std::vector<std::uint8_t> block_visible;
+  TfTables tables;
+  SceneLight light = SceneLight::headlight();
+};
+
+namespace {
+
+constexpr float kInf = std::numeric_limits<float>::infinity();
+
+struct Vec3 {
+  float x, y, z;
+};
+inline Vec3 operator+(Vec3 a, Vec3 b) { return {a.x + b.x, a.y + b.y, a.z + b.z}; }
+inline Vec3 operator*(float s, Vec3 a) { return {s * a.x, s * a.y, s * a.z}; }
+inline float dot(Vec3 a, Vec3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
+inline Vec3 normalised(Vec3 a) {
+  const float n = std::sqrt(dot(a, a));
+  return n > 0 ? (1.0f / n) * a : a;
+}
+
+// Trilinear interpolation at a padded position.
+inline float trilinear(const RayCastScene& s, float x, float y, float z) {
+  const int i = int(x), j = int(y), k = int(z);
+  const float fx = x - i, fy = y - j, fz = z - k;
+  const float* p = s.data.data() + k * s.sz + j * s.sy + i;
+  const float c00 = p[0] + fx * (p[1] - p[0]);
+  const float c10 = p[s.sy] + fx * (p[s.sy + 1] - p[s.sy]);
+  const float c01 = p[s.sz] + fx * (p[s.sz + 1] - p[s.sz]);
+  const float c11 = p[s.sz + s.sy] + fx * (p[s.sz + s.sy + 1] - p[s.sz + s.sy]);
+  const float c0 = c00 + fy * (c10 - c00);
+  const float c1 = c01 + fy * (c11 - c01);
+  return c0 + fz * (c1 - c0);
+}
+
+// Cubic B-spline as two linear fetches per axis (Sigg & Hadwiger 2005): positions h0, h1
+// and the weight g0 of the first.
+inline void bsplineFetches(float x, float& h0, float& h1, float& g0) {
+  const float i = std::floor(x), f = x - i;
+  const float f2 = f * f, f3 = f2 * f;
+  const float w0 = (1 - 3 * f + 3 * f2 - f3) / 6, w1 = (4 - 6 * f2 + 3 * f3) / 6;
+  const float w2 = (1 + 3 * f + 3 * f2 - 3 * f3) / 6, w3 = f3 / 6;
+  g0 = w0 + w1;
+  h0 = i - 1 + w1 / g0;
+  h1 = i + 1 + w3 / (w2 + w3);
+}
+
+inline float tricubic(const RayCastScene& s, float x, float y, float z) {
+  float hx0, hx1, gx, hy0, hy1, gy, hz0, hz1, gz;
+  bsplineFetches(x, hx0, hx1, gx);
+  bsplineFetches(y, hy0, hy1, gy);
+  bsplineFetches(z, hz0, hz1, gz);
+  const float a = gy * (gx * trilinear(s, hx0, hy0, hz0) + (1 - gx) * trilinear(s, hx1, hy0, hz0)) +
+                  (1 - gy) * (gx * trilinear(s, hx0, hy1, hz0) + (1 - gx) * trilinear(s, hx1, hy1, hz0));
+  const float b = gy * (gx * trilinear(s, hx0, hy0, hz1) + (1 - gx) * trilinear(s, hx1, hy0, hz1)) +
+                  (1 - gy) * (gx * trilinear(s, hx0, hy1, hz1) + (1 - gx) * trilinear(s, hx1, hy1, hz1));
+  return gz * a + (1 - gz) * b;
+}
+
+template <bool kTricubic>
+inline float sampleAt(const RayCastScene& s, float x, float y, float z) {
+  return kTricubic ? tricubic(s, x, y, z) : trilinear(s, x, y, z);
+}
+
+// Trilinear interpolation of the precomputed gradients.
+inline Vec3 precomputedGradientAt(const RayCastScene& s, float x, float y, float z) {
+  const int i = int(x), j = int(y), k = int(z);
+  const float fx = x - i, fy = y - j, fz = z - k;
+  const GradientTexel* p = s.gradient.data() + k * s.sz + j * s.sy + i;
+  const std::ptrdiff_t off[8] = {0, 1, s.sy, s.sy + 1, s.sz, s.sz + 1, s.sz + s.sy, s.sz + s.sy + 1};
+  const float w[8] = {(1 - fx) * (1 - fy) * (1 - fz), fx * (1 - fy) * (1 - fz), (1 - fx) * fy * (1 - fz),
+                      fx * fy * (1 - fz),             (1 - fx) * (1 - fy) * fz, fx * (1 - fy) * fz,
+                      (1 - fx) * fy * fz,             fx * fy * fz};
+  float g[3] = {0, 0, 0};
+  for (int c = 0; c < 8; ++c)
+    for (int a = 0; a < 3; ++a) g[a] += w[c] * p[off[c]].g[a];
+  return {g[0] * s.gradient_scale, g[1] * s.gradient_scale, g[2] * s.gradient_scale};
+}
+
+template <bool kTricubic>
+inline Vec3 centralDifferenceAt(const RayCastScene& s, float x, float y, float z) {
+  return {0.5f * (sampleAt<kTricubic>(s, x + 1, y, z) - sampleAt<kTricubic>(s, x - 1, y, z)),
+          0.5f * (sampleAt<kTricubic>(s, x, y + 1, z) - sampleAt<kTricubic>(s, x, y - 1, z)),
+          0.5f * (sampleAt<kTricubic>(s, x, y, z + 1) - sampleAt<kTricubic>(s, x, y, z - 1))};
+}
+
+inline int tableEntry(const TfTables& t, float value) {
+  return std::clamp(int((value - t.domain_min) * t.scale + 0.5f), 0, int(t.step.size()) - 1);
+}
+
+inline const Eigen::Vector4f& tableLookup(const TfTables& t, float value) { return t.step[tableEntry(t, value)]; }
+
+inline float preintIndex(const TfTables& t, float value) {
+  return std::clamp((value - t.domain_min) * t.preint_scale, 0.0f, float(t.preint_size - 1));
+}
+
+// Bilinear lookup in the pre-integrated table.
+inline Eigen::Vector4f preintLookup(const TfTables& t, float front, float back) {
+  const float f = preintIndex(t, front), b = preintIndex(t, back);
+  const int f0 = std::min(int(f), t.preint_size - 2), b0 = std::min(int(b), t.preint_size - 2);
+  const float wf = f - f0, wb = b - b0;
+  const Eigen::Vector4f* row = t.preint.data() + std::size_t(f0) * t.preint_size + b0;
+  const Eigen::Vector4f* next = row + t.preint_size;
+  return (1 - wf) * ((1 - wb) * row[0] + wb * row[1]) + wf * ((1 - wb) * next[0] + wb * next[1]);
+}
+
+// The per-frame constants of every ray.
+struct FrameSetup {
+  PinholeCamera camera;
+  Eigen::Matrix3f index_from_camera;   // padded index units per mm along a camera direction
+  Vec3 camera_in_index{0, 0, 0};       // the eye, padded index coordinates
+  Eigen::Matrix3f camera_from_gradient;// index-space gradient -> camera-frame direction
+  float box_lo[3], box_hi[3];          // volume box (padded)
+  float clip_lo[3], clip_hi[3];        // kept box (padded)
+  std::vector<Eigen::Vector4f> planes; // kept half-spaces in padded index coordinates
+  bool clipped = false;
+  float diagonal_mm = 1;               // for the context-preserving eye distance
+  RenderOptions options;
+};
+
+struct Ray {
+  Vec3 o, d;        // padded index position at t = 0 and per mm of t
+  Vec3 to_eye;      // camera frame, unit
+  float dir_z = 1;  // camera z per mm of t (for depth)
+};
+
+// Parameter interval of the ray inside a box and (optionally) the clip planes.
+inline bool clipRay(const Ray& r, const float lo[3], const float hi[3], const std::vector<Eigen::Vector4f>* planes,
+                    float& t0, float& t1) {
+  t0 = 0;
+  t1 = kInf;
+  const float o[3] = {r.o.x, r.o.y, r.o.z}, d[3] = {r.d.x, r.d.y, r.d.z};
+  for (int a = 0; a < 3; ++a) {
+    if (std::abs(d[a]) < 1e-12f) {
+      if (o[a] < lo[a] || o[a] > hi[a]) return false;
+      continue;
+    }
+    float ta = (lo[a] - o[a]) / d[a], tb = (hi[a] - o[a]) / d[a];
+    if (ta > tb) std::swap(ta, tb);
+    t0 = std::max(t0, ta);
+    t1 = std::min(t1, tb);
+  }
+  if (planes)
+    for (const Eigen::Vector4f& p : *planes) {
+      const float at0 = p.x() * r.o.x + p.y() * r.o.y + p.z() * r.o.z + p.w();
+      const float rate = p.x() * r.d.x + p.y() * r.d.y + p.z() * r.d.z;
+      if (std::abs(rate) < 1e-12f) {
+        if (at0 < 0) return false;
+        continue;
+      }
+      const float t = -at0 / rate;
+      if (rate > 0) t0 = std::max(t0, t);
+      else t1 = std::min(t1, t);
+    }
+  return t1 > t0;
+}
+
+inline int blockIndex(const RayCastScene& s, float x, float y, float z) {
+  const int i = std::clamp((int(x) - kPad) / kBlock, 0, s.bx - 1);
+  const int j = std::clamp((int(y) - kPad) / kBlock, 0, s.by - 1);
+  const int k = std::clamp((int(z) - kPad) / kBlock, 0, s.bz - 1);
+  return (k * s.by + j) * s.bx + i;
+}
+
+// Parameter where the ray leaves the block holding position p (padded coordinates).
+inline float blockExit(const Ray& r, float x, float y, float z) {
+  const float p[3] = {x, y, z}, o[3] = {r.o.x, r.o.y, r.o.z}, d[3] = {r.d.x, r.d.y, r.d.z};
+  float t = kInf;
+  for (int a = 0; a < 3; ++a) {
+    if (std::abs(d[a]) < 1e-12f) continue;
+    const float b = std::floor((p[a] - kPad) / kBlock);
+    const float face = (d[a] > 0 ? (b + 1) * kBlock : b * kBlock) + kPad;
+    t = std::min(t, (face - o[a]) / d[a]);
+  }
+  return t;
+}
+
+// Index of the first sample t0 + (n + jitter) step at or after t.
+inline long nextSample(float t, float t0, float jitter, float step, long current) {
+  const long n = long(std::ceil((t - t0) / step - jitter));
+  return std::max(n, current + 1);
+}
+
+// Blinn-Phong with the scene light: associated colour c (alpha a) lit at normal n.
+inline void shade(const RayCastScene& s, const FrameSetup& f, const Ray& r, Vec3 gradient_index, float alpha,
+                  float rgb[3], float* shading_intensity) {
+  const Eigen::Vector3f gc = f.camera_from_gradient * Eigen::Vector3f(gradient_index.x, gradient_index.y, gradient_index.z);
+  const float len = gc.norm();
+  // Values rise into tissue, so the outward normal is minus the gradient; two-sided.
+  Eigen::Vector3f n = len > 1e-12f ? Eigen::Vector3f(-gc / len) : Eigen::Vector3f(r.to_eye.x, r.to_eye.y, r.to_eye.z);
+  const Eigen::Vector3f v(r.to_eye.x, r.to_eye.y, r.to_eye.z);
+  if (n.dot(v) < 0) n = -n;
+  const Material& m = f.options.material;
+  const Eigen::Vector3f diffuse = s.light.diffuseAt(n);
+  const Eigen::Vector3f h = (s.light.dominant_direction + v).normalized();
+  const float nh = std::max(0.0f, n.dot(h));
+  const float spec = m.specular * std::pow(nh, m.shininess);
+  for (int c = 0; c < 3; ++c)
+    rgb[c] = rgb[c] * (m.ambient + m.diffuse * diffuse[c]) + alpha * spec * s.light.dominant_colour[c];
+  if (shading_intensity) *shading_intensity = std::clamp((diffuse[0] + diffuse[1] + diffuse[2]) / 3.0f, 0.0f, 1.0f);
+}
+
+struct PixelOut {
+  float rgba[4] = {0, 0, 0, 0};
+  float depth = std::numeric_limits<float>::quiet_NaN();
+};
+
+// DVR family: plain, pre-integrated, lit, context-preserving (kContext implies lighting).
+template <bool kTricubic, bool kPreint, bool kLit, bool kContext>
+void marchComposite(const RayCastScene& s, const FrameSetup& f, const Ray& r, float t0, float t1, float jitter,
+                    PixelOut& out) {
+  const RenderOptions& o = f.options;
+  const float step = float(o.step_mm);
+  const long n_end = long(std::floor((t1 - t0) / step - jitter));
+  const int max_factor = o.adaptive ? std::max(1, int(o.adaptive_max_factor)) : 1;
+  const float termination = o.early_termination ? o.termination_opacity : 2.0f;
+  float acc[4] = {0, 0, 0, 0};
+  bool have_front = false;
+  float front = 0;
+  long n_prev = -1;
+  long hold_until = -1;  // after stepping back, stay at the base step up to the sample that hit
+  int factor = 1;
+  for (long n = 0; n <= n_end;) {
+    const float t = t0 + (n + jitter) * step;
+    const float x = r.o.x + t * r.d.x, y = r.o.y + t * r.d.y, z = r.o.z + t * r.d.z;
+    if (o.empty_space_skipping && !s.block_visible[blockIndex(s, x, y, z)]) {
+      n = nextSample(blockExit(r, x, y, z), t0, jitter, step, n);
+      have_front = false;
+      factor = 1;
+      continue;
+    }
+    const float value = sampleAt<kTricubic>(s, x, y, z);
+    Eigen::Vector4f c;
+    if (kPreint) {
+      c = preintLookup(s.tables, have_front ? front : value, value);
+    } else {
+      c = tableLookup(s.tables, value);
+    }
+    if (c.w() <= 0) {
+      front = value;
+      have_front = true;
+      n_prev = n;
+      if (factor < max_factor && n >= hold_until) factor *= 2;
+      n += factor;
+      continue;
+    }
+    if (factor > 1) {  // a long step landed on something: resume at the base step after the last empty sample
+      factor = 1;
+      hold_until = n;
+      n = n_prev + 1;
+      have_front = false;
+      continue;
+    }
+    float rgb[3] = {c.x(), c.y(), c.z()};
+    float alpha = c.w();
+    if (kLit || kContext) {
+      const Vec3 g = o.central_differences ? centralDifferenceAt<kTricubic>(s, x, y, z) : precomputedGradientAt(s, x, y, z);
+      float intensity = 0;
+      shade(s, f, r, g, alpha, rgb, kContext ? &intensity : nullptr);
+      if (kContext) {
+        // Bruckner 2005: alpha = alpha_tf |g|^((kappa_t s (1 - |x - e|) (1 - alpha_acc))^kappa_s).
+        const float gm = std::min(1.0f, std::sqrt(dot(g, g)) / s.gradient_max);
+        // Distance to the eye, normalised: 0 where the ray enters the (kept) volume, 1 a diagonal on.
+        const float eye = std::clamp((t - t0) / f.diagonal_mm, 0.0f, 1.0f);
+        const float exponent = std::pow(std::max(0.0f, o.kappa_t * intensity * (1 - eye) * (1 - acc[3])), o.kappa_s);
+        const float modulated = alpha * std::pow(gm, exponent);
+        const float k = alpha > 0 ? modulated / alpha : 0;
+        for (float& v : rgb) v *= k;
+        alpha = modulated;
+      }
+    }
+    const float w = 1 - acc[3];
+    acc[0] += w * rgb[0];
+    acc[1] += w * rgb[1];
+    acc[2] += w * rgb[2];
+    acc[3] += w * alpha;
+    if (std::isnan(out.depth) && acc[3] >= o.depth_opacity) out.depth = t * r.dir_z * 1e-3f;
+    if (acc[3] >= termination) break;
+    front = value;
+    have_front = true;
+    n_prev = n;
+    ++n;
+  }
+  std::copy(acc, acc + 4, out.rgba);
+}
+
+// Maximum intensity projection; blocks that cannot raise the maximum are skipped.
+template <bool kTricubic>
+void marchMip(const RayCastScene& s, const FrameSetup& f, const Ray& r, float t0, float t1, float jitter, PixelOut& out) {
+  const RenderOptions& o = f.options;
+  const float step = float(o.step_mm);
+  const long n_end = long(std::floor((t1 - t0) / step - jitter));
+  float best = -kInf, best_t = 0;
+  for (long n = 0; n <= n_end;) {
+    const float t = t0 + (n + jitter) * step;
+    const float x = r.o.x + t * r.d.x, y = r.o.y + t * r.d.y, z = r.o.z + t * r.d.z;
+    if (o.empty_space_skipping && s.block_max[blockIndex(s, x, y, z)] <= best) {
+      n = nextSample(blockExit(r, x, y, z), t0, jitter, step, n);
+      continue;
+    }
+    const float value = sampleAt<kTricubic>(s, x, y, z);
+    if (value > best) {
+      best = value;
+      best_t = t;
+    }
+    ++n;
+  }
+  if (best == -kInf) return;
+  const TfTables& t = s.tables;
+  const Eigen::Vector4f& c = t.raw[tableEntry(t, best)];
+  out.rgba[0] = c.x() * c.w();
+  out.rgba[1] = c.y() * c.w();
+  out.rgba[2] = c.z() * c.w();
+  out.rgba[3] = c.w();
+  if (c.w() > 0) out.depth = best_t * r.dir_z * 1e-3f;
+}
+
+// First crossing of the iso-value, refined by bisection, Blinn-Phong shaded.
+template <bool kTricubic>
+void marchIso(const RayCastScene& s, const FrameSetup& f, const Ray& r, float t0, float t1, float jitter, PixelOut& out) {
+  const RenderOptions& o = f.options;
+  const float step = float(o.step_mm);
+  const float iso = o.iso_value;
+  const long n_end = long(std::floor((t1 - t0) / step - jitter));
+  float t_before = t0;  // a parameter known to lie below the iso-value (or the segment start)
+  for (long n = 0; n <= n_end;) {
+    const float t = t0 + (n + jitter) * step;
+    const float x = r.o.x + t * r.d.x, y = r.o.y + t * r.d.y, z = r.o.z + t * r.d.z;
+    if (o.empty_space_skipping && !s.block_visible[blockIndex(s, x, y, z)]) {
+      n = nextSample(blockExit(r, x, y, z), t0, jitter, step, n);
+      t_before = std::max(t0, t0 + (n - 1 + jitter) * step);
+      continue;
+    }
+    if (sampleAt<kTricubic>(s, x, y, z) >= iso) {
+      float lo = t_before, hi = t;
+      if (n > 0 || lo < hi) {
+        for (int i = 0; i < 12; ++i) {
+          const float mid = 0.5f * (lo + hi);
+          const float v = sampleAt<kTricubic>(s, r.o.x + mid * r.d.x, r.o.y + mid * r.d.y, r.o.z + mid * r.d.z);
+          (v >= iso ? hi : lo) = mid;
+        }
+      }
+      const float th = hi;
+      const float hx = r.o.x + th * r.d.x, hy = r.o.y + th * r.d.y, hz = r.o.z + th * r.d.z;
+      const Vec3 g = o.central_differences ? centralDifferenceAt<kTricubic>(s, hx, hy, hz) : precomputedGradientAt(s, hx, hy, hz);
+      float rgb[3] = {o.iso_colour.x(), o.iso_colour.y(), o.iso_colour.z()};
+      shade(s, f, r, g, 1.0f, rgb, nullptr);
+      out.rgba[0] = rgb[0];
+      out.rgba[1] = rgb[1];
+      out.rgba[2] = rgb[2];
+      out.rgba[3] = 1;
+      out.depth = th * r.dir_z * 1e-3f;
+      return;
+    }
+    t_before = t;
+    ++n;
+  }
+}
+
+// First parameter where unclipped DVR reaches the depth opacity, or infinity (Algorithm 5).
+float firstOpaqueHit(const RayCastScene& s, const FrameSetup& f, const Ray& r, float t0, float t1) {
+  const float step = float(f.options.step_mm);
+  float acc = 0;
+  for (float t = t0; t <= t1; t += step) {
+    const float x = r.o.x + t * r.d.x, y = r.o.y + t * r.d.y, z = r.o.z + t * r.d.z;
+    if (!s.block_visible[blockIndex(s, x, y, z)]) continue;
+    if (f.options.mode == RenderMode::IsoSurface) {
+      if (trilinear(s, x, y, z) >= f.options.iso_value) return t;
+      continue;
+    }
+    acc += (1 - acc) * tableLookup(s.tables, trilinear(s, x, y, z)).w();
+    if (acc >= f.options.depth_opacity) return t;
+  }
+  return kInf;
+}
+
+using RayKernel = void (*)(const RayCastScene&, const FrameSetup&, const Ray&, float, float, float, PixelOut&);
+
+template <bool kTricubic>
+RayKernel compositeKernel(const RenderOptions& o) {
+  const bool context = o.mode == RenderMode::ContextPreserving;
+  if (context) return o.pre_integrated ? marchComposite<kTricubic, true, true, true> : marchComposite<kTricubic, false, true, true>;
+  if (o.lighting)
+    return o.pre_integrated ? marchComposite<kTricubic, true, true, false> : marchComposite<kTricubic, false, true, false>;
+  return o.pre_integrated ? marchComposite<kTricubic, true, false, false> : marchComposite<kTricubic, false, false, false>;
+}
+
+RayKernel chooseKernel(const RenderOptions& o) {
+  if (o.mode == RenderMode::Mip) return o.tricubic ? marchMip<true> : marchMip<false>;
+  if (o.mode == RenderMode::IsoSurface) return o.tricubic ? marchIso<true> : marchIso<false>;
+  return o.tricubic ? compositeKernel<true>(o) : compositeKernel<false>(o);
+}
+
+// Per-pixel jitter in [0, 1): an integer hash of pixel and seed.
+inline float jitterAt(int u, int v, std::uint32_t seed) {
+  std::uint32_t h = std::uint32_t(u) * 0x8da6b343u ^ std::uint32_t(v) * 0xd8163841u ^ seed * 0xcb1ab31fu;
+  h ^= h >> 16;
+  h *= 0x7feb352du;
+  h ^= h >> 15;
+  h *= 0x846ca68bu;
+  h ^= h >> 16;
+  return (h >> 8) * (1.0f / 16777216.0f);
+}
+
+void renderPixel(const RayCastScene& s, const FrameSetup& f, RayKernel kernel, int u, int v, PixelOut& out) {
+  const PinholeCamera& c = f.camera;
+  const Eigen::Vector3f dir = Eigen::Vector3f(float((u - c.cx) / c.fx), float((v - c.cy) / c.fy), 1.0f).normalized();
+  Ray r;
+  r.o = f.camera_in_index;
+  const Eigen::Vector3f d = f.index_from_camera * dir;
+  r.d = {d.x(), d.y(), d.z()};
+  r.to_eye = {-dir.x(), -dir.y(), -dir.z()};
+  r.dir_z = dir.z();
+  float t0, t1;
+  if (!clipRay(r, f.clip_lo, f.clip_hi, f.clipped ? &f.planes : nullptr, t0, t1)) return;
+  if (f.clipped && f.options.occlude_clipped_interior) {
+    float u0, u1;
+    clipRay(r, f.box_lo, f.box_hi, nullptr, u0, u1);
+    const float hit = firstOpaqueHit(s, f, r, u0, u1);
+    if (hit < t0 - 1e-3f) return;  // the first opaque sample was clipped away: discard the ray
+  }
+  const float jitter = f.options.jitter ? jitterAt(u, v, f.options.jitter_seed) : 0.0f;
+  kernel(s, f, r, t0, t1, jitter, out);
+}
+
+// Screen rectangle that can see the kept box; the whole image when a corner is behind the eye.
+cv::Rect screenBounds(const FrameSetup& f, const Eigen::Matrix3f& camera_from_index, const Eigen::Vector3f& t_camera) {
+  const PinholeCamera& c = f.camera;
+  float u0 = kInf, v0 = kInf, u1 = -kInf, v1 = -kInf;
+  for (int corner = 0; corner < 8; ++corner) {
+    const Eigen::Vector3f p((corner & 1) ? f.clip_hi[0] : f.clip_lo[0], (corner & 2) ? f.clip_hi[1] : f.clip_lo[1],
+                            (corner & 4) ? f.clip_hi[2] : f.clip_lo[2]);
+    const Eigen::Vector3f q = camera_from_index * p + t_camera;  // mm in the camera frame
+    if (q.z() <= 1e-3f) return cv::Rect(0, 0, c.width, c.height);
+    const float u = float(c.fx * q.x() / q.z() + c.cx), v = float(c.fy * q.y() / q.z() + c.cy);
+    u0 = std::min(u0, u);
+    u1 = std::max(u1, u);
+    v0 = std::min(v0, v);
+    v1 = std::max(v1, v);
+  }
+  const int x0 = std::max(0, int(std::floor(u0)) - 1), y0 = std::max(0, int(std::floor(v0)) - 1);
+  const int x1 = std::min(c.width, int(std::ceil(u1)) + 2), y1 = std::min(c.height, int(std::ceil(v1)) + 2);
+  if (x1 <= x0 || y1 <= y0) return cv::Rect();
+  return cv::Rect(x0, y0, x1 - x0, y1 - y0);
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------------
+SceneLight SceneLight::headlight() {
+  const Eigen::Vector3f dir = Eigen::Vector3f(0.0f, -0.3f, -1.0f).normalized();
+  return fromFunction([&](const Eigen::Vector3f& n) { return Eigen::Vector3f::Constant(std::max(0.0f, n.dot(dir))); },
+                      dir, Eigen::Vector3f::Ones());
+}
+
+Eigen::Vector3f SceneLight::octDecode(float u, float v) {
+  float x = 2 * u - 1, y = 2 * v - 1;
+  const float z = 1 - std::abs(x) - std::abs(y);
+  if (z < 0) {
+    const float ox = x;
+    x = (1 - std::abs(y)) * (ox >= 0 ? 1 : -1);
+    y = (1 - std::abs(ox)) * (y >= 0 ? 1 : -1);
+  }
+  return Eigen::Vector3f(x, y, z).normalized();
+}
+
+Eigen::Vector3f SceneLight::diffuseAt(const Eigen::Vector3f& n) const {
+  const float l1 = std::abs(n.x()) + std::abs(n.y()) + std::abs(n.z());
+  float x = n.x() / l1, y = n.y() / l1;
+  if (n.z() < 0) {
+    const float ox = x;
+    x = (1 - std::abs(y)) * (ox >= 0 ? 1 : -1);
+    y = (1 - std::abs(ox)) * (y >= 0 ? 1 : -1);
+  }
+  const float fx = std::clamp((x * 0.5f + 0.5f) * kMapSize - 0.5f, 0.0f, kMapSize - 1.0f);
+  const float fy = std::clamp((y * 0.5f + 0.5f) * kMapSize - 0.5f, 0.0f, kMapSize - 1.0f);
+  const int x0 = std::min(int(fx), kMapSize - 2), y0 = std::min(int(fy), kMapSize - 2);
+  const float wx = fx - x0, wy = fy - y0;
+  const Eigen::Vector3f* p = irradiance.data() + y0 * kMapSize + x0;
+  return (1 - wy) * ((1 - wx) * p[0] + wx * p[1]) + wy * ((1 - wx) * p[kMapSize] + wx * p[kMapSize + 1]);
+}
+
+RayCaster::RayCaster(const Volume& volume) : scene_(new RayCastScene) {
+  if (volume.size.minCoeff() < 2 || volume.data.size() != volume.voxelCount())
+    throw std::invalid_argument("RayCaster needs a volume with at least 2 voxels along each axis");
+  volume_ = volume;
+  volume_.data.clear();
+  volume_.data.shrink_to_fit();
+  RayCastScene& s = *scene_;
+  s.nx = volume.size.x();
+  s.ny = volume.size.y();
+  s.nz = volume.size.z();
+  const int px = s.nx + 2 * kPad, py = s.ny + 2 * kPad, pz = s.nz + 2 * kPad;
+  s.sy = px;
+  s.sz = std::ptrdiff_t(px) * py;
+  s.data.resize(std::size_t(s.sz) * pz);
+  auto src = [&](int i, int j, int k) {
+    return volume.at(std::clamp(i, 0, s.nx - 1), std::clamp(j, 0, s.ny - 1), std::clamp(k, 0, s.nz - 1));
+  };
+  for (int k = 0; k < pz; ++k)
+    for (int j = 0; j < py; ++j)
+      for (int i = 0; i < px; ++i) s.data[k * s.sz + j * s.sy + i] = src(i - kPad, j - kPad, k - kPad);
+  const auto mm = std::minmax_element(volume.data.begin(), volume.data.end());
+  min_value_ = *mm.first;
+  max_value_ = *mm.second;
+
+  // Central differences per voxel (one-sided at the border through the replicated pad).
+  std::vector<float> g(std::size_t(3) * s.data.size(), 0.0f);
+  float gmax = 0;
+  for (int k = 1; k < pz - 1; ++k)
+    for (int j = 1; j < py - 1; ++j)
+      for (int i = 1; i < px - 1; ++i) {
+        const std::ptrdiff_t c = k * s.sz + j * s.sy + i;
+        const float gx = 0.5f * (s.data[c + 1] - s.data[c - 1]);
+        const float gy = 0.5f * (s.data[c + s.sy] - s.data[c - s.sy]);
+        const float gz = 0.5f * (s.data[c + s.sz] - s.data[c - s.sz]);
+        g[3 * c] = gx;
+        g[3 * c + 1] = gy;
+        g[3 * c + 2] = gz;
+        gmax = std::max(gmax, std::max(std::abs(gx), std::max(std::abs(gy), std::abs(gz))));
+      }
+  s.gradient_scale = gmax > 0 ? gmax / 32767.0f : 1.0f;
+  s.gradient.resize(s.data.size());
+  float mag_max = 0;
+  for (std::size_t c = 0; c < s.data.size(); ++c) {
+    for (int a = 0; a < 3; ++a) s.gradient[c].g[a] = std::int16_t(std::lround(g[3 * c + a] / s.gradient_scale));
+    s.gradient[c].g[3] = 0;
+    mag_max = std::max(mag_max, g[3 * c] * g[3 * c] + g[3 * c + 1] * g[3 * c + 1] + g[3 * c + 2] * g[3 * c + 2]);
+  }
+  s.gradient_max = mag_max > 0 ? std::sqrt(mag_max) : 1.0f;
+
+  // Blocks of 8^3 cells; ranges over the voxels any filter tap of those cells reads.
+  s.bx = (s.nx - 1) / kBlock + 1;
+  s.by = (s.ny - 1) / kBlock + 1;
+  s.bz = (s.nz - 1) / kBlock + 1;
+  const std::size_t blocks = std::size_t(s.bx) * s.by * s.bz;
+  s.block_min.assign(blocks, kInf);
+  s.block_max.assign(blocks, -kInf);
+  for (int bk = 0; bk < s.bz; ++bk)
+    for (int bj = 0; bj < s.by; ++bj)
+      for (int bi = 0; bi < s.bx; ++bi) {
+        float lo = kInf, hi = -kInf;
+        for (int k = bk * kBlock - 1; k <= bk * kBlock + kBlock + 2; ++k)
+          for (int j = bj * kBlock - 1; j <= bj * kBlock + kBlock + 2; ++j)
+            for (int i = bi * kBlock - 1; i <= bi * kBlock + kBlock + 2; ++i) {
+              const float v = src(i, j, k);
+              lo = std::min(lo, v);
+              hi = std::max(hi, v);
+            }
+        const std::size_t b = (std::size_t(bk) * s.by + bj) * s.bx + bi;
+        s.block_min[b] = lo;
+        s.block_max[b] = hi;
+      }
+  s.block_visible.assign(blocks, 1);
+}
+
+RayCaster::~RayCaster() { delete scene_; }
+
+void RayCaster::setTransferFunction(const TransferFunction& tf) {
+  tf_ = tf.absolute(min_value_, max_value_);
+  tf_set_ = true;
+  ++tf_version_;
+}
+
+void RayCaster::setLight(const SceneLight& light) {
+  if (light.irradiance.size() != std::size_t(SceneLight::kMapSize * SceneLight::kMapSize))
+    throw std::invalid_argument("SceneLight without an irradiance table");
+  scene_->light = light;
+}
+
+void RayCaster::prepareTables(const RenderOptions& o) {
+  if (!tf_set_) throw std::logic_error("RayCaster::render before setTransferFunction");
+  const bool preint = o.pre_integrated && o.mode != RenderMode::Mip && o.mode != RenderMode::IsoSurface;
+  if (tables_version_ == tf_version_ && tables_step_ == o.step_mm && (tables_preint_ || !preint)) return;
+  scene_->tables = buildTfTables(tf_, min_value_, max_value_, o.step_mm, 4096, preint ? 256 : 0);
+  tables_version_ = tf_version_;
+  tables_step_ = o.step_mm;
+  tables_preint_ = preint;
+}
+
+void RayCaster::render(const PinholeCamera& camera, const Eigen::Isometry3d& camera_from_volume,
+                       const RenderOptions& options, RenderResult& out) {
+  if (camera.width <= 0 || camera.height <= 0 || !(camera.fx > 0) || !(camera.fy > 0))
+    throw std::invalid_argument("RayCaster::render: invalid camera intrinsics");
+  if (!(options.step_mm > 1e-3)) throw std::invalid_argument("RayCaster::render: step_mm must be > 0.001");
+  prepareTables(options);
+  RayCastScene& s = *scene_;
+
+  // Block visibility for this mode (cheap: one prefix-sum query per block).
+  if (options.mode == RenderMode::IsoSurface) {
+    for (std::size_t b = 0; b < s.block_visible.size(); ++b) s.block_visible[b] = s.block_max[b] >= options.iso_value;
+  } else {
+    for (std::size_t b = 0; b < s.block_visible.size(); ++b)
+      s.block_visible[b] = s.tables.anyVisible(s.block_min[b], s.block_max[b]);
+  }
+
+  FrameSetup f;
+  f.camera = camera;
+  f.options = options;
+  // index (padded) = A^-1 (R^T (t r - 1000 t_cam) - origin) + pad, with t in mm along unit r.
+  const Eigen::Matrix3d A = volume_.direction * volume_.spacing.asDiagonal();
+  const Eigen::Matrix3d A_inv = A.inverse();
+  const Eigen::Matrix3d R = camera_from_volume.linear();
+  const Eigen::Vector3d t_cam_mm = camera_from_volume.translation() * 1000.0;
+  f.index_from_camera = (A_inv * R.transpose()).cast<float>();
+  const Eigen::Vector3d eye = A_inv * (-R.transpose() * t_cam_mm - volume_.origin) + Eigen::Vector3d::Constant(kPad);
+  f.camera_in_index = {float(eye.x()), float(eye.y()), float(eye.z())};
+  f.camera_from_gradient = (R * volume_.direction * volume_.spacing.cwiseInverse().asDiagonal()).cast<float>();
+  const int n[3] = {s.nx, s.ny, s.nz};
+  for (int a = 0; a < 3; ++a) {
+    f.box_lo[a] = kPad;
+    f.box_hi[a] = float(kPad + n[a] - 1);
+    f.clip_lo[a] = f.box_lo[a];
+    f.clip_hi[a] = f.box_hi[a];
+    if (options.clip_box) {
+      f.clip_lo[a] = float(kPad + std::clamp(options.clip_min[a], 0.0, 1.0) * (n[a] - 1));
+      f.clip_hi[a] = float(kPad + std::clamp(options.clip_max[a], 0.0, 1.0) * (n[a] - 1));
+    }
+  }
+  // Planes n . x + c >= 0 in physical mm -> in padded index p: (A^T n) . (p - pad) + n . o + c.
+  for (const ClipPlane& p : options.clip_planes) {
+    const Eigen::Vector3d ni = A.transpose() * p.normal;
+    const double c = p.normal.dot(volume_.origin) + p.offset - ni.sum() * kPad;
+    f.planes.emplace_back(float(ni.x()), float(ni.y()), float(ni.z()), float(c));
+  }
+  f.clipped = options.clip_box || !options.clip_planes.empty();
+  f.diagonal_mm = float((A * Eigen::Vector3d(n[0] - 1, n[1] - 1, n[2] - 1)).norm());
+
+  out.rgba.create(camera.height, camera.width, CV_32FC4);
+  out.depth.create(camera.height, camera.width, CV_32FC1);
+  // Camera-frame mm of a padded index position, for the screen bounds.
+  const Eigen::Matrix3f camera_from_index = (R * A).cast<float>();
+  const Eigen::Vector3f camera_offset = (R * (volume_.origin - A * Eigen::Vector3d::Constant(kPad)) + t_cam_mm).cast<float>();
+  const cv::Rect bounds = screenBounds(f, camera_from_index, camera_offset);
+  const RayKernel kernel = chooseKernel(options);
+
+  constexpr int kTile = 32;
+  const int tiles_x = (camera.width + kTile - 1) / kTile, tiles_y = (camera.height + kTile - 1) / kTile;
+  std::atomic<int> next_tile{0};
+  auto work = [&] {
+    for (int tile; (tile = next_tile.fetch_add(1)) < tiles_x * tiles_y;) {
+      const cv::Rect rect = cv::Rect((tile % tiles_x) * kTile, (tile / tiles_x) * kTile, kTile, kTile) &
+                            cv::Rect(0, 0, camera.width, camera.height);
+      for (int v = rect.y; v < rect.br().y; ++v) {
+        cv::Vec4f* rgba = out.rgba.ptr<cv::Vec4f>(v);
+        float* depth = out.depth.ptr<float>(v);
+        for (int u = rect.x; u < rect.br().x; ++u) {
+          PixelOut p;
+          if (bounds.contains(cv::Point(u, v))) renderPixel(s, f, kernel, u, v, p);
+          rgba[u] = cv::Vec4f(p.rgba[0], p.rgba[1], p.rgba[2], p.rgba[3]);
+          depth[u] = p.depth;
+        }
+      }
+    }
+  };
+  const int threads = std::clamp(options.threads, 1, 64);
+  std::vector<std::thread> pool;
+  for (int i = 1; i < threads; ++i) pool.emplace_back(work);
+  work();
+  for (std::thread& t : pool) t.join();
+}
+
+float RayCaster::sampleTrilinear(const Eigen::Vector3f& index) const {
+  return trilinear(*scene_, index.x() + kPad, index.y() + kPad, index.z() + kPad);
+}
+
+float RayCaster::sampleTricubic(const Eigen::Vector3f& index) const {
+  return tricubic(*scene_, index.x() + kPad, index.y() + kPad, index.z() + kPad);
+}
+
+Eigen::Vector3f RayCaster::centralDifferenceGradient(const Eigen::Vector3f& index) const {
+  const Vec3 g = centralDifferenceAt<false>(*scene_, index.x() + kPad, index.y() + kPad, index.z() + kPad);
+  return {g.x, g.y, g.z};
+}
+
+Eigen::Vector3f RayCaster::precomputedGradient(const Eigen::Vector3f& index) const {
+  const Vec3 g = precomputedGradientAt(*scene_, index.x() + kPad, index.y() + kPad, index.z() + kPad);
+  return {g.x, g.y, g.z};
+}
+
+void blendOver(const cv::Mat& rgba, const cv::Mat& rgb8, cv::Mat& out) {
+  if (rgba.type() != CV_32FC4 || rgb8.type() != CV_8UC3 || rgba.size() != rgb8.size())
+    throw std::invalid_argument("blendOver: needs CV_32FC4 and CV_8UC3 images of one size");
+  out.create(rgb8.size(), CV_8UC3);
+  for (int v = 0; v < rgb8.rows; ++v) {
+    const cv::Vec4f* a = rgba.ptr<cv::Vec4f>(v);
+    const cv::Vec3b* b = rgb8.ptr<cv::Vec3b>(v);
+    cv::Vec3b* o = out.ptr<cv::Vec3b>(v);
+    for (int u = 0; u < rgb8.cols; ++u)
+      for (int c = 0; c < 3; ++c)
+        o[u][c] = cv::saturate_cast<uchar>(255.0f * std::min(1.0f, a[u][c]) + (1 - a[u][3]) * b[u][c]);
+  }
+}
+
+cv::Mat toRgba8(const cv::Mat& rgba) {
+  cv::Mat out(rgba.size(), CV_8UC4);
+  for (int v = 0; v < rgba.rows; ++v) {
+    const cv::Vec4f* a = rgba.ptr<cv::Vec4f>(v);
+    cv::Vec4b* o = out.ptr<cv::Vec4b>(v);
+    for (int u = 0; u < rgba.cols; ++u) {
+      const float alpha = a[u][3];
+      const float k = alpha > 1e-6f ? 255.0f / alpha : 0.0f;
+      o[u] = cv::Vec4b(cv::saturate_cast<uchar>(a[u][0] * k), cv::saturate_cast<uchar>(a[u][1] * k),
+                       cv::saturate_cast<uchar>(a[u][2] * k), cv::saturate_cast<uchar>(alpha * 255.0f));
+    }
+  }
+  return out;
+}
+
+}  // namespace marvis_render
