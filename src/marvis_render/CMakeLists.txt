@@ -16,7 +16,7 @@ get_filename_component(_pkg_real "${CMAKE_CURRENT_SOURCE_DIR}" REALPATH)
 get_filename_component(MARVIS_ROOT "${_pkg_real}/../.." ABSOLUTE)
 set(MARVIS_SHARED_DATA "${MARVIS_ROOT}/../shared/data")
 
-catkin_package(INCLUDE_DIRS include ${EIGEN3_INCLUDE_DIR} LIBRARIES marvis_render marvis_render_volume marvis_raycast)
+catkin_package(INCLUDE_DIRS include ${EIGEN3_INCLUDE_DIR} LIBRARIES marvis_render marvis_volume_io marvis_raycast)
 
 # --- ROS-free library: volumes and ray casting ------------------------------------------
 add_library(marvis_render STATIC
@@ -29,17 +29,23 @@ target_include_directories(marvis_render PUBLIC include ${EIGEN3_INCLUDE_DIR})
 target_link_libraries(marvis_render ${ZLIB_LIBRARIES})
 
 # Volume loading with ITK (DICOM series, NIfTI, NRRD, MetaImage); ITK stays in one .cpp.
-add_library(marvis_render_volume STATIC src/lib/volume_itk.cpp src/lib/itk_reader.cpp)
-set_target_properties(marvis_render_volume PROPERTIES POSITION_INDEPENDENT_CODE ON)
-target_include_directories(marvis_render_volume PRIVATE ${ITK_INCLUDE_DIRS} /usr/include/gdcm-3.0)
-target_link_libraries(marvis_render_volume marvis_render ${ITK_LIBRARIES} gdcmMSFF gdcmDSED gdcmCommon ${ZLIB_LIBRARIES})
+add_library(marvis_volume_io STATIC src/lib/volume_itk.cpp src/lib/itk_reader.cpp)
+set_target_properties(marvis_volume_io PROPERTIES POSITION_INDEPENDENT_CODE ON)
+target_include_directories(marvis_volume_io PRIVATE ${ITK_INCLUDE_DIRS} /usr/include/gdcm-3.0)
+target_link_libraries(marvis_volume_io marvis_render ${ITK_LIBRARIES} gdcmMSFF gdcmDSED gdcmCommon ${ZLIB_LIBRARIES})
 
 # CPU ray caster: transfer functions, every rendering mode, SH lighting.
-add_library(marvis_raycast STATIC src/lib/transfer_function.cpp src/lib/ray_caster.cpp src/lib/sh_light.cpp)
+add_library(marvis_raycast STATIC src/lib/transfer_function.cpp src/lib/ray_caster.cpp src/lib/sh_light.cpp
+  src/lib/render_setup.cpp)
 set_target_properties(marvis_raycast PROPERTIES POSITION_INDEPENDENT_CODE ON)
 target_compile_options(marvis_raycast PRIVATE -O3 -ffp-contract=fast)
 target_include_directories(marvis_raycast PUBLIC include ${EIGEN3_INCLUDE_DIR} ${OpenCV_INCLUDE_DIRS})
 target_link_libraries(marvis_raycast marvis_render marvis_lighting ${OpenCV_LIBS} pthread)
+
+# Offline tool: volume + mode + preset + pose + size -> PNG.
+add_executable(marvis_render_volume src/tools/render_volume.cpp)
+target_compile_definitions(marvis_render_volume PRIVATE MARVIS_RENDER_PRESETS="${CMAKE_CURRENT_SOURCE_DIR}/transfer_functions")
+target_link_libraries(marvis_render_volume marvis_raycast marvis_volume_io)
 
 if(CATKIN_ENABLE_TESTING)
   catkin_add_gtest(test_volume_io test/test_volume_io.cpp)
@@ -49,12 +55,13 @@ if(CATKIN_ENABLE_TESTING)
   target_link_libraries(test_iso_surface marvis_render gtest_main)
   catkin_add_gtest(test_volume_itk test/test_volume_itk.cpp)
   target_compile_definitions(test_volume_itk PRIVATE MARVIS_SHARED_DATA="${MARVIS_SHARED_DATA}")
-  target_link_libraries(test_volume_itk marvis_render_volume gtest_main)
+  target_link_libraries(test_volume_itk marvis_volume_io gtest_main)
   catkin_add_gtest(test_ray_caster test/test_ray_caster.cpp)
   target_link_libraries(test_ray_caster marvis_raycast gtest_main)
 endif()
 
-install(TARGETS marvis_render marvis_render_volume marvis_raycast
+install(TARGETS marvis_render marvis_volume_io marvis_raycast marvis_render_volume
+  RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION}
   ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})
 install(DIRECTORY include/ DESTINATION ${CATKIN_GLOBAL_INCLUDE_DESTINATION})
