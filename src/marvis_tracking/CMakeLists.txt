@@ -32,6 +32,7 @@ catkin_package(
 add_library(marvis_tracking STATIC
   src/lib/face_detector.cpp
   src/lib/depth_preprocessing.cpp
+  src/lib/head_pose_estimator.cpp
   src/lib/capture_config.cpp
   src/lib/device_id.cpp
   src/lib/camera_intrinsics.cpp
@@ -58,6 +59,8 @@ add_dependencies(marvis_tracking_nodelets ${catkin_EXPORTED_TARGETS})
 if(CATKIN_ENABLE_TESTING)
   catkin_add_gtest(test_depth_preprocessing test/test_depth_preprocessing.cpp)
   target_link_libraries(test_depth_preprocessing marvis_tracking gtest_main)
+  catkin_add_gtest(test_head_pose_estimator test/test_head_pose_estimator.cpp)
+  target_link_libraries(test_head_pose_estimator marvis_tracking gtest_main)
   catkin_add_gtest(test_face_detector test/test_face_detector.cpp)
   target_compile_definitions(test_face_detector PRIVATE MARVIS_SHARED_DATA="${MARVIS_SHARED_DATA}")
   target_link_libraries(test_face_detector marvis_tracking gtest_main)
