@@ -20,7 +20,7 @@ HEADS := headsq chris_t1
 SCRIPTS := scan live fast occlusion leave
 FULL_BAGS := $(foreach h,$(HEADS),$(foreach s,$(SCRIPTS),bags/$(h)_$(s).bag))
 
-.PHONY: all deps build test demo bench bench-recordings bench-lighting recordings recordings-test clean distclean
+.PHONY: all deps build test demo bench bench-recordings bench-tracking-peers bench-lighting recordings recordings-test clean distclean
 
 all: build
 
@@ -63,6 +63,12 @@ bench-recordings: build
 	@$(GEN) --out bags/chris_t1_scan.bag --head chris_t1 --script scan --seed 1
 	@mkdir -p build/bench
 	@$(ROS) $(BIN)/marvis_sim/bench_recordings --out build/bench/recordings.json bags/headsq_scan.bag bags/chris_t1_scan.bag
+	@../shared/tools/goals . 2>/dev/null || true
+
+bench-tracking-peers: build
+	@for h in $(HEADS); do for s in scan live; do $(GEN) --out bags/$${h}_$${s}.bag --head $$h --script $$s --seed 1; done; done
+	@mkdir -p build/bench
+	@$(ROS) $(BIN)/marvis_sim/bench_tracking_peers --data $(DATA) --out build/bench/tracking_peers.json bags/headsq_scan.bag bags/chris_t1_scan.bag bags/headsq_live.bag bags/chris_t1_live.bag
 	@../shared/tools/goals . 2>/dev/null || true
 
 bench-lighting: build

@@ -65,6 +65,15 @@ add_dependencies(demo_exporter ${catkin_EXPORTED_TARGETS})
 add_executable(bench_recordings src/tools/bench_recordings.cpp)
 target_link_libraries(bench_recordings marvis_sim ${catkin_LIBRARIES})
 
+# Peers of the tracking benchmark: Open3D's VoxelBlockGrid (libopen3d-dev) and OpenCV's FastICPOdometry.
+find_package(Open3D QUIET)
+if(Open3D_FOUND)
+  add_executable(bench_tracking_peers src/tools/bench_tracking_peers.cpp)
+  target_link_libraries(bench_tracking_peers marvis_sim marvis_sim_bag_frames opencv_rgbd Open3D::Open3D)
+else()
+  message(WARNING "Open3D not found (Debian package libopen3d-dev): bench_tracking_peers is not built")
+endif()
+
 if(CATKIN_ENABLE_TESTING)
   find_package(rostest REQUIRED)
   catkin_install_python(PROGRAMS test/check_recording.py DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})

@@ -122,6 +122,24 @@ TEST(TrajectoryMetrics, OverlayErrorOfPureTranslationEqualsIt) {
   for (double e : overlayErrorsMm(est, gt, kGtFromEst, skin)) EXPECT_NEAR(e, 5.0, 1e-9);
 }
 
+TEST(TrajectoryMetrics, PoseAlignmentFindsTheOffsetWhenTheHeadBarelyMoves) {
+  // A head that only slides sideways: camera positions on a line, so the position-only
+  // alignment cannot fix the rotation about it; whole poses can.
+  Poses gt;
+  for (int i = 0; i < 30; ++i) gt.push_back(pose(0, 0, 0, Eigen::Vector3d(0.001 * i, 0, 0.7)));
+  const Poses est = perfectEstimate(gt);
+  const Eigen::Vector3d spread = positionSpreadMm(est);
+  EXPECT_NEAR(spread(0), 1000.0 * 0.001 * std::sqrt((30.0 * 30.0 - 1.0) / 12.0), 1e-6);
+  EXPECT_LT(spread(1), 1e-6);
+  const Eigen::Isometry3d by_poses = alignHeadFramesByPoses(est, gt);
+  EXPECT_LT((by_poses.matrix() - kGtFromEst.matrix()).norm(), 1e-9);
+  EXPECT_LT(rotationRmseDeg(est, gt, by_poses), 1e-6);
+  // Where the positions spread, both alignments find the same offset.
+  const Poses scan_gt = groundTruth(50), scan_est = perfectEstimate(scan_gt);
+  EXPECT_LT((alignHeadFramesByPoses(scan_est, scan_gt).matrix() - alignHeadFrames(scan_est, scan_gt).matrix()).norm(), 1e-9);
+  EXPECT_GT(positionSpreadMm(scan_est)(1), 20.0);
+}
+
 TEST(TrajectoryMetrics, InvalidFramesAreSkipped) {
   const Poses gt = groundTruth(20);
   Poses est = perfectEstimate(gt);

@@ -25,6 +25,19 @@ using Poses = std::vector<Eigen::Isometry3d>;
 Eigen::Isometry3d alignHeadFrames(const Poses& camera_from_est, const Poses& camera_from_gt,
                                   const std::vector<bool>& valid = {});
 
+// The same offset found from whole poses instead of positions: the rotation R minimising
+// sum |R_gt_from_camera[i] - R * R_est_from_camera[i]|_F^2 (closed form: the polar factor of
+// sum R_gt R_est^T), then the translation that best maps the camera positions with it.
+// Well determined for any motion, also when the head barely moves, where the position-only
+// alignment above is not (see positionSpreadMm). Same checks as alignHeadFrames.
+Eigen::Isometry3d alignHeadFramesByPoses(const Poses& camera_from_est, const Poses& camera_from_gt,
+                                         const std::vector<bool>& valid = {});
+
+// RMS spread (mm) of the estimate's camera positions in its head frame along their three
+// principal axes, largest first: when the second is small (a few mm: positions nearly on a
+// line) the position-only alignment cannot fix the rotation about that line.
+Eigen::Vector3d positionSpreadMm(const Poses& camera_from_est, const std::vector<bool>& valid = {});
+
 // RMS (mm) of the aligned camera-position residuals |p_gt[i] - gt_from_est * p_est[i]|, the
 // positions being those of the camera in the head frames (the TUM absolute trajectory error).
 double ateRmseMm(const Poses& camera_from_est, const Poses& camera_from_gt, const Eigen::Isometry3d& gt_from_est,

@@ -51,6 +51,47 @@ Eigen::Isometry3d alignHeadFrames(const Poses& camera_from_est, const Poses& cam
   return gt_from_est;
 }
 
+Eigen::Isometry3d alignHeadFramesByPoses(const Poses& camera_from_est, const Poses& camera_from_gt,
+                                         const std::vector<bool>& valid) {
+  checkInputs(camera_from_est, camera_from_gt, valid);
+  Eigen::Matrix3d sum = Eigen::Matrix3d::Zero();
+  std::size_t n = 0;
+  for (std::size_t i = 0; i < camera_from_est.size(); ++i) {
+    if (!isValid(valid, i)) continue;
+    // R_gt_from_camera * R_est_from_camera^T = R_camera_from_gt^T * R_camera_from_est
+    sum += camera_from_gt[i].linear().transpose() * camera_from_est[i].linear();
+    ++n;
+  }
+  if (n < 3) throw std::invalid_argument("trajectory alignment needs at least 3 valid frames, got " + std::to_string(n));
+  const Eigen::JacobiSVD<Eigen::Matrix3d> svd(sum, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::Matrix3d D = Eigen::Matrix3d::Identity();
+  D(2, 2) = (svd.matrixU() * svd.matrixV().transpose()).determinant() < 0 ? -1.0 : 1.0;
+  Eigen::Isometry3d gt_from_est = Eigen::Isometry3d::Identity();
+  gt_from_est.linear() = svd.matrixU() * D * svd.matrixV().transpose();
+  Eigen::Vector3d t = Eigen::Vector3d::Zero();
+  for (std::size_t i = 0; i < camera_from_est.size(); ++i)
+    if (isValid(valid, i))
+      t += cameraInHead(camera_from_gt[i]) - gt_from_est.linear() * cameraInHead(camera_from_est[i]);
+  gt_from_est.translation() = t / double(n);
+  return gt_from_est;
+}
+
+Eigen::Vector3d positionSpreadMm(const Poses& camera_from_est, const std::vector<bool>& valid) {
+  checkInputs(camera_from_est, camera_from_est, valid);
+  std::vector<Eigen::Vector3d> p;
+  for (std::size_t i = 0; i < camera_from_est.size(); ++i)
+    if (isValid(valid, i)) p.push_back(cameraInHead(camera_from_est[i]));
+  if (p.empty()) return Eigen::Vector3d::Zero();
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  for (const auto& q : p) mean += q;
+  mean /= double(p.size());
+  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+  for (const auto& q : p) cov += (q - mean) * (q - mean).transpose();
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov / double(p.size()));
+  const Eigen::Vector3d ascending = eig.eigenvalues().cwiseMax(0.0).cwiseSqrt() * 1000.0;
+  return Eigen::Vector3d(ascending(2), ascending(1), ascending(0));
+}
+
 double ateRmseMm(const Poses& camera_from_est, const Poses& camera_from_gt, const Eigen::Isometry3d& gt_from_est,
                  const std::vector<bool>& valid) {
   checkInputs(camera_from_est, camera_from_gt, valid);
