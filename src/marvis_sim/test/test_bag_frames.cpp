@@ -1,9 +1,18 @@
 // Reads the short test recordings (made by `make recordings-test`) through BagFrameReader and
-// checks the frames against the recording's ground-truth sidecar (TUM file).
+// checks the frames against the recording's ground-truth sidecar (TUM file); and a small bag
+// written here with what real recordings may hold (other encodings, gaps, any order).
 #include "marvis_sim/bag_frames.hpp"
 
+#include <geometry_msgs/PoseStamped.h>
 #include <gtest/gtest.h>
+#include <rosbag/bag.h>
+#include <sensor_msgs/CameraInfo.h>
+#include <sensor_msgs/Image.h>
+#include <sensor_msgs/image_encodings.h>
 
+#include <cmath>
+#include <cstdio>
+#include <cstring>
 #include <fstream>
 #include <sstream>
 #include <vector>
@@ -87,4 +96,79 @@ TEST(BagFrameReader, MissingBagOrTopicIsAClearError) {
   } catch (const std::runtime_error& e) {
     EXPECT_NE(std::string(e.what()).find("/camera/depth/image_raw"), std::string::npos) << e.what();
   }
+}
+
+// A bag written here: bgr8 colour, 32FC1 depth in metres, depth received late, one
+// stamp without depth (skipped) and one without a pose (no ground truth).
+namespace {
+
+sensor_msgs::Image makeImage(const std::string& encoding, int w, int h, int bytes_per_pixel, const ros::Time& t) {
+  sensor_msgs::Image im;
+  im.header.stamp = t;
+  im.header.frame_id = "camera_rgb_optical_frame";
+  im.width = w;
+  im.height = h;
+  im.encoding = encoding;
+  im.step = w * bytes_per_pixel;
+  im.data.assign(im.step * h, 0);
+  return im;
+}
+
+}  // namespace
+
+TEST(BagFrameReader, PairsByStampAndConvertsEncodings) {
+  const std::string path = ::testing::TempDir() + "bag_frames_synthetic.bag";
+  const int w = 8, h = 6;
+  {
+    rosbag::Bag bag(path, rosbag::bagmode::Write);
+    const ros::Time t0(100, 0);
+    for (int i = 0; i < 4; ++i) {
+      const ros::Time t = t0 + ros::Duration(0.1 * i);
+      sensor_msgs::Image rgb = makeImage(sensor_msgs::image_encodings::BGR8, w, h, 3, t);
+      rgb.data[0] = 10;  // blue of pixel (0, 0)
+      rgb.data[2] = 200;  // red
+      bag.write("/camera/rgb/image_raw", t, rgb);
+      if (i != 1) {
+        sensor_msgs::Image depth = makeImage(sensor_msgs::image_encodings::TYPE_32FC1, w, h, 4, t);
+        const float z = 0.5f + 0.1f * i, nan = std::nanf("");
+        std::memcpy(&depth.data[0], &z, 4);
+        std::memcpy(&depth.data[4], &nan, 4);
+        // received after the next frame's colour: pairing goes by header stamp, not bag time
+        bag.write("/camera/depth_registered/image_raw", t + ros::Duration(0.15), depth);
+      }
+      sensor_msgs::CameraInfo info;
+      info.header.stamp = t;
+      info.width = w;
+      info.height = h;
+      info.K = {5.0, 0, 4.0, 0, 6.0, 3.0, 0, 0, 1};
+      bag.write("/camera/depth_registered/camera_info", t, info);
+      if (i != 2) {
+        geometry_msgs::PoseStamped pose;
+        pose.header.stamp = t;
+        pose.pose.position.z = 0.7 + i;
+        pose.pose.orientation.w = 1;
+        bag.write("/marvis/ground_truth/head_pose", t + ros::Duration(0.05), pose);
+      }
+    }
+  }
+  BagFrameReader reader(path);
+  EXPECT_EQ(reader.size(), 3u);
+  RgbdFrame f;
+  const int expected_index[] = {0, 2, 3};
+  for (int n = 0; n < 3; ++n) {
+    ASSERT_TRUE(reader.next(f));
+    const int i = expected_index[n];
+    EXPECT_NEAR(f.stamp, 100 + 0.1 * i, 1e-6);
+    EXPECT_EQ(f.rgb.at<cv::Vec3b>(0, 0), cv::Vec3b(200, 0, 10));  // RGB order
+    EXPECT_EQ(f.depth_mm.at<std::uint16_t>(0, 0), 500 + 100 * i);
+    EXPECT_EQ(f.depth_mm.at<std::uint16_t>(0, 1), 0);  // NaN: no reading
+    EXPECT_DOUBLE_EQ(f.fx, 5.0);
+    EXPECT_DOUBLE_EQ(f.fy, 6.0);
+    EXPECT_DOUBLE_EQ(f.cx, 4.0);
+    EXPECT_DOUBLE_EQ(f.cy, 3.0);
+    EXPECT_EQ(f.has_ground_truth, i != 2);
+    if (f.has_ground_truth) EXPECT_NEAR(f.camera_from_head_gt.translation().z(), 0.7 + i, 1e-9);
+  }
+  EXPECT_FALSE(reader.next(f));
+  std::remove(path.c_str());
 }
