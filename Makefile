@@ -20,7 +20,7 @@ HEADS := headsq chris_t1
 SCRIPTS := scan live fast occlusion leave
 FULL_BAGS := $(foreach h,$(HEADS),$(foreach s,$(SCRIPTS),bags/$(h)_$(s).bag))
 
-.PHONY: all deps build test demo bench bench-recordings bench-tracking-peers bench-lighting recordings recordings-test clean distclean
+.PHONY: all deps build test demo bench bench-recordings bench-tracking-peers bench-lighting bench-head-pose recordings recordings-test clean distclean
 
 all: build
 
@@ -74,6 +74,11 @@ bench-tracking-peers: build
 bench-lighting: build
 	@mkdir -p build/bench
 	@$(ROS) $(BIN)/marvis_lighting/bench_lighting --data $(DATA) --out build/bench/lighting.json
+	@../shared/tools/goals . 2>/dev/null || true
+
+bench-head-pose: build
+	@mkdir -p build/bench
+	@$(ROS) $(BIN)/marvis_sim/bench_head_pose --data $(DATA) --out build/bench/head_pose.json
 	@../shared/tools/goals . 2>/dev/null || true
 
 clean:

@@ -64,6 +64,8 @@ add_dependencies(demo_exporter ${catkin_EXPORTED_TARGETS})
 
 add_executable(bench_recordings src/tools/bench_recordings.cpp)
 target_link_libraries(bench_recordings marvis_sim ${catkin_LIBRARIES})
+add_executable(bench_head_pose src/tools/bench_head_pose.cpp)
+target_link_libraries(bench_head_pose marvis_sim ${catkin_LIBRARIES})
 
 # Peers of the tracking benchmark: Open3D's VoxelBlockGrid (libopen3d-dev) and OpenCV's FastICPOdometry.
 find_package(Open3D QUIET)
