@@ -27,7 +27,9 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
+#include <ctime>
 #include <fstream>
 #include <iostream>
 #include <sstream>
@@ -47,6 +49,9 @@ constexpr double kDepthScale = 1000.0;
 
 using Clock = std::chrono::steady_clock;
 double msSince(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
+// CPU time of the process (all threads), ms: less sensitive than wall time to other work on
+// the machine, though spinning OpenMP threads count too.
+double cpuMs() { return 1000.0 * double(std::clock()) / CLOCKS_PER_SEC; }
 
 struct BagInfo {
   std::string path, head, script;
@@ -86,7 +91,7 @@ TrueHead loadTrueHead(const std::string& data, const std::string& name) {
 struct Open3dFigures {
   std::string bag, head;
   int block_resolution = 0, frames = 0;
-  std::vector<double> integrate_ms, raycast_ms, total_ms;
+  std::vector<double> integrate_ms, raycast_ms, total_ms, total_cpu_ms;
   std::size_t blocks = 0;
   double raycast_valid_share = 0, raycast_depth_diff_mm = 0;  // sanity of the last ray cast
 };
@@ -167,6 +172,7 @@ Open3dFigures runOpen3d(const BagInfo& bag, const DepthFrames& frames, int block
     // Open3D's extrinsic maps world (here the head frame) to the camera.
     const o3d::core::Tensor T = toTensor(frames.camera_from_head[i].matrix());
     const auto t0 = Clock::now();
+    const double c0 = cpuMs();
     const o3d::core::Tensor blocks =
         grid.GetUniqueBlockCoordinates(frames.depth[i], K, T, kDepthScale, kDepthMaxM, kTruncVoxels);
     grid.Integrate(blocks, frames.depth[i], K, T, kDepthScale, kDepthMaxM, kTruncVoxels);
@@ -176,8 +182,9 @@ Open3dFigures runOpen3d(const BagInfo& bag, const DepthFrames& frames, int block
     // threshold grows with the frames fused (min(i, 3)).
     last_cast = grid.RayCast(blocks, K, T, frames.width, frames.height, {"depth", "vertex", "normal"}, kDepthScale,
                              0.1f, kDepthMaxM, std::min(float(i), 3.0f), kTruncVoxels);
-    const double raycast = msSince(t1);
+    const double raycast = msSince(t1), cpu = cpuMs() - c0;
     if (i < warmup) continue;
+    fig.total_cpu_ms.push_back(cpu);
     fig.integrate_ms.push_back(integrate);
     fig.raycast_ms.push_back(raycast);
     fig.total_ms.push_back(integrate + raycast);
@@ -205,10 +212,20 @@ Accuracy accuracy(const Poses& est, const Poses& gt, const Eigen::Isometry3d& gt
   return a;
 }
 
+// FastICPOdometry's parameters: KinFu's defaults except the correspondence gates, tightened
+// for a head at 0.7 m moving a few mm per frame (the gates our ICP uses, SPEC section 3).
+struct IcpParams {
+  double max_dist_diff_m = 0.01;
+  double angle_threshold_deg = 20;
+  double sigma_depth_m = 0.04, sigma_spatial_px = 4.5;
+  int kernel_size = 7;
+  std::vector<int> iterations = {10, 5, 4};  // finest level first
+};
+
 struct IcpFigures {
   std::string bag, head;
   int frames = 0, failed = 0;
-  std::vector<double> ms;
+  std::vector<double> ms, cpu_ms;
   Accuracy tum;         // offset by the TUM position alignment (the summary's figures)
   Accuracy by_poses;    // offset by the whole-pose alignment
   Accuracy from_truth;  // no offset: the chain starts at the true pose, so the frames coincide
@@ -237,7 +254,7 @@ Eigen::Isometry3d toIsometry(const cv::Mat& Rt) {
   return T;
 }
 
-IcpFigures runFastIcp(const BagInfo& bag, const TrueHead& truth, int max_frames) {
+IcpFigures runFastIcp(const BagInfo& bag, const TrueHead& truth, const IcpParams& p, int max_frames) {
   IcpFigures fig;
   fig.bag = bag.path;
   fig.head = bag.head;
@@ -251,15 +268,15 @@ IcpFigures runFastIcp(const BagInfo& bag, const TrueHead& truth, int max_frames)
     if (!frame.has_ground_truth) throw std::runtime_error(bag.path + ": frame without ground truth");
     if (!icp) {
       const cv::Matx33d K(frame.fx, 0, frame.cx, 0, frame.fy, frame.cy, 0, 0, 1);
-      // KinFu's defaults except the correspondence gates, tightened for a head at 0.7 m
-      // moving a few mm per frame: 10 mm depth difference, 20 deg between normals.
-      icp = cv::rgbd::FastICPOdometry::create(cv::Mat(K), 0.01f, float(20.0 * CV_PI / 180.0), 0.04f, 4.5f, 7,
-                                               {10, 5, 4});
+      icp = cv::rgbd::FastICPOdometry::create(cv::Mat(K), float(p.max_dist_diff_m),
+                                               float(p.angle_threshold_deg * CV_PI / 180.0), float(p.sigma_depth_m),
+                                               float(p.sigma_spatial_px), p.kernel_size, p.iterations);
     }
     cv::Ptr<cv::rgbd::OdometryFrame> current =
         cv::rgbd::OdometryFrame::create(no_image, headDepthMetres(frame.depth_mm));
     gt.push_back(frame.camera_from_head_gt);
     const auto t0 = Clock::now();
+    const double c0 = cpuMs();
     icp->prepareFrameCache(current, cv::rgbd::OdometryFrame::CACHE_ALL);
     if (!previous) {
       est.push_back(frame.camera_from_head_gt);  // the chain starts at the true pose
@@ -267,6 +284,7 @@ IcpFigures runFastIcp(const BagInfo& bag, const TrueHead& truth, int max_frames)
       cv::Mat Rt;
       const bool ok = icp->compute(previous, current, Rt);
       fig.ms.push_back(msSince(t0));
+      fig.cpu_ms.push_back(cpuMs() - c0);
       // Rt maps the previous frame's points onto the current one's, p_cur = Rt p_prev (as
       // checked against the truth): with the camera fixed that is the head's motion in the
       // camera frame, camera_from_head[i] = Rt * camera_from_head[i-1].
@@ -307,7 +325,8 @@ std::string json(const Open3dFigures& f) {
   s << "{\"bag\": \"" << f.bag << "\", \"head\": \"" << f.head << "\", \"block_resolution\": " << f.block_resolution
     << ", \"frames\": " << f.frames << ", \"timed_frames\": " << f.total_ms.size()
     << ", \"integrate_ms_median\": " << medianOf(f.integrate_ms) << ", \"raycast_ms_median\": " << medianOf(f.raycast_ms)
-    << ", \"integrate_raycast_ms_median\": " << medianOf(f.total_ms) << ", \"blocks\": " << f.blocks
+    << ", \"integrate_raycast_ms_median\": " << medianOf(f.total_ms)
+    << ", \"integrate_raycast_cpu_ms_median\": " << medianOf(f.total_cpu_ms) << ", \"blocks\": " << f.blocks
     << ", \"raycast_hit_share\": " << f.raycast_valid_share
     << ", \"raycast_depth_diff_mm_median\": " << f.raycast_depth_diff_mm << "}";
   return s.str();
@@ -323,7 +342,7 @@ std::string json(const Accuracy& a) {
 std::string json(const IcpFigures& f) {
   std::ostringstream s;
   s << "{\"bag\": \"" << f.bag << "\", \"head\": \"" << f.head << "\", \"frames\": " << f.frames
-    << ", \"failed\": " << f.failed << ", \"ms_median\": " << medianOf(f.ms) << ", \"ate_rmse_mm\": " << f.tum.ate_rmse_mm
+    << ", \"failed\": " << f.failed << ", \"ms_median\": " << medianOf(f.ms) << ", \"cpu_ms_median\": " << medianOf(f.cpu_ms) << ", \"ate_rmse_mm\": " << f.tum.ate_rmse_mm
     << ", \"rot_rmse_deg\": " << f.tum.rot_rmse_deg << ", \"overlay_rms_mm\": " << f.tum.overlay_rms_mm
     << ", \"overlay_max_mm\": " << f.tum.overlay_max_mm << ",\n      \"aligned_by_poses\": " << json(f.by_poses)
     << ",\n      \"unaligned_from_true_start\": " << json(f.from_truth) << ",\n      \"position_spread_mm\": ["
@@ -341,6 +360,11 @@ void printIcpRow(const IcpFigures& f, const char* note) {
               f.position_spread_mm(2), note);
 }
 
+double loadAverage() {
+  double load[1] = {0};
+  return getloadavg(load, 1) == 1 ? load[0] : -1.0;
+}
+
 std::vector<double> pooled(const std::vector<Open3dFigures>& figs, std::vector<double> Open3dFigures::*what) {
   std::vector<double> all;
   for (const auto& f : figs) all.insert(all.end(), (f.*what).begin(), (f.*what).end());
@@ -352,6 +376,7 @@ std::vector<double> pooled(const std::vector<Open3dFigures>& figs, std::vector<d
 int main(int argc, char** argv) {
   std::string out = "build/bench/tracking_peers.json", data = "../shared/data";
   int o3d_frames = 60, warmup = 5, icp_frames = 0, icp_scan_frames = 60;
+  IcpParams icp_params;
   std::vector<std::string> bags;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -360,17 +385,21 @@ int main(int argc, char** argv) {
     else if (a == "--o3d-frames" && i + 1 < argc) o3d_frames = std::stoi(argv[++i]);
     else if (a == "--icp-frames" && i + 1 < argc) icp_frames = std::stoi(argv[++i]);
     else if (a == "--icp-scan-frames" && i + 1 < argc) icp_scan_frames = std::stoi(argv[++i]);
+    else if (a == "--icp-max-dist-mm" && i + 1 < argc) icp_params.max_dist_diff_m = std::stod(argv[++i]) / 1000.0;
+    else if (a == "--icp-angle-deg" && i + 1 < argc) icp_params.angle_threshold_deg = std::stod(argv[++i]);
     else if (a == "--warmup" && i + 1 < argc) warmup = std::stoi(argv[++i]);
     else if (!a.empty() && a[0] == '-') { bags.clear(); break; }
     else bags.push_back(a);
   }
   if (bags.empty() || o3d_frames <= warmup) {
     std::cerr << "usage: bench_tracking_peers [--data DIR] [--out JSON] [--o3d-frames N (60)] [--warmup N (5)]\n"
-                 "                            [--icp-frames N (0 = all)] [--icp-scan-frames N (60, 0 = none)] SCAN_OR_LIVE_BAG...\n";
+                 "                            [--icp-frames N (0 = all)] [--icp-scan-frames N (60, 0 = none)]\n"
+                 "                            [--icp-max-dist-mm D (10)] [--icp-angle-deg A (20)] SCAN_OR_LIVE_BAG...\n";
     return 2;
   }
   try {
     open3d::utility::SetVerbosityLevel(open3d::utility::VerbosityLevel::Warning);
+    const double load_start = loadAverage();  // timings are only as good as the machine is quiet
     std::vector<Open3dFigures> o3d[2];  // block resolution 8, 16
     std::vector<IcpFigures> icp, icp_scan;
     for (const std::string& path : bags) {
@@ -379,9 +408,9 @@ int main(int argc, char** argv) {
         const DepthFrames frames = readDepthFrames(path, o3d_frames);
         for (int r = 0; r < 2; ++r) o3d[r].push_back(runOpen3d(bag, frames, r ? 16 : 8, warmup));
         // The setting of the earlier measurement: FastICPOdometry on the first frames of a scan.
-        if (icp_scan_frames > 0) icp_scan.push_back(runFastIcp(bag, loadTrueHead(data, bag.head), icp_scan_frames));
+        if (icp_scan_frames > 0) icp_scan.push_back(runFastIcp(bag, loadTrueHead(data, bag.head), icp_params, icp_scan_frames));
       } else if (bag.script == "live") {
-        icp.push_back(runFastIcp(bag, loadTrueHead(data, bag.head), icp_frames));
+        icp.push_back(runFastIcp(bag, loadTrueHead(data, bag.head), icp_params, icp_frames));
       } else {
         std::cerr << "bench_tracking_peers: skipping " << path << " (script " << bag.script << ", not scan or live)\n";
       }
@@ -400,8 +429,8 @@ int main(int argc, char** argv) {
     if (!o3d[0].empty() && medianOf(pooled(o3d[1], &Open3dFigures::total_ms)) < medianOf(pooled(o3d[0], &Open3dFigures::total_ms)))
       best = 1;
 
-    std::printf("\nOpenCV FastICPOdometry (frame to frame, 3 levels x {10,5,4} iterations, 10 mm, 20 deg), depth cut at %.1f m\n",
-                kDepthMaxM);
+    std::printf("\nOpenCV FastICPOdometry (frame to frame, 3 levels x {10,5,4} iterations, %.0f mm, %.0f deg), depth cut at %.1f m\n",
+                icp_params.max_dist_diff_m * 1000, icp_params.angle_threshold_deg, kDepthMaxM);
     std::printf("%-28s %6s %6s %7s | %-24s | %-24s | %-24s | %9s %13s\n", "recording", "frames", "failed", "ms",
                 "TUM-aligned ATE rot ovl", "pose-aligned ATE rot ovl", "from truth ATE rot ovl", "centre mm",
                 "spread mm");
@@ -433,8 +462,11 @@ int main(int argc, char** argv) {
     js << "  },\n  \"settings\": {\"voxel_size_m\": " << kVoxelM << ", \"trunc_voxel_multiplier\": " << kTruncVoxels
        << ", \"depth_max_m\": " << kDepthMaxM << ", \"depth_scale\": " << kDepthScale << ", \"open3d_frames\": " << o3d_frames
        << ", \"open3d_warmup_frames\": " << warmup
-       << ", \"fasticp\": {\"max_dist_diff_m\": 0.01, \"angle_threshold_deg\": 20, \"sigma_depth_m\": 0.04, "
-          "\"sigma_spatial_px\": 4.5, \"kernel_size\": 7, \"iterations_fine_to_coarse\": [10, 5, 4]}},\n";
+       << ", \"fasticp\": {\"max_dist_diff_m\": " << icp_params.max_dist_diff_m
+       << ", \"angle_threshold_deg\": " << icp_params.angle_threshold_deg << ", \"sigma_depth_m\": " << icp_params.sigma_depth_m
+       << ", \"sigma_spatial_px\": " << icp_params.sigma_spatial_px << ", \"kernel_size\": " << icp_params.kernel_size
+       << ", \"iterations_fine_to_coarse\": [" << icp_params.iterations[0] << ", " << icp_params.iterations[1] << ", "
+       << icp_params.iterations[2] << "]}, \"load_average_1min\": [" << load_start << ", " << loadAverage() << "]},\n";
     std::vector<std::string> items;
     for (const auto& figs : o3d)
       for (const auto& f : figs) items.push_back(json(f));
@@ -445,7 +477,7 @@ int main(int argc, char** argv) {
     items.clear();
     for (const auto& f : icp_scan) items.push_back(json(f));
     js << "  \"opencv_fasticp_scan_start\": " << jsonList(items, "    ") << "\n}\n";
-    std::printf("\nwrote %s\n", out.c_str());
+    std::printf("\nload average (1 min) at start and end: %.2f %.2f\nwrote %s\n", load_start, loadAverage(), out.c_str());
   } catch (const std::exception& e) {
     std::cerr << "bench_tracking_peers: " << e.what() << "\n";
     return 1;
