@@ -16,6 +16,7 @@
 #include "marvis_sim/bag_frames.hpp"
 #include "marvis_sim/recording.hpp"
 #include "marvis_sim/trajectory_metrics.hpp"
+#include "marvis_tracking/tsdf_volume.hpp"
 
 #include <open3d/core/Tensor.h>
 #include <open3d/t/geometry/Image.h>
@@ -40,10 +41,12 @@ using namespace marvis_sim;
 
 namespace {
 
-// The reference model's settings (marvis_tracking::TsdfParams): 0.7 m over 512 voxels,
-// truncation 8 voxels; depth beyond 1.3 m is not the head.
-constexpr double kVoxelM = 0.7 / 512.0;
-constexpr double kTruncVoxels = 8.0;
+// The reference model's settings, taken from marvis_tracking::TsdfParams so that the peers
+// follow ours (0.7 m over 512 voxels = 1.367 mm, truncation 8 voxels); depth beyond 1.3 m
+// (the seed's background cut) is not the head.
+const marvis_tracking::TsdfParams kOurTsdf;
+const double kVoxelM = double(kOurTsdf.size_m.minCoeff()) / kOurTsdf.resolution;
+const double kTruncVoxels = kOurTsdf.truncation_voxels;
 constexpr double kDepthMaxM = 1.3;
 constexpr double kDepthScale = 1000.0;
 
