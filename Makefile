@@ -20,7 +20,7 @@ HEADS := headsq chris_t1
 SCRIPTS := scan live fast occlusion leave
 FULL_BAGS := $(foreach h,$(HEADS),$(foreach s,$(SCRIPTS),bags/$(h)_$(s).bag))
 
-.PHONY: all deps build test demo bench bench-recordings bench-tracking-peers bench-lighting bench-head-pose recordings recordings-test clean distclean
+.PHONY: all deps build test demo bench bench-recordings bench-tracking-peers bench-lighting bench-render bench-head-pose recordings recordings-test clean distclean
 
 all: build
 
@@ -54,9 +54,10 @@ demo: build
 	@$(GEN) --out $(DEMO_BAG) --head headsq --script live --duration 8 --seed 1
 	@mkdir -p build/demo
 	@$(ROS) roslaunch --skip-log-check $(ROOT)/launch/demo.launch bag:=$(ROOT)/$(DEMO_BAG) out:=$(ROOT)/build/demo 2>&1 | tools/quiet_build.sh --launch
+	@$(ROS) src/marvis_render/scripts/render_gallery.sh $(BIN)/marvis_render/marvis_render_volume $(DATA) build/demo/render
 	@echo "demo outputs in $(ROOT)/build/demo:"; ls -1 build/demo | sed 's/^/  /'
 
-bench: bench-recordings bench-lighting
+bench: bench-recordings bench-lighting bench-render
 
 bench-recordings: build
 	@$(GEN) --out bags/headsq_scan.bag --head headsq --script scan --seed 1
@@ -74,6 +75,11 @@ bench-tracking-peers: build
 bench-lighting: build
 	@mkdir -p build/bench
 	@$(ROS) $(BIN)/marvis_lighting/bench_lighting --data $(DATA) --out build/bench/lighting.json
+	@../shared/tools/goals . 2>/dev/null || true
+
+bench-render: build
+	@mkdir -p build/bench
+	@$(ROS) xvfb-run -a $(BIN)/marvis_render/bench_render --data $(DATA) --out build/bench/render.json
 	@../shared/tools/goals . 2>/dev/null || true
 
 bench-head-pose: build

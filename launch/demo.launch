@@ -20,6 +20,7 @@
     <arg name="manager" value="marvis_manager"/>
   </include>
 
+  <!-- Rendering: the volume at its ground-truth placement (medical_volume_gt) until the tracker lands. --><include file="$(dirname)/render.launch"><arg name="volume" value="$(dirname)/../../shared/data/volumes/headsq_64x64x93_u16le.mhd"/><arg name="value_offset" value="-1000"/><arg name="volume_frame" value="medical_volume_gt"/><arg name="publish_placement" value="false"/><arg name="manager" value="marvis_manager"/><arg name="snapshot_dir" value="$(arg out)"/></include>
   <node pkg="marvis_sim" type="demo_exporter" name="demo_exporter" output="screen">
     <param name="out" value="$(arg out)"/>
   </node>

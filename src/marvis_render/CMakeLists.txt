@@ -6,17 +6,21 @@ if(NOT CMAKE_BUILD_TYPE)
   set(CMAKE_BUILD_TYPE Release)
 endif()
 
-find_package(catkin REQUIRED)
+find_package(catkin REQUIRED COMPONENTS roscpp roslib nodelet pluginlib sensor_msgs image_transport cv_bridge
+  tf2_ros tf2_eigen marvis_msgs dynamic_reconfigure)
 find_package(Eigen3 REQUIRED)
 find_package(ZLIB REQUIRED)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
+find_package(VTK REQUIRED COMPONENTS CommonCore CommonDataModel RenderingCore RenderingVolume RenderingVolumeOpenGL2 RenderingOpenGL2)
 find_package(ITK REQUIRED COMPONENTS ITKIOImageBase ITKIOGDCM ITKIONIFTI ITKIONRRD ITKIOMeta)
 
 get_filename_component(_pkg_real "${CMAKE_CURRENT_SOURCE_DIR}" REALPATH)
 get_filename_component(MARVIS_ROOT "${_pkg_real}/../.." ABSOLUTE)
 set(MARVIS_SHARED_DATA "${MARVIS_ROOT}/../shared/data")
 
-catkin_package(INCLUDE_DIRS include ${EIGEN3_INCLUDE_DIR} LIBRARIES marvis_render marvis_volume_io marvis_raycast)
+generate_dynamic_reconfigure_options(cfg/VolumeRenderer.cfg)
+catkin_package(INCLUDE_DIRS include ${EIGEN3_INCLUDE_DIR} LIBRARIES marvis_render marvis_volume_io marvis_raycast
+  CATKIN_DEPENDS roscpp nodelet sensor_msgs image_transport cv_bridge tf2_ros marvis_msgs dynamic_reconfigure)
 
 # --- ROS-free library: volumes and ray casting ------------------------------------------
 add_library(marvis_render STATIC
@@ -42,10 +46,29 @@ target_compile_options(marvis_raycast PRIVATE -O3 -ffp-contract=fast)
 target_include_directories(marvis_raycast PUBLIC include ${EIGEN3_INCLUDE_DIR} ${OpenCV_INCLUDE_DIRS})
 target_link_libraries(marvis_raycast marvis_render marvis_lighting ${OpenCV_LIBS} pthread)
 
+# The VTK reference (vtkFixedPointVolumeRayCastMapper) for the comparison test and the benchmark.
+add_library(marvis_vtk_reference STATIC src/lib/vtk_reference.cpp)
+target_link_libraries(marvis_vtk_reference marvis_raycast ${VTK_LIBRARIES})
+vtk_module_autoinit(TARGETS marvis_vtk_reference MODULES ${VTK_LIBRARIES})
+
+# --- nodelet: adapts topics, parameters and tf to the library --------------------------
+add_library(marvis_render_nodelets src/nodelets/volume_renderer_nodelet.cpp)
+target_include_directories(marvis_render_nodelets PRIVATE ${catkin_INCLUDE_DIRS})
+target_link_libraries(marvis_render_nodelets marvis_raycast marvis_volume_io ${catkin_LIBRARIES})
+add_dependencies(marvis_render_nodelets ${catkin_EXPORTED_TARGETS} ${PROJECT_NAME}_gencfg)
+install(TARGETS marvis_render_nodelets LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})
+install(FILES nodelet_plugins.xml DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
+install(DIRECTORY transfer_functions DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
+
 # Offline tool: volume + mode + preset + pose + size -> PNG.
 add_executable(marvis_render_volume src/tools/render_volume.cpp)
 target_compile_definitions(marvis_render_volume PRIVATE MARVIS_RENDER_PRESETS="${CMAKE_CURRENT_SOURCE_DIR}/transfer_functions")
 target_link_libraries(marvis_render_volume marvis_raycast marvis_volume_io)
+
+# Benchmark (make bench-render).
+add_executable(bench_render src/tools/bench_render.cpp)
+target_compile_definitions(bench_render PRIVATE MARVIS_RENDER_PRESETS="${CMAKE_CURRENT_SOURCE_DIR}/transfer_functions")
+target_link_libraries(bench_render marvis_vtk_reference marvis_volume_io)
 
 if(CATKIN_ENABLE_TESTING)
   catkin_add_gtest(test_volume_io test/test_volume_io.cpp)

@@ -9,6 +9,20 @@
   <build_depend>eigen</build_depend>
   <build_depend>zlib</build_depend>
   <depend>marvis_lighting</depend>
+  <depend>roscpp</depend>
+  <depend>roslib</depend>
+  <depend>nodelet</depend>
+  <depend>pluginlib</depend>
+  <depend>sensor_msgs</depend>
+  <depend>image_transport</depend>
+  <depend>cv_bridge</depend>
+  <depend>tf2_ros</depend>
+  <depend>tf2_eigen</depend>
+  <depend>marvis_msgs</depend>
+  <depend>dynamic_reconfigure</depend>
   <exec_depend>zlib</exec_depend>
   <test_depend>rosunit</test_depend>
+  <export>
+    <nodelet plugin="${prefix}/nodelet_plugins.xml"/>
+  </export>
 </package>

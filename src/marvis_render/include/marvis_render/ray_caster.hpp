@@ -135,6 +135,13 @@ class RayCaster {
   double tables_step_ = -1;
   bool tables_preint_ = false;
   std::uint64_t tf_version_ = 0, tables_version_ = ~0ull;
+  struct VisibilityKey {
+    std::uint64_t tables = ~0ull;
+    bool iso = false;
+    float iso_value = 0;
+    bool operator==(const VisibilityKey& o) const { return tables == o.tables && iso == o.iso && iso_value == o.iso_value; }
+  };
+  VisibilityKey visibility_key_;
 };
 
 // Alpha-blends an associated-colour RGBA render over an RGB8 image of the same size.

@@ -10,7 +10,8 @@
 
 namespace marvis_render {
 
-// sh and light in the camera frame. `exposure` scales both (the probe's units are arbitrary).
+// sh and light in the camera frame. `exposure` scales both (the probe's units are arbitrary);
+// exposure <= 0 scales them so that the brightest normal's diffuse radiance is 1.
 SceneLight sceneLightFromSh(const marvis_lighting::ShCoefficients& sh, const marvis_lighting::DominantLight& light,
                             double exposure = 1.0);
 

@@ -29,7 +29,7 @@ struct RayCastScene {
   float gradient_max = 1;                  // largest magnitude (context-preserving normalisation)
   int bx = 0, by = 0, bz = 0;              // blocks
   std::vector<float> block_min, block_max; // over each block's cells, dilated by one voxel
-  std::vector<std::uint8_t> block_visible;
+  std::vector<std::uint8_t> block_distance;  // 0: visible; d: no visible block within d - 1 (Chebyshev)
   TfTables tables;
   SceneLight light = SceneLight::headlight();
 };
@@ -66,7 +66,7 @@ inline float trilinear(const RayCastScene& s, float x, float y, float z) {
 // Cubic B-spline as two linear fetches per axis (Sigg & Hadwiger 2005): positions h0, h1
 // and the weight g0 of the first.
 inline void bsplineFetches(float x, float& h0, float& h1, float& g0) {
-  const float i = std::floor(x), f = x - i;
+  const float i = float(int(x)), f = x - i;  // x >= 0 (padded coordinates)
   const float f2 = f * f, f3 = f2 * f;
   const float w0 = (1 - 3 * f + 3 * f2 - f3) / 6, w1 = (4 - 6 * f2 + 3 * f3) / 6;
   const float w2 = (1 + 3 * f + 3 * f2 - 3 * f3) / 6, w3 = f3 / 6;
@@ -146,10 +146,20 @@ struct FrameSetup {
   bool clipped = false;
   float diagonal_mm = 1;               // for the context-preserving eye distance
   RenderOptions options;
+  static constexpr int kSpecularEntries = 512;
+  float specular[kSpecularEntries + 1];  // (n . h)^shininess, tabulated: pow() per sample is slow
+  float specularAt(float nh) const {
+    const float x = std::min(nh, 1.0f) * kSpecularEntries;
+    const int i = std::min(int(x), kSpecularEntries - 1);
+    return specular[i] + (x - i) * (specular[i + 1] - specular[i]);
+  }
 };
 
 struct Ray {
   Vec3 o, d;        // padded index position at t = 0 and per mm of t
+  float inv_d[3];   // 1 / d per axis (huge where d is 0)
+  int positive[3];  // d > 0 per axis
+  float inv_max_d;  // mm of t per index unit along the ray's dominant axis
   Vec3 to_eye;      // camera frame, unit
   float dir_z = 1;  // camera z per mm of t (for depth)
 };
@@ -192,23 +202,43 @@ inline int blockIndex(const RayCastScene& s, float x, float y, float z) {
   return (k * s.by + j) * s.bx + i;
 }
 
+// Floor and ceiling without libm calls (baseline x86-64 has no rounding instruction).
+inline long fastFloor(float x) {
+  const long i = long(x);
+  return i - (x < float(i));
+}
+inline long fastCeil(float x) {
+  const long i = long(x);
+  return i + (x > float(i));
+}
+
 // Parameter where the ray leaves the block holding position p (padded coordinates).
 inline float blockExit(const Ray& r, float x, float y, float z) {
-  const float p[3] = {x, y, z}, o[3] = {r.o.x, r.o.y, r.o.z}, d[3] = {r.d.x, r.d.y, r.d.z};
+  const float p[3] = {x, y, z}, o[3] = {r.o.x, r.o.y, r.o.z};
   float t = kInf;
   for (int a = 0; a < 3; ++a) {
-    if (std::abs(d[a]) < 1e-12f) continue;
-    const float b = std::floor((p[a] - kPad) / kBlock);
-    const float face = (d[a] > 0 ? (b + 1) * kBlock : b * kBlock) + kPad;
-    t = std::min(t, (face - o[a]) / d[a]);
+    const int b = std::max(0, int(p[a]) - kPad) / kBlock;  // positions are >= 0: truncation is floor
+    const float face = float((b + r.positive[a]) * kBlock + kPad);
+    t = std::min(t, (face - o[a]) * r.inv_d[a]);
   }
   return t;
 }
 
 // Index of the first sample t0 + (n + jitter) step at or after t.
 inline long nextSample(float t, float t0, float jitter, float step, long current) {
-  const long n = long(std::ceil((t - t0) / step - jitter));
-  return std::max(n, current + 1);
+  return std::max(fastCeil((t - t0) / step - jitter), current + 1);
+}
+
+// The next sample after leaving an invisible block at distance d: past the block, and past
+// the (d - 2) blocks around it that are invisible too (empty-space leaping).
+inline long skipEmpty(const Ray& r, int d, float t, float t_exit, float t0, float jitter, float step, long n) {
+  const float leap = d >= 2 ? t + (d - 2) * kBlock * r.inv_max_d : t_exit;
+  return nextSample(std::max(t_exit, leap), t0, jitter, step, n);
+}
+
+// Last sample index whose parameter lies before the block exit (at least n).
+inline long lastInBlock(float t_exit, float t0, float jitter, float step, long n, long n_end) {
+  return std::min(n_end, std::max(n, fastCeil((t_exit - t0) / step - jitter) - 1));
 }
 
 // Blinn-Phong with the scene light: associated colour c (alpha a) lit at normal n.
@@ -224,7 +254,7 @@ inline void shade(const RayCastScene& s, const FrameSetup& f, const Ray& r, Vec3
   const Eigen::Vector3f diffuse = s.light.diffuseAt(n);
   const Eigen::Vector3f h = (s.light.dominant_direction + v).normalized();
   const float nh = std::max(0.0f, n.dot(h));
-  const float spec = m.specular * std::pow(nh, m.shininess);
+  const float spec = m.specular * f.specularAt(nh);
   for (int c = 0; c < 3; ++c)
     rgb[c] = rgb[c] * (m.ambient + m.diffuse * diffuse[c]) + alpha * spec * s.light.dominant_colour[c];
   if (shading_intensity) *shading_intensity = std::clamp((diffuse[0] + diffuse[1] + diffuse[2]) / 3.0f, 0.0f, 1.0f);
@@ -241,7 +271,7 @@ void marchComposite(const RayCastScene& s, const FrameSetup& f, const Ray& r, fl
                     PixelOut& out) {
   const RenderOptions& o = f.options;
   const float step = float(o.step_mm);
-  const long n_end = long(std::floor((t1 - t0) / step - jitter));
+  const long n_end = fastFloor((t1 - t0) / step - jitter);
   const int max_factor = o.adaptive ? std::max(1, int(o.adaptive_max_factor)) : 1;
   const float termination = o.early_termination ? o.termination_opacity : 2.0f;
   float acc[4] = {0, 0, 0, 0};
@@ -250,15 +280,24 @@ void marchComposite(const RayCastScene& s, const FrameSetup& f, const Ray& r, fl
   long n_prev = -1;
   long hold_until = -1;  // after stepping back, stay at the base step up to the sample that hit
   int factor = 1;
+  long block_last = -1;
   for (long n = 0; n <= n_end;) {
+    {
+      const float t = t0 + (n + jitter) * step;
+      const float x = r.o.x + t * r.d.x, y = r.o.y + t * r.d.y, z = r.o.z + t * r.d.z;
+      const float t_exit = blockExit(r, x, y, z);
+      const int d = o.empty_space_skipping ? s.block_distance[blockIndex(s, x, y, z)] : 0;
+      if (d > 0) {
+        n = skipEmpty(r, d, t, t_exit, t0, jitter, step, n);
+        have_front = false;
+        factor = 1;
+        continue;
+      }
+      block_last = lastInBlock(t_exit, t0, jitter, step, n, n_end);
+    }
+    while (n <= block_last) {  // samples inside one visible block: no per-sample block test
     const float t = t0 + (n + jitter) * step;
     const float x = r.o.x + t * r.d.x, y = r.o.y + t * r.d.y, z = r.o.z + t * r.d.z;
-    if (o.empty_space_skipping && !s.block_visible[blockIndex(s, x, y, z)]) {
-      n = nextSample(blockExit(r, x, y, z), t0, jitter, step, n);
-      have_front = false;
-      factor = 1;
-      continue;
-    }
     const float value = sampleAt<kTricubic>(s, x, y, z);
     Eigen::Vector4f c;
     if (kPreint) {
@@ -305,12 +344,14 @@ void marchComposite(const RayCastScene& s, const FrameSetup& f, const Ray& r, fl
     acc[2] += w * rgb[2];
     acc[3] += w * alpha;
     if (std::isnan(out.depth) && acc[3] >= o.depth_opacity) out.depth = t * r.dir_z * 1e-3f;
-    if (acc[3] >= termination) break;
+    if (acc[3] >= termination) goto done;
     front = value;
     have_front = true;
     n_prev = n;
     ++n;
+    }
   }
+done:
   std::copy(acc, acc + 4, out.rgba);
 }
 
@@ -319,21 +360,24 @@ template <bool kTricubic>
 void marchMip(const RayCastScene& s, const FrameSetup& f, const Ray& r, float t0, float t1, float jitter, PixelOut& out) {
   const RenderOptions& o = f.options;
   const float step = float(o.step_mm);
-  const long n_end = long(std::floor((t1 - t0) / step - jitter));
+  const long n_end = fastFloor((t1 - t0) / step - jitter);
   float best = -kInf, best_t = 0;
   for (long n = 0; n <= n_end;) {
     const float t = t0 + (n + jitter) * step;
     const float x = r.o.x + t * r.d.x, y = r.o.y + t * r.d.y, z = r.o.z + t * r.d.z;
+    const float t_exit = blockExit(r, x, y, z);
     if (o.empty_space_skipping && s.block_max[blockIndex(s, x, y, z)] <= best) {
-      n = nextSample(blockExit(r, x, y, z), t0, jitter, step, n);
+      n = nextSample(t_exit, t0, jitter, step, n);
       continue;
     }
-    const float value = sampleAt<kTricubic>(s, x, y, z);
-    if (value > best) {
-      best = value;
-      best_t = t;
+    for (const long last = lastInBlock(t_exit, t0, jitter, step, n, n_end); n <= last; ++n) {
+      const float ts = t0 + (n + jitter) * step;
+      const float value = sampleAt<kTricubic>(s, r.o.x + ts * r.d.x, r.o.y + ts * r.d.y, r.o.z + ts * r.d.z);
+      if (value > best) {
+        best = value;
+        best_t = ts;
+      }
     }
-    ++n;
   }
   if (best == -kInf) return;
   const TfTables& t = s.tables;
@@ -351,40 +395,42 @@ void marchIso(const RayCastScene& s, const FrameSetup& f, const Ray& r, float t0
   const RenderOptions& o = f.options;
   const float step = float(o.step_mm);
   const float iso = o.iso_value;
-  const long n_end = long(std::floor((t1 - t0) / step - jitter));
+  const long n_end = fastFloor((t1 - t0) / step - jitter);
   float t_before = t0;  // a parameter known to lie below the iso-value (or the segment start)
-  for (long n = 0; n <= n_end;) {
+  float t_hit = -1;
+  for (long n = 0; n <= n_end && t_hit < 0;) {
     const float t = t0 + (n + jitter) * step;
     const float x = r.o.x + t * r.d.x, y = r.o.y + t * r.d.y, z = r.o.z + t * r.d.z;
-    if (o.empty_space_skipping && !s.block_visible[blockIndex(s, x, y, z)]) {
-      n = nextSample(blockExit(r, x, y, z), t0, jitter, step, n);
+    const float t_exit = blockExit(r, x, y, z);
+    const int d = o.empty_space_skipping ? s.block_distance[blockIndex(s, x, y, z)] : 0;
+    if (d > 0) {
+      n = skipEmpty(r, d, t, t_exit, t0, jitter, step, n);
       t_before = std::max(t0, t0 + (n - 1 + jitter) * step);
       continue;
     }
-    if (sampleAt<kTricubic>(s, x, y, z) >= iso) {
-      float lo = t_before, hi = t;
-      if (n > 0 || lo < hi) {
-        for (int i = 0; i < 12; ++i) {
-          const float mid = 0.5f * (lo + hi);
-          const float v = sampleAt<kTricubic>(s, r.o.x + mid * r.d.x, r.o.y + mid * r.d.y, r.o.z + mid * r.d.z);
-          (v >= iso ? hi : lo) = mid;
-        }
+    for (const long last = lastInBlock(t_exit, t0, jitter, step, n, n_end); n <= last; ++n) {
+      const float ts = t0 + (n + jitter) * step;
+      if (sampleAt<kTricubic>(s, r.o.x + ts * r.d.x, r.o.y + ts * r.d.y, r.o.z + ts * r.d.z) >= iso) {
+        t_hit = ts;
+        break;
       }
-      const float th = hi;
-      const float hx = r.o.x + th * r.d.x, hy = r.o.y + th * r.d.y, hz = r.o.z + th * r.d.z;
-      const Vec3 g = o.central_differences ? centralDifferenceAt<kTricubic>(s, hx, hy, hz) : precomputedGradientAt(s, hx, hy, hz);
-      float rgb[3] = {o.iso_colour.x(), o.iso_colour.y(), o.iso_colour.z()};
-      shade(s, f, r, g, 1.0f, rgb, nullptr);
-      out.rgba[0] = rgb[0];
-      out.rgba[1] = rgb[1];
-      out.rgba[2] = rgb[2];
-      out.rgba[3] = 1;
-      out.depth = th * r.dir_z * 1e-3f;
-      return;
+      t_before = ts;
     }
-    t_before = t;
-    ++n;
   }
+  if (t_hit < 0) return;
+  float lo = t_before, hi = t_hit;
+  for (int i = 0; i < 12 && lo < hi; ++i) {
+    const float mid = 0.5f * (lo + hi);
+    const float v = sampleAt<kTricubic>(s, r.o.x + mid * r.d.x, r.o.y + mid * r.d.y, r.o.z + mid * r.d.z);
+    (v >= iso ? hi : lo) = mid;
+  }
+  const float hx = r.o.x + hi * r.d.x, hy = r.o.y + hi * r.d.y, hz = r.o.z + hi * r.d.z;
+  const Vec3 g = o.central_differences ? centralDifferenceAt<kTricubic>(s, hx, hy, hz) : precomputedGradientAt(s, hx, hy, hz);
+  float rgb[3] = {o.iso_colour.x(), o.iso_colour.y(), o.iso_colour.z()};
+  shade(s, f, r, g, 1.0f, rgb, nullptr);
+  std::copy(rgb, rgb + 3, out.rgba);
+  out.rgba[3] = 1;
+  out.depth = hi * r.dir_z * 1e-3f;
 }
 
 // First parameter where unclipped DVR reaches the depth opacity, or infinity (Algorithm 5).
@@ -393,7 +439,7 @@ float firstOpaqueHit(const RayCastScene& s, const FrameSetup& f, const Ray& r, f
   float acc = 0;
   for (float t = t0; t <= t1; t += step) {
     const float x = r.o.x + t * r.d.x, y = r.o.y + t * r.d.y, z = r.o.z + t * r.d.z;
-    if (!s.block_visible[blockIndex(s, x, y, z)]) continue;
+    if (s.block_distance[blockIndex(s, x, y, z)] > 0) continue;
     if (f.options.mode == RenderMode::IsoSurface) {
       if (trilinear(s, x, y, z) >= f.options.iso_value) return t;
       continue;
@@ -439,6 +485,11 @@ void renderPixel(const RayCastScene& s, const FrameSetup& f, RayKernel kernel, i
   r.o = f.camera_in_index;
   const Eigen::Vector3f d = f.index_from_camera * dir;
   r.d = {d.x(), d.y(), d.z()};
+  r.inv_max_d = 1.0f / std::max(std::abs(d.x()), std::max(std::abs(d.y()), std::abs(d.z())));
+  for (int a = 0; a < 3; ++a) {
+    r.inv_d[a] = std::abs(d[a]) > 1e-12f ? 1.0f / d[a] : (d[a] >= 0 ? 1e30f : -1e30f);
+    r.positive[a] = d[a] > 0;
+  }
   r.to_eye = {-dir.x(), -dir.y(), -dir.z()};
   r.dir_z = dir.z();
   float t0, t1;
@@ -508,6 +559,36 @@ Eigen::Vector3f SceneLight::diffuseAt(const Eigen::Vector3f& n) const {
   const float wx = fx - x0, wy = fy - y0;
   const Eigen::Vector3f* p = irradiance.data() + y0 * kMapSize + x0;
   return (1 - wy) * ((1 - wx) * p[0] + wx * p[1]) + wy * ((1 - wx) * p[kMapSize] + wx * p[kMapSize + 1]);
+}
+
+// Chebyshev distance (in blocks) to the nearest visible block, capped: d = 0 visible.
+void computeBlockDistance(RayCastScene& s, const std::vector<std::uint8_t>& visible) {
+  constexpr std::uint8_t kCap = 16, kUnset = 255;
+  auto& dist = s.block_distance;
+  for (std::size_t b = 0; b < visible.size(); ++b) dist[b] = visible[b] ? 0 : kUnset;
+  for (std::uint8_t level = 1; level < kCap; ++level) {
+    bool changed = false;
+    for (int k = 0; k < s.bz; ++k)
+      for (int j = 0; j < s.by; ++j)
+        for (int i = 0; i < s.bx; ++i) {
+          std::uint8_t& d = dist[(std::size_t(k) * s.by + j) * s.bx + i];
+          if (d != kUnset) continue;
+          for (int dk = -1; dk <= 1 && d == kUnset; ++dk)
+            for (int dj = -1; dj <= 1 && d == kUnset; ++dj)
+              for (int di = -1; di <= 1; ++di) {
+                const int a = i + di, b = j + dj, c = k + dk;
+                if (a < 0 || b < 0 || c < 0 || a >= s.bx || b >= s.by || c >= s.bz) continue;
+                if (dist[(std::size_t(c) * s.by + b) * s.bx + a] == level - 1) {
+                  d = level;
+                  changed = true;
+                  break;
+                }
+              }
+        }
+    if (!changed) break;
+  }
+  for (std::uint8_t& d : dist)
+    if (d == kUnset) d = kCap;  // farther than the cap: at least kCap
 }
 
 RayCaster::RayCaster(const Volume& volume) : scene_(new RayCastScene) {
@@ -581,7 +662,7 @@ RayCaster::RayCaster(const Volume& volume) : scene_(new RayCastScene) {
         s.block_min[b] = lo;
         s.block_max[b] = hi;
       }
-  s.block_visible.assign(blocks, 1);
+  s.block_distance.assign(blocks, 0);
 }
 
 RayCaster::~RayCaster() { delete scene_; }
@@ -616,12 +697,15 @@ void RayCaster::render(const PinholeCamera& camera, const Eigen::Isometry3d& cam
   prepareTables(options);
   RayCastScene& s = *scene_;
 
-  // Block visibility for this mode (cheap: one prefix-sum query per block).
-  if (options.mode == RenderMode::IsoSurface) {
-    for (std::size_t b = 0; b < s.block_visible.size(); ++b) s.block_visible[b] = s.block_max[b] >= options.iso_value;
-  } else {
-    for (std::size_t b = 0; b < s.block_visible.size(); ++b)
-      s.block_visible[b] = s.tables.anyVisible(s.block_min[b], s.block_max[b]);
+  // Block visibility for this mode and its distance field, when either changed.
+  const bool iso_mode = options.mode == RenderMode::IsoSurface;
+  const VisibilityKey key{tables_version_, iso_mode, iso_mode ? options.iso_value : 0.0f};
+  if (!(key == visibility_key_)) {
+    std::vector<std::uint8_t> visible(s.block_distance.size());
+    for (std::size_t b = 0; b < visible.size(); ++b)
+      visible[b] = iso_mode ? s.block_max[b] >= options.iso_value : s.tables.anyVisible(s.block_min[b], s.block_max[b]);
+    computeBlockDistance(s, visible);
+    visibility_key_ = key;
   }
 
   FrameSetup f;
@@ -655,6 +739,8 @@ void RayCaster::render(const PinholeCamera& camera, const Eigen::Isometry3d& cam
   }
   f.clipped = options.clip_box || !options.clip_planes.empty();
   f.diagonal_mm = float((A * Eigen::Vector3d(n[0] - 1, n[1] - 1, n[2] - 1)).norm());
+  for (int i = 0; i <= FrameSetup::kSpecularEntries; ++i)
+    f.specular[i] = std::pow(float(i) / FrameSetup::kSpecularEntries, options.material.shininess);
 
   out.rgba.create(camera.height, camera.width, CV_32FC4);
   out.depth.create(camera.height, camera.width, CV_32FC1);

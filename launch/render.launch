@@ -1,0 +1,31 @@
+<!-- Volume rendering: marvis_render/VolumeRenderer ray casts the medical volume at the colour
+     camera's intrinsics and at the pose of `volume_frame` on tf, lit by marvis/lighting/sh,
+     and publishes marvis/render/volume_image, marvis/render/volume_depth and
+     marvis/augmented/image_raw (the render alpha-blended over the colour image).
+     roslaunch launch/render.launch volume:=/path/ct.nii.gz [mode:=lit] [preset:=ct_skin]
+     Modes: dvr mip iso preint lit preint_lit cpvr; presets: ct_skin ct_bone ct_soft_tissue
+     mr_skin mr_brain or a .tf file; run-time changes: rosrun rqt_reconfigure rqt_reconfigure -->
+<launch>
+  <arg name="volume" doc="DICOM series folder, NIfTI, NRRD or MetaImage"/>
+  <arg name="value_offset" default="0" doc="added to every voxel (headsq stores HU + 1000: -1000)"/>
+  <arg name="mode" default="lit"/>
+  <arg name="preset" default="" doc="empty: mr_skin for NIfTI, else ct_skin"/>
+  <arg name="step_mm" default="1.0"/>
+  <arg name="volume_frame" default="medical_volume" doc="tf frame of the volume's physical (LPS, metres) frame"/>
+  <arg name="publish_placement" default="true" doc="publish patient_head -> volume_frame (identity) until registration does"/>
+  <arg name="snapshot_dir" default="" doc="write every 30th augmented frame here as PNG"/>
+  <arg name="manager" default="" doc="load into this nodelet manager; empty = standalone"/>
+
+  <arg name="launch_mode" value="standalone marvis_render/VolumeRenderer" if="$(eval manager == '')"/>
+  <arg name="launch_mode" value="load marvis_render/VolumeRenderer $(arg manager)" unless="$(eval manager == '')"/>
+  <node pkg="nodelet" type="nodelet" name="volume_renderer" args="$(arg launch_mode)" output="screen">
+    <param name="volume" value="$(arg volume)"/>
+    <param name="value_offset" value="$(arg value_offset)"/>
+    <param name="mode" value="$(arg mode)"/>
+    <param name="preset" value="$(arg preset)"/>
+    <param name="step_mm" value="$(arg step_mm)"/>
+    <param name="volume_frame" value="$(arg volume_frame)"/>
+    <param name="publish_placement" value="$(arg publish_placement)"/>
+    <param name="snapshot_dir" value="$(arg snapshot_dir)"/>
+  </node>
+</launch>
