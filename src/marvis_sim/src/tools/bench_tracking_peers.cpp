@@ -390,6 +390,12 @@ int main(int argc, char** argv) {
     else if (a == "--icp-scan-frames" && i + 1 < argc) icp_scan_frames = std::stoi(argv[++i]);
     else if (a == "--icp-max-dist-mm" && i + 1 < argc) icp_params.max_dist_diff_m = std::stod(argv[++i]) / 1000.0;
     else if (a == "--icp-angle-deg" && i + 1 < argc) icp_params.angle_threshold_deg = std::stod(argv[++i]);
+    else if (a == "--icp-iterations" && i + 1 < argc) {  // fine,middle,coarse
+      icp_params.iterations.clear();
+      std::istringstream list(argv[++i]);
+      for (std::string n; std::getline(list, n, ',');) icp_params.iterations.push_back(std::stoi(n));
+      if (icp_params.iterations.size() != 3) { bags.clear(); break; }
+    }
     else if (a == "--warmup" && i + 1 < argc) warmup = std::stoi(argv[++i]);
     else if (!a.empty() && a[0] == '-') { bags.clear(); break; }
     else bags.push_back(a);
@@ -397,7 +403,8 @@ int main(int argc, char** argv) {
   if (bags.empty() || o3d_frames <= warmup) {
     std::cerr << "usage: bench_tracking_peers [--data DIR] [--out JSON] [--o3d-frames N (60)] [--warmup N (5)]\n"
                  "                            [--icp-frames N (0 = all)] [--icp-scan-frames N (60, 0 = none)]\n"
-                 "                            [--icp-max-dist-mm D (10)] [--icp-angle-deg A (20)] SCAN_OR_LIVE_BAG...\n";
+                 "                            [--icp-max-dist-mm D (10)] [--icp-angle-deg A (20)]\n"
+                 "                            [--icp-iterations FINE,MID,COARSE (10,5,4)] SCAN_OR_LIVE_BAG...\n";
     return 2;
   }
   try {
@@ -432,7 +439,8 @@ int main(int argc, char** argv) {
     if (!o3d[0].empty() && medianOf(pooled(o3d[1], &Open3dFigures::total_ms)) < medianOf(pooled(o3d[0], &Open3dFigures::total_ms)))
       best = 1;
 
-    std::printf("\nOpenCV FastICPOdometry (frame to frame, 3 levels x {10,5,4} iterations, %.0f mm, %.0f deg), depth cut at %.1f m\n",
+    std::printf("\nOpenCV FastICPOdometry (frame to frame, iterations {%d,%d,%d} fine to coarse, %.0f mm, %.0f deg), "
+                "depth cut at %.1f m\n", icp_params.iterations[0], icp_params.iterations[1], icp_params.iterations[2],
                 icp_params.max_dist_diff_m * 1000, icp_params.angle_threshold_deg, kDepthMaxM);
     std::printf("%-28s %6s %6s %7s | %-24s | %-24s | %-24s | %9s %13s\n", "recording", "frames", "failed", "ms",
                 "TUM-aligned ATE rot ovl", "pose-aligned ATE rot ovl", "from truth ATE rot ovl", "centre mm",
