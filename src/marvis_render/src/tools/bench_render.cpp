@@ -123,8 +123,8 @@ int main(int argc, char** argv) {
         o.iso_value = float(abs_tf.iso);
         c.tweak(o);
         const double ms = medianMs(caster, cam, pose, o, frames, result);
-        if (c.name == "dvr") dvr = result;
-        if (c.name == "lit") lit = result;
+        if (c.name == "dvr") dvr = {result.rgba.clone(), result.depth.clone()};  // result's buffers are reused
+        if (c.name == "lit") lit = {result.rgba.clone(), result.depth.clone()};
         if (!images.empty()) cv::imwrite(images + "/" + volumes[vi].first + "_" + c.name + ".png", [&] {
           cv::Mat bgr;
           cv::cvtColor(over(result, cv::Vec3b(40, 40, 60)), bgr, cv::COLOR_RGB2BGR);

@@ -1,0 +1,86 @@
+// Our DVR against VTK's CPU ray caster (vtkFixedPointVolumeRayCastMapper) on the CT head,
+// same camera, transfer function, sample distance and mode: SSIM >= 0.95. VTK needs an X
+// display even off-screen: without DISPLAY this test re-runs itself under xvfb-run.
+#include "marvis_render/render_setup.hpp"
+#include "marvis_render/volume_itk.hpp"
+#include "marvis_render/vtk_reference.hpp"
+
+#include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <cstdlib>
+#include <unistd.h>
+#include <vector>
+
+using namespace marvis_render;
+
+namespace {
+
+cv::Mat ours(RayCaster& caster, const PinholeCamera& cam, const Eigen::Isometry3d& pose, const RenderOptions& o) {
+  RenderResult r;
+  caster.render(cam, pose, o, r);
+  cv::Mat black(cam.height, cam.width, CV_8UC3, cv::Scalar(0, 0, 0)), out;
+  blendOver(r.rgba, black, out);
+  return out;
+}
+
+void expectSimilar(const std::string& volume_file, double value_offset, const std::string& preset, const HeadView& view,
+                   double step_mm, double min_ssim) {
+  Volume v = loadVolumeItk(std::string(MARVIS_SHARED_DATA) + "/volumes/" + volume_file);
+  for (float& x : v.data) x += float(value_offset);
+  const TransferFunction tf = readTransferFunction(presetFile(MARVIS_RENDER_PRESETS, preset));
+  RayCaster caster(v);
+  caster.setTransferFunction(tf);
+  PinholeCamera cam;
+  const Eigen::Isometry3d pose = cameraFromVolume(v, view);
+  RenderOptions o;
+  o.step_mm = step_mm;
+  const cv::Mat mine = ours(caster, cam, pose, o);
+  const VtkReferenceResult vtk = renderWithVtk(v, tf.absolute(caster.minValue(), caster.maxValue()), cam, pose, step_mm,
+                                               false, Material(), cv::Vec3b(0, 0, 0));
+  const double s = ssim(mine, vtk.rgb);
+  std::printf("%s, %s, step %.2f mm: SSIM %.4f against vtkFixedPointVolumeRayCastMapper\n", volume_file.c_str(),
+              preset.c_str(), step_mm, s);
+  EXPECT_GE(s, min_ssim);
+  // Not trivially similar: the head covers a good part of the image in both.
+  cv::Mat grey;
+  cv::cvtColor(vtk.rgb, grey, cv::COLOR_RGB2GRAY);
+  EXPECT_GT(cv::countNonZero(grey > 20), 20000);
+  cv::Mat bgr;
+  cv::cvtColor(vtk.rgb, bgr, cv::COLOR_RGB2BGR);
+  cv::imwrite(::testing::TempDir() + "vtk_" + preset + ".png", bgr);
+  cv::cvtColor(mine, bgr, cv::COLOR_RGB2BGR);
+  cv::imwrite(::testing::TempDir() + "ours_" + preset + ".png", bgr);
+}
+
+}  // namespace
+
+TEST(VtkComparison, CtHeadDvrMatchesVtkFixedPointRayCaster) {
+  HeadView view;
+  view.superior = Eigen::Vector3d(0, 0, -1);  // headsq: the crown lies toward low z
+  view.distance_m = 0.45;
+  expectSimilar("headsq_64x64x93_u16le.mhd", -1000, "ct_skin", view, 0.5, 0.95);
+  view.yaw_deg = 40;
+  expectSimilar("headsq_64x64x93_u16le.mhd", -1000, "ct_bone", view, 0.5, 0.95);
+}
+
+TEST(VtkComparison, MriHeadDvrMatchesVtkFixedPointRayCaster) {
+  HeadView view;
+  view.distance_m = 0.45;
+  expectSimilar("chris_t1.nii.gz", 0, "mr_skin", view, 0.5, 0.95);
+}
+
+int main(int argc, char** argv) {
+  if (!std::getenv("DISPLAY") && !std::getenv("MARVIS_UNDER_XVFB")) {
+    setenv("MARVIS_UNDER_XVFB", "1", 1);
+    std::vector<char*> args{const_cast<char*>("xvfb-run"), const_cast<char*>("-a")};
+    for (int i = 0; i < argc; ++i) args.push_back(argv[i]);
+    args.push_back(nullptr);
+    execvp("xvfb-run", args.data());
+    std::perror("xvfb-run");  // only reached when xvfb-run is missing
+    return 1;
+  }
+  ::testing::InitGoogleTest(&argc, argv);
+  return RUN_ALL_TESTS();
+}
