@@ -18,6 +18,7 @@
 #include "marvis_sim/trajectory_metrics.hpp"
 #include "marvis_tracking/tsdf_volume.hpp"
 
+#include <omp.h>
 #include <open3d/core/Tensor.h>
 #include <open3d/t/geometry/Image.h>
 #include <open3d/t/geometry/VoxelBlockGrid.h>
@@ -93,7 +94,7 @@ TrueHead loadTrueHead(const std::string& data, const std::string& name) {
 
 struct Open3dFigures {
   std::string bag, head;
-  int block_resolution = 0, frames = 0;
+  int block_resolution = 0, frames = 0, threads = 0;
   std::vector<double> integrate_ms, raycast_ms, total_ms, total_cpu_ms;
   std::size_t blocks = 0;
   double raycast_valid_share = 0, raycast_depth_diff_mm = 0;  // sanity of the last ray cast
@@ -163,6 +164,7 @@ Open3dFigures runOpen3d(const BagInfo& bag, const DepthFrames& frames, int block
   fig.bag = bag.path;
   fig.head = bag.head;
   fig.block_resolution = block_resolution;
+  fig.threads = omp_get_max_threads();
   fig.frames = int(frames.depth.size());
   const o3d::core::Device cpu("CPU:0");
   o3d::t::geometry::VoxelBlockGrid grid({"tsdf", "weight"}, {o3d::core::Float32, o3d::core::Float32}, {{1}, {1}},
@@ -326,6 +328,7 @@ std::string jsonList(const std::vector<std::string>& items, const std::string& i
 std::string json(const Open3dFigures& f) {
   std::ostringstream s;
   s << "{\"bag\": \"" << f.bag << "\", \"head\": \"" << f.head << "\", \"block_resolution\": " << f.block_resolution
+    << ", \"threads\": " << f.threads
     << ", \"frames\": " << f.frames << ", \"timed_frames\": " << f.total_ms.size()
     << ", \"integrate_ms_median\": " << medianOf(f.integrate_ms) << ", \"raycast_ms_median\": " << medianOf(f.raycast_ms)
     << ", \"integrate_raycast_ms_median\": " << medianOf(f.total_ms)
@@ -411,12 +414,19 @@ int main(int argc, char** argv) {
     open3d::utility::SetVerbosityLevel(open3d::utility::VerbosityLevel::Warning);
     const double load_start = loadAverage();  // timings are only as good as the machine is quiet
     std::vector<Open3dFigures> o3d[2];  // block resolution 8, 16
+    std::vector<Open3dFigures> o3d_one_thread;  // block resolution 8 on one OpenMP thread
     std::vector<IcpFigures> icp, icp_scan;
     for (const std::string& path : bags) {
       const BagInfo bag = bagInfo(path);
       if (bag.script == "scan") {
         const DepthFrames frames = readDepthFrames(path, o3d_frames);
         for (int r = 0; r < 2; ++r) o3d[r].push_back(runOpen3d(bag, frames, r ? 16 : 8, warmup));
+        // One thread as well: OpenMP's spinning threads are slowed down many times over when
+        // other work shares the cores, a single thread is not (details only).
+        const int threads = omp_get_max_threads();
+        omp_set_num_threads(1);
+        o3d_one_thread.push_back(runOpen3d(bag, frames, 8, warmup));
+        omp_set_num_threads(threads);
         // The setting of the earlier measurement: FastICPOdometry on the first frames of a scan.
         if (icp_scan_frames > 0) icp_scan.push_back(runFastIcp(bag, loadTrueHead(data, bag.head), icp_params, icp_scan_frames));
       } else if (bag.script == "live") {
@@ -428,13 +438,13 @@ int main(int argc, char** argv) {
 
     std::printf("\nOpen3D 0.16 VoxelBlockGrid on CPU:0, voxel %.3f mm, truncation %.0f voxels, first %d frames (%d warm-up)\n",
                 kVoxelM * 1000, kTruncVoxels, o3d_frames, warmup);
-    std::printf("%-34s %6s %11s %11s %11s %8s %9s %9s\n", "recording", "block", "integr. ms", "raycast ms", "sum ms",
-                "blocks", "hit share", "|dz| mm");
-    for (const auto& figs : o3d)
-      for (const auto& f : figs)
-        std::printf("%-34s %6d %11.2f %11.2f %11.2f %8zu %9.3f %9.3f\n", f.bag.c_str(), f.block_resolution,
-                    medianOf(f.integrate_ms), medianOf(f.raycast_ms), medianOf(f.total_ms), f.blocks,
-                    f.raycast_valid_share, f.raycast_depth_diff_mm);
+    std::printf("%-34s %6s %7s %11s %11s %11s %8s %9s %9s\n", "recording", "block", "threads", "integr. ms",
+                "raycast ms", "sum ms", "blocks", "hit share", "|dz| mm");
+    for (const auto* figs : {&o3d[0], &o3d[1], &o3d_one_thread})
+      for (const auto& f : *figs)
+        std::printf("%-34s %6d %7d %11.2f %11.2f %11.2f %8zu %9.3f %9.3f%s\n", f.bag.c_str(), f.block_resolution,
+                    f.threads, medianOf(f.integrate_ms), medianOf(f.raycast_ms), medianOf(f.total_ms), f.blocks,
+                    f.raycast_valid_share, f.raycast_depth_diff_mm, figs == &o3d_one_thread ? "  (not in the summary)" : "");
     int best = 0;
     if (!o3d[0].empty() && medianOf(pooled(o3d[1], &Open3dFigures::total_ms)) < medianOf(pooled(o3d[0], &Open3dFigures::total_ms)))
       best = 1;
@@ -482,6 +492,9 @@ int main(int argc, char** argv) {
     for (const auto& figs : o3d)
       for (const auto& f : figs) items.push_back(json(f));
     js << "  \"open3d\": " << jsonList(items, "    ") << ",\n";
+    items.clear();
+    for (const auto& f : o3d_one_thread) items.push_back(json(f));
+    js << "  \"open3d_one_thread\": " << jsonList(items, "    ") << ",\n";
     items.clear();
     for (const auto& f : icp) items.push_back(json(f));
     js << "  \"opencv_fasticp\": " << jsonList(items, "    ") << ",\n";
