@@ -176,6 +176,30 @@ TEST_F(HeadPoseEstimatorTest, HeadHalfOutOfViewAndFaceBoxHint) {
   EXPECT_LT((est->head_centre - frontal * estimator_->modelCentre()).norm(), 0.01f);
 }
 
+TEST_F(HeadPoseEstimatorTest, FaceBoxIsAHintNotARequirement) {
+  std::vector<Vector3f> p, n;
+  headModel(p, n);
+  HeadPoseEstimatorParams only_roi;
+  only_roi.roi_fallback = false;
+  HeadPoseEstimator strict(only_roi);
+  strict.train(p, n);
+  const Eigen::Isometry3f truth = headPose(-20, 10, 0, {0.05f, 0.0f, 0.75f});
+  const Maps maps = toMaps(renderDepth(K_, &truth, 0.0015f), K_);
+  const Vector3f nose = truth * kNose;
+  const int u = int(K_.fx * nose.x() / nose.z() + K_.cx), v = int(K_.fy * nose.y() / nose.z() + K_.cy);
+  const cv::Rect on_face(u - 45, v - 55, 90, 90), beside_head(10, 10, 80, 80);
+  auto est = strict.estimate(maps.vertices, maps.normals, on_face);
+  ASSERT_TRUE(est.has_value());
+  EXPECT_LT(rotationErrorDeg(est->camera_from_model.linear(), truth.linear()), 5.0f);
+  // A box off the head: nothing inside it, so nothing without the fallback ...
+  EXPECT_FALSE(strict.estimate(maps.vertices, maps.normals, beside_head).has_value());
+  // ... and the right pose from the whole image with it.
+  est = estimator_->estimate(maps.vertices, maps.normals, beside_head);
+  ASSERT_TRUE(est.has_value());
+  EXPECT_LT(rotationErrorDeg(est->camera_from_model.linear(), truth.linear()), 3.0f);
+  EXPECT_LT((est->head_centre - truth * estimator_->modelCentre()).norm(), 0.005f);
+}
+
 TEST_F(HeadPoseEstimatorTest, NoHeadGivesNothing) {
   const cv::Mat empty(K_.height, K_.width, CV_32FC3, cv::Scalar::all(std::numeric_limits<float>::quiet_NaN()));
   EXPECT_FALSE(estimator_->estimate(empty, empty).has_value());
@@ -218,6 +242,9 @@ TEST(HeadPoseEstimator, BadInputGivesClearErrors) {
   EXPECT_THROW(HeadPoseEstimator{params}, std::invalid_argument);
   params = {};
   params.min_inlier_ratio = 2;
+  EXPECT_THROW(HeadPoseEstimator{params}, std::invalid_argument);
+  params = {};
+  params.roi_scale = 0.5f;
   EXPECT_THROW(HeadPoseEstimator{params}, std::invalid_argument);
 
   HeadPoseEstimator estimator;

@@ -11,6 +11,10 @@
 //    count false answers.
 // Usage: bench_head_pose [--data DIR] [--out JSON] [--every N] [--heads a,b] [--scripts a,b]
 //                        [--face-roi] [--threads N (estimator's OpenMP threads, default 1)]
+//                        [--model-error-mm S]
+//  --face-roi: pass the Haar face box (marvis_tracking::FaceDetector on the colour frame) as the hint;
+//  --model-error-mm: displace the model's points along their normals by a smooth random field of
+//    this RMS (waves of 4-12 cm), a stand-in for the reconstruction error of a TSDF model.
 #include "marvis_sim/recording.hpp"
 #include "marvis_tracking/depth_preprocessing.hpp"
 #include "marvis_tracking/face_detector.hpp"
@@ -22,6 +26,8 @@
 #include <cstdio>
 #include <fstream>
 #include <iostream>
+#include <random>
+#include <ctime>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -35,6 +41,7 @@ struct Options {
   std::string data = "../shared/data", out = "build/bench/head_pose.json";
   int every = 5, min_head_px = 3000, threads = 1;  // one core: the figure the issue asks for
   bool face_roi = false;
+  double model_error_mm = 0;
   std::vector<std::string> heads{"headsq", "chris_t1"}, scripts{"live", "fast", "leave"};
 };
 
@@ -62,6 +69,7 @@ Options parse(int argc, char** argv) {
     else if (a == "--heads") o.heads = split(value());
     else if (a == "--scripts") o.scripts = split(value());
     else if (a == "--face-roi") o.face_roi = true;
+    else if (a == "--model-error-mm") o.model_error_mm = std::stod(value());
     else throw std::invalid_argument("unknown argument '" + a + "'");
   }
   return o;
@@ -118,6 +126,36 @@ void referenceModel(const HeadModel& head, double spacing, std::vector<Eigen::Ve
   }
 }
 
+// Smooth distortion of the model: each point moves along its normal by a sum of three plane
+// waves with random directions, wavelengths (4-12 cm) and phases, scaled to an RMS of rms_m.
+void distortModel(std::vector<Eigen::Vector3f>& points, const std::vector<Eigen::Vector3f>& normals, double rms_m) {
+  if (rms_m <= 0) return;
+  std::mt19937 rng(11);
+  std::normal_distribution<double> gauss;
+  std::uniform_real_distribution<double> uniform(0, 1);
+  struct Wave { Eigen::Vector3d k; double phase; };
+  std::vector<Wave> waves;
+  for (int i = 0; i < 3; ++i) {
+    const Eigen::Vector3d dir = Eigen::Vector3d(gauss(rng), gauss(rng), gauss(rng)).normalized();
+    waves.push_back({dir * (2 * M_PI / (0.04 + 0.08 * uniform(rng))), 2 * M_PI * uniform(rng)});
+  }
+  // Each wave has variance 1/2: three of them sum to 3/2.
+  const double scale = rms_m / std::sqrt(1.5);
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    double d = 0;
+    for (const Wave& w : waves) d += std::sin(w.k.dot(points[i].cast<double>()) + w.phase);
+    points[i] += float(scale * d) * normals[i];
+  }
+}
+
+// CPU time of the calling thread: with one estimator thread, the estimate's cost undisturbed
+// by other processes on a shared machine (wall time is reported beside it).
+double threadCpuMs() {
+  timespec t{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+  return t.tv_sec * 1e3 + t.tv_nsec * 1e-6;
+}
+
 double median(std::vector<double> v) {
   if (v.empty()) return NAN;
   std::sort(v.begin(), v.end());
@@ -139,7 +177,7 @@ struct Figures {
   std::string head, script;
   int frames = 0, evaluated = 0, turned_away = 0, out_of_view = 0, no_answer = 0, failures = 0;
   int absent = 0, false_answers = 0;
-  std::vector<double> rot_deg, centre_mm, ms, inlier_ratio;  // evaluated frames with an answer
+  std::vector<double> rot_deg, centre_mm, ms, cpu_ms, inlier_ratio;  // evaluated frames with an answer
   double train_ms = 0;
   std::size_t model_points = 0, model_samples = 0;
 };
@@ -154,7 +192,8 @@ std::string json(const Figures& f) {
     << ", \"rot_err_deg_median\": " << num(median(f.rot_deg)) << ", \"rot_err_deg_p90\": " << num(percentile(f.rot_deg, 0.9))
     << ", \"centre_err_mm_median\": " << num(median(f.centre_mm))
     << ", \"centre_err_mm_p90\": " << num(percentile(f.centre_mm, 0.9)) << ", \"ms_median\": " << num(median(f.ms))
-    << ", \"ms_max\": " << num(percentile(f.ms, 1.0)) << ", \"inlier_ratio_median\": " << num(median(f.inlier_ratio))
+    << ", \"ms_max\": " << num(percentile(f.ms, 1.0)) << ", \"cpu_ms_median\": " << num(median(f.cpu_ms))
+    << ", \"cpu_ms_max\": " << num(percentile(f.cpu_ms, 1.0)) << ", \"inlier_ratio_median\": " << num(median(f.inlier_ratio))
     << ", \"head_absent_frames\": " << f.absent << ", \"false_answers_head_absent\": " << f.false_answers
     << ", \"train_ms\": " << num(f.train_ms) << ", \"model_points\": " << f.model_points
     << ", \"model_samples\": " << f.model_samples << "}";
@@ -178,6 +217,7 @@ int main(int argc, char** argv) {
         if (!estimator.trained()) {
           std::vector<Eigen::Vector3f> points, normals;
           referenceModel(gen.head(), 0.0025, points, normals);
+          distortModel(points, normals, o.model_error_mm / 1000);
           const auto t0 = std::chrono::steady_clock::now();
           estimator.train(points, normals);
           train_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
@@ -207,7 +247,9 @@ int main(int argc, char** argv) {
           cv::Rect roi;
           if (o.face_roi)
             if (auto box = faces.detect(frame.rgb)) roi = *box;
+          const double cpu0 = threadCpuMs();
           const auto estimate = estimator.estimate(vertices, normals, roi);
+          const double cpu_ms = threadCpuMs() - cpu0;
           if (head_px == 0) {
             ++f.absent;
             if (estimate) ++f.false_answers;
@@ -224,25 +266,27 @@ int main(int argc, char** argv) {
           f.rot_deg.push_back(rot);
           f.centre_mm.push_back(centre);
           f.ms.push_back(estimate->ms);
+          f.cpu_ms.push_back(cpu_ms);
           f.inlier_ratio.push_back(estimate->inlier_ratio);
           if (rot > 15 || centre > 20) ++f.failures;
         }
         std::printf("bench_head_pose: %-8s %-6s evaluated %3d  success %5.1f %%  rot %5.2f deg  centre %5.2f mm  "
-                    "(p90 %5.2f deg %5.2f mm)  %5.1f ms  false answers %d/%d\n",
+                    "(p90 %5.2f deg %5.2f mm)  %5.1f ms (cpu %5.1f ms)  false answers %d/%d\n",
                     head.c_str(), script.c_str(), f.evaluated,
                     f.evaluated ? 100.0 * (1.0 - double(f.failures) / f.evaluated) : NAN, median(f.rot_deg),
                     median(f.centre_mm), percentile(f.rot_deg, 0.9), percentile(f.centre_mm, 0.9), median(f.ms),
-                    f.false_answers, f.absent);
+                    median(f.cpu_ms), f.false_answers, f.absent);
         std::fflush(stdout);
         all.push_back(f);
       }
     }
-    std::vector<double> rot, centre, ms;
+    std::vector<double> rot, centre, ms, cpu_ms;
     int evaluated = 0, failures = 0, absent = 0, false_answers = 0;
     for (const Figures& f : all) {
       rot.insert(rot.end(), f.rot_deg.begin(), f.rot_deg.end());
       centre.insert(centre.end(), f.centre_mm.begin(), f.centre_mm.end());
       ms.insert(ms.end(), f.ms.begin(), f.ms.end());
+      cpu_ms.insert(cpu_ms.end(), f.cpu_ms.begin(), f.cpu_ms.end());
       evaluated += f.evaluated, failures += f.failures, absent += f.absent, false_answers += f.false_answers;
     }
     const double success = evaluated ? 1.0 - double(failures) / evaluated : NAN;
@@ -253,17 +297,20 @@ int main(int argc, char** argv) {
         << ",\n    \"head_pose_success_ratio\": " << num(success) << ",\n    \"head_pose_ms_median\": " << num(median(ms))
         << "\n  },\n  \"settings\": {\"every\": " << o.every << ", \"min_head_px\": " << o.min_head_px
         << ", \"face_roi\": " << (o.face_roi ? "true" : "false") << ", \"threads\": " << o.threads
+        << ", \"model_error_mm\": " << o.model_error_mm
         << ", \"max_face_angle_deg\": 60, \"failure_rot_deg\": 15, \"failure_centre_mm\": 20}"
         << ",\n  \"head_pose_rot_err_deg_p90\": " << num(percentile(rot, 0.9))
         << ",\n  \"head_pose_centre_err_mm_p90\": " << num(percentile(centre, 0.9))
-        << ",\n  \"head_pose_ms_max\": " << num(percentile(ms, 1.0)) << ",\n  \"evaluated_frames\": " << evaluated
+        << ",\n  \"head_pose_ms_max\": " << num(percentile(ms, 1.0))
+        << ",\n  \"head_pose_cpu_ms_median\": " << num(median(cpu_ms)) << ",\n  \"head_pose_cpu_ms_max\": " << num(percentile(cpu_ms, 1.0)) << ",\n  \"evaluated_frames\": " << evaluated
         << ",\n  \"failures\": " << failures << ",\n  \"head_absent_frames\": " << absent
         << ",\n  \"false_answers_head_absent\": " << false_answers << ",\n  \"runs\": [";
     for (std::size_t i = 0; i < all.size(); ++i) out << (i ? ",\n    " : "\n    ") << json(all[i]);
     out << "\n  ]\n}\n";
     std::printf("bench_head_pose: all: %d frames, success %.1f %%, rotation %.2f deg, centre %.2f mm (medians), "
-                "%.1f ms median, %.1f ms max, %d false answers in %d frames without the head -> %s\n",
-                evaluated, 100 * success, median(rot), median(centre), median(ms), percentile(ms, 1.0), false_answers,
+                "%.1f ms median (cpu %.1f ms), %.1f ms max (cpu %.1f ms), %d false answers in %d frames without the head -> %s\n",
+                evaluated, 100 * success, median(rot), median(centre), median(ms), median(cpu_ms), percentile(ms, 1.0),
+                percentile(cpu_ms, 1.0), false_answers,
                 absent, o.out.c_str());
   } catch (const std::exception& e) {
     std::cerr << "bench_head_pose: " << e.what() << "\n";

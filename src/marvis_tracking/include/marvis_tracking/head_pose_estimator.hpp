@@ -28,13 +28,13 @@ struct HeadPoseEstimatorParams {
   // Point-pair features.
   float sample_step = 0.010f;        // voxel size (m) of the model and live samples that vote; also the distance step
   float angle_step_deg = 12.0f;      // quantisation of the feature angles and of the rotation about the normal
-  float spread_margin = 0.15f;        // a live feature within this fraction of a bin edge also looks up the neighbour bin
+  float spread_margin = 0.1f;         // a live feature within this fraction of a bin edge also looks up the neighbour bin
   int reference_stride = 5;          // every n-th live sample is a reference point that votes ...
   int max_references = 200;          // ... but no more than this many
   int max_scene_samples = 1500;      // live samples that vote (an even subset beyond); a head has several hundred
   int max_live_points = 6000;        // live points for ICP and verification (an even subset beyond)
   float max_pair_distance = 0.0f;    // metres; 0: the model's diameter
-  int max_bin_entries = 40;         // a feature bin shared by more model pairs keeps an even subset of this many
+  int max_bin_entries = 25;         // a feature bin shared by more model pairs keeps an even subset of this many
   // Hypotheses.
   int peaks_per_reference = 2;       // best (model point, angle) cells kept per reference point
   float cluster_angle_deg = 15.0f;   // hypotheses closer than this and cluster_distance form one cluster
@@ -55,6 +55,9 @@ struct HeadPoseEstimatorParams {
   int min_inliers = 150;             // ... and at least this many (at verify_step spacing)
   float min_model_support = 0.6f;    // ... and this share of the model the camera should see is seen there
   float support_tolerance = 0.015f;  // metres between model and live depth that still count as seen there
+  // The roi hint (e.g. the face detector's box).
+  float roi_scale = 1.5f;            // the roi is grown about its centre by this factor (clipped to the image)
+  bool roi_fallback = true;          // no confident pose inside the roi: try the whole image
   int threads = 0;                   // OpenMP threads for the voting; 0: OpenMP's default
 };
 
@@ -80,7 +83,8 @@ class HeadPoseEstimator {
   void train(const std::vector<Eigen::Vector3f>& points, const std::vector<Eigen::Vector3f>& normals);
   bool trained() const;
   // Live vertex and normal maps (CV_32FC3, camera frame, metres; NaN where invalid; normals face the camera),
-  // restricted to `roi` when it is non-empty. Nothing (std::nullopt) when no confident pose is found.
+  // restricted to `roi` when it is non-empty (grown by roi_scale; with roi_fallback the whole
+  // image when the roi gives no confident pose). Nothing (std::nullopt) when no confident pose is found.
   // Throws std::logic_error before train(), std::invalid_argument on maps of the wrong type or
   // size, or a roi that does not overlap the image.
   std::optional<HeadPoseEstimate> estimate(const cv::Mat& vertices, const cv::Mat& normals,
@@ -94,6 +98,7 @@ class HeadPoseEstimator {
 
  private:
   struct Model;
+  std::optional<HeadPoseEstimate> estimateIn(const cv::Mat& vertices, const cv::Mat& normals, const cv::Rect& roi) const;
   HeadPoseEstimatorParams params_;
   std::unique_ptr<Model> model_;
 };

@@ -212,6 +212,7 @@ HeadPoseEstimator::HeadPoseEstimator(const HeadPoseEstimatorParams& p) : params_
   require(p.max_bin_entries >= 1, "max_bin_entries must be at least 1");
   require(p.max_references >= 1 && p.max_scene_samples >= 10 && p.max_live_points >= p.min_inliers,
           "max_references must be positive, max_scene_samples at least 10, max_live_points at least min_inliers");
+  require(p.roi_scale >= 1 && p.roi_scale <= 4, "roi_scale must be in [1, 4]");
   require(p.support_tolerance > 0 && p.min_model_support >= 0 && p.min_model_support <= 1,
           "support_tolerance must be positive and min_model_support in [0, 1]");
   require(p.min_inliers >= 3 && p.threads >= 0, "min_inliers must be at least 3 and threads not negative");
@@ -451,8 +452,26 @@ std::optional<HeadPoseEstimate> HeadPoseEstimator::estimate(const cv::Mat& verti
           "estimate: vertex and normal maps must be CV_32FC3");
   require(vertices.size() == normals.size() && !vertices.empty(), "estimate: vertex and normal maps differ in size or are empty");
   const cv::Rect image(0, 0, vertices.cols, vertices.rows);
-  const cv::Rect roi = roi_in.area() > 0 ? (roi_in & image) : image;
-  require(roi.area() > 0, "estimate: roi does not overlap the image");
+  require(roi_in.area() <= 0 || (roi_in & image).area() > 0, "estimate: roi does not overlap the image");
+  std::optional<HeadPoseEstimate> e;
+  if (roi_in.area() > 0) {
+    // A face box covers eyes to mouth: grown about its centre it takes in forehead and cheeks.
+    const float w = roi_in.width * params_.roi_scale, h = roi_in.height * params_.roi_scale;
+    const cv::Rect grown(int(std::lround(roi_in.x + 0.5f * roi_in.width - 0.5f * w)),
+                         int(std::lround(roi_in.y + 0.5f * roi_in.height - 0.5f * h)), int(std::lround(w)),
+                         int(std::lround(h)));
+    e = estimateIn(vertices, normals, (grown & image).area() > 0 ? (grown & image) : (roi_in & image));
+    if (!e && params_.roi_fallback) e = estimateIn(vertices, normals, image);
+  } else {
+    e = estimateIn(vertices, normals, image);
+  }
+  if (e) e->ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  return e;
+}
+
+std::optional<HeadPoseEstimate> HeadPoseEstimator::estimateIn(const cv::Mat& vertices, const cv::Mat& normals,
+                                                              const cv::Rect& roi) const {
+  const cv::Rect image(0, 0, vertices.cols, vertices.rows);
   const Model& m = *model_;
   const HeadPoseEstimatorParams& p = params_;
 
@@ -592,7 +611,6 @@ std::optional<HeadPoseEstimate> HeadPoseEstimator::estimate(const cv::Mat& verti
   e.head_centre = best_pose * m.centre;
   e.inlier_ratio = ratio;
   e.model_support = best_support;
-  e.ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   return e;
 }
 
