@@ -30,6 +30,8 @@ struct RayCastScene {
   int bx = 0, by = 0, bz = 0;              // blocks
   std::vector<float> block_min, block_max; // over each block's cells, dilated by one voxel
   std::vector<std::uint8_t> block_distance;  // 0: visible; d: no visible block within d - 1 (Chebyshev)
+  float visible_lo[3] = {0, 0, 0}, visible_hi[3] = {0, 0, 0};  // box of the visible blocks (padded index)
+  bool any_visible = true;
   TfTables tables;
   SceneLight light = SceneLight::headlight();
 };
@@ -589,6 +591,23 @@ void computeBlockDistance(RayCastScene& s, const std::vector<std::uint8_t>& visi
   }
   for (std::uint8_t& d : dist)
     if (d == kUnset) d = kCap;  // farther than the cap: at least kCap
+  // Rays are clipped to the visible blocks' box: outside it every sample is transparent.
+  int lo[3] = {s.bx, s.by, s.bz}, hi[3] = {-1, -1, -1};
+  for (int k = 0; k < s.bz; ++k)
+    for (int j = 0; j < s.by; ++j)
+      for (int i = 0; i < s.bx; ++i)
+        if (visible[(std::size_t(k) * s.by + j) * s.bx + i]) {
+          const int b[3] = {i, j, k};
+          for (int a = 0; a < 3; ++a) {
+            lo[a] = std::min(lo[a], b[a]);
+            hi[a] = std::max(hi[a], b[a]);
+          }
+        }
+  s.any_visible = hi[0] >= 0;
+  for (int a = 0; a < 3; ++a) {
+    s.visible_lo[a] = float(kPad + lo[a] * kBlock);
+    s.visible_hi[a] = float(kPad + (hi[a] + 1) * kBlock);
+  }
 }
 
 RayCaster::RayCaster(const Volume& volume) : scene_(new RayCastScene) {
@@ -683,7 +702,8 @@ void RayCaster::prepareTables(const RenderOptions& o) {
   if (!tf_set_) throw std::logic_error("RayCaster::render before setTransferFunction");
   const bool preint = o.pre_integrated && o.mode != RenderMode::Mip && o.mode != RenderMode::IsoSurface;
   if (tables_version_ == tf_version_ && tables_step_ == o.step_mm && (tables_preint_ || !preint)) return;
-  scene_->tables = buildTfTables(tf_, min_value_, max_value_, o.step_mm, 4096, preint ? 256 : 0);
+  // 1024 entries (16 KiB) stay in the L1 cache; 4 HU apart over a CT range of 4000 HU.
+  scene_->tables = buildTfTables(tf_, min_value_, max_value_, o.step_mm, 1024, preint ? 256 : 0);
   tables_version_ = tf_version_;
   tables_step_ = o.step_mm;
   tables_preint_ = preint;
@@ -738,6 +758,12 @@ void RayCaster::render(const PinholeCamera& camera, const Eigen::Isometry3d& cam
     f.planes.emplace_back(float(ni.x()), float(ni.y()), float(ni.z()), float(c));
   }
   f.clipped = options.clip_box || !options.clip_planes.empty();
+  if (options.mode != RenderMode::Mip) {
+    for (int a = 0; a < 3; ++a) {
+      f.clip_lo[a] = std::max(f.clip_lo[a], s.visible_lo[a]);
+      f.clip_hi[a] = std::min(f.clip_hi[a], s.visible_hi[a]);
+    }
+  }
   f.diagonal_mm = float((A * Eigen::Vector3d(n[0] - 1, n[1] - 1, n[2] - 1)).norm());
   for (int i = 0; i <= FrameSetup::kSpecularEntries; ++i)
     f.specular[i] = std::pow(float(i) / FrameSetup::kSpecularEntries, options.material.shininess);
@@ -747,7 +773,8 @@ void RayCaster::render(const PinholeCamera& camera, const Eigen::Isometry3d& cam
   // Camera-frame mm of a padded index position, for the screen bounds.
   const Eigen::Matrix3f camera_from_index = (R * A).cast<float>();
   const Eigen::Vector3f camera_offset = (R * (volume_.origin - A * Eigen::Vector3d::Constant(kPad)) + t_cam_mm).cast<float>();
-  const cv::Rect bounds = screenBounds(f, camera_from_index, camera_offset);
+  const bool nothing = options.mode != RenderMode::Mip && !s.any_visible;
+  const cv::Rect bounds = nothing ? cv::Rect() : screenBounds(f, camera_from_index, camera_offset);
   const RayKernel kernel = chooseKernel(options);
 
   constexpr int kTile = 32;
