@@ -80,6 +80,7 @@ if(CATKIN_ENABLE_TESTING)
   target_compile_definitions(test_volume_itk PRIVATE MARVIS_SHARED_DATA="${MARVIS_SHARED_DATA}")
   target_link_libraries(test_volume_itk marvis_volume_io gtest_main)
   catkin_add_gtest(test_ray_caster test/test_ray_caster.cpp)
+  target_compile_definitions(test_ray_caster PRIVATE MARVIS_RENDER_PRESETS="${CMAKE_CURRENT_SOURCE_DIR}/transfer_functions")
   target_link_libraries(test_ray_caster marvis_raycast gtest_main)
   catkin_add_gtest(test_vtk_comparison test/test_vtk_comparison.cpp)
   target_compile_definitions(test_vtk_comparison PRIVATE MARVIS_SHARED_DATA="${MARVIS_SHARED_DATA}"

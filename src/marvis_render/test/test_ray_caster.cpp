@@ -1,6 +1,7 @@
 // Known answers for the ray caster: analytic spheres and fields, the pre-integration integral,
 // filters, clipping, lighting, and options that must not change the picture.
 #include "marvis_render/ray_caster.hpp"
+#include "marvis_render/render_setup.hpp"
 #include "marvis_render/sh_light.hpp"
 
 #include <gtest/gtest.h>
@@ -397,4 +398,45 @@ TEST(RayCaster, BadInputGivesClearErrors) {
   EXPECT_THROW(parseTransferFunction("point 0 2 0 0 0\n"), TransferFunctionError);
   EXPECT_THROW(parseTransferFunction("pont 0 0 0 0 0\n"), TransferFunctionError);
   EXPECT_THROW(parseTransferFunction("name empty\n"), TransferFunctionError);
+}
+
+TEST(RayCaster, IsoSurfaceSkippingDoesNotChangeTheImage) {
+  RayCaster rc(sphere());
+  rc.setTransferFunction(insideOpaque(1));
+  RenderOptions o;
+  o.mode = RenderMode::IsoSurface;
+  o.iso_value = 0;
+  o.step_mm = 0.5;
+  o.empty_space_skipping = false;
+  const RenderResult plain = renderWith(rc, o);
+  o.empty_space_skipping = true;
+  const RenderResult skipped = renderWith(rc, o);
+  EXPECT_EQ(maxAbsDiff(plain.rgba, skipped.rgba), 0.0);
+  cv::Mat a = plain.depth.clone(), b = skipped.depth.clone();
+  cv::patchNaNs(a, -1);
+  cv::patchNaNs(b, -1);
+  EXPECT_EQ(maxAbsDiff(a, b), 0.0);
+}
+
+TEST(RenderSetup, PresetsLoadAndTheHeadViewLooksAtTheFaceUpright) {
+  for (const char* name : {"ct_skin", "ct_bone", "ct_soft_tissue", "mr_skin", "mr_brain"}) {
+    const TransferFunction tf = readTransferFunction(presetFile(MARVIS_RENDER_PRESETS, name));
+    EXPECT_EQ(tf.name, name);
+    EXPECT_TRUE(tf.has_iso) << name;
+    EXPECT_GT(tf.points.back().opacity, 0.5f) << name;
+  }
+  Volume v = sphere();
+  v.origin = Eigen::Vector3d(-10, 20, 5);
+  HeadView view;  // LPS: face towards -y, crown towards +z
+  view.distance_m = 0.3;
+  const Eigen::Isometry3d pose = cameraFromVolume(v, view);
+  const Eigen::Vector3d centre_mm = v.indexToPhysical() * Eigen::Vector3d::Constant(31.5);
+  EXPECT_LT((pose * (centre_mm * 1e-3) - Eigen::Vector3d(0, 0, 0.3)).norm(), 1e-9);
+  EXPECT_LT((pose.linear() * Eigen::Vector3d(0, -1, 0) - Eigen::Vector3d(0, 0, -1)).norm(), 1e-9);  // face to camera
+  EXPECT_LT((pose.linear() * Eigen::Vector3d(0, 0, 1) - Eigen::Vector3d(0, -1, 0)).norm(), 1e-9);   // crown up
+  EXPECT_LT((pose.linear() * Eigen::Vector3d(1, 0, 0) - Eigen::Vector3d(1, 0, 0)).norm(), 1e-9);    // patient's left on the right
+  RenderOptions o;
+  EXPECT_THROW(applyModeName("volume", o), std::invalid_argument);
+  applyModeName("preint_lit", o);
+  EXPECT_TRUE(o.pre_integrated && o.lighting && o.mode == RenderMode::Dvr);
 }
