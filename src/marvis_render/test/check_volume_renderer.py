@@ -1,0 +1,72 @@
+#!/usr/bin/env python3
+"""rostest of the volume_renderer nodelet on a replayed recording with ground truth."""
+import threading
+import time
+import unittest
+
+import numpy as np
+import rospy
+import rostest
+from sensor_msgs.msg import Image
+
+
+def as_array(m, dtype, channels):
+    a = np.frombuffer(m.data, dtype=dtype)
+    return a.reshape(m.height, m.width, channels) if channels > 1 else a.reshape(m.height, m.width)
+
+
+class Replay(unittest.TestCase):
+    def test_renders_on_the_recorded_head(self):
+        lock = threading.Lock()
+        got = {"colour": {}, "depth": {}, "render_depth": {}, "render": {}, "augmented": {}}
+
+        def keep(name):
+            def cb(m):
+                with lock:
+                    got[name][m.header.stamp.to_nsec()] = m
+            return cb
+
+        rospy.Subscriber("/camera/rgb/image_raw", Image, keep("colour"), queue_size=200)
+        rospy.Subscriber("/camera/depth_registered/image_raw", Image, keep("depth"), queue_size=200)
+        rospy.Subscriber("/marvis/render/volume_depth", Image, keep("render_depth"), queue_size=200)
+        rospy.Subscriber("/marvis/render/volume_image", Image, keep("render"), queue_size=200)
+        rospy.Subscriber("/marvis/augmented/image_raw", Image, keep("augmented"), queue_size=200)
+        start = time.time()
+        while time.time() - start < 60 and not (len(got["colour"]) > 60 and len(got["render_depth"]) > 20):
+            time.sleep(0.2)
+        time.sleep(1.0)
+        with lock:
+            self.assertGreater(len(got["render_depth"]), 20, "too few renders: %d" % len(got["render_depth"]))
+            # Outputs carry the stamps of colour frames (the first few may predate our subscription).
+            for name in ("render_depth", "render", "augmented"):
+                shared = len(set(got[name]) & set(got["colour"]))
+                self.assertGreaterEqual(shared, 0.9 * len(got[name]), "%s: %d of %d" % (name, shared, len(got[name])))
+            m = next(iter(got["render"].values()))
+            self.assertEqual(m.encoding, "rgba8")
+            self.assertEqual(next(iter(got["augmented"].values())).encoding, "rgb8")
+            errors, signed, checked = [], [], 0
+            for stamp, rd in got["render_depth"].items():
+                self.assertEqual(rd.encoding, "32FC1")
+                if stamp not in got["depth"]:
+                    continue
+                rendered = as_array(rd, np.float32, 1)
+                sensor = as_array(got["depth"][stamp], np.uint16, 1).astype(np.float64) / 1000.0
+                both = np.isfinite(rendered) & (sensor > 0)
+                if both.sum() < 2000:
+                    continue
+                errors.append(np.median(np.abs(rendered[both] - sensor[both])))
+                signed.append(np.median(rendered[both] - sensor[both]))
+                checked += 1
+            self.assertGreater(checked, 10)
+            # The render's depth is the recorded skin (Kinect noise about 1.5 mm at 0.7 m).
+            median = float(np.median(errors))
+            rospy.loginfo("volume_renderer: median |render depth - sensor depth| = %.2f mm (signed %.2f mm) over %d frames",
+                          median * 1e3, float(np.median(signed)) * 1e3, checked)
+            self.assertLess(median, 0.004)
+            alpha = as_array(m, np.uint8, 4)[..., 3]
+            self.assertGreater(int((alpha > 128).sum()), 2000)
+
+
+if __name__ == "__main__":
+    rospy.init_node("check_volume_renderer")
+    rostest.rosrun("marvis_render", "volume_renderer_replay", Replay)
