@@ -7,7 +7,7 @@ if(NOT CMAKE_BUILD_TYPE)
 endif()
 
 find_package(catkin REQUIRED COMPONENTS roscpp nodelet sensor_msgs geometry_msgs image_transport
-  camera_info_manager cv_bridge tf2 tf2_ros marvis_msgs)
+  camera_info_manager cv_bridge tf2 tf2_ros tf2_eigen message_filters marvis_msgs)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs objdetect)
 find_package(OpenMP REQUIRED)
 find_package(Eigen3 REQUIRED)
@@ -32,6 +32,11 @@ catkin_package(
 add_library(marvis_tracking STATIC
   src/lib/face_detector.cpp
   src/lib/depth_preprocessing.cpp
+  src/lib/tsdf_volume.cpp
+  src/lib/marching_cubes.cpp
+  src/lib/icp.cpp
+  src/lib/kinfu_tracker.cpp
+  src/lib/face_segmentation.cpp
   src/lib/head_pose_estimator.cpp
   src/lib/capture_config.cpp
   src/lib/device_id.cpp
@@ -50,6 +55,8 @@ target_link_libraries(marvis_tracking ${OpenCV_LIBS} ${OPENNI2_LINK_LIBRARIES} O
 # --- nodelets: adapt ROS topics, parameters and tf to the library -----------------------
 add_library(marvis_tracking_nodelets
   src/nodelets/depth_capture_nodelet.cpp
+  src/nodelets/face_segmentation_nodelet.cpp
+  src/nodelets/kinfu_tracker_nodelet.cpp
 )
 target_include_directories(marvis_tracking_nodelets SYSTEM PRIVATE ${catkin_INCLUDE_DIRS})
 target_link_libraries(marvis_tracking_nodelets marvis_tracking ${catkin_LIBRARIES})
@@ -59,6 +66,10 @@ add_dependencies(marvis_tracking_nodelets ${catkin_EXPORTED_TARGETS})
 if(CATKIN_ENABLE_TESTING)
   catkin_add_gtest(test_depth_preprocessing test/test_depth_preprocessing.cpp)
   target_link_libraries(test_depth_preprocessing marvis_tracking gtest_main)
+  catkin_add_gtest(test_fusion test/test_fusion.cpp)
+  target_link_libraries(test_fusion marvis_tracking gtest_main)
+  catkin_add_gtest(test_kinfu_tracker test/test_kinfu_tracker.cpp)
+  target_link_libraries(test_kinfu_tracker marvis_tracking gtest_main)
   catkin_add_gtest(test_head_pose_estimator test/test_head_pose_estimator.cpp)
   target_link_libraries(test_head_pose_estimator marvis_tracking gtest_main)
   catkin_add_gtest(test_face_detector test/test_face_detector.cpp)

@@ -6,4 +6,21 @@
       depth_registered/image_raw (16UC1, mm) and their camera_info, as openni2_launch does.
     </description>
   </class>
+  <class name="marvis_tracking/FaceSegmentation" type="marvis_tracking::FaceSegmentationNodelet"
+         base_class_type="nodelet::Nodelet">
+    <description>
+      Viola-Jones face detection on rgb/image_raw, the face mapped to depth_registered/image_raw,
+      the depth restricted to the head while reconstructing, Z cut and bilateral filter:
+      publishes marvis/segmentation/depth (32FC1), its camera_info, face_roi and cloud.
+    </description>
+  </class>
+  <class name="marvis_tracking/KinfuTracker" type="marvis_tracking::KinfuTrackerNodelet"
+         base_class_type="nodelet::Nodelet">
+    <description>
+      KinectFusion reference model of the head and projective ICP tracking with head-pose
+      recovery and relocalization: tf camera_depth_optical_frame -> patient_head,
+      marvis/tracking/status, marvis/reference/depth and clouds; services reset,
+      finish_reconstruction, save_model, load_model.
+    </description>
+  </class>
 </library>

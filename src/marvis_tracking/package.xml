@@ -15,6 +15,8 @@
   <depend>cv_bridge</depend>
   <depend>tf2</depend>
   <depend>tf2_ros</depend>
+  <depend>tf2_eigen</depend>
+  <depend>message_filters</depend>
   <depend>marvis_msgs</depend>
   <build_depend>libopenni2-dev</build_depend>
   <build_depend>eigen</build_depend>

@@ -29,6 +29,7 @@ struct FaceSegmentationParams {
 
 struct SegmentedDepth {
   cv::Mat depth_m;                // CV_32FC1 metres, filtered; 0 = none
+  cv::Mat raw_m;                  // the same pixels before the filter (for fusion and ICP's finest level)
   std::optional<cv::Rect> face;   // in depth pixels (this frame's or a recent one)
   bool face_detected = false;     // found in this frame
   cv::Rect head_roi;              // depth pixels kept when restricted (else the valid depth's bounds)

@@ -40,7 +40,12 @@ struct LiveFrame {
 
 // Builds the live pyramid from a filtered depth map (CV_32FC1 metres): depth pyramid,
 // vertex maps, covariance normals.
-LiveFrame makeLiveFrame(const cv::Mat& depth_m, const Intrinsics& K, int levels = 3);
+// When the unfiltered depth is given too, the finest level's vertices come from it (the
+// normals and the coarse levels still from the filtered depth): the bilateral filter blurs
+// the face in image space, differently from each view, which biases the pose by tenths of a
+// degree on a turning head; ICP's least squares averages the raw noise away instead.
+LiveFrame makeLiveFrame(const cv::Mat& depth_m, const Intrinsics& K, int levels = 3,
+                        const cv::Mat& raw_depth_m = cv::Mat());
 
 struct IcpResult {
   bool ok = false;
@@ -58,5 +63,10 @@ struct IcpResult {
 IcpResult alignToModel(const LiveFrame& live, const ModelView& reference, const Intrinsics& K,
                        const Eigen::Isometry3f& camera_from_model_ref,
                        const Eigen::Isometry3f& camera_from_model_guess, const IcpParams& params = {});
+
+// |(v - q) . n| per live pixel against the model view at the same pixel (both in the camera
+// frame, at the estimated pose): CV_32FC1 metres, NaN where either is missing. For showing
+// where the live surface departs from the model (rviz colours the live cloud by it).
+cv::Mat pointToPlaneResiduals(const cv::Mat& live_vertices, const ModelView& view);
 
 }  // namespace marvis_tracking

@@ -36,9 +36,11 @@ struct KinfuParams {
   // span this much yaw about the head (0 disables; the service ends it then).
   int auto_finish_min_frames = 150;
   float auto_finish_yaw_span_deg = 0.f;
+  int auto_finish_after_frames = 0;       // ... or after this many integrated frames (0: never)
   float rms_jump_factor = 3.f;            // ICP failed when its RMS exceeds this x the recent RMS ...
   float rms_jump_floor = 0.0015f;         // ... and this (metres)
   bool recovery = true;                   // head-pose recovery and relocalization when tracking
+  bool raw_finest_vertices = false;       // ICP's finest level from the unfiltered depth (see process)
 };
 
 struct StageTimes {
@@ -62,8 +64,11 @@ class KinfuTracker {
   KinfuTracker(const KinfuParams& params, const Intrinsics& K);
 
   // One filtered depth frame (CV_32FC1 metres, 0 = none, background cut; during
-  // reconstruction restricted to the head). Throws std::invalid_argument on a wrong type or size.
-  FrameReport process(const cv::Mat& depth_m);
+  // reconstruction restricted to the head) and, when available, the same before the
+  // bilateral filter: KinectFusion fuses the raw depth (the TSDF's averaging removes the
+  // noise without the filter's view-dependent blur); ICP uses the filtered depth.
+  // Throws std::invalid_argument on a wrong type or size.
+  FrameReport process(const cv::Mat& depth_m, const cv::Mat& raw_depth_m = cv::Mat());
 
   // Freezes the model, extracts its mesh and trains the head-pose estimator on it.
   // False (with a reason) when there is no model yet.
@@ -75,6 +80,7 @@ class KinfuTracker {
   bool frozen() const { return frozen_; }
   const Eigen::Isometry3f& pose() const { return pose_; }   // camera_from_model of the last tracked frame
   const ModelView& modelView() const { return view_; }     // the model at pose()
+  const LiveFrame& liveFrame() const { return live_; }     // the last frame's live maps
   const TsdfVolume& volume() const { return volume_; }
   const TriangleMesh& mesh() const { return mesh_; }       // after finishReconstruction / loadModel
   const Intrinsics& intrinsics() const { return K_; }
@@ -83,6 +89,9 @@ class KinfuTracker {
   // prefix.tsdf (the field) and prefix.ply (its mesh). A loaded model is frozen and the
   // tracker starts LOST, relocalizing on the next frames. Throw std::runtime_error.
   void saveModel(const std::string& prefix) const;
+  // A guess of the head's pose (e.g. where it was when the model was saved): the next
+  // frame tries ICP from it before the head-pose estimator.
+  void setPoseGuess(const Eigen::Isometry3f& camera_from_model);
   void loadModel(const std::string& prefix);
 
  private:
@@ -90,7 +99,7 @@ class KinfuTracker {
   bool trackIcp(const LiveFrame& live, const ModelView& ref, const Eigen::Isometry3f& ref_pose,
                 const Eigen::Isometry3f& guess, FrameReport& report);
   bool recoverWithHeadPose(const LiveFrame& live, FrameReport& report);
-  void integrateAndView(const cv::Mat& depth_m, FrameReport& report);
+  void integrateAndView(const cv::Mat& depth_m, FrameReport& report);  // depth_m: what is fused
   void updateView(FrameReport& report);
   void freeze();
   bool coversEnoughViews() const;
@@ -103,6 +112,7 @@ class KinfuTracker {
   bool started_ = false, frozen_ = false;
   Eigen::Isometry3f pose_ = Eigen::Isometry3f::Identity();
   ModelView view_;
+  LiveFrame live_;
   TriangleMesh mesh_;
   int integrated_frames_ = 0;
   float recent_rms_ = 0;

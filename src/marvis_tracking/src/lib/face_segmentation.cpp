@@ -102,6 +102,7 @@ SegmentedDepth FaceSegmenter::process(const cv::Mat& colour, const cv::Mat& dept
   }
   const cv::Rect bounds = validBounds(metres);
   if (!restrict_to_head) out.head_roi = bounds;
+  out.raw_m = metres;
   out.depth_m = cv::Mat(metres.size(), CV_32FC1, cv::Scalar(0));
   if (!bounds.empty()) {
     // Filtering the bounds (plus the window's reach) is the same as filtering everything:

@@ -4,6 +4,8 @@
 #include <Eigen/Eigenvalues>
 
 #include <cmath>
+#include <limits>
+#include <stdexcept>
 #include <omp.h>
 
 namespace marvis_tracking {
@@ -98,6 +100,20 @@ Eigen::Isometry3f increment(const Eigen::Matrix<double, 6, 1>& x, const Eigen::V
 
 }  // namespace
 
+cv::Mat pointToPlaneResiduals(const cv::Mat& live, const ModelView& view) {
+  if (live.type() != CV_32FC3 || live.size() != view.vertices.size())
+    throw std::invalid_argument("pointToPlaneResiduals: live vertices and model view differ in size or type");
+  cv::Mat out(live.size(), CV_32FC1, cv::Scalar(std::numeric_limits<float>::quiet_NaN()));
+  for (int v = 0; v < live.rows; ++v)
+    for (int u = 0; u < live.cols; ++u) {
+      const cv::Vec3f p = live.at<cv::Vec3f>(v, u), q = view.vertices.at<cv::Vec3f>(v, u),
+                      n = view.normals.at<cv::Vec3f>(v, u);
+      if (std::isnan(p[2]) || std::isnan(q[2]) || std::isnan(n[2])) continue;
+      out.at<float>(v, u) = std::abs((p - q).dot(n));
+    }
+  return out;
+}
+
 int LiveFrame::validFinest() const {
   if (vertices.empty()) return 0;
   int n = 0;
@@ -108,12 +124,19 @@ int LiveFrame::validFinest() const {
   return n;
 }
 
-LiveFrame makeLiveFrame(const cv::Mat& depth, const Intrinsics& K, int levels) {
+LiveFrame makeLiveFrame(const cv::Mat& depth, const Intrinsics& K, int levels, const cv::Mat& raw) {
   LiveFrame f;
   const std::vector<cv::Mat> pyramid = depthPyramid(depth, levels);
   for (int l = 0; l < levels; ++l) {
     f.vertices.push_back(vertexMap(pyramid[std::size_t(l)], K.level(l)));
     f.normals.push_back(normalMap(f.vertices.back(), l == 0 ? 2 : 1, 0.02f));
+  }
+  if (!raw.empty()) {
+    if (raw.size() != depth.size() || raw.type() != CV_32FC1)
+      throw std::invalid_argument("makeLiveFrame: raw depth differs from the filtered depth in size or type");
+    cv::Mat kept(depth.size(), CV_32FC1, cv::Scalar(0));
+    raw.copyTo(kept, depth > 0);  // the filtered depth's support: segmentation and cut apply
+    f.vertices[0] = vertexMap(kept, K);
   }
   return f;
 }

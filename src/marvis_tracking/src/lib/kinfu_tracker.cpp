@@ -44,6 +44,7 @@ void KinfuTracker::reset() {
   started_ = frozen_ = false;
   pose_ = Eigen::Isometry3f::Identity();
   view_ = ModelView{};
+  live_ = LiveFrame{};
   mesh_ = TriangleMesh{};
   integrated_frames_ = 0;
   recent_rms_ = 0;
@@ -131,20 +132,24 @@ bool KinfuTracker::recoverWithHeadPose(const LiveFrame& live, FrameReport& repor
   return ok;
 }
 
-FrameReport KinfuTracker::process(const cv::Mat& depth) {
+FrameReport KinfuTracker::process(const cv::Mat& depth, const cv::Mat& raw) {
   if (depth.type() != CV_32FC1) throw std::invalid_argument("KinfuTracker: expected CV_32FC1 depth in metres");
+  if (!raw.empty() && (raw.type() != CV_32FC1 || raw.size() != depth.size()))
+    throw std::invalid_argument("KinfuTracker: unfiltered depth differs from the filtered depth in size or type");
+  const cv::Mat& fused = raw.empty() ? depth : raw;
   if (depth.cols != K_.width || depth.rows != K_.height)
     throw std::invalid_argument("KinfuTracker: depth is " + std::to_string(depth.cols) + "x" +
                                 std::to_string(depth.rows) + " but the intrinsics are " + std::to_string(K_.width) +
                                 "x" + std::to_string(K_.height));
   FrameReport report;
   if (!started_) {
-    start(depth, report);
+    start(fused, report);
     report.state = state_;
     return report;
   }
   const auto t0 = Clock::now();
-  const LiveFrame live = makeLiveFrame(depth, K_, params_.pyramid_levels);
+  live_ = makeLiveFrame(depth, K_, params_.pyramid_levels, params_.raw_finest_vertices ? raw : cv::Mat());
+  const LiveFrame& live = live_;
   report.times.maps_ms = msSince(t0);
 
   const bool was_lost = state_ == TrackingState::Lost;
@@ -157,10 +162,13 @@ FrameReport KinfuTracker::process(const cv::Mat& depth) {
     report.tracked = true;
     if (!frozen_) {
       state_ = TrackingState::Reconstructing;
-      integrateAndView(depth, report);
+      integrateAndView(fused, report);
       if (params_.auto_finish_yaw_span_deg > 0 && integrated_frames_ >= params_.auto_finish_min_frames &&
           coversEnoughViews() && finishReconstruction())
         report.message = "reconstruction finished: the views span enough yaw";
+      else if (params_.auto_finish_after_frames > 0 && integrated_frames_ >= params_.auto_finish_after_frames &&
+               finishReconstruction())
+        report.message = "reconstruction finished after " + std::to_string(integrated_frames_) + " frames";
     } else {
       state_ = TrackingState::Tracking;
       updateView(report);
@@ -209,6 +217,12 @@ void KinfuTracker::saveModel(const std::string& prefix) const {
   if (!started_) throw std::runtime_error("no model to save: reconstruction has not started");
   volume_.save(prefix + ".tsdf");
   writePly(frozen_ ? mesh_ : extractMesh(volume_), prefix + ".ply");
+}
+
+void KinfuTracker::setPoseGuess(const Eigen::Isometry3f& T) {
+  pose_ = T;
+  FrameReport unused;
+  if (started_) updateView(unused);
 }
 
 void KinfuTracker::loadModel(const std::string& prefix) {

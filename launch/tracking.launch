@@ -1,0 +1,35 @@
+<!-- Tracking: face segmentation and the KinectFusion tracker as nodelets in `manager`
+     (one process, zero-copy images), fed by depth_capture's or a recording's topics.
+     roslaunch launch/tracking.launch manager:=marvis_manager [camera:=camera] [model:=/path/prefix]
+     Services: /kinfu_tracker/finish_reconstruction, reset, save_model, load_model. -->
+<launch>
+  <arg name="manager" default="marvis_manager"/>
+  <arg name="start_manager" default="false" doc="start the nodelet manager here"/>
+  <arg name="camera" default="camera" doc="namespace of the RGB-D topics"/>
+  <arg name="z_max" default="1.3" doc="background cut, metres"/>
+  <arg name="resolution" default="512" doc="TSDF voxels across 70 cm (256: faster)"/>
+  <arg name="auto_finish_after_frames" default="0" doc="end reconstruction after n frames (0: by service or yaw span)"/>
+  <arg name="auto_finish_yaw_span_deg" default="60" doc="end reconstruction once the views span this yaw (0: off)"/>
+  <arg name="model" default="" doc="saved model (prefix of .tsdf/.ply) to start from, skipping reconstruction"/>
+  <arg name="parent_frame" default="camera_depth_optical_frame"/>
+
+  <node if="$(arg start_manager)" pkg="nodelet" type="nodelet" name="$(arg manager)" args="manager" output="screen"/>
+
+  <node pkg="nodelet" type="nodelet" name="face_segmentation" output="screen"
+        args="load marvis_tracking/FaceSegmentation $(arg manager)">
+    <remap from="rgb/image_raw" to="$(arg camera)/rgb/image_raw"/>
+    <remap from="depth_registered/image_raw" to="$(arg camera)/depth_registered/image_raw"/>
+    <remap from="depth_registered/camera_info" to="$(arg camera)/depth_registered/camera_info"/>
+    <param name="z_max" value="$(arg z_max)"/>
+  </node>
+
+  <node pkg="nodelet" type="nodelet" name="kinfu_tracker" output="screen"
+        args="load marvis_tracking/KinfuTracker $(arg manager)">
+    <param name="z_max" value="$(arg z_max)"/>
+    <param name="resolution" value="$(arg resolution)"/>
+    <param name="auto_finish_after_frames" value="$(arg auto_finish_after_frames)"/>
+    <param name="auto_finish_yaw_span_deg" value="$(arg auto_finish_yaw_span_deg)"/>
+    <param name="model_path" value="$(arg model)"/>
+    <param name="parent_frame" value="$(arg parent_frame)"/>
+  </node>
+</launch>

@@ -1,0 +1,380 @@
+// Tracking benchmark (issue 3): for each head, reconstruct on `scan`, finish, save the model,
+// then track `live`, `fast` (with and without recovery), `occlusion` and `leave` from the
+// saved model, as a restarted node would. Per-stage times, ATE and rotation RMSE against
+// the ground truth (TUM alignment), the overlay error on the true skin, the model's surface
+// error against the true iso-surface, the fraction of frames within 3 mm and the frames
+// needed to relocalize. Peer figures (bench_tracking_peers, same frames) are merged in.
+//
+// Usage: bench_tracking --data ../shared/data --bags bags --out build/bench/tracking.json
+//                       [--peers build/bench/tracking_peers.json] [--heads headsq,chris_t1]
+//                       [--verbose-frames n]   per-frame reports and motion against the truth
+//        bench_tracking --icp-check BAG        diagnostics: ICP from the previous true pose
+//                                              against a model fused with the true poses
+#include "marvis_render/volume_io.hpp"
+#include "marvis_sim/bag_frames.hpp"
+#include "marvis_sim/head_model.hpp"
+#include "marvis_sim/recording.hpp"
+#include "marvis_sim/trajectory_metrics.hpp"
+#include "marvis_tracking/face_segmentation.hpp"
+#include "marvis_tracking/kinfu_tracker.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <memory>
+#include <cmath>
+#include <fstream>
+#include <iomanip>
+#include <iostream>
+#include <map>
+#include <sstream>
+#include <string>
+#include <vector>
+
+using namespace marvis_tracking;
+using marvis_sim::Poses;
+
+namespace {
+
+int g_verbose_frames = 0;  // print the first n frames' reports of each sequence
+
+struct Sequence {
+  std::string name;
+  Poses est, gt;
+  std::vector<bool> tracked;
+  int recovered = 0, relocalized = 0, lost_frames = 0;
+  std::map<std::string, std::vector<double>> ms;  // per stage, per frame
+};
+
+double median(std::vector<double> v) { return marvis_sim::medianOf(std::move(v)); }
+
+Intrinsics intrinsicsOf(const marvis_sim::RgbdFrame& f) {
+  Intrinsics K;
+  K.fx = float(f.fx);
+  K.fy = float(f.fy);
+  K.cx = float(f.cx);
+  K.cy = float(f.cy);
+  K.width = f.width;
+  K.height = f.height;
+  return K;
+}
+
+Sequence run(KinfuTracker& tracker, FaceSegmenter& segmenter, const std::string& bag, const std::string& name,
+             int max_frames = 0) {
+  Sequence s;
+  s.name = name;
+  marvis_sim::BagFrameReader reader(bag);
+  marvis_sim::RgbdFrame f;
+  segmenter.reset();
+  int n = 0;
+  while (reader.next(f) && (max_frames <= 0 || n < max_frames)) {
+    ++n;
+    const bool reconstructing = !tracker.frozen();
+    const SegmentedDepth seg = segmenter.process(f.rgb, f.depth_mm, reconstructing);
+    const FrameReport r = tracker.process(seg.depth_m, seg.raw_m);
+    s.est.push_back(tracker.pose().cast<double>());
+    s.gt.push_back(f.camera_from_head_gt);
+    s.tracked.push_back(r.tracked);
+    if (n <= g_verbose_frames && s.est.size() >= 2) {
+      // Frame-to-frame motion of the head in the camera frame: estimate against truth.
+      const std::size_t k = s.est.size() - 1;
+      const Eigen::Isometry3d de = s.est[k] * s.est[k - 1].inverse(), dg = s.gt[k] * s.gt[k - 1].inverse();
+      const Eigen::Vector3d c = s.gt[k - 1].translation();
+      std::cout << "    motion est " << Eigen::AngleAxisd(de.linear()).angle() * 180 / M_PI << " deg "
+                << ((de * c) - c).norm() * 1000 << " mm, truth " << Eigen::AngleAxisd(dg.linear()).angle() * 180 / M_PI
+                << " deg " << ((dg * c) - c).norm() * 1000 << " mm\n";
+    }
+    if (n <= g_verbose_frames)
+      std::cout << "    " << name << " " << n << " " << toString(r.state) << (r.tracked ? " tracked" : " LOST") << " rms "
+                << r.icp.rms * 1000 << " mm inliers " << r.icp.inliers << "/" << r.icp.live_points << " eig "
+                << r.icp.min_eigenvalue << " face " << seg.face_detected << " " << r.message << "\n";
+    s.recovered += r.recovered;
+    s.relocalized += r.relocalized;
+    s.lost_frames += !r.tracked;
+    s.ms["detect"].push_back(seg.detect_ms);
+    s.ms["filter"].push_back(seg.filter_ms);
+    s.ms["maps"].push_back(r.times.maps_ms);
+    s.ms["icp"].push_back(r.times.icp_ms);
+    s.ms["integrate"].push_back(r.times.integrate_ms);
+    s.ms["raycast"].push_back(r.times.raycast_ms);
+    s.ms["recovery"].push_back(r.times.recovery_ms);
+    const double tracking = seg.filter_ms + r.times.maps_ms + r.times.icp_ms + r.times.raycast_ms + r.times.recovery_ms;
+    s.ms[reconstructing ? "reconstruction" : "live"].push_back(tracking + seg.detect_ms + r.times.integrate_ms);
+    if (!reconstructing) s.ms["live_tracking"].push_back(tracking);
+    if (r.integrated) s.ms["integrate_raycast"].push_back(r.times.integrate_ms + r.times.raycast_ms);
+  }
+  std::cout << "  " << name << ": " << n << " frames, " << s.lost_frames << " untracked, " << s.recovered
+            << " recovered, " << s.relocalized << " relocalized\n";
+  return s;
+}
+
+// First frame at which the head is wholly back in view after having been mostly out of it,
+// by the ground truth: every front skin point projects into the image.
+int headBackFrame(const Sequence& s, const std::vector<Eigen::Vector3d>& skin, const Intrinsics& K) {
+  bool was_out = false;
+  for (std::size_t i = 0; i < s.gt.size(); ++i) {
+    int inside = 0;
+    for (const auto& p : skin) {
+      const Eigen::Vector3d c = s.gt[i] * p;
+      const double u = K.fx * c.x() / c.z() + K.cx, v = K.fy * c.y() / c.z() + K.cy;
+      inside += c.z() > 0 && u >= 0 && v >= 0 && u < K.width && v < K.height;
+    }
+    if (inside < int(skin.size()) / 2) was_out = true;
+    if (was_out && inside == int(skin.size())) return int(i);
+  }
+  return -1;
+}
+
+std::string jsonNumber(double v) {
+  if (!std::isfinite(v)) return "null";
+  std::ostringstream o;
+  o << std::setprecision(6) << v;
+  return o.str();
+}
+
+struct HeadResult {
+  std::string head;
+  std::map<std::string, double> figures;
+};
+
+HeadResult benchHead(const std::string& head_name, const std::string& data, const std::string& bags,
+                     const std::string& out_dir) {
+  HeadResult result;
+  result.head = head_name;
+  auto& F = result.figures;
+  const marvis_sim::HeadPreset* preset = marvis_sim::findHeadPreset(head_name);
+  if (!preset) throw std::runtime_error("unknown head " + head_name);
+  const marvis_render::Volume scanned = marvis_render::readVolume(data + "/volumes/" + preset->file);
+  const marvis_sim::HeadModel head(scanned, preset->iso, preset->anatomy);
+  const std::vector<Eigen::Vector3d> skin = marvis_sim::frontSkinPoints(head, scanned, 3000);
+  std::cout << head_name << ": " << skin.size() << " front skin points\n";
+
+  marvis_sim::BagFrameReader probe(bags + "/" + head_name + "_scan.bag");
+  marvis_sim::RgbdFrame first;
+  if (!probe.next(first)) throw std::runtime_error("empty scan recording for " + head_name);
+  const Intrinsics K = intrinsicsOf(first);
+
+  // --- reconstruction on `scan`
+  KinfuParams params;
+  FaceSegmenter segmenter;
+  KinfuTracker tracker(params, K);
+  const Sequence scan = run(tracker, segmenter, bags + "/" + head_name + "_scan.bag", "scan");
+  std::string why;
+  const auto t0 = std::chrono::steady_clock::now();
+  if (!tracker.finishReconstruction(&why)) throw std::runtime_error("reconstruction failed: " + why);
+  F["finish_ms"] = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  const std::string model = out_dir + "/" + head_name + "_model";
+  tracker.saveModel(model);
+  const Eigen::Isometry3f scan_end_pose = tracker.pose();
+  const Eigen::Isometry3d scan_offset = marvis_sim::alignHeadFrames(scan.est, scan.gt, scan.tracked);
+  F["scan_ate_rmse_mm"] = marvis_sim::ateRmseMm(scan.est, scan.gt, scan_offset, scan.tracked);
+  F["scan_rot_rmse_deg"] = marvis_sim::rotationRmseDeg(scan.est, scan.gt, scan_offset, scan.tracked);
+  F["scan_untracked_frames"] = scan.lost_frames;
+  for (const char* stage : {"detect", "filter", "maps", "icp", "integrate", "raycast", "reconstruction"})
+    F[std::string("scan_") + stage + "_ms_median"] = median(scan.ms.at(stage));
+  const auto& ir = scan.ms.at("integrate_raycast");
+  F["integrate_raycast_ms_median"] = median(ir);
+  F["integrate_raycast_ms_median_first60"] = median(std::vector<double>(ir.begin(), ir.begin() + std::min<std::size_t>(60, ir.size())));
+  F["model_blocks"] = double(tracker.volume().allocatedBlocks());
+  F["model_memory_mb"] = tracker.volume().memoryBytes() / 1e6;
+
+  // Model surface against the true iso-surface, in the true head frame.
+  const TriangleMesh& mesh = tracker.mesh();
+  std::vector<Eigen::Vector3d> points, normals;
+  for (std::size_t i = 0; i < mesh.vertices.size(); i += 7) {
+    if (mesh.normals[i].squaredNorm() < 0.5f) continue;
+    points.push_back(scan_offset * mesh.vertices[i].cast<double>());
+    normals.push_back(scan_offset.linear() * mesh.normals[i].cast<double>());
+  }
+  const marvis_sim::SurfaceError surface = marvis_sim::surfaceErrorMm(head, points, normals);
+  F["model_rms_mm"] = surface.rms_mm;
+  F["model_median_mm"] = surface.median_mm;
+  F["model_vertices"] = double(mesh.vertices.size());
+  F["model_points_missed_ratio"] = double(surface.missed) / std::max<std::size_t>(1, surface.missed + surface.measured);
+
+  // --- the other scripts, from the saved model, as a restarted node would
+  auto fromModel = [&](bool recovery) {
+    KinfuParams p = params;
+    p.recovery = recovery;
+    auto t = std::make_unique<KinfuTracker>(p, K);
+    t->loadModel(model);
+    t->setPoseGuess(scan_end_pose);
+    return t;
+  };
+  std::map<std::string, Sequence> seqs;
+  for (const char* script : {"live", "fast", "occlusion", "leave"}) {
+    auto t = fromModel(true);
+    seqs[script] = run(*t, segmenter, bags + "/" + head_name + "_" + script + ".bag", script);
+  }
+  {
+    auto t = fromModel(false);
+    seqs["fast_no_recovery"] = run(*t, segmenter, bags + "/" + head_name + "_fast.bag", "fast_no_recovery");
+  }
+  const Sequence& live = seqs["live"];
+  const Eigen::Isometry3d offset = marvis_sim::alignHeadFrames(live.est, live.gt, live.tracked);
+  F["live_ate_rmse_mm"] = marvis_sim::ateRmseMm(live.est, live.gt, offset, live.tracked);
+  F["live_rot_rmse_deg"] = marvis_sim::rotationRmseDeg(live.est, live.gt, offset, live.tracked);
+  F["live_overlay_rms_mm"] = marvis_sim::rmsOf(marvis_sim::overlayErrorsMm(live.est, live.gt, offset, skin, live.tracked));
+  F["live_tracked_ratio"] = 1.0 - double(live.lost_frames) / live.tracked.size();
+  for (const char* stage : {"detect", "filter", "maps", "icp", "raycast", "live_tracking"})
+    F[std::string("live_") + stage + "_ms_median"] = median(live.ms.at(stage));
+  // The model frame's offset from the true head frame is the model's: the same for every
+  // script. Frames count as tracked within 3 mm by their overlay error with that offset.
+  auto within3mm = [&](const Sequence& s) {
+    const std::vector<double> e = marvis_sim::overlayErrorsMm(s.est, s.gt, offset, skin, s.tracked);
+    std::vector<bool> good(e.size());
+    for (std::size_t i = 0; i < e.size(); ++i) good[i] = s.tracked[i] && e[i] <= 3.0;
+    return good;
+  };
+  for (const auto& [name, s] : seqs) {
+    const std::vector<bool> good = within3mm(s);
+    F[name + "_tracked_3mm_ratio"] = double(std::count(good.begin(), good.end(), true)) / good.size();
+    F[name + "_overlay_rms_mm"] = marvis_sim::rmsOf(marvis_sim::overlayErrorsMm(s.est, s.gt, offset, skin, s.tracked));
+    F[name + "_recovered"] = s.recovered;
+    F[name + "_relocalized"] = s.relocalized;
+    if (!s.ms.at("recovery").empty()) {
+      std::vector<double> rec;
+      for (double v : s.ms.at("recovery"))
+        if (v > 0) rec.push_back(v);
+      F[name + "_recovery_ms_median"] = rec.empty() ? NAN : median(rec);
+    }
+  }
+  const Sequence& leave = seqs["leave"];
+  const int back = headBackFrame(leave, skin, K);
+  const std::vector<bool> good = within3mm(leave);
+  int relocalized_at = -1;
+  for (int i = std::max(0, back); back >= 0 && i < int(good.size()); ++i)
+    if (good[std::size_t(i)]) { relocalized_at = i; break; }
+  F["leave_head_back_frame"] = back;
+  F["leave_relocalize_frames"] = back >= 0 && relocalized_at >= 0 ? relocalized_at - back : NAN;
+  for (const auto& [k, v] : F) std::cout << "  " << head_name << " " << k << " = " << v << "\n";
+  return result;
+}
+
+// Diagnostics: the model fused with the true poses, ICP from the previous true pose.
+void icpCheck(const std::string& bag, int frames) {
+  marvis_sim::BagFrameReader reader(bag);
+  marvis_sim::RgbdFrame f;
+  FaceSegmenter seg;
+  std::unique_ptr<TsdfVolume> volume;
+  Eigen::Isometry3f prev;
+  Intrinsics K;
+  for (int n = 0; n < frames && reader.next(f); ++n) {
+    K = intrinsicsOf(f);
+    const SegmentedDepth s = seg.process(f.rgb, f.depth_mm, true);
+    const Eigen::Isometry3f gt = f.camera_from_head_gt.cast<float>();
+    if (!volume) {
+      volume = std::make_unique<TsdfVolume>();
+    } else {
+      const ModelView ref = volume->rayCast(K, prev);
+      const LiveFrame live = makeLiveFrame(s.depth_m, K, 3, s.raw_m);
+      const IcpResult r = alignToModel(live, ref, K, prev, prev);
+      const Eigen::Isometry3f err = r.camera_from_model * gt.inverse();
+      std::cout << "icp " << n << " ok " << r.ok << " rms " << r.rms * 1000 << " err " << err.translation().norm() * 1000
+                << " mm (at the head origin " << ((err * gt.translation()) - gt.translation()).norm() * 1000 << ") "
+                << Eigen::AngleAxisf(err.linear()).angle() * 180 / M_PI << " deg; ref px "
+                << cv::countNonZero(ref.depth) << " live " << live.validFinest() << "\n";
+    }
+    volume->integrate(s.raw_m, K, gt);
+    prev = gt;
+  }
+}
+
+double worst(const std::vector<HeadResult>& heads, const std::string& key, bool max) {
+  double w = max ? -INFINITY : INFINITY;
+  for (const auto& h : heads) {
+    const auto it = h.figures.find(key);
+    const double v = it == h.figures.end() ? NAN : it->second;
+    if (!std::isfinite(v)) return NAN;  // a head without the figure fails the goal
+    w = max ? std::max(w, v) : std::min(w, v);
+  }
+  return w;
+}
+
+// The peers' JSON summary as flat key -> number (written by bench_tracking_peers).
+std::map<std::string, double> readPeerSummary(const std::string& path) {
+  std::map<std::string, double> out;
+  std::ifstream in(path);
+  if (!in) return out;
+  std::stringstream ss;
+  ss << in.rdbuf();
+  const std::string text = ss.str();
+  const std::size_t start = text.find("\"summary\"");
+  if (start == std::string::npos) return out;
+  const std::size_t open = text.find('{', start), close = text.find('}', open);
+  std::string body = text.substr(open + 1, close - open - 1);
+  std::istringstream items(body);
+  std::string item;
+  while (std::getline(items, item, ',')) {
+    const std::size_t q1 = item.find('"'), q2 = item.find('"', q1 + 1), colon = item.find(':', q2);
+    if (q1 == std::string::npos || q2 == std::string::npos || colon == std::string::npos) continue;
+    try {
+      out[item.substr(q1 + 1, q2 - q1 - 1)] = std::stod(item.substr(colon + 1));
+    } catch (...) {
+    }
+  }
+  return out;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::string data = "../shared/data", bags = "bags", out = "build/bench/tracking.json",
+              peers = "build/bench/tracking_peers.json", heads_arg = "headsq,chris_t1";
+  for (int i = 1; i + 1 < argc; i += 2) {
+    const std::string a = argv[i];
+    if (a == "--data") data = argv[i + 1];
+    else if (a == "--bags") bags = argv[i + 1];
+    else if (a == "--out") out = argv[i + 1];
+    else if (a == "--peers") peers = argv[i + 1];
+    else if (a == "--heads") heads_arg = argv[i + 1];
+    else if (a == "--verbose-frames") g_verbose_frames = std::stoi(argv[i + 1]);
+    else if (a == "--icp-check") { icpCheck(argv[i + 1], 40); return 0; }
+    else {
+      std::cerr << "bench_tracking: unknown option " << a << "\n";
+      return 2;
+    }
+  }
+  try {
+    const std::string out_dir = out.substr(0, out.find_last_of('/'));
+    std::vector<HeadResult> heads;
+    std::stringstream list(heads_arg);
+    for (std::string h; std::getline(list, h, ',');) heads.push_back(benchHead(h, data, bags, out_dir));
+    const std::map<std::string, double> peer = readPeerSummary(peers);
+    auto peerValue = [&](const std::string& k) { auto it = peer.find(k); return it == peer.end() ? NAN : it->second; };
+    std::vector<std::pair<std::string, double>> summary = {
+        {"live_ate_rmse_mm_max", worst(heads, "live_ate_rmse_mm", true)},
+        {"live_rot_rmse_deg_max", worst(heads, "live_rot_rmse_deg", true)},
+        {"live_overlay_rms_mm_max", worst(heads, "live_overlay_rms_mm", true)},
+        {"model_rms_mm_max", worst(heads, "model_rms_mm", true)},
+        {"fast_tracked_ratio_min", worst(heads, "fast_tracked_3mm_ratio", false)},
+        {"fast_tracked_ratio_no_recovery", worst(heads, "fast_no_recovery_tracked_3mm_ratio", false)},
+        {"leave_relocalize_frames_max", worst(heads, "leave_relocalize_frames", true)},
+        {"live_ms_median", worst(heads, "live_live_tracking_ms_median", true)},
+        {"reconstruction_ms_median", worst(heads, "scan_reconstruction_ms_median", true)},
+        {"integrate_raycast_ms_median", worst(heads, "integrate_raycast_ms_median_first60", true)},
+        {"open3d_integrate_raycast_ms_median", peerValue("open3d_integrate_raycast_ms_median")},
+        {"opencv_fasticp_ms_median", peerValue("opencv_fasticp_ms_median")},
+        {"opencv_fasticp_ate_rmse_mm", peerValue("opencv_fasticp_ate_rmse_mm")},
+    };
+    std::ofstream json(out);
+    if (!json) throw std::runtime_error("cannot write " + out);
+    json << "{\n  \"summary\": {";
+    for (std::size_t i = 0; i < summary.size(); ++i)
+      json << (i ? ",\n" : "\n") << "    \"" << summary[i].first << "\": " << jsonNumber(summary[i].second);
+    json << "\n  },\n  \"heads\": {";
+    for (std::size_t h = 0; h < heads.size(); ++h) {
+      json << (h ? ",\n" : "\n") << "    \"" << heads[h].head << "\": {";
+      std::size_t i = 0;
+      for (const auto& [k, v] : heads[h].figures) json << (i++ ? ",\n" : "\n") << "      \"" << k << "\": " << jsonNumber(v);
+      json << "\n    }";
+    }
+    json << "\n  }\n}\n";
+    std::cout << "tracking summary:\n";
+    for (const auto& [k, v] : summary) std::cout << "  " << k << " = " << jsonNumber(v) << "\n";
+    std::cout << "wrote " << out << "\n";
+  } catch (const std::exception& e) {
+    std::cerr << "bench_tracking: " << e.what() << "\n";
+    return 1;
+  }
+  return 0;
+}

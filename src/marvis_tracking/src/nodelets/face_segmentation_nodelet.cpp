@@ -1,0 +1,195 @@
+// FaceSegmentation: Viola-Jones on the colour image, the face mapped to the registered
+// depth, the depth restricted to the head while the tracker reconstructs, background cut
+// and bilateral filter every frame (the work lives in FaceSegmenter).
+//
+// Subscribes rgb/image_raw, depth_registered/image_raw (16UC1 mm or 32FC1 m, paired by
+// stamp), depth_registered/camera_info (latest) and marvis/tracking/status (to know when
+// reconstruction ends). Publishes marvis/segmentation/depth (32FC1 m) with
+// marvis/segmentation/camera_info, the same depth before the filter on
+// marvis/segmentation/depth_unfiltered (the tracker fuses it), marvis/segmentation/face_roi (RegionOfInterest, depth
+// pixels) and marvis/segmentation/cloud (PointCloud2, throttled) for rviz.
+#include <cv_bridge/cv_bridge.h>
+#include <image_transport/image_transport.h>
+#include <image_transport/subscriber_filter.h>
+#include <message_filters/subscriber.h>
+#include <message_filters/sync_policies/approximate_time.h>
+#include <message_filters/synchronizer.h>
+#include <nodelet/nodelet.h>
+#include <ros/ros.h>
+#include <sensor_msgs/CameraInfo.h>
+#include <sensor_msgs/PointCloud2.h>
+#include <sensor_msgs/RegionOfInterest.h>
+#include <sensor_msgs/image_encodings.h>
+#include <sensor_msgs/point_cloud2_iterator.h>
+
+#include <marvis_msgs/TrackingStatus.h>
+
+#include <atomic>
+#include <memory>
+#include <mutex>
+#include <pluginlib/class_list_macros.hpp>
+
+#include "marvis_tracking/face_segmentation.hpp"
+
+namespace marvis_tracking {
+
+namespace enc = sensor_msgs::image_encodings;
+
+class FaceSegmentationNodelet : public nodelet::Nodelet {
+  using SyncPolicy = message_filters::sync_policies::ApproximateTime<sensor_msgs::Image, sensor_msgs::Image>;
+
+  void onInit() override {
+    ros::NodeHandle& nh = getNodeHandle();
+    ros::NodeHandle& pnh = getPrivateNodeHandle();
+    FaceSegmentationParams p;
+    pnh.param("cascade_path", p.detector.cascade_path, p.detector.cascade_path);
+    pnh.param("detection_downscale", p.detector.downscale, p.detector.downscale);
+    double z_max = p.z_max, sigma_d = p.bilateral.sigma_d, sigma_c = p.bilateral.sigma_c;
+    pnh.param("z_max", z_max, z_max);
+    pnh.param("bilateral_sigma_d", sigma_d, sigma_d);
+    pnh.param("bilateral_sigma_c", sigma_c, sigma_c);
+    pnh.param("bilateral_radius", p.bilateral.radius, p.bilateral.radius);
+    p.z_max = float(z_max);
+    p.bilateral.sigma_d = float(sigma_d);
+    p.bilateral.sigma_c = float(sigma_c);
+    pnh.param("restrict_during_reconstruction", restrict_during_reconstruction_, true);
+    pnh.param("cloud_every", cloud_every_, 5);
+    try {
+      segmenter_ = std::make_unique<FaceSegmenter>(p);
+    } catch (const std::exception& e) {
+      NODELET_FATAL("face_segmentation: %s (parameter ~cascade_path)", e.what());
+      return;
+    }
+    NODELET_INFO("face_segmentation: cascade %s, Z cut %.2f m, bilateral %dx%d sigma_d %.1f px sigma_c %.0f mm",
+                 p.detector.cascade_path.c_str(), p.z_max, 2 * p.bilateral.radius + 1, 2 * p.bilateral.radius + 1,
+                 p.bilateral.sigma_d, p.bilateral.sigma_c * 1000);
+
+    it_ = std::make_unique<image_transport::ImageTransport>(nh);
+    depth_pub_ = it_->advertise("marvis/segmentation/depth", 2);
+    raw_pub_ = it_->advertise("marvis/segmentation/depth_unfiltered", 2);
+    info_pub_ = nh.advertise<sensor_msgs::CameraInfo>("marvis/segmentation/camera_info", 2);
+    roi_pub_ = nh.advertise<sensor_msgs::RegionOfInterest>("marvis/segmentation/face_roi", 2);
+    cloud_pub_ = nh.advertise<sensor_msgs::PointCloud2>("marvis/segmentation/cloud", 1);
+    info_sub_ = nh.subscribe("depth_registered/camera_info", 2, &FaceSegmentationNodelet::onInfo, this);
+    status_sub_ = nh.subscribe("marvis/tracking/status", 2, &FaceSegmentationNodelet::onStatus, this);
+    rgb_sub_.subscribe(*it_, "rgb/image_raw", 2);
+    depth_sub_.subscribe(*it_, "depth_registered/image_raw", 2);
+    sync_ = std::make_unique<message_filters::Synchronizer<SyncPolicy>>(SyncPolicy(5), rgb_sub_, depth_sub_);
+    sync_->registerCallback(&FaceSegmentationNodelet::onImages, this);
+    watchdog_ = nh.createWallTimer(ros::WallDuration(3.0), &FaceSegmentationNodelet::onWatchdog, this);
+  }
+
+  void onInfo(const sensor_msgs::CameraInfoConstPtr& info) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    info_ = info;
+  }
+
+  void onStatus(const marvis_msgs::TrackingStatusConstPtr& s) {
+    reconstructing_ = s->state == marvis_msgs::TrackingStatus::RECONSTRUCTING;
+  }
+
+  void onWatchdog(const ros::WallTimerEvent&) {
+    if (frames_in_ > 0 && frames_out_ == 0)
+      NODELET_ERROR("face_segmentation: %d image pairs arrived but none was usable (see the warnings above)", frames_in_);
+    else if (frames_in_ == 0 && (rgb_sub_.getNumPublishers() > 0 || depth_sub_.getNumPublishers() > 0))
+      NODELET_WARN_THROTTLE(10, "face_segmentation: no paired colour and depth images yet on %s and %s",
+                            rgb_sub_.getTopic().c_str(), depth_sub_.getTopic().c_str());
+  }
+
+  void onImages(const sensor_msgs::ImageConstPtr& rgb, const sensor_msgs::ImageConstPtr& depth) {
+    ++frames_in_;
+    sensor_msgs::CameraInfoConstPtr info;
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      info = info_;
+    }
+    if (!info) {
+      NODELET_ERROR_THROTTLE(5, "face_segmentation: no camera_info received on %s: cannot pass on the depth",
+                             ros::names::resolve("depth_registered/camera_info").c_str());
+      return;
+    }
+    if (info->width != depth->width || info->height != depth->height) {
+      NODELET_ERROR_THROTTLE(5, "face_segmentation: depth is %ux%u but its camera_info says %ux%u: frame dropped",
+                             depth->width, depth->height, info->width, info->height);
+      return;
+    }
+    if (depth->encoding != enc::TYPE_16UC1 && depth->encoding != enc::TYPE_32FC1) {
+      NODELET_ERROR_THROTTLE(5, "face_segmentation: depth encoding %s unsupported (16UC1 mm or 32FC1 m)",
+                             depth->encoding.c_str());
+      return;
+    }
+    if (rgb->encoding != enc::RGB8 && rgb->encoding != enc::BGR8 && rgb->encoding != enc::MONO8) {
+      NODELET_ERROR_THROTTLE(5, "face_segmentation: colour encoding %s unsupported (rgb8, bgr8, mono8)",
+                             rgb->encoding.c_str());
+      return;
+    }
+    SegmentedDepth seg;
+    try {
+      const cv::Mat colour = cv_bridge::toCvShare(rgb)->image;
+      const cv::Mat d = cv_bridge::toCvShare(depth)->image;
+      seg = segmenter_->process(colour, d, restrict_during_reconstruction_ && reconstructing_, rgb->encoding == enc::BGR8);
+    } catch (const std::exception& e) {
+      NODELET_ERROR_THROTTLE(5, "face_segmentation: frame dropped: %s", e.what());
+      return;
+    }
+    ++frames_out_;
+    cv_bridge::CvImage out(depth->header, enc::TYPE_32FC1, seg.depth_m);
+    depth_pub_.publish(out.toImageMsg());
+    raw_pub_.publish(cv_bridge::CvImage(depth->header, enc::TYPE_32FC1, seg.raw_m).toImageMsg());
+    sensor_msgs::CameraInfo info_out = *info;
+    info_out.header = depth->header;
+    info_pub_.publish(info_out);
+    sensor_msgs::RegionOfInterest roi;
+    if (seg.face) {
+      roi.x_offset = seg.face->x;
+      roi.y_offset = seg.face->y;
+      roi.width = seg.face->width;
+      roi.height = seg.face->height;
+    }
+    roi_pub_.publish(roi);
+    if (cloud_every_ > 0 && frames_out_ % cloud_every_ == 0 && cloud_pub_.getNumSubscribers() > 0)
+      cloud_pub_.publish(cloudOf(seg.depth_m, *info, depth->header));
+    if (frames_out_ == 1 || frames_out_ % 300 == 0)
+      NODELET_INFO("face_segmentation: %d frames, face %s, detection %.1f ms, filter %.1f ms", frames_out_,
+                   seg.face_detected ? "found" : "not found", seg.detect_ms, seg.filter_ms);
+  }
+
+  static sensor_msgs::PointCloud2 cloudOf(const cv::Mat& depth, const sensor_msgs::CameraInfo& info,
+                                          const std_msgs::Header& header) {
+    const double fx = info.K[0], fy = info.K[4], cx = info.K[2], cy = info.K[5];
+    sensor_msgs::PointCloud2 cloud;
+    cloud.header = header;
+    sensor_msgs::PointCloud2Modifier mod(cloud);
+    mod.setPointCloud2FieldsByString(1, "xyz");
+    mod.resize(std::size_t(cv::countNonZero(depth)));
+    sensor_msgs::PointCloud2Iterator<float> x(cloud, "x"), y(cloud, "y"), z(cloud, "z");
+    for (int v = 0; v < depth.rows; ++v)
+      for (int u = 0; u < depth.cols; ++u)
+        if (const float d = depth.at<float>(v, u); d > 0) {
+          *x = float((u - cx) * d / fx);
+          *y = float((v - cy) * d / fy);
+          *z = d;
+          ++x, ++y, ++z;
+        }
+    return cloud;
+  }
+
+  std::unique_ptr<FaceSegmenter> segmenter_;
+  std::unique_ptr<image_transport::ImageTransport> it_;
+  image_transport::SubscriberFilter rgb_sub_, depth_sub_;
+  std::unique_ptr<message_filters::Synchronizer<SyncPolicy>> sync_;
+  image_transport::Publisher depth_pub_, raw_pub_;
+  ros::Publisher info_pub_, roi_pub_, cloud_pub_;
+  ros::Subscriber info_sub_, status_sub_;
+  ros::WallTimer watchdog_;
+  std::mutex mutex_;
+  sensor_msgs::CameraInfoConstPtr info_;
+  bool restrict_during_reconstruction_ = true;
+  std::atomic<bool> reconstructing_{true};
+  int cloud_every_ = 5;
+  int frames_in_ = 0, frames_out_ = 0;
+};
+
+}  // namespace marvis_tracking
+
+PLUGINLIB_EXPORT_CLASS(marvis_tracking::FaceSegmentationNodelet, nodelet::Nodelet)

@@ -1,0 +1,392 @@
+// KinfuTracker: the KinectFusion reference model and ICP tracking of the patient's head
+// (the work lives in the ROS-free KinfuTracker).
+//
+// Subscribes marvis/segmentation/depth (32FC1 m or 16UC1 mm) with, paired by stamp,
+// marvis/segmentation/depth_unfiltered (~use_unfiltered, default true), and
+// marvis/segmentation/camera_info. Publishes tf ~parent_frame -> ~model_frame
+// (camera_depth_optical_frame -> patient_head by default), marvis/tracking/status,
+// marvis/reference/depth (the model's depth at the live pose, 32FC1, in the depth image's
+// frame: registered depth is aligned with the colour camera), marvis/reference/cloud (the
+// model surface in patient_head, throttled) and marvis/tracking/live_cloud (the live points
+// coloured by their ICP residual, green 0 to red >= 5 mm). Services reset,
+// finish_reconstruction, save_model and load_model.
+#include <cv_bridge/cv_bridge.h>
+#include <geometry_msgs/TransformStamped.h>
+#include <image_transport/image_transport.h>
+#include <image_transport/subscriber_filter.h>
+#include <message_filters/sync_policies/exact_time.h>
+#include <message_filters/synchronizer.h>
+#include <nodelet/nodelet.h>
+#include <ros/ros.h>
+#include <sensor_msgs/CameraInfo.h>
+#include <sensor_msgs/PointCloud2.h>
+#include <sensor_msgs/image_encodings.h>
+#include <sensor_msgs/point_cloud2_iterator.h>
+#include <tf2_eigen/tf2_eigen.h>
+#include <tf2_ros/buffer.h>
+#include <tf2_ros/transform_broadcaster.h>
+#include <tf2_ros/transform_listener.h>
+
+#include <marvis_msgs/FinishReconstruction.h>
+#include <marvis_msgs/LoadModel.h>
+#include <marvis_msgs/Reset.h>
+#include <marvis_msgs/SaveModel.h>
+#include <marvis_msgs/TrackingStatus.h>
+
+#include <chrono>
+#include <cmath>
+#include <memory>
+#include <mutex>
+#include <pluginlib/class_list_macros.hpp>
+
+#include "marvis_tracking/kinfu_tracker.hpp"
+
+namespace marvis_tracking {
+
+namespace enc = sensor_msgs::image_encodings;
+
+class KinfuTrackerNodelet : public nodelet::Nodelet {
+  using SyncPolicy = message_filters::sync_policies::ExactTime<sensor_msgs::Image, sensor_msgs::Image>;
+
+  void onInit() override {
+    ros::NodeHandle& nh = getNodeHandle();
+    ros::NodeHandle& pnh = getPrivateNodeHandle();
+    pnh.param<std::string>("parent_frame", parent_frame_, "camera_depth_optical_frame");
+    pnh.param<std::string>("model_frame", model_frame_, "patient_head");
+    pnh.param("resolution", params_.tsdf.resolution, params_.tsdf.resolution);
+    double trunc = params_.tsdf.truncation_voxels, z_max = params_.z_max, yaw = params_.auto_finish_yaw_span_deg;
+    pnh.param("truncation_voxels", trunc, trunc);
+    pnh.param("z_max", z_max, z_max);
+    pnh.param("auto_finish_yaw_span_deg", yaw, yaw);
+    pnh.param("auto_finish_min_frames", params_.auto_finish_min_frames, params_.auto_finish_min_frames);
+    pnh.param("auto_finish_after_frames", params_.auto_finish_after_frames, params_.auto_finish_after_frames);
+    pnh.param("recovery", params_.recovery, params_.recovery);
+    double max_d = params_.icp.max_distance, max_a = params_.icp.max_angle_deg;
+    pnh.param("icp_max_distance", max_d, max_d);
+    pnh.param("icp_max_angle_deg", max_a, max_a);
+    params_.tsdf.truncation_voxels = float(trunc);
+    params_.z_max = float(z_max);
+    params_.auto_finish_yaw_span_deg = float(yaw);
+    params_.icp.max_distance = float(max_d);
+    params_.icp.max_angle_deg = float(max_a);
+    pnh.param("cloud_period", cloud_period_, 2.0);
+    pnh.param<std::string>("model_path", initial_model_, "");
+
+    it_ = std::make_unique<image_transport::ImageTransport>(nh);
+    ref_depth_pub_ = it_->advertise("marvis/reference/depth", 2);
+    status_pub_ = nh.advertise<marvis_msgs::TrackingStatus>("marvis/tracking/status", 10);
+    ref_cloud_pub_ = nh.advertise<sensor_msgs::PointCloud2>("marvis/reference/cloud", 1, true);
+    live_cloud_pub_ = nh.advertise<sensor_msgs::PointCloud2>("marvis/tracking/live_cloud", 1);
+    tf_buffer_ = std::make_unique<tf2_ros::Buffer>();
+    tf_listener_ = std::make_unique<tf2_ros::TransformListener>(*tf_buffer_);
+    info_sub_ = nh.subscribe("marvis/segmentation/camera_info", 2, &KinfuTrackerNodelet::onInfo, this);
+    pnh.param("use_unfiltered", use_unfiltered_, true);
+    if (use_unfiltered_) {
+      // Fuse the unfiltered depth, track with both (see KinfuTracker::process).
+      filtered_sub_.subscribe(*it_, "marvis/segmentation/depth", 2);
+      unfiltered_sub_.subscribe(*it_, "marvis/segmentation/depth_unfiltered", 2);
+      sync_ = std::make_unique<message_filters::Synchronizer<SyncPolicy>>(SyncPolicy(5), filtered_sub_, unfiltered_sub_);
+      sync_->registerCallback(&KinfuTrackerNodelet::onDepthPair, this);
+    } else {
+      depth_sub_ = it_->subscribe("marvis/segmentation/depth", 2, &KinfuTrackerNodelet::onDepth, this);
+    }
+    reset_srv_ = pnh.advertiseService("reset", &KinfuTrackerNodelet::onReset, this);
+    finish_srv_ = pnh.advertiseService("finish_reconstruction", &KinfuTrackerNodelet::onFinish, this);
+    save_srv_ = pnh.advertiseService("save_model", &KinfuTrackerNodelet::onSave, this);
+    load_srv_ = pnh.advertiseService("load_model", &KinfuTrackerNodelet::onLoad, this);
+    NODELET_INFO("kinfu_tracker: TSDF %.0fx%.0fx%.0f cm at %d voxels across, truncation %.1f voxels; publishing %s -> %s",
+                 params_.tsdf.size_m.x() * 100, params_.tsdf.size_m.y() * 100, params_.tsdf.size_m.z() * 100,
+                 params_.tsdf.resolution, params_.tsdf.truncation_voxels, parent_frame_.c_str(), model_frame_.c_str());
+  }
+
+  void onInfo(const sensor_msgs::CameraInfoConstPtr& info) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    info_ = info;
+  }
+
+  // The tracker, created at the first frame from its camera_info (and again if it changes).
+  bool ensureTracker(const sensor_msgs::CameraInfo& info, const sensor_msgs::Image& depth) {
+    if (info.width != depth.width || info.height != depth.height) {
+      NODELET_ERROR_THROTTLE(5, "kinfu_tracker: depth is %ux%u but its camera_info says %ux%u: frame dropped",
+                             depth.width, depth.height, info.width, info.height);
+      return false;
+    }
+    if (!(info.K[0] > 0) || !(info.K[4] > 0)) {
+      NODELET_ERROR_THROTTLE(5, "kinfu_tracker: camera_info has no focal length: frame dropped");
+      return false;
+    }
+    Intrinsics K;
+    K.fx = float(info.K[0]);
+    K.fy = float(info.K[4]);
+    K.cx = float(info.K[2]);
+    K.cy = float(info.K[5]);
+    K.width = int(info.width);
+    K.height = int(info.height);
+    if (tracker_) {
+      const Intrinsics& old = tracker_->intrinsics();
+      if (old.width == K.width && old.height == K.height && old.fx == K.fx && old.fy == K.fy && old.cx == K.cx &&
+          old.cy == K.cy)
+        return true;
+      NODELET_WARN("kinfu_tracker: camera intrinsics changed: the model starts again");
+    }
+    tracker_ = std::make_unique<KinfuTracker>(params_, K);
+    if (!initial_model_.empty()) {
+      std::string message;
+      loadModel(initial_model_, message);
+      initial_model_.clear();
+    }
+    return true;
+  }
+
+  void onDepth(const sensor_msgs::ImageConstPtr& msg) { onDepthPair(msg, nullptr); }
+
+  cv::Mat toMetres(const sensor_msgs::ImageConstPtr& msg) const {
+    cv::Mat depth = msg->encoding == enc::TYPE_16UC1 ? depthToMetres(cv_bridge::toCvShare(msg)->image)
+                                                     : cv_bridge::toCvShare(msg)->image.clone();
+    cutBeyond(depth, params_.z_max);  // also clears NaN
+    return depth;
+  }
+
+  void onDepthPair(const sensor_msgs::ImageConstPtr& msg, const sensor_msgs::ImageConstPtr& unfiltered) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (!info_) {
+      NODELET_ERROR_THROTTLE(5, "kinfu_tracker: no camera_info received on %s: cannot track",
+                             info_sub_.getTopic().c_str());
+      return;
+    }
+    for (const auto& m : {msg, unfiltered})
+      if (m && m->encoding != enc::TYPE_32FC1 && m->encoding != enc::TYPE_16UC1) {
+        NODELET_ERROR_THROTTLE(5, "kinfu_tracker: depth encoding %s unsupported (32FC1 m or 16UC1 mm)",
+                               m->encoding.c_str());
+        return;
+      }
+    if (unfiltered && (unfiltered->width != msg->width || unfiltered->height != msg->height)) {
+      NODELET_ERROR_THROTTLE(5, "kinfu_tracker: filtered and unfiltered depth differ in size: frame dropped");
+      return;
+    }
+    if (!ensureTracker(*info_, *msg)) return;
+    cv::Mat depth, raw;
+    try {
+      depth = toMetres(msg);
+      if (unfiltered) raw = toMetres(unfiltered);
+    } catch (const std::exception& e) {
+      NODELET_ERROR_THROTTLE(5, "kinfu_tracker: frame dropped: %s", e.what());
+      return;
+    }
+    const auto t0 = std::chrono::steady_clock::now();
+    const TrackingState before = tracker_->state();
+    const FrameReport report = tracker_->process(depth, raw);
+    const double total_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    if (report.state != before || report.recovered || report.relocalized)
+      NODELET_INFO("kinfu_tracker: %s -> %s%s%s%s", toString(before), toString(report.state),
+                   report.recovered ? " (recovered by head-pose estimation)" : "",
+                   report.relocalized ? " (relocalized)" : "",
+                   report.message.empty() ? "" : (": " + report.message).c_str());
+    else if (!report.tracked)
+      NODELET_WARN_THROTTLE(2, "kinfu_tracker: frame not tracked: %s", report.message.c_str());
+    if (++frames_ % 300 == 0)
+      NODELET_INFO("kinfu_tracker: %d frames, %s, %d integrated, ICP %.2f mm RMS, %.1f ms/frame", frames_,
+                   toString(report.state), tracker_->integratedFrames(), report.icp.rms * 1000, total_ms);
+    publishStatus(msg->header, report, total_ms);
+    if (tracker_->hasModel()) publishPose(msg->header);
+    if (report.tracked) publishViews(msg->header);
+  }
+
+  void publishStatus(const std_msgs::Header& header, const FrameReport& r, double total_ms) {
+    marvis_msgs::TrackingStatus s;
+    s.header = header;
+    s.state = r.recovered || r.relocalized ? marvis_msgs::TrackingStatus::RECOVERED
+              : r.state == TrackingState::Reconstructing ? marvis_msgs::TrackingStatus::RECONSTRUCTING
+              : r.state == TrackingState::Tracking       ? marvis_msgs::TrackingStatus::TRACKING
+                                                         : marvis_msgs::TrackingStatus::LOST;
+    s.icp_residual = r.icp.rms;
+    s.inlier_count = uint32_t(std::max(0, r.icp.inliers));
+    s.icp_iterations = uint32_t(std::max(0, r.icp.iterations));
+    s.preprocessing_ms = float(r.times.maps_ms);
+    s.icp_ms = float(r.times.icp_ms);
+    s.integration_ms = float(r.times.integrate_ms);
+    s.raycast_ms = float(r.times.raycast_ms);
+    s.recovery_ms = float(r.times.recovery_ms);
+    s.total_ms = float(total_ms);
+    status_pub_.publish(s);
+  }
+
+  // patient_head in ~parent_frame: the tracker's pose is in the depth image's frame.
+  void publishPose(const std_msgs::Header& header) {
+    Eigen::Isometry3d parent_from_image = Eigen::Isometry3d::Identity();
+    std::string parent = parent_frame_;
+    if (parent_frame_ != header.frame_id) {
+      try {
+        parent_from_image = tf2::transformToEigen(tf_buffer_->lookupTransform(parent_frame_, header.frame_id, ros::Time(0)));
+      } catch (const tf2::TransformException& e) {
+        NODELET_WARN_THROTTLE(10, "kinfu_tracker: no tf %s -> %s (%s): publishing the head in %s instead",
+                              parent_frame_.c_str(), header.frame_id.c_str(), e.what(), header.frame_id.c_str());
+        parent = header.frame_id;
+      }
+    }
+    geometry_msgs::TransformStamped t = tf2::eigenToTransform(parent_from_image * tracker_->pose().cast<double>());
+    t.header.stamp = header.stamp;
+    t.header.frame_id = parent;
+    t.child_frame_id = model_frame_;
+    tf_broadcaster_.sendTransform(t);
+  }
+
+  void publishViews(const std_msgs::Header& header) {
+    const ModelView& view = tracker_->modelView();
+    if (ref_depth_pub_.getNumSubscribers() > 0)
+      ref_depth_pub_.publish(cv_bridge::CvImage(header, enc::TYPE_32FC1, view.depth).toImageMsg());
+    if (live_cloud_pub_.getNumSubscribers() > 0 && !tracker_->liveFrame().vertices.empty())
+      live_cloud_pub_.publish(liveCloud(header));
+    const ros::WallTime now = ros::WallTime::now();
+    if (ref_cloud_pub_.getNumSubscribers() > 0 && (now - last_cloud_).toSec() >= cloud_period_) {
+      last_cloud_ = now;
+      ref_cloud_pub_.publish(modelCloud(header.stamp));
+    }
+  }
+
+  sensor_msgs::PointCloud2 liveCloud(const std_msgs::Header& header) const {
+    const cv::Mat& live = tracker_->liveFrame().vertices[0];
+    const cv::Mat residual = pointToPlaneResiduals(live, tracker_->modelView());
+    sensor_msgs::PointCloud2 cloud;
+    cloud.header = header;
+    sensor_msgs::PointCloud2Modifier mod(cloud);
+    mod.setPointCloud2FieldsByString(2, "xyz", "rgb");
+    std::size_t n = 0;
+    for (int v = 0; v < live.rows; v += 2)
+      for (int u = 0; u < live.cols; u += 2) n += !std::isnan(live.at<cv::Vec3f>(v, u)[2]);
+    mod.resize(n);
+    sensor_msgs::PointCloud2Iterator<float> x(cloud, "x"), y(cloud, "y"), z(cloud, "z");
+    sensor_msgs::PointCloud2Iterator<uint8_t> r(cloud, "r"), g(cloud, "g"), b(cloud, "b");
+    for (int v = 0; v < live.rows; v += 2)
+      for (int u = 0; u < live.cols; u += 2) {
+        const cv::Vec3f p = live.at<cv::Vec3f>(v, u);
+        if (std::isnan(p[2])) continue;
+        const float e = residual.at<float>(v, u);
+        const float a = std::isnan(e) ? 1.f : std::min(1.f, e / 0.005f);  // no model there: red
+        *x = p[0], *y = p[1], *z = p[2];
+        *r = uint8_t(255 * a), *g = uint8_t(255 * (1 - a)), *b = 40;
+        ++x, ++y, ++z, ++r, ++g, ++b;
+      }
+    return cloud;
+  }
+
+  // The model surface in the model frame: its mesh once frozen, else the current view.
+  sensor_msgs::PointCloud2 modelCloud(const ros::Time& stamp) const {
+    std::vector<Eigen::Vector3f> points;
+    if (!tracker_->mesh().vertices.empty()) {
+      for (std::size_t i = 0; i < tracker_->mesh().vertices.size(); i += 3) points.push_back(tracker_->mesh().vertices[i]);
+    } else {
+      const cv::Mat& verts = tracker_->modelView().vertices;
+      const Eigen::Isometry3f model_from_camera = tracker_->pose().inverse();
+      for (int v = 0; v < verts.rows; v += 2)
+        for (int u = 0; u < verts.cols; u += 2) {
+          const cv::Vec3f p = verts.at<cv::Vec3f>(v, u);
+          if (!std::isnan(p[2])) points.push_back(model_from_camera * Eigen::Vector3f(p[0], p[1], p[2]));
+        }
+    }
+    sensor_msgs::PointCloud2 cloud;
+    cloud.header.stamp = stamp;
+    cloud.header.frame_id = model_frame_;
+    sensor_msgs::PointCloud2Modifier mod(cloud);
+    mod.setPointCloud2FieldsByString(1, "xyz");
+    mod.resize(points.size());
+    sensor_msgs::PointCloud2Iterator<float> x(cloud, "x"), y(cloud, "y"), z(cloud, "z");
+    for (const auto& p : points) {
+      *x = p.x(), *y = p.y(), *z = p.z();
+      ++x, ++y, ++z;
+    }
+    return cloud;
+  }
+
+  bool onReset(marvis_msgs::Reset::Request&, marvis_msgs::Reset::Response& res) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (tracker_) tracker_->reset();
+    res.success = true;
+    res.message = "model cleared: reconstructing again";
+    NODELET_INFO("kinfu_tracker: %s", res.message.c_str());
+    return true;
+  }
+
+  bool onFinish(marvis_msgs::FinishReconstruction::Request&, marvis_msgs::FinishReconstruction::Response& res) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    std::string why = "no depth frame has arrived yet";
+    res.success = tracker_ && tracker_->finishReconstruction(&why);
+    res.message = res.success ? "reconstruction finished after " + std::to_string(tracker_->integratedFrames()) +
+                                    " frames; mesh of " + std::to_string(tracker_->mesh().vertices.size()) + " vertices"
+                              : why;
+    if (res.success)
+      NODELET_INFO("kinfu_tracker: %s", res.message.c_str());
+    else
+      NODELET_WARN("kinfu_tracker: finish_reconstruction refused: %s", res.message.c_str());
+    return true;
+  }
+
+  bool onSave(marvis_msgs::SaveModel::Request& req, marvis_msgs::SaveModel::Response& res) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    try {
+      if (!tracker_) throw std::runtime_error("no model: no depth frame has arrived yet");
+      if (req.path.empty()) throw std::runtime_error("empty path");
+      tracker_->saveModel(req.path);
+      res.files = {req.path + ".tsdf", req.path + ".ply"};
+      res.success = true;
+      res.message = "saved " + req.path + ".tsdf and .ply";
+      NODELET_INFO("kinfu_tracker: %s", res.message.c_str());
+    } catch (const std::exception& e) {
+      res.success = false;
+      res.message = e.what();
+      NODELET_ERROR("kinfu_tracker: save_model failed: %s", e.what());
+    }
+    return true;
+  }
+
+  bool onLoad(marvis_msgs::LoadModel::Request& req, marvis_msgs::LoadModel::Response& res) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (!tracker_) {
+      initial_model_ = req.path;  // loaded when the first frame gives the intrinsics
+      res.success = true;
+      res.message = "will load " + req.path + " at the first depth frame";
+      return true;
+    }
+    res.success = loadModel(req.path, res.message);
+    return true;
+  }
+
+  bool loadModel(const std::string& path, std::string& message) {
+    try {
+      tracker_->loadModel(path);
+      message = "loaded " + path + ".tsdf: " + std::to_string(tracker_->volume().allocatedBlocks()) +
+                " blocks; relocalizing the head";
+      NODELET_INFO("kinfu_tracker: %s", message.c_str());
+      return true;
+    } catch (const std::exception& e) {
+      message = e.what();
+      NODELET_ERROR("kinfu_tracker: load_model failed: %s", e.what());
+      return false;
+    }
+  }
+
+  KinfuParams params_;
+  std::string parent_frame_, model_frame_, initial_model_;
+  double cloud_period_ = 2.0;
+  std::unique_ptr<KinfuTracker> tracker_;
+  std::unique_ptr<image_transport::ImageTransport> it_;
+  image_transport::Subscriber depth_sub_;
+  image_transport::SubscriberFilter filtered_sub_, unfiltered_sub_;
+  std::unique_ptr<message_filters::Synchronizer<SyncPolicy>> sync_;
+  bool use_unfiltered_ = true;
+  image_transport::Publisher ref_depth_pub_;
+  ros::Publisher status_pub_, ref_cloud_pub_, live_cloud_pub_;
+  ros::Subscriber info_sub_;
+  ros::ServiceServer reset_srv_, finish_srv_, save_srv_, load_srv_;
+  std::unique_ptr<tf2_ros::Buffer> tf_buffer_;
+  std::unique_ptr<tf2_ros::TransformListener> tf_listener_;
+  tf2_ros::TransformBroadcaster tf_broadcaster_;
+  std::mutex mutex_;
+  sensor_msgs::CameraInfoConstPtr info_;
+  ros::WallTime last_cloud_;
+  int frames_ = 0;
+};
+
+}  // namespace marvis_tracking
+
+PLUGINLIB_EXPORT_CLASS(marvis_tracking::KinfuTrackerNodelet, nodelet::Nodelet)

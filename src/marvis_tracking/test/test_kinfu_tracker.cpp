@@ -1,0 +1,98 @@
+// The tracker's state machine on an analytic head turning slowly: reconstruction, finish,
+// tracking with a frozen model, save/load and resuming from a pose guess; bad input.
+#include "marvis_tracking/kinfu_tracker.hpp"
+#include "synthetic_scene.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cstdio>
+
+using namespace marvis_tracking;
+using namespace marvis_tracking::test;
+
+namespace {
+Eigen::Isometry3f facingAtYaw(float yaw_deg) {
+  Eigen::Isometry3f T = Eigen::Isometry3f::Identity();
+  T.linear().col(0) = Eigen::Vector3f(0, 0, -1);
+  T.linear().col(1) = Eigen::Vector3f(1, 0, 0);
+  T.linear().col(2) = Eigen::Vector3f(0, -1, 0);
+  T.translation() = Eigen::Vector3f(0, 0, 0.75f);
+  return T * pose(0, 0, yaw_deg, Eigen::Vector3f::Zero());
+}
+}  // namespace
+
+TEST(KinfuTracker, ReconstructsTracksSavesAndResumes) {
+  const Intrinsics K;
+  const Sdf head = headLike();
+  KinfuParams params;
+  params.recovery = false;  // the head-pose estimator has its own tests
+  KinfuTracker tracker(params, K);
+  EXPECT_FALSE(tracker.finishReconstruction());
+
+  Eigen::Isometry3f first_est, first_true;
+  for (int k = 0; k < 6; ++k) {
+    const Eigen::Isometry3f T = facingAtYaw(0.3f * k);
+    const cv::Mat depth = renderDepth(head, K, T);
+    const FrameReport r = tracker.process(bilateralFilterDepth(depth), depth);
+    ASSERT_TRUE(r.tracked) << k << ": " << r.message;
+    EXPECT_EQ(r.state, TrackingState::Reconstructing);
+    EXPECT_TRUE(r.integrated);
+    if (k == 0) {
+      first_est = tracker.pose();
+      first_true = T;
+    }
+    // Motion since the first frame, estimated against true, at the head.
+    const Eigen::Isometry3f de = tracker.pose() * first_est.inverse(), dt = T * first_true.inverse();
+    const Eigen::Vector3f c = first_true.translation();
+    EXPECT_LT(((de * c) - (dt * c)).norm(), 1e-3f) << k;  // loose: the filter biases ICP (see the note in README)
+    EXPECT_LT(rotationErrorDeg(de, dt), 0.1f) << k;
+  }
+  std::string why;
+  ASSERT_TRUE(tracker.finishReconstruction(&why)) << why;
+  EXPECT_TRUE(tracker.frozen());
+  EXPECT_EQ(tracker.state(), TrackingState::Tracking);
+  EXPECT_GT(tracker.mesh().vertices.size(), 10000u);
+  EXPECT_FALSE(tracker.finishReconstruction(&why));
+
+  // Live: the frozen model is not updated.
+  const std::size_t blocks = tracker.volume().allocatedBlocks();
+  const cv::Mat live = renderDepth(head, K, facingAtYaw(1.6f));
+  const FrameReport r = tracker.process(bilateralFilterDepth(live), live);
+  EXPECT_TRUE(r.tracked) << r.message;
+  EXPECT_FALSE(r.integrated);
+  EXPECT_EQ(tracker.volume().allocatedBlocks(), blocks);
+  EXPECT_GT(cv::countNonZero(tracker.modelView().depth), 5000);
+
+  // A restarted tracker loads the model, starts LOST, and resumes from a pose guess.
+  const std::string prefix = ::testing::TempDir() + "/marvis_head_model";
+  tracker.saveModel(prefix);
+  KinfuTracker restarted(params, K);
+  restarted.loadModel(prefix);
+  EXPECT_EQ(restarted.state(), TrackingState::Lost);
+  EXPECT_TRUE(restarted.frozen());
+  restarted.setPoseGuess(tracker.pose());
+  const cv::Mat next = renderDepth(head, K, facingAtYaw(1.8f));
+  const FrameReport resumed = restarted.process(bilateralFilterDepth(next), next);
+  EXPECT_TRUE(resumed.tracked) << resumed.message;
+  EXPECT_EQ(resumed.state, TrackingState::Tracking);
+  std::remove((prefix + ".tsdf").c_str());
+  std::remove((prefix + ".ply").c_str());
+  EXPECT_THROW(restarted.loadModel(prefix), std::runtime_error);
+}
+
+TEST(KinfuTracker, BadInputIsRefusedClearly) {
+  const Intrinsics K;
+  KinfuTracker tracker(KinfuParams{}, K);
+  EXPECT_THROW(tracker.process(cv::Mat(K.height, K.width, CV_16UC1, cv::Scalar(700))), std::invalid_argument);
+  EXPECT_THROW(tracker.process(cv::Mat(240, 320, CV_32FC1, cv::Scalar(0.7f))), std::invalid_argument);
+  EXPECT_THROW(tracker.process(cv::Mat(K.height, K.width, CV_32FC1, cv::Scalar(0.7f)), cv::Mat(10, 10, CV_32FC1)),
+               std::invalid_argument);
+  // No depth (all zero: NaN and zero are cut upstream): waits, no model, no crash.
+  const FrameReport empty = tracker.process(cv::Mat(K.height, K.width, CV_32FC1, cv::Scalar(0)));
+  EXPECT_FALSE(empty.tracked);
+  EXPECT_FALSE(tracker.hasModel());
+  EXPECT_NE(empty.message.find("waiting"), std::string::npos);
+  Intrinsics bad = K;
+  bad.fx = 0;
+  EXPECT_THROW(KinfuTracker(KinfuParams{}, bad), std::invalid_argument);
+}
