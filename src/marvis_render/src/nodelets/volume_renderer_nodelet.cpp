@@ -85,11 +85,13 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
     try {
       applyModeName(c.mode, o);
       const std::string preset = c.preset.empty() ? (mr_like_ ? "mr_skin" : "ct_skin") : c.preset;
-      if (preset != preset_) {
-        const TransferFunction tf = readTransferFunction(presetFile(presets_dir_, preset));
+      // Re-read on every change, so that an edited file takes effect with any reconfigure.
+      const TransferFunction tf = readTransferFunction(presetFile(presets_dir_, preset));
+      const std::string text = formatTransferFunction(tf);
+      if (text != preset_text_) {
         caster_->setTransferFunction(tf);
         preset_iso_ = float(tf.absolute(caster_->minValue(), caster_->maxValue()).iso);
-        preset_ = preset;
+        preset_text_ = text;
         NODELET_INFO("volume_renderer: transfer function %s", tf.name.c_str());
       }
     } catch (const std::exception& e) {
@@ -208,7 +210,7 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
   std::unique_ptr<RayCaster> caster_;
   RenderOptions options_;
   RenderResult result_;
-  std::string presets_dir_, volume_frame_, head_frame_, preset_;
+  std::string presets_dir_, volume_frame_, head_frame_, preset_text_;
   float preset_iso_ = 0;
   bool mr_like_ = false, publish_placement_ = true;
   std::atomic<bool> configured_{false};
