@@ -242,7 +242,7 @@ void writeStatic(rosbag::Bag& bag, const RecordingGenerator& gen, const ros::Tim
       toTransform(rig.world_from_camera_link, "world", "camera_link", t0),
       toTransform(world_from_probe_link, "world", "probe_camera_link", t0),
       toTransform(opticalOnly(), "probe_camera_link", "probe_camera_optical_frame", t0),
-      toTransform(gen.head().headFromVolume().inverse(), "patient_head_gt", "medical_volume_gt", t0)};
+      toTransform(gen.head().headFromVolume(), "patient_head_gt", "medical_volume_gt", t0)};  // child in parent
   // The camera's own frames exactly as depth_capture publishes them.
   for (const marvis_tracking::StaticTransform& s : marvis_tracking::cameraTfLayout("camera"))
     tf.transforms.push_back(toTransform(toIsometry(s), s.parent, s.child, t0));
