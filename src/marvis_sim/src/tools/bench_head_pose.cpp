@@ -180,6 +180,7 @@ struct Figures {
   std::vector<double> rot_deg, centre_mm, ms, cpu_ms, inlier_ratio;  // evaluated frames with an answer
   double train_ms = 0;
   std::size_t model_points = 0, model_samples = 0;
+  std::vector<std::string> failed;  // "frame: rotation deg, centre mm, inlier ratio, model support" of wrong answers
 };
 
 std::string json(const Figures& f) {
@@ -196,7 +197,9 @@ std::string json(const Figures& f) {
     << ", \"cpu_ms_max\": " << num(percentile(f.cpu_ms, 1.0)) << ", \"inlier_ratio_median\": " << num(median(f.inlier_ratio))
     << ", \"head_absent_frames\": " << f.absent << ", \"false_answers_head_absent\": " << f.false_answers
     << ", \"train_ms\": " << num(f.train_ms) << ", \"model_points\": " << f.model_points
-    << ", \"model_samples\": " << f.model_samples << "}";
+    << ", \"model_samples\": " << f.model_samples << ", \"wrong_answers\": [";
+  for (std::size_t i = 0; i < f.failed.size(); ++i) s << (i ? ", " : "") << "\"" << f.failed[i] << "\"";
+  s << "]}";
   return s.str();
 }
 
@@ -268,7 +271,13 @@ int main(int argc, char** argv) {
           f.ms.push_back(estimate->ms);
           f.cpu_ms.push_back(cpu_ms);
           f.inlier_ratio.push_back(estimate->inlier_ratio);
-          if (rot > 15 || centre > 20) ++f.failures;
+          if (rot > 15 || centre > 20) {
+            ++f.failures;
+            char line[160];
+            std::snprintf(line, sizeof(line), "%zu: %.1f deg, %.1f mm, inliers %.2f, support %.2f", i, rot, centre,
+                          estimate->inlier_ratio, estimate->model_support);
+            f.failed.push_back(line);
+          }
         }
         std::printf("bench_head_pose: %-8s %-6s evaluated %3d  success %5.1f %%  rot %5.2f deg  centre %5.2f mm  "
                     "(p90 %5.2f deg %5.2f mm)  %5.1f ms (cpu %5.1f ms)  false answers %d/%d\n",

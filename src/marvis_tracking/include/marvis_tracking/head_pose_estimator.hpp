@@ -55,9 +55,10 @@ struct HeadPoseEstimatorParams {
   int min_inliers = 150;             // ... and at least this many (at verify_step spacing)
   float min_model_support = 0.6f;    // ... and this share of the model the camera should see is seen there
   float support_tolerance = 0.015f;  // metres between model and live depth that still count as seen there
-  // The roi hint (e.g. the face detector's box).
+  // The roi hint (e.g. the face detector's box): it chooses the points that vote.
   float roi_scale = 1.5f;            // the roi is grown about its centre by this factor (clipped to the image)
-  bool roi_fallback = true;          // no confident pose inside the roi: try the whole image
+  bool roi_fallback = true;          // no confident pose from the roi: the whole image votes ...
+  float roi_confirm_ratio = 0.8f;    // ... and also when the roi's answer has fewer inliers than this (the better one wins)
   int threads = 0;                   // OpenMP threads for the voting; 0: OpenMP's default
 };
 
@@ -83,8 +84,9 @@ class HeadPoseEstimator {
   void train(const std::vector<Eigen::Vector3f>& points, const std::vector<Eigen::Vector3f>& normals);
   bool trained() const;
   // Live vertex and normal maps (CV_32FC3, camera frame, metres; NaN where invalid; normals face the camera),
-  // restricted to `roi` when it is non-empty (grown by roi_scale; with roi_fallback the whole
-  // image when the roi gives no confident pose). Nothing (std::nullopt) when no confident pose is found.
+  // restricted to `roi` when it is non-empty: only the roi's points (grown by roi_scale) vote, while
+  // refinement and verification use the whole map; with roi_fallback the whole image votes when the
+  // roi gives no confident pose or a weak one (inlier ratio below roi_confirm_ratio). Nothing (std::nullopt) when no confident pose is found.
   // Throws std::logic_error before train(), std::invalid_argument on maps of the wrong type or
   // size, or a roi that does not overlap the image.
   std::optional<HeadPoseEstimate> estimate(const cv::Mat& vertices, const cv::Mat& normals,

@@ -213,6 +213,7 @@ HeadPoseEstimator::HeadPoseEstimator(const HeadPoseEstimatorParams& p) : params_
   require(p.max_references >= 1 && p.max_scene_samples >= 10 && p.max_live_points >= p.min_inliers,
           "max_references must be positive, max_scene_samples at least 10, max_live_points at least min_inliers");
   require(p.roi_scale >= 1 && p.roi_scale <= 4, "roi_scale must be in [1, 4]");
+  require(p.roi_confirm_ratio >= 0 && p.roi_confirm_ratio <= 1, "roi_confirm_ratio must be in [0, 1]");
   require(p.support_tolerance > 0 && p.min_model_support >= 0 && p.min_model_support <= 1,
           "support_tolerance must be positive and min_model_support in [0, 1]");
   require(p.min_inliers >= 3 && p.threads >= 0, "min_inliers must be at least 3 and threads not negative");
@@ -461,7 +462,12 @@ std::optional<HeadPoseEstimate> HeadPoseEstimator::estimate(const cv::Mat& verti
                          int(std::lround(roi_in.y + 0.5f * roi_in.height - 0.5f * h)), int(std::lround(w)),
                          int(std::lround(h)));
     e = estimateIn(vertices, normals, (grown & image).area() > 0 ? (grown & image) : (roi_in & image));
-    if (!e && params_.roi_fallback) e = estimateIn(vertices, normals, image);
+    if (params_.roi_fallback && (!e || e->inlier_ratio < params_.roi_confirm_ratio)) {
+      // Nothing, or a weak answer (a box beside the face): let the whole image vote too.
+      auto whole = estimateIn(vertices, normals, image);
+      if (whole && (!e || whole->inlier_ratio * whole->model_support > e->inlier_ratio * e->model_support))
+        e = whole;
+    }
   } else {
     e = estimateIn(vertices, normals, image);
   }
@@ -471,13 +477,19 @@ std::optional<HeadPoseEstimate> HeadPoseEstimator::estimate(const cv::Mat& verti
 
 std::optional<HeadPoseEstimate> HeadPoseEstimator::estimateIn(const cv::Mat& vertices, const cv::Mat& normals,
                                                               const cv::Rect& roi) const {
+  // roi: the pixels whose points vote.
   const cv::Rect image(0, 0, vertices.cols, vertices.rows);
   const Model& m = *model_;
   const HeadPoseEstimatorParams& p = params_;
 
-  const OrientedCloud live = evenSubset(voxelSample(gatherLive(vertices, normals, roi), p.verify_step), p.max_live_points);
+  // The roi only chooses the points that vote; refinement and verification see the whole map,
+  // so that a patch of smooth skin in a wrong box cannot pass for the head.
+  const OrientedCloud all = voxelSample(gatherLive(vertices, normals, image), p.verify_step);
+  const OrientedCloud live = evenSubset(all, p.max_live_points);
   if (int(live.size()) < p.min_inliers) return std::nullopt;
-  const OrientedCloud scene = evenSubset(voxelSample(live, p.sample_step), p.max_scene_samples);
+  const OrientedCloud scene = evenSubset(
+      voxelSample(roi == image ? all : voxelSample(gatherLive(vertices, normals, roi), p.verify_step), p.sample_step),
+      p.max_scene_samples);
   if (scene.size() < 10) return std::nullopt;
 
   // --- voting: one accumulator of (model sample, alpha bin) per reference point -----------
