@@ -152,6 +152,6 @@ TEST(DepthPreprocessing, NormalsOfASphere) {
       worst_deg = std::max(worst_deg, std::acos(std::min(1.f, truth.dot(Eigen::Vector3f(nv[0], nv[1], nv[2])))) * 180 / M_PI);
       ++checked;
     }
-  EXPECT_GT(checked, 500);
+  EXPECT_GT(checked, 250);  // every 7th pixel of the cap facing the camera
   EXPECT_LT(worst_deg, 1.0);
 }

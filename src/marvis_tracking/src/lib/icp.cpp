@@ -98,6 +98,16 @@ Eigen::Isometry3f increment(const Eigen::Matrix<double, 6, 1>& x, const Eigen::V
   return d;
 }
 
+// Float products of rotations drift from orthonormal by ~1e-7 per step. Isometry3f's
+// inverse assumes an exact rotation, and fusion and ray casting then disagree about where
+// the model is; fed back through the model, the mismatch grew threefold per frame. Each
+// composed pose is projected back onto the rotations.
+Eigen::Isometry3f orthonormalized(const Eigen::Isometry3f& T) {
+  Eigen::Isometry3f out = T;
+  out.linear() = Eigen::Quaternionf(T.linear()).normalized().toRotationMatrix();
+  return out;
+}
+
 }  // namespace
 
 cv::Mat pointToPlaneResiduals(const cv::Mat& live, const ModelView& view) {
@@ -148,7 +158,7 @@ IcpResult alignToModel(const LiveFrame& live, const ModelView& ref, const Intrin
     result.failure = "no live frame or reference view of the intrinsics' size";
     return result;
   }
-  Eigen::Isometry3f A = T_ref * T_guess.inverse();
+  Eigen::Isometry3f A = orthonormalized(T_ref * T_guess.inverse());
   // Rotation centre: the live points' centroid in the reference frame (conditioning only).
   Eigen::Vector3d sum = Eigen::Vector3d::Zero();
   int n = 0;
@@ -199,11 +209,11 @@ IcpResult alignToModel(const LiveFrame& live, const ModelView& ref, const Intrin
         result.failure = "normal equations not solvable";
         return result;
       }
-      A = increment(x, centre) * A;
+      A = orthonormalized(increment(x, centre) * A);
       if (x.norm() < p.convergence) break;
     }
   }
-  result.camera_from_model = A.inverse() * T_ref;
+  result.camera_from_model = orthonormalized(A.inverse() * T_ref);
   result.inliers = last.count;
   result.rms = float(std::sqrt(last.sum_r2 / std::max(1, last.count)));
   if (result.inliers < p.min_inliers || result.inliers < p.min_inlier_ratio * result.live_points)
