@@ -51,7 +51,7 @@ struct HeadPoseEstimatorParams {
   float inlier_distance = 0.005f;    // a live point within this (m) of the posed model ...
   float inlier_normal_deg = 35.0f;   // ... whose normal agrees within this angle is an inlier
   // Acceptance.
-  float min_inlier_ratio = 0.45f;    // answer only when at least this share of live points are inliers
+  float min_inlier_ratio = 0.30f;    // answer only when at least this share of live points are inliers
   int min_inliers = 150;             // ... and at least this many (at verify_step spacing)
   float min_model_support = 0.6f;    // ... and this share of the model the camera should see is seen there
   float support_tolerance = 0.015f;  // metres between model and live depth that still count as seen there
