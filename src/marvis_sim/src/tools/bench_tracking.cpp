@@ -164,7 +164,6 @@ HeadResult benchHead(const std::string& head_name, const std::string& data, cons
   F["finish_ms"] = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   const std::string model = out_dir + "/" + head_name + "_model";
   tracker.saveModel(model);
-  const Eigen::Isometry3f scan_end_pose = tracker.pose();
   const Eigen::Isometry3d scan_offset = marvis_sim::alignHeadFrames(scan.est, scan.gt, scan.tracked);
   F["scan_ate_rmse_mm"] = marvis_sim::ateRmseMm(scan.est, scan.gt, scan_offset, scan.tracked);
   F["scan_rot_rmse_deg"] = marvis_sim::rotationRmseDeg(scan.est, scan.gt, scan_offset, scan.tracked);
@@ -196,8 +195,7 @@ HeadResult benchHead(const std::string& head_name, const std::string& data, cons
     KinfuParams p = params;
     p.recovery = recovery;
     auto t = std::make_unique<KinfuTracker>(p, K);
-    t->loadModel(model);
-    t->setPoseGuess(scan_end_pose);
+    t->loadModel(model);  // starts LOST: the head-pose estimator finds the head
     return t;
   };
   std::map<std::string, Sequence> seqs;
@@ -206,7 +204,9 @@ HeadResult benchHead(const std::string& head_name, const std::string& data, cons
     seqs[script] = run(*t, segmenter, bags + "/" + head_name + "_" + script + ".bag", script);
   }
   {
+    // Without recovery the first frame still needs a pose: the one relocalized above.
     auto t = fromModel(false);
+    t->setPoseGuess(seqs["fast"].est.front().cast<float>());
     seqs["fast_no_recovery"] = run(*t, segmenter, bags + "/" + head_name + "_fast.bag", "fast_no_recovery");
   }
   const Sequence& live = seqs["live"];

@@ -24,7 +24,8 @@ struct FaceSegmentationParams {
   float head_below = 0.6f;       // ... and below its bottom (chin, jaw)
   float depth_in_front = 0.10f;  // accepted depth before the face's median depth
   float depth_behind = 0.20f;    // ... and behind it
-  int keep_face_frames = 45;     // reuse the last face for this many frames without one
+  int keep_face_frames = 300;    // reuse the last face for this many frames without one (a
+                                 // scan turns the face beyond Viola-Jones' reach for seconds)
 };
 
 struct SegmentedDepth {

@@ -23,7 +23,9 @@ struct IcpParams {
   float max_angle_deg = 20.f;             // pair rejection, normal angle
   int min_inliers = 300;                  // at the finest level
   float min_inlier_ratio = 0.25f;         // inliers / valid live vertices at the finest level
-  float max_rms = 0.004f;                 // point-to-plane RMS (metres) above which it failed
+  // Point-to-plane RMS (metres) above which it failed: the filtered depth's noise is about
+  // 0.5 mm at 0.75 m, a head converged 10 deg off its pose about 2.5 mm.
+  float max_rms = 0.002f;
   // Smallest eigenvalue of the normalised 6x6 system (rotations about the points' centroid
   // scaled by a 10 cm lever, so that every unknown is in metres) below which the motion is
   // not determined: a plane, a sphere or a cylinder.
