@@ -20,7 +20,7 @@ HEADS := headsq chris_t1
 SCRIPTS := scan live fast occlusion leave
 FULL_BAGS := $(foreach h,$(HEADS),$(foreach s,$(SCRIPTS),bags/$(h)_$(s).bag))
 
-.PHONY: all deps build test demo bench bench-recordings bench-tracking-peers bench-lighting bench-render bench-head-pose recordings recordings-test clean distclean
+.PHONY: all deps build test demo bench bench-recordings bench-tracking bench-tracking-peers bench-lighting bench-render bench-head-pose recordings recordings-test clean distclean
 
 all: build
 
@@ -57,7 +57,7 @@ demo: build
 	@$(ROS) src/marvis_render/scripts/render_gallery.sh $(BIN)/marvis_render/marvis_render_volume $(DATA) build/demo/render
 	@echo "demo outputs in $(ROOT)/build/demo:"; ls -1 build/demo | sed 's/^/  /'
 
-bench: bench-recordings bench-lighting bench-render
+bench: bench-recordings bench-lighting bench-render bench-head-pose bench-tracking
 
 bench-recordings: build
 	@$(GEN) --out bags/headsq_scan.bag --head headsq --script scan --seed 1
@@ -70,6 +70,12 @@ bench-tracking-peers: build
 	@for h in $(HEADS); do for s in scan live; do $(GEN) --out bags/$${h}_$${s}.bag --head $$h --script $$s --seed 1; done; done
 	@mkdir -p build/bench
 	@$(ROS) $(BIN)/marvis_sim/bench_tracking_peers --data $(DATA) --out build/bench/tracking_peers.json bags/headsq_scan.bag bags/chris_t1_scan.bag bags/headsq_live.bag bags/chris_t1_live.bag
+	@../shared/tools/goals . 2>/dev/null || true
+
+# Ours on every script of both heads (reconstruct on scan, then each script from the saved
+# model), after the peers on the same frames: tracking.json merges their figures.
+bench-tracking: bench-tracking-peers recordings
+	@$(ROS) $(BIN)/marvis_sim/bench_tracking --data $(DATA) --bags bags --out build/bench/tracking.json --peers build/bench/tracking_peers.json
 	@../shared/tools/goals . 2>/dev/null || true
 
 bench-lighting: build

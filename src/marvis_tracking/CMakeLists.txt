@@ -93,6 +93,8 @@ if(CATKIN_ENABLE_TESTING)
   # The nodelet in a manager, no camera attached (python3 test script, see the .test file).
   find_package(rostest REQUIRED)
   add_rostest(test/depth_capture_no_device.test DEPENDENCIES marvis_tracking_nodelets)
+  add_rostest(test/tracking_bad_input.test ARGS root:=${MARVIS_ROOT} DEPENDENCIES marvis_tracking_nodelets)
+  add_rostest(test/tracking_replay.test ARGS root:=${MARVIS_ROOT} DEPENDENCIES marvis_tracking_nodelets)
 endif()
 
 install(TARGETS marvis_tracking marvis_tracking_nodelets

@@ -86,7 +86,9 @@ Sequence run(KinfuTracker& tracker, FaceSegmenter& segmenter, const std::string&
     if (n <= g_verbose_frames)
       std::cout << "    " << name << " " << n << " " << toString(r.state) << (r.tracked ? " tracked" : " LOST") << " rms "
                 << r.icp.rms * 1000 << " mm inliers " << r.icp.inliers << "/" << r.icp.live_points << " eig "
-                << r.icp.min_eigenvalue << " face " << seg.face_detected << " " << r.message << "\n";
+                << r.icp.min_eigenvalue << " face " << seg.face_detected << " box "
+                << (seg.face ? std::to_string(seg.face->x) + "," + std::to_string(seg.face->y) + " " + std::to_string(seg.face->width) : "-")
+                << " kept " << cv::countNonZero(seg.depth_m) << " " << r.message << "\n";
     s.recovered += r.recovered;
     s.relocalized += r.relocalized;
     s.lost_frames += !r.tracked;

@@ -67,7 +67,18 @@ SegmentedDepth FaceSegmenter::process(const cv::Mat& colour, const cv::Mat& dept
   SegmentedDepth out;
 
   auto t0 = Clock::now();
-  const std::optional<cv::Rect> face = detector_.detect(colour, is_bgr);
+  cv::Mat metres = depth.type() == CV_16UC1 ? depthToMetres(depth) : depth.clone();
+  cutBeyond(metres, params_.z_max);
+  const double cut_ms = msSince(t0);
+
+  t0 = Clock::now();
+  std::optional<cv::Rect> face = detector_.detect(colour, is_bgr);
+  // A "face" without depth in front of the cut is a picture on the wall behind the patient:
+  // drop it, and search the whole image next time instead of near it.
+  if (face && medianDepth(metres, scaleRect(*face, sx, sy) & cv::Rect(0, 0, depth.cols, depth.rows)) <= 0) {
+    face.reset();
+    detector_.reset();
+  }
   out.detect_ms = msSince(t0);
   out.face_detected = face.has_value();
   if (face) {
@@ -79,8 +90,6 @@ SegmentedDepth FaceSegmenter::process(const cv::Mat& colour, const cv::Mat& dept
   if (last_face_) out.face = scaleRect(*last_face_, sx, sy) & cv::Rect(0, 0, depth.cols, depth.rows);
 
   t0 = Clock::now();
-  cv::Mat metres = depth.type() == CV_16UC1 ? depthToMetres(depth) : depth.clone();
-  cutBeyond(metres, params_.z_max);
   if (restrict_to_head) {
     cv::Mat kept(metres.size(), CV_32FC1, cv::Scalar(0));
     const float z_face = out.face ? medianDepth(metres, *out.face) : 0.f;
@@ -112,7 +121,7 @@ SegmentedDepth FaceSegmenter::process(const cv::Mat& colour, const cv::Mat& dept
                            cv::Rect(0, 0, metres.cols, metres.rows);
     bilateralFilterDepth(metres(grown), params_.bilateral).copyTo(out.depth_m(grown));
   }
-  out.filter_ms = msSince(t0);
+  out.filter_ms = cut_ms + msSince(t0);
   return out;
 }
 
