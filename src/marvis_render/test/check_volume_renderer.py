@@ -37,10 +37,15 @@ class Replay(unittest.TestCase):
         time.sleep(1.0)
         with lock:
             self.assertGreater(len(got["render_depth"]), 20, "too few renders: %d" % len(got["render_depth"]))
-            # Outputs carry the stamps of colour frames (the first few may predate our subscription).
+            # Outputs carry the stamps of colour frames: the recording's frames lie on a 30 Hz
+            # grid from its start (a busy machine may drop frames in this subscriber, so the
+            # grid, not the frames we happened to receive, is the reference).
+            t0 = min(got["colour"])
             for name in ("render_depth", "render", "augmented"):
+                off_grid = [s for s in got[name] if abs((s - t0) * 30e-9 - round((s - t0) * 30e-9)) > 1e-3]
+                self.assertEqual(off_grid, [], "%s: stamps that are no colour frame's" % name)
                 shared = len(set(got[name]) & set(got["colour"]))
-                self.assertGreaterEqual(shared, 0.9 * len(got[name]), "%s: %d of %d" % (name, shared, len(got[name])))
+                self.assertGreaterEqual(shared, 0.5 * len(got[name]), "%s: %d of %d" % (name, shared, len(got[name])))
             m = next(iter(got["render"].values()))
             self.assertEqual(m.encoding, "rgba8")
             self.assertEqual(next(iter(got["augmented"].values())).encoding, "rgb8")

@@ -41,6 +41,12 @@ struct KinfuParams {
   float rms_jump_floor = 0.0015f;         // ... and this (metres)
   bool recovery = true;                   // head-pose recovery and relocalization when tracking
   bool raw_finest_vertices = false;       // ICP's finest level from the unfiltered depth (see process)
+  int view_margin_px = 40;                // model view cast around the live depth's bounds (-1: whole image)
+  // Model rays start this far in front of what the live frame or the last view saw nearby
+  // (within ray_reach_px), and are not cast where neither saw anything: the head moves
+  // millimetres per frame, so the empty space in front of it need not be marched.
+  float ray_start_margin = 0.05f;
+  int ray_reach_px = 12;
 };
 
 struct StageTimes {
@@ -117,6 +123,8 @@ class KinfuTracker {
   int integrated_frames_ = 0;
   float recent_rms_ = 0;
   float yaw_min_ = 1e9f, yaw_max_ = -1e9f;
+  cv::Rect view_window_;                   // where the last live depth was, grown by the margin
+  cv::Mat ray_start_;                      // where each model ray may start (see rayStarts)
 };
 
 }  // namespace marvis_tracking

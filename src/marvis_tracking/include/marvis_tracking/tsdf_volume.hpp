@@ -66,8 +66,12 @@ class TsdfVolume {
 
   // Ray casts the zero crossing (first crossing from outside to inside, interpolated)
   // into a view with intrinsics K, for depths in [z_min, z_max].
+  // Only pixels inside `window` are cast when it is not empty (the tracker casts around the
+  // live head: nothing else can pair with it). `ray_start` (CV_32FC1, optional) gives each
+  // pixel the depth to start marching at, 0 to skip the pixel: what the last frame saw.
   ModelView rayCast(const Intrinsics& K, const Eigen::Isometry3f& camera_from_model, float z_min = 0.2f,
-                    float z_max = 3.0f) const;
+                    float z_max = 3.0f, const cv::Rect& window = cv::Rect(),
+                    const cv::Mat& ray_start = cv::Mat()) const;
 
   // Trilinear signed distance in metres at a model point; false where any of the eight
   // voxels is unobserved.

@@ -125,7 +125,8 @@ cv::Mat normalMap(const cv::Mat& vertices, int radius, float max_distance) {
       if (n < 5) continue;
       const Eigen::Vector3d mean = sum / n;
       const Eigen::Matrix3d cov = outer / n - mean * mean.transpose();
-      Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
+      Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig;
+      eig.computeDirect(cov);  // closed form for 3x3: several times faster than the iterative solver
       Eigen::Vector3d normal = eig.eigenvectors().col(0);  // smallest eigenvalue first
       if (normal.dot(Eigen::Vector3d(c[0], c[1], c[2])) > 0) normal = -normal;  // face the camera
       out.at<cv::Vec3f>(v, u) = cv::Vec3f(float(normal.x()), float(normal.y()), float(normal.z()));

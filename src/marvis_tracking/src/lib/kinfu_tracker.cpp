@@ -1,5 +1,7 @@
 #include "marvis_tracking/kinfu_tracker.hpp"
 
+#include <opencv2/imgproc.hpp>
+
 #include <chrono>
 #include <cmath>
 #include <stdexcept>
@@ -52,9 +54,28 @@ void KinfuTracker::reset() {
   yaw_max_ = -1e9f;
 }
 
+namespace {
+// Start depth per pixel: the nearest depth that the live frame or the last model view shows
+// within ray_reach_px, less the margin; 0 (skip) where neither shows anything.
+cv::Mat rayStarts(const cv::Mat& live, const cv::Mat& last_view, int reach, float margin) {
+  cv::Mat seen = live.clone();
+  if (!last_view.empty() && last_view.size() == live.size()) {
+    const cv::Mat fill = (seen <= 0) & (last_view > 0);
+    last_view.copyTo(seen, fill);
+  }
+  seen.setTo(100.f, seen <= 0);
+  cv::Mat nearest;
+  cv::erode(seen, nearest, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(2 * reach + 1, 2 * reach + 1)));
+  cv::Mat start = nearest - margin;
+  start.setTo(0.f, nearest >= 99.f);
+  start.setTo(1e-3f, (start <= 0) & (nearest < 99.f));
+  return start;
+}
+}  // namespace
+
 void KinfuTracker::updateView(FrameReport& report) {
   const auto t0 = Clock::now();
-  view_ = volume_.rayCast(K_, pose_, params_.z_min, params_.z_max);
+  view_ = volume_.rayCast(K_, pose_, params_.z_min, params_.z_max, view_window_, ray_start_);
   report.times.raycast_ms += msSince(t0);
 }
 
@@ -119,7 +140,9 @@ bool KinfuTracker::recoverWithHeadPose(const LiveFrame& live, FrameReport& repor
     report.times.recovery_ms += msSince(t0);
     return false;
   }
-  const ModelView guess_view = volume_.rayCast(K_, estimate->camera_from_model, params_.z_min, params_.z_max);
+  // A new pose: the last view says nothing about where this one's rays hit, so no ray starts.
+  const ModelView guess_view =
+      volume_.rayCast(K_, estimate->camera_from_model, params_.z_min, params_.z_max, view_window_);
   const float saved_rms = recent_rms_;
   recent_rms_ = 0;  // the jump test compares against tracking before the failure: not here
   IcpResult before = report.icp;
@@ -137,6 +160,16 @@ FrameReport KinfuTracker::process(const cv::Mat& depth, const cv::Mat& raw) {
   if (!raw.empty() && (raw.type() != CV_32FC1 || raw.size() != depth.size()))
     throw std::invalid_argument("KinfuTracker: unfiltered depth differs from the filtered depth in size or type");
   const cv::Mat& fused = raw.empty() ? depth : raw;
+  ray_start_ = params_.ray_reach_px >= 0 ? rayStarts(depth, view_.depth, params_.ray_reach_px, params_.ray_start_margin)
+                                         : cv::Mat();
+  view_window_ = cv::Rect();
+  if (params_.view_margin_px >= 0) {
+    const cv::Rect live = cv::boundingRect(depth > 0);
+    const int m = params_.view_margin_px;
+    if (!live.empty())
+      view_window_ = cv::Rect(live.x - m, live.y - m, live.width + 2 * m, live.height + 2 * m) &
+                     cv::Rect(0, 0, depth.cols, depth.rows);
+  }
   if (depth.cols != K_.width || depth.rows != K_.height)
     throw std::invalid_argument("KinfuTracker: depth is " + std::to_string(depth.cols) + "x" +
                                 std::to_string(depth.rows) + " but the intrinsics are " + std::to_string(K_.width) +

@@ -221,7 +221,10 @@ bool TsdfVolume::normalAt(const Eigen::Vector3f& p, Eigen::Vector3f& normal) con
   return true;
 }
 
-ModelView TsdfVolume::rayCast(const Intrinsics& K, const Eigen::Isometry3f& T, float z_min, float z_max) const {
+ModelView TsdfVolume::rayCast(const Intrinsics& K, const Eigen::Isometry3f& T, float z_min, float z_max,
+                              const cv::Rect& window, const cv::Mat& ray_start) const {
+  if (!ray_start.empty() && (ray_start.type() != CV_32FC1 || ray_start.size() != cv::Size(K.width, K.height)))
+    throw std::invalid_argument("TsdfVolume::rayCast: ray_start must be CV_32FC1 of the intrinsics' size");
   ModelView view;
   view.vertices.create(K.height, K.width, CV_32FC3);
   view.vertices.setTo(cv::Scalar::all(kNaN));
@@ -256,17 +259,23 @@ ModelView TsdfVolume::rayCast(const Intrinsics& K, const Eigen::Isometry3f& T, f
   if (behind) { u_lo = 0; v_lo = 0; u_hi = K.width - 1; v_hi = K.height - 1; }
   u_lo = std::max(u_lo, 0); v_lo = std::max(v_lo, 0);
   u_hi = std::min(u_hi, K.width - 1); v_hi = std::min(v_hi, K.height - 1);
+  if (!window.empty()) {
+    u_lo = std::max(u_lo, window.x); v_lo = std::max(v_lo, window.y);
+    u_hi = std::min(u_hi, window.br().x - 1); v_hi = std::min(v_hi, window.br().y - 1);
+  }
 
 #pragma omp parallel for schedule(dynamic, 4)
   for (int v = v_lo; v <= v_hi; ++v) {
     cv::Vec3f* vert_row = view.vertices.ptr<cv::Vec3f>(v);
     cv::Vec3f* norm_row = view.normals.ptr<cv::Vec3f>(v);
     float* depth_row = view.depth.ptr<float>(v);
+    const float* start_row = ray_start.empty() ? nullptr : ray_start.ptr<float>(v);
     for (int u = u_lo; u <= u_hi; ++u) {
+      if (start_row && !(start_row[u] > 0)) continue;
       const Eigen::Vector3f ray_c((u - K.cx) / K.fx, (v - K.cy) / K.fy, 1.f);  // z = 1: t is depth
       const Eigen::Vector3f dir = R_mc * ray_c / voxel_size_;                   // grid units per metre of z
       // Slab intersection with the allocated box.
-      float t0 = z_min, t1 = z_max;
+      float t0 = start_row ? std::max(z_min, start_row[u]) : z_min, t1 = z_max;
       for (int a = 0; a < 3; ++a) {
         if (std::abs(dir[a]) < 1e-12f) {
           if (origin_g[a] < box_lo[a] || origin_g[a] > box_hi[a]) t1 = -1;
