@@ -268,7 +268,7 @@ void icpCheck(const std::string& bag, int frames) {
       volume = std::make_unique<TsdfVolume>();
     } else {
       const ModelView ref = volume->rayCast(K, prev);
-      const LiveFrame live = makeLiveFrame(s.depth_m, K, 3, s.raw_m);
+      const LiveFrame live = makeLiveFrame(s.depth_m, K);
       const IcpResult r = alignToModel(live, ref, K, prev, prev);
       const Eigen::Isometry3f err = r.camera_from_model * gt.inverse();
       std::cout << "icp " << n << " ok " << r.ok << " rms " << r.rms * 1000 << " err " << err.translation().norm() * 1000

@@ -42,12 +42,7 @@ struct LiveFrame {
 
 // Builds the live pyramid from a filtered depth map (CV_32FC1 metres): depth pyramid,
 // vertex maps, covariance normals.
-// When the unfiltered depth is given too, the finest level's vertices come from it (the
-// normals and the coarse levels still from the filtered depth): the bilateral filter blurs
-// the face in image space, differently from each view, which biases the pose by tenths of a
-// degree on a turning head; ICP's least squares averages the raw noise away instead.
-LiveFrame makeLiveFrame(const cv::Mat& depth_m, const Intrinsics& K, int levels = 3,
-                        const cv::Mat& raw_depth_m = cv::Mat());
+LiveFrame makeLiveFrame(const cv::Mat& depth_m, const Intrinsics& K, int levels = 3);
 
 struct IcpResult {
   bool ok = false;

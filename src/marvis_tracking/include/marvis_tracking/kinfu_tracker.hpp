@@ -40,7 +40,6 @@ struct KinfuParams {
   float rms_jump_factor = 3.f;            // ICP failed when its RMS exceeds this x the recent RMS ...
   float rms_jump_floor = 0.0015f;         // ... and this (metres)
   bool recovery = true;                   // head-pose recovery and relocalization when tracking
-  bool raw_finest_vertices = false;       // ICP's finest level from the unfiltered depth (see process)
   int view_margin_px = 40;                // model view cast around the live depth's bounds (-1: whole image)
   // Model rays start this far in front of what the live frame or the last view saw nearby
   // (within ray_reach_px), and are not cast where neither saw anything: the head moves

@@ -134,19 +134,12 @@ int LiveFrame::validFinest() const {
   return n;
 }
 
-LiveFrame makeLiveFrame(const cv::Mat& depth, const Intrinsics& K, int levels, const cv::Mat& raw) {
+LiveFrame makeLiveFrame(const cv::Mat& depth, const Intrinsics& K, int levels) {
   LiveFrame f;
   const std::vector<cv::Mat> pyramid = depthPyramid(depth, levels);
   for (int l = 0; l < levels; ++l) {
     f.vertices.push_back(vertexMap(pyramid[std::size_t(l)], K.level(l)));
     f.normals.push_back(normalMap(f.vertices.back(), l == 0 ? 2 : 1, 0.02f));
-  }
-  if (!raw.empty()) {
-    if (raw.size() != depth.size() || raw.type() != CV_32FC1)
-      throw std::invalid_argument("makeLiveFrame: raw depth differs from the filtered depth in size or type");
-    cv::Mat kept(depth.size(), CV_32FC1, cv::Scalar(0));
-    raw.copyTo(kept, depth > 0);  // the filtered depth's support: segmentation and cut apply
-    f.vertices[0] = vertexMap(kept, K);
   }
   return f;
 }

@@ -181,7 +181,7 @@ FrameReport KinfuTracker::process(const cv::Mat& depth, const cv::Mat& raw) {
     return report;
   }
   const auto t0 = Clock::now();
-  live_ = makeLiveFrame(depth, K_, params_.pyramid_levels, params_.raw_finest_vertices ? raw : cv::Mat());
+  live_ = makeLiveFrame(depth, K_, params_.pyramid_levels);
   const LiveFrame& live = live_;
   report.times.maps_ms = msSince(t0);
 
