@@ -1,5 +1,7 @@
 #include "marvis_tracking/face_segmentation.hpp"
 
+#include <opencv2/imgproc.hpp>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -15,22 +17,6 @@ double msSince(Clock::time_point t0) { return std::chrono::duration<double, std:
 cv::Rect scaleRect(const cv::Rect& r, double sx, double sy) {
   return cv::Rect(int(std::lround(r.x * sx)), int(std::lround(r.y * sy)), int(std::lround(r.width * sx)),
                   int(std::lround(r.height * sy)));
-}
-
-// Bounding rectangle of the pixels that hold depth.
-cv::Rect validBounds(const cv::Mat& depth) {
-  int u0 = depth.cols, u1 = -1, v0 = depth.rows, v1 = -1;
-  for (int v = 0; v < depth.rows; ++v) {
-    const float* row = depth.ptr<float>(v);
-    for (int u = 0; u < depth.cols; ++u)
-      if (row[u] > 0) {
-        u0 = std::min(u0, u);
-        u1 = std::max(u1, u);
-        v0 = std::min(v0, v);
-        v1 = std::max(v1, v);
-      }
-  }
-  return u1 < 0 ? cv::Rect() : cv::Rect(u0, v0, u1 - u0 + 1, v1 - v0 + 1);
 }
 
 }  // namespace
@@ -109,7 +95,7 @@ SegmentedDepth FaceSegmenter::process(const cv::Mat& colour, const cv::Mat& dept
     }
     metres = kept;
   }
-  const cv::Rect bounds = validBounds(metres);
+  const cv::Rect bounds = cv::boundingRect(metres > 0);  // the pixels that hold depth
   if (!restrict_to_head) out.head_roi = bounds;
   out.raw_m = metres;
   out.depth_m = cv::Mat(metres.size(), CV_32FC1, cv::Scalar(0));
