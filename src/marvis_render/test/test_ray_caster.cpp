@@ -418,6 +418,53 @@ TEST(RayCaster, IsoSurfaceSkippingDoesNotChangeTheImage) {
   EXPECT_EQ(maxAbsDiff(a, b), 0.0);
 }
 
+// Empty-space skipping (ray start bounds, occupancy cells, block leaps) must not change the
+// picture in any mode: a lumpy field with thin visible shells, seen obliquely.
+TEST(RayCaster, SkippingDoesNotChangeAnyModeOnALumpyField) {
+  RayCaster rc(field(kN, [](double x, double y, double z) {
+    const double r = (Eigen::Vector3d(x, y, z) - kCentre).norm();
+    return float(100 * std::sin(0.35 * x) * std::cos(0.27 * y) + 60 * std::sin(0.41 * z + 0.3 * x) + 400 - 12 * r);
+  }));
+  // Two thin visible bands, as a skin and a bone preset make.
+  rc.setTransferFunction(parseTransferFunction(
+      "point -1000 1 1 1 0\npoint 150 1 1 1 0\npoint 170 1 0.8 0.6 0.6\npoint 190 1 1 1 0\n"
+      "point 260 1 1 1 0\npoint 280 0.9 0.9 1 0.9\npoint 1000 1 1 1 0.9\n"));
+  PinholeCamera cam = smallCamera();
+  Eigen::Isometry3d pose = poseInFront();
+  pose.linear() = (Eigen::AngleAxisd(0.5, Eigen::Vector3d::UnitY()) * Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitX()))
+                      .toRotationMatrix();
+  pose.translation() = Eigen::Vector3d(0, 0, 0.2) - pose.linear() * kCentre * 1e-3;
+  struct Case {
+    const char* name;
+    void (*set)(RenderOptions&);
+    double tolerance;  // pre-integrated lookups interpolate into neighbouring table bins
+  };
+  const Case cases[] = {
+      {"dvr", [](RenderOptions&) {}, 0.0},
+      {"lit", [](RenderOptions& o) { o.lighting = true; }, 0.0},
+      {"tricubic", [](RenderOptions& o) { o.tricubic = true; }, 0.0},
+      {"preint", [](RenderOptions& o) { o.pre_integrated = true; }, 2e-3},
+      {"cpvr", [](RenderOptions& o) { o.mode = RenderMode::ContextPreserving; }, 0.0},
+      {"iso", [](RenderOptions& o) { o.mode = RenderMode::IsoSurface; o.iso_value = 170; }, 0.0},
+  };
+  for (const Case& c : cases) {
+    RenderOptions o;
+    o.step_mm = 0.7;
+    c.set(o);
+    o.empty_space_skipping = false;
+    RenderResult plain, skipped;
+    rc.render(cam, pose, o, plain);
+    o.empty_space_skipping = true;
+    rc.render(cam, pose, o, skipped);
+    EXPECT_LE(maxAbsDiff(plain.rgba, skipped.rgba), c.tolerance) << c.name;
+    EXPECT_GT(cv::mean(plain.rgba)[3], 0.05) << c.name << ": the field should be visible";
+    cv::Mat a = plain.depth.clone(), b = skipped.depth.clone();
+    cv::patchNaNs(a, -1);
+    cv::patchNaNs(b, -1);
+    EXPECT_LE(maxAbsDiff(a, b), c.tolerance > 0 ? 0.01 : 0.0) << c.name;
+  }
+}
+
 TEST(RenderSetup, PresetsLoadAndTheHeadViewLooksAtTheFaceUpright) {
   for (const char* name : {"ct_skin", "ct_bone", "ct_soft_tissue", "mr_skin", "mr_brain"}) {
     const TransferFunction tf = readTransferFunction(presetFile(MARVIS_RENDER_PRESETS, name));

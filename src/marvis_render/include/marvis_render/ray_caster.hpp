@@ -139,7 +139,10 @@ class RayCaster {
     std::uint64_t tables = ~0ull;
     bool iso = false;
     float iso_value = 0;
-    bool operator==(const VisibilityKey& o) const { return tables == o.tables && iso == o.iso && iso_value == o.iso_value; }
+    bool tricubic = false;  // which filter's taps the occupancy cells cover
+    bool operator==(const VisibilityKey& o) const {
+      return tables == o.tables && iso == o.iso && iso_value == o.iso_value && tricubic == o.tricubic;
+    }
   };
   VisibilityKey visibility_key_;
 };

@@ -15,6 +15,7 @@ namespace marvis_render {
 // tri-cubic filter lies inside the replicated border.
 constexpr int kPad = 3;  // tri-cubic taps of a central difference reach 3 voxels out
 constexpr int kBlock = 8;
+constexpr int kCellShift = 2;  // occupancy cells of 4^3 voxels, over the padded grid
 
 struct GradientTexel {
   std::int16_t g[4];  // x, y, z, unused: aligned 8-byte loads
@@ -32,6 +33,23 @@ struct RayCastScene {
   std::vector<std::uint8_t> block_distance;  // 0: visible; d: no visible block within d - 1 (Chebyshev)
   float visible_lo[3] = {0, 0, 0}, visible_hi[3] = {0, 0, 0};  // box of the visible blocks (padded index)
   bool any_visible = true;
+  // Visible blocks with a face on invisible space or the volume's border: a ray enters the
+  // visible blocks through one of their faces, so their distances bound where rays start.
+  struct ExposedBlock {
+    float lo[3], hi[3];   // padded index box
+    std::uint8_t faces;   // bit 2a: the low face on axis a is exposed, bit 2a + 1 the high face
+  };
+  std::vector<ExposedBlock> exposed_blocks;
+  // Fine occupancy: a bit per 4^3-voxel cell of the padded grid, set where a sample in the
+  // cell can be visible (its filter taps' value range against the transfer function or the
+  // iso-value). One bit test replaces the fetch and lookup of a transparent sample.
+  int cx = 0, cy = 0, cz = 0;
+  struct CellRanges {
+    std::vector<float> min, max;           // over the filter taps of every sample in the cell
+  };
+  CellRanges cells_trilinear, cells_tricubic;
+  std::vector<std::uint64_t> cell_visible;
+  std::vector<float> ray_start;            // per frame: FrameSetup::ray_start
   TfTables tables;
   SceneLight light = SceneLight::headlight();
 };
@@ -63,6 +81,13 @@ inline float trilinear(const RayCastScene& s, float x, float y, float z) {
   const float c0 = c00 + fy * (c10 - c00);
   const float c1 = c01 + fy * (c11 - c01);
   return c0 + fz * (c1 - c0);
+}
+
+// Whether a sample at a padded position can be visible (its occupancy cell's bit).
+inline bool cellVisible(const RayCastScene& s, float x, float y, float z) {
+  const std::size_t c =
+      (std::size_t(int(z) >> kCellShift) * s.cy + (int(y) >> kCellShift)) * s.cx + (int(x) >> kCellShift);
+  return (s.cell_visible[c >> 6] >> (c & 63)) & 1u;
 }
 
 // Cubic B-spline as two linear fetches per axis (Sigg & Hadwiger 2005): positions h0, h1
@@ -148,6 +173,11 @@ struct FrameSetup {
   bool clipped = false;
   float diagonal_mm = 1;               // for the context-preserving eye distance
   RenderOptions options;
+  // Per pixel of `start_rect`, a lower bound of the parameter (mm) where the ray can first
+  // meet a visible sample, infinity where it cannot; null when not computed (clipping, the
+  // eye among the visible blocks, MIP).
+  const float* ray_start = nullptr;
+  cv::Rect start_rect;
   static constexpr int kSpecularEntries = 512;
   float specular[kSpecularEntries + 1];  // (n . h)^shininess, tabulated: pow() per sample is slow
   float specularAt(float nh) const {
@@ -198,9 +228,10 @@ inline bool clipRay(const Ray& r, const float lo[3], const float hi[3], const st
 }
 
 inline int blockIndex(const RayCastScene& s, float x, float y, float z) {
-  const int i = std::clamp((int(x) - kPad) / kBlock, 0, s.bx - 1);
-  const int j = std::clamp((int(y) - kPad) / kBlock, 0, s.by - 1);
-  const int k = std::clamp((int(z) - kPad) / kBlock, 0, s.bz - 1);
+  static_assert(kBlock == 8, "block index by shifts");
+  const int i = std::clamp((int(x) - kPad) >> 3, 0, s.bx - 1);
+  const int j = std::clamp((int(y) - kPad) >> 3, 0, s.by - 1);
+  const int k = std::clamp((int(z) - kPad) >> 3, 0, s.bz - 1);
   return (k * s.by + j) * s.bx + i;
 }
 
@@ -224,6 +255,12 @@ inline float blockExit(const Ray& r, float x, float y, float z) {
     t = std::min(t, (face - o[a]) * r.inv_d[a]);
   }
   return t;
+}
+
+// Index of the first sample t0 + (n + jitter) step at or after t_start (samples stay on the
+// grid of the box entry, so that a start bound changes no sample position).
+inline long firstSample(float t_start, float t0, float jitter, float step) {
+  return std::max(0L, fastCeil((t_start - t0) / step - jitter));
 }
 
 // Index of the first sample t0 + (n + jitter) step at or after t.
@@ -269,8 +306,8 @@ struct PixelOut {
 
 // DVR family: plain, pre-integrated, lit, context-preserving (kContext implies lighting).
 template <bool kTricubic, bool kPreint, bool kLit, bool kContext>
-void marchComposite(const RayCastScene& s, const FrameSetup& f, const Ray& r, float t0, float t1, float jitter,
-                    PixelOut& out) {
+void marchComposite(const RayCastScene& s, const FrameSetup& f, const Ray& r, float t0, float t1, float t_start,
+                    float jitter, PixelOut& out) {
   const RenderOptions& o = f.options;
   const float step = float(o.step_mm);
   const long n_end = fastFloor((t1 - t0) / step - jitter);
@@ -282,27 +319,31 @@ void marchComposite(const RayCastScene& s, const FrameSetup& f, const Ray& r, fl
   long n_prev = -1;
   long hold_until = -1;  // after stepping back, stay at the base step up to the sample that hit
   int factor = 1;
-  long block_last = -1;
-  for (long n = 0; n <= n_end;) {
-    {
-      const float t = t0 + (n + jitter) * step;
-      const float x = r.o.x + t * r.d.x, y = r.o.y + t * r.d.y, z = r.o.z + t * r.d.z;
-      const float t_exit = blockExit(r, x, y, z);
-      const int d = o.empty_space_skipping ? s.block_distance[blockIndex(s, x, y, z)] : 0;
-      if (d > 0) {
-        n = skipEmpty(r, d, t, t_exit, t0, jitter, step, n);
-        have_front = false;
+  const bool skip = o.empty_space_skipping;
+  for (long n = firstSample(t_start, t0, jitter, step); n <= n_end;) {
+    const float t = t0 + (n + jitter) * step;
+    const float x = r.o.x + t * r.d.x, y = r.o.y + t * r.d.y, z = r.o.z + t * r.d.z;
+    if (skip && !cellVisible(s, x, y, z)) {  // transparent for sure: no fetch
+      have_front = false;
+      const int d = s.block_distance[blockIndex(s, x, y, z)];
+      if (d > 0) {  // the whole block is transparent: leap past it and its transparent neighbours
+        n = skipEmpty(r, d, t, blockExit(r, x, y, z), t0, jitter, step, n);
         factor = 1;
         continue;
       }
-      block_last = lastInBlock(t_exit, t0, jitter, step, n, n_end);
+      n_prev = n;
+      if (factor < max_factor && n >= hold_until) factor *= 2;
+      n += factor;
+      continue;
     }
-    while (n <= block_last) {  // samples inside one visible block: no per-sample block test
-    const float t = t0 + (n + jitter) * step;
-    const float x = r.o.x + t * r.d.x, y = r.o.y + t * r.d.y, z = r.o.z + t * r.d.z;
     const float value = sampleAt<kTricubic>(s, x, y, z);
     Eigen::Vector4f c;
     if (kPreint) {
+      if (!have_front && n > 0) {  // entering from skipped space: the segment starts one step back
+        const float tb = t - step;
+        front = sampleAt<kTricubic>(s, r.o.x + tb * r.d.x, r.o.y + tb * r.d.y, r.o.z + tb * r.d.z);
+        have_front = true;
+      }
       c = preintLookup(s.tables, have_front ? front : value, value);
     } else {
       c = tableLookup(s.tables, value);
@@ -346,25 +387,24 @@ void marchComposite(const RayCastScene& s, const FrameSetup& f, const Ray& r, fl
     acc[2] += w * rgb[2];
     acc[3] += w * alpha;
     if (std::isnan(out.depth) && acc[3] >= o.depth_opacity) out.depth = t * r.dir_z * 1e-3f;
-    if (acc[3] >= termination) goto done;
+    if (acc[3] >= termination) break;
     front = value;
     have_front = true;
     n_prev = n;
     ++n;
-    }
   }
-done:
   std::copy(acc, acc + 4, out.rgba);
 }
 
 // Maximum intensity projection; blocks that cannot raise the maximum are skipped.
 template <bool kTricubic>
-void marchMip(const RayCastScene& s, const FrameSetup& f, const Ray& r, float t0, float t1, float jitter, PixelOut& out) {
+void marchMip(const RayCastScene& s, const FrameSetup& f, const Ray& r, float t0, float t1, float t_start, float jitter,
+              PixelOut& out) {
   const RenderOptions& o = f.options;
   const float step = float(o.step_mm);
   const long n_end = fastFloor((t1 - t0) / step - jitter);
   float best = -kInf, best_t = 0;
-  for (long n = 0; n <= n_end;) {
+  for (long n = firstSample(t_start, t0, jitter, step); n <= n_end;) {
     const float t = t0 + (n + jitter) * step;
     const float x = r.o.x + t * r.d.x, y = r.o.y + t * r.d.y, z = r.o.z + t * r.d.z;
     const float t_exit = blockExit(r, x, y, z);
@@ -393,31 +433,36 @@ void marchMip(const RayCastScene& s, const FrameSetup& f, const Ray& r, float t0
 
 // First crossing of the iso-value, refined by bisection, Blinn-Phong shaded.
 template <bool kTricubic>
-void marchIso(const RayCastScene& s, const FrameSetup& f, const Ray& r, float t0, float t1, float jitter, PixelOut& out) {
+void marchIso(const RayCastScene& s, const FrameSetup& f, const Ray& r, float t0, float t1, float t_start, float jitter,
+              PixelOut& out) {
   const RenderOptions& o = f.options;
   const float step = float(o.step_mm);
   const float iso = o.iso_value;
   const long n_end = fastFloor((t1 - t0) / step - jitter);
-  float t_before = t0;  // a parameter known to lie below the iso-value (or the segment start)
+  const long n_start = firstSample(t_start, t0, jitter, step);
+  // A parameter known to lie below the iso-value (or the segment start); everything before
+  // the start bound is.
+  float t_before = n_start > 0 ? t0 + (n_start - 1 + jitter) * step : t0;
   float t_hit = -1;
-  for (long n = 0; n <= n_end && t_hit < 0;) {
+  const bool skip = o.empty_space_skipping;
+  for (long n = n_start; n <= n_end; ++n) {
     const float t = t0 + (n + jitter) * step;
     const float x = r.o.x + t * r.d.x, y = r.o.y + t * r.d.y, z = r.o.z + t * r.d.z;
-    const float t_exit = blockExit(r, x, y, z);
-    const int d = o.empty_space_skipping ? s.block_distance[blockIndex(s, x, y, z)] : 0;
-    if (d > 0) {
-      n = skipEmpty(r, d, t, t_exit, t0, jitter, step, n);
-      t_before = std::max(t0, t0 + (n - 1 + jitter) * step);
+    if (skip && !cellVisible(s, x, y, z)) {  // below the iso-value for sure
+      const int d = s.block_distance[blockIndex(s, x, y, z)];
+      if (d > 0) {
+        n = skipEmpty(r, d, t, blockExit(r, x, y, z), t0, jitter, step, n) - 1;
+        t_before = std::max(t0, t0 + (n + jitter) * step);
+      } else {
+        t_before = t;
+      }
       continue;
     }
-    for (const long last = lastInBlock(t_exit, t0, jitter, step, n, n_end); n <= last; ++n) {
-      const float ts = t0 + (n + jitter) * step;
-      if (sampleAt<kTricubic>(s, r.o.x + ts * r.d.x, r.o.y + ts * r.d.y, r.o.z + ts * r.d.z) >= iso) {
-        t_hit = ts;
-        break;
-      }
-      t_before = ts;
+    if (sampleAt<kTricubic>(s, x, y, z) >= iso) {
+      t_hit = t;
+      break;
     }
+    t_before = t;
   }
   if (t_hit < 0) return;
   float lo = t_before, hi = t_hit;
@@ -452,7 +497,7 @@ float firstOpaqueHit(const RayCastScene& s, const FrameSetup& f, const Ray& r, f
   return kInf;
 }
 
-using RayKernel = void (*)(const RayCastScene&, const FrameSetup&, const Ray&, float, float, float, PixelOut&);
+using RayKernel = void (*)(const RayCastScene&, const FrameSetup&, const Ray&, float, float, float, float, PixelOut&);
 
 template <bool kTricubic>
 RayKernel compositeKernel(const RenderOptions& o) {
@@ -502,8 +547,56 @@ void renderPixel(const RayCastScene& s, const FrameSetup& f, RayKernel kernel, i
     const float hit = firstOpaqueHit(s, f, r, u0, u1);
     if (hit < t0 - 1e-3f) return;  // the first opaque sample was clipped away: discard the ray
   }
+  float t_start = t0;
+  if (f.ray_start) {
+    const float bound = f.ray_start[(v - f.start_rect.y) * f.start_rect.width + (u - f.start_rect.x)];
+    if (bound == kInf) return;  // misses every visible block
+    t_start = std::max(t0, bound);
+  }
   const float jitter = f.options.jitter ? jitterAt(u, v, f.options.jitter_seed) : 0.0f;
-  kernel(s, f, r, t0, t1, jitter, out);
+  kernel(s, f, r, t0, t1, t_start, jitter, out);
+}
+
+// Per pixel of `rect`, the least distance (mm) from the eye to an exposed block facing it
+// whose projection covers the pixel: no ray meets a visible sample before it. False when the
+// bound does not hold (a block straddles the eye plane).
+bool rayStartBounds(const RayCastScene& s, const FrameSetup& f, const Eigen::Matrix3f& camera_from_index,
+                    const Eigen::Vector3f& camera_offset, const cv::Rect& rect, std::vector<float>& start) {
+  start.assign(std::size_t(rect.area()), kInf);
+  const PinholeCamera& c = f.camera;
+  const float eye[3] = {f.camera_in_index.x, f.camera_in_index.y, f.camera_in_index.z};
+  for (const RayCastScene::ExposedBlock& b : s.exposed_blocks) {
+    bool facing = false;
+    for (int a = 0; a < 3 && !facing; ++a)
+      facing = ((b.faces >> (2 * a)) & 1 && eye[a] < b.lo[a]) || ((b.faces >> (2 * a + 1)) & 1 && eye[a] > b.hi[a]);
+    if (!facing) continue;  // every ray enters it through a face it shares with another visible block
+    Eigen::Vector3f q[8];
+    Eigen::Vector3f centre = Eigen::Vector3f::Zero();
+    float u0 = kInf, v0 = kInf, u1 = -kInf, v1 = -kInf;
+    for (int corner = 0; corner < 8; ++corner) {
+      const Eigen::Vector3f p((corner & 1) ? b.hi[0] : b.lo[0], (corner & 2) ? b.hi[1] : b.lo[1],
+                              (corner & 4) ? b.hi[2] : b.lo[2]);
+      q[corner] = camera_from_index * p + camera_offset;
+      if (q[corner].z() <= 1e-3f) return false;
+      const float u = float(c.fx) * q[corner].x() / q[corner].z() + float(c.cx);
+      const float v = float(c.fy) * q[corner].y() / q[corner].z() + float(c.cy);
+      u0 = std::min(u0, u);
+      u1 = std::max(u1, u);
+      v0 = std::min(v0, v);
+      v1 = std::max(v1, v);
+      centre += 0.125f * q[corner];
+    }
+    float radius = 0;
+    for (const Eigen::Vector3f& p : q) radius = std::max(radius, (p - centre).norm());
+    const float bound = std::max(0.0f, centre.norm() - radius);
+    const int x0 = std::max(rect.x, int(fastFloor(u0)) - 1), x1 = std::min(rect.br().x, int(fastCeil(u1)) + 2);
+    const int y0 = std::max(rect.y, int(fastFloor(v0)) - 1), y1 = std::min(rect.br().y, int(fastCeil(v1)) + 2);
+    for (int y = y0; y < y1; ++y) {
+      float* row = start.data() + std::size_t(y - rect.y) * rect.width - rect.x;
+      for (int x = x0; x < x1; ++x) row[x] = std::min(row[x], bound);
+    }
+  }
+  return true;
 }
 
 // Screen rectangle that can see the kept box; the whole image when a corner is behind the eye.
@@ -608,6 +701,83 @@ void computeBlockDistance(RayCastScene& s, const std::vector<std::uint8_t>& visi
     s.visible_lo[a] = float(kPad + lo[a] * kBlock);
     s.visible_hi[a] = float(kPad + (hi[a] + 1) * kBlock);
   }
+  s.exposed_blocks.clear();
+  const int nv[3] = {s.nx, s.ny, s.nz};
+  auto visibleAt = [&](int i, int j, int k) {
+    return i >= 0 && j >= 0 && k >= 0 && i < s.bx && j < s.by && k < s.bz &&
+           visible[(std::size_t(k) * s.by + j) * s.bx + i];
+  };
+  for (int k = 0; k < s.bz; ++k)
+    for (int j = 0; j < s.by; ++j)
+      for (int i = 0; i < s.bx; ++i) {
+        if (!visibleAt(i, j, k)) continue;
+        const int b[3] = {i, j, k};
+        RayCastScene::ExposedBlock e{};
+        for (int a = 0; a < 3; ++a) {
+          int below[3] = {i, j, k}, above[3] = {i, j, k};
+          --below[a];
+          ++above[a];
+          if (!visibleAt(below[0], below[1], below[2])) e.faces |= std::uint8_t(1u << (2 * a));
+          if (!visibleAt(above[0], above[1], above[2])) e.faces |= std::uint8_t(2u << (2 * a));
+          e.lo[a] = float(kPad + b[a] * kBlock);
+          e.hi[a] = float(kPad + std::min((b[a] + 1) * kBlock, nv[a] - 1));
+        }
+        if (e.faces) s.exposed_blocks.push_back(e);
+      }
+}
+
+// Value range over the filter taps of every occupancy cell: cell c holds the samples whose
+// integer part lies in [4c, 4c + 3]; trilinear taps reach one voxel further, tri-cubic taps
+// one below and three above (`below`, `above`). Separable windowed min/max, axis by axis.
+void computeCellRanges(const RayCastScene& s, int px, int py, int pz, int below, int above,
+                       RayCastScene::CellRanges& out) {
+  constexpr int kCell = 1 << kCellShift;
+  auto window = [&](int c, int n, int& lo, int& hi) {
+    lo = std::max(0, c * kCell - below);
+    hi = std::min(n - 1, c * kCell + kCell - 1 + above);
+  };
+  std::vector<float> min_x(std::size_t(s.cx) * py * pz), max_x(min_x.size());
+  for (int k = 0; k < pz; ++k)
+    for (int j = 0; j < py; ++j) {
+      const float* row = s.data.data() + k * s.sz + j * s.sy;
+      for (int c = 0; c < s.cx; ++c) {
+        int lo, hi;
+        window(c, px, lo, hi);
+        const auto mm = std::minmax_element(row + lo, row + hi + 1);
+        const std::size_t o = (std::size_t(k) * py + j) * s.cx + c;
+        min_x[o] = *mm.first;
+        max_x[o] = *mm.second;
+      }
+    }
+  std::vector<float> min_y(std::size_t(s.cx) * s.cy * pz), max_y(min_y.size());
+  for (int k = 0; k < pz; ++k)
+    for (int c = 0; c < s.cy; ++c) {
+      int lo, hi;
+      window(c, py, lo, hi);
+      for (int i = 0; i < s.cx; ++i) {
+        float mn = kInf, mx = -kInf;
+        for (int j = lo; j <= hi; ++j) {
+          const std::size_t o = (std::size_t(k) * py + j) * s.cx + i;
+          mn = std::min(mn, min_x[o]);
+          mx = std::max(mx, max_x[o]);
+        }
+        min_y[(std::size_t(k) * s.cy + c) * s.cx + i] = mn;
+        max_y[(std::size_t(k) * s.cy + c) * s.cx + i] = mx;
+      }
+    }
+  const std::size_t cells = std::size_t(s.cx) * s.cy * s.cz;
+  out.min.assign(cells, kInf);
+  out.max.assign(cells, -kInf);
+  for (int c = 0; c < s.cz; ++c) {
+    int lo, hi;
+    window(c, pz, lo, hi);
+    for (int k = lo; k <= hi; ++k)
+      for (std::size_t ij = 0; ij < std::size_t(s.cx) * s.cy; ++ij) {
+        const std::size_t o = std::size_t(c) * s.cx * s.cy + ij, in = std::size_t(k) * s.cx * s.cy + ij;
+        out.min[o] = std::min(out.min[o], min_y[in]);
+        out.max[o] = std::max(out.max[o], max_y[in]);
+      }
+  }
 }
 
 RayCaster::RayCaster(const Volume& volume) : scene_(new RayCastScene) {
@@ -682,6 +852,13 @@ RayCaster::RayCaster(const Volume& volume) : scene_(new RayCastScene) {
         s.block_max[b] = hi;
       }
   s.block_distance.assign(blocks, 0);
+  constexpr int kCell = 1 << kCellShift;
+  s.cx = (px + kCell - 1) / kCell;
+  s.cy = (py + kCell - 1) / kCell;
+  s.cz = (pz + kCell - 1) / kCell;
+  computeCellRanges(s, px, py, pz, 0, 1, s.cells_trilinear);
+  computeCellRanges(s, px, py, pz, 1, 3, s.cells_tricubic);
+  s.cell_visible.assign((std::size_t(s.cx) * s.cy * s.cz + 63) / 64, ~std::uint64_t(0));
 }
 
 RayCaster::~RayCaster() { delete scene_; }
@@ -719,12 +896,17 @@ void RayCaster::render(const PinholeCamera& camera, const Eigen::Isometry3d& cam
 
   // Block visibility for this mode and its distance field, when either changed.
   const bool iso_mode = options.mode == RenderMode::IsoSurface;
-  const VisibilityKey key{tables_version_, iso_mode, iso_mode ? options.iso_value : 0.0f};
+  const VisibilityKey key{tables_version_, iso_mode, iso_mode ? options.iso_value : 0.0f, options.tricubic};
   if (!(key == visibility_key_)) {
     std::vector<std::uint8_t> visible(s.block_distance.size());
     for (std::size_t b = 0; b < visible.size(); ++b)
       visible[b] = iso_mode ? s.block_max[b] >= options.iso_value : s.tables.anyVisible(s.block_min[b], s.block_max[b]);
     computeBlockDistance(s, visible);
+    const RayCastScene::CellRanges& cells = options.tricubic ? s.cells_tricubic : s.cells_trilinear;
+    std::fill(s.cell_visible.begin(), s.cell_visible.end(), 0);
+    for (std::size_t c = 0; c < cells.min.size(); ++c)
+      if (iso_mode ? cells.max[c] >= options.iso_value : s.tables.anyVisible(cells.min[c], cells.max[c]))
+        s.cell_visible[c >> 6] |= std::uint64_t(1) << (c & 63);
     visibility_key_ = key;
   }
 
@@ -776,6 +958,15 @@ void RayCaster::render(const PinholeCamera& camera, const Eigen::Isometry3d& cam
   const bool nothing = options.mode != RenderMode::Mip && !s.any_visible;
   const cv::Rect bounds = nothing ? cv::Rect() : screenBounds(f, camera_from_index, camera_offset);
   const RayKernel kernel = chooseKernel(options);
+  // Rays start at the exposed blocks' distance bound unless the bound may not hold.
+  const bool eye_among_visible = f.camera_in_index.x >= s.visible_lo[0] && f.camera_in_index.x <= s.visible_hi[0] &&
+                                 f.camera_in_index.y >= s.visible_lo[1] && f.camera_in_index.y <= s.visible_hi[1] &&
+                                 f.camera_in_index.z >= s.visible_lo[2] && f.camera_in_index.z <= s.visible_hi[2];
+  if (options.empty_space_skipping && !f.clipped && options.mode != RenderMode::Mip && !eye_among_visible &&
+      bounds.area() > 0 && rayStartBounds(s, f, camera_from_index, camera_offset, bounds, s.ray_start)) {
+    f.ray_start = s.ray_start.data();
+    f.start_rect = bounds;
+  }
 
   constexpr int kTile = 32;
   const int tiles_x = (camera.width + kTile - 1) / kTile, tiles_y = (camera.height + kTile - 1) / kTile;

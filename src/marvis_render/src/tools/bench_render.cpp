@@ -83,6 +83,7 @@ cv::Rect coverage(const RenderResult& r) {
 
 int main(int argc, char** argv) {
   std::string data = "../shared/data", out = "build/bench/render.json", presets = MARVIS_RENDER_PRESETS, images;
+  std::string only;  // comma-separated case names (profiling); VTK is skipped then
   int frames = 9, vtk_frames = 3;
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string a = argv[i];
@@ -91,7 +92,8 @@ int main(int argc, char** argv) {
     else if (a == "--frames") frames = std::atoi(argv[i + 1]);
     else if (a == "--vtk-frames") vtk_frames = std::atoi(argv[i + 1]);
     else if (a == "--images") images = argv[i + 1];
-    else { std::cerr << "usage: bench_render [--data DIR] [--out FILE] [--frames N] [--vtk-frames N] [--images DIR]\n"; return 2; }
+    else if (a == "--only") only = argv[i + 1];
+    else { std::cerr << "usage: bench_render [--data DIR] [--out FILE] [--frames N] [--vtk-frames N] [--images DIR] [--only CASE,...]\n"; return 2; }
   }
   try {
     const Volume chris = loadVolumeItk(data + "/volumes/chris_t1.nii.gz");
@@ -118,6 +120,7 @@ int main(int argc, char** argv) {
       RenderResult result, dvr, lit;
       for (std::size_t ci = 0; ci < cases().size(); ++ci) {
         const Case& c = cases()[ci];
+        if (!only.empty() && ("," + only + ",").find("," + c.name + ",") == std::string::npos) continue;
         RenderOptions o;
         applyModeName(c.mode, o);
         o.iso_value = float(abs_tf.iso);
@@ -137,6 +140,7 @@ int main(int argc, char** argv) {
         if (vi == 1 && c.name == "dvr_tricubic") summary_tricubic = ms;
         if (vi == 1 && c.name == "lit") summary_lit = ms;
       }
+      if (!only.empty()) continue;
       const cv::Rect covered = coverage(dvr);
       // VTK on the same volume, camera, transfer function and sample distance.
       const Material m;
@@ -170,6 +174,7 @@ int main(int argc, char** argv) {
          << ", \"tricubic_ms\": " << summary_tricubic << ", \"shaded_dvr_ms\": " << summary_lit
          << ", \"vtk_shaded_dvr_ms\": " << vtk_shaded << ", \"speedup_vs_vtk\": " << speedup
          << ", \"ssim_vs_vtk\": " << vtk_ssim << "}\n}\n";
+    if (!only.empty()) return 0;  // a partial run writes no figures
     std::ofstream(out) << json.str();
     std::printf("wrote %s\n", out.c_str());
   } catch (const std::exception& e) {
