@@ -1,11 +1,19 @@
 #include "marvis_render/ray_caster.hpp"
 
 #include <algorithm>
+#include <cstdlib>
+#include <new>
 #include <atomic>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
 #include <thread>
+
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
+#include <sys/mman.h>
 
 namespace marvis_render {
 
@@ -17,16 +25,45 @@ constexpr int kPad = 3;  // tri-cubic taps of a central difference reach 3 voxel
 constexpr int kBlock = 8;
 constexpr int kCellShift = 2;  // occupancy cells of 4^3 voxels, over the padded grid
 
-struct GradientTexel {
-  std::int16_t g[4];  // x, y, z, unused: aligned 8-byte loads
+// Allocator for the large volume copies: 2 MiB-aligned and advised onto transparent huge
+// pages, because rays stepping across slices touch a new 4 KiB page at almost every sample
+// and the TLB misses cost as much as the cache misses.
+template <class T>
+struct HugePageAllocator {
+  using value_type = T;
+  HugePageAllocator() = default;
+  template <class U>
+  HugePageAllocator(const HugePageAllocator<U>&) {}
+  T* allocate(std::size_t n) {
+    constexpr std::size_t kHuge = std::size_t(1) << 21;
+    const std::size_t bytes = (n * sizeof(T) + kHuge - 1) / kHuge * kHuge;
+    void* p = std::aligned_alloc(kHuge, bytes);
+    if (!p) throw std::bad_alloc();
+#ifdef MADV_HUGEPAGE
+    madvise(p, bytes, MADV_HUGEPAGE);  // advice only: without huge pages it still works
+#endif
+    return static_cast<T*>(p);
+  }
+  void deallocate(T* p, std::size_t) { std::free(p); }
+  template <class U>
+  bool operator==(const HugePageAllocator<U>&) const { return true; }
+  template <class U>
+  bool operator!=(const HugePageAllocator<U>&) const { return false; }
+};
+template <class T>
+using HugeVector = std::vector<T, HugePageAllocator<T>>;
+
+// A voxel's value and its central differences (per index unit) side by side, so that a lit
+// sample reads its value and gradient from the same cache lines, four lanes at a time.
+struct alignas(16) ValueGradient {
+  float v[4];  // value, d/di, d/dj, d/dk
 };
 
 struct RayCastScene {
   int nx = 0, ny = 0, nz = 0;             // voxels, unpadded
   std::ptrdiff_t sy = 0, sz = 0;           // padded strides
-  std::vector<float> data;                 // padded values
-  std::vector<GradientTexel> gradient;     // padded central differences, per index unit
-  float gradient_scale = 1;                // gradient = int16 * gradient_scale
+  HugeVector<float> data;                  // padded values
+  HugeVector<ValueGradient> value_gradient;  // padded values and central differences
   float gradient_max = 1;                  // largest magnitude (context-preserving normalisation)
   int bx = 0, by = 0, bz = 0;              // blocks
   std::vector<float> block_min, block_max; // over each block's cells, dilated by one voxel
@@ -119,19 +156,37 @@ inline float sampleAt(const RayCastScene& s, float x, float y, float z) {
   return kTricubic ? tricubic(s, x, y, z) : trilinear(s, x, y, z);
 }
 
-// Trilinear interpolation of the precomputed gradients.
-inline Vec3 precomputedGradientAt(const RayCastScene& s, float x, float y, float z) {
+// Trilinear interpolation of value and precomputed gradient at a padded position: out[0]
+// is the value (the same as trilinear()), out[1..3] the gradient per index unit.
+inline void trilinearValueGradient(const RayCastScene& s, float x, float y, float z, float out[4]) {
   const int i = int(x), j = int(y), k = int(z);
   const float fx = x - i, fy = y - j, fz = z - k;
-  const GradientTexel* p = s.gradient.data() + k * s.sz + j * s.sy + i;
-  const std::ptrdiff_t off[8] = {0, 1, s.sy, s.sy + 1, s.sz, s.sz + 1, s.sz + s.sy, s.sz + s.sy + 1};
-  const float w[8] = {(1 - fx) * (1 - fy) * (1 - fz), fx * (1 - fy) * (1 - fz), (1 - fx) * fy * (1 - fz),
-                      fx * fy * (1 - fz),             (1 - fx) * (1 - fy) * fz, fx * (1 - fy) * fz,
-                      (1 - fx) * fy * fz,             fx * fy * fz};
-  float g[3] = {0, 0, 0};
-  for (int c = 0; c < 8; ++c)
-    for (int a = 0; a < 3; ++a) g[a] += w[c] * p[off[c]].g[a];
-  return {g[0] * s.gradient_scale, g[1] * s.gradient_scale, g[2] * s.gradient_scale};
+  const float* p = s.value_gradient[0].v + 4 * (k * s.sz + j * s.sy + i);
+  const std::ptrdiff_t sy = 4 * s.sy, sz = 4 * s.sz;
+#if defined(__SSE2__)
+  const __m128 wx = _mm_set1_ps(fx), wy = _mm_set1_ps(fy), wz = _mm_set1_ps(fz);
+  auto lerp = [](__m128 a, __m128 b, __m128 w) { return _mm_add_ps(a, _mm_mul_ps(w, _mm_sub_ps(b, a))); };
+  const __m128 c00 = lerp(_mm_load_ps(p), _mm_load_ps(p + 4), wx);
+  const __m128 c10 = lerp(_mm_load_ps(p + sy), _mm_load_ps(p + sy + 4), wx);
+  const __m128 c01 = lerp(_mm_load_ps(p + sz), _mm_load_ps(p + sz + 4), wx);
+  const __m128 c11 = lerp(_mm_load_ps(p + sz + sy), _mm_load_ps(p + sz + sy + 4), wx);
+  _mm_storeu_ps(out, lerp(lerp(c00, c10, wy), lerp(c01, c11, wy), wz));
+#else
+  for (int a = 0; a < 4; ++a) {
+    const float* q = p + a;
+    const float c00 = q[0] + fx * (q[4] - q[0]), c10 = q[sy] + fx * (q[sy + 4] - q[sy]);
+    const float c01 = q[sz] + fx * (q[sz + 4] - q[sz]), c11 = q[sz + sy] + fx * (q[sz + sy + 4] - q[sz + sy]);
+    const float c0 = c00 + fy * (c10 - c00), c1 = c01 + fy * (c11 - c01);
+    out[a] = c0 + fz * (c1 - c0);
+  }
+#endif
+}
+
+// Trilinear interpolation of the precomputed gradients.
+inline Vec3 precomputedGradientAt(const RayCastScene& s, float x, float y, float z) {
+  float vg[4];
+  trilinearValueGradient(s, x, y, z, vg);
+  return {vg[1], vg[2], vg[3]};
 }
 
 template <bool kTricubic>
@@ -193,6 +248,7 @@ struct Ray {
   int positive[3];  // d > 0 per axis
   float inv_max_d;  // mm of t per index unit along the ray's dominant axis
   Vec3 to_eye;      // camera frame, unit
+  Vec3 half;        // Blinn's half vector of the dominant light and the eye, camera frame
   float dir_z = 1;  // camera z per mm of t (for depth)
 };
 
@@ -280,22 +336,59 @@ inline long lastInBlock(float t_exit, float t0, float jitter, float step, long n
   return std::min(n_end, std::max(n, fastCeil((t_exit - t0) / step - jitter) - 1));
 }
 
-// Blinn-Phong with the scene light: associated colour c (alpha a) lit at normal n.
-inline void shade(const RayCastScene& s, const FrameSetup& f, const Ray& r, Vec3 gradient_index, float alpha,
-                  float rgb[3], float* shading_intensity) {
-  const Eigen::Vector3f gc = f.camera_from_gradient * Eigen::Vector3f(gradient_index.x, gradient_index.y, gradient_index.z);
-  const float len = gc.norm();
+// Irradiance / pi at a unit normal: bilinear lookup in the octahedral table.
+inline void diffuseLookup(const SceneLight& light, float nx, float ny, float nz, float out[3]) {
+  constexpr int kSize = SceneLight::kMapSize;
+  const float inv_l1 = 1.0f / (std::abs(nx) + std::abs(ny) + std::abs(nz));
+  float x = nx * inv_l1, y = ny * inv_l1;
+  if (nz < 0) {  // lower hemisphere: folded over the diagonals
+    const float ox = x;
+    x = (1 - std::abs(y)) * (ox >= 0 ? 1.0f : -1.0f);
+    y = (1 - std::abs(ox)) * (y >= 0 ? 1.0f : -1.0f);
+  }
+  const float fx = std::clamp((x * 0.5f + 0.5f) * kSize - 0.5f, 0.0f, kSize - 1.0f);
+  const float fy = std::clamp((y * 0.5f + 0.5f) * kSize - 0.5f, 0.0f, kSize - 1.0f);
+  const int x0 = std::min(int(fx), kSize - 2), y0 = std::min(int(fy), kSize - 2);
+  const float wx = fx - x0, wy = fy - y0;
+  const float* p = light.irradiance[0].data() + 3 * (y0 * kSize + x0);
+  const float* q = p + 3 * kSize;
+  for (int c = 0; c < 3; ++c) {
+    const float a = p[c] + wx * (p[3 + c] - p[c]), b = q[c] + wx * (q[3 + c] - q[c]);
+    out[c] = a + wy * (b - a);
+  }
+}
+
+// Blinn-Phong with the scene light: associated colour rgb (alpha `alpha`) lit at the normal
+// of an index-space gradient.
+inline void shade(const RayCastScene& s, const FrameSetup& f, const Ray& r, Vec3 g, float alpha, float rgb[3],
+                  float* shading_intensity) {
+  const Eigen::Matrix3f& m = f.camera_from_gradient;
   // Values rise into tissue, so the outward normal is minus the gradient; two-sided.
-  Eigen::Vector3f n = len > 1e-12f ? Eigen::Vector3f(-gc / len) : Eigen::Vector3f(r.to_eye.x, r.to_eye.y, r.to_eye.z);
-  const Eigen::Vector3f v(r.to_eye.x, r.to_eye.y, r.to_eye.z);
-  if (n.dot(v) < 0) n = -n;
-  const Material& m = f.options.material;
-  const Eigen::Vector3f diffuse = s.light.diffuseAt(n);
-  const Eigen::Vector3f h = (s.light.dominant_direction + v).normalized();
-  const float nh = std::max(0.0f, n.dot(h));
-  const float spec = m.specular * f.specularAt(nh);
-  for (int c = 0; c < 3; ++c)
-    rgb[c] = rgb[c] * (m.ambient + m.diffuse * diffuse[c]) + alpha * spec * s.light.dominant_colour[c];
+  float nx = -(m(0, 0) * g.x + m(0, 1) * g.y + m(0, 2) * g.z);
+  float ny = -(m(1, 0) * g.x + m(1, 1) * g.y + m(1, 2) * g.z);
+  float nz = -(m(2, 0) * g.x + m(2, 1) * g.y + m(2, 2) * g.z);
+  const float len2 = nx * nx + ny * ny + nz * nz;
+  if (len2 > 1e-24f) {
+    const float inv = 1.0f / std::sqrt(len2);
+    nx *= inv;
+    ny *= inv;
+    nz *= inv;
+  } else {
+    nx = r.to_eye.x;
+    ny = r.to_eye.y;
+    nz = r.to_eye.z;
+  }
+  if (nx * r.to_eye.x + ny * r.to_eye.y + nz * r.to_eye.z < 0) {
+    nx = -nx;
+    ny = -ny;
+    nz = -nz;
+  }
+  const Material& mat = f.options.material;
+  float diffuse[3];
+  diffuseLookup(s.light, nx, ny, nz, diffuse);
+  const float nh = std::max(0.0f, nx * r.half.x + ny * r.half.y + nz * r.half.z);
+  const float spec = alpha * mat.specular * f.specularAt(nh);
+  for (int c = 0; c < 3; ++c) rgb[c] = rgb[c] * (mat.ambient + mat.diffuse * diffuse[c]) + spec * s.light.dominant_colour[c];
   if (shading_intensity) *shading_intensity = std::clamp((diffuse[0] + diffuse[1] + diffuse[2]) / 3.0f, 0.0f, 1.0f);
 }
 
@@ -320,6 +413,7 @@ void marchComposite(const RayCastScene& s, const FrameSetup& f, const Ray& r, fl
   long hold_until = -1;  // after stepping back, stay at the base step up to the sample that hit
   int factor = 1;
   const bool skip = o.empty_space_skipping;
+  const bool fused = (kLit || kContext) && !kTricubic && !o.central_differences;
   for (long n = firstSample(t_start, t0, jitter, step); n <= n_end;) {
     const float t = t0 + (n + jitter) * step;
     const float x = r.o.x + t * r.d.x, y = r.o.y + t * r.d.y, z = r.o.z + t * r.d.z;
@@ -336,7 +430,9 @@ void marchComposite(const RayCastScene& s, const FrameSetup& f, const Ray& r, fl
       n += factor;
       continue;
     }
-    const float value = sampleAt<kTricubic>(s, x, y, z);
+    float vg[4];  // value and gradient, fetched together where the sample is lit
+    if (fused) trilinearValueGradient(s, x, y, z, vg);
+    const float value = fused ? vg[0] : sampleAt<kTricubic>(s, x, y, z);
     Eigen::Vector4f c;
     if (kPreint) {
       if (!have_front && n > 0) {  // entering from skipped space: the segment starts one step back
@@ -366,7 +462,9 @@ void marchComposite(const RayCastScene& s, const FrameSetup& f, const Ray& r, fl
     float rgb[3] = {c.x(), c.y(), c.z()};
     float alpha = c.w();
     if (kLit || kContext) {
-      const Vec3 g = o.central_differences ? centralDifferenceAt<kTricubic>(s, x, y, z) : precomputedGradientAt(s, x, y, z);
+      const Vec3 g = fused                  ? Vec3{vg[1], vg[2], vg[3]}
+                     : o.central_differences ? centralDifferenceAt<kTricubic>(s, x, y, z)
+                                             : precomputedGradientAt(s, x, y, z);
       float intensity = 0;
       shade(s, f, r, g, alpha, rgb, kContext ? &intensity : nullptr);
       if (kContext) {
@@ -499,21 +597,6 @@ float firstOpaqueHit(const RayCastScene& s, const FrameSetup& f, const Ray& r, f
 
 using RayKernel = void (*)(const RayCastScene&, const FrameSetup&, const Ray&, float, float, float, float, PixelOut&);
 
-template <bool kTricubic>
-RayKernel compositeKernel(const RenderOptions& o) {
-  const bool context = o.mode == RenderMode::ContextPreserving;
-  if (context) return o.pre_integrated ? marchComposite<kTricubic, true, true, true> : marchComposite<kTricubic, false, true, true>;
-  if (o.lighting)
-    return o.pre_integrated ? marchComposite<kTricubic, true, true, false> : marchComposite<kTricubic, false, true, false>;
-  return o.pre_integrated ? marchComposite<kTricubic, true, false, false> : marchComposite<kTricubic, false, false, false>;
-}
-
-RayKernel chooseKernel(const RenderOptions& o) {
-  if (o.mode == RenderMode::Mip) return o.tricubic ? marchMip<true> : marchMip<false>;
-  if (o.mode == RenderMode::IsoSurface) return o.tricubic ? marchIso<true> : marchIso<false>;
-  return o.tricubic ? compositeKernel<true>(o) : compositeKernel<false>(o);
-}
-
 // Per-pixel jitter in [0, 1): an integer hash of pixel and seed.
 inline float jitterAt(int u, int v, std::uint32_t seed) {
   std::uint32_t h = std::uint32_t(u) * 0x8da6b343u ^ std::uint32_t(v) * 0xd8163841u ^ seed * 0xcb1ab31fu;
@@ -525,7 +608,7 @@ inline float jitterAt(int u, int v, std::uint32_t seed) {
   return (h >> 8) * (1.0f / 16777216.0f);
 }
 
-void renderPixel(const RayCastScene& s, const FrameSetup& f, RayKernel kernel, int u, int v, PixelOut& out) {
+inline void renderPixel(const RayCastScene& s, const FrameSetup& f, RayKernel kernel, int u, int v, PixelOut& out) {
   const PinholeCamera& c = f.camera;
   const Eigen::Vector3f dir = Eigen::Vector3f(float((u - c.cx) / c.fx), float((v - c.cy) / c.fy), 1.0f).normalized();
   Ray r;
@@ -538,6 +621,8 @@ void renderPixel(const RayCastScene& s, const FrameSetup& f, RayKernel kernel, i
     r.positive[a] = d[a] > 0;
   }
   r.to_eye = {-dir.x(), -dir.y(), -dir.z()};
+  const Eigen::Vector3f half = (s.light.dominant_direction - dir).normalized();
+  r.half = {half.x(), half.y(), half.z()};
   r.dir_z = dir.z();
   float t0, t1;
   if (!clipRay(r, f.clip_lo, f.clip_hi, f.clipped ? &f.planes : nullptr, t0, t1)) return;
@@ -555,6 +640,75 @@ void renderPixel(const RayCastScene& s, const FrameSetup& f, RayKernel kernel, i
   }
   const float jitter = f.options.jitter ? jitterAt(u, v, f.options.jitter_seed) : 0.0f;
   kernel(s, f, r, t0, t1, t_start, jitter, out);
+}
+
+// One screen rectangle with one kernel; pixels outside `bounds` cannot see the volume.
+inline void renderTileBody(const RayCastScene& s, const FrameSetup& f, RayKernel kernel, cv::Rect rect,
+                           cv::Rect bounds, cv::Mat& rgba_out, cv::Mat& depth_out) {
+  for (int v = rect.y; v < rect.br().y; ++v) {
+    cv::Vec4f* rgba = rgba_out.ptr<cv::Vec4f>(v);
+    float* depth = depth_out.ptr<float>(v);
+    for (int u = rect.x; u < rect.br().x; ++u) {
+      PixelOut p;
+      if (bounds.contains(cv::Point(u, v))) renderPixel(s, f, kernel, u, v, p);
+      rgba[u] = cv::Vec4f(p.rgba[0], p.rgba[1], p.rgba[2], p.rgba[3]);
+      depth[u] = p.depth;
+    }
+  }
+}
+
+using TileRenderer = void (*)(const RayCastScene&, const FrameSetup&, RayKernel, cv::Rect, cv::Rect, cv::Mat&,
+                              cv::Mat&);
+
+// The kernel is called through its pointer: inlined into the pixel loop, the large kernels
+// measured slower.
+void renderTile(const RayCastScene& s, const FrameSetup& f, RayKernel kernel, cv::Rect rect, cv::Rect bounds,
+                cv::Mat& rgba, cv::Mat& depth) {
+  renderTileBody(s, f, kernel, rect, bounds, rgba, depth);
+}
+
+// The tri-cubic kernels (eight trilinear fetches per sample) are also compiled for x86-64-v3
+// (AVX2, FMA), everything inlined, and the loader picks what the CPU runs (ifunc): 13 %
+// faster there, where the trilinear kernels measured no faster (bench_render, EPYC).
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+#define MARVIS_MULTIVERSIONED __attribute__((target_clones("arch=x86-64-v3", "default"), flatten))
+#else
+#define MARVIS_MULTIVERSIONED
+#endif
+template <RayKernel kKernel>
+MARVIS_MULTIVERSIONED void renderTileMultiversioned(const RayCastScene& s, const FrameSetup& f, RayKernel,
+                                                    cv::Rect rect, cv::Rect bounds, cv::Mat& rgba, cv::Mat& depth) {
+  renderTileBody(s, f, kKernel, rect, bounds, rgba, depth);
+}
+
+struct Renderer {
+  TileRenderer tile;
+  RayKernel kernel;
+};
+
+template <RayKernel kKernel, bool kTricubic>
+Renderer renderer() {
+  if constexpr (kTricubic) return {renderTileMultiversioned<kKernel>, kKernel};
+  else return {renderTile, kKernel};
+}
+
+template <bool kTricubic>
+Renderer compositeRenderer(const RenderOptions& o) {
+  if (o.mode == RenderMode::ContextPreserving)
+    return o.pre_integrated ? renderer<marchComposite<kTricubic, true, true, true>, kTricubic>()
+                            : renderer<marchComposite<kTricubic, false, true, true>, kTricubic>();
+  if (o.lighting)
+    return o.pre_integrated ? renderer<marchComposite<kTricubic, true, true, false>, kTricubic>()
+                            : renderer<marchComposite<kTricubic, false, true, false>, kTricubic>();
+  return o.pre_integrated ? renderer<marchComposite<kTricubic, true, false, false>, kTricubic>()
+                          : renderer<marchComposite<kTricubic, false, false, false>, kTricubic>();
+}
+
+Renderer chooseRenderer(const RenderOptions& o) {
+  if (o.mode == RenderMode::Mip) return o.tricubic ? renderer<marchMip<true>, true>() : renderer<marchMip<false>, false>();
+  if (o.mode == RenderMode::IsoSurface)
+    return o.tricubic ? renderer<marchIso<true>, true>() : renderer<marchIso<false>, false>();
+  return o.tricubic ? compositeRenderer<true>(o) : compositeRenderer<false>(o);
 }
 
 // Per pixel of `rect`, the least distance (mm) from the eye to an exposed block facing it
@@ -641,19 +795,9 @@ Eigen::Vector3f SceneLight::octDecode(float u, float v) {
 }
 
 Eigen::Vector3f SceneLight::diffuseAt(const Eigen::Vector3f& n) const {
-  const float l1 = std::abs(n.x()) + std::abs(n.y()) + std::abs(n.z());
-  float x = n.x() / l1, y = n.y() / l1;
-  if (n.z() < 0) {
-    const float ox = x;
-    x = (1 - std::abs(y)) * (ox >= 0 ? 1 : -1);
-    y = (1 - std::abs(ox)) * (y >= 0 ? 1 : -1);
-  }
-  const float fx = std::clamp((x * 0.5f + 0.5f) * kMapSize - 0.5f, 0.0f, kMapSize - 1.0f);
-  const float fy = std::clamp((y * 0.5f + 0.5f) * kMapSize - 0.5f, 0.0f, kMapSize - 1.0f);
-  const int x0 = std::min(int(fx), kMapSize - 2), y0 = std::min(int(fy), kMapSize - 2);
-  const float wx = fx - x0, wy = fy - y0;
-  const Eigen::Vector3f* p = irradiance.data() + y0 * kMapSize + x0;
-  return (1 - wy) * ((1 - wx) * p[0] + wx * p[1]) + wy * ((1 - wx) * p[kMapSize] + wx * p[kMapSize + 1]);
+  Eigen::Vector3f out;
+  diffuseLookup(*this, n.x(), n.y(), n.z(), out.data());
+  return out;
 }
 
 // Chebyshev distance (in blocks) to the nearest visible block, capped: d = 0 visible.
@@ -805,28 +949,21 @@ RayCaster::RayCaster(const Volume& volume) : scene_(new RayCastScene) {
   max_value_ = *mm.second;
 
   // Central differences per voxel (one-sided at the border through the replicated pad).
-  std::vector<float> g(std::size_t(3) * s.data.size(), 0.0f);
-  float gmax = 0;
-  for (int k = 1; k < pz - 1; ++k)
-    for (int j = 1; j < py - 1; ++j)
-      for (int i = 1; i < px - 1; ++i) {
-        const std::ptrdiff_t c = k * s.sz + j * s.sy + i;
-        const float gx = 0.5f * (s.data[c + 1] - s.data[c - 1]);
-        const float gy = 0.5f * (s.data[c + s.sy] - s.data[c - s.sy]);
-        const float gz = 0.5f * (s.data[c + s.sz] - s.data[c - s.sz]);
-        g[3 * c] = gx;
-        g[3 * c + 1] = gy;
-        g[3 * c + 2] = gz;
-        gmax = std::max(gmax, std::max(std::abs(gx), std::max(std::abs(gy), std::abs(gz))));
-      }
-  s.gradient_scale = gmax > 0 ? gmax / 32767.0f : 1.0f;
-  s.gradient.resize(s.data.size());
+  s.value_gradient.resize(s.data.size());
   float mag_max = 0;
-  for (std::size_t c = 0; c < s.data.size(); ++c) {
-    for (int a = 0; a < 3; ++a) s.gradient[c].g[a] = std::int16_t(std::lround(g[3 * c + a] / s.gradient_scale));
-    s.gradient[c].g[3] = 0;
-    mag_max = std::max(mag_max, g[3 * c] * g[3 * c] + g[3 * c + 1] * g[3 * c + 1] + g[3 * c + 2] * g[3 * c + 2]);
-  }
+  for (int k = 0; k < pz; ++k)
+    for (int j = 0; j < py; ++j)
+      for (int i = 0; i < px; ++i) {
+        const std::ptrdiff_t c = k * s.sz + j * s.sy + i;
+        float* vg = s.value_gradient[c].v;
+        vg[0] = s.data[c];
+        vg[1] = vg[2] = vg[3] = 0;
+        if (i == 0 || j == 0 || k == 0 || i == px - 1 || j == py - 1 || k == pz - 1) continue;
+        vg[1] = 0.5f * (s.data[c + 1] - s.data[c - 1]);
+        vg[2] = 0.5f * (s.data[c + s.sy] - s.data[c - s.sy]);
+        vg[3] = 0.5f * (s.data[c + s.sz] - s.data[c - s.sz]);
+        mag_max = std::max(mag_max, vg[1] * vg[1] + vg[2] * vg[2] + vg[3] * vg[3]);
+      }
   s.gradient_max = mag_max > 0 ? std::sqrt(mag_max) : 1.0f;
 
   // Blocks of 8^3 cells; ranges over the voxels any filter tap of those cells reads.
@@ -957,7 +1094,7 @@ void RayCaster::render(const PinholeCamera& camera, const Eigen::Isometry3d& cam
   const Eigen::Vector3f camera_offset = (R * (volume_.origin - A * Eigen::Vector3d::Constant(kPad)) + t_cam_mm).cast<float>();
   const bool nothing = options.mode != RenderMode::Mip && !s.any_visible;
   const cv::Rect bounds = nothing ? cv::Rect() : screenBounds(f, camera_from_index, camera_offset);
-  const RayKernel kernel = chooseKernel(options);
+  const Renderer renderer = chooseRenderer(options);
   // Rays start at the exposed blocks' distance bound unless the bound may not hold.
   const bool eye_among_visible = f.camera_in_index.x >= s.visible_lo[0] && f.camera_in_index.x <= s.visible_hi[0] &&
                                  f.camera_in_index.y >= s.visible_lo[1] && f.camera_in_index.y <= s.visible_hi[1] &&
@@ -975,16 +1112,7 @@ void RayCaster::render(const PinholeCamera& camera, const Eigen::Isometry3d& cam
     for (int tile; (tile = next_tile.fetch_add(1)) < tiles_x * tiles_y;) {
       const cv::Rect rect = cv::Rect((tile % tiles_x) * kTile, (tile / tiles_x) * kTile, kTile, kTile) &
                             cv::Rect(0, 0, camera.width, camera.height);
-      for (int v = rect.y; v < rect.br().y; ++v) {
-        cv::Vec4f* rgba = out.rgba.ptr<cv::Vec4f>(v);
-        float* depth = out.depth.ptr<float>(v);
-        for (int u = rect.x; u < rect.br().x; ++u) {
-          PixelOut p;
-          if (bounds.contains(cv::Point(u, v))) renderPixel(s, f, kernel, u, v, p);
-          rgba[u] = cv::Vec4f(p.rgba[0], p.rgba[1], p.rgba[2], p.rgba[3]);
-          depth[u] = p.depth;
-        }
-      }
+      renderer.tile(s, f, renderer.kernel, rect, bounds, out.rgba, out.depth);
     }
   };
   const int threads = std::clamp(options.threads, 1, 64);
