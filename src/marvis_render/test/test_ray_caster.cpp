@@ -132,6 +132,8 @@ TEST(RayCaster, SpeedOptionsAndThreadsDoNotChangeTheImage) {
   RenderOptions adaptive = ert;
   adaptive.adaptive = true;
   EXPECT_LT(maxAbsDiff(renderWith(rc, adaptive).rgba, ref.rgba), 0.011);
+  adaptive.empty_space_skipping = false;  // where the longer steps apply
+  EXPECT_LT(maxAbsDiff(renderWith(rc, adaptive).rgba, ref.rgba), 0.011);
   // Jitter moves the samples but not the expected opacity.
   RenderOptions jitter = base;
   jitter.jitter = true;

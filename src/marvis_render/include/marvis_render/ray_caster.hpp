@@ -53,7 +53,8 @@ struct RenderOptions {
   bool empty_space_skipping = true;
   bool early_termination = true;
   float termination_opacity = 0.99f;
-  bool adaptive = false;           // longer steps through transparent samples
+  bool adaptive = false;           // longer steps through transparent samples (without empty-space
+                                   // skipping, whose occupancy cells skip them exactly)
   float adaptive_max_factor = 4;   // the longest step, in base steps
   double step_mm = 1.0;            // sample distance along the ray
   float iso_value = 500;

@@ -70,13 +70,14 @@ struct RayCastScene {
   std::vector<std::uint8_t> block_distance;  // 0: visible; d: no visible block within d - 1 (Chebyshev)
   float visible_lo[3] = {0, 0, 0}, visible_hi[3] = {0, 0, 0};  // box of the visible blocks (padded index)
   bool any_visible = true;
-  // Visible blocks with a face on invisible space or the volume's border: a ray enters the
-  // visible blocks through one of their faces, so their distances bound where rays start.
-  struct ExposedBlock {
-    float lo[3], hi[3];   // padded index box
+  // Visible occupancy cells with a face on invisible space or the volume's border: a ray
+  // reaches its first visible sample through one of their faces, so their distances bound
+  // where rays start.
+  struct ExposedCell {
+    float lo[3], hi[3];   // padded index box, within the volume's box
     std::uint8_t faces;   // bit 2a: the low face on axis a is exposed, bit 2a + 1 the high face
   };
-  std::vector<ExposedBlock> exposed_blocks;
+  std::vector<ExposedCell> exposed_cells;
   // Fine occupancy: a bit per 4^3-voxel cell of the padded grid, set where a sample in the
   // cell can be visible (its filter taps' value range against the transfer function or the
   // iso-value). One bit test replaces the fetch and lookup of a transparent sample.
@@ -404,7 +405,10 @@ void marchComposite(const RayCastScene& s, const FrameSetup& f, const Ray& r, fl
   const RenderOptions& o = f.options;
   const float step = float(o.step_mm);
   const long n_end = fastFloor((t1 - t0) / step - jitter);
-  const int max_factor = o.adaptive ? std::max(1, int(o.adaptive_max_factor)) : 1;
+  // Longer steps through transparent samples can leap over a thin visible layer; with the
+  // occupancy cells the transparent space is skipped exactly instead, so they apply only
+  // without empty-space skipping.
+  const int max_factor = o.adaptive && !o.empty_space_skipping ? std::max(1, int(o.adaptive_max_factor)) : 1;
   const float termination = o.early_termination ? o.termination_opacity : 2.0f;
   float acc[4] = {0, 0, 0, 0};
   bool have_front = false;
@@ -426,8 +430,7 @@ void marchComposite(const RayCastScene& s, const FrameSetup& f, const Ray& r, fl
         continue;
       }
       n_prev = n;
-      if (factor < max_factor && n >= hold_until) factor *= 2;
-      n += factor;
+      ++n;
       continue;
     }
     float vg[4];  // value and gradient, fetched together where the sample is lit
@@ -715,15 +718,17 @@ Renderer chooseRenderer(const RenderOptions& o) {
 // whose projection covers the pixel: no ray meets a visible sample before it. False when the
 // bound does not hold (a block straddles the eye plane).
 bool rayStartBounds(const RayCastScene& s, const FrameSetup& f, const Eigen::Matrix3f& camera_from_index,
-                    const Eigen::Vector3f& camera_offset, const cv::Rect& rect, std::vector<float>& start) {
-  start.assign(std::size_t(rect.area()), kInf);
+                    const Eigen::Vector3f& camera_offset, const cv::Rect& rect, std::size_t begin, std::size_t end,
+                    float* start) {
+  std::fill(start, start + rect.area(), kInf);
   const PinholeCamera& c = f.camera;
   const float eye[3] = {f.camera_in_index.x, f.camera_in_index.y, f.camera_in_index.z};
-  for (const RayCastScene::ExposedBlock& b : s.exposed_blocks) {
+  for (std::size_t e = begin; e < end; ++e) {
+    const RayCastScene::ExposedCell& b = s.exposed_cells[e];
     bool facing = false;
     for (int a = 0; a < 3 && !facing; ++a)
       facing = ((b.faces >> (2 * a)) & 1 && eye[a] < b.lo[a]) || ((b.faces >> (2 * a + 1)) & 1 && eye[a] > b.hi[a]);
-    if (!facing) continue;  // every ray enters it through a face it shares with another visible block
+    if (!facing) continue;  // every ray enters it through a face it shares with another visible cell
     Eigen::Vector3f q[8];
     Eigen::Vector3f centre = Eigen::Vector3f::Zero();
     float u0 = kInf, v0 = kInf, u1 = -kInf, v1 = -kInf;
@@ -743,10 +748,11 @@ bool rayStartBounds(const RayCastScene& s, const FrameSetup& f, const Eigen::Mat
     float radius = 0;
     for (const Eigen::Vector3f& p : q) radius = std::max(radius, (p - centre).norm());
     const float bound = std::max(0.0f, centre.norm() - radius);
-    const int x0 = std::max(rect.x, int(fastFloor(u0)) - 1), x1 = std::min(rect.br().x, int(fastCeil(u1)) + 2);
-    const int y0 = std::max(rect.y, int(fastFloor(v0)) - 1), y1 = std::min(rect.br().y, int(fastCeil(v1)) + 2);
+    // Pixel centres (integers) in [u0, u1] x [v0, v1], with a pixel to spare for rounding.
+    const int x0 = std::max(rect.x, int(fastFloor(u0))), x1 = std::min(rect.br().x, int(fastCeil(u1)) + 1);
+    const int y0 = std::max(rect.y, int(fastFloor(v0))), y1 = std::min(rect.br().y, int(fastCeil(v1)) + 1);
     for (int y = y0; y < y1; ++y) {
-      float* row = start.data() + std::size_t(y - rect.y) * rect.width - rect.x;
+      float* row = start + std::size_t(y - rect.y) * rect.width - rect.x;
       for (int x = x0; x < x1; ++x) row[x] = std::min(row[x], bound);
     }
   }
@@ -845,28 +851,39 @@ void computeBlockDistance(RayCastScene& s, const std::vector<std::uint8_t>& visi
     s.visible_lo[a] = float(kPad + lo[a] * kBlock);
     s.visible_hi[a] = float(kPad + (hi[a] + 1) * kBlock);
   }
-  s.exposed_blocks.clear();
-  const int nv[3] = {s.nx, s.ny, s.nz};
-  auto visibleAt = [&](int i, int j, int k) {
-    return i >= 0 && j >= 0 && k >= 0 && i < s.bx && j < s.by && k < s.bz &&
-           visible[(std::size_t(k) * s.by + j) * s.bx + i];
+}
+
+// The visible cells with a face on an invisible cell or the volume's border, clipped to the
+// volume's box (padded index [kPad, kPad + n - 1] per axis).
+void findExposedCells(RayCastScene& s) {
+  constexpr int kCell = 1 << kCellShift;
+  const float box_hi[3] = {float(kPad + s.nx - 1), float(kPad + s.ny - 1), float(kPad + s.nz - 1)};
+  const int n[3] = {s.cx, s.cy, s.cz};
+  // A cell counts as visible when its bit is set and it overlaps the box.
+  auto visible = [&](const int c[3]) {
+    for (int a = 0; a < 3; ++a)
+      if (c[a] < 0 || c[a] >= n[a] || float((c[a] + 1) * kCell) <= float(kPad) || float(c[a] * kCell) > box_hi[a])
+        return false;
+    const std::size_t i = (std::size_t(c[2]) * s.cy + c[1]) * s.cx + c[0];
+    return ((s.cell_visible[i >> 6] >> (i & 63)) & 1u) != 0;
   };
-  for (int k = 0; k < s.bz; ++k)
-    for (int j = 0; j < s.by; ++j)
-      for (int i = 0; i < s.bx; ++i) {
-        if (!visibleAt(i, j, k)) continue;
-        const int b[3] = {i, j, k};
-        RayCastScene::ExposedBlock e{};
+  s.exposed_cells.clear();
+  for (int k = 0; k < s.cz; ++k)
+    for (int j = 0; j < s.cy; ++j)
+      for (int i = 0; i < s.cx; ++i) {
+        const int c[3] = {i, j, k};
+        if (!visible(c)) continue;
+        RayCastScene::ExposedCell e{};
         for (int a = 0; a < 3; ++a) {
           int below[3] = {i, j, k}, above[3] = {i, j, k};
           --below[a];
           ++above[a];
-          if (!visibleAt(below[0], below[1], below[2])) e.faces |= std::uint8_t(1u << (2 * a));
-          if (!visibleAt(above[0], above[1], above[2])) e.faces |= std::uint8_t(2u << (2 * a));
-          e.lo[a] = float(kPad + b[a] * kBlock);
-          e.hi[a] = float(kPad + std::min((b[a] + 1) * kBlock, nv[a] - 1));
+          if (!visible(below)) e.faces |= std::uint8_t(1u << (2 * a));
+          if (!visible(above)) e.faces |= std::uint8_t(2u << (2 * a));
+          e.lo[a] = std::max(float(c[a] * kCell), float(kPad));
+          e.hi[a] = std::min(float((c[a] + 1) * kCell), box_hi[a]);
         }
-        if (e.faces) s.exposed_blocks.push_back(e);
+        if (e.faces) s.exposed_cells.push_back(e);
       }
 }
 
@@ -1044,6 +1061,7 @@ void RayCaster::render(const PinholeCamera& camera, const Eigen::Isometry3d& cam
     for (std::size_t c = 0; c < cells.min.size(); ++c)
       if (iso_mode ? cells.max[c] >= options.iso_value : s.tables.anyVisible(cells.min[c], cells.max[c]))
         s.cell_visible[c >> 6] |= std::uint64_t(1) << (c & 63);
+    findExposedCells(s);
     visibility_key_ = key;
   }
 
@@ -1099,10 +1117,28 @@ void RayCaster::render(const PinholeCamera& camera, const Eigen::Isometry3d& cam
   const bool eye_among_visible = f.camera_in_index.x >= s.visible_lo[0] && f.camera_in_index.x <= s.visible_hi[0] &&
                                  f.camera_in_index.y >= s.visible_lo[1] && f.camera_in_index.y <= s.visible_hi[1] &&
                                  f.camera_in_index.z >= s.visible_lo[2] && f.camera_in_index.z <= s.visible_hi[2];
+  const int threads = std::clamp(options.threads, 1, 64);
   if (options.empty_space_skipping && !f.clipped && options.mode != RenderMode::Mip && !eye_among_visible &&
-      bounds.area() > 0 && rayStartBounds(s, f, camera_from_index, camera_offset, bounds, s.ray_start)) {
-    f.ray_start = s.ray_start.data();
-    f.start_rect = bounds;
+      bounds.area() > 0) {
+    // Each thread splats a share of the cells into its own buffer; the minimum is the bound.
+    const std::size_t area = std::size_t(bounds.area()), cells = s.exposed_cells.size();
+    s.ray_start.resize(area * threads);
+    std::vector<char> valid(threads, 1);
+    auto splat = [&](int t) {
+      valid[t] = rayStartBounds(s, f, camera_from_index, camera_offset, bounds, cells * t / threads,
+                                cells * (t + 1) / threads, s.ray_start.data() + area * t);
+    };
+    std::vector<std::thread> pool;
+    for (int t = 1; t < threads; ++t) pool.emplace_back(splat, t);
+    splat(0);
+    for (std::thread& t : pool) t.join();
+    float* start = s.ray_start.data();
+    for (int t = 1; t < threads; ++t)
+      for (std::size_t i = 0; i < area; ++i) start[i] = std::min(start[i], start[area * t + i]);
+    if (std::all_of(valid.begin(), valid.end(), [](char v) { return v != 0; })) {
+      f.ray_start = start;
+      f.start_rect = bounds;
+    }
   }
 
   constexpr int kTile = 32;
@@ -1115,7 +1151,6 @@ void RayCaster::render(const PinholeCamera& camera, const Eigen::Isometry3d& cam
       renderer.tile(s, f, renderer.kernel, rect, bounds, out.rgba, out.depth);
     }
   };
-  const int threads = std::clamp(options.threads, 1, 64);
   std::vector<std::thread> pool;
   for (int i = 1; i < threads; ++i) pool.emplace_back(work);
   work();
