@@ -226,11 +226,38 @@ TEST(RayCaster, ShLightMatchesTheLightingLibrary) {
   sh.rgb[6] = Eigen::Vector3d(0.1, 0.05, -0.05);
   const marvis_lighting::DominantLight dominant = marvis_lighting::dominantLight(sh);
   const SceneLight light = sceneLightFromSh(sh, dominant);
+  EXPECT_EQ(light.quadratic.size(), 9u);  // order-2 SH irradiance is a quadratic of the normal
   for (const Eigen::Vector3d n : {Eigen::Vector3d(0, 0, 1), Eigen::Vector3d(0.6, -0.48, 0.64), Eigen::Vector3d(-0.36, 0.48, -0.8)}) {
     const Eigen::Vector3d truth = marvis_lighting::irradiance(sh, n) / M_PI;
-    EXPECT_LT((light.diffuseAt(n.cast<float>()).cast<double>() - truth).norm(), 0.01 * truth.norm()) << n.transpose();
+    EXPECT_LT((light.diffuseAt(n.cast<float>()).cast<double>() - truth).norm(), 1e-3 * truth.norm()) << n.transpose();
   }
   EXPECT_LT((light.dominant_direction.cast<double>() - dominant.direction).norm(), 1e-6);
+}
+
+// Directional and SH lights are clamped quadratics of the normal: evaluated exactly instead
+// of through the table; other functions keep the table.
+TEST(SceneLight, ClampedQuadraticsAreDetectedAndExact) {
+  const Eigen::Vector3f l = Eigen::Vector3f(0.3f, -0.5f, -0.8f).normalized();
+  const SceneLight directional = SceneLight::fromFunction(
+      [&](const Eigen::Vector3f& n) { return Eigen::Vector3f(std::max(0.0f, n.dot(l)), 0.5f * std::max(0.0f, n.dot(l)), 0.0f); },
+      l, Eigen::Vector3f::Ones());
+  ASSERT_EQ(directional.quadratic.size(), 9u);
+  const SceneLight quadratic = SceneLight::fromFunction(
+      [](const Eigen::Vector3f& n) { return Eigen::Vector3f::Constant(0.4f + 0.3f * n.x() * n.z() + 0.2f * n.y() * n.y()); },
+      l, Eigen::Vector3f::Ones());
+  ASSERT_EQ(quadratic.quadratic.size(), 9u);
+  const SceneLight cubic = SceneLight::fromFunction(
+      [](const Eigen::Vector3f& n) { return Eigen::Vector3f::Constant(0.5f + 0.4f * n.x() * n.x() * n.x()); }, l,
+      Eigen::Vector3f::Ones());
+  EXPECT_TRUE(cubic.quadratic.empty());
+  for (int i = 0; i < 200; ++i) {
+    const Eigen::Vector3f n = Eigen::Vector3f(std::sin(0.7f * i), std::cos(1.3f * i), std::sin(2.1f * i + 1)).normalized();
+    const float d = std::max(0.0f, n.dot(l));
+    EXPECT_LT((directional.diffuseAt(n) - Eigen::Vector3f(d, 0.5f * d, 0)).norm(), 1e-4f) << n.transpose();
+    EXPECT_NEAR(quadratic.diffuseAt(n).x(), 0.4f + 0.3f * n.x() * n.z() + 0.2f * n.y() * n.y(), 1e-4f);
+    EXPECT_NEAR(cubic.diffuseAt(n).x(), 0.5f + 0.4f * n.x() * n.x() * n.x(), 0.02f);  // table, bilinear
+  }
+  EXPECT_EQ(SceneLight::headlight().quadratic.size(), 9u);
 }
 
 TEST(RayCaster, PreIntegrationTableMatchesAFineNumericalIntegral) {

@@ -20,6 +20,7 @@
 
 #include <array>
 #include <cstdint>
+#include <cmath>
 #include <vector>
 
 namespace marvis_render {
@@ -75,6 +76,10 @@ struct RenderOptions {
 struct SceneLight {
   static constexpr int kMapSize = 32;
   std::vector<Eigen::Vector3f> irradiance;  // kMapSize^2
+  // When the function is a clamped quadratic max(0, q(n)) -- any SH irradiance of order 2, a
+  // directional light -- its 9 coefficient colours (1, x, y, z, xy, yz, xz, x^2, y^2; z^2 is
+  // 1 - x^2 - y^2 on the sphere) give it exactly and cheaper than the table. Empty otherwise.
+  std::vector<Eigen::Vector4f> quadratic;
   Eigen::Vector3f dominant_direction{0, 0, -1};  // unit, towards the light, camera frame
   Eigen::Vector3f dominant_colour{1, 1, 1};
 
@@ -84,7 +89,16 @@ struct SceneLight {
   template <class IrradianceOverPi>
   static SceneLight fromFunction(IrradianceOverPi f, const Eigen::Vector3f& dir, const Eigen::Vector3f& colour);
   static Eigen::Vector3f octDecode(float u, float v);  // texel coordinates in [0, 1]^2 -> unit normal
-  Eigen::Vector3f diffuseAt(const Eigen::Vector3f& n) const;  // bilinear lookup
+  Eigen::Vector3f diffuseAt(const Eigen::Vector3f& n) const;  // the quadratic, else a bilinear lookup
+  // Scales the diffuse part (table and quadratic) by s.
+  void scaleDiffuse(float s);
+
+ private:
+  // Fits `quadratic` to f where f > 0 and keeps it when max(0, q(n)) reproduces f everywhere
+  // on a dense set of directions.
+  template <class IrradianceOverPi>
+  void fitQuadratic(IrradianceOverPi f);
+  bool acceptQuadratic(const std::vector<Eigen::Vector3f>& normals, const std::vector<Eigen::Vector3f>& values);
 };
 
 struct RenderResult {
@@ -162,7 +176,22 @@ SceneLight SceneLight::fromFunction(IrradianceOverPi f, const Eigen::Vector3f& d
       light.irradiance[y * kMapSize + x] = f(octDecode((x + 0.5f) / kMapSize, (y + 0.5f) / kMapSize));
   light.dominant_direction = dir.normalized();
   light.dominant_colour = colour;
+  light.fitQuadratic(f);
   return light;
+}
+
+template <class IrradianceOverPi>
+void SceneLight::fitQuadratic(IrradianceOverPi f) {
+  constexpr int kSamples = 48;  // directions on a latitude-longitude grid, poles included
+  std::vector<Eigen::Vector3f> normals, values;
+  for (int i = 0; i <= kSamples / 2; ++i)
+    for (int j = 0; j < kSamples; ++j) {
+      const float theta = float(M_PI) * i / (kSamples / 2), phi = 2 * float(M_PI) * (j + 0.37f * i) / kSamples;
+      const Eigen::Vector3f n(std::sin(theta) * std::cos(phi), std::sin(theta) * std::sin(phi), std::cos(theta));
+      normals.push_back(n);
+      values.push_back(f(n));
+    }
+  if (!acceptQuadratic(normals, values)) quadratic.clear();
 }
 
 }  // namespace marvis_render

@@ -346,8 +346,24 @@ inline long lastInBlock(float t_exit, float t0, float jitter, float step, long n
   return std::min(n_end, std::max(n, fastCeil((t_exit - t0) / step - jitter) - 1));
 }
 
-// Irradiance / pi at a unit normal: bilinear lookup in the octahedral table.
+// Irradiance / pi at a unit normal from the light's clamped quadratic.
+inline void diffuseQuadratic(const SceneLight& light, float x, float y, float z, float out[3]) {
+  const Eigen::Vector4f* q = light.quadratic.data();
+  const Eigen::Vector4f e =
+      (q[0] + x * q[1] + y * q[2] + z * q[3] + (x * y) * q[4] + (y * z) * q[5] + (x * z) * q[6] + (x * x) * q[7] +
+       (y * y) * q[8])
+          .cwiseMax(0.0f);
+  out[0] = e[0];
+  out[1] = e[1];
+  out[2] = e[2];
+}
+
+// Irradiance / pi at a unit normal: the quadratic, else bilinear lookup in the octahedral table.
 inline void diffuseLookup(const SceneLight& light, float nx, float ny, float nz, float out[3]) {
+  if (!light.quadratic.empty()) {
+    diffuseQuadratic(light, nx, ny, nz, out);
+    return;
+  }
   constexpr int kSize = SceneLight::kMapSize;
   const float inv_l1 = 1.0f / (std::abs(nx) + std::abs(ny) + std::abs(nz));
   float x = nx * inv_l1, y = ny * inv_l1;
@@ -812,6 +828,46 @@ Eigen::Vector3f SceneLight::octDecode(float u, float v) {
   return Eigen::Vector3f(x, y, z).normalized();
 }
 
+bool SceneLight::acceptQuadratic(const std::vector<Eigen::Vector3f>& normals, const std::vector<Eigen::Vector3f>& values) {
+  auto terms = [](const Eigen::Vector3f& n) {
+    Eigen::Matrix<double, 9, 1> t;
+    t << 1, n.x(), n.y(), n.z(), n.x() * n.y(), n.y() * n.z(), n.x() * n.z(), n.x() * n.x(), n.y() * n.y();
+    return t;
+  };
+  quadratic.assign(9, Eigen::Vector4f::Zero());
+  float largest = 0;
+  for (const Eigen::Vector3f& v : values) largest = std::max(largest, v.cwiseAbs().maxCoeff());
+  if (largest == 0) return true;  // black: q = 0
+  for (int c = 0; c < 3; ++c) {
+    // Least squares over the directions the function lights; they must span the 9 terms.
+    std::vector<int> lit;
+    for (std::size_t i = 0; i < values.size(); ++i)
+      if (values[i][c] > 1e-6f * largest) lit.push_back(int(i));
+    if (lit.empty()) continue;  // this channel is black
+    if (lit.size() < 30) return false;
+    Eigen::MatrixXd a(lit.size(), 9);
+    Eigen::VectorXd b(lit.size());
+    for (std::size_t r = 0; r < lit.size(); ++r) {
+      a.row(r) = terms(normals[lit[r]]).transpose();
+      b[r] = values[lit[r]][c];
+    }
+    const Eigen::VectorXd q = a.colPivHouseholderQr().solve(b);
+    for (int k = 0; k < 9; ++k) quadratic[k][c] = float(q[k]);
+  }
+  for (std::size_t i = 0; i < normals.size(); ++i) {
+    float e[3];
+    diffuseQuadratic(*this, normals[i].x(), normals[i].y(), normals[i].z(), e);
+    for (int c = 0; c < 3; ++c)
+      if (std::abs(e[c] - values[i][c]) > 1e-4f * largest) return false;
+  }
+  return true;
+}
+
+void SceneLight::scaleDiffuse(float scale) {
+  for (Eigen::Vector3f& e : irradiance) e *= scale;
+  for (Eigen::Vector4f& q : quadratic) q *= scale;
+}
+
 Eigen::Vector3f SceneLight::diffuseAt(const Eigen::Vector3f& n) const {
   Eigen::Vector3f out;
   diffuseLookup(*this, n.x(), n.y(), n.z(), out.data());
@@ -1036,7 +1092,8 @@ void RayCaster::setTransferFunction(const TransferFunction& tf) {
 }
 
 void RayCaster::setLight(const SceneLight& light) {
-  if (light.irradiance.size() != std::size_t(SceneLight::kMapSize * SceneLight::kMapSize))
+  if (light.irradiance.size() != std::size_t(SceneLight::kMapSize * SceneLight::kMapSize) ||
+      !(light.quadratic.empty() || light.quadratic.size() == 9))
     throw std::invalid_argument("SceneLight without an irradiance table");
   scene_->light = light;
 }

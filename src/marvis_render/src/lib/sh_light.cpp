@@ -18,7 +18,7 @@ SceneLight sceneLightFromSh(const marvis_lighting::ShCoefficients& sh, const mar
   float brightest = 0;
   for (const Eigen::Vector3f& e : out.irradiance) brightest = std::max(brightest, e.maxCoeff());
   const float scale = brightest > 0 ? 1.0f / brightest : 1.0f;
-  for (Eigen::Vector3f& e : out.irradiance) e *= scale;
+  out.scaleDiffuse(scale);
   out.dominant_colour = (light.colour.cwiseMax(0.0).cast<float>() * scale);
   return out;
 }
