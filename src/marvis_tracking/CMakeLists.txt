@@ -34,6 +34,7 @@ add_library(marvis_tracking STATIC
   src/lib/depth_preprocessing.cpp
   src/lib/tsdf_volume.cpp
   src/lib/marching_cubes.cpp
+  src/lib/surface_splatting.cpp
   src/lib/icp.cpp
   src/lib/kinfu_tracker.cpp
   src/lib/face_segmentation.cpp

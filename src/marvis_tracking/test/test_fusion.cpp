@@ -1,11 +1,14 @@
 // TSDF integration, ray casting, marching cubes and ICP against analytic answers.
 #include "marvis_tracking/icp.hpp"
 #include "marvis_tracking/marching_cubes.hpp"
+#include "marvis_tracking/surface_splatting.hpp"
 #include "marvis_tracking/tsdf_volume.hpp"
 #include "synthetic_scene.hpp"
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <fstream>
 
@@ -167,6 +170,54 @@ TEST(MarchingCubes, SphereMeshLiesOnTheSphereAndFacesOut) {
 }
 
 // ICP recovers a known 6-DoF motion of the head-like body from the model's ray-cast view.
+// The frozen model splatted from its mesh vertices sees what the ray cast sees: nearly the
+// same pixels, points on the sphere, and normals no worse than the ray cast's (against the
+// true ones), from a view between the fused ones.
+TEST(SurfaceSplatting, AgreesWithTheRayCast) {
+  const Intrinsics K;
+  const Sdf ball = sphere(Eigen::Vector3f::Zero(), 0.1f);
+  std::vector<Eigen::Isometry3f> views;
+  for (float yaw : {-60.f, -30.f, 0.f, 30.f, 60.f})
+    views.push_back(Eigen::Isometry3f(Eigen::Translation3f(0, 0, 0.6f)) * pose(0, yaw, 0, Eigen::Vector3f::Zero()));
+  const TsdfVolume volume = fuseViews(ball, K, views);
+  const TriangleMesh mesh = extractMesh(volume);
+  const Eigen::Isometry3f T =
+      Eigen::Isometry3f(Eigen::Translation3f(0.01f, -0.02f, 0.62f)) * pose(5, 17, 0, Eigen::Vector3f::Zero());
+  const ModelView cast = volume.rayCast(K, T, 0.2f, 1.3f);
+  const ModelView splat = splatSurface(mesh.vertices, mesh.normals, K, T, 0.2f, 1.3f);
+  const Eigen::Vector3f centre = T.translation();  // the sphere's, camera frame
+  int both = 0, cast_only = 0, splat_only = 0;
+  double cast_d2 = 0, splat_d2 = 0;
+  std::vector<float> cast_deg, splat_deg;
+  auto angleDeg = [](const cv::Vec3f& n, const Eigen::Vector3f& truth) {
+    return std::acos(std::clamp(Eigen::Vector3f(n[0], n[1], n[2]).dot(truth), -1.f, 1.f)) * 180 / float(M_PI);
+  };
+  for (int v = 0; v < K.height; ++v)
+    for (int u = 0; u < K.width; ++u) {
+      const bool c = cast.depth.at<float>(v, u) > 0, sp = splat.depth.at<float>(v, u) > 0;
+      cast_only += c && !sp;
+      splat_only += sp && !c;
+      if (!(c && sp)) continue;
+      ++both;
+      const cv::Vec3f a = cast.vertices.at<cv::Vec3f>(v, u), b = splat.vertices.at<cv::Vec3f>(v, u);
+      const Eigen::Vector3f pa(a[0], a[1], a[2]), pb(b[0], b[1], b[2]);
+      cast_d2 += std::pow((pa - centre).norm() - 0.1f, 2);
+      splat_d2 += std::pow((pb - centre).norm() - 0.1f, 2);
+      cast_deg.push_back(angleDeg(cast.normals.at<cv::Vec3f>(v, u), (pa - centre).normalized()));
+      splat_deg.push_back(angleDeg(splat.normals.at<cv::Vec3f>(v, u), (pb - centre).normalized()));
+    }
+  ASSERT_GT(both, 20000);
+  EXPECT_LT(cast_only, 0.01 * both);   // no holes
+  EXPECT_LT(splat_only, 0.03 * both);  // a pixel's rim at the silhouette
+  EXPECT_LT(std::sqrt(splat_d2 / both), 5e-4);  // on the sphere (the ray cast's for reference)
+  EXPECT_LT(std::sqrt(splat_d2 / both), 1.5 * std::sqrt(cast_d2 / both) + 1e-4);
+  auto median = [](std::vector<float> x) {
+    std::nth_element(x.begin(), x.begin() + x.size() / 2, x.end());
+    return x[x.size() / 2];
+  };
+  EXPECT_LT(median(splat_deg), median(cast_deg) + 0.5f) << "ray cast " << median(cast_deg) << " deg";
+}
+
 TEST(Icp, RecoversAKnownMotion) {
   const Intrinsics K;
   const Sdf head = headLike();

@@ -46,6 +46,9 @@ struct KinfuParams {
   // millimetres per frame, so the empty space in front of it need not be marched.
   float ray_start_margin = 0.05f;
   int ray_reach_px = 12;
+  // Once reconstruction has ended (the model is frozen), the model view is splatted from the
+  // mesh's vertices (surface_splatting.hpp) instead of ray cast from the TSDF.
+  bool splat_frozen_model = true;
 };
 
 struct StageTimes {
@@ -106,6 +109,9 @@ class KinfuTracker {
   bool recoverWithHeadPose(const LiveFrame& live, FrameReport& report);
   void integrateAndView(const cv::Mat& depth_m, FrameReport& report);  // depth_m: what is fused
   void updateView(FrameReport& report);
+  // The model seen at camera_from_model: splatted when frozen (and enabled), else ray cast,
+  // with the ray starts when `with_ray_starts`.
+  ModelView modelViewAt(const Eigen::Isometry3f& camera_from_model, bool with_ray_starts) const;
   void freeze();
   bool coversEnoughViews() const;
 
@@ -119,6 +125,7 @@ class KinfuTracker {
   ModelView view_;
   LiveFrame live_;
   TriangleMesh mesh_;
+  std::vector<Eigen::Vector3f> surface_points_, surface_normals_;  // the frozen mesh's, unit normals
   int integrated_frames_ = 0;
   float recent_rms_ = 0;
   float yaw_min_ = 1e9f, yaw_max_ = -1e9f;

@@ -1,4 +1,5 @@
 #include "marvis_tracking/kinfu_tracker.hpp"
+#include "marvis_tracking/surface_splatting.hpp"
 
 #include <opencv2/imgproc.hpp>
 
@@ -48,6 +49,8 @@ void KinfuTracker::reset() {
   view_ = ModelView{};
   live_ = LiveFrame{};
   mesh_ = TriangleMesh{};
+  surface_points_.clear();
+  surface_normals_.clear();
   integrated_frames_ = 0;
   recent_rms_ = 0;
   yaw_min_ = 1e9f;
@@ -73,9 +76,15 @@ cv::Mat rayStarts(const cv::Mat& live, const cv::Mat& last_view, int reach, floa
 }
 }  // namespace
 
+ModelView KinfuTracker::modelViewAt(const Eigen::Isometry3f& T, bool with_ray_starts) const {
+  if (frozen_ && params_.splat_frozen_model && !surface_points_.empty())
+    return splatSurface(surface_points_, surface_normals_, K_, T, params_.z_min, params_.z_max, view_window_);
+  return volume_.rayCast(K_, T, params_.z_min, params_.z_max, view_window_, with_ray_starts ? ray_start_ : cv::Mat());
+}
+
 void KinfuTracker::updateView(FrameReport& report) {
   const auto t0 = Clock::now();
-  view_ = volume_.rayCast(K_, pose_, params_.z_min, params_.z_max, view_window_, ray_start_);
+  view_ = modelViewAt(pose_, true);
   report.times.raycast_ms += msSince(t0);
 }
 
@@ -141,8 +150,7 @@ bool KinfuTracker::recoverWithHeadPose(const LiveFrame& live, FrameReport& repor
     return false;
   }
   // A new pose: the last view says nothing about where this one's rays hit, so no ray starts.
-  const ModelView guess_view =
-      volume_.rayCast(K_, estimate->camera_from_model, params_.z_min, params_.z_max, view_window_);
+  const ModelView guess_view = modelViewAt(estimate->camera_from_model, false);
   const float saved_rms = recent_rms_;
   recent_rms_ = 0;  // the jump test compares against tracking before the failure: not here
   IcpResult before = report.icp;
@@ -219,16 +227,17 @@ bool KinfuTracker::coversEnoughViews() const { return yaw_max_ - yaw_min_ >= par
 void KinfuTracker::freeze() {
   frozen_ = true;
   if (state_ == TrackingState::Reconstructing) state_ = TrackingState::Tracking;
+  surface_points_.clear();
+  surface_normals_.clear();
   if (mesh_.vertices.size() >= 100) {
-    std::vector<Eigen::Vector3f> points, normals;
-    points.reserve(mesh_.vertices.size());
-    normals.reserve(mesh_.vertices.size());
+    surface_points_.reserve(mesh_.vertices.size());
+    surface_normals_.reserve(mesh_.vertices.size());
     for (std::size_t i = 0; i < mesh_.vertices.size(); ++i)
       if (mesh_.normals[i].squaredNorm() > 0.5f) {
-        points.push_back(mesh_.vertices[i]);
-        normals.push_back(mesh_.normals[i]);
+        surface_points_.push_back(mesh_.vertices[i]);
+        surface_normals_.push_back(mesh_.normals[i].normalized());
       }
-    head_pose_.train(points, normals);
+    head_pose_.train(surface_points_, surface_normals_);
   }
 }
 

@@ -61,6 +61,7 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
     pnh.param("auto_finish_min_frames", params_.auto_finish_min_frames, params_.auto_finish_min_frames);
     pnh.param("auto_finish_after_frames", params_.auto_finish_after_frames, params_.auto_finish_after_frames);
     pnh.param("recovery", params_.recovery, params_.recovery);
+    pnh.param("splat_frozen_model", params_.splat_frozen_model, params_.splat_frozen_model);
     double max_d = params_.icp.max_distance, max_a = params_.icp.max_angle_deg;
     pnh.param("icp_max_distance", max_d, max_d);
     pnh.param("icp_max_angle_deg", max_a, max_a);
