@@ -100,6 +100,16 @@ class TsdfVolume {
   void integrateBlock(int32_t block, const cv::Mat& depth_m, const Intrinsics& K,
                       const Eigen::Isometry3f& camera_from_model);
   float sampleNormalised(const Eigen::Vector3f& grid, bool& valid) const;  // grid = voxel coords
+  struct RayCastFrame {  // per-frame constants of rayCast
+    const Intrinsics& K;
+    Eigen::Isometry3f camera_from_model, model_from_camera;
+    Eigen::Matrix3f R_cm, R_mc;
+    Eigen::Vector3f origin_g, box_lo, box_hi;  // camera centre and allocated box, grid units
+    float z_min, z_max;
+    int u_lo, u_hi;
+    const cv::Mat& ray_start;
+  };
+  void castRow(const RayCastFrame& frame, int v, ModelView& view) const;
 
   TsdfParams params_;
   float voxel_size_;

@@ -2,6 +2,7 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include <algorithm>
 #include <stdexcept>
 
 namespace marvis_tracking {
@@ -27,27 +28,41 @@ std::optional<cv::Rect> FaceDetector::detect(const cv::Mat& image, bool is_bgr) 
 
   const cv::Rect whole(0, 0, grey.cols, grey.rows);
   std::optional<cv::Rect> face;
+  if (last_face_ && misses_ > params_.forget_after) reset();
   if (last_face_) {
+    // Near the last face, at about its size: a fraction of the full search's cost.
     const cv::Rect& f = *last_face_;
     const int mx = static_cast<int>(f.width * params_.search_margin);
     const int my = static_cast<int>(f.height * params_.search_margin);
-    face = detectIn(grey, cv::Rect(f.x - mx, f.y - my, f.width + 2 * mx, f.height + 2 * my) & whole);
+    const int side = std::max(f.width, f.height);
+    face = detectIn(grey, cv::Rect(f.x - mx, f.y - my, f.width + 2 * mx, f.height + 2 * my) & whole,
+                    static_cast<int>(side / params_.size_range), static_cast<int>(side * params_.size_range));
   }
-  if (!face) face = detectIn(grey, whole);
-  last_face_ = face;
+  // The whole image: without a last face, or now and then while it is missed.
+  if (!face && (!last_face_ || (misses_ + 1) % std::max(1, params_.full_search_period) == 0))
+    face = detectIn(grey, whole, params_.min_face_px, 0);
+  if (face) {
+    last_face_ = face;
+    misses_ = 0;
+  } else if (last_face_) {
+    ++misses_;
+  }
   return face;
 }
 
-std::optional<cv::Rect> FaceDetector::detectIn(const cv::Mat& grey, const cv::Rect& window) {
-  if (window.width < params_.min_face_px || window.height < params_.min_face_px) return std::nullopt;
+std::optional<cv::Rect> FaceDetector::detectIn(const cv::Mat& grey, const cv::Rect& window, int min_face,
+                                               int max_face) {
+  min_face = std::max(min_face, params_.min_face_px);
+  if (window.width < min_face || window.height < min_face) return std::nullopt;
   cv::Mat small;
   cv::resize(grey(window), small, cv::Size(), params_.downscale, params_.downscale, cv::INTER_AREA);
   cv::equalizeHist(small, small);
-  const int min_side = std::max(1, static_cast<int>(params_.min_face_px * params_.downscale));
+  const int min_side = std::max(1, static_cast<int>(min_face * params_.downscale));
+  const int max_side = max_face > 0 ? std::max(min_side, static_cast<int>(max_face * params_.downscale)) : 0;
   std::vector<cv::Rect> faces;
   std::vector<int> votes;  // neighbouring raw detections merged into each face
   cascade_.detectMultiScale(small, faces, votes, params_.scale_factor, params_.min_neighbors, 0,
-                            cv::Size(min_side, min_side));
+                            cv::Size(min_side, min_side), cv::Size(max_side, max_side));
   if (faces.empty()) return std::nullopt;
   // The best-supported face wins; false positives gather fewer raw detections.
   std::size_t best_index = 0;

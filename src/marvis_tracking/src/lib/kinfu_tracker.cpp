@@ -168,8 +168,13 @@ FrameReport KinfuTracker::process(const cv::Mat& depth, const cv::Mat& raw) {
   if (!raw.empty() && (raw.type() != CV_32FC1 || raw.size() != depth.size()))
     throw std::invalid_argument("KinfuTracker: unfiltered depth differs from the filtered depth in size or type");
   const cv::Mat& fused = raw.empty() ? depth : raw;
-  ray_start_ = params_.ray_reach_px >= 0 ? rayStarts(depth, view_.depth, params_.ray_reach_px, params_.ray_start_margin)
-                                         : cv::Mat();
+  // Where the model view is needed (part of its time): rays start near what the live frame or
+  // the last view saw (ray casting only), within the live head's rectangle.
+  const auto t_view = Clock::now();
+  const bool splatting = frozen_ && params_.splat_frozen_model && !surface_points_.empty();
+  ray_start_ = params_.ray_reach_px >= 0 && !splatting
+                   ? rayStarts(depth, view_.depth, params_.ray_reach_px, params_.ray_start_margin)
+                   : cv::Mat();
   view_window_ = cv::Rect();
   if (params_.view_margin_px >= 0) {
     const cv::Rect live = cv::boundingRect(depth > 0);
@@ -183,6 +188,7 @@ FrameReport KinfuTracker::process(const cv::Mat& depth, const cv::Mat& raw) {
                                 std::to_string(depth.rows) + " but the intrinsics are " + std::to_string(K_.width) +
                                 "x" + std::to_string(K_.height));
   FrameReport report;
+  report.times.raycast_ms = msSince(t_view);
   if (!started_) {
     start(fused, report);
     report.state = state_;

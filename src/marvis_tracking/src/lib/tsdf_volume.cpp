@@ -15,11 +15,17 @@ constexpr char kMagic[8] = {'M', 'V', 'T', 'S', 'D', 'F', '0', '1'};
 
 int voxelInBlock(int x, int y, int z) { return (z * kBlockSide + y) * kBlockSide + x; }
 
+// Floor without a libm call (baseline x86-64 has no rounding instruction).
+inline int fastFloor(float x) {
+  const int i = int(x);
+  return i - (x < float(i));
+}
+
 // Depth at a sub-pixel position: bilinear where the four pixels hold depth within mu of
 // each other (the voxel's own ray, not its pixel centre's: at a slanted surface the
 // difference is a millimetre), else the nearest pixel's.
 inline float depthAt(const cv::Mat& depth, float uf, float vf, float mu) {
-  const int u0 = int(std::floor(uf)), v0 = int(std::floor(vf));
+  const int u0 = fastFloor(uf), v0 = fastFloor(vf);
   if (u0 < 0 || v0 < 0 || u0 + 1 >= depth.cols || v0 + 1 >= depth.rows) {
     const int u = int(std::lround(uf)), v = int(std::lround(vf));
     if (u < 0 || v < 0 || u >= depth.cols || v >= depth.rows) return 0.f;
@@ -110,7 +116,7 @@ void TsdfVolume::allocateAlongRays(const cv::Mat& depth, const Intrinsics& K, co
       for (float zz = z_lo; zz <= z_hi + 1e-6f; zz += dz) {
         const Eigen::Vector3f p = model_from_camera * (ray * zz);
         const Eigen::Vector3f g = (p - origin_) * inv_block;
-        const int bx = int(std::floor(g.x())), by = int(std::floor(g.y())), bz = int(std::floor(g.z()));
+        const int bx = fastFloor(g.x()), by = fastFloor(g.y()), bz = fastFloor(g.z());
         if (bx < 0 || by < 0 || bz < 0 || bx >= block_dims_.x() || by >= block_dims_.y() || bz >= block_dims_.z())
           continue;
         const int32_t b = allocate(bx, by, bz);
@@ -164,9 +170,8 @@ std::size_t TsdfVolume::integrate(const cv::Mat& depth, const Intrinsics& K, con
 // Trilinear interpolation of the normalised distance at continuous voxel coordinates
 // (voxel centres at integers); invalid when a corner is unobserved.
 float TsdfVolume::sampleNormalised(const Eigen::Vector3f& g, bool& valid) const {
-  const float fx = std::floor(g.x()), fy = std::floor(g.y()), fz = std::floor(g.z());
-  const int x0 = int(fx), y0 = int(fy), z0 = int(fz);
-  const float ax = g.x() - fx, ay = g.y() - fy, az = g.z() - fz;
+  const int x0 = fastFloor(g.x()), y0 = fastFloor(g.y()), z0 = fastFloor(g.z());
+  const float ax = g.x() - float(x0), ay = g.y() - float(y0), az = g.z() - float(z0);
   valid = false;
   if (x0 < 0 || y0 < 0 || z0 < 0 || x0 + 1 >= voxel_dims_.x() || y0 + 1 >= voxel_dims_.y() || z0 + 1 >= voxel_dims_.z())
     return 1.f;
@@ -242,7 +247,6 @@ ModelView TsdfVolume::rayCast(const Intrinsics& K, const Eigen::Isometry3f& T, f
   // Camera centre and per-pixel ray directions in grid units (voxel centres at integers).
   const Eigen::Vector3f origin_g = (model_from_camera.translation() - origin_) / voxel_size_ - Eigen::Vector3f::Constant(0.5f);
   const Eigen::Matrix3f R_mc = model_from_camera.linear();
-  const float mu_vox = params_.truncation_voxels;
 
   // Image rectangle that the box of allocated blocks projects to: no ray outside it hits.
   int u_lo = K.width, u_hi = -1, v_lo = K.height, v_hi = -1;
@@ -264,72 +268,91 @@ ModelView TsdfVolume::rayCast(const Intrinsics& K, const Eigen::Isometry3f& T, f
     u_hi = std::min(u_hi, window.br().x - 1); v_hi = std::min(v_hi, window.br().y - 1);
   }
 
+  const RayCastFrame frame{K, T, model_from_camera, R_cm, R_mc, origin_g, box_lo, box_hi, z_min, z_max, u_lo, u_hi, ray_start};
 #pragma omp parallel for schedule(dynamic, 4)
-  for (int v = v_lo; v <= v_hi; ++v) {
-    cv::Vec3f* vert_row = view.vertices.ptr<cv::Vec3f>(v);
-    cv::Vec3f* norm_row = view.normals.ptr<cv::Vec3f>(v);
-    float* depth_row = view.depth.ptr<float>(v);
-    const float* start_row = ray_start.empty() ? nullptr : ray_start.ptr<float>(v);
-    for (int u = u_lo; u <= u_hi; ++u) {
-      if (start_row && !(start_row[u] > 0)) continue;
-      const Eigen::Vector3f ray_c((u - K.cx) / K.fx, (v - K.cy) / K.fy, 1.f);  // z = 1: t is depth
-      const Eigen::Vector3f dir = R_mc * ray_c / voxel_size_;                   // grid units per metre of z
-      // Slab intersection with the allocated box.
-      float t0 = start_row ? std::max(z_min, start_row[u]) : z_min, t1 = z_max;
-      for (int a = 0; a < 3; ++a) {
-        if (std::abs(dir[a]) < 1e-12f) {
-          if (origin_g[a] < box_lo[a] || origin_g[a] > box_hi[a]) t1 = -1;
-          continue;
-        }
-        float ta = (box_lo[a] - origin_g[a]) / dir[a], tb = (box_hi[a] - origin_g[a]) / dir[a];
-        if (ta > tb) std::swap(ta, tb);
-        t0 = std::max(t0, ta);
-        t1 = std::min(t1, tb);
+  for (int v = v_lo; v <= v_hi; ++v) castRow(frame, v, view);
+  return view;
+}
+
+// One image row of rayCast. Compiled for baseline x86-64 and for x86-64-v3 (AVX2, FMA) with
+// every call inlined; the loader picks what the CPU runs (ifunc).
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+__attribute__((target_clones("arch=x86-64-v3", "default"), flatten))
+#endif
+void TsdfVolume::castRow(const RayCastFrame& fr, int v, ModelView& view) const {
+  const Intrinsics& K = fr.K;
+  const Eigen::Isometry3f& model_from_camera = fr.model_from_camera;
+  const Eigen::Matrix3f& R_cm = fr.R_cm;
+  const Eigen::Matrix3f& R_mc = fr.R_mc;
+  const Eigen::Vector3f& origin_g = fr.origin_g;
+  const Eigen::Vector3f& box_lo = fr.box_lo;
+  const Eigen::Vector3f& box_hi = fr.box_hi;
+  const float z_min = fr.z_min, z_max = fr.z_max;
+  const int u_lo = fr.u_lo, u_hi = fr.u_hi;
+  const cv::Mat& ray_start = fr.ray_start;
+  const float mu_vox = params_.truncation_voxels;
+  cv::Vec3f* vert_row = view.vertices.ptr<cv::Vec3f>(v);
+  cv::Vec3f* norm_row = view.normals.ptr<cv::Vec3f>(v);
+  float* depth_row = view.depth.ptr<float>(v);
+  const float* start_row = ray_start.empty() ? nullptr : ray_start.ptr<float>(v);
+  for (int u = u_lo; u <= u_hi; ++u) {
+    if (start_row && !(start_row[u] > 0)) continue;
+    const Eigen::Vector3f ray_c((u - K.cx) / K.fx, (v - K.cy) / K.fy, 1.f);  // z = 1: t is depth
+    const Eigen::Vector3f dir = R_mc * ray_c / voxel_size_;                   // grid units per metre of z
+    // Slab intersection with the allocated box.
+    float t0 = start_row ? std::max(z_min, start_row[u]) : z_min, t1 = z_max;
+    for (int a = 0; a < 3; ++a) {
+      if (std::abs(dir[a]) < 1e-12f) {
+        if (origin_g[a] < box_lo[a] || origin_g[a] > box_hi[a]) t1 = -1;
+        continue;
       }
-      if (t0 >= t1) continue;
-      const float dir_len = dir.norm();            // voxels per unit t
-      const float min_step = 0.5f / dir_len;       // half a voxel
-      const float block_skip = float(kBlockSide) / dir_len;
-      float t = t0, prev_t = t0, prev_s = 1.f;
-      bool prev_valid = false;
-      while (t < t1) {
-        const Eigen::Vector3f g = origin_g + dir * t;
-        bool valid;
-        const float s = sampleNormalised(g, valid);
-        if (!valid) {
-          // Unobserved: skip a whole block when the block is not allocated, else a voxel.
-          const int bx = int(std::floor(g.x() + 0.5f)) / kBlockSide, by = int(std::floor(g.y() + 0.5f)) / kBlockSide,
-                    bz = int(std::floor(g.z() + 0.5f)) / kBlockSide;
-          const bool empty = bx < 0 || by < 0 || bz < 0 || bx >= block_dims_.x() || by >= block_dims_.y() ||
-                             bz >= block_dims_.z() || slot_to_block_[std::size_t(blockSlot(bx, by, bz))] < 0;
-          prev_valid = false;
-          t += empty ? 0.5f * block_skip : 2.f * min_step;
-          continue;
-        }
-        if (prev_valid && prev_s > 0 && s <= 0) {
-          // Zero crossing between the last two samples: linear interpolation.
-          const float t_hit = prev_t + (t - prev_t) * prev_s / (prev_s - s);
-          const Eigen::Vector3f pc = ray_c * t_hit;
-          const Eigen::Vector3f pm = model_from_camera * pc;
-          Eigen::Vector3f n;
-          if (normalAt(pm, n)) {
-            const Eigen::Vector3f nc = R_cm * n;
-            vert_row[u] = cv::Vec3f(pc.x(), pc.y(), pc.z());
-            norm_row[u] = cv::Vec3f(nc.x(), nc.y(), nc.z());
-            depth_row[u] = pc.z();
-          }
-          break;
-        }
-        if (prev_valid && prev_s < 0 && s > 0) break;  // left a surface from behind: no front face here
-        prev_valid = true;
-        prev_s = s;
-        prev_t = t;
-        // Step by the distance the field promises is free (in voxels), at least half a voxel.
-        t += std::max(min_step, 0.8f * s * mu_vox / dir_len);
+      float ta = (box_lo[a] - origin_g[a]) / dir[a], tb = (box_hi[a] - origin_g[a]) / dir[a];
+      if (ta > tb) std::swap(ta, tb);
+      t0 = std::max(t0, ta);
+      t1 = std::min(t1, tb);
+    }
+    if (t0 >= t1) continue;
+    const float dir_len = dir.norm();            // voxels per unit t
+    const float min_step = 0.5f / dir_len;       // half a voxel
+    const float block_skip = float(kBlockSide) / dir_len;
+    float t = t0, prev_t = t0, prev_s = 1.f;
+    bool prev_valid = false;
+    while (t < t1) {
+      const Eigen::Vector3f g = origin_g + dir * t;
+      bool valid;
+      const float s = sampleNormalised(g, valid);
+      if (!valid) {
+        // Unobserved: skip a whole block when the block is not allocated, else a voxel.
+        const int bx = fastFloor(g.x() + 0.5f) / kBlockSide, by = fastFloor(g.y() + 0.5f) / kBlockSide,
+                  bz = fastFloor(g.z() + 0.5f) / kBlockSide;
+        const bool empty = bx < 0 || by < 0 || bz < 0 || bx >= block_dims_.x() || by >= block_dims_.y() ||
+                           bz >= block_dims_.z() || slot_to_block_[std::size_t(blockSlot(bx, by, bz))] < 0;
+        prev_valid = false;
+        t += empty ? 0.5f * block_skip : 2.f * min_step;
+        continue;
       }
+      if (prev_valid && prev_s > 0 && s <= 0) {
+        // Zero crossing between the last two samples: linear interpolation.
+        const float t_hit = prev_t + (t - prev_t) * prev_s / (prev_s - s);
+        const Eigen::Vector3f pc = ray_c * t_hit;
+        const Eigen::Vector3f pm = model_from_camera * pc;
+        Eigen::Vector3f n;
+        if (normalAt(pm, n)) {
+          const Eigen::Vector3f nc = R_cm * n;
+          vert_row[u] = cv::Vec3f(pc.x(), pc.y(), pc.z());
+          norm_row[u] = cv::Vec3f(nc.x(), nc.y(), nc.z());
+          depth_row[u] = pc.z();
+        }
+        break;
+      }
+      if (prev_valid && prev_s < 0 && s > 0) break;  // left a surface from behind: no front face here
+      prev_valid = true;
+      prev_s = s;
+      prev_t = t;
+      // Step by the distance the field promises is free (in voxels), at least half a voxel.
+      t += std::max(min_step, 0.8f * s * mu_vox / dir_len);
     }
   }
-  return view;
 }
 
 void TsdfVolume::forEachBlock(const std::function<void(const Eigen::Vector3i&, const TsdfBlock&)>& f) const {
