@@ -103,34 +103,54 @@ cv::Mat normalMap(const cv::Mat& vertices, int radius, float max_distance) {
   if (vertices.type() != CV_32FC3) throw std::invalid_argument("normalMap: expected CV_32FC3 vertices");
   cv::Mat out(vertices.size(), CV_32FC3, cv::Scalar::all(kNaN));
   const float max_d2 = max_distance * max_distance;
-#pragma omp parallel for schedule(static)
-  for (int v = 0; v < vertices.rows; ++v)
+#pragma omp parallel for schedule(dynamic, 8)
+  for (int v = 0; v < vertices.rows; ++v) {
+    const int y0 = std::max(0, v - radius), y1 = std::min(vertices.rows - 1, v + radius);
+    const cv::Vec3f* centre_row = vertices.ptr<cv::Vec3f>(v);
+    cv::Vec3f* out_row = out.ptr<cv::Vec3f>(v);
     for (int u = 0; u < vertices.cols; ++u) {
-      const cv::Vec3f& c = vertices.at<cv::Vec3f>(v, u);
+      const cv::Vec3f& c = centre_row[u];
       if (std::isnan(c[2])) continue;
-      // Mean and covariance of the neighbours, about the centre vertex for accuracy.
-      Eigen::Vector3d sum = Eigen::Vector3d::Zero();
-      Eigen::Matrix3d outer = Eigen::Matrix3d::Zero();
+      // Mean and covariance of the neighbours, about the centre vertex for accuracy; the
+      // covariance is symmetric: six sums.
+      double sx = 0, sy = 0, sz = 0, xx = 0, xy = 0, xz = 0, yy = 0, yz = 0, zz = 0;
       int n = 0;
-      for (int y = std::max(0, v - radius); y <= std::min(vertices.rows - 1, v + radius); ++y)
-        for (int x = std::max(0, u - radius); x <= std::min(vertices.cols - 1, u + radius); ++x) {
-          const cv::Vec3f& q = vertices.at<cv::Vec3f>(y, x);
+      const int x0 = std::max(0, u - radius), x1 = std::min(vertices.cols - 1, u + radius);
+      for (int y = y0; y <= y1; ++y) {
+        const cv::Vec3f* row = vertices.ptr<cv::Vec3f>(y);
+        for (int x = x0; x <= x1; ++x) {
+          const cv::Vec3f& q = row[x];
           if (std::isnan(q[2])) continue;
-          const Eigen::Vector3d d(q[0] - c[0], q[1] - c[1], q[2] - c[2]);
-          if (d.squaredNorm() > max_d2) continue;
-          sum += d;
-          outer += d * d.transpose();
+          const double dx = q[0] - c[0], dy = q[1] - c[1], dz = q[2] - c[2];
+          if (dx * dx + dy * dy + dz * dz > max_d2) continue;
+          sx += dx;
+          sy += dy;
+          sz += dz;
+          xx += dx * dx;
+          xy += dx * dy;
+          xz += dx * dz;
+          yy += dy * dy;
+          yz += dy * dz;
+          zz += dz * dz;
           ++n;
         }
+      }
       if (n < 5) continue;
-      const Eigen::Vector3d mean = sum / n;
-      const Eigen::Matrix3d cov = outer / n - mean * mean.transpose();
+      const double inv = 1.0 / n, mx = sx * inv, my = sy * inv, mz = sz * inv;
+      Eigen::Matrix3d cov;
+      cov(0, 0) = xx * inv - mx * mx;
+      cov(1, 1) = yy * inv - my * my;
+      cov(2, 2) = zz * inv - mz * mz;
+      cov(0, 1) = cov(1, 0) = xy * inv - mx * my;
+      cov(0, 2) = cov(2, 0) = xz * inv - mx * mz;
+      cov(1, 2) = cov(2, 1) = yz * inv - my * mz;
       Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig;
       eig.computeDirect(cov);  // closed form for 3x3: several times faster than the iterative solver
       Eigen::Vector3d normal = eig.eigenvectors().col(0);  // smallest eigenvalue first
       if (normal.dot(Eigen::Vector3d(c[0], c[1], c[2])) > 0) normal = -normal;  // face the camera
-      out.at<cv::Vec3f>(v, u) = cv::Vec3f(float(normal.x()), float(normal.y()), float(normal.z()));
+      out_row[u] = cv::Vec3f(float(normal.x()), float(normal.y()), float(normal.z()));
     }
+  }
   return out;
 }
 

@@ -171,10 +171,6 @@ FrameReport KinfuTracker::process(const cv::Mat& depth, const cv::Mat& raw) {
   // Where the model view is needed (part of its time): rays start near what the live frame or
   // the last view saw (ray casting only), within the live head's rectangle.
   const auto t_view = Clock::now();
-  const bool splatting = frozen_ && params_.splat_frozen_model && !surface_points_.empty();
-  ray_start_ = params_.ray_reach_px >= 0 && !splatting
-                   ? rayStarts(depth, view_.depth, params_.ray_reach_px, params_.ray_start_margin)
-                   : cv::Mat();
   view_window_ = cv::Rect();
   if (params_.view_margin_px >= 0) {
     const cv::Rect live = cv::boundingRect(depth > 0);
@@ -182,6 +178,16 @@ FrameReport KinfuTracker::process(const cv::Mat& depth, const cv::Mat& raw) {
     if (!live.empty())
       view_window_ = cv::Rect(live.x - m, live.y - m, live.width + 2 * m, live.height + 2 * m) &
                      cv::Rect(0, 0, depth.cols, depth.rows);
+  }
+  const bool splatting = frozen_ && params_.splat_frozen_model && !surface_points_.empty();
+  ray_start_ = cv::Mat();
+  if (params_.ray_reach_px >= 0 && !splatting) {
+    // Only the window is cast: the starts are needed there only.
+    const cv::Rect area = view_window_.empty() ? cv::Rect(0, 0, depth.cols, depth.rows) : view_window_;
+    const bool have_view = view_.depth.size() == depth.size();
+    ray_start_ = cv::Mat::zeros(depth.size(), CV_32FC1);
+    rayStarts(depth(area), have_view ? view_.depth(area) : cv::Mat(), params_.ray_reach_px, params_.ray_start_margin)
+        .copyTo(ray_start_(area));
   }
   if (depth.cols != K_.width || depth.rows != K_.height)
     throw std::invalid_argument("KinfuTracker: depth is " + std::to_string(depth.cols) + "x" +

@@ -13,6 +13,7 @@ namespace {
 constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
 constexpr char kMagic[8] = {'M', 'V', 'T', 'S', 'D', 'F', '0', '1'};
 
+static_assert(kBlockSide == 8, "block and voxel indices by shifts and masks");
 int voxelInBlock(int x, int y, int z) { return (z * kBlockSide + y) * kBlockSide + x; }
 
 // Floor without a libm call (baseline x86-64 has no rounding instruction).
@@ -189,10 +190,14 @@ float TsdfVolume::sampleNormalised(const Eigen::Vector3f& g, bool& valid) const 
       c[k] = corner[k]->sdf;
     }
   } else {
+    // The corners straddle blocks (all inside the grid: checked above).
     for (int k = 0; k < 8; ++k) {
-      const TsdfVoxel* v = voxel(Eigen::Vector3i(x0 + (k & 1), y0 + ((k >> 1) & 1), z0 + (k >> 2)));
-      if (!v || v->weight <= 0) return 1.f;
-      c[k] = v->sdf;
+      const int x = x0 + (k & 1), y = y0 + ((k >> 1) & 1), z = z0 + (k >> 2);
+      const int32_t b = slot_to_block_[std::size_t(blockSlot(x >> 3, y >> 3, z >> 3))];
+      if (b < 0) return 1.f;
+      const TsdfVoxel& v = blocks_[std::size_t(b)].voxels[voxelInBlock(x & 7, y & 7, z & 7)];
+      if (v.weight <= 0) return 1.f;
+      c[k] = v.sdf;
     }
   }
   valid = true;
