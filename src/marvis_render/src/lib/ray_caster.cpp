@@ -698,9 +698,9 @@ void renderTile(const RayCastScene& s, const FrameSetup& f, RayKernel kernel, cv
   renderTileBody(s, f, kernel, rect, bounds, rgba, depth);
 }
 
-// The tri-cubic kernels (eight trilinear fetches per sample) are also compiled for x86-64-v3
-// (AVX2, FMA), everything inlined, and the loader picks what the CPU runs (ifunc): 13 %
-// faster there, where the trilinear kernels measured no faster (bench_render, EPYC).
+// The tri-cubic kernels (eight trilinear fetches per sample) and the lit ones are also
+// compiled for x86-64-v3 (AVX2, FMA), everything inlined, and the loader picks what the CPU
+// runs (ifunc): 6-13 % faster there, where plain DVR measured slower (bench_render, EPYC).
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
 #define MARVIS_MULTIVERSIONED __attribute__((target_clones("arch=x86-64-v3", "default"), flatten))
 #else
@@ -717,9 +717,9 @@ struct Renderer {
   RayKernel kernel;
 };
 
-template <RayKernel kKernel, bool kTricubic>
+template <RayKernel kKernel, bool kMultiversioned>
 Renderer renderer() {
-  if constexpr (kTricubic) return {renderTileMultiversioned<kKernel>, kKernel};
+  if constexpr (kMultiversioned) return {renderTileMultiversioned<kKernel>, kKernel};
   else return {renderTile, kKernel};
 }
 
@@ -729,8 +729,8 @@ Renderer compositeRenderer(const RenderOptions& o) {
     return o.pre_integrated ? renderer<marchComposite<kTricubic, true, true, true>, kTricubic>()
                             : renderer<marchComposite<kTricubic, false, true, true>, kTricubic>();
   if (o.lighting)
-    return o.pre_integrated ? renderer<marchComposite<kTricubic, true, true, false>, kTricubic>()
-                            : renderer<marchComposite<kTricubic, false, true, false>, kTricubic>();
+    return o.pre_integrated ? renderer<marchComposite<kTricubic, true, true, false>, true>()
+                            : renderer<marchComposite<kTricubic, false, true, false>, true>();
   return o.pre_integrated ? renderer<marchComposite<kTricubic, true, false, false>, kTricubic>()
                           : renderer<marchComposite<kTricubic, false, false, false>, kTricubic>();
 }
