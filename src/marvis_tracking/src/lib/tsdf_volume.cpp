@@ -237,12 +237,14 @@ ModelView TsdfVolume::rayCast(const Intrinsics& K, const Eigen::Isometry3f& T, f
     throw std::invalid_argument("TsdfVolume::rayCast: ray_start must be CV_32FC1 of the intrinsics' size");
   ModelView view;
   view.vertices.create(K.height, K.width, CV_32FC3);
-  view.vertices.setTo(cv::Scalar::all(kNaN));
   view.normals.create(K.height, K.width, CV_32FC3);
-  view.normals.setTo(cv::Scalar::all(kNaN));
   view.depth.create(K.height, K.width, CV_32FC1);
-  view.depth.setTo(cv::Scalar(0));
-  if (blocks_.empty()) return view;
+  if (blocks_.empty()) {
+    view.vertices.setTo(cv::Scalar::all(kNaN));
+    view.normals.setTo(cv::Scalar::all(kNaN));
+    view.depth.setTo(cv::Scalar(0));
+    return view;
+  }
 
   // Rays only need to cross the box of allocated blocks (model frame, grid units).
   const Eigen::Vector3f box_lo = used_min_.cast<float>() * kBlockSide - Eigen::Vector3f::Constant(0.5f);
@@ -274,8 +276,14 @@ ModelView TsdfVolume::rayCast(const Intrinsics& K, const Eigen::Isometry3f& T, f
   }
 
   const RayCastFrame frame{K, T, model_from_camera, R_cm, R_mc, origin_g, box_lo, box_hi, z_min, z_max, u_lo, u_hi, ray_start};
+  // Each row is cleared (NaN, depth 0) by the thread that casts it, while it is in its cache.
 #pragma omp parallel for schedule(dynamic, 4)
-  for (int v = v_lo; v <= v_hi; ++v) castRow(frame, v, view);
+  for (int v = 0; v < K.height; ++v) {
+    std::fill_n(view.vertices.ptr<float>(v), 3 * K.width, kNaN);
+    std::fill_n(view.normals.ptr<float>(v), 3 * K.width, kNaN);
+    std::fill_n(view.depth.ptr<float>(v), K.width, 0.f);
+    if (v >= v_lo && v <= v_hi) castRow(frame, v, view);
+  }
   return view;
 }
 
@@ -324,6 +332,16 @@ void TsdfVolume::castRow(const RayCastFrame& fr, int v, ModelView& view) const {
     bool prev_valid = false;
     while (t < t1) {
       const Eigen::Vector3f g = origin_g + dir * t;
+      {
+        // Not allocated (or outside the grid): skip half a block without sampling.
+        const int bx = fastFloor(g.x() + 0.5f) >> 3, by = fastFloor(g.y() + 0.5f) >> 3, bz = fastFloor(g.z() + 0.5f) >> 3;
+        if (bx < 0 || by < 0 || bz < 0 || bx >= block_dims_.x() || by >= block_dims_.y() || bz >= block_dims_.z() ||
+            slot_to_block_[std::size_t(blockSlot(bx, by, bz))] < 0) {
+          prev_valid = false;
+          t += 0.5f * block_skip;
+          continue;
+        }
+      }
       bool valid;
       const float s = sampleNormalised(g, valid);
       if (!valid) {
