@@ -112,6 +112,7 @@ class KinfuTracker {
   // The model seen at camera_from_model: splatted when frozen (and enabled), else ray cast,
   // with the ray starts when `with_ray_starts`.
   ModelView modelViewAt(const Eigen::Isometry3f& camera_from_model, bool with_ray_starts) const;
+  bool splatsModel() const;  // frozen, splatting enabled and a mesh to splat
   void freeze();
   bool coversEnoughViews() const;
 

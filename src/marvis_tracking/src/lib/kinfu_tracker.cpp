@@ -76,8 +76,10 @@ cv::Mat rayStarts(const cv::Mat& live, const cv::Mat& last_view, int reach, floa
 }
 }  // namespace
 
+bool KinfuTracker::splatsModel() const { return frozen_ && params_.splat_frozen_model && !surface_points_.empty(); }
+
 ModelView KinfuTracker::modelViewAt(const Eigen::Isometry3f& T, bool with_ray_starts) const {
-  if (frozen_ && params_.splat_frozen_model && !surface_points_.empty())
+  if (splatsModel())
     return splatSurface(surface_points_, surface_normals_, K_, T, params_.z_min, params_.z_max, view_window_);
   return volume_.rayCast(K_, T, params_.z_min, params_.z_max, view_window_, with_ray_starts ? ray_start_ : cv::Mat());
 }
@@ -179,9 +181,8 @@ FrameReport KinfuTracker::process(const cv::Mat& depth, const cv::Mat& raw) {
       view_window_ = cv::Rect(live.x - m, live.y - m, live.width + 2 * m, live.height + 2 * m) &
                      cv::Rect(0, 0, depth.cols, depth.rows);
   }
-  const bool splatting = frozen_ && params_.splat_frozen_model && !surface_points_.empty();
   ray_start_ = cv::Mat();
-  if (params_.ray_reach_px >= 0 && !splatting) {
+  if (params_.ray_reach_px >= 0 && !splatsModel()) {
     // Only the window is cast: the starts are needed there only.
     const cv::Rect area = view_window_.empty() ? cv::Rect(0, 0, depth.cols, depth.rows) : view_window_;
     const bool have_view = view_.depth.size() == depth.size();

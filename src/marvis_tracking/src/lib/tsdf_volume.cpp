@@ -344,14 +344,9 @@ void TsdfVolume::castRow(const RayCastFrame& fr, int v, ModelView& view) const {
       }
       bool valid;
       const float s = sampleNormalised(g, valid);
-      if (!valid) {
-        // Unobserved: skip a whole block when the block is not allocated, else a voxel.
-        const int bx = fastFloor(g.x() + 0.5f) / kBlockSide, by = fastFloor(g.y() + 0.5f) / kBlockSide,
-                  bz = fastFloor(g.z() + 0.5f) / kBlockSide;
-        const bool empty = bx < 0 || by < 0 || bz < 0 || bx >= block_dims_.x() || by >= block_dims_.y() ||
-                           bz >= block_dims_.z() || slot_to_block_[std::size_t(blockSlot(bx, by, bz))] < 0;
+      if (!valid) {  // in an allocated block, but a corner is unobserved: step a voxel
         prev_valid = false;
-        t += empty ? 0.5f * block_skip : 2.f * min_step;
+        t += 2.f * min_step;
         continue;
       }
       if (prev_valid && prev_s > 0 && s <= 0) {
