@@ -459,7 +459,18 @@ void marchComposite(const RayCastScene& s, const FrameSetup& f, const Ray& r, fl
       continue;
     }
     float vg[4];  // value and gradient, fetched together where the sample is lit
-    if (fused) trilinearValueGradient(s, x, y, z, vg);
+    if (fused) {
+      // The texels two samples on (prefetches never fault, even past the volume): their lines
+      // arrive while this sample is shaded. 12 % on lit DVR; no gain on the 4-byte values.
+      const float ta = t + 2 * step;
+      const int pi = int(r.o.x + ta * r.d.x), pj = int(r.o.y + ta * r.d.y), pk = int(r.o.z + ta * r.d.z);
+      const float* q = s.value_gradient[0].v + 4 * (std::ptrdiff_t(pk) * s.sz + std::ptrdiff_t(pj) * s.sy + pi);
+      __builtin_prefetch(q);
+      __builtin_prefetch(q + 4 * s.sy);
+      __builtin_prefetch(q + 4 * s.sz);
+      __builtin_prefetch(q + 4 * (s.sz + s.sy));
+      trilinearValueGradient(s, x, y, z, vg);
+    }
     const float value = fused ? vg[0] : sampleAt<kTricubic>(s, x, y, z);
     Eigen::Vector4f c;
     if (kPreint) {
