@@ -11,6 +11,8 @@
 // Points are sorted by value; below the first / above the last the end points hold.
 #pragma once
 
+#include <algorithm>
+
 #include <Eigen/Core>
 
 #include <stdexcept>
@@ -61,9 +63,15 @@ struct TfTables {
   std::vector<Eigen::Vector4f> preint;   // row = front sample, column = back sample
   float preint_scale = 0;
 
-  float index(float value) const;  // continuous table index, clamped
-  // Whether any value in [lo, hi] has non-zero opacity.
-  bool anyVisible(float lo, float hi) const;
+  float index(float value) const {  // continuous table index, clamped
+    return std::clamp((value - domain_min) * scale, 0.0f, float(step.size() - 1));
+  }
+  // Whether any value in [lo, hi] has non-zero opacity; inline, the ray caster asks per sample.
+  bool anyVisible(float lo, float hi) const {
+    const int a = int(index(lo));  // index >= 0: truncation is floor
+    const int b = std::min(int(index(hi)) + 1, int(step.size()) - 1);
+    return opacity_prefix[b + 1] - opacity_prefix[a] > 0;
+  }
 };
 
 // The 1-D table (entries values over [domain_min, domain_max], the TF's own range extended

@@ -207,15 +207,6 @@ inline float preintIndex(const TfTables& t, float value) {
   return std::clamp((value - t.domain_min) * t.preint_scale, 0.0f, float(t.preint_size - 1));
 }
 
-// Whether any value between a and b has non-zero opacity (the 1-D table's entries).
-inline bool segmentVisible(const TfTables& t, float a, float b) {
-  const float lo = std::min(a, b), hi = std::max(a, b);
-  const int last = int(t.step.size()) - 1;
-  const int i0 = int(std::clamp((lo - t.domain_min) * t.scale, 0.0f, float(last)));
-  const int i1 = std::min(int(std::clamp((hi - t.domain_min) * t.scale, 0.0f, float(last))) + 1, last);
-  return t.opacity_prefix[i1 + 1] > t.opacity_prefix[i0];
-}
-
 // Bilinear lookup in the pre-integrated table.
 inline Eigen::Vector4f preintLookup(const TfTables& t, float front, float back) {
   const float f = preintIndex(t, front), b = preintIndex(t, back);
@@ -482,7 +473,8 @@ void marchComposite(const RayCastScene& s, const FrameSetup& f, const Ray& r, fl
       const float f_value = have_front ? front : value;
       // A segment whose values all map to zero opacity is transparent: no 2-D lookup (the
       // table is 1 MiB, and its bilinear lookup would bleed in neighbouring bins).
-      c = segmentVisible(s.tables, f_value, value) ? preintLookup(s.tables, f_value, value) : Eigen::Vector4f::Zero();
+      c = s.tables.anyVisible(std::min(f_value, value), std::max(f_value, value)) ? preintLookup(s.tables, f_value, value)
+                                                                                : Eigen::Vector4f::Zero();
     } else {
       c = tableLookup(s.tables, value);
     }

@@ -108,16 +108,6 @@ std::string formatTransferFunction(const TransferFunction& tf) {
   return s.str();
 }
 
-float TfTables::index(float value) const {
-  return std::clamp((value - domain_min) * scale, 0.0f, float(step.size() - 1));
-}
-
-bool TfTables::anyVisible(float lo, float hi) const {
-  const int a = int(std::floor(index(lo)));
-  const int b = std::min(int(std::ceil(index(hi))), int(step.size()) - 1);
-  return opacity_prefix[b + 1] - opacity_prefix[a] > 0;
-}
-
 Eigen::Vector4f preintegrateSegment(const TransferFunction& tf, double s_front, double s_back, double step_mm,
                                     int substeps) {
   // Midpoint rule over substeps, front to back: each piece has constant colour and extinction.
