@@ -8,6 +8,8 @@
 // Usage: bench_tracking --data ../shared/data --bags bags --out build/bench/tracking.json
 //                       [--peers build/bench/tracking_peers.json] [--heads headsq,chris_t1]
 //                       [--verbose-frames n]   per-frame reports and motion against the truth
+//        bench_tracking --scan-only HEAD [--bags bags]   reconstruction stages only (A/B timing),
+//                                              writes no JSON
 //        bench_tracking --icp-check BAG        diagnostics: ICP from the previous true pose
 //                                              against a model fused with the true poses
 #include "marvis_render/volume_io.hpp"
@@ -319,9 +321,29 @@ std::map<std::string, double> readPeerSummary(const std::string& path) {
 
 }  // namespace
 
+// Reconstruction on `scan` alone: stage medians and the summary's integrate + ray cast figure.
+int scanOnly(const std::string& head_name, const std::string& bags) {
+  const std::string bag = bags + "/" + head_name + "_scan.bag";
+  marvis_sim::BagFrameReader probe(bag);
+  marvis_sim::RgbdFrame first;
+  if (!probe.next(first)) throw std::runtime_error("empty scan recording " + bag);
+  FaceSegmenter segmenter;
+  KinfuTracker tracker(KinfuParams{}, intrinsicsOf(first));
+  const Sequence scan = run(tracker, segmenter, bag, "scan");
+  for (const char* stage : {"detect", "filter", "maps", "icp", "integrate", "raycast", "reconstruction"})
+    std::cout << "  " << stage << " " << median(scan.ms.at(stage)) << " ms\n";
+  const auto& ir = scan.ms.at("integrate_raycast");
+  std::cout << "  integrate_raycast_first60 "
+            << median(std::vector<double>(ir.begin(), ir.begin() + std::min<std::size_t>(60, ir.size()))) << " ms\n";
+  const Eigen::Isometry3d offset = marvis_sim::alignHeadFrames(scan.est, scan.gt, scan.tracked);
+  std::cout << "  scan ATE " << marvis_sim::ateRmseMm(scan.est, scan.gt, offset, scan.tracked) << " mm, blocks "
+            << tracker.volume().allocatedBlocks() << "\n";
+  return 0;
+}
+
 int main(int argc, char** argv) {
   std::string data = "../shared/data", bags = "bags", out = "build/bench/tracking.json",
-              peers = "build/bench/tracking_peers.json", heads_arg = "headsq,chris_t1";
+              peers = "build/bench/tracking_peers.json", heads_arg = "headsq,chris_t1", scan_only;
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string a = argv[i];
     if (a == "--data") data = argv[i + 1];
@@ -331,12 +353,14 @@ int main(int argc, char** argv) {
     else if (a == "--heads") heads_arg = argv[i + 1];
     else if (a == "--verbose-frames") g_verbose_frames = std::stoi(argv[i + 1]);
     else if (a == "--icp-check") { icpCheck(argv[i + 1], 40); return 0; }
+    else if (a == "--scan-only") scan_only = argv[i + 1];
     else {
       std::cerr << "bench_tracking: unknown option " << a << "\n";
       return 2;
     }
   }
   try {
+    if (!scan_only.empty()) return scanOnly(scan_only, bags);
     const std::string out_dir = out.substr(0, out.find_last_of('/'));
     std::vector<HeadResult> heads;
     std::stringstream list(heads_arg);
