@@ -51,6 +51,8 @@ target_include_directories(marvis_tracking PUBLIC include ${OpenCV_INCLUDE_DIRS}
 # OpenNI2 stays private: openni2_device.hpp hides it, so users need not see its headers.
 target_include_directories(marvis_tracking PRIVATE ${OPENNI2_INCLUDE_DIRS})
 set_target_properties(marvis_tracking PROPERTIES POSITION_INDEPENDENT_CODE ON)
+# Math without errno: sqrt stays one instruction, and loops that take it can be vectorised.
+target_compile_options(marvis_tracking PRIVATE -fno-math-errno)
 target_link_libraries(marvis_tracking ${OpenCV_LIBS} ${OPENNI2_LINK_LIBRARIES} OpenMP::OpenMP_CXX)
 
 # --- nodelets: adapt ROS topics, parameters and tf to the library -----------------------

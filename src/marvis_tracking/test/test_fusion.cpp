@@ -120,6 +120,73 @@ TEST(Tsdf, SaveAndLoadKeepEveryVoxel) {
   std::remove(path.c_str());
 }
 
+// Models saved before voxels became 16-bit (float distance and weight) still load.
+TEST(Tsdf, LoadsTheFloatVoxelFormat) {
+  const std::string path = ::testing::TempDir() + "/marvis_float_voxels.tsdf";
+  {
+    std::ofstream out(path, std::ios::binary);
+    const char magic[8] = {'M', 'V', 'T', 'S', 'D', 'F', '0', '1'};
+    const float size[3] = {0.7f, 0.7f, 1.4f}, truncation = 8.f, max_weight = 128.f;
+    const int resolution = 512, block[3] = {32, 32, 64};  // the block at the model origin
+    const uint64_t blocks = 1;
+    out.write(magic, 8);
+    out.write(reinterpret_cast<const char*>(size), sizeof(size));
+    out.write(reinterpret_cast<const char*>(&resolution), sizeof(int));
+    out.write(reinterpret_cast<const char*>(&truncation), sizeof(float));
+    out.write(reinterpret_cast<const char*>(&max_weight), sizeof(float));
+    out.write(reinterpret_cast<const char*>(&blocks), sizeof(blocks));
+    out.write(reinterpret_cast<const char*>(block), sizeof(block));
+    for (int k = 0; k < kBlockVoxels; ++k) {
+      const float voxel[2] = {(float(k % kBlockSide) - 3.5f) / 8.f, 5.f};  // distance grows along x
+      out.write(reinterpret_cast<const char*>(voxel), sizeof(voxel));
+    }
+  }
+  const TsdfVolume loaded = TsdfVolume::load(path);
+  ASSERT_EQ(loaded.allocatedBlocks(), 1u);
+  const TsdfVoxel* v = loaded.voxel(Eigen::Vector3i(256, 256, 512));
+  ASSERT_NE(v, nullptr);
+  EXPECT_EQ(v->weight, 5);
+  EXPECT_NEAR(v->sdf(), -3.5f / 8.f, 1e-4f);
+  // Between voxels 259 and 260 along x (centres at -0.5 and +0.5 / 8 of mu) the distance is 0.
+  float d = 1;
+  ASSERT_TRUE(loaded.distanceAt(loaded.voxelCentre(Eigen::Vector3i(259, 257, 513)) +
+                                    Eigen::Vector3f(0.5f * loaded.voxelSize(), 0, 0), d));
+  EXPECT_NEAR(d, 0.f, 1e-6f);
+  std::remove(path.c_str());
+}
+
+// Casting only a window, within per-pixel depth ranges that hold the surface, finds exactly
+// what the whole cast finds there, and nothing outside the window.
+TEST(Tsdf, RayRangesInAWindowKeepTheSurface) {
+  const Intrinsics K;
+  const Eigen::Isometry3f T(Eigen::Translation3f(0, 0, 0.6f));
+  const TsdfVolume volume = fuseViews(sphere(Eigen::Vector3f::Zero(), 0.1f), K, {T});
+  const ModelView full = volume.rayCast(K, T, 0.2f, 1.3f);
+  const cv::Rect window(200, 150, 240, 180);
+  cv::Mat range(window.size(), CV_32FC2, cv::Scalar(0.45f, 0.65f));  // the sphere's front: 0.5 m
+  range(cv::Rect(0, 0, 10, 10)).setTo(cv::Scalar(0, 0));               // skipped pixels
+  ModelView view;
+  volume.rayCastInto(view, K, T, 0.2f, 1.3f, window, range);
+  int hits = 0;
+  for (int v = 0; v < K.height; ++v)
+    for (int u = 0; u < K.width; ++u) {
+      const float z = view.depth.at<float>(v, u);
+      const bool inside = window.contains(cv::Point(u, v)) && !cv::Rect(200, 150, 10, 10).contains(cv::Point(u, v));
+      if (!inside) {
+        ASSERT_EQ(z, 0.f) << u << "," << v;
+        continue;
+      }
+      ASSERT_NEAR(z, full.depth.at<float>(v, u), 1e-6f) << u << "," << v;
+      hits += z > 0;
+    }
+  EXPECT_GT(hits, 10000);
+  // Casting again into the same view reuses its images, and a range of the wrong size is refused.
+  const float* before = view.depth.ptr<float>(0);
+  volume.rayCastInto(view, K, T, 0.2f, 1.3f, window, range);
+  EXPECT_EQ(view.depth.ptr<float>(0), before);
+  EXPECT_THROW(volume.rayCastInto(view, K, T, 0.2f, 1.3f, window, cv::Mat(10, 10, CV_32FC2)), std::invalid_argument);
+}
+
 // Every case of the derived marching-cubes table is closed: each edge used by a case's
 // triangles is shared by exactly two of them (inside the cube) or lies on the cube's faces
 // where the neighbour continues it; here: every cut edge is used, no uncut edge is.

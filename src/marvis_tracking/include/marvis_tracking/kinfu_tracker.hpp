@@ -41,10 +41,12 @@ struct KinfuParams {
   float rms_jump_floor = 0.0015f;         // ... and this (metres)
   bool recovery = true;                   // head-pose recovery and relocalization when tracking
   int view_margin_px = 40;                // model view cast around the live depth's bounds (-1: whole image)
-  // Model rays start this far in front of what the live frame or the last view saw nearby
-  // (within ray_reach_px), and are not cast where neither saw anything: the head moves
-  // millimetres per frame, so the empty space in front of it need not be marched.
-  float ray_start_margin = 0.05f;
+  // Model rays are marched from this far in front of the nearest depth that the live frame or
+  // the last view saw nearby (within ray_reach_px) to this far behind the farthest, and not
+  // cast where neither saw anything: the head moves millimetres per frame, so the empty space
+  // in front of it and behind it need not be marched.
+  float ray_margin = 0.05f;
+  float ray_margin_seen = 0.015f;  // where the live frame has depth: the view's pose fused it
   int ray_reach_px = 12;
   // Once reconstruction has ended (the model is frozen), the model view is splatted from the
   // mesh's vertices (surface_splatting.hpp) instead of ray cast from the TSDF.
@@ -110,8 +112,8 @@ class KinfuTracker {
   void integrateAndView(const cv::Mat& depth_m, FrameReport& report);  // depth_m: what is fused
   void updateView(FrameReport& report);
   // The model seen at camera_from_model: splatted when frozen (and enabled), else ray cast,
-  // with the ray starts when `with_ray_starts`.
-  ModelView modelViewAt(const Eigen::Isometry3f& camera_from_model, bool with_ray_starts) const;
+  // within the ray ranges when `with_ray_ranges`.
+  void modelViewAt(const Eigen::Isometry3f& camera_from_model, bool with_ray_ranges, ModelView& view) const;
   bool splatsModel() const;  // frozen, splatting enabled and a mesh to splat
   void freeze();
   bool coversEnoughViews() const;
@@ -131,7 +133,7 @@ class KinfuTracker {
   float recent_rms_ = 0;
   float yaw_min_ = 1e9f, yaw_max_ = -1e9f;
   cv::Rect view_window_;                   // where the last live depth was, grown by the margin
-  cv::Mat ray_start_;                      // where each model ray may start (see rayStarts)
+  cv::Mat ray_range_;                      // where each model ray is marched (see rayRanges)
 };
 
 }  // namespace marvis_tracking

@@ -26,13 +26,21 @@ struct TsdfParams {
   Eigen::Vector3f size_m{0.70f, 0.70f, 1.40f};  // box edge lengths along model x, y, z
   int resolution = 512;           // voxels along the shortest edge (256 for the fast option)
   float truncation_voxels = 8.f;  // truncation distance mu in voxels (8 x 1.37 mm = 10.9 mm)
-  float max_weight = 128.f;       // running-average weight cap: old views fade slowly
+  float max_weight = 128.f;       // running-average weight cap: old views fade slowly (<= 65535)
   int allocation_stride = 2;      // every n-th depth pixel allocates blocks (blocks are ~8 px wide)
 };
 
+// 4 bytes, as KinectFusion stores it: a fixed-point distance and an integer weight. Half of
+// two floats' footprint, which the ray cast (bound by memory latency) and integration feel.
 struct TsdfVoxel {
-  float sdf = 1.f;     // signed distance / mu, clamped to [-1, 1]
-  float weight = 0.f;  // 0: never observed
+  static constexpr float kScale = 32767.f;  // distance / mu = sdf_q / kScale
+  int16_t sdf_q = 32767;  // signed distance / mu, clamped to [-1, 1], fixed point
+  uint16_t weight = 0;    // observations fused, capped at TsdfParams::max_weight; 0: never observed
+  float sdf() const { return float(sdf_q) * (1.f / kScale); }
+  static int16_t quantize(float sdf) {  // sdf in [-1, 1], rounded to the nearest step
+    const float q = sdf * kScale;
+    return int16_t(q >= 0 ? q + 0.5f : q - 0.5f);
+  }
 };
 
 constexpr int kBlockSide = 8;
@@ -41,6 +49,8 @@ constexpr int kBlockVoxels = kBlockSide * kBlockSide * kBlockSide;
 struct TsdfBlock {
   TsdfVoxel voxels[kBlockVoxels];  // x fastest, then y, then z
 };
+
+struct IntegrationFrame;  // tsdf_volume.cpp
 
 // The model seen from a camera: CV_32FC3 vertices and outward normals in the camera frame
 // (NaN where the ray misses) and CV_32FC1 depth z in metres (0 where it misses).
@@ -67,11 +77,16 @@ class TsdfVolume {
   // Ray casts the zero crossing (first crossing from outside to inside, interpolated)
   // into a view with intrinsics K, for depths in [z_min, z_max].
   // Only pixels inside `window` are cast when it is not empty (the tracker casts around the
-  // live head: nothing else can pair with it). `ray_start` (CV_32FC1, optional) gives each
-  // pixel the depth to start marching at, 0 to skip the pixel: what the last frame saw.
+  // live head: nothing else can pair with it). `ray_range` (CV_32FC2 of the window's size, or
+  // the image's without a window; optional) gives each pixel the depths to march between
+  // (near, far), near 0 to skip the pixel: what the last frame saw.
   ModelView rayCast(const Intrinsics& K, const Eigen::Isometry3f& camera_from_model, float z_min = 0.2f,
                     float z_max = 3.0f, const cv::Rect& window = cv::Rect(),
-                    const cv::Mat& ray_start = cv::Mat()) const;
+                    const cv::Mat& ray_range = cv::Mat()) const;
+  // The same into `view`, reusing its images where nobody else holds them (a frame's
+  // 8.6 MB, allocated afresh, costs page faults).
+  void rayCastInto(ModelView& view, const Intrinsics& K, const Eigen::Isometry3f& camera_from_model, float z_min,
+                   float z_max, const cv::Rect& window, const cv::Mat& ray_range) const;
 
   // Trilinear signed distance in metres at a model point; false where any of the eight
   // voxels is unobserved.
@@ -97,9 +112,9 @@ class TsdfVolume {
   int blockSlot(int bx, int by, int bz) const { return (bz * block_dims_.y() + by) * block_dims_.x() + bx; }
   int32_t allocate(int bx, int by, int bz);
   void allocateAlongRays(const cv::Mat& depth_m, const Intrinsics& K, const Eigen::Isometry3f& camera_from_model);
-  void integrateBlock(int32_t block, const cv::Mat& depth_m, const Intrinsics& K,
-                      const Eigen::Isometry3f& camera_from_model);
+  void integrateBlock(int32_t block, const cv::Mat& depth_m, const IntegrationFrame& frame);
   float sampleNormalised(const Eigen::Vector3f& grid, bool& valid) const;  // grid = voxel coords
+  bool normalAtGrid(const Eigen::Vector3f& grid, Eigen::Vector3f& normal) const;
   struct RayCastFrame {  // per-frame constants of rayCast
     const Intrinsics& K;
     Eigen::Isometry3f camera_from_model, model_from_camera;
@@ -107,7 +122,8 @@ class TsdfVolume {
     Eigen::Vector3f origin_g, box_lo, box_hi;  // camera centre and allocated box, grid units
     float z_min, z_max;
     int u_lo, u_hi;
-    const cv::Mat& ray_start;
+    const cv::Mat& ray_range;
+    cv::Point range_origin;  // image position of ray_range's first pixel
   };
   void castRow(const RayCastFrame& frame, int v, ModelView& view) const;
 

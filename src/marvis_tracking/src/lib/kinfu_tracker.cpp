@@ -58,35 +58,46 @@ void KinfuTracker::reset() {
 }
 
 namespace {
-// Start depth per pixel: the nearest depth that the live frame or the last model view shows
-// within ray_reach_px, less the margin; 0 (skip) where neither shows anything.
-cv::Mat rayStarts(const cv::Mat& live, const cv::Mat& last_view, int reach, float margin) {
+// Depth range per pixel (CV_32FC2) for the model's rays, cast at the pose the live frame was
+// just fused at. Where the live frame has depth, the model's surface lies at it: near is that
+// depth less `margin_seen`. Elsewhere near is the nearest depth that the live frame or the
+// last model view shows within `reach` px, less `margin`; 0 (skip) where neither shows
+// anything. Far is the farthest such depth plus `margin`.
+cv::Mat rayRanges(const cv::Mat& live, const cv::Mat& last_view, int reach, float margin, float margin_seen) {
   cv::Mat seen = live.clone();
   if (!last_view.empty() && last_view.size() == live.size()) {
     const cv::Mat fill = (seen <= 0) & (last_view > 0);
     last_view.copyTo(seen, fill);
   }
+  const cv::Mat square = cv::getStructuringElement(cv::MORPH_RECT, cv::Size(2 * reach + 1, 2 * reach + 1));
+  cv::Mat farthest, nearest;
+  cv::dilate(seen, farthest, square);  // empty pixels hold 0: never the largest
   seen.setTo(100.f, seen <= 0);
-  cv::Mat nearest;
-  cv::erode(seen, nearest, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(2 * reach + 1, 2 * reach + 1)));
-  cv::Mat start = nearest - margin;
-  start.setTo(0.f, nearest >= 99.f);
-  start.setTo(1e-3f, (start <= 0) & (nearest < 99.f));
-  return start;
+  cv::erode(seen, nearest, square);
+  cv::Mat near = nearest - margin;
+  near.setTo(0.f, nearest >= 99.f);
+  const cv::Mat live_near = live - margin_seen;
+  live_near.copyTo(near, live > 0);
+  near.setTo(1e-3f, (near <= 0) & (nearest < 99.f));
+  cv::Mat range;
+  cv::merge(std::vector<cv::Mat>{near, farthest + margin}, range);
+  return range;
 }
 }  // namespace
 
 bool KinfuTracker::splatsModel() const { return frozen_ && params_.splat_frozen_model && !surface_points_.empty(); }
 
-ModelView KinfuTracker::modelViewAt(const Eigen::Isometry3f& T, bool with_ray_starts) const {
+void KinfuTracker::modelViewAt(const Eigen::Isometry3f& T, bool with_ray_ranges, ModelView& view) const {
   if (splatsModel())
-    return splatSurface(surface_points_, surface_normals_, K_, T, params_.z_min, params_.z_max, view_window_);
-  return volume_.rayCast(K_, T, params_.z_min, params_.z_max, view_window_, with_ray_starts ? ray_start_ : cv::Mat());
+    view = splatSurface(surface_points_, surface_normals_, K_, T, params_.z_min, params_.z_max, view_window_);
+  else
+    volume_.rayCastInto(view, K_, T, params_.z_min, params_.z_max, view_window_,
+                        with_ray_ranges ? ray_range_ : cv::Mat());
 }
 
 void KinfuTracker::updateView(FrameReport& report) {
   const auto t0 = Clock::now();
-  view_ = modelViewAt(pose_, true);
+  modelViewAt(pose_, true, view_);  // the last view is spent (its depth made the ray ranges)
   report.times.raycast_ms += msSince(t0);
 }
 
@@ -151,8 +162,9 @@ bool KinfuTracker::recoverWithHeadPose(const LiveFrame& live, FrameReport& repor
     report.times.recovery_ms += msSince(t0);
     return false;
   }
-  // A new pose: the last view says nothing about where this one's rays hit, so no ray starts.
-  const ModelView guess_view = modelViewAt(estimate->camera_from_model, false);
+  // A new pose: the last view says nothing about where this one's rays hit, so no ray ranges.
+  ModelView guess_view;
+  modelViewAt(estimate->camera_from_model, false, guess_view);
   const float saved_rms = recent_rms_;
   recent_rms_ = 0;  // the jump test compares against tracking before the failure: not here
   IcpResult before = report.icp;
@@ -170,7 +182,7 @@ FrameReport KinfuTracker::process(const cv::Mat& depth, const cv::Mat& raw) {
   if (!raw.empty() && (raw.type() != CV_32FC1 || raw.size() != depth.size()))
     throw std::invalid_argument("KinfuTracker: unfiltered depth differs from the filtered depth in size or type");
   const cv::Mat& fused = raw.empty() ? depth : raw;
-  // Where the model view is needed (part of its time): rays start near what the live frame or
+  // Where the model view is needed (part of its time): rays are marched near what the live frame or
   // the last view saw (ray casting only), within the live head's rectangle.
   const auto t_view = Clock::now();
   view_window_ = cv::Rect();
@@ -181,14 +193,13 @@ FrameReport KinfuTracker::process(const cv::Mat& depth, const cv::Mat& raw) {
       view_window_ = cv::Rect(live.x - m, live.y - m, live.width + 2 * m, live.height + 2 * m) &
                      cv::Rect(0, 0, depth.cols, depth.rows);
   }
-  ray_start_ = cv::Mat();
+  ray_range_ = cv::Mat();
   if (params_.ray_reach_px >= 0 && !splatsModel()) {
-    // Only the window is cast: the starts are needed there only.
+    // Only the window is cast: the ranges are needed there only.
     const cv::Rect area = view_window_.empty() ? cv::Rect(0, 0, depth.cols, depth.rows) : view_window_;
     const bool have_view = view_.depth.size() == depth.size();
-    ray_start_ = cv::Mat::zeros(depth.size(), CV_32FC1);
-    rayStarts(depth(area), have_view ? view_.depth(area) : cv::Mat(), params_.ray_reach_px, params_.ray_start_margin)
-        .copyTo(ray_start_(area));
+    ray_range_ = rayRanges(depth(area), have_view ? view_.depth(area) : cv::Mat(), params_.ray_reach_px,
+                           params_.ray_margin, params_.ray_margin_seen);
   }
   if (depth.cols != K_.width || depth.rows != K_.height)
     throw std::invalid_argument("KinfuTracker: depth is " + std::to_string(depth.cols) + "x" +

@@ -134,8 +134,8 @@ TriangleMesh extractMesh(const TsdfVolume& volume, float min_weight) {
             const TsdfVoxel* v = volume.voxel(base + Eigen::Vector3i(k & 1, (k >> 1) & 1, k >> 2));
             observed = v && v->weight >= min_weight;
             if (!observed) break;
-            value[k] = v->sdf;
-            if (v->sdf < 0) inside |= 1 << k;
+            value[k] = v->sdf();
+            if (v->sdf_q < 0) inside |= 1 << k;
           }
           if (!observed || inside == 0 || inside == 255) continue;
           // A sign change far steeper than a surface gives (about 1/8 per voxel at a

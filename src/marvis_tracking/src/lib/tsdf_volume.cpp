@@ -1,5 +1,7 @@
 #include "marvis_tracking/tsdf_volume.hpp"
 
+#include <omp.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -11,9 +13,20 @@ namespace marvis_tracking {
 namespace {
 
 constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
-constexpr char kMagic[8] = {'M', 'V', 'T', 'S', 'D', 'F', '0', '1'};
+constexpr char kMagic[8] = {'M', 'V', 'T', 'S', 'D', 'F', '0', '2'};          // 16-bit voxels
+constexpr char kMagicFloat[8] = {'M', 'V', 'T', 'S', 'D', 'F', '0', '1'};     // float voxels, read only
+
+// Inlined into castRow's x86-64-v3 clone too: GCC's flatten does not inline a plain function
+// into a clone built for another -march.
+#if defined(__GNUC__)
+#define MARVIS_ALWAYS_INLINE inline __attribute__((always_inline))
+#else
+#define MARVIS_ALWAYS_INLINE inline
+#endif
 
 static_assert(kBlockSide == 8, "block and voxel indices by shifts and masks");
+static_assert(sizeof(TsdfVoxel) == 4, "voxels are stored and saved as 4 bytes");
+static_assert(__BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__, "integration reads a voxel as weight << 16 | sdf_q");
 int voxelInBlock(int x, int y, int z) { return (z * kBlockSide + y) * kBlockSide + x; }
 
 // Floor without a libm call (baseline x86-64 has no rounding instruction).
@@ -46,8 +59,9 @@ inline float depthAt(const cv::Mat& depth, float uf, float vf, float mu) {
 
 TsdfVolume::TsdfVolume(const TsdfParams& params) : params_(params) {
   if (params.resolution < kBlockSide || params.size_m.minCoeff() <= 0 || params.truncation_voxels < 1 ||
-      params.max_weight < 1 || params.allocation_stride < 1)
-    throw std::invalid_argument("TsdfVolume: resolution >= 8, positive size, truncation >= 1 voxel, max_weight >= 1");
+      params.max_weight < 1 || params.max_weight > 65535 || params.allocation_stride < 1)
+    throw std::invalid_argument(
+        "TsdfVolume: resolution >= 8, positive size, truncation >= 1 voxel, max_weight in [1, 65535]");
   voxel_size_ = params.size_m.minCoeff() / params.resolution;
   for (int a = 0; a < 3; ++a) {
     const int blocks = int(std::ceil(params.size_m[a] / voxel_size_ / kBlockSide - 1e-4f));
@@ -72,7 +86,7 @@ void TsdfVolume::clear() {
 }
 
 std::size_t TsdfVolume::memoryBytes() const {
-  return slot_to_block_.size() * sizeof(int32_t) +
+  return slot_to_block_.size() * sizeof(int32_t) + 
          blocks_.capacity() * (sizeof(TsdfBlock) + sizeof(Eigen::Vector3i) + sizeof(uint32_t));
 }
 
@@ -97,64 +111,173 @@ const TsdfVoxel* TsdfVolume::voxel(const Eigen::Vector3i& i) const {
 }
 
 // Every block within mu of a measured surface point, along the viewing ray: the band that
-// the measurement updates (KinectFusion does not carve free space beyond the band).
+// the measurement updates (KinectFusion does not carve free space beyond the band). The rays
+// are marched in parallel, each thread over its own rows, collecting block slots; the
+// allocation then takes them in row order, as one thread would.
 void TsdfVolume::allocateAlongRays(const cv::Mat& depth, const Intrinsics& K, const Eigen::Isometry3f& T) {
   const Eigen::Isometry3f model_from_camera = T.inverse();
   const float mu = truncation(), block_m = voxel_size_ * kBlockSide;
   const float inv_block = 1.0f / block_m;
   const int stride = params_.allocation_stride;
-  ++frame_;
-  visible_.clear();
-  for (int v = 0; v < depth.rows; v += stride) {
-    const float* row = depth.ptr<float>(v);
-    for (int u = 0; u < depth.cols; u += stride) {
-      const float z = row[u];
-      if (!(z > 0)) continue;
-      const Eigen::Vector3f ray((u - K.cx) / K.fx, (v - K.cy) / K.fy, 1.f);
-      const float ray_len = ray.norm();
-      // March the band [d - mu, d + mu] (along the ray) in half-block steps.
-      const float z_lo = z - mu / ray_len, z_hi = z + mu / ray_len, dz = 0.5f * block_m / ray_len;
-      for (float zz = z_lo; zz <= z_hi + 1e-6f; zz += dz) {
-        const Eigen::Vector3f p = model_from_camera * (ray * zz);
-        const Eigen::Vector3f g = (p - origin_) * inv_block;
-        const int bx = fastFloor(g.x()), by = fastFloor(g.y()), bz = fastFloor(g.z());
-        if (bx < 0 || by < 0 || bz < 0 || bx >= block_dims_.x() || by >= block_dims_.y() || bz >= block_dims_.z())
-          continue;
-        const int32_t b = allocate(bx, by, bz);
-        if (block_seen_[std::size_t(b)] != frame_) {
-          block_seen_[std::size_t(b)] = frame_;
-          visible_.push_back(b);
+  const int sampled_rows = (depth.rows + stride - 1) / stride;
+  const std::size_t max_threads = std::size_t(omp_get_max_threads());
+  std::vector<std::vector<int>> touched(max_threads);
+#pragma omp parallel
+  {
+    const int thread = omp_get_thread_num(), threads = omp_get_num_threads();
+    std::vector<int>& slots = touched[std::size_t(thread)];
+    // Neighbouring rays cross the same blocks: a small cache of recent slots drops most repeats.
+    int recent[256];
+    std::fill_n(recent, 256, -1);
+    for (int r = sampled_rows * thread / threads; r < sampled_rows * (thread + 1) / threads; ++r) {
+      const int v = r * stride;
+      const float* row = depth.ptr<float>(v);
+      for (int u = 0; u < depth.cols; u += stride) {
+        const float z = row[u];
+        if (!(z > 0)) continue;
+        const Eigen::Vector3f ray((u - K.cx) / K.fx, (v - K.cy) / K.fy, 1.f);
+        const float ray_len = ray.norm();
+        // March the band [d - mu, d + mu] (along the ray) in half-block steps.
+        const float z_lo = z - mu / ray_len, z_hi = z + mu / ray_len, dz = 0.5f * block_m / ray_len;
+        for (float zz = z_lo; zz <= z_hi + 1e-6f; zz += dz) {
+          const Eigen::Vector3f p = model_from_camera * (ray * zz);
+          const Eigen::Vector3f g = (p - origin_) * inv_block;
+          const int bx = fastFloor(g.x()), by = fastFloor(g.y()), bz = fastFloor(g.z());
+          if (bx < 0 || by < 0 || bz < 0 || bx >= block_dims_.x() || by >= block_dims_.y() || bz >= block_dims_.z())
+            continue;
+          const int slot = blockSlot(bx, by, bz);
+          int& cached = recent[(uint32_t(slot) * 2654435761u) >> 24];
+          if (cached != slot) {
+            cached = slot;
+            slots.push_back(slot);
+          }
         }
       }
     }
   }
-}
-
-// Projective signed distance, measured along the viewing ray: (d - z) |K^-1 u|.
-void TsdfVolume::integrateBlock(int32_t b, const cv::Mat& depth, const Intrinsics& K, const Eigen::Isometry3f& T) {
-  TsdfBlock& block = blocks_[std::size_t(b)];
-  const Eigen::Vector3i base = block_coords_[std::size_t(b)] * kBlockSide;
-  const Eigen::Matrix3f R = T.linear();
-  const Eigen::Vector3f step_x = R.col(0) * voxel_size_;
-  const float mu = truncation(), inv_mu = 1.0f / mu, max_w = params_.max_weight;
-  for (int z = 0; z < kBlockSide; ++z)
-    for (int y = 0; y < kBlockSide; ++y) {
-      Eigen::Vector3f pc = T * voxelCentre(base + Eigen::Vector3i(0, y, z));
-      TsdfVoxel* out = &block.voxels[voxelInBlock(0, y, z)];
-      for (int x = 0; x < kBlockSide; ++x, pc += step_x) {
-        if (pc.z() <= 0) continue;
-        const float inv_z = 1.0f / pc.z();
-        const float d = depthAt(depth, K.fx * pc.x() * inv_z + K.cx, K.fy * pc.y() * inv_z + K.cy, mu);
-        if (!(d > 0)) continue;
-        const float xr = pc.x() * inv_z, yr = pc.y() * inv_z;
-        const float sdf = (d - pc.z()) * std::sqrt(1.f + xr * xr + yr * yr);
-        if (sdf < -mu) continue;  // far behind the surface: occluded, unknown
-        const float tsdf = std::min(1.f, sdf * inv_mu);
-        TsdfVoxel& vox = out[x];
-        vox.sdf = (vox.sdf * vox.weight + tsdf) / (vox.weight + 1.f);
-        vox.weight = std::min(vox.weight + 1.f, max_w);
+  ++frame_;
+  visible_.clear();
+  const int per_layer = block_dims_.x() * block_dims_.y();
+  for (const std::vector<int>& slots : touched)
+    for (const int slot : slots) {
+      const int bz = slot / per_layer, by = (slot % per_layer) / block_dims_.x(), bx = slot % block_dims_.x();
+      const int32_t b = allocate(bx, by, bz);
+      if (block_seen_[std::size_t(b)] != frame_) {
+        block_seen_[std::size_t(b)] = frame_;
+        visible_.push_back(b);
       }
     }
+}
+
+// Per-frame constants of integration, plain data for the block kernel.
+struct IntegrationFrame {
+  const float* depth;  // row-major metres, `stride` floats per row
+  int stride, cols, rows;
+  float fx, fy, cx, cy;
+  float R[9], t[3];  // camera_from_model, row-major
+  float voxel_size, origin[3];
+  float mu, inv_mu;
+  int max_weight;
+};
+
+namespace {
+
+// Eight lanes (a block row along x) in GCC's generic vectors: AVX2 in the x86-64-v3 clone,
+// pairs of SSE registers in the baseline one.
+typedef float Lanes __attribute__((vector_size(32)));
+typedef int32_t IntLanes __attribute__((vector_size(32)));
+typedef uint32_t WordLanes __attribute__((vector_size(32)));
+static_assert(kBlockSide == 8, "one block row per vector");
+
+inline bool anyLane(IntLanes m) {
+  int32_t r = 0;
+  for (int k = 0; k < 8; ++k) r |= m[k];
+  return r != 0;
+}
+
+// One block's 8 x 8 x 8 voxels, a row of 8 along x at a time. Projective signed distance,
+// measured along the viewing ray: (d - z) |K^-1 u|. Lanes whose pixel square leaves the
+// image take depthAt's scalar path.
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+__attribute__((target_clones("arch=x86-64-v3", "default")))
+#endif
+void integrateBlockKernel(const IntegrationFrame& f, const int base[3], TsdfVoxel* voxels, const cv::Mat& depth) {
+  const float sx = f.R[0] * f.voxel_size, sy = f.R[3] * f.voxel_size, sz = f.R[6] * f.voxel_size;
+  const Lanes lane = {0, 1, 2, 3, 4, 5, 6, 7}, zero = {}, one = zero + 1.f, half = zero + 0.5f;
+  const IntLanes izero = {};
+  for (int z = 0; z < kBlockSide; ++z)
+    for (int y = 0; y < kBlockSide; ++y) {
+      const float mx = f.origin[0] + (float(base[0]) + 0.5f) * f.voxel_size;
+      const float my = f.origin[1] + (float(base[1] + y) + 0.5f) * f.voxel_size;
+      const float mz = f.origin[2] + (float(base[2] + z) + 0.5f) * f.voxel_size;
+      const Lanes px = f.R[0] * mx + f.R[1] * my + f.R[2] * mz + f.t[0] + lane * sx;
+      const Lanes py = f.R[3] * mx + f.R[4] * my + f.R[5] * mz + f.t[1] + lane * sy;
+      const Lanes pz = f.R[6] * mx + f.R[7] * my + f.R[8] * mz + f.t[2] + lane * sz;
+      const IntLanes in_front = pz > zero + 1e-6f;
+      const Lanes inv_z = one / (in_front ? pz : one);
+      const Lanes xr = px * inv_z, yr = py * inv_z;
+      const Lanes uf = f.fx * xr + f.cx, vf = f.fy * yr + f.cy;
+      // Clamped before the conversion: a voxel far off the image must not overflow int.
+      Lanes uc = uf < zero - 2.f ? zero - 2.f : uf, vc = vf < zero - 2.f ? zero - 2.f : vf;
+      uc = uc > zero + float(f.cols) ? zero + float(f.cols) : uc;
+      vc = vc > zero + float(f.rows) ? zero + float(f.rows) : vc;
+      IntLanes u0 = __builtin_convertvector(uc, IntLanes), v0 = __builtin_convertvector(vc, IntLanes);
+      u0 += uc < __builtin_convertvector(u0, Lanes);  // floor: the mask is -1 where truncation rounded up
+      v0 += vc < __builtin_convertvector(v0, Lanes);
+      const IntLanes inner = in_front & (u0 >= 0) & (v0 >= 0) & (u0 + 1 < f.cols) & (v0 + 1 < f.rows);
+      // At the image border the nearest pixel may still hold depth: scalar below.
+      const IntLanes border = in_front & ~inner & (uf > zero - 0.5f) & (vf > zero - 0.5f) &
+                              (uf < zero + (f.cols - 0.5f)) & (vf < zero + (f.rows - 0.5f));
+      if (!anyLane(inner | border)) continue;
+      const IntLanes index = inner ? v0 * f.stride + u0 : izero;
+      Lanes a, b, c, e;
+      for (int k = 0; k < 8; ++k) {
+        const float* q = f.depth + index[k];
+        a[k] = q[0];
+        b[k] = q[1];
+        c[k] = q[f.stride];
+        e[k] = q[f.stride + 1];
+      }
+      const Lanes au = uc - __builtin_convertvector(u0, Lanes), av = vc - __builtin_convertvector(v0, Lanes);
+      const Lanes ab_lo = a < b ? a : b, ce_lo = c < e ? c : e, ab_hi = a > b ? a : b, ce_hi = c > e ? c : e;
+      const Lanes lo = ab_lo < ce_lo ? ab_lo : ce_lo, hi = ab_hi > ce_hi ? ab_hi : ce_hi;
+      const IntLanes smooth = (lo > zero) & (hi - lo < zero + f.mu);
+      const Lanes bilinear = (a + au * (b - a)) * (one - av) + (c + au * (e - c)) * av;
+      const IntLanes right = au >= half, lower = av >= half;
+      const Lanes nearest = lower ? (right ? e : c) : (right ? b : a);
+      Lanes d = inner ? (smooth ? bilinear : nearest) : zero;
+      if (anyLane(border))
+        for (int k = 0; k < 8; ++k)
+          if (border[k]) d[k] = depthAt(depth, uf[k], vf[k], f.mu);
+      if (!anyLane(d > zero)) continue;
+      Lanes ray_len;
+      for (int k = 0; k < 8; ++k) ray_len[k] = std::sqrt(1.f + xr[k] * xr[k] + yr[k] * yr[k]);
+      const Lanes sdf = (d - pz) * ray_len;
+      // No depth, or far behind the surface (occluded, unknown): the voxel stays.
+      const IntLanes update = (d > zero) & (sdf >= zero - f.mu);
+      if (!anyLane(update)) continue;
+      Lanes tsdf = sdf * f.inv_mu;
+      tsdf = tsdf > one ? one : tsdf;
+      // A voxel as a little-endian word: weight << 16 | (uint16) sdf_q.
+      TsdfVoxel* out = voxels + (z * kBlockSide + y) * kBlockSide;
+      WordLanes words;
+      std::memcpy(&words, out, sizeof(words));
+      const IntLanes weight = IntLanes(words >> 16), sdf_q = IntLanes(words << 16) >> 16;
+      const Lanes w = __builtin_convertvector(weight, Lanes);
+      const Lanes fused = (__builtin_convertvector(sdf_q, Lanes) * w + tsdf * TsdfVoxel::kScale) / (w + one);
+      const IntLanes q = __builtin_convertvector(fused + (fused >= zero ? half : -half), IntLanes);
+      const IntLanes new_weight = weight + 1 < f.max_weight ? weight + 1 : izero + f.max_weight;
+      words = update ? (WordLanes(new_weight) << 16) | (WordLanes(q) & 0xffffu) : words;
+      std::memcpy(out, &words, sizeof(words));
+    }
+}
+
+}  // namespace
+
+void TsdfVolume::integrateBlock(int32_t b, const cv::Mat& depth, const IntegrationFrame& frame) {
+  const Eigen::Vector3i base = block_coords_[std::size_t(b)] * kBlockSide;
+  const int base_xyz[3] = {base.x(), base.y(), base.z()};
+  integrateBlockKernel(frame, base_xyz, blocks_[std::size_t(b)].voxels, depth);
 }
 
 std::size_t TsdfVolume::integrate(const cv::Mat& depth, const Intrinsics& K, const Eigen::Isometry3f& T) {
@@ -162,15 +285,30 @@ std::size_t TsdfVolume::integrate(const cv::Mat& depth, const Intrinsics& K, con
   if (depth.cols != K.width || depth.rows != K.height)
     throw std::invalid_argument("TsdfVolume::integrate: depth size differs from the intrinsics");
   allocateAlongRays(depth, K, T);
+  IntegrationFrame frame;
+  frame.depth = depth.ptr<float>(0);
+  frame.stride = int(depth.step1());
+  frame.cols = depth.cols;
+  frame.rows = depth.rows;
+  frame.fx = K.fx; frame.fy = K.fy; frame.cx = K.cx; frame.cy = K.cy;
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) frame.R[3 * r + c] = T.linear()(r, c);
+    frame.t[r] = T.translation()[r];
+    frame.origin[r] = origin_[r];
+  }
+  frame.voxel_size = voxel_size_;
+  frame.mu = truncation();
+  frame.inv_mu = 1.f / frame.mu;
+  frame.max_weight = int(params_.max_weight);
   const int n = int(visible_.size());
 #pragma omp parallel for schedule(dynamic, 16)
-  for (int i = 0; i < n; ++i) integrateBlock(visible_[std::size_t(i)], depth, K, T);
+  for (int i = 0; i < n; ++i) integrateBlock(visible_[std::size_t(i)], depth, frame);
   return visible_.size();
 }
 
 // Trilinear interpolation of the normalised distance at continuous voxel coordinates
 // (voxel centres at integers); invalid when a corner is unobserved.
-float TsdfVolume::sampleNormalised(const Eigen::Vector3f& g, bool& valid) const {
+MARVIS_ALWAYS_INLINE float TsdfVolume::sampleNormalised(const Eigen::Vector3f& g, bool& valid) const {
   const int x0 = fastFloor(g.x()), y0 = fastFloor(g.y()), z0 = fastFloor(g.z());
   const float ax = g.x() - float(x0), ay = g.y() - float(y0), az = g.z() - float(z0);
   valid = false;
@@ -186,8 +324,8 @@ float TsdfVolume::sampleNormalised(const Eigen::Vector3f& g, bool& valid) const 
     const int dy = kBlockSide, dz = kBlockSide * kBlockSide;
     const TsdfVoxel* corner[8] = {v, v + 1, v + dy, v + dy + 1, v + dz, v + dz + 1, v + dz + dy, v + dz + dy + 1};
     for (int k = 0; k < 8; ++k) {
-      if (corner[k]->weight <= 0) return 1.f;
-      c[k] = corner[k]->sdf;
+      if (corner[k]->weight == 0) return 1.f;
+      c[k] = float(corner[k]->sdf_q);
     }
   } else {
     // The corners straddle blocks (all inside the grid: checked above).
@@ -196,15 +334,15 @@ float TsdfVolume::sampleNormalised(const Eigen::Vector3f& g, bool& valid) const 
       const int32_t b = slot_to_block_[std::size_t(blockSlot(x >> 3, y >> 3, z >> 3))];
       if (b < 0) return 1.f;
       const TsdfVoxel& v = blocks_[std::size_t(b)].voxels[voxelInBlock(x & 7, y & 7, z & 7)];
-      if (v.weight <= 0) return 1.f;
-      c[k] = v.sdf;
+      if (v.weight == 0) return 1.f;
+      c[k] = float(v.sdf_q);
     }
   }
   valid = true;
   const float c00 = c[0] + ax * (c[1] - c[0]), c10 = c[2] + ax * (c[3] - c[2]);
   const float c01 = c[4] + ax * (c[5] - c[4]), c11 = c[6] + ax * (c[7] - c[6]);
   const float c0 = c00 + ay * (c10 - c00), c1 = c01 + ay * (c11 - c01);
-  return c0 + az * (c1 - c0);
+  return (c0 + az * (c1 - c0)) * (1.f / TsdfVoxel::kScale);
 }
 
 bool TsdfVolume::distanceAt(const Eigen::Vector3f& p, float& distance) const {
@@ -215,7 +353,10 @@ bool TsdfVolume::distanceAt(const Eigen::Vector3f& p, float& distance) const {
 }
 
 bool TsdfVolume::normalAt(const Eigen::Vector3f& p, Eigen::Vector3f& normal) const {
-  const Eigen::Vector3f g = (p - origin_) / voxel_size_ - Eigen::Vector3f::Constant(0.5f);
+  return normalAtGrid((p - origin_) / voxel_size_ - Eigen::Vector3f::Constant(0.5f), normal);
+}
+
+MARVIS_ALWAYS_INLINE bool TsdfVolume::normalAtGrid(const Eigen::Vector3f& g, Eigen::Vector3f& normal) const {
   Eigen::Vector3f grad;
   for (int a = 0; a < 3; ++a) {
     Eigen::Vector3f d = Eigen::Vector3f::Zero();
@@ -232,18 +373,35 @@ bool TsdfVolume::normalAt(const Eigen::Vector3f& p, Eigen::Vector3f& normal) con
 }
 
 ModelView TsdfVolume::rayCast(const Intrinsics& K, const Eigen::Isometry3f& T, float z_min, float z_max,
-                              const cv::Rect& window, const cv::Mat& ray_start) const {
-  if (!ray_start.empty() && (ray_start.type() != CV_32FC1 || ray_start.size() != cv::Size(K.width, K.height)))
-    throw std::invalid_argument("TsdfVolume::rayCast: ray_start must be CV_32FC1 of the intrinsics' size");
+                              const cv::Rect& window, const cv::Mat& ray_range) const {
   ModelView view;
-  view.vertices.create(K.height, K.width, CV_32FC3);
-  view.normals.create(K.height, K.width, CV_32FC3);
-  view.depth.create(K.height, K.width, CV_32FC1);
+  rayCastInto(view, K, T, z_min, z_max, window, ray_range);
+  return view;
+}
+
+namespace {
+void reuseOrCreate(cv::Mat& m, int rows, int cols, int type) {
+  if (m.u && m.u->refcount > 1) m.release();  // shared: leave the other holder its copy
+  m.create(rows, cols, type);
+}
+}  // namespace
+
+void TsdfVolume::rayCastInto(ModelView& view, const Intrinsics& K, const Eigen::Isometry3f& T, float z_min,
+                             float z_max, const cv::Rect& window, const cv::Mat& ray_range) const {
+  const cv::Rect image(0, 0, K.width, K.height);
+  const cv::Rect range_area = window.empty() ? image : window;
+  if (!ray_range.empty() && (ray_range.type() != CV_32FC2 || ray_range.size() != range_area.size()))
+    throw std::invalid_argument("TsdfVolume::rayCast: ray_range must be CV_32FC2 of the window's size");
+  if (!window.empty() && (window & image) != window)
+    throw std::invalid_argument("TsdfVolume::rayCast: the window leaves the image");
+  reuseOrCreate(view.vertices, K.height, K.width, CV_32FC3);
+  reuseOrCreate(view.normals, K.height, K.width, CV_32FC3);
+  reuseOrCreate(view.depth, K.height, K.width, CV_32FC1);
   if (blocks_.empty()) {
     view.vertices.setTo(cv::Scalar::all(kNaN));
     view.normals.setTo(cv::Scalar::all(kNaN));
     view.depth.setTo(cv::Scalar(0));
-    return view;
+    return;
   }
 
   // Rays only need to cross the box of allocated blocks (model frame, grid units).
@@ -275,7 +433,7 @@ ModelView TsdfVolume::rayCast(const Intrinsics& K, const Eigen::Isometry3f& T, f
     u_hi = std::min(u_hi, window.br().x - 1); v_hi = std::min(v_hi, window.br().y - 1);
   }
 
-  const RayCastFrame frame{K, T, model_from_camera, R_cm, R_mc, origin_g, box_lo, box_hi, z_min, z_max, u_lo, u_hi, ray_start};
+  const RayCastFrame frame{K, T, model_from_camera, R_cm, R_mc, origin_g, box_lo, box_hi, z_min, z_max, u_lo, u_hi, ray_range, range_area.tl()};
   // Each row is cleared (NaN, depth 0) by the thread that casts it, while it is in its cache.
 #pragma omp parallel for schedule(dynamic, 4)
   for (int v = 0; v < K.height; ++v) {
@@ -284,7 +442,6 @@ ModelView TsdfVolume::rayCast(const Intrinsics& K, const Eigen::Isometry3f& T, f
     std::fill_n(view.depth.ptr<float>(v), K.width, 0.f);
     if (v >= v_lo && v <= v_hi) castRow(frame, v, view);
   }
-  return view;
 }
 
 // One image row of rayCast. Compiled for baseline x86-64 and for x86-64-v3 (AVX2, FMA) with
@@ -294,7 +451,6 @@ __attribute__((target_clones("arch=x86-64-v3", "default"), flatten))
 #endif
 void TsdfVolume::castRow(const RayCastFrame& fr, int v, ModelView& view) const {
   const Intrinsics& K = fr.K;
-  const Eigen::Isometry3f& model_from_camera = fr.model_from_camera;
   const Eigen::Matrix3f& R_cm = fr.R_cm;
   const Eigen::Matrix3f& R_mc = fr.R_mc;
   const Eigen::Vector3f& origin_g = fr.origin_g;
@@ -302,18 +458,23 @@ void TsdfVolume::castRow(const RayCastFrame& fr, int v, ModelView& view) const {
   const Eigen::Vector3f& box_hi = fr.box_hi;
   const float z_min = fr.z_min, z_max = fr.z_max;
   const int u_lo = fr.u_lo, u_hi = fr.u_hi;
-  const cv::Mat& ray_start = fr.ray_start;
+  const cv::Mat& ray_range = fr.ray_range;
   const float mu_vox = params_.truncation_voxels;
   cv::Vec3f* vert_row = view.vertices.ptr<cv::Vec3f>(v);
   cv::Vec3f* norm_row = view.normals.ptr<cv::Vec3f>(v);
   float* depth_row = view.depth.ptr<float>(v);
-  const float* start_row = ray_start.empty() ? nullptr : ray_start.ptr<float>(v);
+  const cv::Vec2f* range_row = ray_range.empty() ? nullptr : ray_range.ptr<cv::Vec2f>(v - fr.range_origin.y);
+  const int range_x = fr.range_origin.x;  // range_row[u - range_x] is pixel (u, v)'s
   for (int u = u_lo; u <= u_hi; ++u) {
-    if (start_row && !(start_row[u] > 0)) continue;
+    if (range_row && !(range_row[u - range_x][0] > 0)) continue;
     const Eigen::Vector3f ray_c((u - K.cx) / K.fx, (v - K.cy) / K.fy, 1.f);  // z = 1: t is depth
     const Eigen::Vector3f dir = R_mc * ray_c / voxel_size_;                   // grid units per metre of z
     // Slab intersection with the allocated box.
-    float t0 = start_row ? std::max(z_min, start_row[u]) : z_min, t1 = z_max;
+    float t0 = z_min, t1 = z_max;
+    if (range_row) {
+      t0 = std::max(t0, range_row[u - range_x][0]);
+      t1 = std::min(t1, range_row[u - range_x][1]);
+    }
     for (int a = 0; a < 3; ++a) {
       if (std::abs(dir[a]) < 1e-12f) {
         if (origin_g[a] < box_lo[a] || origin_g[a] > box_hi[a]) t1 = -1;
@@ -327,6 +488,7 @@ void TsdfVolume::castRow(const RayCastFrame& fr, int v, ModelView& view) const {
     if (t0 >= t1) continue;
     const float dir_len = dir.norm();            // voxels per unit t
     const float min_step = 0.5f / dir_len;       // half a voxel
+    const float free_step = 0.8f * mu_vox / dir_len;  // t per unit of s: 0.8 of the distance it promises
     const float block_skip = float(kBlockSide) / dir_len;
     float t = t0, prev_t = t0, prev_s = 1.f;
     bool prev_valid = false;
@@ -353,9 +515,8 @@ void TsdfVolume::castRow(const RayCastFrame& fr, int v, ModelView& view) const {
         // Zero crossing between the last two samples: linear interpolation.
         const float t_hit = prev_t + (t - prev_t) * prev_s / (prev_s - s);
         const Eigen::Vector3f pc = ray_c * t_hit;
-        const Eigen::Vector3f pm = model_from_camera * pc;
         Eigen::Vector3f n;
-        if (normalAt(pm, n)) {
+        if (normalAtGrid(origin_g + dir * t_hit, n)) {
           const Eigen::Vector3f nc = R_cm * n;
           vert_row[u] = cv::Vec3f(pc.x(), pc.y(), pc.z());
           norm_row[u] = cv::Vec3f(nc.x(), nc.y(), nc.z());
@@ -368,7 +529,7 @@ void TsdfVolume::castRow(const RayCastFrame& fr, int v, ModelView& view) const {
       prev_s = s;
       prev_t = t;
       // Step by the distance the field promises is free (in voxels), at least half a voxel.
-      t += std::max(min_step, 0.8f * s * mu_vox / dir_len);
+      t += std::max(min_step, s * free_step);
     }
   }
 }
@@ -399,7 +560,8 @@ TsdfVolume TsdfVolume::load(const std::string& path) {
   if (!in) throw std::runtime_error("cannot open TSDF file " + path);
   char magic[sizeof(kMagic)];
   in.read(magic, sizeof(magic));
-  if (!in || std::memcmp(magic, kMagic, sizeof(kMagic)) != 0)
+  const bool float_voxels = in && std::memcmp(magic, kMagicFloat, sizeof(kMagic)) == 0;
+  if (!in || (!float_voxels && std::memcmp(magic, kMagic, sizeof(kMagic)) != 0))
     throw std::runtime_error(path + " is not a MARVIS TSDF file");
   TsdfParams p;
   in.read(reinterpret_cast<char*>(p.size_m.data()), 3 * sizeof(float));
@@ -408,7 +570,8 @@ TsdfVolume TsdfVolume::load(const std::string& path) {
   in.read(reinterpret_cast<char*>(&p.max_weight), sizeof(float));
   uint64_t n = 0;
   in.read(reinterpret_cast<char*>(&n), sizeof(n));
-  if (!in || p.resolution < kBlockSide || p.resolution > 4096 || !(p.size_m.minCoeff() > 0) || p.size_m.maxCoeff() > 10)
+  if (!in || p.resolution < kBlockSide || p.resolution > 4096 || !(p.size_m.minCoeff() > 0) || p.size_m.maxCoeff() > 10 ||
+      !(p.truncation_voxels >= 1 && p.truncation_voxels < 1000) || !(p.max_weight >= 1 && p.max_weight <= 65535))
     throw std::runtime_error(path + ": corrupt TSDF header");
   TsdfVolume volume(p);
   if (n > std::size_t(volume.block_dims_.prod())) throw std::runtime_error(path + ": corrupt TSDF block count");
@@ -418,7 +581,19 @@ TsdfVolume TsdfVolume::load(const std::string& path) {
     if (!in || (c.array() < 0).any() || (c.array() >= volume.block_dims_.array()).any())
       throw std::runtime_error(path + ": truncated or corrupt TSDF block");
     const int32_t b = volume.allocate(c.x(), c.y(), c.z());
-    in.read(reinterpret_cast<char*>(&volume.blocks_[std::size_t(b)]), sizeof(TsdfBlock));
+    TsdfBlock& block = volume.blocks_[std::size_t(b)];
+    if (float_voxels) {  // the first format: (distance / mu, weight) as two floats
+      float pairs[2 * kBlockVoxels];
+      in.read(reinterpret_cast<char*>(pairs), sizeof(pairs));
+      for (int k = 0; k < kBlockVoxels; ++k) {
+        const float d = pairs[2 * k], w = pairs[2 * k + 1];
+        if (!std::isfinite(d) || !(w >= 1)) continue;  // unobserved (or corrupt): left so
+        block.voxels[k].sdf_q = TsdfVoxel::quantize(std::clamp(d, -1.f, 1.f));
+        block.voxels[k].weight = uint16_t(std::min(w, p.max_weight));
+      }
+    } else {
+      in.read(reinterpret_cast<char*>(&block), sizeof(TsdfBlock));
+    }
     if (!in) throw std::runtime_error(path + ": truncated TSDF block data");
   }
   return volume;
