@@ -46,8 +46,8 @@ struct KinfuParams {
   // cast where neither saw anything: the head moves millimetres per frame, so the empty space
   // in front of it and behind it need not be marched.
   float ray_margin = 0.05f;
-  float ray_margin_seen = 0.015f;  // where the live frame has depth: the view's pose fused it
-  int ray_reach_px = 12;
+  float ray_margin_seen = 0.006f;  // where the live frame has depth: the view's pose fused it
+  int ray_reach_px = 8;
   // Once reconstruction has ended (the model is frozen), the model view is splatted from the
   // mesh's vertices (surface_splatting.hpp) instead of ray cast from the TSDF.
   bool splat_frozen_model = true;

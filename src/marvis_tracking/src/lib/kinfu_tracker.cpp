@@ -5,7 +5,9 @@
 
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
+#include <vector>
 
 namespace marvis_tracking {
 namespace {
@@ -58,29 +60,89 @@ void KinfuTracker::reset() {
 }
 
 namespace {
+// Sliding minimum and maximum over [i - r, i + r] of n values read `stride` apart, neutral
+// (+inf, 0) past the ends: van Herk / Gil-Werman, three comparisons per value whatever r.
+// `g` and `h` are scratch for the prefix and suffix extremes of the blocks of 2r + 1.
+void slidingMinMax(const float* lo_in, const float* hi_in, int n, int stride, int r, float* lo_out, float* hi_out,
+                   std::vector<cv::Vec4f>& scratch) {
+  const int k = 2 * r + 1, m = (n + 2 * r + k - 1) / k * k;  // padded length, whole blocks
+  scratch.resize(std::size_t(2 * m));
+  cv::Vec4f* g = scratch.data();  // (min, max) prefix | unused
+  cv::Vec4f* h = g + m;           // (min, max) suffix
+  constexpr float kNone = std::numeric_limits<float>::infinity();
+  auto value = [&](int j, float& lo, float& hi) {  // padded index j holds input j - r
+    const int i = j - r;
+    lo = i >= 0 && i < n ? lo_in[std::size_t(i) * stride] : kNone;
+    hi = i >= 0 && i < n ? hi_in[std::size_t(i) * stride] : 0.f;
+  };
+  for (int b = 0; b < m; b += k) {
+    float lo, hi;
+    value(b, lo, hi);
+    g[b] = cv::Vec4f(lo, hi, 0, 0);
+    for (int j = b + 1; j < b + k; ++j) {
+      value(j, lo, hi);
+      g[j] = cv::Vec4f(std::min(g[j - 1][0], lo), std::max(g[j - 1][1], hi), 0, 0);
+    }
+    value(b + k - 1, lo, hi);
+    h[b + k - 1] = cv::Vec4f(lo, hi, 0, 0);
+    for (int j = b + k - 2; j >= b; --j) {
+      value(j, lo, hi);
+      h[j] = cv::Vec4f(std::min(h[j + 1][0], lo), std::max(h[j + 1][1], hi), 0, 0);
+    }
+  }
+  for (int i = 0; i < n; ++i) {  // the window of output i is padded [i, i + 2r]
+    lo_out[std::size_t(i) * stride] = std::min(h[i][0], g[i + 2 * r][0]);
+    hi_out[std::size_t(i) * stride] = std::max(h[i][1], g[i + 2 * r][1]);
+  }
+}
+
 // Depth range per pixel (CV_32FC2) for the model's rays, cast at the pose the live frame was
 // just fused at. Where the live frame has depth, the model's surface lies at it: near is that
 // depth less `margin_seen`. Elsewhere near is the nearest depth that the live frame or the
-// last model view shows within `reach` px, less `margin`; 0 (skip) where neither shows
-// anything. Far is the farthest such depth plus `margin`.
+// last model view shows within `reach` px (a square), less `margin`; 0 (skip) where neither
+// shows anything. Far is the farthest such depth plus `margin`.
 cv::Mat rayRanges(const cv::Mat& live, const cv::Mat& last_view, int reach, float margin, float margin_seen) {
-  cv::Mat seen = live.clone();
-  if (!last_view.empty() && last_view.size() == live.size()) {
-    const cv::Mat fill = (seen <= 0) & (last_view > 0);
-    last_view.copyTo(seen, fill);
+  const int rows = live.rows, cols = live.cols;
+  const bool have_last = !last_view.empty() && last_view.size() == live.size();
+  cv::Mat lo(rows, cols, CV_32FC1), hi(rows, cols, CV_32FC1);  // what is seen; then its extremes
+  for (int v = 0; v < rows; ++v) {
+    const float* l = live.ptr<float>(v);
+    const float* p = have_last ? last_view.ptr<float>(v) : nullptr;
+    float* a = lo.ptr<float>(v);
+    float* b = hi.ptr<float>(v);
+    for (int u = 0; u < cols; ++u) {
+      const float seen = l[u] > 0 ? l[u] : (p && p[u] > 0 ? p[u] : 0.f);
+      a[u] = seen > 0 ? seen : std::numeric_limits<float>::infinity();
+      b[u] = seen;
+    }
   }
-  const cv::Mat square = cv::getStructuringElement(cv::MORPH_RECT, cv::Size(2 * reach + 1, 2 * reach + 1));
-  cv::Mat farthest, nearest;
-  cv::dilate(seen, farthest, square);  // empty pixels hold 0: never the largest
-  seen.setTo(100.f, seen <= 0);
-  cv::erode(seen, nearest, square);
-  cv::Mat near = nearest - margin;
-  near.setTo(0.f, nearest >= 99.f);
-  const cv::Mat live_near = live - margin_seen;
-  live_near.copyTo(near, live > 0);
-  near.setTo(1e-3f, (near <= 0) & (nearest < 99.f));
-  cv::Mat range;
-  cv::merge(std::vector<cv::Mat>{near, farthest + margin}, range);
+  cv::Mat lo_rows(rows, cols, CV_32FC1), hi_rows(rows, cols, CV_32FC1);
+#pragma omp parallel
+  {
+    std::vector<cv::Vec4f> scratch;
+#pragma omp for schedule(static)
+    for (int v = 0; v < rows; ++v)
+      slidingMinMax(lo.ptr<float>(v), hi.ptr<float>(v), cols, 1, reach, lo_rows.ptr<float>(v), hi_rows.ptr<float>(v),
+                    scratch);
+#pragma omp for schedule(static)
+    for (int u = 0; u < cols; ++u)
+      slidingMinMax(lo_rows.ptr<float>(0) + u, hi_rows.ptr<float>(0) + u, rows, int(lo.step1()), reach,
+                    lo.ptr<float>(0) + u, hi.ptr<float>(0) + u, scratch);
+  }
+  cv::Mat range(rows, cols, CV_32FC2);
+  for (int v = 0; v < rows; ++v) {
+    const float* l = live.ptr<float>(v);
+    const float* a = lo.ptr<float>(v);
+    const float* b = hi.ptr<float>(v);
+    cv::Vec2f* out = range.ptr<cv::Vec2f>(v);
+    for (int u = 0; u < cols; ++u) {
+      float near = 0.f;
+      if (l[u] > 0) near = l[u] - margin_seen;
+      else if (a[u] < std::numeric_limits<float>::infinity()) near = a[u] - margin;
+      if (b[u] > 0) near = std::max(near, 1e-3f);  // something nearby: cast, from the camera at worst
+      out[u] = cv::Vec2f(near, b[u] + margin);
+    }
+  }
   return range;
 }
 }  // namespace
