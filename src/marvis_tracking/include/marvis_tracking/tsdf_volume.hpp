@@ -125,7 +125,7 @@ class TsdfVolume {
     const cv::Mat& ray_range;
     cv::Point range_origin;  // image position of ray_range's first pixel
   };
-  void castRow(const RayCastFrame& frame, int v, ModelView& view) const;
+  void castSpan(const RayCastFrame& frame, int v, int u_lo, int u_hi, ModelView& view) const;
 
   TsdfParams params_;
   float voxel_size_;

@@ -16,7 +16,7 @@ constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
 constexpr char kMagic[8] = {'M', 'V', 'T', 'S', 'D', 'F', '0', '2'};          // 16-bit voxels
 constexpr char kMagicFloat[8] = {'M', 'V', 'T', 'S', 'D', 'F', '0', '1'};     // float voxels, read only
 
-// Inlined into castRow's x86-64-v3 clone too: GCC's flatten does not inline a plain function
+// Inlined into castSpan's x86-64-v3 clone too: GCC's flatten does not inline a plain function
 // into a clone built for another -march.
 #if defined(__GNUC__)
 #define MARVIS_ALWAYS_INLINE inline __attribute__((always_inline))
@@ -434,22 +434,33 @@ void TsdfVolume::rayCastInto(ModelView& view, const Intrinsics& K, const Eigen::
   }
 
   const RayCastFrame frame{K, T, model_from_camera, R_cm, R_mc, origin_g, box_lo, box_hi, z_min, z_max, u_lo, u_hi, ray_range, range_area.tl()};
-  // Each row is cleared (NaN, depth 0) by the thread that casts it, while it is in its cache.
-#pragma omp parallel for schedule(dynamic, 4)
-  for (int v = 0; v < K.height; ++v) {
-    std::fill_n(view.vertices.ptr<float>(v), 3 * K.width, kNaN);
-    std::fill_n(view.normals.ptr<float>(v), 3 * K.width, kNaN);
-    std::fill_n(view.depth.ptr<float>(v), K.width, 0.f);
-    if (v >= v_lo && v <= v_hi) castRow(frame, v, view);
+  // Cast in square tiles: neighbouring rays sample the same voxels, and a tile's blocks stay
+  // in the core's first-level cache where a whole row's do not.
+  constexpr int kTile = 8;
+  const int tiles_x = (u_hi - u_lo + kTile) / kTile, tiles_y = std::max(0, (v_hi - v_lo + kTile) / kTile);
+#pragma omp parallel
+  {
+#pragma omp for schedule(static)
+    for (int v = 0; v < K.height; ++v) {
+      std::fill_n(view.vertices.ptr<float>(v), 3 * K.width, kNaN);
+      std::fill_n(view.normals.ptr<float>(v), 3 * K.width, kNaN);
+      std::fill_n(view.depth.ptr<float>(v), K.width, 0.f);
+    }
+#pragma omp for schedule(dynamic, 2)
+    for (int tile = 0; tile < tiles_x * tiles_y; ++tile) {
+      const int u0 = u_lo + (tile % tiles_x) * kTile, v0 = v_lo + (tile / tiles_x) * kTile;
+      for (int v = v0; v <= std::min(v0 + kTile - 1, v_hi); ++v)
+        castSpan(frame, v, u0, std::min(u0 + kTile - 1, u_hi), view);
+    }
   }
 }
 
-// One image row of rayCast. Compiled for baseline x86-64 and for x86-64-v3 (AVX2, FMA) with
-// every call inlined; the loader picks what the CPU runs (ifunc).
+// Pixels u_lo..u_hi of image row v, for rayCast. Compiled for baseline x86-64 and for
+// x86-64-v3 (AVX2, FMA) with every call inlined; the loader picks what the CPU runs (ifunc).
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
 __attribute__((target_clones("arch=x86-64-v3", "default"), flatten))
 #endif
-void TsdfVolume::castRow(const RayCastFrame& fr, int v, ModelView& view) const {
+void TsdfVolume::castSpan(const RayCastFrame& fr, int v, int u_lo, int u_hi, ModelView& view) const {
   const Intrinsics& K = fr.K;
   const Eigen::Matrix3f& R_cm = fr.R_cm;
   const Eigen::Matrix3f& R_mc = fr.R_mc;
@@ -457,7 +468,6 @@ void TsdfVolume::castRow(const RayCastFrame& fr, int v, ModelView& view) const {
   const Eigen::Vector3f& box_lo = fr.box_lo;
   const Eigen::Vector3f& box_hi = fr.box_hi;
   const float z_min = fr.z_min, z_max = fr.z_max;
-  const int u_lo = fr.u_lo, u_hi = fr.u_hi;
   const cv::Mat& ray_range = fr.ray_range;
   const float mu_vox = params_.truncation_voxels;
   cv::Vec3f* vert_row = view.vertices.ptr<cv::Vec3f>(v);
