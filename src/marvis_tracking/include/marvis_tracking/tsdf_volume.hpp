@@ -30,8 +30,9 @@ struct TsdfParams {
   int allocation_stride = 2;      // every n-th depth pixel allocates blocks (blocks are ~8 px wide)
 };
 
-// 4 bytes, as KinectFusion stores it: a fixed-point distance and an integer weight. Half of
-// two floats' footprint, which the ray cast (bound by memory latency) and integration feel.
+// 4 bytes, as KinectFusion stores it: a fixed-point distance and an integer weight, half of
+// two floats' footprint (a head's model: 10.6 MB instead of 19). Integration reads and
+// writes a block row of 8 voxels as one 32-byte vector.
 struct TsdfVoxel {
   static constexpr float kScale = 32767.f;  // distance / mu = sdf_q / kScale
   int16_t sdf_q = 32767;  // signed distance / mu, clamped to [-1, 1], fixed point

@@ -86,7 +86,7 @@ void TsdfVolume::clear() {
 }
 
 std::size_t TsdfVolume::memoryBytes() const {
-  return slot_to_block_.size() * sizeof(int32_t) + 
+  return slot_to_block_.size() * sizeof(int32_t) +
          blocks_.capacity() * (sizeof(TsdfBlock) + sizeof(Eigen::Vector3i) + sizeof(uint32_t));
 }
 
