@@ -38,6 +38,8 @@ using marvis_sim::Poses;
 namespace {
 
 int g_verbose_frames = 0;  // print the first n frames' reports of each sequence
+// The stages timed while reconstructing on `scan` (medians reported per stage).
+constexpr const char* kScanStages[] = {"detect", "filter", "maps", "icp", "integrate", "raycast", "reconstruction"};
 
 struct Sequence {
   std::string name;
@@ -172,7 +174,7 @@ HeadResult benchHead(const std::string& head_name, const std::string& data, cons
   F["scan_ate_rmse_mm"] = marvis_sim::ateRmseMm(scan.est, scan.gt, scan_offset, scan.tracked);
   F["scan_rot_rmse_deg"] = marvis_sim::rotationRmseDeg(scan.est, scan.gt, scan_offset, scan.tracked);
   F["scan_untracked_frames"] = scan.lost_frames;
-  for (const char* stage : {"detect", "filter", "maps", "icp", "integrate", "raycast", "reconstruction"})
+  for (const char* stage : kScanStages)
     F[std::string("scan_") + stage + "_ms_median"] = median(scan.ms.at(stage));
   const auto& ir = scan.ms.at("integrate_raycast");
   F["integrate_raycast_ms_median"] = median(ir);
@@ -330,7 +332,7 @@ int scanOnly(const std::string& head_name, const std::string& bags) {
   FaceSegmenter segmenter;
   KinfuTracker tracker(KinfuParams{}, intrinsicsOf(first));
   const Sequence scan = run(tracker, segmenter, bag, "scan");
-  for (const char* stage : {"detect", "filter", "maps", "icp", "integrate", "raycast", "reconstruction"})
+  for (const char* stage : kScanStages)
     std::cout << "  " << stage << " " << median(scan.ms.at(stage)) << " ms\n";
   const auto& ir = scan.ms.at("integrate_raycast");
   std::cout << "  integrate_raycast_first60 "

@@ -122,7 +122,6 @@ class TsdfVolume {
     Eigen::Matrix3f R_cm, R_mc;
     Eigen::Vector3f origin_g, box_lo, box_hi;  // camera centre and allocated box, grid units
     float z_min, z_max;
-    int u_lo, u_hi;
     const cv::Mat& ray_range;
     cv::Point range_origin;  // image position of ray_range's first pixel
   };

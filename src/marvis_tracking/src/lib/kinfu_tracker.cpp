@@ -64,11 +64,11 @@ namespace {
 // (+inf, 0) past the ends: van Herk / Gil-Werman, three comparisons per value whatever r.
 // `g` and `h` are scratch for the prefix and suffix extremes of the blocks of 2r + 1.
 void slidingMinMax(const float* lo_in, const float* hi_in, int n, int stride, int r, float* lo_out, float* hi_out,
-                   std::vector<cv::Vec4f>& scratch) {
+                   std::vector<cv::Vec2f>& scratch) {
   const int k = 2 * r + 1, m = (n + 2 * r + k - 1) / k * k;  // padded length, whole blocks
   scratch.resize(std::size_t(2 * m));
-  cv::Vec4f* g = scratch.data();  // (min, max) prefix | unused
-  cv::Vec4f* h = g + m;           // (min, max) suffix
+  cv::Vec2f* g = scratch.data();  // (min, max) prefix
+  cv::Vec2f* h = g + m;           // (min, max) suffix
   constexpr float kNone = std::numeric_limits<float>::infinity();
   auto value = [&](int j, float& lo, float& hi) {  // padded index j holds input j - r
     const int i = j - r;
@@ -78,16 +78,16 @@ void slidingMinMax(const float* lo_in, const float* hi_in, int n, int stride, in
   for (int b = 0; b < m; b += k) {
     float lo, hi;
     value(b, lo, hi);
-    g[b] = cv::Vec4f(lo, hi, 0, 0);
+    g[b] = cv::Vec2f(lo, hi);
     for (int j = b + 1; j < b + k; ++j) {
       value(j, lo, hi);
-      g[j] = cv::Vec4f(std::min(g[j - 1][0], lo), std::max(g[j - 1][1], hi), 0, 0);
+      g[j] = cv::Vec2f(std::min(g[j - 1][0], lo), std::max(g[j - 1][1], hi));
     }
     value(b + k - 1, lo, hi);
-    h[b + k - 1] = cv::Vec4f(lo, hi, 0, 0);
+    h[b + k - 1] = cv::Vec2f(lo, hi);
     for (int j = b + k - 2; j >= b; --j) {
       value(j, lo, hi);
-      h[j] = cv::Vec4f(std::min(h[j + 1][0], lo), std::max(h[j + 1][1], hi), 0, 0);
+      h[j] = cv::Vec2f(std::min(h[j + 1][0], lo), std::max(h[j + 1][1], hi));
     }
   }
   for (int i = 0; i < n; ++i) {  // the window of output i is padded [i, i + 2r]
@@ -119,7 +119,7 @@ cv::Mat rayRanges(const cv::Mat& live, const cv::Mat& last_view, int reach, floa
   cv::Mat lo_rows(rows, cols, CV_32FC1), hi_rows(rows, cols, CV_32FC1);
 #pragma omp parallel
   {
-    std::vector<cv::Vec4f> scratch;
+    std::vector<cv::Vec2f> scratch;
 #pragma omp for schedule(static)
     for (int v = 0; v < rows; ++v)
       slidingMinMax(lo.ptr<float>(v), hi.ptr<float>(v), cols, 1, reach, lo_rows.ptr<float>(v), hi_rows.ptr<float>(v),

@@ -433,7 +433,7 @@ void TsdfVolume::rayCastInto(ModelView& view, const Intrinsics& K, const Eigen::
     u_hi = std::min(u_hi, window.br().x - 1); v_hi = std::min(v_hi, window.br().y - 1);
   }
 
-  const RayCastFrame frame{K, T, model_from_camera, R_cm, R_mc, origin_g, box_lo, box_hi, z_min, z_max, u_lo, u_hi, ray_range, range_area.tl()};
+  const RayCastFrame frame{K, T, model_from_camera, R_cm, R_mc, origin_g, box_lo, box_hi, z_min, z_max, ray_range, range_area.tl()};
   // Cast in square tiles: neighbouring rays sample the same voxels, and a tile's blocks stay
   // in the core's first-level cache where a whole row's do not.
   constexpr int kTile = 8;
