@@ -473,6 +473,11 @@ TEST(RayCaster, SkippingDoesNotChangeAnyModeOnALumpyField) {
       {"lit", [](RenderOptions& o) { o.lighting = true; }, 0.0},
       {"tricubic", [](RenderOptions& o) { o.tricubic = true; }, 0.0},
       {"preint", [](RenderOptions& o) { o.pre_integrated = true; }, 2e-3},
+      // Samples 2.5 voxels apart: a segment may cross a visible band between two transparent
+      // samples' voxels.
+      {"preint_long_steps", [](RenderOptions& o) { o.pre_integrated = true; o.step_mm = 2.5; }, 2e-3},
+      {"preint_lit_no_termination",
+       [](RenderOptions& o) { o.pre_integrated = o.lighting = true; o.early_termination = false; }, 2e-3},
       {"cpvr", [](RenderOptions& o) { o.mode = RenderMode::ContextPreserving; }, 0.0},
       {"iso", [](RenderOptions& o) { o.mode = RenderMode::IsoSurface; o.iso_value = 170; }, 0.0},
   };

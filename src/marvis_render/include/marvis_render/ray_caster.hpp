@@ -155,8 +155,10 @@ class RayCaster {
     bool iso = false;
     float iso_value = 0;
     bool tricubic = false;  // which filter's taps the occupancy cells cover
+    int reach = 0;          // voxels the per-voxel ranges reach beyond the taps (pre-integrated segments)
     bool operator==(const VisibilityKey& o) const {
-      return tables == o.tables && iso == o.iso && iso_value == o.iso_value && tricubic == o.tricubic;
+      return tables == o.tables && iso == o.iso && iso_value == o.iso_value && tricubic == o.tricubic &&
+             reach == o.reach;
     }
   };
   VisibilityKey visibility_key_;

@@ -78,15 +78,20 @@ struct RayCastScene {
     std::uint8_t faces;   // bit 2a: the low face on axis a is exposed, bit 2a + 1 the high face
   };
   std::vector<ExposedCell> exposed_cells;
-  // Fine occupancy: a bit per 4^3-voxel cell of the padded grid, set where a sample in the
+  // Occupancy cells: a bit per 4^3-voxel cell of the padded grid, set where a sample in the
   // cell can be visible (its filter taps' value range against the transfer function or the
-  // iso-value). One bit test replaces the fetch and lookup of a transparent sample.
+  // iso-value); their exposed faces bound where rays start.
   int cx = 0, cy = 0, cz = 0;
   struct CellRanges {
     std::vector<float> min, max;           // over the filter taps of every sample in the cell
   };
   CellRanges cells_trilinear, cells_tricubic;
   std::vector<std::uint64_t> cell_visible;
+  // The same per padded voxel (the integer part of a sample's position), in the layout of
+  // `data`: one bit test replaces the fetch and lookup of a transparent sample. Finer than the
+  // cells, it also spares the transparent samples just in front of a surface: lit DVR 15 %,
+  // DVR 5 % faster than with the cells' bits (interleaved A/B on the 256^3 head).
+  HugeVector<std::uint64_t> voxel_visible;
   std::vector<float> ray_start;            // per frame: FrameSetup::ray_start
   TfTables tables;
   SceneLight light = SceneLight::headlight();
@@ -121,11 +126,10 @@ inline float trilinear(const RayCastScene& s, float x, float y, float z) {
   return c0 + fz * (c1 - c0);
 }
 
-// Whether a sample at a padded position can be visible (its occupancy cell's bit).
-inline bool cellVisible(const RayCastScene& s, float x, float y, float z) {
-  const std::size_t c =
-      (std::size_t(int(z) >> kCellShift) * s.cy + (int(y) >> kCellShift)) * s.cx + (int(x) >> kCellShift);
-  return (s.cell_visible[c >> 6] >> (c & 63)) & 1u;
+// Whether a sample at a padded position can be visible (its voxel's bit).
+inline bool sampleVisible(const RayCastScene& s, float x, float y, float z) {
+  const std::size_t c = std::size_t(std::ptrdiff_t(int(z)) * s.sz + std::ptrdiff_t(int(y)) * s.sy + int(x));
+  return (s.voxel_visible[c >> 6] >> (c & 63)) & 1u;
 }
 
 // Cubic B-spline as two linear fetches per axis (Sigg & Hadwiger 2005): positions h0, h1
@@ -234,6 +238,8 @@ struct FrameSetup {
   // eye among the visible blocks, MIP).
   const float* ray_start = nullptr;
   cv::Rect start_rect;
+  float cx = 0, cy = 0, inv_fx = 1, inv_fy = 1;  // the camera's, for ray directions
+  bool needs_half = true;  // Blinn's half vector per ray (shaded modes)
   static constexpr int kSpecularEntries = 512;
   float specular[kSpecularEntries + 1];  // (n . h)^shininess, tabulated: pow() per sample is slow
   float specularAt(float nh) const {
@@ -264,7 +270,7 @@ inline bool clipRay(const Ray& r, const float lo[3], const float hi[3], const st
       if (o[a] < lo[a] || o[a] > hi[a]) return false;
       continue;
     }
-    float ta = (lo[a] - o[a]) / d[a], tb = (hi[a] - o[a]) / d[a];
+    float ta = (lo[a] - o[a]) * r.inv_d[a], tb = (hi[a] - o[a]) * r.inv_d[a];
     if (ta > tb) std::swap(ta, tb);
     t0 = std::max(t0, ta);
     t1 = std::min(t1, tb);
@@ -434,10 +440,15 @@ void marchComposite(const RayCastScene& s, const FrameSetup& f, const Ray& r, fl
   int factor = 1;
   const bool skip = o.empty_space_skipping;
   const bool fused = (kLit || kContext) && !kTricubic && !o.central_differences;
+  bool last_transparent = true;  // the sample before the start bound lies in a transparent cell
   for (long n = firstSample(t_start, t0, jitter, step); n <= n_end;) {
     const float t = t0 + (n + jitter) * step;
     const float x = r.o.x + t * r.d.x, y = r.o.y + t * r.d.y, z = r.o.z + t * r.d.z;
-    if (skip && !cellVisible(s, x, y, z)) {  // transparent for sure: no fetch
+    const bool transparent = skip && !sampleVisible(s, x, y, z);
+    // A pre-integrated segment ends at this sample, so it is skipped only when the last
+    // sample's voxel is transparent too: their ranges share a voxel (`reach`), so both values
+    // lie in one transparent interval and so does the segment between them.
+    if (transparent && (!kPreint || last_transparent)) {  // transparent for sure: no fetch
       have_front = false;
       const int d = s.block_distance[blockIndex(s, x, y, z)];
       if (d > 0) {  // the whole block is transparent: leap past it and its transparent neighbours
@@ -449,6 +460,7 @@ void marchComposite(const RayCastScene& s, const FrameSetup& f, const Ray& r, fl
       ++n;
       continue;
     }
+    last_transparent = transparent;
     float vg[4];  // value and gradient, fetched together where the sample is lit
     if (fused) {
       // The texels two samples on (prefetches never fault, even past the volume): their lines
@@ -580,7 +592,7 @@ void marchIso(const RayCastScene& s, const FrameSetup& f, const Ray& r, float t0
   for (long n = n_start; n <= n_end; ++n) {
     const float t = t0 + (n + jitter) * step;
     const float x = r.o.x + t * r.d.x, y = r.o.y + t * r.d.y, z = r.o.z + t * r.d.z;
-    if (skip && !cellVisible(s, x, y, z)) {  // below the iso-value for sure
+    if (skip && !sampleVisible(s, x, y, z)) {  // below the iso-value for sure
       const int d = s.block_distance[blockIndex(s, x, y, z)];
       if (d > 0) {
         n = skipEmpty(r, d, t, blockExit(r, x, y, z), t0, jitter, step, n) - 1;
@@ -643,21 +655,38 @@ inline float jitterAt(int u, int v, std::uint32_t seed) {
 }
 
 inline void renderPixel(const RayCastScene& s, const FrameSetup& f, RayKernel kernel, int u, int v, PixelOut& out) {
-  const PinholeCamera& c = f.camera;
-  const Eigen::Vector3f dir = Eigen::Vector3f(float((u - c.cx) / c.fx), float((v - c.cy) / c.fy), 1.0f).normalized();
+  // The start bound first: about half the pixels inside the screen bounds miss every visible
+  // block, and they skip the ray's set-up.
+  float bound = -kInf;
+  if (f.ray_start) {
+    bound = f.ray_start[(v - f.start_rect.y) * f.start_rect.width + (u - f.start_rect.x)];
+    if (bound == kInf) return;  // misses every visible block
+  }
+  const float px = (float(u) - f.cx) * f.inv_fx, py = (float(v) - f.cy) * f.inv_fy;
+  const float inv_len = 1.0f / std::sqrt(px * px + py * py + 1.0f);
+  const Vec3 dir{px * inv_len, py * inv_len, inv_len};
+  const Eigen::Matrix3f& m = f.index_from_camera;
   Ray r;
   r.o = f.camera_in_index;
-  const Eigen::Vector3f d = f.index_from_camera * dir;
-  r.d = {d.x(), d.y(), d.z()};
-  r.inv_max_d = 1.0f / std::max(std::abs(d.x()), std::max(std::abs(d.y()), std::abs(d.z())));
+  const float d[3] = {m(0, 0) * dir.x + m(0, 1) * dir.y + m(0, 2) * dir.z,
+                      m(1, 0) * dir.x + m(1, 1) * dir.y + m(1, 2) * dir.z,
+                      m(2, 0) * dir.x + m(2, 1) * dir.y + m(2, 2) * dir.z};
+  r.d = {d[0], d[1], d[2]};
+  float inv_max_d = kInf;
   for (int a = 0; a < 3; ++a) {
     r.inv_d[a] = std::abs(d[a]) > 1e-12f ? 1.0f / d[a] : (d[a] >= 0 ? 1e30f : -1e30f);
     r.positive[a] = d[a] > 0;
+    inv_max_d = std::min(inv_max_d, std::abs(r.inv_d[a]));  // 1 / the largest |d|
   }
-  r.to_eye = {-dir.x(), -dir.y(), -dir.z()};
-  const Eigen::Vector3f half = (s.light.dominant_direction - dir).normalized();
-  r.half = {half.x(), half.y(), half.z()};
-  r.dir_z = dir.z();
+  r.inv_max_d = inv_max_d;
+  r.to_eye = {-dir.x, -dir.y, -dir.z};
+  if (f.needs_half) {
+    const Eigen::Vector3f half = (s.light.dominant_direction - Eigen::Vector3f(dir.x, dir.y, dir.z)).normalized();
+    r.half = {half.x(), half.y(), half.z()};
+  } else {
+    r.half = {0, 0, 0};
+  }
+  r.dir_z = dir.z;
   float t0, t1;
   if (!clipRay(r, f.clip_lo, f.clip_hi, f.clipped ? &f.planes : nullptr, t0, t1)) return;
   if (f.clipped && f.options.occlude_clipped_interior) {
@@ -666,12 +695,7 @@ inline void renderPixel(const RayCastScene& s, const FrameSetup& f, RayKernel ke
     const float hit = firstOpaqueHit(s, f, r, u0, u1);
     if (hit < t0 - 1e-3f) return;  // the first opaque sample was clipped away: discard the ray
   }
-  float t_start = t0;
-  if (f.ray_start) {
-    const float bound = f.ray_start[(v - f.start_rect.y) * f.start_rect.width + (u - f.start_rect.x)];
-    if (bound == kInf) return;  // misses every visible block
-    t_start = std::max(t0, bound);
-  }
+  const float t_start = std::max(t0, bound);
   const float jitter = f.options.jitter ? jitterAt(u, v, f.options.jitter_seed) : 0.0f;
   kernel(s, f, r, t0, t1, t_start, jitter, out);
 }
@@ -1012,6 +1036,95 @@ void computeCellRanges(const RayCastScene& s, int px, int py, int pz, int below,
   }
 }
 
+// Per padded voxel i (per axis), whether a value over voxels [i - reach, i + 1 + reach] can
+// be visible: `visible(lo, hi)` on their range. Separable min/max over each z-slice, then
+// across a ring of slices; the two threads take halves of the slices.
+template <class Visible>
+void computeVoxelVisibility(RayCastScene& s, int reach, Visible visible) {
+  const int px = s.nx + 2 * kPad, py = s.ny + 2 * kPad, pz = s.nz + 2 * kPad;
+  const int width = 2 * reach + 2;  // voxels per axis in a window
+  s.voxel_visible.assign((s.data.size() + 63) / 64, 0);
+  auto window = [&](int i, int n, int& lo, int& hi) {
+    lo = std::max(0, i - reach);
+    hi = std::min(n - 1, i + 1 + reach);
+  };
+  // Range over a slice's x and y windows into min/max (px * py each).
+  auto slice_ranges = [&](int k, std::vector<float>& row_min, std::vector<float>& row_max, float* min, float* max) {
+    for (int j = 0; j < py; ++j) {
+      const float* v = s.data.data() + k * s.sz + j * s.sy;
+      for (int i = 0; i < px; ++i) {
+        int lo, hi;
+        window(i, px, lo, hi);
+        float a = v[lo], b = v[lo];
+        for (int q = lo + 1; q <= hi; ++q) {
+          a = std::min(a, v[q]);
+          b = std::max(b, v[q]);
+        }
+        row_min[std::size_t(j) * px + i] = a;
+        row_max[std::size_t(j) * px + i] = b;
+      }
+    }
+    for (int j = 0; j < py; ++j) {
+      int lo, hi;
+      window(j, py, lo, hi);
+      float* mn = min + std::size_t(j) * px;
+      float* mx = max + std::size_t(j) * px;
+      std::copy_n(row_min.data() + std::size_t(lo) * px, px, mn);
+      std::copy_n(row_max.data() + std::size_t(lo) * px, px, mx);
+      for (int q = lo + 1; q <= hi; ++q)
+        for (int i = 0; i < px; ++i) {
+          mn[i] = std::min(mn[i], row_min[std::size_t(q) * px + i]);
+          mx[i] = std::max(mx[i], row_max[std::size_t(q) * px + i]);
+        }
+    }
+  };
+  auto run = [&](int k_begin, int k_end) {
+    const std::size_t area = std::size_t(px) * py;
+    std::vector<float> row_min(area), row_max(area), ring_min(area * width), ring_max(area * width);
+    std::vector<float> mn(px), mx(px);
+    int ring_next = -1;  // next slice to enter the ring
+    for (int k = k_begin; k < k_end; ++k) {
+      int lo, hi;
+      window(k, pz, lo, hi);
+      for (ring_next = std::max(ring_next, lo); ring_next <= hi; ++ring_next) {
+        const std::size_t slot = std::size_t(ring_next % width) * area;
+        slice_ranges(ring_next, row_min, row_max, ring_min.data() + slot, ring_max.data() + slot);
+      }
+      for (int j = 0; j < py; ++j) {
+        const std::size_t row = std::size_t(j) * px;
+        std::copy_n(ring_min.data() + std::size_t(lo % width) * area + row, px, mn.data());
+        std::copy_n(ring_max.data() + std::size_t(lo % width) * area + row, px, mx.data());
+        for (int q = lo + 1; q <= hi; ++q) {
+          const float* a = ring_min.data() + std::size_t(q % width) * area + row;
+          const float* b = ring_max.data() + std::size_t(q % width) * area + row;
+          for (int i = 0; i < px; ++i) {
+            mn[i] = std::min(mn[i], a[i]);
+            mx[i] = std::max(mx[i], b[i]);
+          }
+        }
+        // Bits of the row; a word shared with the other thread's first or last row is or-ed
+        // atomically.
+        const std::size_t first = std::size_t(k) * s.sz + std::size_t(j) * s.sy;
+        std::uint64_t word = 0;
+        std::size_t word_index = first >> 6;
+        for (int i = 0; i < px; ++i) {
+          const std::size_t c = first + i;
+          if ((c >> 6) != word_index) {
+            if (word) __atomic_fetch_or(&s.voxel_visible[word_index], word, __ATOMIC_RELAXED);
+            word = 0;
+            word_index = c >> 6;
+          }
+          if (visible(mn[i], mx[i])) word |= std::uint64_t(1) << (c & 63);
+        }
+        if (word) __atomic_fetch_or(&s.voxel_visible[word_index], word, __ATOMIC_RELAXED);
+      }
+    }
+  };
+  std::thread other(run, pz / 2, pz);
+  run(0, pz / 2);
+  other.join();
+}
+
 RayCaster::RayCaster(const Volume& volume) : scene_(new RayCastScene) {
   if (volume.size.minCoeff() < 2 || volume.data.size() != volume.voxelCount())
     throw std::invalid_argument("RayCaster needs a volume with at least 2 voxels along each axis");
@@ -1122,7 +1235,13 @@ void RayCaster::render(const PinholeCamera& camera, const Eigen::Isometry3d& cam
 
   // Block visibility for this mode and its distance field, when either changed.
   const bool iso_mode = options.mode == RenderMode::IsoSurface;
-  const VisibilityKey key{tables_version_, iso_mode, iso_mode ? options.iso_value : 0.0f, options.tricubic};
+  // Pre-integrated segments: consecutive samples lie up to step / spacing voxels apart per
+  // axis; ranges reaching that many voxels further, less one, overlap each other's taps.
+  const bool preint = options.pre_integrated && !iso_mode && options.mode != RenderMode::Mip;
+  const double voxels_per_step = options.step_mm / volume_.spacing.minCoeff();
+  const int reach = preint ? std::clamp(int(std::ceil(voxels_per_step)) - 1, 0, 32) : 0;
+  const VisibilityKey key{tables_version_, iso_mode, iso_mode ? options.iso_value : 0.0f, options.tricubic,
+                          reach};
   if (!(key == visibility_key_)) {
     std::vector<std::uint8_t> visible(s.block_distance.size());
     for (std::size_t b = 0; b < visible.size(); ++b)
@@ -1134,12 +1253,22 @@ void RayCaster::render(const PinholeCamera& camera, const Eigen::Isometry3d& cam
       if (iso_mode ? cells.max[c] >= options.iso_value : s.tables.anyVisible(cells.min[c], cells.max[c]))
         s.cell_visible[c >> 6] |= std::uint64_t(1) << (c & 63);
     findExposedCells(s);
+    const float iso = options.iso_value;
+    const TfTables& t = s.tables;
+    const int taps = options.tricubic ? 1 : 0;  // tri-cubic taps reach one voxel further each way
+    if (iso_mode) computeVoxelVisibility(s, reach + taps, [iso](float, float hi) { return hi >= iso; });
+    else computeVoxelVisibility(s, reach + taps, [&t](float lo, float hi) { return t.anyVisible(lo, hi); });
     visibility_key_ = key;
   }
 
   FrameSetup f;
   f.camera = camera;
   f.options = options;
+  f.cx = float(camera.cx);
+  f.cy = float(camera.cy);
+  f.inv_fx = float(1.0 / camera.fx);
+  f.inv_fy = float(1.0 / camera.fy);
+  f.needs_half = options.mode == RenderMode::IsoSurface || options.mode == RenderMode::ContextPreserving || options.lighting;
   // index (padded) = A^-1 (R^T (t r - 1000 t_cam) - origin) + pad, with t in mm along unit r.
   const Eigen::Matrix3d A = volume_.direction * volume_.spacing.asDiagonal();
   const Eigen::Matrix3d A_inv = A.inverse();
