@@ -700,7 +700,6 @@ inline void renderPixel(const RayCastScene& s, const FrameSetup& f, RayKernel ke
   kernel(s, f, r, t0, t1, t_start, jitter, out);
 }
 
-// One screen rectangle with one kernel; pixels outside `bounds` cannot see the volume.
 // Writes a row of pixels past the caches (non-temporal stores), where the destination is
 // 16-byte aligned: the 6 MB a frame writes would otherwise evict the volume's lines.
 __attribute__((noinline)) void streamRow(const cv::Vec4f* rgba, const float* depth, int n, cv::Vec4f* rgba_out,
