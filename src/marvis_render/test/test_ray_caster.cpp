@@ -476,6 +476,7 @@ TEST(RayCaster, SkippingDoesNotChangeAnyModeOnALumpyField) {
       // Samples 2.5 voxels apart: a segment may cross a visible band between two transparent
       // samples' voxels.
       {"preint_long_steps", [](RenderOptions& o) { o.pre_integrated = true; o.step_mm = 2.5; }, 2e-3},
+      {"preint_tricubic", [](RenderOptions& o) { o.pre_integrated = o.tricubic = true; o.step_mm = 1.5; }, 2e-3},
       {"preint_lit_no_termination",
        [](RenderOptions& o) { o.pre_integrated = o.lighting = true; o.early_termination = false; }, 2e-3},
       {"cpvr", [](RenderOptions& o) { o.mode = RenderMode::ContextPreserving; }, 0.0},
