@@ -671,20 +671,26 @@ inline float jitterAt(int u, int v, std::uint32_t seed) {
   return (h >> 8) * (1.0f / 16777216.0f);
 }
 
-inline void renderPixel(const RayCastScene& s, const FrameSetup& f, RayKernel kernel, int u, int v, PixelOut& out) {
-  // The start bound first: about half the pixels inside the screen bounds miss every visible
-  // block, and they skip the ray's set-up.
+// A pixel's ray, ready to march.
+struct PixelRay {
+  Ray r;
+  float t0, t1, t_start, jitter;
+};
+
+// Sets up the ray of pixel (u, v); false when it cannot see a visible sample. The start bound
+// comes first: about half the pixels inside the screen bounds miss every visible block.
+inline bool setupRay(const RayCastScene& s, const FrameSetup& f, int u, int v, PixelRay& out) {
   float bound = -kInf;
   if (f.ray_start) {
     bound = f.ray_start[(v - f.start_rect.y) * f.start_rect.width + (u - f.start_rect.x)];
-    if (bound == kInf) return;  // misses every visible block
+    if (bound == kInf) return false;  // misses every visible block
   }
   const float px = (float(u) - f.cx) * f.inv_fx, py = (float(v) - f.cy) * f.inv_fy;
   const float len = std::sqrt(px * px + py * py + 1.0f), inv_len = 1.0f / len;
   bound *= len;  // the depth bound as a distance along this ray
   const Vec3 dir{px * inv_len, py * inv_len, inv_len};
   const Eigen::Matrix3f& m = f.index_from_camera;
-  Ray r;
+  Ray& r = out.r;
   r.o = f.camera_in_index;
   const float d[3] = {m(0, 0) * dir.x + m(0, 1) * dir.y + m(0, 2) * dir.z,
                       m(1, 0) * dir.x + m(1, 1) * dir.y + m(1, 2) * dir.z,
@@ -705,17 +711,16 @@ inline void renderPixel(const RayCastScene& s, const FrameSetup& f, RayKernel ke
     r.half = {0, 0, 0};
   }
   r.dir_z = dir.z;
-  float t0, t1;
-  if (!clipRay(r, f.clip_lo, f.clip_hi, f.clipped ? &f.planes : nullptr, t0, t1)) return;
+  if (!clipRay(r, f.clip_lo, f.clip_hi, f.clipped ? &f.planes : nullptr, out.t0, out.t1)) return false;
   if (f.clipped && f.options.occlude_clipped_interior) {
     float u0, u1;
     clipRay(r, f.box_lo, f.box_hi, nullptr, u0, u1);
     const float hit = firstOpaqueHit(s, f, r, u0, u1);
-    if (hit < t0 - 1e-3f) return;  // the first opaque sample was clipped away: discard the ray
+    if (hit < out.t0 - 1e-3f) return false;  // the first opaque sample was clipped away: discard the ray
   }
-  const float t_start = std::max(t0, bound);
-  const float jitter = f.options.jitter ? jitterAt(u, v, f.options.jitter_seed) : 0.0f;
-  kernel(s, f, r, t0, t1, t_start, jitter, out);
+  out.t_start = std::max(out.t0, bound);
+  out.jitter = f.options.jitter ? jitterAt(u, v, f.options.jitter_seed) : 0.0f;
+  return true;
 }
 
 // Writes a row of pixels past the caches (non-temporal stores), where the destination is
@@ -745,12 +750,23 @@ inline void renderTileBody(const RayCastScene& s, const FrameSetup& f, RayKernel
                            cv::Rect bounds, cv::Mat& rgba_out, cv::Mat& depth_out) {
   alignas(64) cv::Vec4f rgba[kTile];
   alignas(64) float depth[kTile];
+  PixelRay rays[kTile];
+  int columns[kTile];
   for (int v = rect.y; v < rect.br().y; ++v) {
+    // The row's rays are set up first, away from the marches: their divisions and square
+    // roots overlap instead of delaying each march's first sample.
+    int n = 0;
     for (int u = rect.x; u < rect.br().x; ++u) {
+      rgba[u - rect.x] = cv::Vec4f(0, 0, 0, 0);
+      depth[u - rect.x] = std::numeric_limits<float>::quiet_NaN();
+      if (bounds.contains(cv::Point(u, v)) && setupRay(s, f, u, v, rays[n])) columns[n++] = u - rect.x;
+    }
+    for (int i = 0; i < n; ++i) {
       PixelOut p;
-      if (bounds.contains(cv::Point(u, v))) renderPixel(s, f, kernel, u, v, p);
-      rgba[u - rect.x] = cv::Vec4f(p.rgba[0], p.rgba[1], p.rgba[2], p.rgba[3]);
-      depth[u - rect.x] = p.depth;
+      const PixelRay& pr = rays[i];
+      kernel(s, f, pr.r, pr.t0, pr.t1, pr.t_start, pr.jitter, p);
+      rgba[columns[i]] = cv::Vec4f(p.rgba[0], p.rgba[1], p.rgba[2], p.rgba[3]);
+      depth[columns[i]] = p.depth;
     }
     streamRow(rgba, depth, rect.width, rgba_out.ptr<cv::Vec4f>(v) + rect.x, depth_out.ptr<float>(v) + rect.x);
   }
