@@ -778,16 +778,9 @@ inline void renderTileBody(const RayCastScene& s, const FrameSetup& f, RayKernel
 using TileRenderer = void (*)(const RayCastScene&, const FrameSetup&, RayKernel, cv::Rect, cv::Rect, cv::Mat&,
                               cv::Mat&);
 
-// The kernel is called through its pointer: inlined into the pixel loop, the large kernels
-// measured slower.
-void renderTile(const RayCastScene& s, const FrameSetup& f, RayKernel kernel, cv::Rect rect, cv::Rect bounds,
-                cv::Mat& rgba, cv::Mat& depth) {
-  renderTileBody(s, f, kernel, rect, bounds, rgba, depth);
-}
-
-// The tri-cubic kernels (eight trilinear fetches per sample) and the lit ones are also
-// compiled for x86-64-v3 (AVX2, FMA), everything inlined, and the loader picks what the CPU
-// runs (ifunc): 6-13 % faster there, where plain DVR measured slower (bench_render, EPYC).
+// Every tile renderer is compiled for x86-64-v3 (AVX2, FMA) and the baseline, its kernel
+// inlined, and the loader picks what the CPU runs (ifunc). With the rays set up a row at a
+// time, that is faster for every mode: DVR 5 %, iso-surfaces 10 %, MIP 15 % (EPYC).
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
 #define MARVIS_MULTIVERSIONED __attribute__((target_clones("arch=x86-64-v3", "default"), flatten))
 #else
@@ -804,28 +797,27 @@ struct Renderer {
   RayKernel kernel;
 };
 
-template <RayKernel kKernel, bool kMultiversioned>
+template <RayKernel kKernel>
 Renderer renderer() {
-  if constexpr (kMultiversioned) return {renderTileMultiversioned<kKernel>, kKernel};
-  else return {renderTile, kKernel};
+  return {renderTileMultiversioned<kKernel>, kKernel};
 }
 
 template <bool kTricubic>
 Renderer compositeRenderer(const RenderOptions& o) {
   if (o.mode == RenderMode::ContextPreserving)
-    return o.pre_integrated ? renderer<marchComposite<kTricubic, true, true, true>, kTricubic>()
-                            : renderer<marchComposite<kTricubic, false, true, true>, kTricubic>();
+    return o.pre_integrated ? renderer<marchComposite<kTricubic, true, true, true>>()
+                            : renderer<marchComposite<kTricubic, false, true, true>>();
   if (o.lighting)
-    return o.pre_integrated ? renderer<marchComposite<kTricubic, true, true, false>, true>()
-                            : renderer<marchComposite<kTricubic, false, true, false>, true>();
-  return o.pre_integrated ? renderer<marchComposite<kTricubic, true, false, false>, kTricubic>()
-                          : renderer<marchComposite<kTricubic, false, false, false>, kTricubic>();
+    return o.pre_integrated ? renderer<marchComposite<kTricubic, true, true, false>>()
+                            : renderer<marchComposite<kTricubic, false, true, false>>();
+  return o.pre_integrated ? renderer<marchComposite<kTricubic, true, false, false>>()
+                          : renderer<marchComposite<kTricubic, false, false, false>>();
 }
 
 Renderer chooseRenderer(const RenderOptions& o) {
-  if (o.mode == RenderMode::Mip) return o.tricubic ? renderer<marchMip<true>, true>() : renderer<marchMip<false>, false>();
+  if (o.mode == RenderMode::Mip) return o.tricubic ? renderer<marchMip<true>>() : renderer<marchMip<false>>();
   if (o.mode == RenderMode::IsoSurface)
-    return o.tricubic ? renderer<marchIso<true>, true>() : renderer<marchIso<false>, false>();
+    return o.tricubic ? renderer<marchIso<true>>() : renderer<marchIso<false>>();
   return o.tricubic ? compositeRenderer<true>(o) : compositeRenderer<false>(o);
 }
 
