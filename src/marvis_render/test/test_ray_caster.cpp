@@ -498,6 +498,20 @@ TEST(RayCaster, SkippingDoesNotChangeAnyModeOnALumpyField) {
     cv::patchNaNs(b, -1);
     EXPECT_LE(maxAbsDiff(a, b), c.tolerance > 0 ? 0.01 : 0.0) << c.name;
   }
+  // One transparent interval (below 150): long pre-integrated steps need no wider ranges.
+  rc.setTransferFunction(parseTransferFunction("point -1000 1 1 1 0\npoint 150 1 1 1 0\npoint 170 1 0.8 0.6 0.3\n"
+                                               "point 1000 1 1 1 0.9\n"));
+  RenderOptions o;
+  o.pre_integrated = true;
+  o.step_mm = 2.5;
+  o.early_termination = false;
+  o.empty_space_skipping = false;
+  RenderResult plain, skipped;
+  rc.render(cam, pose, o, plain);
+  o.empty_space_skipping = true;
+  rc.render(cam, pose, o, skipped);
+  EXPECT_LE(maxAbsDiff(plain.rgba, skipped.rgba), 2e-3) << "preint, one transparent interval";
+  EXPECT_GT(cv::mean(plain.rgba)[3], 0.05);
 }
 
 TEST(RenderSetup, PresetsLoadAndTheHeadViewLooksAtTheFaceUpright) {

@@ -950,6 +950,18 @@ Eigen::Vector3f SceneLight::diffuseAt(const Eigen::Vector3f& n) const {
   return out;
 }
 
+// Runs of consecutive transparent entries in the 1-D table (anyVisible's sense).
+int transparentRuns(const TfTables& t) {
+  int runs = 0;
+  bool in_run = false;
+  for (std::size_t i = 0; i + 1 < t.opacity_prefix.size(); ++i) {
+    const bool transparent = t.opacity_prefix[i + 1] == t.opacity_prefix[i];
+    runs += transparent && !in_run;
+    in_run = transparent;
+  }
+  return runs;
+}
+
 // Chebyshev distance (in blocks) to the nearest visible block, capped: d = 0 visible.
 void computeBlockDistance(RayCastScene& s, const std::vector<std::uint8_t>& visible) {
   constexpr std::uint8_t kCap = 16, kUnset = 255;
@@ -1285,10 +1297,12 @@ void RayCaster::render(const PinholeCamera& camera, const Eigen::Isometry3d& cam
   // Block visibility for this mode and its distance field, when either changed.
   const bool iso_mode = options.mode == RenderMode::IsoSurface;
   // Pre-integrated segments: consecutive samples lie up to step / spacing voxels apart per
-  // axis; ranges reaching that many voxels further, less one, overlap each other's taps.
+  // axis; ranges reaching that many voxels further, less one, overlap each other's taps. With
+  // one transparent run in the table any two transparent values bound a transparent segment,
+  // and the ranges need not reach further.
   const bool preint = options.pre_integrated && !iso_mode && options.mode != RenderMode::Mip;
   const double voxels_per_step = options.step_mm / volume_.spacing.minCoeff();
-  const int reach = preint ? std::clamp(int(std::ceil(voxels_per_step)) - 1, 0, 32) : 0;
+  const int reach = preint && transparentRuns(s.tables) > 1 ? std::clamp(int(std::ceil(voxels_per_step)) - 1, 0, 32) : 0;
   const VisibilityKey key{tables_version_, iso_mode, iso_mode ? options.iso_value : 0.0f, options.tricubic,
                           reach};
   if (!(key == visibility_key_)) {
