@@ -89,8 +89,9 @@ struct RayCastScene {
   std::vector<std::uint64_t> cell_visible;
   // The same per padded voxel (the integer part of a sample's position), in the layout of
   // `data`: one bit test replaces the fetch and lookup of a transparent sample. Finer than the
-  // cells, it also spares the transparent samples just in front of a surface: lit DVR 15 %,
-  // DVR 5 % faster than with the cells' bits (interleaved A/B on the 256^3 head).
+  // cells, it also spares the transparent samples just in front of a surface (with the ray
+  // set-up's early exit: DVR 14 %, lit DVR 6 % faster than the cells' bits, interleaved A/B
+  // on the 256^3 head).
   HugeVector<std::uint64_t> voxel_visible;
   std::vector<float> ray_start;            // per frame: FrameSetup::ray_start
   TfTables tables;
@@ -786,6 +787,8 @@ using TileRenderer = void (*)(const RayCastScene&, const FrameSetup&, RayKernel,
 #else
 #define MARVIS_MULTIVERSIONED
 #endif
+// The kernel argument is unused (kKernel is inlined); dropping it from the signature measured
+// 7 % slower DVR, a code-layout effect.
 template <RayKernel kKernel>
 MARVIS_MULTIVERSIONED void renderTileMultiversioned(const RayCastScene& s, const FrameSetup& f, RayKernel,
                                                     cv::Rect rect, cv::Rect bounds, cv::Mat& rgba, cv::Mat& depth) {
