@@ -15,7 +15,20 @@ if ! getent hosts localhost >/dev/null 2>&1; then
   if [ "$(id -u)" -eq 0 ]; then echo "127.0.0.1 localhost" >> /etc/hosts
   else echo "127.0.0.1 localhost" | sudo tee -a /etc/hosts >/dev/null; fi
 fi
+# Every program the project runs must be on PATH once its package is in (tools/required-programs.txt).
+check_programs() {
+  local absent=()
+  while read -r program package _; do
+    [[ -z $program || $program == \#* ]] && continue
+    PATH=/usr/bin:/bin:/usr/sbin:/sbin:$PATH command -v "$program" >/dev/null 2>&1 || absent+=("$program (Debian package $package)")
+  done < "$here/required-programs.txt"
+  if ((${#absent[@]} > 0)); then
+    printf 'install_deps: programs the project runs are missing: %s\n' "${absent[*]}" >&2
+    exit 1
+  fi
+}
 if ((${#missing[@]} == 0)); then
+  check_programs
   echo "install_deps: all $(echo "$wanted" | wc -l) Debian packages present"
   exit 0
 fi
@@ -25,3 +38,4 @@ sudo=""
 export DEBIAN_FRONTEND=noninteractive
 $sudo apt-get update -q
 $sudo apt-get install -y -q --no-install-recommends "${missing[@]}"
+check_programs

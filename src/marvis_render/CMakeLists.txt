@@ -86,6 +86,8 @@ if(CATKIN_ENABLE_TESTING)
   target_compile_definitions(test_vtk_comparison PRIVATE MARVIS_SHARED_DATA="${MARVIS_SHARED_DATA}"
     MARVIS_RENDER_PRESETS="${CMAKE_CURRENT_SOURCE_DIR}/transfer_functions")
   target_link_libraries(test_vtk_comparison marvis_vtk_reference marvis_volume_io gtest)
+  catkin_add_gtest(test_virtual_display test/test_virtual_display.cpp)
+  target_link_libraries(test_virtual_display gtest_main)
   find_package(rostest REQUIRED)
   add_rostest(test/volume_renderer_replay.test ARGS root:=${MARVIS_ROOT})
 endif()

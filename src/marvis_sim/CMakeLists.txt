@@ -55,6 +55,9 @@ if(CATKIN_ENABLE_TESTING)
   catkin_add_gtest(test_bag_frames test/test_bag_frames.cpp)
   target_compile_definitions(test_bag_frames PRIVATE MARVIS_ROOT="${MARVIS_ROOT}")
   target_link_libraries(test_bag_frames marvis_sim_bag_frames gtest_main)
+  catkin_add_gtest(test_setup test/test_setup.cpp)
+  target_compile_definitions(test_setup PRIVATE MARVIS_ROOT="${MARVIS_ROOT}")
+  target_link_libraries(test_setup gtest_main)
 endif()
 
 

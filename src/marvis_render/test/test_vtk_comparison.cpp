@@ -1,21 +1,28 @@
 // Our DVR against VTK's CPU ray caster (vtkFixedPointVolumeRayCastMapper) on the CT head,
 // same camera, transfer function, sample distance and mode: SSIM >= 0.95. VTK needs an X
-// display even off-screen: without DISPLAY this test re-runs itself under xvfb-run.
+// display even off-screen: without DISPLAY the test starts its own Xvfb (virtual_display.hpp),
+// and every test fails with the reason when there is none.
 #include "marvis_render/render_setup.hpp"
 #include "marvis_render/volume_itk.hpp"
 #include "marvis_render/vtk_reference.hpp"
+#include "virtual_display.hpp"
 
 #include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include <cstdlib>
-#include <unistd.h>
-#include <vector>
+#include <memory>
 
 using namespace marvis_render;
 
 namespace {
+
+std::unique_ptr<marvis_test::VirtualDisplay> g_display;  // made in main, before any test
+
+class VtkComparison : public ::testing::Test {
+ protected:
+  void SetUp() override { ASSERT_TRUE(g_display && g_display->ok()) << g_display->error(); }
+};
 
 cv::Mat ours(RayCaster& caster, const PinholeCamera& cam, const Eigen::Isometry3d& pose, const RenderOptions& o) {
   RenderResult r;
@@ -56,7 +63,7 @@ void expectSimilar(const std::string& volume_file, double value_offset, const st
 
 }  // namespace
 
-TEST(VtkComparison, CtHeadDvrMatchesVtkFixedPointRayCaster) {
+TEST_F(VtkComparison, CtHeadDvrMatchesVtkFixedPointRayCaster) {
   HeadView view;
   view.superior = Eigen::Vector3d(0, 0, -1);  // headsq: the crown lies toward low z
   view.distance_m = 0.45;
@@ -65,22 +72,17 @@ TEST(VtkComparison, CtHeadDvrMatchesVtkFixedPointRayCaster) {
   expectSimilar("headsq_64x64x93_u16le.mhd", -1000, "ct_bone", view, 0.5, 0.95);
 }
 
-TEST(VtkComparison, MriHeadDvrMatchesVtkFixedPointRayCaster) {
+TEST_F(VtkComparison, MriHeadDvrMatchesVtkFixedPointRayCaster) {
   HeadView view;
   view.distance_m = 0.45;
   expectSimilar("chris_t1.nii.gz", 0, "mr_skin", view, 0.5, 0.95);
 }
 
 int main(int argc, char** argv) {
-  if (!std::getenv("DISPLAY") && !std::getenv("MARVIS_UNDER_XVFB")) {
-    setenv("MARVIS_UNDER_XVFB", "1", 1);
-    std::vector<char*> args{const_cast<char*>("xvfb-run"), const_cast<char*>("-a")};
-    for (int i = 0; i < argc; ++i) args.push_back(argv[i]);
-    args.push_back(nullptr);
-    execvp("xvfb-run", args.data());
-    std::perror("xvfb-run");  // only reached when xvfb-run is missing
-    return 1;
-  }
   ::testing::InitGoogleTest(&argc, argv);
-  return RUN_ALL_TESTS();
+  g_display = std::make_unique<marvis_test::VirtualDisplay>();
+  if (!g_display->ok()) std::fprintf(stderr, "test_vtk_comparison: %s\n", g_display->error().c_str());
+  const int result = RUN_ALL_TESTS();
+  g_display.reset();  // stops the X server it started
+  return result;
 }
