@@ -19,7 +19,7 @@ get_filename_component(MARVIS_ROOT "${_pkg_real}/../.." ABSOLUTE)
 set(MARVIS_SHARED_DATA "${MARVIS_ROOT}/../shared/data")
 
 generate_dynamic_reconfigure_options(cfg/VolumeRenderer.cfg)
-catkin_package(INCLUDE_DIRS include ${EIGEN3_INCLUDE_DIR} LIBRARIES marvis_render marvis_volume_io marvis_raycast
+catkin_package(INCLUDE_DIRS include ${EIGEN3_INCLUDE_DIR} LIBRARIES marvis_render marvis_volume_io marvis_raycast marvis_registration
   CATKIN_DEPENDS roscpp nodelet sensor_msgs image_transport cv_bridge tf2_ros marvis_msgs dynamic_reconfigure)
 
 # --- ROS-free library: volumes and ray casting ------------------------------------------
@@ -45,6 +45,13 @@ set_target_properties(marvis_raycast PROPERTIES POSITION_INDEPENDENT_CODE ON)
 target_compile_options(marvis_raycast PRIVATE -O3 -ffp-contract=fast)
 target_include_directories(marvis_raycast PUBLIC include ${EIGEN3_INCLUDE_DIR} ${OpenCV_INCLUDE_DIRS})
 target_link_libraries(marvis_raycast marvis_render marvis_lighting ${OpenCV_LIBS} pthread)
+
+# Registration of the volume to the patient's reference model: its skin, coarse and fine.
+find_package(OpenMP REQUIRED)
+add_library(marvis_registration STATIC src/lib/skin_surface.cpp src/lib/registration.cpp)
+set_target_properties(marvis_registration PROPERTIES POSITION_INDEPENDENT_CODE ON)
+target_include_directories(marvis_registration PUBLIC include ${EIGEN3_INCLUDE_DIR})
+target_link_libraries(marvis_registration marvis_render OpenMP::OpenMP_CXX)
 
 # The VTK reference (vtkFixedPointVolumeRayCastMapper) for the comparison test and the benchmark.
 add_library(marvis_vtk_reference STATIC src/lib/vtk_reference.cpp)
@@ -86,13 +93,17 @@ if(CATKIN_ENABLE_TESTING)
   target_compile_definitions(test_vtk_comparison PRIVATE MARVIS_SHARED_DATA="${MARVIS_SHARED_DATA}"
     MARVIS_RENDER_PRESETS="${CMAKE_CURRENT_SOURCE_DIR}/transfer_functions")
   target_link_libraries(test_vtk_comparison marvis_vtk_reference marvis_volume_io gtest)
+  catkin_add_gtest(test_registration test/test_registration.cpp)
+  target_compile_definitions(test_registration PRIVATE MARVIS_SHARED_DATA="${MARVIS_SHARED_DATA}"
+    MARVIS_RENDER_PRESETS="${CMAKE_CURRENT_SOURCE_DIR}/transfer_functions")
+  target_link_libraries(test_registration marvis_registration marvis_raycast marvis_volume_io gtest_main)
   catkin_add_gtest(test_virtual_display test/test_virtual_display.cpp)
   target_link_libraries(test_virtual_display gtest_main)
   find_package(rostest REQUIRED)
   add_rostest(test/volume_renderer_replay.test ARGS root:=${MARVIS_ROOT})
 endif()
 
-install(TARGETS marvis_render marvis_volume_io marvis_raycast marvis_render_volume
+install(TARGETS marvis_render marvis_volume_io marvis_raycast marvis_registration marvis_render_volume
   RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION}
   ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})
