@@ -48,7 +48,7 @@ target_link_libraries(marvis_raycast marvis_render marvis_lighting ${OpenCV_LIBS
 
 # Registration of the volume to the patient's reference model: its skin, coarse and fine.
 find_package(OpenMP REQUIRED)
-add_library(marvis_registration STATIC src/lib/skin_surface.cpp src/lib/registration.cpp)
+add_library(marvis_registration STATIC src/lib/skin_surface.cpp src/lib/registration.cpp src/lib/registration_file.cpp)
 set_target_properties(marvis_registration PROPERTIES POSITION_INDEPENDENT_CODE ON)
 target_include_directories(marvis_registration PUBLIC include ${EIGEN3_INCLUDE_DIR})
 target_link_libraries(marvis_registration marvis_render OpenMP::OpenMP_CXX)

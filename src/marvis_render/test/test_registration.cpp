@@ -3,12 +3,17 @@
 // registration recovering known rigid and scaled placements of a synthetic head and of the
 // real CT head's skin, from perturbed starts, and clear errors for bad input.
 #include "marvis_render/registration.hpp"
+#include "marvis_render/registration_file.hpp"
 #include "marvis_render/skin_surface.hpp"
 #include "marvis_render/volume_itk.hpp"
 
 #include <gtest/gtest.h>
 
+#include <sys/stat.h>
+
 #include <cmath>
+#include <cstdio>
+#include <fstream>
 #include <random>
 
 using namespace marvis_render;
@@ -287,6 +292,60 @@ TEST(BadInput, AnatomyAxesMustBeOrthogonal) {
   EXPECT_TRUE((R * ok.anterior).isApprox(Eigen::Vector3d::UnitX()));
   EXPECT_TRUE((R * ok.superior).isApprox(Eigen::Vector3d::UnitZ()));
   EXPECT_TRUE((R * Eigen::Vector3d(1, 0, 0)).isApprox(Eigen::Vector3d::UnitY()));  // LPS +x is the patient's left
+}
+
+TEST(RegistrationFile, RoundTripsAndKeepsThePreviousFileWhenWritingFails) {
+  const std::string path = ::testing::TempDir() + "marvis_test.registration";
+  SavedRegistration s;
+  Eigen::Affine3d m = Eigen::Affine3d::Identity();
+  m.linear() = Eigen::AngleAxisd(0.3, Eigen::Vector3d(0, 1, 1).normalized()).toRotationMatrix() *
+               Eigen::Vector3d(1.0, 1.02, 0.98).asDiagonal();
+  m.translation() = Eigen::Vector3d(0.01, 0.02, -0.03);
+  s.placement = Placement::fromMatrix(m.matrix());
+  s.source = "user";
+  s.rms_mm = 0.8;
+  s.inlier_ratio = 0.95;
+  s.model.points = 1234;
+  s.model.centroid = Eigen::Vector3d(0.1, -0.2, 0.05);
+  s.volume = "/data/head.nii.gz";
+  saveRegistration(path, s);
+  const SavedRegistration r = loadRegistration(path);
+  EXPECT_TRUE(r.placement.matrix().matrix().isApprox(m.matrix(), 1e-12));
+  EXPECT_EQ(r.source, "user");
+  EXPECT_TRUE(r.model.matches(s.model));
+  EXPECT_EQ(r.volume, s.volume);
+  // The temporary file cannot be made (a directory is in its way): the old file survives.
+  ::mkdir((path + ".tmp").c_str(), 0755);
+  SavedRegistration other = s;
+  other.placement.translation.x() = 5;
+  EXPECT_THROW(saveRegistration(path, other), std::runtime_error);
+  EXPECT_NEAR(loadRegistration(path).placement.translation.x(), 0.01, 1e-12);
+  ::rmdir((path + ".tmp").c_str());
+  std::remove(path.c_str());
+}
+
+TEST(RegistrationFile, CorruptFilesAreRefusedWithTheFileNamed) {
+  const std::string path = ::testing::TempDir() + "marvis_bad.registration";
+  auto write = [&](const std::string& text) { std::ofstream(path) << text; };
+  auto expectError = [&](const std::string& text, const std::string& needle) {
+    write(text);
+    try {
+      loadRegistration(path);
+      ADD_FAILURE() << "accepted: " << text;
+    } catch (const std::runtime_error& e) {
+      EXPECT_NE(std::string(e.what()).find(path), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+    }
+  };
+  const std::string good_tail = "model_points: 10\nmodel_centroid: 0 0 0\n";
+  expectError("garbage", "key: value");
+  expectError("rotation: 1 0 0 0 1 0 0 0 1\nscale: 1 1 1\n" + good_tail, "translation");
+  expectError("rotation: 1 0 0 0 1 0 0 0\nscale: 1 1 1\ntranslation: 0 0 0\n" + good_tail, "rotation");
+  expectError("rotation: 1 0.5 0 0 1 0 0 0 1\nscale: 1 1 1\ntranslation: 0 0 0\n" + good_tail, "shears");
+  expectError("rotation: 1 0 0 0 1 0 0 0 1\nscale: 1 0 1\ntranslation: 0 0 0\n" + good_tail, "zero scale");
+  expectError("rotation: 1 0 0 0 1 0 0 0 1\nscale: 1 1 1\ntranslation: 0 nan 0\n" + good_tail, "translation");
+  EXPECT_THROW(loadRegistration(path + ".missing"), std::runtime_error);
+  std::remove(path.c_str());
 }
 
 }  // namespace
