@@ -14,13 +14,13 @@ GEN = $(ROS) $(BIN)/marvis_sim/generate_recording --data $(DATA) --if-changed
 # Recordings: short ones for the tests (seconds), full-length ones for the demo and the
 # benchmarks. Each is made once and remade only when its inputs (generator binary,
 # volume, probe, photo, script, seed) change: see generate_recording --if-changed.
-TEST_BAGS := bags/test/headsq_scan_3s.bag bags/test/chris_t1_scan_2s.bag
-DEMO_BAG := bags/demo/headsq_live_8s.bag
+TEST_BAGS := bags/test/headsq_scan_3s.bag bags/test/chris_t1_scan_2s.bag bags/test/headsq_scan_live_8s.bag
+DEMO_BAG := bags/demo/headsq_scan_live.bag
 HEADS := headsq chris_t1
 SCRIPTS := scan live fast occlusion leave
 FULL_BAGS := $(foreach h,$(HEADS),$(foreach s,$(SCRIPTS),bags/$(h)_$(s).bag))
 
-.PHONY: all deps build test demo bench bench-recordings bench-tracking bench-tracking-peers bench-lighting bench-render bench-head-pose recordings recordings-test clean distclean
+.PHONY: all deps build test demo bench bench-ar bench-recordings bench-tracking bench-tracking-peers bench-lighting bench-render bench-head-pose recordings recordings-test clean distclean
 
 all: build
 
@@ -38,6 +38,7 @@ recordings-test: build
 	@mkdir -p bags/test
 	@$(GEN) --out bags/test/headsq_scan_3s.bag --head headsq --script scan --duration 3 --seed 7
 	@$(GEN) --out bags/test/chris_t1_scan_2s.bag --head chris_t1 --script scan --duration 2 --seed 7
+	@$(GEN) --out bags/test/headsq_scan_live_8s.bag --head headsq --script scan_live --scan-seconds 5 --duration 8 --seed 7
 
 recordings: build
 	@for h in $(HEADS); do for s in $(SCRIPTS); do \
@@ -51,13 +52,13 @@ test: build recordings-test
 
 demo: build
 	@mkdir -p bags/demo
-	@$(GEN) --out $(DEMO_BAG) --head headsq --script live --duration 8 --seed 1
-	@mkdir -p build/demo
+	@$(GEN) --out $(DEMO_BAG) --head headsq --script scan_live --scan-seconds 7.5 --duration 16 --seed 1
+	@rm -rf build/demo; mkdir -p build/demo
 	@$(ROS) roslaunch --skip-log-check $(ROOT)/launch/demo.launch bag:=$(ROOT)/$(DEMO_BAG) out:=$(ROOT)/build/demo 2>&1 | tools/quiet_build.sh --launch
 	@$(ROS) src/marvis_render/scripts/render_gallery.sh $(BIN)/marvis_render/marvis_render_volume $(DATA) build/demo/render
 	@echo "demo outputs in $(ROOT)/build/demo:"; ls -1 build/demo | sed 's/^/  /'
 
-bench: bench-recordings bench-lighting bench-render bench-head-pose bench-tracking
+bench: bench-recordings bench-lighting bench-render bench-head-pose bench-tracking bench-ar
 
 bench-recordings: build
 	@$(GEN) --out bags/headsq_scan.bag --head headsq --script scan --seed 1
@@ -86,6 +87,27 @@ bench-lighting: build
 bench-render: build
 	@mkdir -p build/bench
 	@$(ROS) xvfb-run -a $(BIN)/marvis_render/bench_render --data $(DATA) --out build/bench/render.json
+	@../shared/tools/goals . 2>/dev/null || true
+
+# Live AR end to end: per head, the scan then the live recording at 30 Hz of wall time through
+# the whole chain in one nodelet manager (launch/bench_ar.launch); ar.json has the worst head.
+AR_headsq := volume:=$(DATA)/volumes/headsq_64x64x93_u16le.mhd value_offset:=-1000 superior:=-z
+AR_chris_t1 := volume:=$(DATA)/volumes/chris_t1.nii.gz
+# One head through bench_ar.launch; its log in build/logs/bench_ar_HEAD.log.
+define bench_ar_head
+	@rm -rf build/bench/ar_$(1); mkdir -p build/bench/ar_$(1) build/logs
+	@echo "bench-ar: $(1): the scan, then live, at 30 Hz through the chain (log: build/logs/bench_ar_$(1).log)"
+	@$(ROS) roslaunch --skip-log-check $(ROOT)/launch/bench_ar.launch head:=$(1) data:=$(DATA) \
+	  bags:="$(ROOT)/bags/$(1)_scan.bag $(ROOT)/bags/$(1)_live.bag" out:=$(ROOT)/build/bench/ar_$(1).json \
+	  work:=$(ROOT)/build/bench/ar_$(1) $(AR_$(1)) > build/logs/bench_ar_$(1).log 2>&1 || true
+	@grep -h "ar_bench: wrote" build/logs/bench_ar_$(1).log | sed 's/.*ar_bench: /  /' || echo "  bench-ar: $(1) wrote nothing (see the log)"
+
+endef
+bench-ar: build
+	@for h in $(HEADS); do for s in scan live; do $(GEN) --out bags/$${h}_$${s}.bag --head $$h --script $$s --seed 1; done; done
+	@mkdir -p build/bench
+	$(foreach h,$(HEADS),$(call bench_ar_head,$(h)))
+	@/usr/bin/python3 src/marvis_sim/scripts/merge_ar_bench.py build/bench/ar.json $(foreach h,$(HEADS),build/bench/ar_$(h).json)
 	@../shared/tools/goals . 2>/dev/null || true
 
 bench-head-pose: build

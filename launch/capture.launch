@@ -9,12 +9,15 @@
   <arg name="depth_registration" default="true" doc="register depth to colour in the device"/>
   <arg name="publish_tf" default="true" doc="publish the static camera frames"/>
   <arg name="rviz" default="false" doc="also start rviz with rviz/marvis.rviz"/>
+  <arg name="manager" default="" doc="load into this nodelet manager (e.g. /marvis_manager); empty: start camera_nodelet_manager"/>
+  <arg name="manager_name" value="camera_nodelet_manager" if="$(eval manager == '')"/>
+  <arg name="manager_name" value="$(arg manager)" unless="$(eval manager == '')"/>
 
   <group ns="camera">
-    <node pkg="nodelet" type="nodelet" name="camera_nodelet_manager" args="manager"
+    <node if="$(eval manager == '')" pkg="nodelet" type="nodelet" name="camera_nodelet_manager" args="manager"
           output="screen"/>
     <node pkg="nodelet" type="nodelet" name="depth_capture"
-          args="load marvis_tracking/DepthCapture camera_nodelet_manager" output="screen">
+          args="load marvis_tracking/DepthCapture $(arg manager_name)" output="screen">
       <param name="device_id" value="$(arg device_id)"/>
       <param name="rgb_camera_info_url" value="$(arg rgb_camera_info_url)"/>
       <param name="depth_camera_info_url" value="$(arg depth_camera_info_url)"/>

@@ -1,26 +1,36 @@
-<!-- make demo: replays a generated recording through every MARVIS node that exists and
-     exports what they produce under `out`. Later stages (face segmentation, tracking,
-     lighting, rendering) add their nodes here.
-     roslaunch launch/demo.launch bag:=bags/headsq_live.bag out:=build/demo [rviz:=true] -->
+<!-- make demo: replays a recording of a session (a scan, then live motion) through the whole
+     chain (ar.launch) and exports what it produces under `out`: the tracker reconstructs the
+     head and finishes by itself, the registration places the CT on the model, the renderer
+     draws it at the tracked pose. No node reads the recording's ground truth; only the
+     exporter draws it beside the estimate, for comparison.
+     roslaunch launch/demo.launch bag:=bags/demo/headsq_scan_live.bag out:=build/demo [rviz:=true] -->
 <launch>
   <arg name="bag" doc="recording to replay"/>
   <arg name="out" doc="folder for the outputs"/>
+  <arg name="volume" default="$(dirname)/../../shared/data/volumes/headsq_64x64x93_u16le.mhd"/>
+  <arg name="value_offset" default="-1000" doc="headsq stores HU + 1000"/>
+  <arg name="superior" default="-z" doc="headsq: the crown toward low z"/>
   <arg name="rviz" default="false"/>
 
   <include file="$(dirname)/replay.launch">
     <arg name="bag" value="$(arg bag)"/>
     <arg name="required" value="true"/>
-    <arg name="start_delay" value="2.0"/>
+    <arg name="start_delay" value="3.0"/>
     <arg name="rviz" value="$(arg rviz)"/>
   </include>
 
-  <!-- Lighting: SH coefficients of the room from the light probe, in the colour camera's frame. -->
-  <node pkg="nodelet" type="nodelet" name="marvis_manager" args="manager" output="screen"/>
-  <include file="$(dirname)/lighting.launch">
+  <node pkg="nodelet" type="nodelet" name="marvis_manager" args="manager" output="screen">
+    <param name="num_worker_threads" value="6"/>  <!-- default: one per core; stages must not queue behind each other -->
+  </node>
+  <include file="$(dirname)/ar.launch">
     <arg name="manager" value="marvis_manager"/>
+    <arg name="volume" value="$(arg volume)"/>
+    <arg name="value_offset" value="$(arg value_offset)"/>
+    <arg name="superior" value="$(arg superior)"/>
+    <arg name="model_out" value="$(arg out)/model"/>
+    <arg name="snapshot_dir" value="$(arg out)"/>
   </include>
 
-  <!-- Rendering: the volume at its ground-truth placement (medical_volume_gt) until the tracker lands. --><include file="$(dirname)/render.launch"><arg name="volume" value="$(dirname)/../../shared/data/volumes/headsq_64x64x93_u16le.mhd"/><arg name="value_offset" value="-1000"/><arg name="volume_frame" value="medical_volume_gt"/><arg name="publish_placement" value="false"/><arg name="manager" value="marvis_manager"/><arg name="snapshot_dir" value="$(arg out)"/></include>
   <node pkg="marvis_sim" type="demo_exporter" name="demo_exporter" output="screen">
     <param name="out" value="$(arg out)"/>
   </node>

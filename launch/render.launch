@@ -12,9 +12,11 @@
   <arg name="preset" default="" doc="empty: mr_skin for NIfTI, else ct_skin"/>
   <arg name="step_mm" default="1.0"/>
   <arg name="volume_frame" default="medical_volume" doc="tf frame of the volume's physical (LPS, metres) frame"/>
-  <arg name="publish_placement" default="true" doc="publish patient_head -> volume_frame (identity) until registration does"/>
+  <arg name="publish_placement" default="true" doc="publish patient_head -> volume_frame (identity): for a graph without the registration"/>
   <arg name="snapshot_dir" default="" doc="write every 30th augmented frame here as PNG"/>
   <arg name="manager" default="" doc="load into this nodelet manager; empty = standalone"/>
+  <arg name="camera" default="camera" doc="namespace of the colour topics"/>
+  <arg name="threads" default="2" doc="render threads"/>
 
   <arg name="launch_mode" value="standalone marvis_render/VolumeRenderer" if="$(eval manager == '')"/>
   <arg name="launch_mode" value="load marvis_render/VolumeRenderer $(arg manager)" unless="$(eval manager == '')"/>
@@ -27,5 +29,8 @@
     <param name="volume_frame" value="$(arg volume_frame)"/>
     <param name="publish_placement" value="$(arg publish_placement)"/>
     <param name="snapshot_dir" value="$(arg snapshot_dir)"/>
+    <param name="threads" value="$(arg threads)"/>
+    <remap from="camera/rgb/image_raw" to="$(arg camera)/rgb/image_raw"/>
+    <remap from="camera/rgb/camera_info" to="$(arg camera)/rgb/camera_info"/>
   </node>
 </launch>

@@ -11,6 +11,7 @@
   <arg name="auto_finish_after_frames" default="0" doc="end reconstruction after n frames (0: by service or yaw span)"/>
   <arg name="auto_finish_yaw_span_deg" default="60" doc="end reconstruction once the views span this yaw (0: off)"/>
   <arg name="model" default="" doc="saved model (prefix of .tsdf/.ply) to start from, skipping reconstruction"/>
+  <arg name="save_model_to" default="" doc="save a reconstructed model here (prefix) when reconstruction ends"/>
   <arg name="parent_frame" default="camera_depth_optical_frame"/>
 
   <node if="$(arg start_manager)" pkg="nodelet" type="nodelet" name="$(arg manager)" args="manager" output="screen"/>
@@ -30,6 +31,7 @@
     <param name="auto_finish_after_frames" value="$(arg auto_finish_after_frames)"/>
     <param name="auto_finish_yaw_span_deg" value="$(arg auto_finish_yaw_span_deg)"/>
     <param name="model_path" value="$(arg model)"/>
+    <param name="save_model_to" value="$(arg save_model_to)"/>
     <param name="parent_frame" value="$(arg parent_frame)"/>
   </node>
 </launch>

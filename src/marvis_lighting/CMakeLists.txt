@@ -6,9 +6,10 @@ if(NOT CMAKE_BUILD_TYPE)
   set(CMAKE_BUILD_TYPE Release)
 endif()
 
-find_package(catkin REQUIRED COMPONENTS roscpp nodelet sensor_msgs image_transport cv_bridge tf2_ros marvis_msgs)
+find_package(catkin REQUIRED COMPONENTS roscpp nodelet pluginlib sensor_msgs image_transport cv_bridge tf2_ros marvis_msgs
+  camera_info_manager)
 find_package(Eigen3 REQUIRED)
-find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs videoio)
 find_package(OpenMP REQUIRED)
 
 get_filename_component(_pkg_real "${CMAKE_CURRENT_SOURCE_DIR}" REALPATH)
@@ -16,7 +17,8 @@ get_filename_component(MARVIS_ROOT "${_pkg_real}/../.." ABSOLUTE)
 set(MARVIS_SHARED_DATA "${MARVIS_ROOT}/../shared/data")
 
 catkin_package(INCLUDE_DIRS include ${EIGEN3_INCLUDE_DIR} LIBRARIES marvis_lighting
-  CATKIN_DEPENDS roscpp nodelet sensor_msgs image_transport cv_bridge tf2_ros marvis_msgs DEPENDS OpenCV)
+  CATKIN_DEPENDS roscpp nodelet sensor_msgs image_transport cv_bridge tf2_ros marvis_msgs camera_info_manager
+  DEPENDS OpenCV)
 
 # --- ROS-free library: SH basis, environment maps, mirror-ball probes -------------------
 add_library(marvis_lighting STATIC
@@ -26,6 +28,7 @@ add_library(marvis_lighting STATIC
   src/lib/light_probe.cpp
   src/lib/ball_detector.cpp
   src/lib/probe_estimator.cpp
+  src/lib/video_source.cpp
 )
 set_target_properties(marvis_lighting PROPERTIES POSITION_INDEPENDENT_CODE ON)
 target_include_directories(marvis_lighting PUBLIC include ${EIGEN3_INCLUDE_DIR} ${OpenCV_INCLUDE_DIRS})
@@ -38,6 +41,8 @@ if(CATKIN_ENABLE_TESTING)
   catkin_add_gtest(test_light_probe test/test_light_probe.cpp)
   target_compile_definitions(test_light_probe PRIVATE MARVIS_SHARED_DATA="${MARVIS_SHARED_DATA}")
   target_link_libraries(test_light_probe marvis_lighting gtest_main)
+  catkin_add_gtest(test_video_source test/test_video_source.cpp)
+  target_link_libraries(test_video_source marvis_lighting gtest_main)
   find_package(rostest REQUIRED)
   add_rostest(test/light_probe_sh_bad_input.test)
   add_rostest(test/light_probe_sh_replay.test ARGS root:=${MARVIS_ROOT})
@@ -49,7 +54,7 @@ install(TARGETS marvis_lighting
 install(DIRECTORY include/ DESTINATION ${CATKIN_GLOBAL_INCLUDE_DESTINATION})
 
 # --- nodelet: adapts topics, parameters and tf to the library --------------------------
-add_library(marvis_lighting_nodelets src/nodelets/light_probe_sh_nodelet.cpp)
+add_library(marvis_lighting_nodelets src/nodelets/light_probe_sh_nodelet.cpp src/nodelets/probe_camera_nodelet.cpp)
 target_include_directories(marvis_lighting_nodelets PRIVATE ${catkin_INCLUDE_DIRS})
 target_link_libraries(marvis_lighting_nodelets marvis_lighting ${catkin_LIBRARIES})
 add_dependencies(marvis_lighting_nodelets ${catkin_EXPORTED_TARGETS})

@@ -6,4 +6,11 @@
       (marvis/lighting/sh) in the scene camera's frame, with a debug image.
     </description>
   </class>
+  <class name="marvis_lighting/ProbeCamera" type="marvis_lighting::ProbeCameraNodelet"
+         base_class_type="nodelet::Nodelet">
+    <description>
+      A webcam (OpenCV VideoCapture: V4L2 index or path, or a video file) for the light probe:
+      probe_camera/image_raw (rgb8) and camera_info (camera_info_manager).
+    </description>
+  </class>
 </library>

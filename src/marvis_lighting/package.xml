@@ -15,6 +15,8 @@
   <depend>cv_bridge</depend>
   <depend>tf2_ros</depend>
   <depend>marvis_msgs</depend>
+  <depend>pluginlib</depend>
+  <depend>camera_info_manager</depend>
   <test_depend>rosunit</test_depend>
   <test_depend>rostest</test_depend>
   <test_depend>rospy</test_depend>

@@ -7,7 +7,7 @@ if(NOT CMAKE_BUILD_TYPE)
 endif()
 
 find_package(catkin REQUIRED COMPONENTS roscpp roslib nodelet pluginlib sensor_msgs image_transport cv_bridge
-  tf2_ros tf2_eigen marvis_msgs dynamic_reconfigure)
+  tf2_ros tf2_eigen marvis_msgs dynamic_reconfigure interactive_markers visualization_msgs)
 find_package(Eigen3 REQUIRED)
 find_package(ZLIB REQUIRED)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
@@ -20,7 +20,8 @@ set(MARVIS_SHARED_DATA "${MARVIS_ROOT}/../shared/data")
 
 generate_dynamic_reconfigure_options(cfg/VolumeRenderer.cfg)
 catkin_package(INCLUDE_DIRS include ${EIGEN3_INCLUDE_DIR} LIBRARIES marvis_render marvis_volume_io marvis_raycast marvis_registration
-  CATKIN_DEPENDS roscpp nodelet sensor_msgs image_transport cv_bridge tf2_ros marvis_msgs dynamic_reconfigure)
+  CATKIN_DEPENDS roscpp nodelet sensor_msgs image_transport cv_bridge tf2_ros marvis_msgs dynamic_reconfigure
+  interactive_markers visualization_msgs)
 
 # --- ROS-free library: volumes and ray casting ------------------------------------------
 add_library(marvis_render STATIC
@@ -39,7 +40,7 @@ target_include_directories(marvis_volume_io PRIVATE ${ITK_INCLUDE_DIRS} /usr/inc
 target_link_libraries(marvis_volume_io marvis_render ${ITK_LIBRARIES} gdcmMSFF gdcmDSED gdcmCommon ${ZLIB_LIBRARIES})
 
 # CPU ray caster: transfer functions, every rendering mode, SH lighting.
-add_library(marvis_raycast STATIC src/lib/transfer_function.cpp src/lib/ray_caster.cpp src/lib/sh_light.cpp
+add_library(marvis_raycast STATIC src/lib/transfer_function.cpp src/lib/ray_caster.cpp src/lib/sh_light.cpp src/lib/display.cpp
   src/lib/render_setup.cpp)
 set_target_properties(marvis_raycast PROPERTIES POSITION_INDEPENDENT_CODE ON)
 target_compile_options(marvis_raycast PRIVATE -O3 -ffp-contract=fast)
@@ -63,6 +64,11 @@ add_library(marvis_render_nodelets src/nodelets/volume_renderer_nodelet.cpp)
 target_include_directories(marvis_render_nodelets PRIVATE ${catkin_INCLUDE_DIRS})
 target_link_libraries(marvis_render_nodelets marvis_raycast marvis_volume_io ${catkin_LIBRARIES})
 add_dependencies(marvis_render_nodelets ${catkin_EXPORTED_TARGETS} ${PROJECT_NAME}_gencfg)
+add_library(marvis_registration_nodelet src/nodelets/registration_nodelet.cpp)
+target_include_directories(marvis_registration_nodelet PRIVATE ${catkin_INCLUDE_DIRS})
+target_link_libraries(marvis_registration_nodelet marvis_registration marvis_raycast marvis_volume_io ${catkin_LIBRARIES})
+add_dependencies(marvis_registration_nodelet ${catkin_EXPORTED_TARGETS})
+install(TARGETS marvis_registration_nodelet LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})
 install(TARGETS marvis_render_nodelets LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})
 install(FILES nodelet_plugins.xml DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
 install(DIRECTORY transfer_functions DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
@@ -101,6 +107,7 @@ if(CATKIN_ENABLE_TESTING)
   target_link_libraries(test_virtual_display gtest_main)
   find_package(rostest REQUIRED)
   add_rostest(test/volume_renderer_replay.test ARGS root:=${MARVIS_ROOT})
+  add_rostest(test/registration_bad_input.test ARGS root:=${MARVIS_ROOT})
 endif()
 
 install(TARGETS marvis_render marvis_volume_io marvis_raycast marvis_registration marvis_render_volume

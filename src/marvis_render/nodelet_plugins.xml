@@ -8,3 +8,14 @@
     </description>
   </class>
 </library>
+<library path="lib/libmarvis_registration_nodelet">
+  <class name="marvis_render/Registration" type="marvis_render::RegistrationNodelet"
+         base_class_type="nodelet::Nodelet">
+    <description>
+      Places the medical volume on the patient's reference model (marvis/reference/model):
+      coarse (Algorithm 2) and fine (trimmed ICP) registration of the volume's skin, an
+      interactive marker and services to fine-tune it, saved next to the model; publishes tf
+      patient_head -> medical_volume and marvis/registration/status.
+    </description>
+  </class>
+</library>

@@ -8,6 +8,7 @@
   <buildtool_depend>catkin</buildtool_depend>
   <build_depend>eigen</build_depend>
   <build_depend>zlib</build_depend>
+  <build_depend>nanoflann</build_depend>
   <depend>marvis_lighting</depend>
   <depend>roscpp</depend>
   <depend>roslib</depend>
@@ -20,6 +21,8 @@
   <depend>tf2_eigen</depend>
   <depend>marvis_msgs</depend>
   <depend>dynamic_reconfigure</depend>
+  <depend>interactive_markers</depend>
+  <depend>visualization_msgs</depend>
   <exec_depend>zlib</exec_depend>
   <test_depend>rosunit</test_depend>
   <export>

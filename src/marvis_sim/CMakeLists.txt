@@ -6,8 +6,9 @@ if(NOT CMAKE_BUILD_TYPE)
   set(CMAKE_BUILD_TYPE Release)
 endif()
 
-find_package(catkin REQUIRED COMPONENTS marvis_render marvis_lighting marvis_tracking roscpp rosbag
-  rosbag_storage cv_bridge sensor_msgs geometry_msgs tf2_msgs tf2_ros image_transport message_filters marvis_msgs)
+find_package(catkin REQUIRED COMPONENTS marvis_render marvis_lighting marvis_tracking roscpp roslib rosbag
+  rosbag_storage cv_bridge sensor_msgs geometry_msgs tf2_msgs tf2_ros tf2_eigen image_transport message_filters marvis_msgs
+  nodelet pluginlib)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs objdetect videoio)
 find_package(OpenMP REQUIRED)
 
@@ -25,6 +26,7 @@ add_library(marvis_sim STATIC
   src/lib/scene.cpp
   src/lib/recording.cpp
   src/lib/trajectory_metrics.cpp
+  src/lib/ar_metrics.cpp
 )
 set_target_properties(marvis_sim PROPERTIES POSITION_INDEPENDENT_CODE ON)
 target_include_directories(marvis_sim PUBLIC include ${catkin_INCLUDE_DIRS})
@@ -55,11 +57,22 @@ if(CATKIN_ENABLE_TESTING)
   catkin_add_gtest(test_bag_frames test/test_bag_frames.cpp)
   target_compile_definitions(test_bag_frames PRIVATE MARVIS_ROOT="${MARVIS_ROOT}")
   target_link_libraries(test_bag_frames marvis_sim_bag_frames gtest_main)
+  catkin_add_gtest(test_ar_metrics test/test_ar_metrics.cpp)
+  target_link_libraries(test_ar_metrics marvis_sim gtest_main)
   catkin_add_gtest(test_setup test/test_setup.cpp)
   target_compile_definitions(test_setup PRIVATE MARVIS_ROOT="${MARVIS_ROOT}")
   target_link_libraries(test_setup gtest_main)
 endif()
 
+
+# The live AR benchmark (make bench-ar): a sensor replaying recordings at 30 Hz of wall time and
+# a scorer, as a nodelet in the chain's manager.
+add_library(marvis_sim_nodelets src/nodelets/ar_bench_nodelet.cpp)
+target_include_directories(marvis_sim_nodelets PRIVATE ${catkin_INCLUDE_DIRS})
+target_link_libraries(marvis_sim_nodelets marvis_sim ${catkin_LIBRARIES})
+add_dependencies(marvis_sim_nodelets ${catkin_EXPORTED_TARGETS})
+install(TARGETS marvis_sim_nodelets LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})
+install(FILES nodelet_plugins.xml DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
 
 add_executable(demo_exporter src/tools/demo_exporter.cpp)
 target_link_libraries(demo_exporter marvis_sim ${catkin_LIBRARIES})
@@ -85,9 +98,10 @@ endif()
 
 if(CATKIN_ENABLE_TESTING)
   find_package(rostest REQUIRED)
-  catkin_install_python(PROGRAMS test/check_recording.py DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+  catkin_install_python(PROGRAMS test/check_recording.py test/check_ar_chain.py DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
   add_rostest(test/replay_headsq.test ARGS root:=${MARVIS_ROOT})
   add_rostest(test/replay_chris_t1.test ARGS root:=${MARVIS_ROOT})
+  add_rostest(test/ar_chain.test ARGS root:=${MARVIS_ROOT})
 endif()
 
 install(TARGETS generate_recording demo_exporter bench_recordings RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})

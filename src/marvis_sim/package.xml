@@ -21,6 +21,13 @@
   <depend>message_filters</depend>
   <depend>marvis_msgs</depend>
   <depend>libopencv-dev</depend>
+  <depend>roslib</depend>
+  <depend>tf2_eigen</depend>
+  <depend>nodelet</depend>
+  <depend>pluginlib</depend>
   <test_depend>rostest</test_depend>
   <test_depend>rosunit</test_depend>
+  <export>
+    <nodelet plugin="${prefix}/nodelet_plugins.xml"/>
+  </export>
 </package>

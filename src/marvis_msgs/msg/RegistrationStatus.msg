@@ -17,4 +17,7 @@ bool converged
 float32 rms_mm          # trimmed point-to-plane residual of the last automatic registration
 float32 inlier_ratio    # share of the model within 3 mm of the volume's skin
 float32 registration_ms
+# Algorithm 2's placement that the last automatic registration started from (diagnostics).
+geometry_msgs/Transform coarse_transform
+geometry_msgs/Vector3 coarse_scale
 string message

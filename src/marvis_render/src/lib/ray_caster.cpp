@@ -1343,7 +1343,7 @@ void RayCaster::render(const PinholeCamera& camera, const Eigen::Isometry3d& cam
   f.index_from_camera = (A_inv * R.transpose()).cast<float>();
   const Eigen::Vector3d eye = A_inv * (-R.transpose() * t_cam_mm - volume_.origin) + Eigen::Vector3d::Constant(kPad);
   f.camera_in_index = {float(eye.x()), float(eye.y()), float(eye.z())};
-  f.camera_from_gradient = (R * volume_.direction * volume_.spacing.cwiseInverse().asDiagonal()).cast<float>();
+  f.camera_from_gradient = (R * A_inv.transpose()).cast<float>();  // normals: also for a scaled (non-orthonormal) frame
   const int n[3] = {s.nx, s.ny, s.nz};
   for (int a = 0; a < 3; ++a) {
     f.box_lo[a] = kPad;

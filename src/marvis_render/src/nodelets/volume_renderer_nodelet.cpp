@@ -1,8 +1,17 @@
 // VolumeRenderer: colour image + camera_info in; the volume rendered at the camera's
 // intrinsics and at the pose of `volume_frame` from tf out (marvis/render/volume_image rgba8,
-// marvis/render/volume_depth 32FC1), and that render alpha-blended over the colour image
+// marvis/render/volume_depth 32FC1), and that render composited over the colour image
 // (marvis/augmented/image_raw). Lighting from marvis/lighting/sh (a headlight until one
 // arrives). All rendering lives in the ROS-free library; this adapts topics, tf, parameters.
+//
+// Every colour image becomes one augmented image. An image waits (in arrival order) until tf
+// can place the volume at its stamp, i.e. until the tracker has published the head's pose for
+// that frame; when the tracker reports the frame lost, when the volume has no placement yet
+// (before registration) or after ~pose_timeout, the colour image is passed on as it is.
+// A scale in marvis/registration/status (a generic volume) is applied to the volume's axes.
+// The render is exposed like the camera (display.hpp): its gain follows the camera image's
+// brightness where the volume is opaque, and it is gamma-encoded before blending.
+#include "marvis_render/display.hpp"
 #include "marvis_render/render_setup.hpp"
 #include "marvis_render/sh_light.hpp"
 #include "marvis_render/volume_itk.hpp"
@@ -10,7 +19,10 @@
 #include <cv_bridge/cv_bridge.h>
 #include <dynamic_reconfigure/server.h>
 #include <image_transport/image_transport.h>
+#include <marvis_msgs/RegistrationStatus.h>
 #include <marvis_msgs/SphericalHarmonics.h>
+#include <marvis_msgs/StageTiming.h>
+#include <marvis_msgs/TrackingStatus.h>
 #include <marvis_render/VolumeRendererConfig.h>
 #include <nodelet/nodelet.h>
 #include <pluginlib/class_list_macros.hpp>
@@ -22,44 +34,66 @@
 #include <tf2_ros/transform_listener.h>
 
 #include <atomic>
+#include <chrono>
+#include <condition_variable>
+#include <deque>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <thread>
 
 namespace marvis_render {
 
 class VolumeRendererNodelet : public nodelet::Nodelet {
+ public:
+  ~VolumeRendererNodelet() override {
+    {
+      std::lock_guard<std::mutex> lock(queue_mutex_);
+      stopping_ = true;
+    }
+    queue_cv_.notify_all();
+    if (render_thread_.joinable()) render_thread_.join();
+    if (tf_listener_connected_) tf_buffer_._removeTransformsChangedListener(tf_changed_);
+  }
+
  private:
+  struct Pending {
+    sensor_msgs::ImageConstPtr image;
+    sensor_msgs::CameraInfoConstPtr info;
+    ros::WallTime arrived;
+  };
+
   void onInit() override {
     ros::NodeHandle& nh = getNodeHandle();
     ros::NodeHandle& pnh = getPrivateNodeHandle();
     std::string volume_path;
-    double value_offset = 0;
     pnh.param("volume", volume_path, std::string());
-    pnh.param("value_offset", value_offset, 0.0);
+    pnh.param("value_offset", value_offset_, 0.0);
     pnh.param("presets_dir", presets_dir_, ros::package::getPath("marvis_render") + "/transfer_functions");
     pnh.param("volume_frame", volume_frame_, std::string("medical_volume"));
     pnh.param("head_frame", head_frame_, std::string("patient_head"));
-    pnh.param("publish_placement", publish_placement_, true);
-    pnh.param("tf_timeout", tf_timeout_, 0.05);
+    pnh.param("publish_placement", publish_placement_, false);
+    pnh.param("pose_timeout", pose_timeout_, 0.15);
+    pnh.param("queue_size", queue_size_, 8);
     pnh.param("snapshot_dir", snapshot_dir_, std::string());  // write every snapshot_every-th augmented frame
     pnh.param("snapshot_every", snapshot_every_, 30);
     try {
       if (volume_path.empty()) throw VolumeReadError("parameter ~volume is empty");
-      Volume volume = loadVolumeItk(volume_path);
-      if (value_offset != 0)
-        for (float& v : volume.data) v += float(value_offset);
-      mr_like_ = volume.description.find("Nifti") != std::string::npos;
-      caster_ = std::make_unique<RayCaster>(volume);
-      NODELET_INFO("volume_renderer: %s, %d x %d x %d voxels", volume.description.c_str(), volume.size.x(),
-                   volume.size.y(), volume.size.z());
+      volume_ = loadVolumeItk(volume_path);
+      if (value_offset_ != 0)
+        for (float& v : volume_.data) v += float(value_offset_);
+      mr_like_ = volume_.description.find("Nifti") != std::string::npos;
+      caster_ = std::make_unique<RayCaster>(volume_);
+      NODELET_INFO("volume_renderer: %s, %d x %d x %d voxels", volume_.description.c_str(), volume_.size.x(),
+                   volume_.size.y(), volume_.size.z());
     } catch (const std::exception& e) {
       NODELET_FATAL("volume_renderer: cannot load the volume: %s; not rendering", e.what());
       return;
     }
     if (publish_placement_) {
-      // Default placement until registration refines it: the volume's frame is the head's.
+      // No registration in this graph: the volume's frame is the head's.
       geometry_msgs::TransformStamped t;
       t.header.stamp = ros::Time::now();
       t.header.frame_id = head_frame_;
@@ -69,13 +103,19 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
       static_broadcaster_->sendTransform(t);
     }
     tf_listener_ = std::make_unique<tf2_ros::TransformListener>(tf_buffer_);
+    tf_changed_ = tf_buffer_._addTransformsChangedListener([this] { queue_cv_.notify_all(); });
+    tf_listener_connected_ = true;
     it_ = std::make_unique<image_transport::ImageTransport>(nh);
     image_pub_ = it_->advertise("marvis/render/volume_image", 1);
     depth_pub_ = it_->advertise("marvis/render/volume_depth", 1);
-    augmented_pub_ = it_->advertise("marvis/augmented/image_raw", 1);
+    augmented_pub_ = it_->advertise("marvis/augmented/image_raw", 2);
+    timing_pub_ = nh.advertise<marvis_msgs::StageTiming>("marvis/timing", 10);
     sh_sub_ = nh.subscribe("marvis/lighting/sh", 2, &VolumeRendererNodelet::onSh, this);
+    status_sub_ = nh.subscribe("marvis/tracking/status", 10, &VolumeRendererNodelet::onTrackingStatus, this);
+    registration_sub_ = nh.subscribe("marvis/registration/status", 1, &VolumeRendererNodelet::onRegistration, this);
     reconfigure_ = std::make_unique<dynamic_reconfigure::Server<VolumeRendererConfig>>(config_mutex_, pnh);
     reconfigure_->setCallback([this](VolumeRendererConfig& c, uint32_t) { onReconfigure(c); });
+    render_thread_ = std::thread([this] { renderLoop(); });
     camera_sub_ = it_->subscribeCamera("camera/rgb/image_raw", 2, &VolumeRendererNodelet::onImage, this);
   }
 
@@ -90,6 +130,7 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
       const std::string text = formatTransferFunction(tf);
       if (text != preset_text_) {
         caster_->setTransferFunction(tf);
+        tf_ = tf;
         preset_iso_ = float(tf.absolute(caster_->minValue(), caster_->maxValue()).iso);
         preset_text_ = text;
         NODELET_INFO("volume_renderer: transfer function %s", tf.name.c_str());
@@ -114,6 +155,9 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
     o.threads = c.threads;
     options_ = o;
     light_exposure_ = c.light_exposure;
+    match_exposure_ = c.match_camera_exposure;
+    display_.gamma = float(c.display_gamma);
+    if (!match_exposure_) display_.gain = float(c.exposure_gain);
     configured_ = true;
   }
 
@@ -131,6 +175,31 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
     have_sh_ = true;
   }
 
+  // Frames the tracker lost have no pose: their images need not wait for one.
+  void onTrackingStatus(const marvis_msgs::TrackingStatusConstPtr& s) {
+    {
+      std::lock_guard<std::mutex> lock(queue_mutex_);
+      lost_[s->header.stamp] = s->state == marvis_msgs::TrackingStatus::LOST;
+      while (lost_.size() > 64) lost_.erase(lost_.begin());
+    }
+    queue_cv_.notify_all();
+  }
+
+  // A generic volume is scaled along its own axes: the caster gets the scaled geometry.
+  void onRegistration(const marvis_msgs::RegistrationStatusConstPtr& s) {
+    const Eigen::Vector3d scale(s->scale.x, s->scale.y, s->scale.z);
+    if (!(scale.minCoeff() > 0) || !scale.allFinite()) return;
+    std::lock_guard<std::mutex> lock(render_mutex_);
+    if ((scale - scale_).cwiseAbs().maxCoeff() < 1e-6 || !caster_) return;
+    Volume scaled = volume_;
+    scaled.direction = scale.asDiagonal() * volume_.direction;
+    scaled.origin = scale.cwiseProduct(volume_.origin);
+    caster_ = std::make_unique<RayCaster>(scaled);
+    if (!preset_text_.empty()) caster_->setTransferFunction(tf_);
+    scale_ = scale;
+    NODELET_INFO("volume_renderer: the volume is scaled by %.3f %.3f %.3f along its axes", scale.x(), scale.y(), scale.z());
+  }
+
   // The SH light in the camera's frame (rotated with tf when the estimate is in another).
   bool currentLight(const std::string& camera_frame, const ros::Time& stamp, SceneLight& light) {
     std::lock_guard<std::mutex> lock(light_mutex_);
@@ -140,8 +209,7 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
     if (!sh_frame_.empty() && sh_frame_ != camera_frame) {
       try {
         const Eigen::Matrix3d R_sh_camera =
-            tf2::transformToEigen(tf_buffer_.lookupTransform(sh_frame_, camera_frame, stamp, ros::Duration(tf_timeout_)))
-                .linear();
+            tf2::transformToEigen(tf_buffer_.lookupTransform(sh_frame_, camera_frame, stamp, ros::Duration(0))).linear();
         sh = marvis_lighting::rotated(sh, R_sh_camera);
         dominant.direction = R_sh_camera.transpose() * dominant.direction;
       } catch (const tf2::TransformException& e) {
@@ -155,49 +223,134 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
 
   void onImage(const sensor_msgs::ImageConstPtr& image, const sensor_msgs::CameraInfoConstPtr& info) {
     if (!configured_) return;
+    {
+      std::lock_guard<std::mutex> lock(queue_mutex_);
+      pending_.push_back({image, info, ros::WallTime::now()});
+    }
+    queue_cv_.notify_all();
+  }
+
+  // --- the render thread ---------------------------------------------------------------------------
+
+  enum class Readiness { Wait, Render, PassOn };
+
+  // Caller holds queue_mutex_.
+  Readiness readiness(const Pending& p, std::string& why) {
+    const std::string& frame = p.image->header.frame_id;
+    if (tf_buffer_.canTransform(frame, volume_frame_, p.image->header.stamp)) return Readiness::Render;
+    if (!tf_buffer_.canTransform(frame, volume_frame_, ros::Time(0))) {
+      why = "the volume has no placement yet (" + volume_frame_ + " not connected to " + frame +
+            " on tf: waiting for the tracker and the registration)";
+      return Readiness::PassOn;
+    }
+    const auto lost = lost_.find(p.image->header.stamp);
+    if (lost != lost_.end() && lost->second) {
+      why = "the tracker lost the head in this frame";
+      return Readiness::PassOn;
+    }
+    if ((ros::WallTime::now() - p.arrived).toSec() > pose_timeout_) {
+      why = "no head pose for this frame within " + std::to_string(int(pose_timeout_ * 1000)) + " ms";
+      return Readiness::PassOn;
+    }
+    if (int(pending_.size()) > queue_size_) {
+      why = "the render queue is full";
+      return Readiness::PassOn;
+    }
+    return Readiness::Wait;
+  }
+
+  void renderLoop() {
+    std::unique_lock<std::mutex> lock(queue_mutex_);
+    while (!stopping_) {
+      if (pending_.empty()) {
+        queue_cv_.wait(lock);
+        continue;
+      }
+      std::string why;
+      const Readiness r = readiness(pending_.front(), why);
+      if (r == Readiness::Wait) {
+        queue_cv_.wait_for(lock, std::chrono::milliseconds(5));
+        continue;
+      }
+      const Pending p = pending_.front();
+      pending_.pop_front();
+      lock.unlock();
+      if (r == Readiness::Render) render(p);
+      else passOn(p, why);
+      lock.lock();
+    }
+  }
+
+  // The colour image as it is: the user sees the patient even without a placement.
+  void passOn(const Pending& p, const std::string& why) {
+    NODELET_WARN_THROTTLE(5.0, "volume_renderer: augmented image without the volume: %s", why.c_str());
     cv_bridge::CvImageConstPtr colour;
     try {
-      colour = cv_bridge::toCvShare(image, sensor_msgs::image_encodings::RGB8);
+      colour = cv_bridge::toCvShare(p.image, sensor_msgs::image_encodings::RGB8);
+    } catch (const cv_bridge::Exception& e) {
+      NODELET_WARN_THROTTLE(2.0, "volume_renderer: colour image: %s", e.what());
+      return;
+    }
+    augmented_pub_.publish(cv_bridge::CvImage(p.image->header, sensor_msgs::image_encodings::RGB8, colour->image).toImageMsg());
+  }
+
+  void render(const Pending& p) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const sensor_msgs::Image& image = *p.image;
+    cv_bridge::CvImageConstPtr colour;
+    try {
+      colour = cv_bridge::toCvShare(p.image, sensor_msgs::image_encodings::RGB8);
     } catch (const cv_bridge::Exception& e) {
       NODELET_WARN_THROTTLE(2.0, "volume_renderer: colour image: %s", e.what());
       return;
     }
     PinholeCamera camera;
-    camera.width = int(info->width);
-    camera.height = int(info->height);
-    camera.fx = info->K[0];
-    camera.fy = info->K[4];
-    camera.cx = info->K[2];
-    camera.cy = info->K[5];
+    camera.width = int(p.info->width);
+    camera.height = int(p.info->height);
+    camera.fx = p.info->K[0];
+    camera.fy = p.info->K[4];
+    camera.cx = p.info->K[2];
+    camera.cy = p.info->K[5];
     if (camera.width != colour->image.cols || camera.height != colour->image.rows || !(camera.fx > 0) || !(camera.fy > 0)) {
-      NODELET_WARN_THROTTLE(2.0, "volume_renderer: camera_info does not match the image; skipped");
+      NODELET_WARN_THROTTLE(2.0, "volume_renderer: camera_info (%dx%d, fx %.1f) does not match the image (%dx%d): "
+                            "passed on without the volume", camera.width, camera.height, camera.fx,
+                            colour->image.cols, colour->image.rows);
+      passOn(p, "camera_info does not match the image");
       return;
     }
     Eigen::Isometry3d camera_from_volume;
     try {
-      camera_from_volume = tf2::transformToEigen(
-          tf_buffer_.lookupTransform(image->header.frame_id, volume_frame_, image->header.stamp, ros::Duration(tf_timeout_)));
+      camera_from_volume =
+          tf2::transformToEigen(tf_buffer_.lookupTransform(image.header.frame_id, volume_frame_, image.header.stamp));
     } catch (const tf2::TransformException& e) {
-      NODELET_WARN_THROTTLE(2.0, "volume_renderer: no pose of %s in %s: %s", volume_frame_.c_str(),
-                            image->header.frame_id.c_str(), e.what());
+      passOn(p, e.what());
       return;
     }
     std::lock_guard<std::mutex> lock(render_mutex_);
     SceneLight light;
-    caster_->setLight(currentLight(image->header.frame_id, image->header.stamp, light) ? light : SceneLight::headlight());
+    caster_->setLight(currentLight(image.header.frame_id, image.header.stamp, light) ? light : SceneLight::headlight());
     RenderOptions options = options_;
-    options.jitter_seed = image->header.seq;
+    options.jitter_seed = image.header.seq;
     try {
       caster_->render(camera, camera_from_volume, options, result_);
     } catch (const std::exception& e) {
       NODELET_ERROR_THROTTLE(2.0, "volume_renderer: %s", e.what());
+      passOn(p, e.what());
       return;
     }
+    const auto t1 = std::chrono::steady_clock::now();
+    if (match_exposure_) display_.gain = exposure_.update(exposureMatchingGain(result_.rgba, colour->image, display_.gamma));
     cv::Mat augmented;
-    blendOver(result_.rgba, colour->image, augmented);
-    image_pub_.publish(cv_bridge::CvImage(image->header, sensor_msgs::image_encodings::RGBA8, toRgba8(result_.rgba)).toImageMsg());
-    depth_pub_.publish(cv_bridge::CvImage(image->header, sensor_msgs::image_encodings::TYPE_32FC1, result_.depth).toImageMsg());
-    augmented_pub_.publish(cv_bridge::CvImage(image->header, sensor_msgs::image_encodings::RGB8, augmented).toImageMsg());
+    compositeOver(result_.rgba, colour->image, display_, augmented);
+    augmented_pub_.publish(cv_bridge::CvImage(image.header, sensor_msgs::image_encodings::RGB8, augmented).toImageMsg());
+    const auto t2 = std::chrono::steady_clock::now();
+    if (image_pub_.getNumSubscribers() > 0)
+      image_pub_.publish(
+          cv_bridge::CvImage(image.header, sensor_msgs::image_encodings::RGBA8, toDisplayRgba8(result_.rgba, display_)).toImageMsg());
+    if (depth_pub_.getNumSubscribers() > 0)
+      depth_pub_.publish(cv_bridge::CvImage(image.header, sensor_msgs::image_encodings::TYPE_32FC1, result_.depth).toImageMsg());
+    publishTiming(image.header, "rendering", std::chrono::duration<double, std::milli>(t1 - t0).count());
+    publishTiming(image.header, "blending", std::chrono::duration<double, std::milli>(t2 - t1).count());
     if (!snapshot_dir_.empty() && snapshot_every_ > 0 && rendered_++ % snapshot_every_ == 0) {
       cv::Mat bgr;
       cv::cvtColor(augmented, bgr, cv::COLOR_RGB2BGR);
@@ -205,31 +358,62 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
       std::snprintf(name, sizeof name, "/augmented_%04d.png", rendered_ - 1);
       if (!cv::imwrite(snapshot_dir_ + name, bgr)) NODELET_WARN_ONCE("volume_renderer: cannot write %s", (snapshot_dir_ + name).c_str());
     }
+    if (++frames_ % 300 == 0)
+      NODELET_INFO("volume_renderer: %d frames rendered, %.1f ms render + %.1f ms blend, exposure gain %.2f", frames_,
+                   std::chrono::duration<double, std::milli>(t1 - t0).count(),
+                   std::chrono::duration<double, std::milli>(t2 - t1).count(), display_.gain);
   }
 
+  void publishTiming(const std_msgs::Header& header, const char* stage, double ms) {
+    marvis_msgs::StageTiming t;
+    t.header = header;
+    t.stage = stage;
+    t.ms = float(ms);
+    timing_pub_.publish(t);
+  }
+
+  Volume volume_;  // as loaded; scaled copies go to the caster
+  double value_offset_ = 0;
   std::unique_ptr<RayCaster> caster_;
+  TransferFunction tf_;
+  Eigen::Vector3d scale_ = Eigen::Vector3d::Ones();
   RenderOptions options_;
   RenderResult result_;
+  DisplayMapping display_;
+  ExposureMatcher exposure_;
+  bool match_exposure_ = true;
   std::string presets_dir_, volume_frame_, head_frame_, preset_text_;
   float preset_iso_ = 0;
-  bool mr_like_ = false, publish_placement_ = true;
+  bool mr_like_ = false, publish_placement_ = false;
   std::atomic<bool> configured_{false};
-  double tf_timeout_ = 0.05, light_exposure_ = 1.0;
+  double pose_timeout_ = 0.15, light_exposure_ = 0.0;
+  int queue_size_ = 8;
   std::string snapshot_dir_;
-  int snapshot_every_ = 30, rendered_ = 0;
+  int snapshot_every_ = 30, rendered_ = 0, frames_ = 0;
   std::mutex render_mutex_, light_mutex_;
   boost::recursive_mutex config_mutex_;
   marvis_lighting::ShCoefficients sh_;
   marvis_lighting::DominantLight dominant_;
   std::string sh_frame_;
   bool have_sh_ = false;
+
+  std::mutex queue_mutex_;  // the pending images, the lost stamps, stopping_
+  std::condition_variable queue_cv_;
+  std::deque<Pending> pending_;
+  std::map<ros::Time, bool> lost_;
+  bool stopping_ = false;
+  std::thread render_thread_;
+
   tf2_ros::Buffer tf_buffer_;
   std::unique_ptr<tf2_ros::TransformListener> tf_listener_;
+  boost::signals2::connection tf_changed_;
+  bool tf_listener_connected_ = false;
   std::unique_ptr<tf2_ros::StaticTransformBroadcaster> static_broadcaster_;
   std::unique_ptr<image_transport::ImageTransport> it_;
   image_transport::CameraSubscriber camera_sub_;
   image_transport::Publisher image_pub_, depth_pub_, augmented_pub_;
-  ros::Subscriber sh_sub_;
+  ros::Publisher timing_pub_;
+  ros::Subscriber sh_sub_, status_sub_, registration_sub_;
   std::unique_ptr<dynamic_reconfigure::Server<VolumeRendererConfig>> reconfigure_;
 };
 

@@ -23,12 +23,15 @@ using Trajectory = std::vector<PoseSample>;
 //  occlusion small motion while a hand passes in front of the face (about 12 s)
 //  leave     the head leaves the view sideways and comes back (about 14 s)
 //  still     the neutral pose, not moving (noise measurements)
+//  scan_live a scan of scan_s seconds, then live motion: what a session looks like from the
+//            start (the tracker reconstructs, registers the volume, then tracks; about 27.5 s)
 struct MotionParams {
   std::string script = "live";
   double duration_s = 0;        // 0: the script's own length
   double fps = 30.0;
   std::uint64_t seed = 1;
   double distance_m = 0.75;     // head centre in front of the camera at the neutral pose
+  double scan_s = 7.5;          // scan_live: length of the scan (one full turn left and right)
 };
 
 double defaultDuration(const std::string& script);  // throws on an unknown script

@@ -97,7 +97,8 @@ Eigen::Isometry3d compose(const Eigen::Isometry3d& neutral, const HeadMotion& m)
 }  // namespace
 
 bool isKnownScript(const std::string& s) {
-  return s == "scan" || s == "live" || s == "fast" || s == "occlusion" || s == "leave" || s == "still";
+  return s == "scan" || s == "live" || s == "fast" || s == "occlusion" || s == "leave" || s == "still" ||
+         s == "scan_live";
 }
 
 double defaultDuration(const std::string& s) {
@@ -107,8 +108,9 @@ double defaultDuration(const std::string& s) {
   if (s == "occlusion") return 12;
   if (s == "leave") return 14;
   if (s == "still") return 3;
+  if (s == "scan_live") return 27.5;
   throw std::invalid_argument("unknown motion script '" + s +
-                              "' (expected scan, live, fast, occlusion, leave or still)");
+                              "' (expected scan, live, fast, occlusion, leave, still or scan_live)");
 }
 
 Eigen::Isometry3d neutralPose(double distance_m) {
@@ -137,6 +139,9 @@ Trajectory makeTrajectory(const MotionParams& p) {
     HeadMotion m;
     if (p.script == "scan") {
       m = scanMotion(t, duration);
+    } else if (p.script == "scan_live") {
+      // Both parts start and end at the neutral pose, so the joint is smooth.
+      m = t < p.scan_s ? scanMotion(t, p.scan_s) : small.at(t - p.scan_s);
     } else if (p.script == "live" || p.script == "occlusion") {
       m = small.at(t);
     } else if (p.script == "fast") {

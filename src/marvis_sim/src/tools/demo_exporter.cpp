@@ -1,10 +1,14 @@
-// demo_exporter: subscribes to a replayed (or live) RGB-D stream and writes what a user wants
-// to look at under an output folder: a video of colour | depth | light probe with the
-// detected face and the ground-truth head axes drawn in, and PNG snapshots. A ROS adapter
-// only: detection comes from marvis_tracking's library.
+// demo_exporter: subscribes to a replayed (or live) RGB-D stream and the augmented image and
+// writes what a user wants to look at under an output folder: a video of the augmented image
+// | depth | light probe, with the detected face, the tracker's and the registration's state,
+// and the volume's axes as placed by the system (thick) beside the ground truth's (thin, when
+// the recording has it: only this exporter reads it, no node of the graph does), and PNG
+// snapshots. A ROS adapter only: detection comes from marvis_tracking's library.
 #include "marvis_tracking/face_detector.hpp"
 
+#include <marvis_msgs/RegistrationStatus.h>
 #include <marvis_msgs/SphericalHarmonics.h>
+#include <marvis_msgs/TrackingStatus.h>
 
 #include <cv_bridge/cv_bridge.h>
 #include <message_filters/subscriber.h>
@@ -31,15 +35,20 @@ class DemoExporter {
         rgb_(nh, "camera/rgb/image_raw", 30),
         depth_(nh, "camera/depth_registered/image_raw", 30),
         probe_(nh, "probe_camera/image_raw", 30),
-        sync_(rgb_, depth_, probe_, 30) {
+        augmented_(nh, "marvis/augmented/image_raw", 30),
+        sync_(rgb_, depth_, probe_, augmented_, 60) {
     pnh.param<std::string>("out", out_, "build/demo");
     pnh.param<int>("snapshot_every", snapshot_every_, 60);
-    pnh.param<std::string>("head_frame", head_frame_, "patient_head_gt");
+    pnh.param<std::string>("volume_frame", volume_frame_, "medical_volume");
+    pnh.param<std::string>("volume_frame_gt", volume_frame_gt_, "medical_volume_gt");
+    pnh.param<std::string>("head_frame_gt", head_frame_gt_, "patient_head_gt");
     marvis_tracking::FaceDetectorParams fp;
     pnh.param<std::string>("cascade", fp.cascade_path, fp.cascade_path);
     detector_ = std::make_unique<marvis_tracking::FaceDetector>(fp);
     info_sub_ = nh.subscribe("camera/rgb/camera_info", 1, &DemoExporter::onInfo, this);
     sh_sub_ = nh.subscribe("marvis/lighting/sh", 1, &DemoExporter::onLighting, this);
+    tracking_sub_ = nh.subscribe("marvis/tracking/status", 5, &DemoExporter::onTracking, this);
+    registration_sub_ = nh.subscribe("marvis/registration/status", 1, &DemoExporter::onRegistration, this);
     sync_.registerCallback(&DemoExporter::onFrame, this);
     ROS_INFO("demo_exporter: writing to %s", out_.c_str());
   }
@@ -53,6 +62,25 @@ class DemoExporter {
  private:
   void onInfo(const sensor_msgs::CameraInfoConstPtr& info) { K_ = info; }
   void onLighting(const marvis_msgs::SphericalHarmonicsConstPtr& sh) { sh_ = sh; }
+  void onTracking(const marvis_msgs::TrackingStatusConstPtr& s) { tracking_ = s; }
+  void onRegistration(const marvis_msgs::RegistrationStatusConstPtr& s) { registration_ = s; }
+
+  // The tracker's and the registration's state as text.
+  void drawState(cv::Mat& bgr) {
+    static const char* states[] = {"reconstructing", "tracking", "lost", "recovered"};
+    static const char* sources[] = {"none", "coarse", "automatic", "user", "saved"};
+    std::string text = "tracker: ";
+    text += tracking_ && tracking_->state < 4 ? states[tracking_->state] : "-";
+    text += "   registration: ";
+    if (registration_ && registration_->source < 5) {
+      char r[96];
+      std::snprintf(r, sizeof r, "%s, %.2f mm RMS", sources[registration_->source], registration_->rms_mm);
+      text += r;
+    } else {
+      text += "-";
+    }
+    cv::putText(bgr, text, cv::Point(8, 42), cv::FONT_HERSHEY_SIMPLEX, 0.5, cv::Scalar(255, 255, 255), 1);
+  }
 
   // The lighting estimate as text: dominant direction (camera frame) and colour.
   void drawLighting(cv::Mat& bgr) {
@@ -64,25 +92,27 @@ class DemoExporter {
   }
 
   void onFrame(const sensor_msgs::ImageConstPtr& rgb_msg, const sensor_msgs::ImageConstPtr& depth_msg,
-               const sensor_msgs::ImageConstPtr& probe_msg) {
-    cv::Mat rgb, depth, probe;
+               const sensor_msgs::ImageConstPtr& probe_msg, const sensor_msgs::ImageConstPtr& augmented_msg) {
+    cv::Mat colour, rgb, depth, probe;
     try {
-      rgb = cv_bridge::toCvCopy(rgb_msg, "bgr8")->image;
+      colour = cv_bridge::toCvShare(rgb_msg, "bgr8")->image;
+      rgb = cv_bridge::toCvCopy(augmented_msg, "bgr8")->image;
       depth = cv_bridge::toCvShare(depth_msg, "16UC1")->image;
       probe = cv_bridge::toCvCopy(probe_msg, "bgr8")->image;
     } catch (const cv_bridge::Exception& e) {
       ROS_ERROR_THROTTLE(5, "demo_exporter: cannot convert images: %s", e.what());
       return;
     }
-    const auto face = detector_->detect(rgb, true);
+    const auto face = detector_->detect(colour, true);
     if (face) {
       ++faces_;
       cv::rectangle(rgb, *face, cv::Scalar(0, 255, 0), 2);
       cv::putText(rgb, "face (Viola-Jones)", face->tl() + cv::Point(0, -6), cv::FONT_HERSHEY_SIMPLEX, 0.45,
                   cv::Scalar(0, 255, 0), 1);
     }
-    drawHeadAxes(rgb, rgb_msg->header);
+    drawVolumeAxes(rgb, rgb_msg->header);
     drawLighting(rgb);
+    drawState(rgb);
     cv::Mat depth_vis;
     depth.convertTo(depth_vis, CV_8U, 255.0 / 2500.0);  // 0 .. 2.5 m
     cv::applyColorMap(depth_vis, depth_vis, cv::COLORMAP_TURBO);
@@ -110,7 +140,7 @@ class DemoExporter {
       cv::imwrite(out_ + name, mosaic);
     }
     if (frames_ == 0) {
-      cv::imwrite(out_ + "/colour_first.png", rgb);
+      cv::imwrite(out_ + "/colour_first.png", colour);
       cv::imwrite(out_ + "/probe_first.png", probe);
     }
     ++frames_;
@@ -122,37 +152,58 @@ class DemoExporter {
     return first_;
   }
 
-  // Projects the ground-truth head frame's axes (5 cm) into the colour image.
-  void drawHeadAxes(cv::Mat& bgr, const std_msgs::Header& header) {
-    if (!K_) return;
-    geometry_msgs::TransformStamped t;
+  bool lookup(const std::string& target, const std::string& frame, const ros::Time& stamp, Eigen::Isometry3d& out) {
     try {
-      t = tf_buffer_.lookupTransform(header.frame_id, head_frame_, header.stamp, ros::Duration(0.05));
+      const auto t = tf_buffer_.lookupTransform(target, frame, stamp, ros::Duration(0.05));
+      const auto& r = t.transform.rotation;
+      const auto& p = t.transform.translation;
+      out = Eigen::Isometry3d::Identity();
+      out.linear() = Eigen::Quaterniond(r.w, r.x, r.y, r.z).toRotationMatrix();
+      out.translation() = Eigen::Vector3d(p.x, p.y, p.z);
+      return true;
     } catch (const tf2::TransformException&) {
-      return;  // no ground truth in this stream (e.g. a live camera)
+      return false;
     }
-    const auto& r = t.transform.rotation;
-    const auto& p = t.transform.translation;
-    const Eigen::Quaterniond q(r.w, r.x, r.y, r.z);
-    const Eigen::Vector3d o(p.x, p.y, p.z);
+  }
+
+  // The volume's axes (5 cm) at its frame's origin as the system placed it (thick) and as the
+  // ground truth has it (thin), and how far apart the two put the true head's centre.
+  void drawVolumeAxes(cv::Mat& bgr, const std_msgs::Header& header) {
+    if (!K_) return;
     auto project = [&](const Eigen::Vector3d& x) {
       return cv::Point(int(K_->K[0] * x.x() / x.z() + K_->K[2]), int(K_->K[4] * x.y() / x.z() + K_->K[5]));
     };
     const cv::Scalar colours[3] = {cv::Scalar(0, 0, 255), cv::Scalar(0, 255, 0), cv::Scalar(255, 0, 0)};
-    for (int a = 0; a < 3; ++a)
-      cv::line(bgr, project(o), project(o + 0.05 * (q * Eigen::Vector3d::Unit(a))), colours[a], 2);
+    Eigen::Isometry3d est, gt, head_gt;
+    const bool have_est = lookup(header.frame_id, volume_frame_, header.stamp, est);
+    const bool have_gt = lookup(header.frame_id, volume_frame_gt_, header.stamp, gt);
+    for (int pass = 0; pass < 2; ++pass) {
+      if (!(pass == 0 ? have_gt : have_est)) continue;
+      const Eigen::Isometry3d& t = pass == 0 ? gt : est;
+      for (int a = 0; a < 3; ++a)
+        cv::line(bgr, project(t.translation()), project(t * (0.05 * Eigen::Vector3d::Unit(a))), colours[a], pass == 0 ? 1 : 3);
+    }
+    if (have_est && have_gt && lookup(header.frame_id, head_frame_gt_, header.stamp, head_gt)) {
+      const Eigen::Vector3d c = head_gt.translation();
+      const double mm = 1000 * (est * (gt.inverse() * c) - c).norm();
+      char text[96];
+      std::snprintf(text, sizeof text, "head centre placed %.1f mm from the truth", mm);
+      cv::putText(bgr, text, cv::Point(8, 64), cv::FONT_HERSHEY_SIMPLEX, 0.5, cv::Scalar(255, 255, 255), 1);
+    }
   }
 
   tf2_ros::Buffer tf_buffer_;
   tf2_ros::TransformListener tf_listener_;
-  message_filters::Subscriber<sensor_msgs::Image> rgb_, depth_, probe_;
-  message_filters::TimeSynchronizer<sensor_msgs::Image, sensor_msgs::Image, sensor_msgs::Image> sync_;
-  ros::Subscriber info_sub_, sh_sub_;
+  message_filters::Subscriber<sensor_msgs::Image> rgb_, depth_, probe_, augmented_;
+  message_filters::TimeSynchronizer<sensor_msgs::Image, sensor_msgs::Image, sensor_msgs::Image, sensor_msgs::Image> sync_;
+  ros::Subscriber info_sub_, sh_sub_, tracking_sub_, registration_sub_;
+  marvis_msgs::TrackingStatusConstPtr tracking_;
+  marvis_msgs::RegistrationStatusConstPtr registration_;
   marvis_msgs::SphericalHarmonicsConstPtr sh_;
   sensor_msgs::CameraInfoConstPtr K_;
   std::unique_ptr<marvis_tracking::FaceDetector> detector_;
   cv::VideoWriter video_;
-  std::string out_, head_frame_;
+  std::string out_, volume_frame_, volume_frame_gt_, head_frame_gt_;
   int snapshot_every_ = 60, frames_ = 0, faces_ = 0;
   ros::Time first_;
 };

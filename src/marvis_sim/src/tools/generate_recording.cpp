@@ -35,7 +35,8 @@ const char* kUsage = R"(usage: generate_recording --out BAG [options]
   --iso VALUE          skin iso-value (preset's by default)
   --anterior AXIS --superior AXIS   anatomy of a custom volume, e.g. -y +z
   --extend-inferior MM continue a head cut off below by a tapered extrusion (preset's)
-  --script NAME        scan | live | fast | occlusion | leave | still       [live]
+  --script NAME        scan | live | fast | occlusion | leave | still | scan_live  [live]
+  --scan-seconds S     scan_live: length of the scan before the live motion  [7.5]
   --trajectory FILE    TUM trajectory (time tx ty tz qx qy qz qw) instead of a script
   --duration S         seconds (script's own length by default)
   --seed N             random seed; output is deterministic for a seed      [1]
@@ -94,6 +95,7 @@ Options parse(int argc, char** argv) {
     if (take("superior", o.config.anatomy.superior)) o.axes_set = true;
     if (take("extend-inferior", s)) { o.extension = std::stod(s); }
     if (take("duration", s)) o.config.motion.duration_s = std::stod(s);
+    if (take("scan-seconds", s)) o.config.motion.scan_s = std::stod(s);
     if (take("seed", s)) o.config.motion.seed = std::stoull(s);
     if (take("png-every", s)) o.png_every = std::max(1, std::stoi(s));
   } catch (const std::exception&) {
@@ -102,7 +104,7 @@ Options parse(int argc, char** argv) {
   if (!values.empty()) die("unknown option --" + values.begin()->first + "\n" + kUsage);
   if (o.out.empty()) die(std::string("--out is required\n") + kUsage);
   if (o.config.trajectory_path.empty() && !isKnownScript(o.config.motion.script))
-    die("unknown script '" + o.config.motion.script + "' (scan, live, fast, occlusion, leave, still)");
+    die("unknown script '" + o.config.motion.script + "' (scan, live, fast, occlusion, leave, still, scan_live)");
 
   RecordingConfig& c = o.config;
   if (o.volume.empty()) {
@@ -161,7 +163,8 @@ std::string cacheKey(const Options& o) {
     << " extension " << c.anatomy.inferior_extension_mm
     << "\nprobe " << fileStamp(c.environment_path) << "\nface " << fileStamp(c.face_photo_path)
     << "\nscript " << c.motion.script << " trajectory " << fileStamp(c.trajectory_path) << " duration "
-    << c.motion.duration_s << " seed " << c.motion.seed << " noise " << c.noise.enabled << "\n";
+    << c.motion.duration_s << " scan " << c.motion.scan_s << " seed " << c.motion.seed << " noise " << c.noise.enabled
+    << "\n";
   return k.str();
 }
 
@@ -257,6 +260,7 @@ void writeSidecar(const std::string& path, const Options& o, const RecordingGene
   y << "# generate_recording: what this bag was made from and its fixed ground truth\n";
   y << "head: " << o.head << "\nvolume: " << c.volume_path << "\niso_value: " << c.iso_value
     << "\nscript: " << (c.trajectory_path.empty() ? c.motion.script : "file:" + c.trajectory_path)
+    << (c.motion.script == "scan_live" ? "\nscan_seconds: " + std::to_string(c.motion.scan_s) : std::string())
     << "\nseed: " << c.motion.seed << "\nframes: " << gen.frameCount() << "\nfps: " << c.motion.fps
     << "\nenvironment: " << c.environment_path << "\nface_photo: " << c.face_photo_path
     << "\ndepth_noise: " << (c.noise.enabled ? "kinect_v1_nguyen2012" : "none")

@@ -3,7 +3,8 @@
 // and bilateral filter every frame (the work lives in FaceSegmenter).
 //
 // Subscribes rgb/image_raw, depth_registered/image_raw (16UC1 mm or 32FC1 m, paired by
-// stamp), depth_registered/camera_info (latest) and marvis/tracking/status (to know when
+// stamp: exactly, or with ~approximate_sync for drivers that stamp them apart),
+// depth_registered/camera_info (latest) and marvis/tracking/status (to know when
 // reconstruction ends). Publishes marvis/segmentation/depth (32FC1 m) with
 // marvis/segmentation/camera_info, the same depth before the filter on
 // marvis/segmentation/depth_unfiltered (the tracker fuses it), marvis/segmentation/face_roi (RegionOfInterest, depth
@@ -13,6 +14,7 @@
 #include <image_transport/subscriber_filter.h>
 #include <message_filters/subscriber.h>
 #include <message_filters/sync_policies/approximate_time.h>
+#include <message_filters/sync_policies/exact_time.h>
 #include <message_filters/synchronizer.h>
 #include <nodelet/nodelet.h>
 #include <ros/ros.h>
@@ -22,9 +24,11 @@
 #include <sensor_msgs/image_encodings.h>
 #include <sensor_msgs/point_cloud2_iterator.h>
 
+#include <marvis_msgs/StageTiming.h>
 #include <marvis_msgs/TrackingStatus.h>
 
 #include <atomic>
+#include <chrono>
 #include <memory>
 #include <mutex>
 #include <pluginlib/class_list_macros.hpp>
@@ -36,7 +40,11 @@ namespace marvis_tracking {
 namespace enc = sensor_msgs::image_encodings;
 
 class FaceSegmentationNodelet : public nodelet::Nodelet {
-  using SyncPolicy = message_filters::sync_policies::ApproximateTime<sensor_msgs::Image, sensor_msgs::Image>;
+  // depth_capture (and the recordings) stamp a colour / depth pair alike: exact pairing hands a
+  // pair on as soon as both are in. Approximate pairing, for drivers that stamp them apart,
+  // must wait for the next frame to be sure of a match: a frame (33 ms) more latency.
+  using ExactPolicy = message_filters::sync_policies::ExactTime<sensor_msgs::Image, sensor_msgs::Image>;
+  using ApproximatePolicy = message_filters::sync_policies::ApproximateTime<sensor_msgs::Image, sensor_msgs::Image>;
 
   void onInit() override {
     ros::NodeHandle& nh = getNodeHandle();
@@ -70,12 +78,20 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
     info_pub_ = nh.advertise<sensor_msgs::CameraInfo>("marvis/segmentation/camera_info", 2);
     roi_pub_ = nh.advertise<sensor_msgs::RegionOfInterest>("marvis/segmentation/face_roi", 2);
     cloud_pub_ = nh.advertise<sensor_msgs::PointCloud2>("marvis/segmentation/cloud", 1);
+    timing_pub_ = nh.advertise<marvis_msgs::StageTiming>("marvis/timing", 10);
     info_sub_ = nh.subscribe("depth_registered/camera_info", 2, &FaceSegmentationNodelet::onInfo, this);
     status_sub_ = nh.subscribe("marvis/tracking/status", 2, &FaceSegmentationNodelet::onStatus, this);
     rgb_sub_.subscribe(*it_, "rgb/image_raw", 2);
     depth_sub_.subscribe(*it_, "depth_registered/image_raw", 2);
-    sync_ = std::make_unique<message_filters::Synchronizer<SyncPolicy>>(SyncPolicy(5), rgb_sub_, depth_sub_);
-    sync_->registerCallback(&FaceSegmentationNodelet::onImages, this);
+    pnh.param("approximate_sync", approximate_sync_, false);
+    if (approximate_sync_) {
+      approximate_sync_filter_ =
+          std::make_unique<message_filters::Synchronizer<ApproximatePolicy>>(ApproximatePolicy(5), rgb_sub_, depth_sub_);
+      approximate_sync_filter_->registerCallback(&FaceSegmentationNodelet::onImages, this);
+    } else {
+      exact_sync_ = std::make_unique<message_filters::Synchronizer<ExactPolicy>>(ExactPolicy(5), rgb_sub_, depth_sub_);
+      exact_sync_->registerCallback(&FaceSegmentationNodelet::onImages, this);
+    }
     watchdog_ = nh.createWallTimer(ros::WallDuration(3.0), &FaceSegmentationNodelet::onWatchdog, this);
   }
 
@@ -123,6 +139,7 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
                              rgb->encoding.c_str());
       return;
     }
+    const auto t0 = std::chrono::steady_clock::now();
     SegmentedDepth seg;
     try {
       const cv::Mat colour = cv_bridge::toCvShare(rgb)->image;
@@ -147,6 +164,11 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
       roi.height = seg.face->height;
     }
     roi_pub_.publish(roi);
+    marvis_msgs::StageTiming timing;  // face detection, mapping, cut and filter, and publishing
+    timing.header = depth->header;
+    timing.stage = "segmentation";
+    timing.ms = float(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    timing_pub_.publish(timing);
     if (cloud_every_ > 0 && frames_out_ % cloud_every_ == 0 && cloud_pub_.getNumSubscribers() > 0)
       cloud_pub_.publish(cloudOf(seg.depth_m, *info, depth->header));
     if (frames_out_ == 1 || frames_out_ % 300 == 0)
@@ -177,9 +199,11 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
   std::unique_ptr<FaceSegmenter> segmenter_;
   std::unique_ptr<image_transport::ImageTransport> it_;
   image_transport::SubscriberFilter rgb_sub_, depth_sub_;
-  std::unique_ptr<message_filters::Synchronizer<SyncPolicy>> sync_;
+  bool approximate_sync_ = false;
+  std::unique_ptr<message_filters::Synchronizer<ExactPolicy>> exact_sync_;
+  std::unique_ptr<message_filters::Synchronizer<ApproximatePolicy>> approximate_sync_filter_;
   image_transport::Publisher depth_pub_, raw_pub_;
-  ros::Publisher info_pub_, roi_pub_, cloud_pub_;
+  ros::Publisher info_pub_, roi_pub_, cloud_pub_, timing_pub_;
   ros::Subscriber info_sub_, status_sub_;
   ros::WallTimer watchdog_;
   std::mutex mutex_;

@@ -8,8 +8,12 @@
 // marvis/reference/depth (the model's depth at the live pose, 32FC1, in the depth image's
 // frame: registered depth is aligned with the colour camera), marvis/reference/cloud (the
 // model surface in patient_head, throttled) and marvis/tracking/live_cloud (the live points
-// coloured by their ICP residual, green 0 to red >= 5 mm). Services reset,
-// finish_reconstruction, save_model and load_model.
+// coloured by their ICP residual, green 0 to red >= 5 mm), latched marvis/reference/model
+// (the frozen model's mesh vertices with normals, in patient_head, for the registration; an
+// empty cloud when the model is cleared) and marvis/timing (StageTiming "tracking"). The head's
+// pose is published only for frames it was tracked in: a renderer then shows nothing rather
+// than a stale placement. Services reset, finish_reconstruction, save_model and load_model;
+// with ~save_model_to the model is saved when reconstruction ends (for a restart).
 #include <cv_bridge/cv_bridge.h>
 #include <geometry_msgs/TransformStamped.h>
 #include <image_transport/image_transport.h>
@@ -31,9 +35,11 @@
 #include <marvis_msgs/LoadModel.h>
 #include <marvis_msgs/Reset.h>
 #include <marvis_msgs/SaveModel.h>
+#include <marvis_msgs/StageTiming.h>
 #include <marvis_msgs/TrackingStatus.h>
 
 #include <chrono>
+#include <filesystem>
 #include <cmath>
 #include <memory>
 #include <mutex>
@@ -72,12 +78,15 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
     params_.icp.max_angle_deg = float(max_a);
     pnh.param("cloud_period", cloud_period_, 2.0);
     pnh.param<std::string>("model_path", initial_model_, "");
+    pnh.param<std::string>("save_model_to", save_model_to_, "");
 
     it_ = std::make_unique<image_transport::ImageTransport>(nh);
     ref_depth_pub_ = it_->advertise("marvis/reference/depth", 2);
     status_pub_ = nh.advertise<marvis_msgs::TrackingStatus>("marvis/tracking/status", 10);
     ref_cloud_pub_ = nh.advertise<sensor_msgs::PointCloud2>("marvis/reference/cloud", 1, true);
     live_cloud_pub_ = nh.advertise<sensor_msgs::PointCloud2>("marvis/tracking/live_cloud", 1);
+    model_pub_ = nh.advertise<sensor_msgs::PointCloud2>("marvis/reference/model", 1, true);
+    timing_pub_ = nh.advertise<marvis_msgs::StageTiming>("marvis/timing", 10);
     tf_buffer_ = std::make_unique<tf2_ros::Buffer>();
     tf_listener_ = std::make_unique<tf2_ros::TransformListener>(*tf_buffer_);
     info_sub_ = nh.subscribe("marvis/segmentation/camera_info", 2, &KinfuTrackerNodelet::onInfo, this);
@@ -131,6 +140,7 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
       NODELET_WARN("kinfu_tracker: camera intrinsics changed: the model starts again");
     }
     tracker_ = std::make_unique<KinfuTracker>(params_, K);
+    model_published_ = model_loaded_ = false;
     if (!initial_model_.empty()) {
       std::string message;
       loadModel(initial_model_, message);
@@ -189,8 +199,50 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
       NODELET_INFO("kinfu_tracker: %d frames, %s, %d integrated, ICP %.2f mm RMS, %.1f ms/frame", frames_,
                    toString(report.state), tracker_->integratedFrames(), report.icp.rms * 1000, total_ms);
     publishStatus(msg->header, report, total_ms);
-    if (tracker_->hasModel()) publishPose(msg->header);
-    if (report.tracked) publishViews(msg->header);
+    if (report.tracked) {
+      publishPose(msg->header);
+      publishViews(msg->header);
+    }
+    if (tracker_->frozen() && !model_published_) onFrozen(msg->header.stamp);
+  }
+
+  // Reconstruction has just ended (or a model was loaded): the registration gets the model,
+  // and a reconstructed one is saved for a restart.
+  void onFrozen(const ros::Time& stamp) {
+    model_published_ = true;
+    model_pub_.publish(modelWithNormals(stamp));
+    if (!save_model_to_.empty() && !model_loaded_) {
+      try {
+        const auto t0 = std::chrono::steady_clock::now();
+        const std::filesystem::path folder = std::filesystem::path(save_model_to_).parent_path();
+        if (!folder.empty()) std::filesystem::create_directories(folder);
+        tracker_->saveModel(save_model_to_);
+        NODELET_INFO("kinfu_tracker: model saved to %s.tsdf and .ply (%.2f s)", save_model_to_.c_str(),
+                     std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+      } catch (const std::exception& e) {
+        NODELET_ERROR("kinfu_tracker: cannot save the model to %s: %s", save_model_to_.c_str(), e.what());
+      }
+    }
+  }
+
+  // The frozen model's mesh vertices and normals in the model frame; empty without a model.
+  sensor_msgs::PointCloud2 modelWithNormals(const ros::Time& stamp) const {
+    sensor_msgs::PointCloud2 cloud;
+    cloud.header.stamp = stamp;
+    cloud.header.frame_id = model_frame_;
+    sensor_msgs::PointCloud2Modifier mod(cloud);
+    mod.setPointCloud2Fields(6, "x", 1, sensor_msgs::PointField::FLOAT32, "y", 1, sensor_msgs::PointField::FLOAT32, "z", 1,
+                             sensor_msgs::PointField::FLOAT32, "normal_x", 1, sensor_msgs::PointField::FLOAT32, "normal_y",
+                             1, sensor_msgs::PointField::FLOAT32, "normal_z", 1, sensor_msgs::PointField::FLOAT32);
+    const TriangleMesh& mesh = tracker_->mesh();
+    const bool have = tracker_->frozen() && mesh.normals.size() == mesh.vertices.size();
+    mod.resize(have ? mesh.vertices.size() : 0);
+    if (!have) return cloud;
+    sensor_msgs::PointCloud2Iterator<float> p(cloud, "x"), n(cloud, "normal_x");
+    for (std::size_t i = 0; i < mesh.vertices.size(); ++i, ++p, ++n) {
+      for (int a = 0; a < 3; ++a) p[a] = mesh.vertices[i][a], n[a] = mesh.normals[i][a];
+    }
+    return cloud;
   }
 
   void publishStatus(const std_msgs::Header& header, const FrameReport& r, double total_ms) {
@@ -210,6 +262,11 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
     s.recovery_ms = float(r.times.recovery_ms);
     s.total_ms = float(total_ms);
     status_pub_.publish(s);
+    marvis_msgs::StageTiming timing;
+    timing.header = header;
+    timing.stage = "tracking";
+    timing.ms = float(total_ms);
+    timing_pub_.publish(timing);
   }
 
   // patient_head in ~parent_frame: the tracker's pose is in the depth image's frame.
@@ -302,6 +359,8 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
   bool onReset(marvis_msgs::Reset::Request&, marvis_msgs::Reset::Response& res) {
     std::lock_guard<std::mutex> lock(mutex_);
     if (tracker_) tracker_->reset();
+    model_published_ = model_loaded_ = false;
+    model_pub_.publish(modelWithNormals(ros::Time::now()));  // empty: the model is gone
     res.success = true;
     res.message = "model cleared: reconstructing again";
     NODELET_INFO("kinfu_tracker: %s", res.message.c_str());
@@ -355,6 +414,8 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
   bool loadModel(const std::string& path, std::string& message) {
     try {
       tracker_->loadModel(path);
+      model_published_ = false;  // published with the next frame
+      model_loaded_ = true;      // not saved again
       message = "loaded " + path + ".tsdf: " + std::to_string(tracker_->volume().allocatedBlocks()) +
                 " blocks; relocalizing the head";
       NODELET_INFO("kinfu_tracker: %s", message.c_str());
@@ -367,7 +428,8 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
   }
 
   KinfuParams params_;
-  std::string parent_frame_, model_frame_, initial_model_;
+  std::string parent_frame_, model_frame_, initial_model_, save_model_to_;
+  bool model_published_ = false, model_loaded_ = false;
   double cloud_period_ = 2.0;
   std::unique_ptr<KinfuTracker> tracker_;
   std::unique_ptr<image_transport::ImageTransport> it_;
@@ -376,7 +438,7 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
   std::unique_ptr<message_filters::Synchronizer<SyncPolicy>> sync_;
   bool use_unfiltered_ = true;
   image_transport::Publisher ref_depth_pub_;
-  ros::Publisher status_pub_, ref_cloud_pub_, live_cloud_pub_;
+  ros::Publisher status_pub_, ref_cloud_pub_, live_cloud_pub_, model_pub_, timing_pub_;
   ros::Subscriber info_sub_;
   ros::ServiceServer reset_srv_, finish_srv_, save_srv_, load_srv_;
   std::unique_ptr<tf2_ros::Buffer> tf_buffer_;

@@ -1,0 +1,58 @@
+<!-- The augmented-reality chain, fed by a camera (live.launch) or a replay (demo.launch), in
+     one nodelet manager (zero-copy images): face segmentation -> KinectFusion tracker
+     (reconstructs, finishes by itself, tracks) -> registration of the volume to the model ->
+     volume renderer at the registered placement, lit by the light probe's SH ->
+     marvis/augmented/image_raw. No node reads ground truth.
+     A saved model (model:=prefix) skips the reconstruction; a reconstructed one is saved to
+     model_out (with its registration beside it, so that a restart loses nothing). -->
+<launch>
+  <arg name="manager" default="marvis_manager"/>
+  <arg name="camera" default="camera" doc="namespace of the RGB-D topics"/>
+  <arg name="volume" doc="the patient's CT or MRI: DICOM series folder, NIfTI, NRRD or MetaImage"/>
+  <arg name="value_offset" default="0"/>
+  <arg name="anterior" default="-y" doc="the volume's anterior axis (physical LPS)"/>
+  <arg name="superior" default="+z" doc="the volume's superior axis"/>
+  <arg name="estimate_scale" default="false" doc="true for a generic volume: scale per axis"/>
+  <arg name="model" default="" doc="saved reference model (prefix of .tsdf/.ply) to start from"/>
+  <arg name="model_out" default="" doc="where a reconstructed model is saved (prefix)"/>
+  <arg name="registration_file" default="$(eval (arg('model') or arg('model_out')) + '.registration' if (arg('model') or arg('model_out')) else '')"/>
+  <arg name="mode" default="lit" doc="rendering mode: dvr mip iso preint lit preint_lit cpvr"/>
+  <arg name="preset" default="" doc="transfer function (empty: mr_skin for NIfTI, else ct_skin)"/>
+  <arg name="render_threads" default="2"/>
+  <arg name="snapshot_dir" default=""/>
+  <arg name="auto_finish_yaw_span_deg" default="60"/>
+  <arg name="auto_finish_after_frames" default="0"/>
+
+  <include file="$(dirname)/tracking.launch">
+    <arg name="manager" value="$(arg manager)"/>
+    <arg name="camera" value="$(arg camera)"/>
+    <arg name="model" value="$(arg model)"/>
+    <arg name="save_model_to" value="$(arg model_out)"/>
+    <arg name="auto_finish_yaw_span_deg" value="$(arg auto_finish_yaw_span_deg)"/>
+    <arg name="auto_finish_after_frames" value="$(arg auto_finish_after_frames)"/>
+  </include>
+  <include file="$(dirname)/registration.launch">
+    <arg name="manager" value="$(arg manager)"/>
+    <arg name="volume" value="$(arg volume)"/>
+    <arg name="value_offset" value="$(arg value_offset)"/>
+    <arg name="preset" value="$(arg preset)"/>
+    <arg name="anterior" value="$(arg anterior)"/>
+    <arg name="superior" value="$(arg superior)"/>
+    <arg name="estimate_scale" value="$(arg estimate_scale)"/>
+    <arg name="registration_file" value="$(arg registration_file)"/>
+  </include>
+  <include file="$(dirname)/lighting.launch">
+    <arg name="manager" value="$(arg manager)"/>
+  </include>
+  <include file="$(dirname)/render.launch">
+    <arg name="manager" value="$(arg manager)"/>
+    <arg name="camera" value="$(arg camera)"/>
+    <arg name="volume" value="$(arg volume)"/>
+    <arg name="value_offset" value="$(arg value_offset)"/>
+    <arg name="mode" value="$(arg mode)"/>
+    <arg name="preset" value="$(arg preset)"/>
+    <arg name="publish_placement" value="false"/>
+    <arg name="threads" value="$(arg render_threads)"/>
+    <arg name="snapshot_dir" value="$(arg snapshot_dir)"/>
+  </include>
+</launch>

@@ -1,0 +1,39 @@
+<!-- make bench-ar: the whole chain (ar.launch) in one nodelet manager, fed by marvis_sim/ArBench
+     in the same manager: the recordings replayed at 30 Hz of wall time as a sensor delivers,
+     scored against their ground truth (which only ArBench reads). Ends by itself.
+     roslaunch launch/bench_ar.launch head:=headsq bags:="bags/headsq_scan.bag bags/headsq_live.bag" out:=build/bench/ar_headsq.json -->
+<launch>
+  <arg name="head" default="headsq"/>
+  <arg name="bags" doc="recordings replayed in sequence (e.g. a scan, then live motion)"/>
+  <arg name="phases" default="scan live"/>
+  <arg name="out" doc="JSON written at the end"/>
+  <arg name="work" doc="folder for the reconstructed model and its registration"/>
+  <arg name="data" default="$(dirname)/../../shared/data"/>
+  <arg name="volume"/>
+  <arg name="value_offset" default="0"/>
+  <arg name="anterior" default="-y"/>
+  <arg name="superior" default="+z"/>
+  <arg name="mode" default="lit"/>
+
+  <node pkg="nodelet" type="nodelet" name="marvis_manager" args="manager" output="screen" required="true">
+    <param name="num_worker_threads" value="6"/>  <!-- default: one per core; stages must not queue behind each other -->
+  </node>
+  <include file="$(dirname)/ar.launch">
+    <arg name="manager" value="marvis_manager"/>
+    <arg name="volume" value="$(arg volume)"/>
+    <arg name="value_offset" value="$(arg value_offset)"/>
+    <arg name="anterior" value="$(arg anterior)"/>
+    <arg name="superior" value="$(arg superior)"/>
+    <arg name="mode" value="$(arg mode)"/>
+    <arg name="model_out" value="$(arg work)/model"/>
+  </include>
+  <node pkg="nodelet" type="nodelet" name="ar_bench" args="load marvis_sim/ArBench marvis_manager" output="screen">
+    <param name="bags" value="$(arg bags)"/>
+    <param name="phases" value="$(arg phases)"/>
+    <param name="head" value="$(arg head)"/>
+    <param name="data" value="$(arg data)"/>
+    <param name="out" value="$(arg out)"/>
+    <param name="value_offset" value="$(arg value_offset)"/>
+    <param name="model_ply" value="$(arg work)/model.ply"/>
+  </node>
+</launch>

@@ -1,0 +1,64 @@
+<!-- Live AR for a lab: an OpenNI2 RGB-D camera, a webcam looking at a mirror ball, and the whole
+     chain (segmentation, tracking, registration, lighting, rendering) in one nodelet manager
+     (zero-copy), with rviz. Start with the patient facing the camera: the reconstruction begins
+     there and ends by itself once the head has turned far enough; the volume is then registered
+     to it and follows the head. The model and its registration are saved to model_out, and
+     `model:=` starts from a saved one, skipping the reconstruction.
+     roslaunch launch/live.launch volume:=/data/patient_ct/ model_out:=$HOME/marvis/patient1
+     roslaunch launch/live.launch volume:=/data/patient_ct/ model:=$HOME/marvis/patient1
+     Arguments: camera (namespace), device_id, probe_device (webcam index, /dev/videoN or a video
+     file), probe_pose (x y z yaw pitch roll of the probe camera in camera_link), volume,
+     value_offset, anterior / superior (the volume's anatomy axes), estimate_scale (a generic
+     volume), mode, preset, rviz. -->
+<launch>
+  <arg name="camera" default="camera"/>
+  <arg name="device_id" default="#1" doc="OpenNI2 device: '#N', a serial number, a URI or an .oni file"/>
+  <arg name="rgb_camera_info_url" default=""/>
+  <arg name="probe_device" default="0" doc="the probe webcam: V4L2 index, /dev/videoN or a video file"/>
+  <arg name="probe_camera_info_url" default=""/>
+  <arg name="probe_pose" default="0 0.25 0 0 0 0" doc="x y z yaw pitch roll of probe_camera_link in camera_link (m, rad)"/>
+  <arg name="volume" doc="the patient's CT or MRI: DICOM series folder, NIfTI, NRRD or MetaImage"/>
+  <arg name="value_offset" default="0"/>
+  <arg name="anterior" default="-y"/>
+  <arg name="superior" default="+z"/>
+  <arg name="estimate_scale" default="false"/>
+  <arg name="model" default="" doc="saved reference model (prefix) to start from"/>
+  <arg name="model_out" default="$(env HOME)/.ros/marvis/model" doc="where a reconstructed model and its registration are saved"/>
+  <arg name="mode" default="lit"/>
+  <arg name="preset" default=""/>
+  <arg name="rviz" default="true"/>
+  <arg name="manager" default="marvis_manager"/>
+
+  <node pkg="nodelet" type="nodelet" name="$(arg manager)" args="manager" output="screen">
+    <param name="num_worker_threads" value="6"/>
+  </node>
+  <include file="$(dirname)/capture.launch">
+    <arg name="manager" value="/$(arg manager)"/>
+    <arg name="device_id" value="$(arg device_id)"/>
+    <arg name="rgb_camera_info_url" value="$(arg rgb_camera_info_url)"/>
+  </include>
+  <node pkg="nodelet" type="nodelet" name="probe_camera" args="load marvis_lighting/ProbeCamera $(arg manager)" output="screen">
+    <param name="device" value="$(arg probe_device)"/>
+    <param name="camera_info_url" value="$(arg probe_camera_info_url)"/>
+    <param name="frame_id" value="probe_camera_optical_frame"/>
+  </node>
+  <node pkg="tf2_ros" type="static_transform_publisher" name="probe_camera_link"
+        args="$(arg probe_pose) camera_link probe_camera_link"/>
+  <node pkg="tf2_ros" type="static_transform_publisher" name="probe_camera_optical"
+        args="0 0 0 -1.5707963 0 -1.5707963 probe_camera_link probe_camera_optical_frame"/>
+  <include file="$(dirname)/ar.launch">
+    <arg name="manager" value="$(arg manager)"/>
+    <arg name="camera" value="$(arg camera)"/>
+    <arg name="volume" value="$(arg volume)"/>
+    <arg name="value_offset" value="$(arg value_offset)"/>
+    <arg name="anterior" value="$(arg anterior)"/>
+    <arg name="superior" value="$(arg superior)"/>
+    <arg name="estimate_scale" value="$(arg estimate_scale)"/>
+    <arg name="model" value="$(arg model)"/>
+    <arg name="model_out" value="$(eval '' if arg('model') else arg('model_out'))"/>
+    <arg name="registration_file" value="$(eval (arg('model') or arg('model_out')) + '.registration')"/>
+    <arg name="mode" value="$(arg mode)"/>
+    <arg name="preset" value="$(arg preset)"/>
+  </include>
+  <node if="$(arg rviz)" pkg="rviz" type="rviz" name="rviz" args="-d $(dirname)/../rviz/marvis.rviz"/>
+</launch>

@@ -1,0 +1,126 @@
+// ProbeCamera: a plain webcam driver for the light probe (Debian has no ROS one), over
+// OpenCV's VideoCapture (video_source.hpp): publishes probe_camera/image_raw (rgb8) and
+// probe_camera/camera_info (camera_info_manager: ~camera_info_url, else a pinhole guess from
+// the image size) at the camera's rate, in ~frame_id. A device that cannot be opened, or that
+// stops delivering (unplugged), is logged and tried again every ~retry_period; a video file
+// (for tests and demos) is played at ~fps and looped with ~loop.
+#include "marvis_lighting/video_source.hpp"
+
+#include <camera_info_manager/camera_info_manager.h>
+#include <cv_bridge/cv_bridge.h>
+#include <image_transport/image_transport.h>
+#include <nodelet/nodelet.h>
+#include <pluginlib/class_list_macros.hpp>
+#include <ros/ros.h>
+#include <sensor_msgs/image_encodings.h>
+
+#include <atomic>
+#include <memory>
+#include <thread>
+
+namespace marvis_lighting {
+
+class ProbeCameraNodelet : public nodelet::Nodelet {
+ public:
+  ~ProbeCameraNodelet() override {
+    stop_ = true;
+    if (thread_.joinable()) thread_.join();
+  }
+
+ private:
+  void onInit() override {
+    ros::NodeHandle& pnh = getPrivateNodeHandle();
+    pnh.param("device", config_.device, std::string("0"));
+    pnh.param("width", config_.width, 640);
+    pnh.param("height", config_.height, 480);
+    pnh.param("fps", config_.fps, 30.0);
+    pnh.param("exposure", config_.exposure, -1.0);
+    pnh.param("frame_id", frame_id_, std::string("probe_camera_optical_frame"));
+    pnh.param("retry_period", retry_period_, 3.0);
+    pnh.param("loop", loop_, true);
+    std::string camera_name, url;
+    pnh.param("camera_name", camera_name, std::string("probe_camera"));
+    pnh.param("camera_info_url", url, std::string());
+    ros::NodeHandle camera_nh(getNodeHandle(), "probe_camera");
+    info_manager_ = std::make_unique<camera_info_manager::CameraInfoManager>(camera_nh, camera_name, url);
+    it_ = std::make_unique<image_transport::ImageTransport>(camera_nh);
+    publisher_ = it_->advertiseCamera("image_raw", 2);
+    thread_ = std::thread([this] { run(); });
+  }
+
+  void run() {
+    while (!stop_ && ros::ok()) {
+      std::unique_ptr<VideoSource> source;
+      try {
+        source = std::make_unique<VideoSource>(config_);
+        NODELET_INFO("probe_camera: %s, %dx%d at %.0f fps", source->description().c_str(), source->size().width,
+                     source->size().height, source->fps());
+      } catch (const std::exception& e) {
+        NODELET_ERROR_THROTTLE(30, "probe_camera: %s; trying again every %.0f s", e.what(), retry_period_);
+        sleepFor(retry_period_);
+        continue;
+      }
+      stream(*source);
+    }
+  }
+
+  // Publishes frames until the source stops.
+  void stream(VideoSource& source) {
+    const double period = 1.0 / (source.isFile() ? config_.fps : std::max(1.0, source.fps()));
+    ros::WallTime next = ros::WallTime::now();
+    cv::Mat rgb;
+    int frames = 0;
+    while (!stop_ && ros::ok()) {
+      if (!source.read(rgb)) {
+        if (source.isFile() && loop_ && frames > 0 && source.rewind()) continue;
+        NODELET_WARN("probe_camera: %s stopped delivering frames after %d; reopening", source.description().c_str(), frames);
+        sleepFor(source.isFile() && !loop_ ? 1e9 : retry_period_);
+        return;
+      }
+      ++frames;
+      std_msgs::Header header;
+      header.stamp = ros::Time::now();
+      header.frame_id = frame_id_;
+      sensor_msgs::CameraInfoPtr info(new sensor_msgs::CameraInfo(info_manager_->getCameraInfo()));
+      if (info->width != unsigned(rgb.cols) || info->height != unsigned(rgb.rows) || info->K[0] == 0) {
+        // No calibration (or one for another size): a pinhole with a 60 deg horizontal field of view.
+        *info = sensor_msgs::CameraInfo();
+        info->width = unsigned(rgb.cols);
+        info->height = unsigned(rgb.rows);
+        const double f = rgb.cols / (2 * std::tan(30 * M_PI / 180));
+        info->K = {f, 0, (rgb.cols - 1) / 2.0, 0, f, (rgb.rows - 1) / 2.0, 0, 0, 1};
+        info->P = {f, 0, (rgb.cols - 1) / 2.0, 0, 0, f, (rgb.rows - 1) / 2.0, 0, 0, 0, 1, 0};
+        info->R = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+        info->distortion_model = "plumb_bob";
+        info->D.assign(5, 0.0);
+      }
+      info->header = header;
+      publisher_.publish(cv_bridge::CvImage(header, sensor_msgs::image_encodings::RGB8, rgb).toImageMsg(), info);
+      if (source.isFile()) {  // a file is paced; a camera paces itself
+        next += ros::WallDuration(period);
+        const ros::WallDuration wait = next - ros::WallTime::now();
+        if (wait.toSec() > 0) wait.sleep();
+        else next = ros::WallTime::now();
+      }
+    }
+  }
+
+  void sleepFor(double seconds) {
+    const ros::WallTime until = ros::WallTime::now() + ros::WallDuration(std::min(seconds, 1e6));
+    while (!stop_ && ros::ok() && ros::WallTime::now() < until) ros::WallDuration(0.05).sleep();
+  }
+
+  VideoSourceConfig config_;
+  std::string frame_id_;
+  double retry_period_ = 3.0;
+  bool loop_ = true;
+  std::atomic<bool> stop_{false};
+  std::thread thread_;
+  std::unique_ptr<camera_info_manager::CameraInfoManager> info_manager_;
+  std::unique_ptr<image_transport::ImageTransport> it_;
+  image_transport::CameraPublisher publisher_;
+};
+
+}  // namespace marvis_lighting
+
+PLUGINLIB_EXPORT_CLASS(marvis_lighting::ProbeCameraNodelet, nodelet::Nodelet)

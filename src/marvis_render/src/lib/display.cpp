@@ -1,0 +1,103 @@
+#include "marvis_render/display.hpp"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <stdexcept>
+
+namespace marvis_render {
+namespace {
+
+constexpr int kLut = 4096;
+
+// 8-bit encoding of a straight linear value in [0, 1], tabulated.
+struct Encoder {
+  std::array<float, kLut + 1> lut;
+  explicit Encoder(float gamma) {
+    for (int i = 0; i <= kLut; ++i) lut[std::size_t(i)] = 255.0f * std::pow(float(i) / kLut, 1.0f / gamma);
+  }
+  float operator()(float linear) const {
+    return lut[std::size_t(std::clamp(linear, 0.0f, 1.0f) * kLut + 0.5f)];
+  }
+};
+
+void check(const cv::Mat& rgba, const cv::Mat* rgb8, const DisplayMapping& m) {
+  if (rgba.type() != CV_32FC4) throw std::invalid_argument("display: the render must be CV_32FC4");
+  if (rgb8 && (rgb8->type() != CV_8UC3 || rgb8->size() != rgba.size()))
+    throw std::invalid_argument("display: the colour image must be CV_8UC3 of the render's size");
+  if (!(m.gamma > 0) || !(m.gain >= 0) || !std::isfinite(m.gain))
+    throw std::invalid_argument("display: gamma must be positive and the gain finite and non-negative");
+}
+
+}  // namespace
+
+void compositeOver(const cv::Mat& rgba, const cv::Mat& rgb8, const DisplayMapping& m, cv::Mat& out) {
+  check(rgba, &rgb8, m);
+  const Encoder encode(m.gamma);
+  out.create(rgb8.size(), CV_8UC3);
+  for (int v = 0; v < rgb8.rows; ++v) {
+    const cv::Vec4f* a = rgba.ptr<cv::Vec4f>(v);
+    const cv::Vec3b* b = rgb8.ptr<cv::Vec3b>(v);
+    cv::Vec3b* o = out.ptr<cv::Vec3b>(v);
+    for (int u = 0; u < rgb8.cols; ++u) {
+      const float alpha = std::min(1.0f, a[u][3]);
+      if (alpha <= 0) {
+        o[u] = b[u];
+        continue;
+      }
+      const float k = m.gain / alpha;
+      for (int c = 0; c < 3; ++c)
+        o[u][c] = cv::saturate_cast<uchar>(alpha * encode(a[u][c] * k) + (1 - alpha) * b[u][c]);
+    }
+  }
+}
+
+cv::Mat toDisplayRgba8(const cv::Mat& rgba, const DisplayMapping& m) {
+  check(rgba, nullptr, m);
+  const Encoder encode(m.gamma);
+  cv::Mat out(rgba.size(), CV_8UC4);
+  for (int v = 0; v < rgba.rows; ++v) {
+    const cv::Vec4f* a = rgba.ptr<cv::Vec4f>(v);
+    cv::Vec4b* o = out.ptr<cv::Vec4b>(v);
+    for (int u = 0; u < rgba.cols; ++u) {
+      const float alpha = std::min(1.0f, a[u][3]);
+      const float k = alpha > 1e-6f ? m.gain / alpha : 0.0f;
+      o[u] = cv::Vec4b(cv::saturate_cast<uchar>(encode(a[u][0] * k)), cv::saturate_cast<uchar>(encode(a[u][1] * k)),
+                       cv::saturate_cast<uchar>(encode(a[u][2] * k)), cv::saturate_cast<uchar>(alpha * 255.0f));
+    }
+  }
+  return out;
+}
+
+std::optional<float> exposureMatchingGain(const cv::Mat& rgba, const cv::Mat& rgb8, float gamma, float min_alpha,
+                                          int min_pixels) {
+  check(rgba, &rgb8, DisplayMapping{1.0f, gamma});
+  std::array<float, 256> decode;
+  for (int i = 0; i < 256; ++i) decode[std::size_t(i)] = std::pow(i / 255.0f, gamma);
+  double camera = 0, render = 0;
+  int n = 0;
+  for (int v = 0; v < rgba.rows; v += 2) {
+    const cv::Vec4f* a = rgba.ptr<cv::Vec4f>(v);
+    const cv::Vec3b* b = rgb8.ptr<cv::Vec3b>(v);
+    for (int u = 0; u < rgba.cols; u += 2) {
+      const float alpha = a[u][3];
+      if (alpha < min_alpha) continue;
+      const cv::Vec3b& c = b[u];
+      if (std::max({c[0], c[1], c[2]}) >= 250 || std::max({c[0], c[1], c[2]}) <= 5) continue;  // clipped or black
+      camera += 0.2126 * decode[c[0]] + 0.7152 * decode[c[1]] + 0.0722 * decode[c[2]];
+      render += (0.2126 * a[u][0] + 0.7152 * a[u][1] + 0.0722 * a[u][2]) / alpha;
+      ++n;
+    }
+  }
+  if (n < min_pixels || !(render > 0)) return std::nullopt;
+  return float(camera / render);
+}
+
+float ExposureMatcher::update(std::optional<float> target) {
+  if (!target || !(*target > 0) || !std::isfinite(*target)) return gain_;
+  const float t = std::clamp(*target, 1e-3f, 1e3f);
+  gain_ = frames_++ == 0 ? t : std::exp(smoothing_ * std::log(gain_) + (1 - smoothing_) * std::log(t));
+  return gain_;
+}
+
+}  // namespace marvis_render

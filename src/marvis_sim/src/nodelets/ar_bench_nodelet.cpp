@@ -1,0 +1,523 @@
+// ArBench: the live AR benchmark (make bench-ar). Loaded into the same nodelet manager as the
+// chain (launch/bench_ar.launch), it acts as the sensor, replaying recordings at 30 Hz of wall
+// time and stamping each frame with the time it is published, as a driver would; and it
+// scores what comes out. The graph gets the camera's topics and static frames only: the
+// recordings' ground truth (head poses, the volume's true placement) stays in this nodelet,
+// which scores the chain's tf against it with its own skin points (marvis_sim's HeadModel,
+// not the registration's skin).
+//
+// Per phase (bag): augmented images per second, the share of input frames with no augmented
+// image, latency from the colour stamp to the augmented image's arrival here (p50 / p95 /
+// max), per-stage times (marvis/timing), the process's CPU and memory. On the last phase
+// (live) the overlay error through the chain, T_live * T_med against the truth on the skin,
+// with the automatic and with the coarse placement. Then the registration alone: from the
+// tracker's saved model, error after coarse and fine against the placement that the truth
+// implies, and from 20 starts turned 30 deg and moved 30 mm. Writes JSON and shuts down.
+#include "marvis_render/registration.hpp"
+#include "marvis_render/render_setup.hpp"
+#include "marvis_render/transfer_function.hpp"
+#include "marvis_render/volume_itk.hpp"
+#include "marvis_sim/ar_metrics.hpp"
+#include "marvis_sim/head_model.hpp"
+#include "marvis_sim/recording.hpp"
+#include "marvis_sim/trajectory_metrics.hpp"
+#include "marvis_tracking/marching_cubes.hpp"
+
+#include <geometry_msgs/PoseStamped.h>
+#include <marvis_msgs/RegistrationStatus.h>
+#include <marvis_msgs/StageTiming.h>
+#include <marvis_msgs/TrackingStatus.h>
+#include <nodelet/nodelet.h>
+#include <pluginlib/class_list_macros.hpp>
+#include <ros/package.h>
+#include <rosbag/bag.h>
+#include <rosbag/view.h>
+#include <ros/ros.h>
+#include <sensor_msgs/CameraInfo.h>
+#include <sensor_msgs/Image.h>
+#include <tf2_eigen/tf2_eigen.h>
+#include <tf2_msgs/TFMessage.h>
+#include <tf2_ros/static_transform_broadcaster.h>
+#include <tf2_ros/transform_listener.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <fstream>
+#include <map>
+#include <mutex>
+#include <random>
+#include <sstream>
+#include <thread>
+#include <unistd.h>
+
+namespace marvis_sim {
+
+namespace {
+
+bool isGroundTruth(const std::string& frame) { return frame.size() > 3 && frame.compare(frame.size() - 3, 3, "_gt") == 0; }
+
+// User + system CPU seconds of this process, and its resident memory now and at its peak (MB).
+double processCpuSeconds() {
+  std::ifstream f("/proc/self/stat");
+  std::string s((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  std::istringstream rest(s.substr(s.rfind(')') + 2));
+  std::string field;
+  double utime = 0, stime = 0;
+  for (int i = 3; i <= 15 && rest >> field; ++i) {
+    if (i == 14) utime = std::stod(field);
+    if (i == 15) stime = std::stod(field);
+  }
+  return (utime + stime) / double(sysconf(_SC_CLK_TCK));
+}
+
+double statusMb(const std::string& key) {
+  std::ifstream f("/proc/self/status");
+  std::string line;
+  while (std::getline(f, line))
+    if (line.rfind(key + ":", 0) == 0) return std::stod(line.substr(key.size() + 1)) / 1024.0;
+  return 0;
+}
+
+std::string json(double v) {
+  if (!std::isfinite(v)) return "null";
+  std::ostringstream s;
+  s.precision(6);
+  s << v;
+  return s.str();
+}
+
+Eigen::Affine3d affineOf(const geometry_msgs::Transform& t, const geometry_msgs::Vector3& scale) {
+  Eigen::Affine3d a = Eigen::Affine3d::Identity();
+  a.linear() = Eigen::Quaterniond(t.rotation.w, t.rotation.x, t.rotation.y, t.rotation.z).toRotationMatrix() *
+               Eigen::Vector3d(scale.x, scale.y, scale.z).asDiagonal();
+  a.translation() = Eigen::Vector3d(t.translation.x, t.translation.y, t.translation.z);
+  return a;
+}
+
+geometry_msgs::Vector3 unitScale() {
+  geometry_msgs::Vector3 s;
+  s.x = s.y = s.z = 1;
+  return s;
+}
+
+}  // namespace
+
+class ArBenchNodelet : public nodelet::Nodelet {
+ public:
+  ~ArBenchNodelet() override {
+    stop_ = true;
+    if (player_.joinable()) player_.join();
+  }
+
+ private:
+  // One frame as the graph received it.
+  struct InputFrame {
+    int phase = 0;
+    ros::Time stamp;                    // the new stamp (publish time)
+    Eigen::Isometry3d camera_from_head_gt = Eigen::Isometry3d::Identity();
+    bool has_gt = false;
+  };
+
+  void onInit() override {
+    ros::NodeHandle& nh = getNodeHandle();
+    ros::NodeHandle& pnh = getPrivateNodeHandle();
+    std::string bags, phases;
+    pnh.param("bags", bags, std::string());
+    pnh.param("phases", phases, std::string());
+    std::istringstream b(bags), p(phases);
+    for (std::string x; b >> x;) bags_.push_back(x);
+    for (std::string x; p >> x;) phase_names_.push_back(x);
+    phase_names_.resize(bags_.size(), "phase");
+    pnh.param("head", head_, std::string("headsq"));
+    pnh.param("data", data_, std::string("../shared/data"));
+    pnh.param("out", out_, std::string("build/bench/ar_headsq.json"));
+    pnh.param("rate", rate_, 30.0);
+    pnh.param("start_delay", start_delay_, 3.0);
+    pnh.param("end_wait", end_wait_, 2.0);
+    pnh.param("model_ply", model_ply_, std::string());
+    pnh.param("camera_frame", camera_frame_, std::string("camera_rgb_optical_frame"));
+    pnh.param("volume_frame", volume_frame_, std::string("medical_volume"));
+    pnh.param("perturbed_starts", perturbed_starts_, 20);
+    pnh.param("value_offset", value_offset_, 0.0);
+    pnh.param("presets_dir", presets_dir_, ros::package::getPath("marvis_render") + "/transfer_functions");
+    if (bags_.empty()) {
+      NODELET_FATAL("ar_bench: parameter ~bags is empty");
+      return;
+    }
+    rgb_pub_ = nh.advertise<sensor_msgs::Image>("camera/rgb/image_raw", 5);
+    rgb_info_pub_ = nh.advertise<sensor_msgs::CameraInfo>("camera/rgb/camera_info", 5);
+    depth_pub_ = nh.advertise<sensor_msgs::Image>("camera/depth_registered/image_raw", 5);
+    depth_info_pub_ = nh.advertise<sensor_msgs::CameraInfo>("camera/depth_registered/camera_info", 5);
+    probe_pub_ = nh.advertise<sensor_msgs::Image>("probe_camera/image_raw", 5);
+    probe_info_pub_ = nh.advertise<sensor_msgs::CameraInfo>("probe_camera/camera_info", 5);
+    tf_buffer_ = std::make_unique<tf2_ros::Buffer>(ros::Duration(600));
+    tf_listener_ = std::make_unique<tf2_ros::TransformListener>(*tf_buffer_);
+    augmented_sub_ = nh.subscribe("marvis/augmented/image_raw", 30, &ArBenchNodelet::onAugmented, this);
+    timing_sub_ = nh.subscribe("marvis/timing", 200, &ArBenchNodelet::onTiming, this);
+    registration_sub_ = nh.subscribe("marvis/registration/status", 5, &ArBenchNodelet::onRegistration, this);
+    player_ = std::thread([this] { run(); });
+  }
+
+  void onAugmented(const sensor_msgs::ImageConstPtr& msg) {
+    const ros::WallTime now = ros::WallTime::now();
+    std::lock_guard<std::mutex> lock(mutex_);
+    arrivals_.emplace(msg->header.stamp, now);
+  }
+  void onTiming(const marvis_msgs::StageTimingConstPtr& t) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    timings_[t->stage][t->header.stamp] = t->ms;
+  }
+  void onRegistration(const marvis_msgs::RegistrationStatusConstPtr& s) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    registration_ = s;
+  }
+
+  // --- the sensor ----------------------------------------------------------------------------------
+
+  void run() {
+    std::this_thread::sleep_for(std::chrono::duration<double>(start_delay_));  // subscribers connect
+    try {
+      for (std::size_t i = 0; i < bags_.size() && !stop_; ++i) play(int(i));
+      const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(end_wait_);
+      while (!stop_ && std::chrono::steady_clock::now() < until) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+      if (!stop_) score();
+    } catch (const std::exception& e) {
+      NODELET_FATAL("ar_bench: %s", e.what());
+    }
+    ros::requestShutdown();
+  }
+
+  void play(int phase) {
+    rosbag::Bag bag(bags_[std::size_t(phase)], rosbag::bagmode::Read);
+    // The camera's static frames (as depth_capture publishes them); never the truth.
+    {
+      rosbag::View statics(bag, rosbag::TopicQuery(std::vector<std::string>{"/tf_static"}));
+      std::vector<geometry_msgs::TransformStamped> keep;
+      for (const auto& m : statics)
+        if (auto tf = m.instantiate<tf2_msgs::TFMessage>())
+          for (const auto& t : tf->transforms) {
+            if (isGroundTruth(t.header.frame_id) || isGroundTruth(t.child_frame_id)) {
+              if (t.child_frame_id == "medical_volume_gt") head_gt_from_volume_gt_ = tf2::transformToEigen(t);
+              continue;
+            }
+            keep.push_back(t);
+            keep.back().header.stamp = ros::Time::now();
+          }
+      static_broadcaster_.sendTransform(keep);
+    }
+    std::map<ros::Time, Eigen::Isometry3d> truth;
+    {
+      rosbag::View poses(bag, rosbag::TopicQuery(std::vector<std::string>{"/marvis/ground_truth/head_pose"}));
+      for (const auto& m : poses)
+        if (auto p = m.instantiate<geometry_msgs::PoseStamped>()) {
+          Eigen::Isometry3d x;
+          tf2::fromMsg(p->pose, x);
+          truth[p->header.stamp] = x;
+        }
+    }
+    const std::vector<std::string> topics{"/camera/rgb/image_raw", "/camera/rgb/camera_info",
+                                          "/camera/depth_registered/image_raw", "/camera/depth_registered/camera_info",
+                                          "/probe_camera/image_raw", "/probe_camera/camera_info"};
+    rosbag::View view(bag, rosbag::TopicQuery(topics));
+    const auto start = std::chrono::steady_clock::now();
+    int frame = 0;
+    ros::Time group;  // the recording's stamp of the frame being gathered
+    struct Message {
+      int topic;
+      sensor_msgs::ImagePtr image;
+      sensor_msgs::CameraInfoPtr info;
+    };
+    std::vector<Message> pending;
+    ros::Publisher* publishers[6] = {&rgb_pub_, &rgb_info_pub_, &depth_pub_, &depth_info_pub_, &probe_pub_, &probe_info_pub_};
+    auto flush = [&] {
+      if (pending.empty()) return;
+      std::this_thread::sleep_until(start + std::chrono::duration<double>(frame / rate_));
+      const ros::Time now = ros::Time::now();
+      InputFrame in;
+      in.phase = phase;
+      in.stamp = now;
+      const auto gt = truth.find(group);
+      in.has_gt = gt != truth.end();
+      if (in.has_gt) in.camera_from_head_gt = gt->second;
+      bool colour = false;
+      for (const Message& m : pending) {
+        if (m.image) {
+          m.image->header.stamp = now;
+          publishers[m.topic]->publish(m.image);
+          colour |= m.topic == 0;
+        } else {
+          m.info->header.stamp = now;
+          publishers[m.topic]->publish(m.info);
+        }
+      }
+      if (colour) {
+        std::lock_guard<std::mutex> lock(mutex_);
+        inputs_.push_back(in);
+      }
+      pending.clear();
+      ++frame;
+    };
+    for (const auto& m : view) {
+      if (stop_) return;
+      Message msg;
+      msg.topic = int(std::find(topics.begin(), topics.end(), m.getTopic()) - topics.begin());
+      ros::Time stamp;
+      if (msg.topic % 2 == 0) {
+        msg.image = m.instantiate<sensor_msgs::Image>();
+        if (!msg.image) continue;
+        stamp = msg.image->header.stamp;
+      } else {
+        msg.info = m.instantiate<sensor_msgs::CameraInfo>();
+        if (!msg.info) continue;
+        stamp = msg.info->header.stamp;
+      }
+      if (stamp != group) flush();
+      group = stamp;
+      pending.push_back(msg);
+    }
+    flush();
+    phase_wall_.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
+    NODELET_INFO("ar_bench: %s: %d frames replayed in %.1f s", bags_[std::size_t(phase)].c_str(), frame,
+                 phase_wall_.back());
+    if (phase + 1 == int(bags_.size())) live_end_cpu_ = processCpuSeconds(), live_end_wall_ = ros::WallTime::now();
+    if (phase + 2 == int(bags_.size())) live_start_cpu_ = processCpuSeconds(), live_start_wall_ = ros::WallTime::now();
+  }
+
+  // --- scoring --------------------------------------------------------------------------------------
+
+  void score() {
+    std::lock_guard<std::mutex> lock(mutex_);
+    const HeadPreset* preset = findHeadPreset(head_);
+    if (!preset) throw std::runtime_error("unknown head " + head_);
+    marvis_render::Volume volume = marvis_render::loadVolumeItk(data_ + "/volumes/" + preset->file);
+    HeadModel head(volume, preset->iso, preset->anatomy);
+    // The scorer's own skin: forward-facing first hits of the true iso-surface, volume frame.
+    std::vector<Eigen::Vector3d> skin;
+    for (const auto& p : frontSkinPoints(head, volume, 3000)) skin.push_back(head.headFromVolume().inverse() * p);
+
+    std::ostringstream js;
+    js << "{\n  \"head\": \"" << head_ << "\",\n  \"phases\": {\n";
+    Summary live;
+    for (std::size_t ph = 0; ph < bags_.size(); ++ph) {
+      const Summary s = scorePhase(int(ph), skin);
+      if (ph + 1 == bags_.size()) live = s;
+      js << "    \"" << phase_names_[ph] << "\": " << s.json << (ph + 1 < bags_.size() ? ",\n" : "\n");
+    }
+    js << "  },\n";
+    const double wall = (live_end_wall_ - live_start_wall_).toSec();
+    js << "  \"process\": {\"cpu_cores_live\": " << json(wall > 0 ? (live_end_cpu_ - live_start_cpu_) / wall : NAN)
+       << ", \"rss_mb\": " << json(statusMb("VmRSS")) << ", \"rss_peak_mb\": " << json(statusMb("VmHWM")) << "},\n";
+    const RegistrationStudy reg = registrationStudy(volume, *preset, skin);
+    js << "  \"registration\": " << reg.json << ",\n";
+    js << "  \"summary\": {\"ar_fps\": " << json(live.fps) << ", \"latency_ms_p95\": " << json(live.latency_p95)
+       << ", \"dropped_ratio\": " << json(live.dropped) << ", \"overlay_rms_mm\": " << json(live.overlay_rms)
+       << ", \"overlay_coarse_rms_mm\": " << json(live.overlay_coarse_rms)
+       << ", \"registration_success_ratio\": " << json(reg.success_ratio) << ", \"registration_s\": "
+       << json(reg.max_s) << "}\n}\n";
+    std::ofstream(out_) << js.str();
+    NODELET_INFO("ar_bench: wrote %s: %.1f augmented images/s, latency p95 %.1f ms, %.2f %% dropped, overlay %.2f mm "
+                 "(coarse %.2f mm), registration %.0f %% from perturbed starts, %.2f s",
+                 out_.c_str(), live.fps, live.latency_p95, 100 * live.dropped, live.overlay_rms, live.overlay_coarse_rms,
+                 100 * reg.success_ratio, reg.max_s);
+  }
+
+  struct Summary {
+    double fps = 0, latency_p95 = 0, dropped = 0, overlay_rms = NAN, overlay_coarse_rms = NAN;
+    std::string json;
+  };
+
+  // Caller holds mutex_.
+  Summary scorePhase(int phase, const std::vector<Eigen::Vector3d>& skin) {
+    std::vector<InputFrame> in;
+    for (const auto& f : inputs_)
+      if (f.phase == phase) in.push_back(f);
+    Summary s;
+    if (in.empty()) {
+      s.json = "{}";
+      return s;
+    }
+    const auto& rendered = timings_["rendering"];
+    std::vector<double> latency, overlay, overlay_coarse;
+    int delivered = 0, augmented = 0;
+    Eigen::Affine3d fine_inv = Eigen::Affine3d::Identity(), coarse = Eigen::Affine3d::Identity();
+    const bool have_reg = bool(registration_);
+    if (have_reg) {
+      fine_inv = affineOf(registration_->transform, unitScale()).inverse();  // the rigid part, on tf
+      coarse = affineOf(registration_->coarse_transform, registration_->coarse_scale);
+    }
+    Eigen::Affine3d fine_scale = Eigen::Affine3d::Identity();  // a generic volume's scale (not on tf)
+    if (have_reg)
+      fine_scale.linear() = Eigen::Vector3d(registration_->scale.x, registration_->scale.y, registration_->scale.z).asDiagonal();
+    for (const InputFrame& f : in) {
+      const auto a = arrivals_.find(f.stamp);
+      if (a == arrivals_.end()) continue;
+      ++delivered;
+      latency.push_back(1e3 * (a->second.toSec() - f.stamp.toSec()));
+      if (!rendered.count(f.stamp)) continue;  // passed on without the volume
+      ++augmented;
+      if (!f.has_gt || !have_reg) continue;
+      Eigen::Isometry3d camera_from_volume_tf;
+      try {
+        camera_from_volume_tf = tf2::transformToEigen(tf_buffer_->lookupTransform(camera_frame_, volume_frame_, f.stamp));
+      } catch (const tf2::TransformException&) {
+        continue;
+      }
+      const Eigen::Affine3d gt = f.camera_from_head_gt * head_gt_from_volume_gt_;
+      const Eigen::Affine3d est = camera_from_volume_tf * fine_scale;
+      overlay.push_back(placementRmsMm(skin, est, gt));
+      // The same frame with the coarse placement: camera_from_model * coarse.
+      overlay_coarse.push_back(placementRmsMm(skin, camera_from_volume_tf * fine_inv * coarse, gt));
+    }
+    const double seconds = in.size() / rate_;
+    s.fps = delivered / seconds;
+    s.dropped = 1.0 - double(delivered) / double(in.size());
+    const Quantiles lq = quantilesOf(latency);
+    s.latency_p95 = lq.p95;
+    if (!overlay.empty()) s.overlay_rms = rmsOf(overlay), s.overlay_coarse_rms = rmsOf(overlay_coarse);
+    std::ostringstream j;
+    j << "{\"frames_in\": " << in.size() << ", \"frames_out\": " << delivered << ", \"frames_with_volume\": " << augmented
+      << ", \"fps\": " << json(s.fps) << ", \"volume_fps\": " << json(augmented / seconds)
+      << ", \"dropped_ratio\": " << json(s.dropped) << ", \"latency_ms\": {\"p50\": " << json(lq.p50)
+      << ", \"p95\": " << json(lq.p95) << ", \"max\": " << json(lq.max) << "}, \"stage_ms\": {";
+    bool first = true;
+    for (const auto& [stage, per_frame] : timings_) {
+      std::vector<double> v;
+      for (const InputFrame& f : in) {
+        const auto t = per_frame.find(f.stamp);
+        if (t != per_frame.end()) v.push_back(t->second);
+      }
+      if (v.empty()) continue;
+      const Quantiles q = quantilesOf(v);
+      j << (first ? "" : ", ") << "\"" << stage << "\": {\"median\": " << json(q.p50) << ", \"p95\": " << json(q.p95)
+        << ", \"frames\": " << q.count << "}";
+      first = false;
+    }
+    j << "}";
+    if (!overlay.empty())
+      j << ", \"overlay_rms_mm\": " << json(s.overlay_rms) << ", \"overlay_frame_mm\": {\"median\": "
+        << json(quantilesOf(overlay).p50) << ", \"max\": " << json(quantilesOf(overlay).max)
+        << "}, \"overlay_coarse_rms_mm\": " << json(s.overlay_coarse_rms) << ", \"overlay_frames\": " << overlay.size();
+    j << "}";
+    s.json = j.str();
+    return s;
+  }
+
+  struct RegistrationStudy {
+    double success_ratio = NAN, max_s = NAN;
+    std::string json = "{}";
+  };
+
+  // The registration alone, on the tracker's saved model. Caller holds mutex_.
+  RegistrationStudy registrationStudy(marvis_render::Volume volume, const HeadPreset& preset,
+                                      const std::vector<Eigen::Vector3d>& skin) {
+    RegistrationStudy r;
+    if (model_ply_.empty() || !registration_) return r;
+    const marvis_tracking::TriangleMesh mesh = marvis_tracking::readPly(model_ply_);
+    marvis_render::OrientedPoints model;
+    model.points = mesh.vertices;
+    model.normals = mesh.normals;
+    // The placement the truth implies for this model: over the live frames, the tracked model
+    // frame against the true volume pose (tracking error averages out).
+    std::vector<Eigen::Isometry3d> implied;
+    const Eigen::Affine3d fine_rigid = affineOf(registration_->transform, unitScale());
+    for (const InputFrame& f : inputs_) {
+      if (f.phase + 1 != int(bags_.size()) || !f.has_gt || !timings_["rendering"].count(f.stamp)) continue;
+      try {
+        const Eigen::Isometry3d camera_from_volume_tf =
+            tf2::transformToEigen(tf_buffer_->lookupTransform(camera_frame_, volume_frame_, f.stamp));
+        const Eigen::Isometry3d camera_from_model(camera_from_volume_tf.matrix() * fine_rigid.inverse().matrix());
+        implied.push_back(camera_from_model.inverse() * f.camera_from_head_gt *
+                          Eigen::Isometry3d(head_gt_from_volume_gt_.matrix()));
+      } catch (const tf2::TransformException&) {
+      }
+    }
+    if (implied.empty()) return r;
+    const Eigen::Isometry3d reference = meanPose(implied);
+    // The registration as the node runs it.
+    const auto t0 = std::chrono::steady_clock::now();
+    for (float& v : volume.data) v += float(value_offset_);
+    const auto [lo, hi] = std::minmax_element(volume.data.begin(), volume.data.end());
+    const bool mr = volume.description.find("Nifti") != std::string::npos;
+    const marvis_render::TransferFunction tf =
+        marvis_render::readTransferFunction(presets_dir_ + (mr ? "/mr_skin.tf" : "/ct_skin.tf")).absolute(*lo, *hi);
+    marvis_render::SkinSurfaceParams sp;
+    sp.iso_value = float(tf.iso);
+    sp.min_spacing_mm = 1.0f;
+    marvis_render::SkinRegistration reg(marvis_render::extractSkinSurface(volume, sp));
+    const double prepare_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    marvis_render::CoarseParams cp;
+    cp.anatomy.anterior = marvis_render::axisFromName(preset.anatomy.anterior);
+    cp.anatomy.superior = marvis_render::axisFromName(preset.anatomy.superior);
+    const auto t1 = std::chrono::steady_clock::now();
+    const marvis_render::Placement coarse = marvis_render::coarseRegistration(model, reg.skin(), cp);
+    const marvis_render::RegistrationResult fine = reg.refine(model, coarse, marvis_render::FineParams());
+    const double auto_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
+    const Eigen::Affine3d ref(reference.matrix());
+    const double coarse_mm = placementRmsMm(skin, coarse.matrix(), ref), fine_mm = placementRmsMm(skin, fine.placement.matrix(), ref);
+    // From perturbed starts: the coarse placement turned 30 deg about a random axis through the
+    // model's centre and moved 30 mm in a random direction.
+    Eigen::Vector3d centre = Eigen::Vector3d::Zero();
+    for (const auto& p : model.points) centre += p.cast<double>();
+    centre /= double(model.size());
+    std::mt19937 rng(12345);
+    std::normal_distribution<double> g(0, 1);
+    int ok = 0;
+    std::vector<double> seconds{auto_s}, errors;
+    for (int k = 0; k < perturbed_starts_; ++k) {
+      const Eigen::Vector3d axis(g(rng), g(rng), g(rng)), dir(g(rng), g(rng), g(rng));
+      const Eigen::Isometry3d p = perturbation(axis, 30.0, centre, 0.03 * dir.normalized());
+      marvis_render::Placement start = coarse;
+      start.rotation = p.linear() * coarse.rotation;
+      start.translation = p * coarse.translation;
+      const auto s0 = std::chrono::steady_clock::now();
+      const marvis_render::RegistrationResult out = reg.refine(model, start, marvis_render::FineParams());
+      seconds.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - s0).count());
+      const double same = placementRmsMm(skin, out.placement.matrix(), fine.placement.matrix());
+      errors.push_back(placementRmsMm(skin, out.placement.matrix(), ref));
+      ok += out.converged && same <= 1.0;
+    }
+    r.success_ratio = perturbed_starts_ > 0 ? double(ok) / perturbed_starts_ : NAN;
+    r.max_s = std::max(quantilesOf(seconds).max, double(registration_->registration_ms) / 1000);
+    std::ostringstream j;
+    j << "{\"model_points\": " << model.size() << ", \"skin_points\": " << reg.skin().size()
+      << ", \"prepare_s\": " << json(prepare_s) << ", \"coarse_error_mm\": " << json(coarse_mm)
+      << ", \"fine_error_mm\": " << json(fine_mm) << ", \"fine_converged\": " << (fine.converged ? "true" : "false")
+      << ", \"fine_rms_mm\": " << json(fine.rms_mm) << ", \"fine_inlier_ratio\": " << json(fine.inlier_ratio)
+      << ", \"in_graph_ms\": " << json(registration_->registration_ms) << ", \"automatic_s\": " << json(auto_s)
+      << ", \"perturbed_starts\": " << perturbed_starts_ << ", \"perturbation\": \"30 deg, 30 mm\""
+      << ", \"perturbed_success_ratio\": " << json(r.success_ratio) << ", \"perturbed_error_mm\": {\"median\": "
+      << json(quantilesOf(errors).p50) << ", \"max\": " << json(quantilesOf(errors).max)
+      << "}, \"seconds\": {\"median\": " << json(quantilesOf(seconds).p50) << ", \"max\": " << json(quantilesOf(seconds).max)
+      << "}, \"reference\": \"the mean over live frames of the tracked model frame against the true volume pose\"}";
+    r.json = j.str();
+    return r;
+  }
+
+  std::vector<std::string> bags_, phase_names_;
+  std::string head_, data_, out_, model_ply_, camera_frame_, volume_frame_, presets_dir_;
+  double rate_ = 30, start_delay_ = 3, end_wait_ = 2, value_offset_ = 0;
+  int perturbed_starts_ = 20;
+  std::atomic<bool> stop_{false};
+  std::thread player_;
+
+  std::mutex mutex_;
+  std::vector<InputFrame> inputs_;
+  std::map<ros::Time, ros::WallTime> arrivals_;
+  std::map<std::string, std::map<ros::Time, double>> timings_;
+  marvis_msgs::RegistrationStatusConstPtr registration_;
+  Eigen::Isometry3d head_gt_from_volume_gt_ = Eigen::Isometry3d::Identity();
+  std::vector<double> phase_wall_;
+  double live_start_cpu_ = 0, live_end_cpu_ = 0;
+  ros::WallTime live_start_wall_, live_end_wall_;
+
+  ros::Publisher rgb_pub_, rgb_info_pub_, depth_pub_, depth_info_pub_, probe_pub_, probe_info_pub_;
+  ros::Subscriber augmented_sub_, timing_sub_, registration_sub_;
+  std::unique_ptr<tf2_ros::Buffer> tf_buffer_;
+  std::unique_ptr<tf2_ros::TransformListener> tf_listener_;
+  tf2_ros::StaticTransformBroadcaster static_broadcaster_;
+};
+
+}  // namespace marvis_sim
+
+PLUGINLIB_EXPORT_CLASS(marvis_sim::ArBenchNodelet, nodelet::Nodelet)

@@ -1,0 +1,116 @@
+#!/usr/bin/env python3
+"""rostest of the whole chain on a replayed session: augmented images for the colour frames,
+the volume registered automatically and drawn where the head is, no node given ground truth."""
+import threading
+import time
+import unittest
+
+import numpy as np
+import rosgraph
+import rospy
+import rostest
+import tf2_ros
+from marvis_msgs.msg import RegistrationStatus
+from sensor_msgs.msg import CameraInfo, Image
+
+CHAIN = ("/face_segmentation", "/kinfu_tracker", "/registration", "/volume_renderer", "/light_probe_sh")
+
+
+def matrix(t):
+    q, p = t.transform.rotation, t.transform.translation
+    x, y, z, w = q.x, q.y, q.z, q.w
+    r = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                  [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                  [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+    m = np.eye(4)
+    m[:3, :3], m[:3, 3] = r, [p.x, p.y, p.z]
+    return m
+
+
+def pixels(msg):
+    return np.frombuffer(msg.data, np.uint8).reshape(msg.height, msg.width, -1)
+
+
+class ArChain(unittest.TestCase):
+    @classmethod
+    def setUpClass(cls):
+        rospy.init_node("check_ar_chain")
+        cls.lock = threading.Lock()
+        cls.colour, cls.augmented, cls.status, cls.info = {}, {}, [], []
+
+        def keep(store):
+            def f(m):
+                with cls.lock:
+                    store[m.header.stamp] = m
+            return f
+
+        rospy.Subscriber("/camera/rgb/image_raw", Image, keep(cls.colour), queue_size=300)
+        rospy.Subscriber("/marvis/augmented/image_raw", Image, keep(cls.augmented), queue_size=300)
+        rospy.Subscriber("/camera/rgb/camera_info", CameraInfo, lambda m: cls.info.append(m), queue_size=1)
+        rospy.Subscriber("/marvis/registration/status", RegistrationStatus, lambda m: cls.status.append(m), queue_size=5)
+        cls.buf = tf2_ros.Buffer(rospy.Duration(120))
+        cls.listener = tf2_ros.TransformListener(cls.buf)
+
+    def test_the_volume_follows_the_head(self):
+        lock, buf, status, info = self.lock, self.buf, self.status, self.info
+        # Until the recording has played and the chain is quiet.
+        deadline = time.time() + rospy.get_param("~bag_seconds") + 60
+        last, n = time.time(), 0
+        while time.time() < deadline:
+            time.sleep(0.5)
+            with lock:
+                if len(self.augmented) != n:
+                    n, last = len(self.augmented), time.time()
+            if n > 0 and time.time() - last > 4.0:
+                break
+        with lock:
+            colour, augmented = dict(self.colour), dict(self.augmented)
+        self.assertGreater(len(colour), 150, "the recording did not play")
+        shared = set(colour) & set(augmented)
+        self.assertGreaterEqual(len(shared), 0.8 * len(colour), "augmented images for %d of %d colour frames" %
+                                (len(shared), len(colour)))
+        self.assertTrue(status, "no registration status")
+        self.assertEqual(status[-1].source, RegistrationStatus.AUTOMATIC, status[-1].message)
+        self.assertTrue(status[-1].converged, status[-1].message)
+
+        # Where the volume was drawn, it lies on the head: its placement against the truth at
+        # points around the true head centre, and the image changed there.
+        K = np.array(info[-1].K).reshape(3, 3)
+        errors, changed = [], 0
+        for stamp in sorted(shared):
+            try:
+                est = matrix(buf.lookup_transform("camera_rgb_optical_frame", "medical_volume", stamp))
+                gt = matrix(buf.lookup_transform("camera_rgb_optical_frame", "medical_volume_gt", stamp))
+                head = matrix(buf.lookup_transform("camera_rgb_optical_frame", "patient_head_gt", stamp))
+            except tf2_ros.TransformException:
+                continue
+            pts = [head[:3, 3] + d for d in 0.05 * np.vstack([np.zeros(3), np.eye(3), -np.eye(3)])]
+            move = est @ np.linalg.inv(gt)
+            errors.append(np.sqrt(np.mean([np.sum((move[:3, :3] @ p + move[:3, 3] - p) ** 2) for p in pts])))
+            c = K @ head[:3, 3]
+            u, v = int(c[0] / c[2]), int(c[1] / c[2])
+            a = pixels(augmented[stamp]).astype(float)[v - 20:v + 20, u - 20:u + 20]
+            b = pixels(colour[stamp]).astype(float)[v - 20:v + 20, u - 20:u + 20]
+            changed += np.abs(a - b).mean() > 8
+        self.assertGreater(len(errors), 20, "too few frames with the volume placed: %d" % len(errors))
+        rms_mm = 1000 * float(np.sqrt(np.mean(np.square(errors))))
+        print("ar_chain: %d augmented of %d colour frames, %d with the volume, placement %.2f mm RMS" %
+              (len(shared), len(colour), len(errors), rms_mm))
+        self.assertLess(rms_mm, 5.0)  # loose: bench-ar holds the 1 mm goal
+        self.assertGreater(changed, 0.9 * len(errors), "the volume was not drawn at the head")
+
+    def test_no_node_of_the_chain_is_given_ground_truth(self):
+        time.sleep(3.0)
+        for name in rospy.get_param_names():
+            if name.startswith(CHAIN):
+                value = rospy.get_param(name)
+                self.assertFalse(isinstance(value, str) and value.endswith("_gt"), "%s = %s" % (name, value))
+        master = rosgraph.Master("/check_ar_chain")
+        _, subscribers, _ = master.getSystemState()
+        for topic, nodes in subscribers:
+            if "ground_truth" in topic:
+                self.assertEqual([n for n in nodes if n.startswith("/marvis_manager")], [], topic)
+
+
+if __name__ == "__main__":
+    rostest.rosrun("marvis_sim", "ar_chain", ArChain)
