@@ -22,6 +22,8 @@
   <arg name="snapshot_dir" default=""/>
   <arg name="auto_finish_yaw_span_deg" default="60"/>
   <arg name="auto_finish_after_frames" default="0"/>
+  <arg name="detect_every_while_tracking" default="5" doc="face detection in every n-th frame while the head is tracked (a relocalisation hint)"/>
+  <arg name="lighting_rate" default="10" doc="SH estimates per second (the room's light changes slowly); 0: every probe image"/>
 
   <include file="$(dirname)/tracking.launch">
     <arg name="manager" value="$(arg manager)"/>
@@ -30,6 +32,7 @@
     <arg name="save_model_to" value="$(arg model_out)"/>
     <arg name="auto_finish_yaw_span_deg" value="$(arg auto_finish_yaw_span_deg)"/>
     <arg name="auto_finish_after_frames" value="$(arg auto_finish_after_frames)"/>
+    <arg name="detect_every_while_tracking" value="$(arg detect_every_while_tracking)"/>
   </include>
   <include file="$(dirname)/registration.launch">
     <arg name="manager" value="$(arg manager)"/>
@@ -43,6 +46,7 @@
   </include>
   <include file="$(dirname)/lighting.launch">
     <arg name="manager" value="$(arg manager)"/>
+    <arg name="max_rate" value="$(arg lighting_rate)"/>
   </include>
   <include file="$(dirname)/render.launch">
     <arg name="manager" value="$(arg manager)"/>

@@ -17,6 +17,8 @@
 
   <node pkg="nodelet" type="nodelet" name="marvis_manager" args="manager" output="screen" required="true">
     <param name="num_worker_threads" value="6"/>  <!-- default: one per core; stages must not queue behind each other -->
+    <!-- Idle OpenMP threads sleep at once instead of spinning: the stages share two cores. -->
+    <env name="OMP_WAIT_POLICY" value="PASSIVE"/>
   </node>
   <include file="$(dirname)/ar.launch">
     <arg name="manager" value="marvis_manager"/>

@@ -13,6 +13,7 @@
   <arg name="ball_radius" default="0" doc="> 0: fixed ball, no detection"/>
   <arg name="mapping" default="mirror_ball" doc="mirror_ball or angular_map"/>
   <arg name="target_frame" default="camera_rgb_optical_frame" doc="frame of the published SH; empty = the probe's"/>
+  <arg name="max_rate" default="0" doc="estimate at most this often (Hz); 0: every probe image"/>
   <arg name="manager" default="" doc="load into this nodelet manager; empty = standalone"/>
 
   <arg name="mode" value="standalone marvis_lighting/LightProbeSh" if="$(eval manager == '')"/>
@@ -27,5 +28,6 @@
     <param name="ball_radius" value="$(arg ball_radius)"/>
     <param name="mapping" value="$(arg mapping)"/>
     <param name="target_frame" value="$(arg target_frame)"/>
+    <param name="max_rate" value="$(arg max_rate)"/>
   </node>
 </launch>

@@ -30,7 +30,9 @@
   <arg name="manager" default="marvis_manager"/>
 
   <node pkg="nodelet" type="nodelet" name="$(arg manager)" args="manager" output="screen">
-    <param name="num_worker_threads" value="6"/>
+    <param name="num_worker_threads" value="6"/>  <!-- default: one per core; stages must not queue behind each other -->
+    <!-- Idle OpenMP threads sleep at once instead of spinning: the stages share two cores. -->
+    <env name="OMP_WAIT_POLICY" value="PASSIVE"/>
   </node>
   <include file="$(dirname)/capture.launch">
     <arg name="manager" value="/$(arg manager)"/>

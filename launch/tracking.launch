@@ -13,6 +13,7 @@
   <arg name="model" default="" doc="saved model (prefix of .tsdf/.ply) to start from, skipping reconstruction"/>
   <arg name="save_model_to" default="" doc="save a reconstructed model here (prefix) when reconstruction ends"/>
   <arg name="parent_frame" default="camera_depth_optical_frame"/>
+  <arg name="detect_every_while_tracking" default="1" doc="face detection in every n-th frame while the tracker holds the head"/>
 
   <node if="$(arg start_manager)" pkg="nodelet" type="nodelet" name="$(arg manager)" args="manager" output="screen"/>
 
@@ -22,6 +23,7 @@
     <remap from="depth_registered/image_raw" to="$(arg camera)/depth_registered/image_raw"/>
     <remap from="depth_registered/camera_info" to="$(arg camera)/depth_registered/camera_info"/>
     <param name="z_max" value="$(arg z_max)"/>
+    <param name="detect_every_while_tracking" value="$(arg detect_every_while_tracking)"/>
   </node>
 
   <node pkg="nodelet" type="nodelet" name="kinfu_tracker" output="screen"

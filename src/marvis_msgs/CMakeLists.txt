@@ -4,4 +4,5 @@ find_package(catkin REQUIRED COMPONENTS message_generation std_msgs geometry_msg
 add_message_files(FILES SphericalHarmonics.msg TrackingStatus.msg StageTiming.msg RegistrationStatus.msg)
 add_service_files(FILES Reset.srv FinishReconstruction.srv SaveModel.srv LoadModel.srv SetRegistration.srv GetRegistration.srv Register.srv)
 generate_messages(DEPENDENCIES std_msgs geometry_msgs)
-catkin_package(CATKIN_DEPENDS message_runtime std_msgs geometry_msgs)
+catkin_package(INCLUDE_DIRS include CATKIN_DEPENDS message_runtime std_msgs geometry_msgs)
+install(DIRECTORY include/ DESTINATION ${CATKIN_GLOBAL_INCLUDE_DESTINATION})

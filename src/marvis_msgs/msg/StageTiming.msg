@@ -2,4 +2,5 @@
 # marvis/timing: header.stamp is the frame's sensor stamp (the colour / depth image's).
 std_msgs/Header header
 string stage    # segmentation, tracking, registration, rendering, blending, lighting
+time started    # when the stage began work on this frame (wall clock, as the stamp)
 float32 ms      # wall time of the stage's work on this frame

@@ -154,6 +154,18 @@ TEST_F(SyntheticHead, RigidPlacementIsRecoveredFromCoarse) {
   EXPECT_GT(r.inlier_ratio, 0.9);
 }
 
+TEST_F(SyntheticHead, CoarsePlacementFindsTheFaceWhenTheModelFacedTheCamera) {
+  // The model frame faced the camera upright (R_roi = I): the profiles give the translation.
+  VolumeAnatomy anatomy;
+  const Eigen::Affine3d truth = truePlacement(anatomy, 0, 0, {0.035, -0.02, 0.06});
+  const OrientedPoints model = frontModel(*skin_, truth, 0.0007, anatomy.anterior, 6);
+  CoarseParams cp;
+  cp.anatomy = anatomy;
+  const double mm = placementErrorMm(*skin_, coarseRegistration(model, *skin_, cp).matrix(), truth);
+  std::printf("synthetic coarse, facing the camera: %.2f mm\n", mm);
+  EXPECT_LT(mm, 3.0);
+}
+
 TEST_F(SyntheticHead, ConvergesFromStartsThirtyDegreesAndThirtyMillimetresOff) {
   VolumeAnatomy anatomy;
   const Eigen::Affine3d truth = truePlacement(anatomy, 0, 0, {0.0, 0.0, 0.0});

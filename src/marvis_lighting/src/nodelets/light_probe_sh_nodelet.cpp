@@ -1,6 +1,7 @@
 // LightProbeSh: light-probe webcam image in, marvis/lighting/sh out (9 x RGB SH coefficients
 // and the dominant light, expressed in `target_frame`), plus a debug image. All estimation
 // lives in the ROS-free library (ProbeEstimator); this adapts topics, parameters and tf.
+#include <marvis_msgs/frame_memory.h>
 #include "marvis_lighting/probe_estimator.hpp"
 
 #include <cv_bridge/cv_bridge.h>
@@ -23,6 +24,7 @@ namespace marvis_lighting {
 class LightProbeShNodelet : public nodelet::Nodelet {
  private:
   void onInit() override {
+    marvis_msgs::keepFreedMemoryForReuse();
     ros::NodeHandle& nh = getNodeHandle();
     ros::NodeHandle& pnh = getPrivateNodeHandle();
     ProbeEstimatorParams p;
@@ -39,6 +41,9 @@ class LightProbeShNodelet : public nodelet::Nodelet {
     if (br > 0) p.fixed_ball = Circle{bx, by, br};
     pnh.param("target_frame", target_frame_, std::string("camera_rgb_optical_frame"));
     pnh.param("debug_exposure", debug_exposure_, 1.0);
+    // The room's light changes slowly: a live graph may estimate it less often than the
+    // probe camera delivers, leaving the CPU to the stages each frame waits for.
+    pnh.param("max_rate", max_rate_, 0.0);
     try {
       if (mapping == "angular_map") p.mapping = ProbeMapping::kAngularMap;
       else if (mapping != "mirror_ball") throw std::invalid_argument("mapping must be mirror_ball or angular_map");
@@ -60,6 +65,11 @@ class LightProbeShNodelet : public nodelet::Nodelet {
 
   void onImage(const sensor_msgs::ImageConstPtr& msg) {
     namespace enc = sensor_msgs::image_encodings;
+    if (max_rate_ > 0) {
+      const ros::WallTime now = ros::WallTime::now();
+      if ((now - last_processed_).toSec() < 0.95 / max_rate_) return;
+      last_processed_ = now;
+    }
     cv::Mat rgb;
     if (msg->encoding == enc::RGB8 || msg->encoding == enc::BGR8 || msg->encoding == enc::RGBA8 ||
         msg->encoding == enc::BGRA8) {
@@ -149,6 +159,8 @@ class LightProbeShNodelet : public nodelet::Nodelet {
   marvis_msgs::SphericalHarmonicsPtr last_;
   std::string target_frame_;
   double debug_exposure_ = 1.0;
+  double max_rate_ = 0;  // Hz; 0: every image
+  ros::WallTime last_processed_;
   std::string last_warning_;
   ros::WallTime last_warning_time_;
 };

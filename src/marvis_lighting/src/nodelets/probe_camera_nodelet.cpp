@@ -4,6 +4,7 @@
 // the image size) at the camera's rate, in ~frame_id. A device that cannot be opened, or that
 // stops delivering (unplugged), is logged and tried again every ~retry_period; a video file
 // (for tests and demos) is played at ~fps and looped with ~loop.
+#include <marvis_msgs/frame_memory.h>
 #include "marvis_lighting/video_source.hpp"
 
 #include <camera_info_manager/camera_info_manager.h>
@@ -29,6 +30,7 @@ class ProbeCameraNodelet : public nodelet::Nodelet {
 
  private:
   void onInit() override {
+    marvis_msgs::keepFreedMemoryForReuse();
     ros::NodeHandle& pnh = getPrivateNodeHandle();
     pnh.param("device", config_.device, std::string("0"));
     pnh.param("width", config_.width, 640);

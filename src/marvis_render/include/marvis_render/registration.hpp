@@ -7,7 +7,8 @@
 //  - coarse (Algorithm 2): R_0 from the volume's anatomical axes; the head's own orientation
 //    in the model frame is the identity by the frame's definition (R_roi = I); the scale from
 //    the extents of the model and of the volume's front skin (generic volumes only); the
-//    translation from the tip of the nose, the most anterior part of either surface;
+//    translation from the faces' profiles (forehead, nose, lips, chin at their middle) laid on
+//    each other;
 //  - fine: the model's points registered to the volume's skin (skin_surface.hpp) by trimmed
 //    point-to-plane ICP from several starts about the coarse placement (rigid for the
 //    patient's own scan, optionally with a scale per volume axis for a generic head), the
@@ -54,8 +55,12 @@ struct CoarseParams {
   // The volume's skin compared with the model is what faces forward as far as the model's
   // surface does (normal . anterior above the model's 5 % quantile); -1: all of it.
   float front_min_cos = 0.f;
-  float nose_depth = 0.004f;     // the nose tip: points within this (m) of the most anterior one ...
-  float nose_width = 0.03f;      // ... and within this of the surface's middle, left to right
+  // The translation: the profile of each face (the most anterior point per height, within
+  // profile_half_width of the face's middle) slid over the other's by up to profile_max_shift.
+  float profile_half_width = 0.01f;
+  float profile_bin = 0.001f;
+  float profile_max_shift = 0.08f;
+  float profile_min_overlap = 0.06f;
 };
 
 // Algorithm 2 on oriented points (model in patient_head, skin in the volume frame; metres).

@@ -31,20 +31,74 @@ float quantile(std::vector<float> v, float q) {
   return v[k];
 }
 
-// The nose tip of points already in head axes (x anterior): the mean of those within `depth`
-// of the most anterior one near the middle (left to right and top to bottom).
-Eigen::Vector3d noseTip(const std::vector<Eigen::Vector3d>& p, float depth, float width) {
+// The face's profile, points already in head axes (x anterior, z superior): per height bin
+// the most anterior point of the surface within `half_width` of its middle (left to right).
+struct Profile {
+  float y_mid = 0, z0 = 0, bin = 0.002f;
+  std::vector<float> front;  // NaN where the surface has no point
+};
+
+Profile profileOf(const std::vector<Eigen::Vector3d>& p, float half_width, float bin) {
+  Profile out;
+  out.bin = bin;
   std::vector<float> ys, zs;
   for (const auto& x : p) ys.push_back(float(x.y())), zs.push_back(float(x.z()));
-  const float y_mid = quantile(ys, 0.5f), z_lo = quantile(zs, 0.1f), z_hi = quantile(zs, 0.9f);
-  double front = -1e9;
+  out.z0 = quantile(zs, 0.0f);
+  const int bins = std::max(1, int((quantile(zs, 1.0f) - out.z0) / bin) + 1);
+  auto binOf = [&](const Eigen::Vector3d& x) { return std::clamp(int((float(x.z()) - out.z0) / bin), 0, bins - 1); };
+  // The middle: where the ridge of the face (nose, lips, chin: the most anterior point of each
+  // height near the middle) lies left to right.
+  const float guess = quantile(ys, 0.5f);
+  std::vector<float> ridge_x(std::size_t(bins), -1e9f), ridge_y(std::size_t(bins), NAN);
   for (const auto& x : p)
-    if (std::abs(x.y() - y_mid) < width && x.z() > z_lo && x.z() < z_hi) front = std::max(front, x.x());
-  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
-  int n = 0;
-  for (const auto& x : p)
-    if (std::abs(x.y() - y_mid) < width && x.z() > z_lo && x.z() < z_hi && x.x() > front - depth) sum += x, ++n;
-  return n > 0 ? Eigen::Vector3d(sum / n) : Eigen::Vector3d::Zero();
+    if (std::abs(float(x.y()) - guess) < 0.03f && float(x.x()) > ridge_x[std::size_t(binOf(x))]) {
+      ridge_x[std::size_t(binOf(x))] = float(x.x());
+      ridge_y[std::size_t(binOf(x))] = float(x.y());
+    }
+  std::vector<float> ridge;
+  for (float y : ridge_y)
+    if (std::isfinite(y)) ridge.push_back(y);
+  out.y_mid = ridge.empty() ? guess : quantile(ridge, 0.5f);
+  out.front.assign(std::size_t(bins), NAN);
+  for (const auto& x : p) {
+    if (std::abs(float(x.y()) - out.y_mid) > half_width) continue;
+    float& f = out.front[std::size_t(binOf(x))];
+    if (!(f >= float(x.x()))) f = float(x.x());
+  }
+  return out;
+}
+
+// The shift (dx, dz) that lays the skin's profile onto the model's: every height offset is
+// tried; the anterior offset is the median difference where both have a profile, and the
+// offset whose differences deviate least from it wins (at least `min_overlap` of height).
+// False when no offset overlaps enough.
+bool matchProfiles(const Profile& model, const Profile& skin, float max_shift, float min_overlap, Eigen::Vector2d& shift) {
+  const float bin = model.bin;
+  const int need = int(min_overlap / bin);
+  // Skin bin k lies on model bin k + o when the skin moves up by dz = model.z0 - skin.z0 + o bin.
+  const float origin = model.z0 - skin.z0;
+  const int o_lo = int(std::floor((-max_shift - origin) / bin)), o_hi = int(std::ceil((max_shift - origin) / bin));
+  double best = 1e9;
+  std::vector<float> diff;
+  for (int o = o_lo; o <= o_hi; ++o) {
+    diff.clear();
+    for (int k = 0; k < int(skin.front.size()); ++k) {
+      const int m = k + o;
+      if (m < 0 || m >= int(model.front.size())) continue;
+      if (std::isfinite(skin.front[std::size_t(k)]) && std::isfinite(model.front[std::size_t(m)]))
+        diff.push_back(model.front[std::size_t(m)] - skin.front[std::size_t(k)]);
+    }
+    if (int(diff.size()) < need) continue;
+    const float dx = quantile(diff, 0.5f);
+    double cost = 0;
+    for (float v : diff) cost += std::abs(v - dx);
+    cost /= double(diff.size());
+    if (cost < best) {
+      best = cost;
+      shift = Eigen::Vector2d(dx, origin + o * bin);
+    }
+  }
+  return best < 1e9;
 }
 
 // Robust extent (5 % to 95 %) along one axis.
@@ -173,7 +227,14 @@ Placement coarseRegistration(const OrientedPoints& model, const OrientedPoints& 
     p.scale = (R0.transpose().cwiseAbs() * head_scale);  // into the volume's axes (R0 permutes them)
     for (auto& x : front) x = R0 * p.scale.asDiagonal() * R0.transpose() * x;
   }
-  p.translation = noseTip(head, params.nose_depth, params.nose_width) - noseTip(front, params.nose_depth, params.nose_width);
+  // The translation from the faces' profiles: left-right their middles, front-back and up-down
+  // the offset at which the skin's profile (forehead, nose, lips, chin) lies on the model's.
+  const Profile model_profile = profileOf(head, params.profile_half_width, params.profile_bin);
+  const Profile skin_profile = profileOf(front, params.profile_half_width, params.profile_bin);
+  Eigen::Vector2d shift;
+  if (!matchProfiles(model_profile, skin_profile, params.profile_max_shift, params.profile_min_overlap, shift))
+    throw std::invalid_argument("coarse registration: the model's and the skin's face profiles do not overlap");
+  p.translation = Eigen::Vector3d(shift.x(), model_profile.y_mid - skin_profile.y_mid, shift.y());
   return p;
 }
 

@@ -14,6 +14,7 @@
 // The user fine-tunes the placement with an interactive marker in rviz
 // (marvis/registration/marker: move, turn; scale, re-register and save from its menu) or with
 // the services ~set_registration / ~get_registration; ~register re-runs the automatic one.
+#include <marvis_msgs/frame_memory.h>
 #include "marvis_render/registration.hpp"
 #include "marvis_render/registration_file.hpp"
 #include "marvis_render/render_setup.hpp"
@@ -100,6 +101,7 @@ class RegistrationNodelet : public nodelet::Nodelet {
   };
 
   void onInit() override {
+    marvis_msgs::keepFreedMemoryForReuse();
     ros::NodeHandle& nh = getNodeHandle();
     ros::NodeHandle& pnh = getPrivateNodeHandle();
     pnh.param("volume", volume_path_, std::string());
@@ -248,6 +250,7 @@ class RegistrationNodelet : public nodelet::Nodelet {
       marvis_msgs::StageTiming timing;
       timing.header.stamp = model_stamp;
       timing.stage = "registration";
+      timing.started = ros::Time::now() - ros::Duration(ms / 1000);
       timing.ms = float(ms);
       timing_pub_.publish(timing);
       std::lock_guard<std::mutex> lock(mutex_);

@@ -11,6 +11,7 @@
 // A scale in marvis/registration/status (a generic volume) is applied to the volume's axes.
 // The render is exposed like the camera (display.hpp): its gain follows the camera image's
 // brightness where the volume is opaque, and it is gamma-encoded before blending.
+#include <marvis_msgs/frame_memory.h>
 #include "marvis_render/display.hpp"
 #include "marvis_render/render_setup.hpp"
 #include "marvis_render/sh_light.hpp"
@@ -66,6 +67,7 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
   };
 
   void onInit() override {
+    marvis_msgs::keepFreedMemoryForReuse();
     ros::NodeHandle& nh = getNodeHandle();
     ros::NodeHandle& pnh = getPrivateNodeHandle();
     std::string volume_path;
@@ -296,6 +298,7 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
 
   void render(const Pending& p) {
     const auto t0 = std::chrono::steady_clock::now();
+    const ros::Time started = ros::Time::now();
     const sensor_msgs::Image& image = *p.image;
     cv_bridge::CvImageConstPtr colour;
     try {
@@ -349,8 +352,9 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
           cv_bridge::CvImage(image.header, sensor_msgs::image_encodings::RGBA8, toDisplayRgba8(result_.rgba, display_)).toImageMsg());
     if (depth_pub_.getNumSubscribers() > 0)
       depth_pub_.publish(cv_bridge::CvImage(image.header, sensor_msgs::image_encodings::TYPE_32FC1, result_.depth).toImageMsg());
-    publishTiming(image.header, "rendering", std::chrono::duration<double, std::milli>(t1 - t0).count());
-    publishTiming(image.header, "blending", std::chrono::duration<double, std::milli>(t2 - t1).count());
+    publishTiming(image.header, "rendering", started, std::chrono::duration<double, std::milli>(t1 - t0).count());
+    publishTiming(image.header, "blending", started + ros::Duration(std::chrono::duration<double>(t1 - t0).count()),
+                  std::chrono::duration<double, std::milli>(t2 - t1).count());
     if (!snapshot_dir_.empty() && snapshot_every_ > 0 && rendered_++ % snapshot_every_ == 0) {
       cv::Mat bgr;
       cv::cvtColor(augmented, bgr, cv::COLOR_RGB2BGR);
@@ -364,9 +368,10 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
                    std::chrono::duration<double, std::milli>(t2 - t1).count(), display_.gain);
   }
 
-  void publishTiming(const std_msgs::Header& header, const char* stage, double ms) {
+  void publishTiming(const std_msgs::Header& header, const char* stage, const ros::Time& started, double ms) {
     marvis_msgs::StageTiming t;
     t.header = header;
+    t.started = started;
     t.stage = stage;
     t.ms = float(ms);
     timing_pub_.publish(t);

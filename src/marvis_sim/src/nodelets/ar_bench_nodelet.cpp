@@ -41,6 +41,10 @@
 #include <tf2_ros/transform_listener.h>
 
 #include <algorithm>
+#include <condition_variable>
+#include <deque>
+#include <sys/resource.h>
+#include <sys/syscall.h>
 #include <atomic>
 #include <chrono>
 #include <fstream>
@@ -167,6 +171,7 @@ class ArBenchNodelet : public nodelet::Nodelet {
   void onTiming(const marvis_msgs::StageTimingConstPtr& t) {
     std::lock_guard<std::mutex> lock(mutex_);
     timings_[t->stage][t->header.stamp] = t->ms;
+    starts_[t->stage][t->header.stamp] = t->started.toSec();
   }
   void onRegistration(const marvis_msgs::RegistrationStatusConstPtr& s) {
     std::lock_guard<std::mutex> lock(mutex_);
@@ -219,29 +224,83 @@ class ArBenchNodelet : public nodelet::Nodelet {
     const std::vector<std::string> topics{"/camera/rgb/image_raw", "/camera/rgb/camera_info",
                                           "/camera/depth_registered/image_raw", "/camera/depth_registered/camera_info",
                                           "/probe_camera/image_raw", "/probe_camera/camera_info"};
-    rosbag::View view(bag, rosbag::TopicQuery(topics));
-    const auto start = std::chrono::steady_clock::now();
-    int frame = 0;
-    ros::Time group;  // the recording's stamp of the frame being gathered
+    // A reader thread decodes the bag ahead, at the lowest CPU priority: decompressing three
+    // images per frame is the benchmark's work, not the sensor's, and must not delay the chain.
     struct Message {
       int topic;
       sensor_msgs::ImagePtr image;
       sensor_msgs::CameraInfoPtr info;
     };
-    std::vector<Message> pending;
+    struct Frame {
+      ros::Time recorded;
+      std::vector<Message> messages;
+    };
+    std::deque<Frame> ready;
+    std::mutex ready_mutex;
+    std::condition_variable ready_cv;
+    bool done = false;
+    std::thread reader([&] {
+      setpriority(PRIO_PROCESS, pid_t(syscall(SYS_gettid)), 19);
+      rosbag::View view(bag, rosbag::TopicQuery(topics));
+      Frame frame;
+      auto push = [&] {
+        if (frame.messages.empty()) return;
+        std::unique_lock<std::mutex> lock(ready_mutex);
+        while (!ready_cv.wait_for(lock, std::chrono::milliseconds(100), [&] { return ready.size() < 20 || stop_; })) {
+        }
+        ready.push_back(std::move(frame));
+        frame = Frame();
+        ready_cv.notify_all();
+      };
+      for (const auto& m : view) {
+        if (stop_) break;
+        Message msg;
+        msg.topic = int(std::find(topics.begin(), topics.end(), m.getTopic()) - topics.begin());
+        ros::Time stamp;
+        if (msg.topic % 2 == 0) {
+          if (!(msg.image = m.instantiate<sensor_msgs::Image>())) continue;
+          stamp = msg.image->header.stamp;
+        } else {
+          if (!(msg.info = m.instantiate<sensor_msgs::CameraInfo>())) continue;
+          stamp = msg.info->header.stamp;
+        }
+        if (stamp != frame.recorded) push();
+        frame.recorded = stamp;
+        frame.messages.push_back(msg);
+      }
+      push();
+      std::lock_guard<std::mutex> lock(ready_mutex);
+      done = true;
+      ready_cv.notify_all();
+    });
+    {  // half a second read ahead before the clock starts
+      std::unique_lock<std::mutex> lock(ready_mutex);
+      ready_cv.wait(lock, [&] { return ready.size() >= 15 || done; });
+    }
     ros::Publisher* publishers[6] = {&rgb_pub_, &rgb_info_pub_, &depth_pub_, &depth_info_pub_, &probe_pub_, &probe_info_pub_};
-    auto flush = [&] {
-      if (pending.empty()) return;
+    const auto start = std::chrono::steady_clock::now();
+    int frame = 0, late = 0;
+    while (!stop_) {
+      Frame f;
+      {
+        std::unique_lock<std::mutex> lock(ready_mutex);
+        if (ready.empty() && !done) ++late;  // the reader fell behind
+        ready_cv.wait(lock, [&] { return !ready.empty() || done; });
+        if (ready.empty()) break;
+        f = std::move(ready.front());
+        ready.pop_front();
+        ready_cv.notify_all();
+      }
       std::this_thread::sleep_until(start + std::chrono::duration<double>(frame / rate_));
       const ros::Time now = ros::Time::now();
       InputFrame in;
       in.phase = phase;
       in.stamp = now;
-      const auto gt = truth.find(group);
+      const auto gt = truth.find(f.recorded);
       in.has_gt = gt != truth.end();
       if (in.has_gt) in.camera_from_head_gt = gt->second;
       bool colour = false;
-      for (const Message& m : pending) {
+      for (const Message& m : f.messages) {
         if (m.image) {
           m.image->header.stamp = now;
           publishers[m.topic]->publish(m.image);
@@ -255,31 +314,15 @@ class ArBenchNodelet : public nodelet::Nodelet {
         std::lock_guard<std::mutex> lock(mutex_);
         inputs_.push_back(in);
       }
-      pending.clear();
       ++frame;
-    };
-    for (const auto& m : view) {
-      if (stop_) return;
-      Message msg;
-      msg.topic = int(std::find(topics.begin(), topics.end(), m.getTopic()) - topics.begin());
-      ros::Time stamp;
-      if (msg.topic % 2 == 0) {
-        msg.image = m.instantiate<sensor_msgs::Image>();
-        if (!msg.image) continue;
-        stamp = msg.image->header.stamp;
-      } else {
-        msg.info = m.instantiate<sensor_msgs::CameraInfo>();
-        if (!msg.info) continue;
-        stamp = msg.info->header.stamp;
-      }
-      if (stamp != group) flush();
-      group = stamp;
-      pending.push_back(msg);
     }
-    flush();
+    ready_cv.notify_all();
+    reader.join();
+    if (late > 0) NODELET_WARN("ar_bench: the bag reader fell behind %d times", late);
     phase_wall_.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
     NODELET_INFO("ar_bench: %s: %d frames replayed in %.1f s", bags_[std::size_t(phase)].c_str(), frame,
                  phase_wall_.back());
+    late_frames_ += late;
     if (phase + 1 == int(bags_.size())) live_end_cpu_ = processCpuSeconds(), live_end_wall_ = ros::WallTime::now();
     if (phase + 2 == int(bags_.size())) live_start_cpu_ = processCpuSeconds(), live_start_wall_ = ros::WallTime::now();
   }
@@ -307,7 +350,7 @@ class ArBenchNodelet : public nodelet::Nodelet {
     js << "  },\n";
     const double wall = (live_end_wall_ - live_start_wall_).toSec();
     js << "  \"process\": {\"cpu_cores_live\": " << json(wall > 0 ? (live_end_cpu_ - live_start_cpu_) / wall : NAN)
-       << ", \"rss_mb\": " << json(statusMb("VmRSS")) << ", \"rss_peak_mb\": " << json(statusMb("VmHWM")) << "},\n";
+       << ", \"reader_fell_behind\": " << late_frames_ << ", \"rss_includes\": \"the benchmark's bag reader, up to 20 decoded frames ahead (about 50 MB)\"" << ", \"rss_mb\": " << json(statusMb("VmRSS")) << ", \"rss_peak_mb\": " << json(statusMb("VmHWM")) << "},\n";
     const RegistrationStudy reg = registrationStudy(volume, *preset, skin);
     js << "  \"registration\": " << reg.json << ",\n";
     js << "  \"summary\": {\"ar_fps\": " << json(live.fps) << ", \"latency_ms_p95\": " << json(live.latency_p95)
@@ -392,6 +435,35 @@ class ArBenchNodelet : public nodelet::Nodelet {
       j << (first ? "" : ", ") << "\"" << stage << "\": {\"median\": " << json(q.p50) << ", \"p95\": " << json(q.p95)
         << ", \"frames\": " << q.count << "}";
       first = false;
+    }
+    j << "}, \"waits_ms\": {";
+    // Where a frame waits: before each stage starts, after the previous one ended.
+    const char* chain[] = {"segmentation", "tracking", "rendering", "blending"};
+    for (int k = 0; k <= 4; ++k) {
+      std::vector<double> v;
+      for (const InputFrame& f : in) {
+        double ready = f.stamp.toSec(), begin = NAN;
+        if (k > 0) {
+          const auto& st = starts_[chain[k - 1]];
+          const auto a = st.find(f.stamp);
+          if (a == st.end()) continue;
+          ready = a->second + timings_[chain[k - 1]][f.stamp] / 1e3;
+        }
+        if (k < 4) {
+          const auto& st = starts_[chain[k]];
+          const auto b = st.find(f.stamp);
+          if (b == st.end()) continue;
+          begin = b->second;
+        } else {
+          const auto b = arrivals_.find(f.stamp);
+          if (b == arrivals_.end()) continue;
+          begin = b->second.toSec();
+        }
+        v.push_back(1e3 * (begin - ready));
+      }
+      const Quantiles q = quantilesOf(v);
+      j << (k ? ", " : "") << "\"" << (k < 4 ? std::string("before_") + chain[k] : std::string("after_blending")) << "\": {\"median\": "
+        << json(q.p50) << ", \"p95\": " << json(q.p95) << "}";
     }
     j << "}";
     if (!overlay.empty())
@@ -499,12 +571,13 @@ class ArBenchNodelet : public nodelet::Nodelet {
   double rate_ = 30, start_delay_ = 3, end_wait_ = 2, value_offset_ = 0;
   int perturbed_starts_ = 20;
   std::atomic<bool> stop_{false};
+  int late_frames_ = 0;
   std::thread player_;
 
   std::mutex mutex_;
   std::vector<InputFrame> inputs_;
   std::map<ros::Time, ros::WallTime> arrivals_;
-  std::map<std::string, std::map<ros::Time, double>> timings_;
+  std::map<std::string, std::map<ros::Time, double>> timings_, starts_;
   marvis_msgs::RegistrationStatusConstPtr registration_;
   Eigen::Isometry3d head_gt_from_volume_gt_ = Eigen::Isometry3d::Identity();
   std::vector<double> phase_wall_;

@@ -44,8 +44,11 @@ class FaceSegmenter {
   // colour: 8-bit RGB (or BGR when is_bgr, or grey); depth: CV_16UC1 millimetres or CV_32FC1
   // metres (NaN = none), registered to colour (sizes may differ by a scale). With
   // restrict_to_head the depth outside the head (face box grown, depth band) is removed;
-  // without a face then, nothing is kept. Throws std::invalid_argument on bad input.
-  SegmentedDepth process(const cv::Mat& colour, const cv::Mat& depth, bool restrict_to_head, bool is_bgr = false);
+  // without a face then, nothing is kept. Without detect_face the face is not searched for
+  // in this frame and the last one stands (a tracker that holds the head needs it only as a
+  // hint for relocalisation, not every frame). Throws std::invalid_argument on bad input.
+  SegmentedDepth process(const cv::Mat& colour, const cv::Mat& depth, bool restrict_to_head, bool is_bgr = false,
+                         bool detect_face = true);
 
   void reset();
   const FaceSegmentationParams& params() const { return params_; }

@@ -44,7 +44,8 @@ void FaceSegmenter::reset() {
   frames_without_face_ = 0;
 }
 
-SegmentedDepth FaceSegmenter::process(const cv::Mat& colour, const cv::Mat& depth, bool restrict_to_head, bool is_bgr) {
+SegmentedDepth FaceSegmenter::process(const cv::Mat& colour, const cv::Mat& depth, bool restrict_to_head, bool is_bgr,
+                                      bool detect_face) {
   if (colour.empty() || depth.empty()) throw std::invalid_argument("face segmentation: empty image");
   if (depth.type() != CV_16UC1 && depth.type() != CV_32FC1)
     throw std::invalid_argument("face segmentation: depth must be 16UC1 (mm) or 32FC1 (m)");
@@ -58,7 +59,7 @@ SegmentedDepth FaceSegmenter::process(const cv::Mat& colour, const cv::Mat& dept
   const double cut_ms = msSince(t0);
 
   t0 = Clock::now();
-  std::optional<cv::Rect> face = detector_.detect(colour, is_bgr);
+  std::optional<cv::Rect> face = detect_face ? detector_.detect(colour, is_bgr) : std::nullopt;
   // A "face" without depth in front of the cut is a picture on the wall behind the patient:
   // drop it, and search the whole image next time instead of near it.
   if (face && medianDepth(metres, scaleRect(*face, sx, sy) & cv::Rect(0, 0, depth.cols, depth.rows)) <= 0) {
@@ -70,7 +71,7 @@ SegmentedDepth FaceSegmenter::process(const cv::Mat& colour, const cv::Mat& dept
   if (face) {
     last_face_ = face;
     frames_without_face_ = 0;
-  } else if (last_face_ && ++frames_without_face_ > params_.keep_face_frames) {
+  } else if (detect_face && last_face_ && ++frames_without_face_ > params_.keep_face_frames) {
     last_face_.reset();
   }
   if (last_face_) out.face = scaleRect(*last_face_, sx, sy) & cv::Rect(0, 0, depth.cols, depth.rows);

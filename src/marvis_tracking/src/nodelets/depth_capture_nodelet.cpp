@@ -2,6 +2,7 @@
 // rgb/image_raw + camera_info and depth_registered/image_raw + camera_info (depth/ when the
 // device cannot register), under the nodelet's namespace. The device work lives in the
 // ROS-free library; this file only adapts parameters, topics and tf to it.
+#include <marvis_msgs/frame_memory.h>
 #include <camera_info_manager/camera_info_manager.h>
 #include <cv_bridge/cv_bridge.h>
 #include <geometry_msgs/TransformStamped.h>
@@ -106,6 +107,7 @@ class DepthCaptureNodelet : public nodelet::Nodelet {
 };
 
 void DepthCaptureNodelet::onInit() {
+    marvis_msgs::keepFreedMemoryForReuse();
   ros::NodeHandle& pnh = getPrivateNodeHandle();
   config_ = readConfig(pnh);
   const auto errors = config_.validate();

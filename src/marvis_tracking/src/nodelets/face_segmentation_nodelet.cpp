@@ -9,6 +9,7 @@
 // marvis/segmentation/camera_info, the same depth before the filter on
 // marvis/segmentation/depth_unfiltered (the tracker fuses it), marvis/segmentation/face_roi (RegionOfInterest, depth
 // pixels) and marvis/segmentation/cloud (PointCloud2, throttled) for rviz.
+#include <marvis_msgs/frame_memory.h>
 #include <cv_bridge/cv_bridge.h>
 #include <image_transport/image_transport.h>
 #include <image_transport/subscriber_filter.h>
@@ -47,6 +48,7 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
   using ApproximatePolicy = message_filters::sync_policies::ApproximateTime<sensor_msgs::Image, sensor_msgs::Image>;
 
   void onInit() override {
+    marvis_msgs::keepFreedMemoryForReuse();
     ros::NodeHandle& nh = getNodeHandle();
     ros::NodeHandle& pnh = getPrivateNodeHandle();
     FaceSegmentationParams p;
@@ -62,6 +64,9 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
     p.bilateral.sigma_c = float(sigma_c);
     pnh.param("restrict_during_reconstruction", restrict_during_reconstruction_, true);
     pnh.param("cloud_every", cloud_every_, 5);
+    // While the tracker holds the head the face box is only a hint for relocalisation:
+    // detecting it in every n-th frame saves most of the detector's time.
+    pnh.param("detect_every_while_tracking", detect_every_tracking_, 1);
     try {
       segmenter_ = std::make_unique<FaceSegmenter>(p);
     } catch (const std::exception& e) {
@@ -102,6 +107,7 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
 
   void onStatus(const marvis_msgs::TrackingStatusConstPtr& s) {
     reconstructing_ = s->state == marvis_msgs::TrackingStatus::RECONSTRUCTING;
+    tracking_ = s->state == marvis_msgs::TrackingStatus::TRACKING;
   }
 
   void onWatchdog(const ros::WallTimerEvent&) {
@@ -140,11 +146,14 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
       return;
     }
     const auto t0 = std::chrono::steady_clock::now();
+    const ros::Time started = ros::Time::now();
     SegmentedDepth seg;
     try {
       const cv::Mat colour = cv_bridge::toCvShare(rgb)->image;
       const cv::Mat d = cv_bridge::toCvShare(depth)->image;
-      seg = segmenter_->process(colour, d, restrict_during_reconstruction_ && reconstructing_, rgb->encoding == enc::BGR8);
+      const bool detect = !tracking_ || detect_every_tracking_ <= 1 || frames_in_ % detect_every_tracking_ == 0;
+      seg = segmenter_->process(colour, d, restrict_during_reconstruction_ && reconstructing_, rgb->encoding == enc::BGR8,
+                                detect);
     } catch (const std::exception& e) {
       NODELET_ERROR_THROTTLE(5, "face_segmentation: frame dropped: %s", e.what());
       return;
@@ -167,6 +176,7 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
     marvis_msgs::StageTiming timing;  // face detection, mapping, cut and filter, and publishing
     timing.header = depth->header;
     timing.stage = "segmentation";
+    timing.started = started;
     timing.ms = float(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
     timing_pub_.publish(timing);
     if (cloud_every_ > 0 && frames_out_ % cloud_every_ == 0 && cloud_pub_.getNumSubscribers() > 0)
@@ -209,7 +219,8 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
   std::mutex mutex_;
   sensor_msgs::CameraInfoConstPtr info_;
   bool restrict_during_reconstruction_ = true;
-  std::atomic<bool> reconstructing_{true};
+  std::atomic<bool> reconstructing_{true}, tracking_{false};
+  int detect_every_tracking_ = 1;
   int cloud_every_ = 5;
   int frames_in_ = 0, frames_out_ = 0;
 };

@@ -14,6 +14,7 @@
 // pose is published only for frames it was tracked in: a renderer then shows nothing rather
 // than a stale placement. Services reset, finish_reconstruction, save_model and load_model;
 // with ~save_model_to the model is saved when reconstruction ends (for a restart).
+#include <marvis_msgs/frame_memory.h>
 #include <cv_bridge/cv_bridge.h>
 #include <geometry_msgs/TransformStamped.h>
 #include <image_transport/image_transport.h>
@@ -55,6 +56,7 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
   using SyncPolicy = message_filters::sync_policies::ExactTime<sensor_msgs::Image, sensor_msgs::Image>;
 
   void onInit() override {
+    marvis_msgs::keepFreedMemoryForReuse();
     ros::NodeHandle& nh = getNodeHandle();
     ros::NodeHandle& pnh = getPrivateNodeHandle();
     pnh.param<std::string>("parent_frame", parent_frame_, "camera_depth_optical_frame");
@@ -185,6 +187,7 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
       return;
     }
     const auto t0 = std::chrono::steady_clock::now();
+    started_ = ros::Time::now();
     const TrackingState before = tracker_->state();
     const FrameReport report = tracker_->process(depth, raw);
     const double total_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
@@ -265,6 +268,7 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
     marvis_msgs::StageTiming timing;
     timing.header = header;
     timing.stage = "tracking";
+    timing.started = started_;
     timing.ms = float(total_ms);
     timing_pub_.publish(timing);
   }
@@ -430,6 +434,7 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
   KinfuParams params_;
   std::string parent_frame_, model_frame_, initial_model_, save_model_to_;
   bool model_published_ = false, model_loaded_ = false;
+  ros::Time started_;  // when the current frame's work began
   double cloud_period_ = 2.0;
   std::unique_ptr<KinfuTracker> tracker_;
   std::unique_ptr<image_transport::ImageTransport> it_;
