@@ -160,6 +160,7 @@ class ArBenchNodelet : public nodelet::Nodelet {
     augmented_sub_ = nh.subscribe("marvis/augmented/image_raw", 30, &ArBenchNodelet::onAugmented, this);
     timing_sub_ = nh.subscribe("marvis/timing", 200, &ArBenchNodelet::onTiming, this);
     registration_sub_ = nh.subscribe("marvis/registration/status", 5, &ArBenchNodelet::onRegistration, this);
+    tracking_sub_ = nh.subscribe("marvis/tracking/status", 60, &ArBenchNodelet::onTracking, this);
     player_ = std::thread([this] { run(); });
   }
 
@@ -172,6 +173,10 @@ class ArBenchNodelet : public nodelet::Nodelet {
     std::lock_guard<std::mutex> lock(mutex_);
     timings_[t->stage][t->header.stamp] = t->ms;
     starts_[t->stage][t->header.stamp] = t->started.toSec();
+  }
+  void onTracking(const marvis_msgs::TrackingStatusConstPtr& s) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    tracking_[s->header.stamp] = s;
   }
   void onRegistration(const marvis_msgs::RegistrationStatusConstPtr& s) {
     std::lock_guard<std::mutex> lock(mutex_);
@@ -436,6 +441,20 @@ class ArBenchNodelet : public nodelet::Nodelet {
         << ", \"frames\": " << q.count << "}";
       first = false;
     }
+    {  // what the tracker reported for the phase's frames
+      int recovered = 0, lost = 0, reconstructing = 0;
+      std::vector<double> recovery;
+      for (const InputFrame& f : in) {
+        const auto t = tracking_.find(f.stamp);
+        if (t == tracking_.end()) continue;
+        recovered += t->second->state == marvis_msgs::TrackingStatus::RECOVERED;
+        lost += t->second->state == marvis_msgs::TrackingStatus::LOST;
+        reconstructing += t->second->state == marvis_msgs::TrackingStatus::RECONSTRUCTING;
+        if (t->second->recovery_ms > 0) recovery.push_back(t->second->recovery_ms);
+      }
+      j << "}, \"tracker\": {\"reconstructing\": " << reconstructing << ", \"recovered\": " << recovered
+        << ", \"lost\": " << lost << ", \"recovery_ms_max\": " << json(quantilesOf(recovery).max);
+    }
     j << "}, \"waits_ms\": {";
     // Where a frame waits: before each stage starts, after the previous one ended.
     const char* chain[] = {"segmentation", "tracking", "rendering", "blending"};
@@ -585,7 +604,8 @@ class ArBenchNodelet : public nodelet::Nodelet {
   ros::WallTime live_start_wall_, live_end_wall_;
 
   ros::Publisher rgb_pub_, rgb_info_pub_, depth_pub_, depth_info_pub_, probe_pub_, probe_info_pub_;
-  ros::Subscriber augmented_sub_, timing_sub_, registration_sub_;
+  ros::Subscriber augmented_sub_, timing_sub_, registration_sub_, tracking_sub_;
+  std::map<ros::Time, marvis_msgs::TrackingStatusConstPtr> tracking_;
   std::unique_ptr<tf2_ros::Buffer> tf_buffer_;
   std::unique_ptr<tf2_ros::TransformListener> tf_listener_;
   tf2_ros::StaticTransformBroadcaster static_broadcaster_;
