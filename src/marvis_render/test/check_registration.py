@@ -73,10 +73,13 @@ class RegistrationBadInput(unittest.TestCase):
             rospy.wait_for_service(name + "/get_registration", 30)
 
     def test_volume_without_skin_is_a_clear_error_and_the_node_lives(self):
-        self.assertTrue(self.logs.wait_for("no skin at iso-value"), self.logs.lines[-5:])
+        status = rospy.wait_for_message("/unused/status", RegistrationStatus, 20)  # latched
+        self.assertIn("no skin at iso-value", status.message)
+        self.assertEqual(status.source, RegistrationStatus.NONE)
         reply = rospy.ServiceProxy("/registration_no_skin/register", Register)(False)
         self.assertFalse(reply.success)
         self.assertIn("could not be prepared", reply.message)
+        self.assertIn("no skin at iso-value", reply.message)
         self.assertFalse(rospy.ServiceProxy("/registration_no_skin/get_registration", GetRegistration)().success)
 
     def test_bad_models_and_transforms_are_refused_with_a_reason(self):

@@ -36,7 +36,7 @@ class ArChain(unittest.TestCase):
     def setUpClass(cls):
         rospy.init_node("check_ar_chain")
         cls.lock = threading.Lock()
-        cls.colour, cls.augmented, cls.status, cls.info = {}, {}, [], []
+        cls.colour, cls.augmented, cls.volume, cls.status, cls.info = {}, {}, {}, [], []
 
         def keep(store):
             def f(m):
@@ -46,6 +46,7 @@ class ArChain(unittest.TestCase):
 
         rospy.Subscriber("/camera/rgb/image_raw", Image, keep(cls.colour), queue_size=300)
         rospy.Subscriber("/marvis/augmented/image_raw", Image, keep(cls.augmented), queue_size=300)
+        rospy.Subscriber("/marvis/render/volume_image", Image, keep(cls.volume), queue_size=300)
         rospy.Subscriber("/camera/rgb/camera_info", CameraInfo, lambda m: cls.info.append(m), queue_size=1)
         rospy.Subscriber("/marvis/registration/status", RegistrationStatus, lambda m: cls.status.append(m), queue_size=5)
         cls.buf = tf2_ros.Buffer(rospy.Duration(120))
@@ -64,7 +65,7 @@ class ArChain(unittest.TestCase):
             if n > 0 and time.time() - last > 4.0:
                 break
         with lock:
-            colour, augmented = dict(self.colour), dict(self.augmented)
+            colour, augmented, volume = dict(self.colour), dict(self.augmented), dict(self.volume)
         self.assertGreater(len(colour), 150, "the recording did not play")
         shared = set(colour) & set(augmented)
         self.assertGreaterEqual(len(shared), 0.8 * len(colour), "augmented images for %d of %d colour frames" %
@@ -76,7 +77,7 @@ class ArChain(unittest.TestCase):
         # Where the volume was drawn, it lies on the head: its placement against the truth at
         # points around the true head centre, and the image changed there.
         K = np.array(info[-1].K).reshape(3, 3)
-        errors, changed = [], 0
+        errors, changed, looked = [], 0, 0
         for stamp in sorted(shared):
             try:
                 est = matrix(buf.lookup_transform("camera_rgb_optical_frame", "medical_volume", stamp))
@@ -87,17 +88,19 @@ class ArChain(unittest.TestCase):
             pts = [head[:3, 3] + d for d in 0.05 * np.vstack([np.zeros(3), np.eye(3), -np.eye(3)])]
             move = est @ np.linalg.inv(gt)
             errors.append(np.sqrt(np.mean([np.sum((move[:3, :3] @ p + move[:3, 3] - p) ** 2) for p in pts])))
+            # The volume's render is opaque where the true head is (the face's middle).
             c = K @ head[:3, 3]
             u, v = int(c[0] / c[2]), int(c[1] / c[2])
-            a = pixels(augmented[stamp]).astype(float)[v - 20:v + 20, u - 20:u + 20]
-            b = pixels(colour[stamp]).astype(float)[v - 20:v + 20, u - 20:u + 20]
-            changed += np.abs(a - b).mean() > 8
+            if stamp in volume:
+                looked += 1
+                changed += int(np.median(pixels(volume[stamp])[v - 10:v + 10, u - 10:u + 10, 3])) > 128
         self.assertGreater(len(errors), 20, "too few frames with the volume placed: %d" % len(errors))
         rms_mm = 1000 * float(np.sqrt(np.mean(np.square(errors))))
-        print("ar_chain: %d augmented of %d colour frames, %d with the volume, placement %.2f mm RMS" %
-              (len(shared), len(colour), len(errors), rms_mm))
+        print("ar_chain: %d augmented of %d colour frames, %d with the volume, placement %.2f mm RMS, "
+              "opaque at the head in %d of %d volume images" % (len(shared), len(colour), len(errors), rms_mm, changed, looked))
         self.assertLess(rms_mm, 5.0)  # loose: bench-ar holds the 1 mm goal
-        self.assertGreater(changed, 0.9 * len(errors), "the volume was not drawn at the head")
+        self.assertGreater(looked, 20, "too few volume images: %d" % looked)
+        self.assertGreater(changed, 0.9 * looked, "the volume was not drawn at the head (%d of %d)" % (changed, looked))
 
     def test_no_node_of_the_chain_is_given_ground_truth(self):
         time.sleep(3.0)

@@ -181,6 +181,13 @@ class RegistrationNodelet : public nodelet::Nodelet {
     } catch (const std::exception& e) {
       NODELET_ERROR("registration: cannot prepare the volume's skin: %s; no automatic registration "
                     "(a placement set by service or loaded from a file still works)", e.what());
+      std::lock_guard<std::mutex> lock(mutex_);
+      prepare_error_ = e.what();
+      if (status_.source == marvis_msgs::RegistrationStatus::NONE) {  // tell late subscribers too
+        status_.header.stamp = ros::Time::now();
+        status_.message = "cannot prepare the volume's skin: " + prepare_error_;
+        status_pub_.publish(status_);
+      }
       return false;
     }
   }
@@ -200,7 +207,8 @@ class RegistrationNodelet : public nodelet::Nodelet {
       }
       marvis_msgs::Register::Response reply;
       if (!prepared) {
-        reply.message = "the volume's skin could not be prepared (see the log)";
+        std::lock_guard<std::mutex> lock(mutex_);
+        reply.message = "the volume's skin could not be prepared: " + prepare_error_;
       } else {
         reply = registerNow(job.coarse_only);
       }
@@ -542,6 +550,7 @@ class RegistrationNodelet : public nodelet::Nodelet {
   std::optional<SavedRegistration> saved_;
   Placement placement_, coarse_;
   marvis_msgs::RegistrationStatus status_;
+  std::string prepare_error_;
 
   std::mutex jobs_mutex_;
   std::condition_variable jobs_cv_;
