@@ -103,6 +103,8 @@ if(CATKIN_ENABLE_TESTING)
   target_compile_definitions(test_registration PRIVATE MARVIS_SHARED_DATA="${MARVIS_SHARED_DATA}"
     MARVIS_RENDER_PRESETS="${CMAKE_CURRENT_SOURCE_DIR}/transfer_functions")
   target_link_libraries(test_registration marvis_registration marvis_raycast marvis_volume_io gtest_main)
+  catkin_add_gtest(test_display test/test_display.cpp)
+  target_link_libraries(test_display marvis_raycast gtest_main)
   catkin_add_gtest(test_virtual_display test/test_virtual_display.cpp)
   target_link_libraries(test_virtual_display gtest_main)
   find_package(rostest REQUIRED)

@@ -74,8 +74,9 @@ std::optional<float> exposureMatchingGain(const cv::Mat& rgba, const cv::Mat& rg
   check(rgba, &rgb8, DisplayMapping{1.0f, gamma});
   std::array<float, 256> decode;
   for (int i = 0; i < 256; ++i) decode[std::size_t(i)] = std::pow(i / 255.0f, gamma);
-  double camera = 0, render = 0;
-  int n = 0;
+  const float w[3] = {0.2126f, 0.7152f, 0.0722f};
+  std::vector<cv::Vec3f> render;  // straight linear colour of the opaque pixels
+  double camera = 0;
   for (int v = 0; v < rgba.rows; v += 2) {
     const cv::Vec4f* a = rgba.ptr<cv::Vec4f>(v);
     const cv::Vec3b* b = rgb8.ptr<cv::Vec3b>(v);
@@ -83,14 +84,28 @@ std::optional<float> exposureMatchingGain(const cv::Mat& rgba, const cv::Mat& rg
       const float alpha = a[u][3];
       if (alpha < min_alpha) continue;
       const cv::Vec3b& c = b[u];
-      if (std::max({c[0], c[1], c[2]}) >= 250 || std::max({c[0], c[1], c[2]}) <= 5) continue;  // clipped or black
-      camera += 0.2126 * decode[c[0]] + 0.7152 * decode[c[1]] + 0.0722 * decode[c[2]];
-      render += (0.2126 * a[u][0] + 0.7152 * a[u][1] + 0.0722 * a[u][2]) / alpha;
-      ++n;
+      // Clipped camera pixels stay in: the display clips the render the same way.
+      if (std::max({c[0], c[1], c[2]}) <= 5) continue;  // black: no signal
+      camera += w[0] * decode[c[0]] + w[1] * decode[c[1]] + w[2] * decode[c[2]];
+      render.emplace_back(a[u][0] / alpha, a[u][1] / alpha, a[u][2] / alpha);
     }
   }
-  if (n < min_pixels || !(render > 0)) return std::nullopt;
-  return float(camera / render);
+  if (int(render.size()) < min_pixels) return std::nullopt;
+  // The gain whose display, clipped at white per channel as the encoding clips it, is as bright
+  // on average as the camera's pixels: the clipped mean grows with the gain, so bisect (in log).
+  auto shown = [&](float g) {
+    double sum = 0;
+    for (const cv::Vec3f& r : render)
+      sum += w[0] * std::min(1.0f, g * r[0]) + w[1] * std::min(1.0f, g * r[1]) + w[2] * std::min(1.0f, g * r[2]);
+    return sum;
+  };
+  float lo = std::log(1e-3f), hi = std::log(1e3f);
+  if (shown(std::exp(hi)) < camera) return std::exp(hi);  // the render is black where the camera is not
+  for (int i = 0; i < 24; ++i) {
+    const float mid = 0.5f * (lo + hi);
+    (shown(std::exp(mid)) < camera ? lo : hi) = mid;
+  }
+  return std::exp(0.5f * (lo + hi));
 }
 
 float ExposureMatcher::update(std::optional<float> target) {

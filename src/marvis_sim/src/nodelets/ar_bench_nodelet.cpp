@@ -158,6 +158,8 @@ class ArBenchNodelet : public nodelet::Nodelet {
     tf_buffer_ = std::make_unique<tf2_ros::Buffer>(ros::Duration(600));
     tf_listener_ = std::make_unique<tf2_ros::TransformListener>(*tf_buffer_);
     augmented_sub_ = nh.subscribe("marvis/augmented/image_raw", 30, &ArBenchNodelet::onAugmented, this);
+    // The volume's own image only before the measured (last) phase: publishing it costs the renderer.
+    volume_sub_ = nh.subscribe("marvis/render/volume_image", 5, &ArBenchNodelet::onVolumeImage, this);
     timing_sub_ = nh.subscribe("marvis/timing", 200, &ArBenchNodelet::onTiming, this);
     registration_sub_ = nh.subscribe("marvis/registration/status", 5, &ArBenchNodelet::onRegistration, this);
     tracking_sub_ = nh.subscribe("marvis/tracking/status", 60, &ArBenchNodelet::onTracking, this);
@@ -168,6 +170,43 @@ class ArBenchNodelet : public nodelet::Nodelet {
     const ros::WallTime now = ros::WallTime::now();
     std::lock_guard<std::mutex> lock(mutex_);
     arrivals_.emplace(msg->header.stamp, now);
+    keepRecent(recent_augmented_, msg);
+    exposureCheck(msg->header.stamp);
+  }
+  void onVolumeImage(const sensor_msgs::ImageConstPtr& msg) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    keepRecent(recent_volume_, msg);
+    exposureCheck(msg->header.stamp);
+  }
+  static void keepRecent(std::map<ros::Time, sensor_msgs::ImageConstPtr>& m, const sensor_msgs::ImageConstPtr& msg) {
+    m[msg->header.stamp] = msg;
+    while (m.size() > 15) m.erase(m.begin());
+  }
+  // Where the volume is opaque, how bright the augmented image is against the camera image
+  // (mean linear luminance, gamma 2.2): 1 when the render is exposed like the camera. Caller
+  // holds mutex_.
+  void exposureCheck(const ros::Time& stamp) {
+    const auto c = recent_colour_.find(stamp), a = recent_augmented_.find(stamp), v = recent_volume_.find(stamp);
+    if (c == recent_colour_.end() || a == recent_augmented_.end() || v == recent_volume_.end()) return;
+    const sensor_msgs::Image &colour = *c->second, &augmented = *a->second, &volume = *v->second;
+    if (colour.encoding != "rgb8" || augmented.encoding != "rgb8" || volume.encoding != "rgba8" ||
+        colour.data.size() != augmented.data.size() || volume.data.size() != colour.data.size() / 3 * 4)
+      return;
+    double lum_camera = 0, lum_augmented = 0;
+    int n = 0;
+    auto linear = [](std::uint8_t x) { return std::pow(x / 255.0, 2.2); };
+    for (std::size_t p = 0; p < colour.data.size() / 3; p += 3) {
+      if (volume.data[4 * p + 3] < 230) continue;
+      double lc = 0, la = 0;
+      for (int k = 0; k < 3; ++k) {
+        const double w = k == 0 ? 0.2126 : k == 1 ? 0.7152 : 0.0722;
+        lc += w * linear(colour.data[3 * p + k]);
+        la += w * linear(augmented.data[3 * p + k]);
+      }
+      lum_camera += lc, lum_augmented += la, ++n;
+    }
+    if (n > 200 && lum_camera > 0) exposure_ratios_.push_back(lum_augmented / lum_camera);
+    recent_volume_.erase(v);
   }
   void onTiming(const marvis_msgs::StageTimingConstPtr& t) {
     std::lock_guard<std::mutex> lock(mutex_);
@@ -283,6 +322,7 @@ class ArBenchNodelet : public nodelet::Nodelet {
       ready_cv.wait(lock, [&] { return ready.size() >= 15 || done; });
     }
     ros::Publisher* publishers[6] = {&rgb_pub_, &rgb_info_pub_, &depth_pub_, &depth_info_pub_, &probe_pub_, &probe_info_pub_};
+    if (phase + 1 == int(bags_.size())) volume_sub_.shutdown();  // the measured phase: no extra image
     const auto start = std::chrono::steady_clock::now();
     int frame = 0, late = 0;
     while (!stop_) {
@@ -310,6 +350,10 @@ class ArBenchNodelet : public nodelet::Nodelet {
           m.image->header.stamp = now;
           publishers[m.topic]->publish(m.image);
           colour |= m.topic == 0;
+          if (m.topic == 0 && phase + 1 < int(bags_.size())) {
+            std::lock_guard<std::mutex> lock(mutex_);
+            keepRecent(recent_colour_, m.image);
+          }
         } else {
           m.info->header.stamp = now;
           publishers[m.topic]->publish(m.info);
@@ -358,6 +402,9 @@ class ArBenchNodelet : public nodelet::Nodelet {
        << ", \"reader_fell_behind\": " << late_frames_ << ", \"rss_includes\": \"the benchmark's bag reader, up to 20 decoded frames ahead (about 50 MB)\"" << ", \"rss_mb\": " << json(statusMb("VmRSS")) << ", \"rss_peak_mb\": " << json(statusMb("VmHWM")) << "},\n";
     const RegistrationStudy reg = registrationStudy(volume, *preset, skin);
     js << "  \"registration\": " << reg.json << ",\n";
+    const Quantiles ex = quantilesOf(exposure_ratios_);
+    js << "  \"exposure\": {\"augmented_over_camera_luminance\": {\"median\": " << json(ex.p50) << ", \"frames\": " << ex.count
+       << "}, \"where\": \"pixels where the volume is opaque, scan phase after registration\"},\n";
     js << "  \"summary\": {\"ar_fps\": " << json(live.fps) << ", \"latency_ms_p95\": " << json(live.latency_p95)
        << ", \"dropped_ratio\": " << json(live.dropped) << ", \"overlay_rms_mm\": " << json(live.overlay_rms)
        << ", \"overlay_coarse_rms_mm\": " << json(live.overlay_coarse_rms)
@@ -604,7 +651,9 @@ class ArBenchNodelet : public nodelet::Nodelet {
   ros::WallTime live_start_wall_, live_end_wall_;
 
   ros::Publisher rgb_pub_, rgb_info_pub_, depth_pub_, depth_info_pub_, probe_pub_, probe_info_pub_;
-  ros::Subscriber augmented_sub_, timing_sub_, registration_sub_, tracking_sub_;
+  ros::Subscriber augmented_sub_, timing_sub_, registration_sub_, tracking_sub_, volume_sub_;
+  std::map<ros::Time, sensor_msgs::ImageConstPtr> recent_colour_, recent_augmented_, recent_volume_;
+  std::vector<double> exposure_ratios_;
   std::map<ros::Time, marvis_msgs::TrackingStatusConstPtr> tracking_;
   std::unique_ptr<tf2_ros::Buffer> tf_buffer_;
   std::unique_ptr<tf2_ros::TransformListener> tf_listener_;
