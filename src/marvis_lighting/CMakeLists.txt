@@ -45,6 +45,7 @@ if(CATKIN_ENABLE_TESTING)
   target_link_libraries(test_video_source marvis_lighting gtest_main)
   find_package(rostest REQUIRED)
   add_rostest(test/light_probe_sh_bad_input.test)
+  add_rostest(test/probe_camera_file.test)
   add_rostest(test/light_probe_sh_replay.test ARGS root:=${MARVIS_ROOT})
 endif()
 

@@ -58,10 +58,12 @@ class ProbeCameraNodelet : public nodelet::Nodelet {
         NODELET_INFO("probe_camera: %s, %dx%d at %.0f fps", source->description().c_str(), source->size().width,
                      source->size().height, source->fps());
       } catch (const std::exception& e) {
-        NODELET_ERROR_THROTTLE(30, "probe_camera: %s; trying again every %.0f s", e.what(), retry_period_);
+        if (failures_++ == 0) NODELET_ERROR("probe_camera: %s; trying again every %.1f s", e.what(), retry_period_);
+        else NODELET_WARN_THROTTLE(5, "probe_camera: still %s (%d tries)", e.what(), failures_);
         sleepFor(retry_period_);
         continue;
       }
+      failures_ = 0;
       stream(*source);
     }
   }
@@ -116,6 +118,7 @@ class ProbeCameraNodelet : public nodelet::Nodelet {
   std::string frame_id_;
   double retry_period_ = 3.0;
   bool loop_ = true;
+  int failures_ = 0;
   std::atomic<bool> stop_{false};
   std::thread thread_;
   std::unique_ptr<camera_info_manager::CameraInfoManager> info_manager_;

@@ -1,0 +1,56 @@
+#!/usr/bin/env python3
+"""rostest of the ProbeCamera nodelet: a missing device is reported and retried; a video file
+is published as rgb8 images with their camera_info."""
+import os
+import threading
+import time
+import unittest
+
+import cv2
+import numpy as np
+import rospy
+import rostest
+from rosgraph_msgs.msg import Log
+from sensor_msgs.msg import CameraInfo, Image
+
+
+class ProbeCamera(unittest.TestCase):
+    def test_missing_device_then_a_video_file(self):
+        rospy.init_node("check_probe_camera")
+        path = rospy.get_param("~video")
+        lock = threading.Lock()
+        logs, images, infos = [], [], []
+        rospy.Subscriber("/rosout", Log, lambda m: logs.append(m.msg), queue_size=100)
+        rospy.Subscriber("/probe_camera/image_raw", Image, lambda m: images.append(m), queue_size=100)
+        rospy.Subscriber("/probe_camera/camera_info", CameraInfo, lambda m: infos.append(m), queue_size=100)
+        deadline = time.time() + 20
+        while time.time() < deadline and not any("cannot open" in l for l in logs):
+            time.sleep(0.1)
+        self.assertTrue(any("cannot open" in l and path in l for l in logs), logs[-3:])
+        self.assertEqual(images, [])
+        tmp = path + ".part.avi"
+        w = cv2.VideoWriter(tmp, cv2.VideoWriter_fourcc(*"MJPG"), 20, (320, 240))
+        frame = np.zeros((240, 320, 3), np.uint8)
+        frame[:, :, 0] = 200  # blue in OpenCV's BGR
+        for _ in range(20):
+            w.write(frame)
+        w.release()
+        os.rename(tmp, path)
+        deadline = time.time() + 20
+        while time.time() < deadline and len(images) < 10:
+            time.sleep(0.1)
+        os.remove(path)
+        self.assertGreaterEqual(len(images), 10, "no images from the video file")
+        m = images[-1]
+        self.assertEqual(m.encoding, "rgb8")
+        self.assertEqual((m.width, m.height), (320, 240))
+        self.assertEqual(m.header.frame_id, "probe_camera_optical_frame")
+        px = np.frombuffer(m.data, np.uint8).reshape(240, 320, 3)[120, 160]
+        self.assertGreater(int(px[2]), 150)  # blue is last in RGB
+        self.assertTrue(infos)
+        self.assertEqual((infos[-1].width, infos[-1].height), (320, 240))
+        self.assertGreater(infos[-1].K[0], 0)
+
+
+if __name__ == "__main__":
+    rostest.rosrun("marvis_lighting", "probe_camera_file", ProbeCamera)
