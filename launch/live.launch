@@ -43,11 +43,9 @@
     <param name="device" value="$(arg probe_device)"/>
     <param name="camera_info_url" value="$(arg probe_camera_info_url)"/>
     <param name="frame_id" value="probe_camera_optical_frame"/>
+    <param name="parent_frame" value="camera_link"/>
+    <param name="pose" value="$(arg probe_pose)"/>
   </node>
-  <node pkg="tf2_ros" type="static_transform_publisher" name="probe_camera_link"
-        args="$(arg probe_pose) camera_link probe_camera_link"/>
-  <node pkg="tf2_ros" type="static_transform_publisher" name="probe_camera_optical"
-        args="0 0 0 -1.5707963 0 -1.5707963 probe_camera_link probe_camera_optical_frame"/>
   <include file="$(dirname)/ar.launch">
     <arg name="manager" value="$(arg manager)"/>
     <arg name="camera" value="$(arg camera)"/>

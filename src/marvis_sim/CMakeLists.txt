@@ -98,25 +98,12 @@ endif()
 
 if(CATKIN_ENABLE_TESTING)
   find_package(rostest REQUIRED)
-  catkin_install_python(PROGRAMS test/check_recording.py test/check_ar_chain.py DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+  catkin_install_python(PROGRAMS test/check_recording.py test/check_ar_chain.py test/check_launch_files.py DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
   add_rostest(test/replay_headsq.test ARGS root:=${MARVIS_ROOT})
   add_rostest(test/replay_chris_t1.test ARGS root:=${MARVIS_ROOT})
   add_rostest(test/ar_chain.test ARGS root:=${MARVIS_ROOT})
-  # Every launch file a user runs parses, with its required arguments, and names packages and
-  # programs that exist.
-  find_package(roslaunch REQUIRED)
-  set(_launch ${MARVIS_ROOT}/launch)
-  roslaunch_add_file_check(${_launch}/demo.launch bag:=x.bag out:=/tmp)
-  roslaunch_add_file_check(${_launch}/live.launch volume:=x.nii.gz)
-  roslaunch_add_file_check(${_launch}/live.launch volume:=x.nii.gz model:=/tmp/model)
-  roslaunch_add_file_check(${_launch}/ar.launch volume:=x.nii.gz)
-  roslaunch_add_file_check(${_launch}/bench_ar.launch bags:=x.bag out:=x.json work:=/tmp volume:=x.nii.gz)
-  roslaunch_add_file_check(${_launch}/registration.launch volume:=x.nii.gz)
-  roslaunch_add_file_check(${_launch}/render.launch volume:=x.nii.gz)
-  roslaunch_add_file_check(${_launch}/tracking.launch)
-  roslaunch_add_file_check(${_launch}/lighting.launch)
-  roslaunch_add_file_check(${_launch}/capture.launch)
-  roslaunch_add_file_check(${_launch}/replay.launch bag:=x.bag)
+  # Every launch file a user runs loads with its required arguments and names programs that exist.
+  add_rostest(test/launch_files.test ARGS root:=${MARVIS_ROOT})
 endif()
 
 install(TARGETS generate_recording demo_exporter bench_recordings RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})

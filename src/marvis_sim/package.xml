@@ -27,6 +27,7 @@
   <depend>pluginlib</depend>
   <test_depend>rostest</test_depend>
   <test_depend>roslaunch</test_depend>
+  <test_depend>roslib</test_depend>
   <test_depend>rosunit</test_depend>
   <export>
     <nodelet plugin="${prefix}/nodelet_plugins.xml"/>

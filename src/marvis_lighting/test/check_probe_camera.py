@@ -10,6 +10,7 @@ import cv2
 import numpy as np
 import rospy
 import rostest
+import tf2_ros
 from rosgraph_msgs.msg import Log
 from sensor_msgs.msg import CameraInfo, Image
 
@@ -50,6 +51,12 @@ class ProbeCamera(unittest.TestCase):
         self.assertTrue(infos)
         self.assertEqual((infos[-1].width, infos[-1].height), (320, 240))
         self.assertGreater(infos[-1].K[0], 0)
+        # Where the webcam is: camera_link -> probe_camera_link (the pose) -> its optical frame.
+        buf = tf2_ros.Buffer()
+        tf2_ros.TransformListener(buf)
+        t = buf.lookup_transform("camera_link", "probe_camera_optical_frame", rospy.Time(0), rospy.Duration(5.0))
+        self.assertAlmostEqual(t.transform.translation.y, 0.25, places=6)
+        self.assertAlmostEqual(t.transform.translation.z, 0.05, places=6)
 
 
 if __name__ == "__main__":

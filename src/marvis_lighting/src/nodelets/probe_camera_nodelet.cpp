@@ -3,7 +3,9 @@
 // probe_camera/camera_info (camera_info_manager: ~camera_info_url, else a pinhole guess from
 // the image size) at the camera's rate, in ~frame_id. A device that cannot be opened, or that
 // stops delivering (unplugged), is logged and tried again every ~retry_period; a video file
-// (for tests and demos) is played at ~fps and looped with ~loop.
+// (for tests and demos) is played at ~fps and looped with ~loop. With ~parent_frame it also
+// publishes where the webcam is, as static tf: ~parent_frame -> probe_camera_link (~pose: x y z
+// yaw pitch roll, metres and radians, REP 103) -> ~frame_id (the optical frame).
 #include <marvis_msgs/frame_memory.h>
 #include "marvis_lighting/video_source.hpp"
 
@@ -14,8 +16,11 @@
 #include <pluginlib/class_list_macros.hpp>
 #include <ros/ros.h>
 #include <sensor_msgs/image_encodings.h>
+#include <tf2/LinearMath/Quaternion.h>
+#include <tf2_ros/static_transform_broadcaster.h>
 
 #include <atomic>
+#include <sstream>
 #include <memory>
 #include <thread>
 
@@ -47,7 +52,39 @@ class ProbeCameraNodelet : public nodelet::Nodelet {
     info_manager_ = std::make_unique<camera_info_manager::CameraInfoManager>(camera_nh, camera_name, url);
     it_ = std::make_unique<image_transport::ImageTransport>(camera_nh);
     publisher_ = it_->advertiseCamera("image_raw", 2);
+    publishPlacement(pnh);
     thread_ = std::thread([this] { run(); });
+  }
+
+  void publishPlacement(ros::NodeHandle& pnh) {
+    std::string parent, link, pose;
+    pnh.param("parent_frame", parent, std::string());
+    pnh.param("link_frame", link, std::string("probe_camera_link"));
+    pnh.param("pose", pose, std::string("0 0 0 0 0 0"));
+    if (parent.empty()) return;
+    std::istringstream in(pose);
+    double v[6];
+    for (double& x : v)
+      if (!(in >> x)) {
+        NODELET_ERROR("probe_camera: ~pose '%s' is not six numbers (x y z yaw pitch roll): no tf published", pose.c_str());
+        return;
+      }
+    auto transform = [&](const std::string& from, const std::string& to, const double* p, double yaw, double pitch,
+                         double roll) {
+      geometry_msgs::TransformStamped t;
+      t.header.stamp = ros::Time::now();
+      t.header.frame_id = from;
+      t.child_frame_id = to;
+      t.transform.translation.x = p[0], t.transform.translation.y = p[1], t.transform.translation.z = p[2];
+      tf2::Quaternion q;
+      q.setRPY(roll, pitch, yaw);
+      t.transform.rotation.x = q.x(), t.transform.rotation.y = q.y(), t.transform.rotation.z = q.z(),
+      t.transform.rotation.w = q.w();
+      return t;
+    };
+    const double zero[3] = {0, 0, 0};
+    static_broadcaster_.sendTransform({transform(parent, link, v, v[3], v[4], v[5]),
+                                       transform(link, frame_id_, zero, -M_PI / 2, 0, -M_PI / 2)});
   }
 
   void run() {
@@ -124,6 +161,7 @@ class ProbeCameraNodelet : public nodelet::Nodelet {
   std::unique_ptr<camera_info_manager::CameraInfoManager> info_manager_;
   std::unique_ptr<image_transport::ImageTransport> it_;
   image_transport::CameraPublisher publisher_;
+  tf2_ros::StaticTransformBroadcaster static_broadcaster_;
 };
 
 }  // namespace marvis_lighting
