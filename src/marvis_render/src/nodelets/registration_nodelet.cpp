@@ -327,6 +327,17 @@ class RegistrationNodelet : public nodelet::Nodelet {
 
   // --- placement: tf, status, marker, file -------------------------------------------------------
 
+  // A placement as a message: its rigid part and its scale.
+  static void setPlacement(const Placement& p, geometry_msgs::Transform& rigid, geometry_msgs::Vector3& scale) {
+    Eigen::Isometry3d r = Eigen::Isometry3d::Identity();
+    r.linear() = p.rotation;
+    r.translation() = p.translation;
+    rigid = tf2::eigenToTransform(r).transform;
+    scale.x = p.scale.x();
+    scale.y = p.scale.y();
+    scale.z = p.scale.z();
+  }
+
   // Caller holds mutex_.
   void apply(const Placement& p, std::uint8_t source, bool converged, double rms_mm, double inlier_ratio, double ms,
              const std::string& message, bool update_marker = true) {
@@ -335,26 +346,15 @@ class RegistrationNodelet : public nodelet::Nodelet {
     status_.source = source;
     status_.head_frame = head_frame_;
     status_.volume_frame = volume_frame_;
-    Eigen::Isometry3d rigid = Eigen::Isometry3d::Identity();
-    rigid.linear() = p.rotation;
-    rigid.translation() = p.translation;
-    status_.transform = tf2::eigenToTransform(rigid).transform;
-    status_.scale.x = p.scale.x();
-    status_.scale.y = p.scale.y();
-    status_.scale.z = p.scale.z();
+    setPlacement(p, status_.transform, status_.scale);
+    setPlacement(coarse_, status_.coarse_transform, status_.coarse_scale);
     status_.converged = converged;
     status_.rms_mm = float(rms_mm);
     status_.inlier_ratio = float(inlier_ratio);
     status_.registration_ms = float(ms);
-    Eigen::Isometry3d coarse = Eigen::Isometry3d::Identity();
-    coarse.linear() = coarse_.rotation;
-    coarse.translation() = coarse_.translation;
-    status_.coarse_transform = tf2::eigenToTransform(coarse).transform;
-    status_.coarse_scale.x = coarse_.scale.x();
-    status_.coarse_scale.y = coarse_.scale.y();
-    status_.coarse_scale.z = coarse_.scale.z();
     status_.message = message;
-    geometry_msgs::TransformStamped t = tf2::eigenToTransform(rigid);
+    geometry_msgs::TransformStamped t;
+    t.transform = status_.transform;
     t.header.stamp = status_.header.stamp;
     t.header.frame_id = head_frame_;
     t.child_frame_id = volume_frame_;
