@@ -28,7 +28,7 @@ cv::Mat toDisplayRgba8(const cv::Mat& rgba, const DisplayMapping& mapping);
 // The gain that makes the render's opaque pixels (alpha >= min_alpha) as bright as the camera
 // image at the same pixels: their mean linear luminance once shown (scaled, clipped at white
 // per channel, as the camera clips) equals the camera's, decoded with `gamma`, its black pixels
-// left out. Nothing when fewer than min_pixels pixels qualify (every 2nd row and column is
+// left out. Nothing when fewer than min_pixels pixels qualify (every 3rd row and column is
 // looked at).
 std::optional<float> exposureMatchingGain(const cv::Mat& rgba, const cv::Mat& rgb8, float gamma, float min_alpha = 0.9f,
                                           int min_pixels = 300);

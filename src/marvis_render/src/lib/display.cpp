@@ -77,10 +77,10 @@ std::optional<float> exposureMatchingGain(const cv::Mat& rgba, const cv::Mat& rg
   const float w[3] = {0.2126f, 0.7152f, 0.0722f};
   std::vector<cv::Vec3f> render;  // straight linear colour of the opaque pixels
   double camera = 0;
-  for (int v = 0; v < rgba.rows; v += 2) {
+  for (int v = 0; v < rgba.rows; v += 3) {
     const cv::Vec4f* a = rgba.ptr<cv::Vec4f>(v);
     const cv::Vec3b* b = rgb8.ptr<cv::Vec3b>(v);
-    for (int u = 0; u < rgba.cols; u += 2) {
+    for (int u = 0; u < rgba.cols; u += 3) {
       const float alpha = a[u][3];
       if (alpha < min_alpha) continue;
       const cv::Vec3b& c = b[u];
