@@ -37,6 +37,10 @@ struct VolumeAnatomy {
 // superior -> z). Throws std::invalid_argument when the two directions are not orthogonal axes.
 Eigen::Matrix3d presetRotation(const VolumeAnatomy& anatomy);
 
+// The rotation nearest to m (Frobenius norm): the polar factor of m, a mirror turned away.
+// The mean of rotations is the nearest rotation to their sum.
+Eigen::Matrix3d nearestRotation(const Eigen::Matrix3d& m);
+
 // patient_head_from_volume = [rotation * diag(scale) | translation]; metres.
 struct Placement {
   Eigen::Matrix3d rotation = Eigen::Matrix3d::Identity();

@@ -31,6 +31,12 @@ Eigen::Vector3d axisFromName(const std::string& name);
 // <dir>/<name>.tf, or `name` itself when it names a file.
 std::string presetFile(const std::string& dir, const std::string& name);
 
+// The skin preset for a volume: mr_skin for an MRI (NIfTI), ct_skin otherwise.
+std::string defaultPreset(const Volume& volume);
+// The iso-value (volume units) that preset `name` (or defaultPreset when empty) gives this
+// volume. Throws TransferFunctionError when the file cannot be read or has no iso-value.
+float presetIsoValue(const std::string& presets_dir, const std::string& name, const Volume& volume);
+
 // The same physical box sampled on a grid of `size` voxels (trilinear).
 Volume resampled(const Volume& volume, const Eigen::Vector3i& size);
 

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <memory>
 #include <stdexcept>
 
 namespace marvis_render {
@@ -10,16 +11,27 @@ namespace {
 
 constexpr int kLut = 4096;
 
-// 8-bit encoding of a straight linear value in [0, 1], tabulated.
+// 8-bit encoding of a straight linear value in [0, 1], and the decoding of 8-bit values,
+// tabulated for one gamma.
 struct Encoder {
+  float gamma = 0;
   std::array<float, kLut + 1> lut;
-  explicit Encoder(float gamma) {
-    for (int i = 0; i <= kLut; ++i) lut[std::size_t(i)] = 255.0f * std::pow(float(i) / kLut, 1.0f / gamma);
+  std::array<float, 256> decode;
+  explicit Encoder(float g) : gamma(g) {
+    for (int i = 0; i <= kLut; ++i) lut[std::size_t(i)] = 255.0f * std::pow(float(i) / kLut, 1.0f / g);
+    for (int i = 0; i < 256; ++i) decode[std::size_t(i)] = std::pow(i / 255.0f, g);
   }
   float operator()(float linear) const {
     return lut[std::size_t(std::clamp(linear, 0.0f, 1.0f) * kLut + 0.5f)];
   }
 };
+
+// The tables for `gamma`, made again only when the gamma changes (every frame uses them).
+const Encoder& encoderFor(float gamma) {
+  thread_local std::unique_ptr<Encoder> cached;
+  if (!cached || cached->gamma != gamma) cached = std::make_unique<Encoder>(gamma);
+  return *cached;
+}
 
 void check(const cv::Mat& rgba, const cv::Mat* rgb8, const DisplayMapping& m) {
   if (rgba.type() != CV_32FC4) throw std::invalid_argument("display: the render must be CV_32FC4");
@@ -33,7 +45,7 @@ void check(const cv::Mat& rgba, const cv::Mat* rgb8, const DisplayMapping& m) {
 
 void compositeOver(const cv::Mat& rgba, const cv::Mat& rgb8, const DisplayMapping& m, cv::Mat& out) {
   check(rgba, &rgb8, m);
-  const Encoder encode(m.gamma);
+  const Encoder& encode = encoderFor(m.gamma);
   out.create(rgb8.size(), CV_8UC3);
   for (int v = 0; v < rgb8.rows; ++v) {
     const cv::Vec4f* a = rgba.ptr<cv::Vec4f>(v);
@@ -54,7 +66,7 @@ void compositeOver(const cv::Mat& rgba, const cv::Mat& rgb8, const DisplayMappin
 
 cv::Mat toDisplayRgba8(const cv::Mat& rgba, const DisplayMapping& m) {
   check(rgba, nullptr, m);
-  const Encoder encode(m.gamma);
+  const Encoder& encode = encoderFor(m.gamma);
   cv::Mat out(rgba.size(), CV_8UC4);
   for (int v = 0; v < rgba.rows; ++v) {
     const cv::Vec4f* a = rgba.ptr<cv::Vec4f>(v);
@@ -72,8 +84,7 @@ cv::Mat toDisplayRgba8(const cv::Mat& rgba, const DisplayMapping& m) {
 std::optional<float> exposureMatchingGain(const cv::Mat& rgba, const cv::Mat& rgb8, float gamma, float min_alpha,
                                           int min_pixels) {
   check(rgba, &rgb8, DisplayMapping{1.0f, gamma});
-  std::array<float, 256> decode;
-  for (int i = 0; i < 256; ++i) decode[std::size_t(i)] = std::pow(i / 255.0f, gamma);
+  const std::array<float, 256>& decode = encoderFor(gamma).decode;
   const float w[3] = {0.2126f, 0.7152f, 0.0722f};
   std::vector<cv::Vec3f> render;  // straight linear colour of the opaque pixels
   double camera = 0;

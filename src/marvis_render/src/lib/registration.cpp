@@ -114,13 +114,6 @@ Eigen::Matrix3d expRotation(const Eigen::Vector3d& w) {
   return a < 1e-12 ? Eigen::Matrix3d::Identity() : Eigen::AngleAxisd(a, w / a).toRotationMatrix();
 }
 
-Eigen::Matrix3d nearestRotation(const Eigen::Matrix3d& m) {
-  Eigen::JacobiSVD<Eigen::Matrix3d> svd(m, Eigen::ComputeFullU | Eigen::ComputeFullV);
-  Eigen::Matrix3d d = Eigen::Matrix3d::Identity();
-  d(2, 2) = (svd.matrixU() * svd.matrixV().transpose()).determinant() < 0 ? -1 : 1;
-  return svd.matrixU() * d * svd.matrixV().transpose();
-}
-
 // The model's mapping into the volume frame being estimated, volume_from_head:
 // p = diag(s) R (x - c) + b, c the model's centre.
 struct Mapping {
@@ -162,6 +155,13 @@ struct Source {
 }  // namespace
 
 // --- anatomy and placements ---------------------------------------------------------------
+
+Eigen::Matrix3d nearestRotation(const Eigen::Matrix3d& m) {
+  Eigen::JacobiSVD<Eigen::Matrix3d> svd(m, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::Matrix3d d = Eigen::Matrix3d::Identity();
+  d(2, 2) = (svd.matrixU() * svd.matrixV().transpose()).determinant() < 0 ? -1 : 1;
+  return svd.matrixU() * d * svd.matrixV().transpose();
+}
 
 Eigen::Matrix3d presetRotation(const VolumeAnatomy& anatomy) {
   const Eigen::Vector3d a = anatomy.anterior, s = anatomy.superior;

@@ -1,5 +1,6 @@
 #include "marvis_render/render_setup.hpp"
 
+#include <algorithm>
 #include <fstream>
 #include <stdexcept>
 
@@ -53,6 +54,19 @@ Eigen::Isometry3d cameraFromVolume(const Volume& v, const HeadView& view) {
 std::string presetFile(const std::string& dir, const std::string& name) {
   if (std::ifstream(name).good() && name.find('/') != std::string::npos) return name;
   return dir + "/" + name + ".tf";
+}
+
+std::string defaultPreset(const Volume& volume) {
+  return volume.description.find("Nifti") != std::string::npos ? "mr_skin" : "ct_skin";
+}
+
+float presetIsoValue(const std::string& presets_dir, const std::string& name, const Volume& volume) {
+  const std::string preset = name.empty() ? defaultPreset(volume) : name;
+  const TransferFunction tf = readTransferFunction(presetFile(presets_dir, preset));
+  if (!tf.has_iso) throw TransferFunctionError("transfer function " + preset + " has no iso-value");
+  if (volume.data.empty()) return float(tf.iso);
+  const auto [lo, hi] = std::minmax_element(volume.data.begin(), volume.data.end());
+  return float(tf.absolute(*lo, *hi).iso);
 }
 
 Volume resampled(const Volume& v, const Eigen::Vector3i& size) {

@@ -27,7 +27,7 @@
 #include <marvis_msgs/Register.h>
 #include <marvis_msgs/RegistrationStatus.h>
 #include <marvis_msgs/SetRegistration.h>
-#include <marvis_msgs/StageTiming.h>
+#include <marvis_msgs/stage_timing.h>
 #include <nodelet/nodelet.h>
 #include <pluginlib/class_list_macros.hpp>
 #include <ros/package.h>
@@ -152,12 +152,8 @@ class RegistrationNodelet : public nodelet::Nodelet {
       float iso = float(iso_param_);
       std::string iso_from = "~iso_value";
       if (!std::isfinite(iso)) {
-        const bool mr = volume.description.find("Nifti") != std::string::npos;
-        const std::string preset = preset_.empty() ? (mr ? "mr_skin" : "ct_skin") : preset_;
-        const auto [lo, hi] = std::minmax_element(volume.data.begin(), volume.data.end());
-        const TransferFunction tf = readTransferFunction(presetFile(presets_dir_, preset)).absolute(*lo, *hi);
-        if (!tf.has_iso) throw std::runtime_error("transfer function " + preset + " has no iso-value: set ~iso_value");
-        iso = float(tf.iso);
+        const std::string preset = preset_.empty() ? defaultPreset(volume) : preset_;
+        iso = presetIsoValue(presets_dir_, preset, volume);
         iso_from = "the skin of preset " + preset;
       }
       SkinSurfaceParams sp;
@@ -255,12 +251,9 @@ class RegistrationNodelet : public nodelet::Nodelet {
         r = registration_->refine(*model, coarse, fp);
       }
       const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-      marvis_msgs::StageTiming timing;
-      timing.header.stamp = model_stamp;
-      timing.stage = "registration";
-      timing.started = ros::Time::now() - ros::Duration(ms / 1000);
-      timing.ms = float(ms);
-      timing_pub_.publish(timing);
+      std_msgs::Header frame;
+      frame.stamp = model_stamp;
+      timing_pub_.publish(marvis_msgs::stageTiming(frame, "registration", ros::Time::now() - ros::Duration(ms / 1000), ms));
       std::lock_guard<std::mutex> lock(mutex_);
       if (coarse_only || r.converged) {
         apply(coarse_only ? coarse : r.placement,

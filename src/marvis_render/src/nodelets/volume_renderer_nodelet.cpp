@@ -22,7 +22,7 @@
 #include <image_transport/image_transport.h>
 #include <marvis_msgs/RegistrationStatus.h>
 #include <marvis_msgs/SphericalHarmonics.h>
-#include <marvis_msgs/StageTiming.h>
+#include <marvis_msgs/stage_timing.h>
 #include <marvis_msgs/TrackingStatus.h>
 #include <marvis_render/VolumeRendererConfig.h>
 #include <nodelet/nodelet.h>
@@ -38,7 +38,7 @@
 #include <chrono>
 #include <condition_variable>
 #include <deque>
-#include <map>
+#include <set>
 #include <memory>
 #include <mutex>
 #include <opencv2/imgcodecs.hpp>
@@ -71,8 +71,9 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
     ros::NodeHandle& nh = getNodeHandle();
     ros::NodeHandle& pnh = getPrivateNodeHandle();
     std::string volume_path;
+    double value_offset = 0;
     pnh.param("volume", volume_path, std::string());
-    pnh.param("value_offset", value_offset_, 0.0);
+    pnh.param("value_offset", value_offset, 0.0);
     pnh.param("presets_dir", presets_dir_, ros::package::getPath("marvis_render") + "/transfer_functions");
     pnh.param("volume_frame", volume_frame_, std::string("medical_volume"));
     pnh.param("head_frame", head_frame_, std::string("patient_head"));
@@ -84,9 +85,8 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
     try {
       if (volume_path.empty()) throw VolumeReadError("parameter ~volume is empty");
       volume_ = loadVolumeItk(volume_path);
-      if (value_offset_ != 0)
-        for (float& v : volume_.data) v += float(value_offset_);
-      mr_like_ = volume_.description.find("Nifti") != std::string::npos;
+      if (value_offset != 0)
+        for (float& v : volume_.data) v += float(value_offset);
       caster_ = std::make_unique<RayCaster>(volume_);
       NODELET_INFO("volume_renderer: %s, %d x %d x %d voxels", volume_.description.c_str(), volume_.size.x(),
                    volume_.size.y(), volume_.size.z());
@@ -126,7 +126,7 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
     RenderOptions o;
     try {
       applyModeName(c.mode, o);
-      const std::string preset = c.preset.empty() ? (mr_like_ ? "mr_skin" : "ct_skin") : c.preset;
+      const std::string preset = c.preset.empty() ? defaultPreset(volume_) : c.preset;
       // Re-read on every change, so that an edited file takes effect with any reconfigure.
       const TransferFunction tf = readTransferFunction(presetFile(presets_dir_, preset));
       const std::string text = formatTransferFunction(tf);
@@ -181,7 +181,7 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
   void onTrackingStatus(const marvis_msgs::TrackingStatusConstPtr& s) {
     {
       std::lock_guard<std::mutex> lock(queue_mutex_);
-      lost_[s->header.stamp] = s->state == marvis_msgs::TrackingStatus::LOST;
+      if (s->state == marvis_msgs::TrackingStatus::LOST) lost_.insert(s->header.stamp);
       while (lost_.size() > 64) lost_.erase(lost_.begin());
     }
     queue_cv_.notify_all();
@@ -245,8 +245,7 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
             " on tf: waiting for the tracker and the registration)";
       return Readiness::PassOn;
     }
-    const auto lost = lost_.find(p.image->header.stamp);
-    if (lost != lost_.end() && lost->second) {
+    if (lost_.count(p.image->header.stamp)) {
       why = "the tracker lost the head in this frame";
       return Readiness::PassOn;
     }
@@ -352,14 +351,16 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
           cv_bridge::CvImage(image.header, sensor_msgs::image_encodings::RGBA8, toDisplayRgba8(result_.rgba, display_)).toImageMsg());
     if (depth_pub_.getNumSubscribers() > 0)
       depth_pub_.publish(cv_bridge::CvImage(image.header, sensor_msgs::image_encodings::TYPE_32FC1, result_.depth).toImageMsg());
-    publishTiming(image.header, "rendering", started, std::chrono::duration<double, std::milli>(t1 - t0).count());
-    publishTiming(image.header, "blending", started + ros::Duration(std::chrono::duration<double>(t1 - t0).count()),
-                  std::chrono::duration<double, std::milli>(t2 - t1).count());
-    if (!snapshot_dir_.empty() && snapshot_every_ > 0 && rendered_++ % snapshot_every_ == 0) {
+    timing_pub_.publish(marvis_msgs::stageTiming(image.header, "rendering", started,
+                                                 std::chrono::duration<double, std::milli>(t1 - t0).count()));
+    timing_pub_.publish(marvis_msgs::stageTiming(image.header, "blending",
+                                                 started + ros::Duration(std::chrono::duration<double>(t1 - t0).count()),
+                                                 std::chrono::duration<double, std::milli>(t2 - t1).count()));
+    if (!snapshot_dir_.empty() && snapshot_every_ > 0 && frames_ % snapshot_every_ == 0) {
       cv::Mat bgr;
       cv::cvtColor(augmented, bgr, cv::COLOR_RGB2BGR);
       char name[64];
-      std::snprintf(name, sizeof name, "/augmented_%04d.png", rendered_ - 1);
+      std::snprintf(name, sizeof name, "/augmented_%04d.png", frames_);
       if (!cv::imwrite(snapshot_dir_ + name, bgr)) NODELET_WARN_ONCE("volume_renderer: cannot write %s", (snapshot_dir_ + name).c_str());
     }
     if (++frames_ % 300 == 0)
@@ -368,17 +369,7 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
                    std::chrono::duration<double, std::milli>(t2 - t1).count(), display_.gain);
   }
 
-  void publishTiming(const std_msgs::Header& header, const char* stage, const ros::Time& started, double ms) {
-    marvis_msgs::StageTiming t;
-    t.header = header;
-    t.started = started;
-    t.stage = stage;
-    t.ms = float(ms);
-    timing_pub_.publish(t);
-  }
-
   Volume volume_;  // as loaded; scaled copies go to the caster
-  double value_offset_ = 0;
   std::unique_ptr<RayCaster> caster_;
   TransferFunction tf_;
   Eigen::Vector3d scale_ = Eigen::Vector3d::Ones();
@@ -389,12 +380,12 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
   bool match_exposure_ = true;
   std::string presets_dir_, volume_frame_, head_frame_, preset_text_;
   float preset_iso_ = 0;
-  bool mr_like_ = false, publish_placement_ = false;
+  bool publish_placement_ = false;
   std::atomic<bool> configured_{false};
   double pose_timeout_ = 0.15, light_exposure_ = 0.0;
   int queue_size_ = 8;
   std::string snapshot_dir_;
-  int snapshot_every_ = 30, rendered_ = 0, frames_ = 0;
+  int snapshot_every_ = 30, frames_ = 0;  // frames_: rendered so far
   std::mutex render_mutex_, light_mutex_;
   boost::recursive_mutex config_mutex_;
   marvis_lighting::ShCoefficients sh_;
@@ -405,7 +396,7 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
   std::mutex queue_mutex_;  // the pending images, the lost stamps, stopping_
   std::condition_variable queue_cv_;
   std::deque<Pending> pending_;
-  std::map<ros::Time, bool> lost_;
+  std::set<ros::Time> lost_;  // recent frames the tracker lost
   bool stopping_ = false;
   std::thread render_thread_;
 

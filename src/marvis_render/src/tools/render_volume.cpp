@@ -116,7 +116,7 @@ int main(int argc, char** argv) {
     applyModeName(mode, options);
     Volume volume = loadVolumeItk(volume_path);
     if (value_offset != 0) for (float& v : volume.data) v += float(value_offset);
-    if (preset.empty()) preset = volume.description.find("Nifti") != std::string::npos ? "mr_skin" : "ct_skin";
+    if (preset.empty()) preset = defaultPreset(volume);
     const TransferFunction tf = readTransferFunction(presetFile(presets, preset));
     RayCaster caster(volume);
     caster.setTransferFunction(tf);

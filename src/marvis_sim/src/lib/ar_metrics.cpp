@@ -1,6 +1,6 @@
 #include "marvis_sim/ar_metrics.hpp"
 
-#include <Eigen/SVD>
+#include "marvis_render/registration.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -39,11 +39,8 @@ Eigen::Isometry3d meanPose(const std::vector<Eigen::Isometry3d>& poses) {
     sum += p.linear();
     t += p.translation();
   }
-  Eigen::JacobiSVD<Eigen::Matrix3d> svd(sum, Eigen::ComputeFullU | Eigen::ComputeFullV);
-  Eigen::Matrix3d d = Eigen::Matrix3d::Identity();
-  d(2, 2) = (svd.matrixU() * svd.matrixV().transpose()).determinant() < 0 ? -1 : 1;
   Eigen::Isometry3d out = Eigen::Isometry3d::Identity();
-  out.linear() = svd.matrixU() * d * svd.matrixV().transpose();
+  out.linear() = marvis_render::nearestRotation(sum);
   out.translation() = t / double(poses.size());
   return out;
 }

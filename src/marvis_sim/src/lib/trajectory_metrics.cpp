@@ -1,5 +1,7 @@
 #include "marvis_sim/trajectory_metrics.hpp"
 
+#include "marvis_render/registration.hpp"
+
 #include <Eigen/Dense>
 #include <Eigen/Geometry>
 
@@ -63,11 +65,8 @@ Eigen::Isometry3d alignHeadFramesByPoses(const Poses& camera_from_est, const Pos
     ++n;
   }
   if (n < 3) throw std::invalid_argument("trajectory alignment needs at least 3 valid frames, got " + std::to_string(n));
-  const Eigen::JacobiSVD<Eigen::Matrix3d> svd(sum, Eigen::ComputeFullU | Eigen::ComputeFullV);
-  Eigen::Matrix3d D = Eigen::Matrix3d::Identity();
-  D(2, 2) = (svd.matrixU() * svd.matrixV().transpose()).determinant() < 0 ? -1.0 : 1.0;
   Eigen::Isometry3d gt_from_est = Eigen::Isometry3d::Identity();
-  gt_from_est.linear() = svd.matrixU() * D * svd.matrixV().transpose();
+  gt_from_est.linear() = marvis_render::nearestRotation(sum);
   Eigen::Vector3d t = Eigen::Vector3d::Zero();
   for (std::size_t i = 0; i < camera_from_est.size(); ++i)
     if (isValid(valid, i))

@@ -15,7 +15,6 @@
 // implies, and from 20 starts turned 30 deg and moved 30 mm. Writes JSON and shuts down.
 #include "marvis_render/registration.hpp"
 #include "marvis_render/render_setup.hpp"
-#include "marvis_render/transfer_function.hpp"
 #include "marvis_render/volume_itk.hpp"
 #include "marvis_sim/ar_metrics.hpp"
 #include "marvis_sim/head_model.hpp"
@@ -444,6 +443,7 @@ class ArBenchNodelet : public nodelet::Nodelet {
     Eigen::Affine3d fine_scale = Eigen::Affine3d::Identity();  // a generic volume's scale (not on tf)
     if (have_reg)
       fine_scale.linear() = Eigen::Vector3d(registration_->scale.x, registration_->scale.y, registration_->scale.z).asDiagonal();
+    views_.clear();
     for (const InputFrame& f : in) {
       const auto a = arrivals_.find(f.stamp);
       if (a == arrivals_.end()) continue;
@@ -458,11 +458,13 @@ class ArBenchNodelet : public nodelet::Nodelet {
       } catch (const tf2::TransformException&) {
         continue;
       }
-      const Eigen::Affine3d gt = f.camera_from_head_gt * head_gt_from_volume_gt_;
+      const Eigen::Isometry3d gt = f.camera_from_head_gt * head_gt_from_volume_gt_;
       const Eigen::Affine3d est = camera_from_volume_tf * fine_scale;
       overlay.push_back(placementRmsMm(skin, est, gt));
       // The same frame with the coarse placement: camera_from_model * coarse.
-      overlay_coarse.push_back(placementRmsMm(skin, camera_from_volume_tf * fine_inv * coarse, gt));
+      const Eigen::Isometry3d camera_from_model((camera_from_volume_tf * fine_inv).matrix());
+      overlay_coarse.push_back(placementRmsMm(skin, camera_from_model * coarse, gt));
+      views_.push_back({camera_from_model, gt});
     }
     const double seconds = in.size() / rate_;
     s.fps = delivered / seconds;
@@ -555,32 +557,17 @@ class ArBenchNodelet : public nodelet::Nodelet {
     marvis_render::OrientedPoints model;
     model.points = mesh.vertices;
     model.normals = mesh.normals;
-    // The placement the truth implies for this model: over the live frames, the tracked model
-    // frame against the true volume pose (tracking error averages out).
+    // The placement the truth implies for this model: over the live frames (the last phase
+    // scored), the tracked model frame against the true volume pose (tracking error averages out).
     std::vector<Eigen::Isometry3d> implied;
-    const Eigen::Affine3d fine_rigid = affineOf(registration_->transform, unitScale());
-    for (const InputFrame& f : inputs_) {
-      if (f.phase + 1 != int(bags_.size()) || !f.has_gt || !timings_["rendering"].count(f.stamp)) continue;
-      try {
-        const Eigen::Isometry3d camera_from_volume_tf =
-            tf2::transformToEigen(tf_buffer_->lookupTransform(camera_frame_, volume_frame_, f.stamp));
-        const Eigen::Isometry3d camera_from_model(camera_from_volume_tf.matrix() * fine_rigid.inverse().matrix());
-        implied.push_back(camera_from_model.inverse() * f.camera_from_head_gt *
-                          Eigen::Isometry3d(head_gt_from_volume_gt_.matrix()));
-      } catch (const tf2::TransformException&) {
-      }
-    }
+    for (const ModelView& v : views_) implied.push_back(v.camera_from_model.inverse() * v.camera_from_volume_gt);
     if (implied.empty()) return r;
     const Eigen::Isometry3d reference = meanPose(implied);
     // The registration as the node runs it.
     const auto t0 = std::chrono::steady_clock::now();
     for (float& v : volume.data) v += float(value_offset_);
-    const auto [lo, hi] = std::minmax_element(volume.data.begin(), volume.data.end());
-    const bool mr = volume.description.find("Nifti") != std::string::npos;
-    const marvis_render::TransferFunction tf =
-        marvis_render::readTransferFunction(presets_dir_ + (mr ? "/mr_skin.tf" : "/ct_skin.tf")).absolute(*lo, *hi);
     marvis_render::SkinSurfaceParams sp;
-    sp.iso_value = float(tf.iso);
+    sp.iso_value = marvis_render::presetIsoValue(presets_dir_, "", volume);
     sp.min_spacing_mm = 1.0f;
     marvis_render::SkinRegistration reg(marvis_render::extractSkinSurface(volume, sp));
     const double prepare_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -642,6 +629,11 @@ class ArBenchNodelet : public nodelet::Nodelet {
 
   std::mutex mutex_;
   std::vector<InputFrame> inputs_;
+  // The scored phase's frames with the volume: the tracked model frame and the true volume pose.
+  struct ModelView {
+    Eigen::Isometry3d camera_from_model, camera_from_volume_gt;
+  };
+  std::vector<ModelView> views_;
   std::map<ros::Time, ros::WallTime> arrivals_;
   std::map<std::string, std::map<ros::Time, double>> timings_, starts_;
   marvis_msgs::RegistrationStatusConstPtr registration_;

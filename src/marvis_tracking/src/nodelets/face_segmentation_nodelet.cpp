@@ -25,7 +25,7 @@
 #include <sensor_msgs/image_encodings.h>
 #include <sensor_msgs/point_cloud2_iterator.h>
 
-#include <marvis_msgs/StageTiming.h>
+#include <marvis_msgs/stage_timing.h>
 #include <marvis_msgs/TrackingStatus.h>
 
 #include <atomic>
@@ -173,12 +173,10 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
       roi.height = seg.face->height;
     }
     roi_pub_.publish(roi);
-    marvis_msgs::StageTiming timing;  // face detection, mapping, cut and filter, and publishing
-    timing.header = depth->header;
-    timing.stage = "segmentation";
-    timing.started = started;
-    timing.ms = float(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
-    timing_pub_.publish(timing);
+    // Face detection, mapping, cut and filter, and publishing.
+    timing_pub_.publish(marvis_msgs::stageTiming(
+        depth->header, "segmentation", started,
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count()));
     if (cloud_every_ > 0 && frames_out_ % cloud_every_ == 0 && cloud_pub_.getNumSubscribers() > 0)
       cloud_pub_.publish(cloudOf(seg.depth_m, *info, depth->header));
     if (frames_out_ == 1 || frames_out_ % 300 == 0)

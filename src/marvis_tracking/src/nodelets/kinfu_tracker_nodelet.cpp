@@ -36,7 +36,7 @@
 #include <marvis_msgs/LoadModel.h>
 #include <marvis_msgs/Reset.h>
 #include <marvis_msgs/SaveModel.h>
-#include <marvis_msgs/StageTiming.h>
+#include <marvis_msgs/stage_timing.h>
 #include <marvis_msgs/TrackingStatus.h>
 
 #include <chrono>
@@ -265,12 +265,7 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
     s.recovery_ms = float(r.times.recovery_ms);
     s.total_ms = float(total_ms);
     status_pub_.publish(s);
-    marvis_msgs::StageTiming timing;
-    timing.header = header;
-    timing.stage = "tracking";
-    timing.started = started_;
-    timing.ms = float(total_ms);
-    timing_pub_.publish(timing);
+    timing_pub_.publish(marvis_msgs::stageTiming(header, "tracking", started_, total_ms));
   }
 
   // patient_head in ~parent_frame: the tracker's pose is in the depth image's frame.
