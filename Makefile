@@ -6,7 +6,9 @@
 SHELL := /bin/bash
 .SHELLFLAGS := -eo pipefail -c
 ROOT := $(CURDIR)
-DATA ?= $(abspath $(ROOT)/../shared/data)
+# The shared data: ../shared/data beside this checkout, or beside the one it was cloned from
+# (tools/data_dir.sh; MARVIS_DATA overrides).
+DATA ?= $(shell $(ROOT)/tools/data_dir.sh)
 ROS := source $(ROOT)/tools/ros_env.sh;
 BIN := $(ROOT)/catkin_ws/devel/lib
 GEN = $(ROS) $(BIN)/marvis_sim/generate_recording --data $(DATA) --if-changed
@@ -26,6 +28,7 @@ all: build
 
 deps:
 	@tools/install_deps.sh
+	@tools/data_dir.sh > /dev/null  # the shared data is there, or a clear error
 
 build: deps
 	@tools/catkin.sh | tools/quiet_build.sh
@@ -54,7 +57,7 @@ demo: build
 	@mkdir -p bags/demo
 	@$(GEN) --out $(DEMO_BAG) --head headsq --script scan_live --scan-seconds 7.5 --duration 16 --seed 1
 	@rm -rf build/demo; mkdir -p build/demo
-	@$(ROS) roslaunch --skip-log-check $(ROOT)/launch/demo.launch bag:=$(ROOT)/$(DEMO_BAG) out:=$(ROOT)/build/demo 2>&1 | tools/quiet_build.sh --launch
+	@$(ROS) roslaunch --skip-log-check $(ROOT)/launch/demo.launch bag:=$(ROOT)/$(DEMO_BAG) out:=$(ROOT)/build/demo volume:=$(DATA)/volumes/headsq_64x64x93_u16le.mhd 2>&1 | tools/quiet_build.sh --launch
 	@$(ROS) src/marvis_render/scripts/render_gallery.sh $(BIN)/marvis_render/marvis_render_volume $(DATA) build/demo/render
 	@echo "demo outputs in $(ROOT)/build/demo:"; ls -1 build/demo | sed 's/^/  /'
 

@@ -8,6 +8,8 @@ top=$(cd "$(dirname "$0")/.." && pwd)
 set +u
 source "$top/tools/ros_env.sh"
 set -u
+data=$("$top/tools/data_dir.sh") || exit 1
 cd "$top/catkin_ws"
 exec flock /tmp/marvis-build.lock catkin_make -j2 \
-  -DCMAKE_BUILD_TYPE=Release -DPYTHON_EXECUTABLE=/usr/bin/python3 -DCATKIN_ENABLE_TESTING=ON "$@"
+  -DCMAKE_BUILD_TYPE=Release -DPYTHON_EXECUTABLE=/usr/bin/python3 -DCATKIN_ENABLE_TESTING=ON \
+  -DMARVIS_SHARED_DATA="$data" "$@"

@@ -14,7 +14,10 @@ find_package(OpenMP REQUIRED)
 
 get_filename_component(_pkg_real "${CMAKE_CURRENT_SOURCE_DIR}" REALPATH)
 get_filename_component(MARVIS_ROOT "${_pkg_real}/../.." ABSOLUTE)
-set(MARVIS_SHARED_DATA "${MARVIS_ROOT}/../shared/data")
+# The shared data (tools/catkin.sh passes where tools/data_dir.sh finds it).
+if(NOT MARVIS_SHARED_DATA)
+  set(MARVIS_SHARED_DATA "${MARVIS_ROOT}/../shared/data")
+endif()
 
 catkin_package(INCLUDE_DIRS include ${EIGEN3_INCLUDE_DIR} LIBRARIES marvis_lighting
   CATKIN_DEPENDS roscpp nodelet sensor_msgs image_transport cv_bridge tf2_ros marvis_msgs camera_info_manager

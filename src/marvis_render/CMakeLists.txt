@@ -16,7 +16,10 @@ find_package(ITK REQUIRED COMPONENTS ITKIOImageBase ITKIOGDCM ITKIONIFTI ITKIONR
 
 get_filename_component(_pkg_real "${CMAKE_CURRENT_SOURCE_DIR}" REALPATH)
 get_filename_component(MARVIS_ROOT "${_pkg_real}/../.." ABSOLUTE)
-set(MARVIS_SHARED_DATA "${MARVIS_ROOT}/../shared/data")
+# The shared data (tools/catkin.sh passes where tools/data_dir.sh finds it).
+if(NOT MARVIS_SHARED_DATA)
+  set(MARVIS_SHARED_DATA "${MARVIS_ROOT}/../shared/data")
+endif()
 
 generate_dynamic_reconfigure_options(cfg/VolumeRenderer.cfg)
 catkin_package(INCLUDE_DIRS include ${EIGEN3_INCLUDE_DIR} LIBRARIES marvis_render marvis_volume_io marvis_raycast marvis_registration
@@ -108,8 +111,8 @@ if(CATKIN_ENABLE_TESTING)
   catkin_add_gtest(test_virtual_display test/test_virtual_display.cpp)
   target_link_libraries(test_virtual_display gtest_main)
   find_package(rostest REQUIRED)
-  add_rostest(test/volume_renderer_replay.test ARGS root:=${MARVIS_ROOT})
-  add_rostest(test/registration_bad_input.test ARGS root:=${MARVIS_ROOT})
+  add_rostest(test/volume_renderer_replay.test ARGS root:=${MARVIS_ROOT} data:=${MARVIS_SHARED_DATA})
+  add_rostest(test/registration_bad_input.test ARGS root:=${MARVIS_ROOT} data:=${MARVIS_SHARED_DATA})
 endif()
 
 install(TARGETS marvis_render marvis_volume_io marvis_raycast marvis_registration marvis_render_volume

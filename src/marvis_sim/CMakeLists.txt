@@ -14,7 +14,10 @@ find_package(OpenMP REQUIRED)
 
 get_filename_component(_pkg_real "${CMAKE_CURRENT_SOURCE_DIR}" REALPATH)
 get_filename_component(MARVIS_ROOT "${_pkg_real}/../.." ABSOLUTE)
-set(MARVIS_SHARED_DATA "${MARVIS_ROOT}/../shared/data")
+# The shared data (tools/catkin.sh passes where tools/data_dir.sh finds it).
+if(NOT MARVIS_SHARED_DATA)
+  set(MARVIS_SHARED_DATA "${MARVIS_ROOT}/../shared/data")
+endif()
 
 catkin_package(INCLUDE_DIRS include LIBRARIES marvis_sim marvis_sim_bag_frames)
 
@@ -101,7 +104,7 @@ if(CATKIN_ENABLE_TESTING)
   catkin_install_python(PROGRAMS test/check_recording.py test/check_ar_chain.py test/check_launch_files.py DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
   add_rostest(test/replay_headsq.test ARGS root:=${MARVIS_ROOT})
   add_rostest(test/replay_chris_t1.test ARGS root:=${MARVIS_ROOT})
-  add_rostest(test/ar_chain.test ARGS root:=${MARVIS_ROOT})
+  add_rostest(test/ar_chain.test ARGS root:=${MARVIS_ROOT} data:=${MARVIS_SHARED_DATA})
   # Every launch file a user runs loads with its required arguments and names programs that exist.
   add_rostest(test/launch_files.test ARGS root:=${MARVIS_ROOT})
 endif()

@@ -17,7 +17,10 @@ pkg_check_modules(OPENNI2 REQUIRED libopenni2)
 # The shared test data lies beside the project's root (../shared/data).
 get_filename_component(_pkg_real "${CMAKE_CURRENT_SOURCE_DIR}" REALPATH)
 get_filename_component(MARVIS_ROOT "${_pkg_real}/../.." ABSOLUTE)
-set(MARVIS_SHARED_DATA "${MARVIS_ROOT}/../shared/data")
+# The shared data (tools/catkin.sh passes where tools/data_dir.sh finds it).
+if(NOT MARVIS_SHARED_DATA)
+  set(MARVIS_SHARED_DATA "${MARVIS_ROOT}/../shared/data")
+endif()
 
 catkin_package(
   INCLUDE_DIRS include
