@@ -56,6 +56,7 @@
     <arg name="mode" value="$(arg mode)"/>
     <arg name="preset" value="$(arg preset)"/>
     <arg name="publish_placement" value="false"/>
+    <arg name="rectify" value="false"/>  <!-- tracking.launch rectifies colour and depth -->
     <arg name="threads" value="$(arg render_threads)"/>
     <arg name="snapshot_dir" value="$(arg snapshot_dir)"/>
   </include>

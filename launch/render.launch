@@ -1,7 +1,7 @@
 <!-- Volume rendering: marvis_render/VolumeRenderer ray casts the medical volume at the colour
      camera's intrinsics and at the pose of `volume_frame` on tf, lit by marvis/lighting/sh,
      and publishes marvis/render/volume_image, marvis/render/volume_depth and
-     marvis/augmented/image_raw (the render alpha-blended over the colour image).
+     marvis/augmented/image_raw (the render alpha-blended over the rectified colour image).
      roslaunch launch/render.launch volume:=/path/ct.nii.gz [mode:=lit] [preset:=ct_skin]
      Modes: dvr mip iso preint lit preint_lit cpvr; presets: ct_skin ct_bone ct_soft_tissue
      mr_skin mr_brain or a .tf file; run-time changes: rosrun rqt_reconfigure rqt_reconfigure -->
@@ -17,9 +17,20 @@
   <arg name="manager" default="" doc="load into this nodelet manager; empty = standalone"/>
   <arg name="camera" default="camera" doc="namespace of the colour topics"/>
   <arg name="threads" default="2" doc="render threads"/>
+  <arg name="rectify" default="true" doc="rectify the colour image here (rectify.launch; needs a manager); false: tracking.launch does"/>
 
   <arg name="launch_mode" value="standalone marvis_render/VolumeRenderer" if="$(eval manager == '')"/>
   <arg name="launch_mode" value="load marvis_render/VolumeRenderer $(arg manager)" unless="$(eval manager == '')"/>
+  <include if="$(eval rectify and manager != '')" file="$(dirname)/rectify.launch">
+    <arg name="manager" value="$(arg manager)"/>
+    <arg name="camera" value="$(arg camera)"/>
+    <arg name="depth" value="false"/>
+  </include>
+  <node if="$(eval rectify and manager == '')" pkg="nodelet" type="nodelet" name="rectify_color" output="screen"
+        args="standalone marvis_tracking/Rectify">
+    <remap from="image" to="$(arg camera)/rgb/image_raw"/>
+    <remap from="image_rect" to="$(arg camera)/rgb/image_rect_color"/>
+  </node>
   <node pkg="nodelet" type="nodelet" name="volume_renderer" args="$(arg launch_mode)" output="screen">
     <param name="volume" value="$(arg volume)"/>
     <param name="value_offset" value="$(arg value_offset)"/>
@@ -30,7 +41,7 @@
     <param name="publish_placement" value="$(arg publish_placement)"/>
     <param name="snapshot_dir" value="$(arg snapshot_dir)"/>
     <param name="threads" value="$(arg threads)"/>
-    <remap from="camera/rgb/image_raw" to="$(arg camera)/rgb/image_raw"/>
+    <remap from="camera/rgb/image_rect_color" to="$(arg camera)/rgb/image_rect_color"/>
     <remap from="camera/rgb/camera_info" to="$(arg camera)/rgb/camera_info"/>
   </node>
 </launch>

@@ -15,12 +15,19 @@
   <arg name="parent_frame" default="camera_depth_optical_frame"/>
   <arg name="detect_every_while_tracking" default="1" doc="face detection in every n-th frame while the tracker holds the head"/>
 
+  <arg name="rectify" default="true" doc="rectify colour and depth here (rectify.launch); false: another node publishes image_rect"/>
+
   <node if="$(arg start_manager)" pkg="nodelet" type="nodelet" name="$(arg manager)" args="manager" output="screen"/>
+
+  <include if="$(arg rectify)" file="$(dirname)/rectify.launch">
+    <arg name="manager" value="$(arg manager)"/>
+    <arg name="camera" value="$(arg camera)"/>
+  </include>
 
   <node pkg="nodelet" type="nodelet" name="face_segmentation" output="screen"
         args="load marvis_tracking/FaceSegmentation $(arg manager)">
-    <remap from="rgb/image_raw" to="$(arg camera)/rgb/image_raw"/>
-    <remap from="depth_registered/image_raw" to="$(arg camera)/depth_registered/image_raw"/>
+    <remap from="rgb/image_rect_color" to="$(arg camera)/rgb/image_rect_color"/>
+    <remap from="depth_registered/image_rect" to="$(arg camera)/depth_registered/image_rect"/>
     <remap from="depth_registered/camera_info" to="$(arg camera)/depth_registered/camera_info"/>
     <param name="z_max" value="$(arg z_max)"/>
     <param name="detect_every_while_tracking" value="$(arg detect_every_while_tracking)"/>

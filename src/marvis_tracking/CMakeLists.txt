@@ -8,7 +8,7 @@ endif()
 
 find_package(catkin REQUIRED COMPONENTS roscpp nodelet sensor_msgs geometry_msgs image_transport
   camera_info_manager cv_bridge tf2 tf2_ros tf2_eigen message_filters marvis_msgs)
-find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs objdetect)
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs objdetect calib3d)
 find_package(OpenMP REQUIRED)
 find_package(Eigen3 REQUIRED)
 find_package(PkgConfig REQUIRED)
@@ -45,6 +45,7 @@ add_library(marvis_tracking STATIC
   src/lib/capture_config.cpp
   src/lib/device_id.cpp
   src/lib/camera_intrinsics.cpp
+  src/lib/rectification.cpp
   src/lib/camera_tf_layout.cpp
   src/lib/frame_pairer.cpp
   src/lib/frame_conversion.cpp
@@ -63,6 +64,7 @@ add_library(marvis_tracking_nodelets
   src/nodelets/depth_capture_nodelet.cpp
   src/nodelets/face_segmentation_nodelet.cpp
   src/nodelets/kinfu_tracker_nodelet.cpp
+  src/nodelets/rectify_nodelet.cpp
 )
 target_include_directories(marvis_tracking_nodelets SYSTEM PRIVATE ${catkin_INCLUDE_DIRS})
 target_link_libraries(marvis_tracking_nodelets marvis_tracking ${catkin_LIBRARIES})
@@ -88,6 +90,7 @@ if(CATKIN_ENABLE_TESTING)
     test/test_capture_config.cpp
     test/test_device_id.cpp
     test/test_camera_intrinsics.cpp
+    test/test_rectification.cpp
     test/test_camera_tf_layout.cpp
     test/test_frame_pairer.cpp
     test/test_frame_conversion.cpp)

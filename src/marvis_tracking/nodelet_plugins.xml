@@ -6,6 +6,14 @@
       depth_registered/image_raw (16UC1, mm) and their camera_info, as openni2_launch does.
     </description>
   </class>
+  <class name="marvis_tracking/Rectify" type="marvis_tracking::RectifyNodelet"
+         base_class_type="nodelet::Nodelet">
+    <description>
+      Lens distortion removed, as image_proc's rectify does: image (+ its camera_info) ->
+      image_rect in the pinhole camera of P; depth takes the nearest raw pixel, colour is
+      interpolated.
+    </description>
+  </class>
   <class name="marvis_tracking/FaceSegmentation" type="marvis_tracking::FaceSegmentationNodelet"
          base_class_type="nodelet::Nodelet">
     <description>

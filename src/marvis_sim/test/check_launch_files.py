@@ -20,6 +20,7 @@ REQUIRED = {
     "registration.launch": ["volume:=x.nii.gz"],
     "render.launch": ["volume:=x.nii.gz"],
     "replay.launch": ["bag:=x.bag"],
+    "rectify.launch": ["manager:=x"],
 }
 VARIANTS = {"live.launch": [["model:=/tmp/model"], ["estimate_scale:=true", "rviz:=false"]]}
 

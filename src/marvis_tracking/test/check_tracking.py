@@ -67,7 +67,14 @@ class BadInput(unittest.TestCase):
         c = Collector()
         rgb = rospy.Publisher("/camera/rgb/image_raw", Image, queue_size=5)
         depth = rospy.Publisher("/camera/depth_registered/image_raw", Image, queue_size=5)
-        info = rospy.Publisher("/camera/depth_registered/camera_info", CameraInfo, queue_size=5, latch=True)
+        depth_info = rospy.Publisher("/camera/depth_registered/camera_info", CameraInfo, queue_size=5, latch=True)
+        rgb_info = rospy.Publisher("/camera/rgb/camera_info", CameraInfo, queue_size=5, latch=True)
+
+        class info:  # both cameras' camera_info, as a driver publishes them
+            @staticmethod
+            def publish(msg):
+                depth_info.publish(msg)
+                rgb_info.publish(msg)
         seg_depth = rospy.Publisher("/marvis/segmentation/depth", Image, queue_size=5)
         seg_raw = rospy.Publisher("/marvis/segmentation/depth_unfiltered", Image, queue_size=5)
         seg_info = rospy.Publisher("/marvis/segmentation/camera_info", CameraInfo, queue_size=5, latch=True)

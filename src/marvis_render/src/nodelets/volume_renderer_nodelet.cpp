@@ -11,6 +11,7 @@
 // A scale in marvis/registration/status (a generic volume) is applied to the volume's axes.
 // The render is exposed like the camera (display.hpp): its gain follows the camera image's
 // brightness where the volume is opaque, and it is gamma-encoded before blending.
+#include <marvis_msgs/camera_info.h>
 #include <marvis_msgs/frame_memory.h>
 #include "marvis_render/display.hpp"
 #include "marvis_render/render_setup.hpp"
@@ -118,7 +119,7 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
     reconfigure_ = std::make_unique<dynamic_reconfigure::Server<VolumeRendererConfig>>(config_mutex_, pnh);
     reconfigure_->setCallback([this](VolumeRendererConfig& c, uint32_t) { onReconfigure(c); });
     render_thread_ = std::thread([this] { renderLoop(); });
-    camera_sub_ = it_->subscribeCamera("camera/rgb/image_raw", 2, &VolumeRendererNodelet::onImage, this);
+    camera_sub_ = it_->subscribeCamera("camera/rgb/image_rect_color", 2, &VolumeRendererNodelet::onImage, this);
   }
 
   void onReconfigure(VolumeRendererConfig& c) {
@@ -309,10 +310,11 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
     PinholeCamera camera;
     camera.width = int(p.info->width);
     camera.height = int(p.info->height);
-    camera.fx = p.info->K[0];
-    camera.fy = p.info->K[4];
-    camera.cx = p.info->K[2];
-    camera.cy = p.info->K[5];
+    const marvis_msgs::Pinhole k = marvis_msgs::rectifiedPinhole(*p.info);  // the rectified image's camera
+    camera.fx = k.fx;
+    camera.fy = k.fy;
+    camera.cx = k.cx;
+    camera.cy = k.cy;
     if (camera.width != colour->image.cols || camera.height != colour->image.rows || !(camera.fx > 0) || !(camera.fy > 0)) {
       NODELET_WARN_THROTTLE(2.0, "volume_renderer: camera_info (%dx%d, fx %.1f) does not match the image (%dx%d): "
                             "passed on without the volume", camera.width, camera.height, camera.fx,

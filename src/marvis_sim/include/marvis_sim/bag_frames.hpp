@@ -19,7 +19,7 @@ struct RgbdFrame {
   double rgb_stamp = 0;             // the colour image's: equal, or up to kMaxColourDepthGap off
   cv::Mat rgb;                      // CV_8UC3, RGB order
   cv::Mat depth_mm;                 // CV_16UC1, registered to rgb, 0 = no reading
-  double fx = 0, fy = 0, cx = 0, cy = 0;  // from the depth camera_info
+  double fx = 0, fy = 0, cx = 0, cy = 0;  // the rectified camera's, from the depth camera_info
   int width = 0, height = 0;
   bool has_ground_truth = false;
   Eigen::Isometry3d camera_from_head_gt = Eigen::Isometry3d::Identity();  // patient_head_gt in the colour optical frame
@@ -42,7 +42,9 @@ constexpr double kMaxColourDepthGap = 0.017;
 // that stamp or the nearest within kMaxColourDepthGap) of a bag in stamp order; at most a
 // few frames are held in memory. A frame gets its ground truth from the pose with the depth's stamp; frames without one have has_ground_truth false.
 // Incomplete stamps (a lost image) are skipped. Colour may be rgb8/bgr8/rgba8/bgra8/mono8,
-// depth 16UC1 (mm) or 32FC1 (m).
+// depth 16UC1 (mm) or 32FC1 (m). Images of a lens with distortion are rectified into the
+// pinhole camera of the camera_info's P, as the graph's Rectify nodelets do, and the frame's
+// intrinsics are P's (rectify false: the raw images, and K, as a node that ignored the lens).
 // The depth camera's intrinsics of a frame, as the tracking library takes them.
 inline marvis_tracking::Intrinsics intrinsicsOf(const RgbdFrame& f) {
   marvis_tracking::Intrinsics K;
@@ -62,7 +64,7 @@ class BagFrameReader {
  public:
   // Throws std::runtime_error (naming the bag and what is wrong) when the bag cannot be
   // opened or has no colour, depth or depth camera_info messages.
-  explicit BagFrameReader(const std::string& bag_path, const BagTopics& topics = {});
+  explicit BagFrameReader(const std::string& bag_path, const BagTopics& topics = {}, bool rectify = true);
   ~BagFrameReader();
   BagFrameReader(const BagFrameReader&) = delete;
   BagFrameReader& operator=(const BagFrameReader&) = delete;

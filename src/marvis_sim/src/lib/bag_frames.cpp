@@ -1,6 +1,9 @@
 #include "marvis_sim/bag_frames.hpp"
 
 #include <fstream>
+#include <optional>
+
+#include "marvis_tracking/rectification.hpp"
 
 #include <cv_bridge/cv_bridge.h>
 #include <geometry_msgs/PoseStamped.h>
@@ -86,6 +89,25 @@ struct BagFrameReader::Impl {
   std::map<StampNs, Parts> pending;     // messages read ahead of the frame being assembled
 
   std::map<StampNs, StampNs> frame_of_colour;  // colour stamps paired with another depth stamp
+  bool rectify = true;
+  std::optional<marvis_tracking::Rectifier> rectifier;  // of the last camera_info
+
+  // As the graph's Rectify nodelets do: the images in the pinhole camera of P.
+  const marvis_tracking::Rectifier& rectifierFor(const sensor_msgs::CameraInfo& info, const std::string& where) {
+    marvis_tracking::CameraCalibration c;
+    c.width = int(info.width), c.height = int(info.height);
+    std::copy(info.K.begin(), info.K.end(), c.K.begin());
+    std::copy(info.P.begin(), info.P.end(), c.P.begin());
+    c.D = info.D;
+    if (!rectify) c.D.clear(), c.P = {};
+    const auto& old = rectifier ? rectifier->camera() : marvis_tracking::CameraCalibration{};
+    if (rectifier && old.width == c.width && old.height == c.height && old.K == c.K && old.P == c.P && old.D == c.D)
+      return *rectifier;
+    auto made = marvis_tracking::Rectifier::create(c);
+    if (!made.ok()) throw std::runtime_error(where + "depth camera_info: " + made.error());
+    rectifier = made.value();
+    return *rectifier;
+  }
 
   // First pass: which depth stamps have their camera_info and a colour image (the same
   // stamp, or the nearest one within kMaxColourDepthGap), and which a ground-truth pose.
@@ -148,7 +170,7 @@ struct BagFrameReader::Impl {
     }
   }
 
-  RgbdFrame convert(StampNs stamp, const Parts& p) const {
+  RgbdFrame convert(StampNs stamp, const Parts& p) {
     RgbdFrame f;
     f.stamp = stamp * 1e-9;
     f.rgb_stamp = p.rgb->header.stamp.toSec();
@@ -159,10 +181,6 @@ struct BagFrameReader::Impl {
     } catch (const std::exception& e) {
       throw std::runtime_error(where + e.what());
     }
-    f.fx = p.info->K[0];
-    f.fy = p.info->K[4];
-    f.cx = p.info->K[2];
-    f.cy = p.info->K[5];
     f.width = int(p.info->width);
     f.height = int(p.info->height);
     if (f.depth_mm.cols != f.width || f.depth_mm.rows != f.height || f.rgb.size() != f.depth_mm.size())
@@ -170,7 +188,10 @@ struct BagFrameReader::Impl {
                                ", depth " + std::to_string(f.depth_mm.cols) + "x" + std::to_string(f.depth_mm.rows) +
                                " and camera_info " + std::to_string(f.width) + "x" + std::to_string(f.height) +
                                " differ (depth must be registered to colour)");
-    if (!(f.fx > 0 && f.fy > 0)) throw std::runtime_error(where + "depth camera_info has no focal length");
+    const marvis_tracking::Rectifier& r = rectifierFor(*p.info, where);
+    f.depth_mm = r.rectifyDepth(f.depth_mm);
+    f.rgb = r.rectifyColour(f.rgb);
+    f.fx = r.intrinsics().fx, f.fy = r.intrinsics().fy, f.cx = r.intrinsics().cx, f.cy = r.intrinsics().cy;
     if (p.pose) {
       f.has_ground_truth = true;
       f.camera_from_head_gt = toIsometry(p.pose->pose);
@@ -179,8 +200,10 @@ struct BagFrameReader::Impl {
   }
 };
 
-BagFrameReader::BagFrameReader(const std::string& bag_path, const BagTopics& topics) : impl_(std::make_unique<Impl>()) {
+BagFrameReader::BagFrameReader(const std::string& bag_path, const BagTopics& topics, bool rectify)
+    : impl_(std::make_unique<Impl>()) {
   impl_->path = bag_path;
+  impl_->rectify = rectify;
   impl_->topics = topics;
   try {
     impl_->bag.open(bag_path, rosbag::bagmode::Read);

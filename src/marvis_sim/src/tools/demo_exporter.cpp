@@ -4,6 +4,7 @@
 // and the volume's axes as placed by the system (thick) beside the ground truth's (thin, when
 // the recording has it: only this exporter reads it, no node of the graph does), and PNG
 // snapshots. A ROS adapter only: detection comes from marvis_tracking's library.
+#include <marvis_msgs/camera_info.h>
 #include "marvis_tracking/face_detector.hpp"
 
 #include <marvis_msgs/RegistrationStatus.h>
@@ -170,8 +171,9 @@ class DemoExporter {
   // ground truth has it (thin), and how far apart the two put the true head's centre.
   void drawVolumeAxes(cv::Mat& bgr, const std_msgs::Header& header) {
     if (!K_) return;
+    const marvis_msgs::Pinhole k = marvis_msgs::rectifiedPinhole(*K_);  // the augmented image is rectified
     auto project = [&](const Eigen::Vector3d& x) {
-      return cv::Point(int(K_->K[0] * x.x() / x.z() + K_->K[2]), int(K_->K[4] * x.y() / x.z() + K_->K[5]));
+      return cv::Point(int(k.fx * x.x() / x.z() + k.cx), int(k.fy * x.y() / x.z() + k.cy));
     };
     const cv::Scalar colours[3] = {cv::Scalar(0, 0, 255), cv::Scalar(0, 255, 0), cv::Scalar(255, 0, 0)};
     Eigen::Isometry3d est, gt, head_gt;

@@ -2,11 +2,12 @@
 // depth, the depth restricted to the head while the tracker reconstructs, background cut
 // and bilateral filter every frame (the work lives in FaceSegmenter).
 //
-// Subscribes rgb/image_raw, depth_registered/image_raw (16UC1 mm or 32FC1 m, paired by
-// stamp: exactly, or with ~approximate_sync for drivers that stamp them apart),
-// depth_registered/camera_info (latest) and marvis/tracking/status (to know when
-// reconstruction ends). Publishes marvis/segmentation/depth (32FC1 m) with
-// marvis/segmentation/camera_info, the same depth before the filter on
+// Subscribes rgb/image_rect_color, depth_registered/image_rect (16UC1 mm or 32FC1 m, paired
+// by stamp: exactly, or with ~approximate_sync for drivers that stamp them apart), both
+// rectified (marvis_tracking/Rectify; the camera is P's pinhole), depth_registered/camera_info
+// (latest) and marvis/tracking/status (to know when reconstruction ends). Publishes
+// marvis/segmentation/depth (32FC1 m) with marvis/segmentation/camera_info (the rectified
+// camera: K = P, no distortion), the same depth before the filter on
 // marvis/segmentation/depth_unfiltered (the tracker fuses it), marvis/segmentation/face_roi (RegionOfInterest, depth
 // pixels) and marvis/segmentation/cloud (PointCloud2, throttled) for rviz.
 //
@@ -15,6 +16,7 @@
 // gives as ~roi [x, y, width, height] in depth pixels (its centre), or, after
 // ~blob_after_frames frames without a face, by the nearest head-sized depth blob. Which
 // source placed the head is logged whenever it changes.
+#include <marvis_msgs/camera_info.h>
 #include <marvis_msgs/frame_memory.h>
 #include <cv_bridge/cv_bridge.h>
 #include <image_transport/image_transport.h>
@@ -113,8 +115,8 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
     timing_pub_ = nh.advertise<marvis_msgs::StageTiming>("marvis/timing", 10);
     info_sub_ = nh.subscribe("depth_registered/camera_info", 2, &FaceSegmentationNodelet::onInfo, this);
     status_sub_ = nh.subscribe("marvis/tracking/status", 2, &FaceSegmentationNodelet::onStatus, this);
-    rgb_sub_.subscribe(*it_, "rgb/image_raw", 2);
-    depth_sub_.subscribe(*it_, "depth_registered/image_raw", 2);
+    rgb_sub_.subscribe(*it_, "rgb/image_rect_color", 2);
+    depth_sub_.subscribe(*it_, "depth_registered/image_rect", 2);
     pnh.param("approximate_sync", approximate_sync_, false);
     if (approximate_sync_) {
       approximate_sync_filter_ =
@@ -154,7 +156,8 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
       why = "the point lies behind the camera";
       return false;
     }
-    pixel = cv::Point2f(float(info.K[0] * p.x() / p.z() + info.K[2]), float(info.K[4] * p.y() / p.z() + info.K[5]));
+    const marvis_msgs::Pinhole k = marvis_msgs::rectifiedPinhole(info);
+    pixel = cv::Point2f(float(k.fx * p.x() / p.z() + k.cx), float(k.fy * p.y() / p.z() + k.cy));
     if (pixel.x < 0 || pixel.y < 0 || pixel.x >= info.width || pixel.y >= info.height) {
       why = "the point projects outside the depth image";
       return false;
@@ -192,6 +195,7 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
   void onStatus(const marvis_msgs::TrackingStatusConstPtr& s) {
     reconstructing_ = s->state == marvis_msgs::TrackingStatus::RECONSTRUCTING;
     tracking_ = s->state == marvis_msgs::TrackingStatus::TRACKING;
+    lost_ = s->state == marvis_msgs::TrackingStatus::LOST;
   }
 
   void onWatchdog(const ros::WallTimerEvent&) {
@@ -232,9 +236,12 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
     const auto t0 = std::chrono::steady_clock::now();
     const ros::Time started = ros::Time::now();
     SegmentedDepth seg;
-    const bool restrict = restrict_during_reconstruction_ && reconstructing_;
+    // The head alone while the model is built, and while the tracker has lost it: relocalising
+    // on the whole depth would meet the body and the chair first.
+    const bool restrict = restrict_during_reconstruction_ && (reconstructing_ || lost_);
+    const marvis_msgs::Pinhole camera = marvis_msgs::rectifiedPinhole(*info);
     try {
-      if (info->K[0] > 0) segmenter_->setFocalLength(float(info->K[0]));  // head sizes in depth pixels
+      if (camera.valid()) segmenter_->setFocalLength(float(camera.fx));  // head sizes in depth pixels
       applyClickedPoint(depth->header, *info);
       const cv::Mat colour = cv_bridge::toCvShare(rgb)->image;
       const cv::Mat d = cv_bridge::toCvShare(depth)->image;
@@ -249,7 +256,7 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
     cv_bridge::CvImage out(depth->header, enc::TYPE_32FC1, seg.depth_m);
     depth_pub_.publish(out.toImageMsg());
     raw_pub_.publish(cv_bridge::CvImage(depth->header, enc::TYPE_32FC1, seg.raw_m).toImageMsg());
-    sensor_msgs::CameraInfo info_out = *info;
+    sensor_msgs::CameraInfo info_out = marvis_msgs::rectifiedCameraInfo(*info);
     info_out.header = depth->header;
     info_pub_.publish(info_out);
     sensor_msgs::RegionOfInterest roi;
@@ -273,7 +280,8 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
 
   static sensor_msgs::PointCloud2 cloudOf(const cv::Mat& depth, const sensor_msgs::CameraInfo& info,
                                           const std_msgs::Header& header) {
-    const double fx = info.K[0], fy = info.K[4], cx = info.K[2], cy = info.K[5];
+    const marvis_msgs::Pinhole k = marvis_msgs::rectifiedPinhole(info);
+    const double fx = k.fx, fy = k.fy, cx = k.cx, cy = k.cy;
     sensor_msgs::PointCloud2 cloud;
     cloud.header = header;
     sensor_msgs::PointCloud2Modifier mod(cloud);
@@ -308,7 +316,7 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
   std::mutex mutex_;
   sensor_msgs::CameraInfoConstPtr info_;
   bool restrict_during_reconstruction_ = true;
-  std::atomic<bool> reconstructing_{true}, tracking_{false};
+  std::atomic<bool> reconstructing_{true}, tracking_{false}, lost_{false};
   int detect_every_tracking_ = 1;
   int cloud_every_ = 5;
   int frames_in_ = 0, frames_out_ = 0;

@@ -1,0 +1,41 @@
+// The camera that a node's images are in, from their sensor_msgs/CameraInfo. MARVIS's nodes
+// consume rectified images (image_rect, image_rect_color: marvis_tracking/Rectify removes the
+// lens distortion), whose camera is the ideal pinhole of P (REP 104, as image_geometry's
+// PinholeCameraModel projects rectified points); P is K for a camera without distortion, and
+// some drivers leave P empty, then K serves.
+#pragma once
+
+#include <sensor_msgs/CameraInfo.h>
+
+#include <algorithm>
+
+namespace marvis_msgs {
+
+struct Pinhole {
+  double fx = 0, fy = 0, cx = 0, cy = 0;
+  bool valid() const { return fx > 0 && fy > 0; }
+};
+
+inline Pinhole rectifiedPinhole(const sensor_msgs::CameraInfo& info) {
+  if (info.P[0] > 0 && info.P[5] > 0) return {info.P[0], info.P[5], info.P[2], info.P[6]};
+  return {info.K[0], info.K[4], info.K[2], info.K[5]};
+}
+
+// A lens that moves pixels: its raw images must be rectified before they are used as a pinhole's.
+inline bool hasDistortion(const sensor_msgs::CameraInfo& info) {
+  return std::any_of(info.D.begin(), info.D.end(), [](double d) { return d != 0.0; });
+}
+
+// The camera_info of the rectified images: K is P's pinhole, no distortion, R the identity.
+inline sensor_msgs::CameraInfo rectifiedCameraInfo(const sensor_msgs::CameraInfo& info) {
+  sensor_msgs::CameraInfo out = info;
+  const Pinhole p = rectifiedPinhole(info);
+  out.K = {p.fx, 0, p.cx, 0, p.fy, p.cy, 0, 0, 1};
+  out.D.assign(info.D.empty() ? 5 : info.D.size(), 0.0);
+  if (out.distortion_model.empty()) out.distortion_model = "plumb_bob";
+  out.R = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+  out.P = {p.fx, 0, p.cx, info.P[3], 0, p.fy, p.cy, info.P[7], 0, 0, 1, 0};
+  return out;
+}
+
+}  // namespace marvis_msgs

@@ -1,0 +1,90 @@
+#include "marvis_tracking/rectification.hpp"
+
+#include <opencv2/calib3d.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <string>
+
+namespace marvis_tracking {
+namespace {
+
+bool hasFocalLengths(const std::array<double, 9>& K) { return K[0] > 0 && K[4] > 0 && std::isfinite(K[0] + K[4] + K[2] + K[5]); }
+bool hasFocalLengths(const std::array<double, 12>& P) { return P[0] > 0 && P[5] > 0 && std::isfinite(P[0] + P[5] + P[2] + P[6]); }
+bool emptyP(const std::array<double, 12>& P) {
+  for (double v : P)
+    if (v != 0) return false;
+  return true;
+}
+
+}  // namespace
+
+Intrinsics rectifiedIntrinsics(const CameraCalibration& c) {
+  Intrinsics k;
+  k.width = c.width, k.height = c.height;
+  if (emptyP(c.P)) {
+    k.fx = float(c.K[0]), k.fy = float(c.K[4]), k.cx = float(c.K[2]), k.cy = float(c.K[5]);
+  } else {
+    k.fx = float(c.P[0]), k.fy = float(c.P[5]), k.cx = float(c.P[2]), k.cy = float(c.P[6]);
+  }
+  return k;
+}
+
+bool isRectified(const CameraCalibration& c) {
+  for (double d : c.D)
+    if (d != 0) return false;
+  if (emptyP(c.P)) return true;
+  return c.P[0] == c.K[0] && c.P[5] == c.K[4] && c.P[2] == c.K[2] && c.P[6] == c.K[5] && c.P[1] == c.K[1];
+}
+
+Result<Rectifier> Rectifier::create(const CameraCalibration& c) {
+  using R = Result<Rectifier>;
+  if (c.width <= 0 || c.height <= 0)
+    return R::failure("camera size " + std::to_string(c.width) + "x" + std::to_string(c.height) + " is not positive");
+  if (!hasFocalLengths(c.K)) return R::failure("camera K has no usable focal length and principal point");
+  if (!emptyP(c.P) && !hasFocalLengths(c.P)) return R::failure("camera P has no usable focal length and principal point");
+  if (!(c.D.empty() || c.D.size() == 4 || c.D.size() == 5 || c.D.size() == 8))
+    return R::failure("camera D has " + std::to_string(c.D.size()) +
+                      " coefficients; plumb_bob and rational_polynomial take 4, 5 or 8");
+  for (double d : c.D)
+    if (!std::isfinite(d)) return R::failure("camera D has a coefficient that is not finite");
+
+  Rectifier r;
+  r.camera_ = c;
+  r.intrinsics_ = rectifiedIntrinsics(c);
+  r.identity_ = isRectified(c);
+  if (r.identity_) return r;
+  const cv::Matx33d K(c.K.data());
+  const Intrinsics& p = r.intrinsics_;
+  const cv::Matx33d P(p.fx, 0, p.cx, 0, p.fy, p.cy, 0, 0, 1);
+  // No R: images are rectified, not stereo-aligned (a monocular camera's R is the identity).
+  cv::initUndistortRectifyMap(K, c.D.empty() ? cv::Mat() : cv::Mat(c.D), cv::noArray(), P,
+                              cv::Size(c.width, c.height), CV_32FC1, r.map_x_, r.map_y_);
+  return r;
+}
+
+cv::Mat Rectifier::remap(const cv::Mat& image, int interpolation, const cv::Scalar& outside) const {
+  if (image.cols != camera_.width || image.rows != camera_.height)
+    throw std::invalid_argument("image is " + std::to_string(image.cols) + "x" + std::to_string(image.rows) +
+                                " but its camera is " + std::to_string(camera_.width) + "x" +
+                                std::to_string(camera_.height));
+  if (identity_) return image;
+  cv::Mat out;
+  cv::remap(image, out, map_x_, map_y_, interpolation, cv::BORDER_CONSTANT, outside);
+  return out;
+}
+
+cv::Mat Rectifier::rectifyDepth(const cv::Mat& depth) const {
+  if (depth.type() != CV_16UC1 && depth.type() != CV_32FC1)
+    throw std::invalid_argument("depth must be CV_16UC1 (mm) or CV_32FC1 (m)");
+  const double none = depth.type() == CV_32FC1 ? std::numeric_limits<double>::quiet_NaN() : 0.0;
+  return remap(depth, cv::INTER_NEAREST, cv::Scalar::all(none));
+}
+
+cv::Mat Rectifier::rectifyColour(const cv::Mat& image, bool nearest) const {
+  return remap(image, nearest ? cv::INTER_NEAREST : cv::INTER_LINEAR, cv::Scalar::all(0));
+}
+
+}  // namespace marvis_tracking

@@ -1,0 +1,147 @@
+// Rectify: removes the lens distortion of one camera stream, as image_proc's rectify does
+// (Debian's ROS has no image_proc; ours shares the library's Rectifier with the benchmarks,
+// so that they measure what the graph runs).
+//
+// Subscribes image and the camera_info beside it (the latest one serves: a driver need not
+// stamp them alike); publishes image_rect, the same image seen by the pinhole camera of the
+// camera_info's P.
+// Depth (16UC1, 32FC1) takes the nearest raw pixel, colour is interpolated (~interpolation:
+// auto, nearest or linear). A camera without distortion passes its images on uncopied.
+#include <cv_bridge/cv_bridge.h>
+#include <image_transport/camera_common.h>
+#include <image_transport/image_transport.h>
+#include <nodelet/nodelet.h>
+#include <ros/ros.h>
+#include <sensor_msgs/image_encodings.h>
+
+#include <marvis_msgs/frame_memory.h>
+
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <pluginlib/class_list_macros.hpp>
+
+#include "marvis_tracking/rectification.hpp"
+
+namespace marvis_tracking {
+
+namespace enc = sensor_msgs::image_encodings;
+
+namespace {
+
+CameraCalibration calibrationOf(const sensor_msgs::CameraInfo& info) {
+  CameraCalibration c;
+  c.width = int(info.width), c.height = int(info.height);
+  std::copy(info.K.begin(), info.K.end(), c.K.begin());
+  std::copy(info.P.begin(), info.P.end(), c.P.begin());
+  c.D = info.D;
+  return c;
+}
+
+bool sameCalibration(const CameraCalibration& a, const CameraCalibration& b) {
+  return a.width == b.width && a.height == b.height && a.K == b.K && a.P == b.P && a.D == b.D;
+}
+
+}  // namespace
+
+class RectifyNodelet : public nodelet::Nodelet {
+  void onInit() override {
+    marvis_msgs::keepFreedMemoryForReuse();
+    ros::NodeHandle& nh = getNodeHandle();
+    getPrivateNodeHandle().param<std::string>("interpolation", interpolation_, "auto");
+    if (interpolation_ != "auto" && interpolation_ != "nearest" && interpolation_ != "linear") {
+      NODELET_ERROR("rectify: ~interpolation '%s' is not auto, nearest or linear: auto used", interpolation_.c_str());
+      interpolation_ = "auto";
+    }
+    it_ = std::make_unique<image_transport::ImageTransport>(nh);
+    pub_ = it_->advertise("image_rect", 2);
+    sub_ = it_->subscribe("image", 2, &RectifyNodelet::onImage, this);
+    info_topic_ = image_transport::getCameraInfoTopic(sub_.getTopic());
+    info_sub_ = nh.subscribe(info_topic_, 2, &RectifyNodelet::onInfo, this);
+    NODELET_INFO("rectify: %s (+ %s) -> %s, interpolation %s", sub_.getTopic().c_str(), info_topic_.c_str(),
+                 pub_.getTopic().c_str(), interpolation_.c_str());
+  }
+
+  void onInfo(const sensor_msgs::CameraInfoConstPtr& info) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    info_ = info;
+  }
+
+  // The rectifier of this camera_info: built once, again when the calibration changes.
+  const Rectifier* rectifierFor(const sensor_msgs::CameraInfo& info) {
+    const CameraCalibration c = calibrationOf(info);
+    if (rectifier_ && sameCalibration(rectifier_->camera(), c)) return &*rectifier_;
+    if (failed_ && sameCalibration(*failed_, c)) return nullptr;
+    auto r = Rectifier::create(c);
+    if (!r.ok()) {
+      NODELET_ERROR("rectify: camera_info on %s is unusable (%s): its images are dropped until it changes",
+                    info_topic_.c_str(), r.error().c_str());
+      failed_ = c;
+      rectifier_.reset();
+      return nullptr;
+    }
+    failed_.reset();
+    rectifier_ = r.value();
+    NODELET_INFO("rectify: %ux%u camera, %s", info.width, info.height,
+                 rectifier_->identity() ? "no distortion: images pass unchanged"
+                                        : ("distortion " + info.distortion_model + ": images remapped to P").c_str());
+    return &*rectifier_;
+  }
+
+  void onImage(const sensor_msgs::ImageConstPtr& image) {
+    sensor_msgs::CameraInfoConstPtr info;
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      info = info_;
+    }
+    if (!info) {
+      NODELET_ERROR_THROTTLE(5, "rectify: no camera_info received on %s: cannot rectify %s", info_topic_.c_str(),
+                             sub_.getTopic().c_str());
+      return;
+    }
+    if (image->width != info->width || image->height != info->height) {
+      NODELET_ERROR_THROTTLE(5, "rectify: image is %ux%u but its camera_info says %ux%u: frame dropped", image->width,
+                             image->height, info->width, info->height);
+      return;
+    }
+    const Rectifier* rectifier = rectifierFor(*info);
+    if (!rectifier) return;
+    if (rectifier->identity()) {
+      pub_.publish(image);
+      return;
+    }
+    const bool depth = image->encoding == enc::TYPE_16UC1 || image->encoding == enc::TYPE_32FC1 ||
+                       image->encoding == enc::MONO16;
+    cv_bridge::CvImageConstPtr in;
+    try {
+      in = cv_bridge::toCvShare(image);
+    } catch (const std::exception& e) {
+      NODELET_ERROR_THROTTLE(5, "rectify: image of encoding '%s' unreadable (%s): frame dropped", image->encoding.c_str(),
+                             e.what());
+      return;
+    }
+    try {
+      const bool nearest = interpolation_ == "nearest" || (interpolation_ == "auto" && depth);
+      cv_bridge::CvImage out(image->header, image->encoding);
+      out.image = depth && nearest ? rectifier->rectifyDepth(in->image) : rectifier->rectifyColour(in->image, nearest);
+      pub_.publish(out.toImageMsg());
+    } catch (const std::exception& e) {
+      NODELET_ERROR_THROTTLE(5, "rectify: %s: frame dropped", e.what());
+    }
+  }
+
+  std::string interpolation_;
+  std::unique_ptr<image_transport::ImageTransport> it_;
+  image_transport::Subscriber sub_;
+  image_transport::Publisher pub_;
+  ros::Subscriber info_sub_;
+  std::string info_topic_;
+  std::mutex mutex_;
+  sensor_msgs::CameraInfoConstPtr info_;
+  std::optional<Rectifier> rectifier_;
+  std::optional<CameraCalibration> failed_;
+};
+
+}  // namespace marvis_tracking
+
+PLUGINLIB_EXPORT_CLASS(marvis_tracking::RectifyNodelet, nodelet::Nodelet)
