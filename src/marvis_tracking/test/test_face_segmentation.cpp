@@ -142,3 +142,20 @@ TEST(HeadBlob, RegionAtAPointStaysNearIt) {
   EXPECT_NEAR(at_torso->z, 0.85f, 0.01f);
   EXPECT_FALSE(headRegionAt(cv::Mat(480, 640, CV_32FC1, cv::Scalar(0)), cv::Point(320, 240), kFx).has_value());
 }
+
+// A patient's neck and shoulders do not turn with the head: the head box of a face ends
+// just above the face box's bottom (the chin), so that neither is fused into the head's model.
+TEST(FaceSegmenter, HeadBoxOfAFaceLeavesOutNeckAndShoulders) {
+  const Scene s = headTorsoWall();
+  const cv::Rect head = cv::boundingRect(s.head);
+  // A Viola-Jones box: from the brows to the chin, two thirds of the head's width.
+  const cv::Rect face(head.x + head.width / 6, head.y + head.height / 4, head.width * 2 / 3, head.height * 3 / 4);
+  const cv::Rect box = headBoxOfFace(face, FaceSegmentationParams{}, s.depth_m.size());
+  EXPECT_LE(box.y + box.height, face.y + face.height) << "the box ends at the chin";
+  EXPECT_GE(box.y + box.height, face.y + face.height * 0.85) << "not far above it";
+  EXPECT_EQ(cv::countNonZero(s.torso(box)), 0) << "no torso in the head box";
+  EXPECT_GT(cv::countNonZero(s.head(box)), 0.85 * cv::countNonZero(s.head)) << "but the head, crown to chin";
+  // Clipped to the image at its edges.
+  const cv::Rect edge = headBoxOfFace(cv::Rect(600, 10, 80, 80), FaceSegmentationParams{}, s.depth_m.size());
+  EXPECT_EQ(edge & cv::Rect(0, 0, 640, 480), edge);
+}

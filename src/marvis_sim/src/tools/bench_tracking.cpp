@@ -46,7 +46,7 @@ using marvis_sim::Poses;
 namespace {
 
 int g_verbose_frames = 0;  // print the first n frames' reports of each sequence
-std::string g_scripts;     // --scripts a,b: only these after the scan (A/B runs, no JSON)
+std::string g_scripts;     // --scripts a,b: only these after the scan (A/B runs; JSON only with --out)
 // The stages timed while reconstructing on `scan` (medians reported per stage).
 constexpr const char* kScanStages[] = {"detect", "filter", "maps", "icp", "integrate", "raycast", "reconstruction"};
 
@@ -71,10 +71,13 @@ Sequence run(KinfuTracker& tracker, FaceSegmenter& segmenter, const std::string&
   while (reader.next(f) && (max_frames <= 0 || n < max_frames)) {
     ++n;
     const bool reconstructing = !tracker.frozen();
+    // The head alone while the model is built and while it is lost (relocalisation must not
+    // see the body), as face_segmentation restricts it.
+    const bool restrict = reconstructing || tracker.state() == marvis_tracking::TrackingState::Lost;
     // The whole per-frame path as the nodelets run it: face detection and segmentation,
     // then filtering, maps, ICP, the model view (and fusion while reconstructing).
     const auto path_start = std::chrono::steady_clock::now();
-    const SegmentedDepth seg = segmenter.process(f.rgb, f.depth_mm, reconstructing);
+    const SegmentedDepth seg = segmenter.process(f.rgb, f.depth_mm, restrict);
     const FrameReport r = tracker.process(seg.depth_m, seg.raw_m);
     const double path_ms =
         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - path_start).count();
@@ -362,14 +365,59 @@ int scanOnly(const std::string& head_name, const std::string& bags) {
   return 0;
 }
 
+using Summary = std::vector<std::pair<std::string, std::string>>;  // values as JSON text
+
+void writeJson(const std::string& out, const Summary& summary, const std::vector<HeadResult>& heads) {
+  std::ofstream json(out);
+  if (!json) throw std::runtime_error("cannot write " + out);
+  json << "{\n  \"summary\": {";
+  for (std::size_t i = 0; i < summary.size(); ++i)
+    json << (i ? ",\n" : "\n") << "    \"" << summary[i].first << "\": " << summary[i].second;
+  json << "\n  },\n  \"heads\": {";
+  for (std::size_t h = 0; h < heads.size(); ++h) {
+    json << (h ? ",\n" : "\n") << "    \"" << heads[h].head << "\": {";
+    std::size_t i = 0;
+    for (const auto& [k, v] : heads[h].figures) json << (i++ ? ",\n" : "\n") << "      \"" << k << "\": " << jsonNumber(v);
+    json << "\n    }";
+  }
+  json << "\n  }\n}\n";
+}
+
+// The A/B figures of some scripts (--scripts), worst head each, and which recordings they
+// were measured on (the sidecar's realism).
+Summary scriptSummary(const std::vector<HeadResult>& heads, const std::string& bags) {
+  Summary summary;
+  const std::string realism =
+      marvis_sim::sidecarValue(bags + "/" + heads.front().head + "_scan.bag", "realism");
+  summary.push_back({"recordings", jsonText(realism.empty() ? "clean" : realism)});
+  summary.push_back({"alignment", jsonText("scan")});
+  summary.push_back({"model_rms_mm_max", jsonNumber(worst(heads, "model_rms_mm", true))});
+  summary.push_back({"scan_ate_rmse_mm_max", jsonNumber(worst(heads, "scan_ate_rmse_mm", true))});
+  std::stringstream list(g_scripts);
+  for (std::string sc; std::getline(list, sc, ',');) {
+    for (const char* k : {"_ate_rmse_mm", "_rot_rmse_deg", "_overlay_rms_mm"})
+      summary.push_back({sc + k + "_max", jsonNumber(worst(heads, sc + k, true))});
+    for (const char* k : {"_tracked_ratio", "_tracked_3mm_ratio"})
+      summary.push_back({sc + k + "_min", jsonNumber(worst(heads, sc + k, false))});
+  }
+  return summary;
+}
+
 int main(int argc, char** argv) {
   std::string data = "../shared/data", bags = "bags", out = "build/bench/tracking.json",
               peers = "build/bench/tracking_peers.json", start = "build/bench/tracking_start.json", heads_arg = "headsq,chris_t1", scan_only;
+  bool out_given = false;
+  if (argc % 2 == 0) {
+    std::cerr << "usage: bench_tracking [--data DIR] [--bags DIR] [--out JSON] [--peers JSON] [--start JSON]\n"
+                 "  [--heads a,b] [--scripts live,fast (A/B: these scripts only)] [--verbose-frames N]\n"
+                 "  [--scan-only HEAD] [--icp-check BAG]\n";
+    return 2;
+  }
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string a = argv[i];
     if (a == "--data") data = argv[i + 1];
     else if (a == "--bags") bags = argv[i + 1];
-    else if (a == "--out") out = argv[i + 1];
+    else if (a == "--out") out = argv[i + 1], out_given = true;
     else if (a == "--peers") peers = argv[i + 1];
     else if (a == "--start") start = argv[i + 1];
     else if (a == "--heads") heads_arg = argv[i + 1];
@@ -388,7 +436,10 @@ int main(int argc, char** argv) {
     std::vector<HeadResult> heads;
     std::stringstream list(heads_arg);
     for (std::string h; std::getline(list, h, ',');) heads.push_back(benchHead(h, data, bags, out_dir));
-    if (!g_scripts.empty()) return 0;
+    if (!g_scripts.empty()) {
+      if (out_given) writeJson(out, scriptSummary(heads, bags), heads);
+      return 0;
+    }
     const auto peer_summary = readSummary(peers);
     // Integration + ray cast against Open3D's: the figure of ours measured beside Open3D's in
     // one process, interleaved frame by frame (bench_tracking_peers), when there is one.
@@ -396,7 +447,7 @@ int main(int argc, char** argv) {
     for (const auto& [k, v] : peer_summary)
       if (k == "integrate_raycast_ms_median_interleaved") integrate_raycast = v;
     // Values as JSON text: numbers, and the way later scripts are aligned.
-    std::vector<std::pair<std::string, std::string>> summary = {
+    Summary summary = {
         {"alignment", jsonText("scan")},
         {"live_ate_rmse_mm_max", jsonNumber(worst(heads, "live_ate_rmse_mm", true))},
         {"live_rot_rmse_deg_max", jsonNumber(worst(heads, "live_rot_rmse_deg", true))},
@@ -420,19 +471,7 @@ int main(int argc, char** argv) {
       for (const auto& item : summary_of)
         if (std::none_of(summary.begin(), summary.end(), [&](const auto& s) { return s.first == item.first; }))
           summary.push_back(item);
-    std::ofstream json(out);
-    if (!json) throw std::runtime_error("cannot write " + out);
-    json << "{\n  \"summary\": {";
-    for (std::size_t i = 0; i < summary.size(); ++i)
-      json << (i ? ",\n" : "\n") << "    \"" << summary[i].first << "\": " << summary[i].second;
-    json << "\n  },\n  \"heads\": {";
-    for (std::size_t h = 0; h < heads.size(); ++h) {
-      json << (h ? ",\n" : "\n") << "    \"" << heads[h].head << "\": {";
-      std::size_t i = 0;
-      for (const auto& [k, v] : heads[h].figures) json << (i++ ? ",\n" : "\n") << "      \"" << k << "\": " << jsonNumber(v);
-      json << "\n    }";
-    }
-    json << "\n  }\n}\n";
+    writeJson(out, summary, heads);
     std::cout << "tracking summary:\n";
     for (const auto& [k, v] : summary) std::cout << "  " << k << " = " << v << "\n";
     std::cout << "wrote " << out << "\n";

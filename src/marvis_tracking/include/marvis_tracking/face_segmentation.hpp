@@ -57,7 +57,12 @@ struct FaceSegmentationParams {
   // The head around a face rectangle, in face widths / heights and metres of depth.
   float head_width = 1.8f;       // head box width
   float head_above = 0.7f;       // head box above the face's top
-  float head_below = 0.6f;       // ... and below its bottom (chin, jaw)
+  // ... and below its bottom: negative, the box ends above it. Viola-Jones' box reaches the
+  // chin, where the neck shows beside and below the jaw; the neck bends as the head turns and
+  // the shoulders turn less, so that fused into the model they pull ICP toward the body's
+  // motion. Scan ATE over 3 s of headsq with a body: 61 mm at 0.6, 2.6 mm at 0, 1.2 mm at
+  // -0.1 (1.1 mm without a body); -0.1 leaves out the chin's lowest 2 cm.
+  float head_below = -0.1f;
   float depth_in_front = 0.10f;  // accepted depth before the face's median depth
   float depth_behind = 0.20f;    // ... and behind it
   int keep_face_frames = 300;    // reuse the last face for this many frames without one (a
@@ -67,6 +72,9 @@ struct FaceSegmentationParams {
   int blob_after_frames = 30;
   float focal_px = 525.f;        // depth camera focal length in depth pixels (head sizes)
 };
+
+// The head box around a face rectangle (both in depth pixels), clipped to the image.
+cv::Rect headBoxOfFace(const cv::Rect& face, const FaceSegmentationParams& params, cv::Size image);
 
 struct SegmentedDepth {
   cv::Mat depth_m;                // CV_32FC1 metres, filtered; 0 = none

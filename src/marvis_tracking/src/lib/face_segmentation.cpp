@@ -207,10 +207,14 @@ void FaceSegmenter::setFocalLength(float fx_depth_px) {
 std::optional<HeadRegion> FaceSegmenter::headFromFace(const cv::Mat& metres, const cv::Rect& f) const {
   const float z_face = medianDepth(metres, f);
   if (z_face <= 0) return std::nullopt;
-  const int w = int(f.width * params_.head_width);
-  const cv::Rect head(f.x + f.width / 2 - w / 2, int(f.y - params_.head_above * f.height), w,
-                      int(f.height * (1 + params_.head_above + params_.head_below)));
-  return HeadRegion{head & cv::Rect(0, 0, metres.cols, metres.rows), z_face};
+  return HeadRegion{headBoxOfFace(f, params_, metres.size()), z_face};
+}
+
+cv::Rect headBoxOfFace(const cv::Rect& f, const FaceSegmentationParams& p, cv::Size image) {
+  const int w = int(f.width * p.head_width);
+  const cv::Rect head(f.x + f.width / 2 - w / 2, int(f.y - p.head_above * f.height), w,
+                      int(f.height * (1 + p.head_above + p.head_below)));
+  return head & cv::Rect(0, 0, image.width, image.height);
 }
 
 std::optional<HeadRegion> FaceSegmenter::headRegion(const cv::Mat& metres, const std::optional<cv::Rect>& face,
