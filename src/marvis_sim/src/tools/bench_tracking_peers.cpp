@@ -5,7 +5,7 @@
 //    first --o3d-frames frames of each `scan` recording (after --warmup frames); both block
 //    resolutions 8 and 16, the faster one (integrate + ray cast) goes into the summary.
 //  - OpenCV 4.6 contrib cv::rgbd::FastICPOdometry (KinFu's frame-to-frame ICP) on each `live`
-//    recording, depth in metres cut at 1.3 m so that the head alone remains, each frame's
+//    recording, depth cut at 1.3 m and restricted to the head (HeadFrames), each frame's
 //    pyramids built once: with OpenCV's default parameters and with ours, one after the other
 //    on the same frames. Time per frame and the chained trajectory from the true first pose
 //    against the ground truth, failed frames counted and left out of the errors. Also, as the
@@ -18,6 +18,7 @@
 #include "marvis_sim/bag_frames.hpp"
 #include "marvis_sim/recording.hpp"
 #include "marvis_sim/trajectory_metrics.hpp"
+#include "marvis_tracking/face_segmentation.hpp"
 #include "marvis_tracking/kinfu_tracker.hpp"
 #include "marvis_tracking/tsdf_volume.hpp"
 
@@ -115,6 +116,26 @@ open3d::t::geometry::Image toO3dImage(const cv::Mat& image) {
   return open3d::t::geometry::Image(t);
 }
 
+// A recording's frames with the depth restricted to the head as our segmentation restricts
+// it while the model is built (the face's head box and depth band): the peers track the head
+// that ours is given, not a body or a chair (--realism real) that does not turn with it.
+class HeadFrames {
+ public:
+  explicit HeadFrames(const std::string& bag) : reader_(bag) {}
+  bool next(RgbdFrame& f) {
+    if (!reader_.next(f)) return false;
+    if (!focal_set_) segmenter_.setFocalLength(float(f.fx)), focal_set_ = true;
+    const marvis_tracking::SegmentedDepth seg = segmenter_.process(f.rgb, f.depth_mm, true);
+    f.depth_mm.setTo(0, seg.raw_m <= 0);
+    return true;
+  }
+
+ private:
+  BagFrameReader reader_;
+  marvis_tracking::FaceSegmenter segmenter_;
+  bool focal_set_ = false;
+};
+
 struct DepthFrames {
   std::vector<open3d::t::geometry::Image> depth;
   std::vector<cv::Mat> depth_mm;
@@ -125,7 +146,7 @@ struct DepthFrames {
 };
 
 DepthFrames readDepthFrames(const std::string& bag, int count) {
-  BagFrameReader reader(bag);
+  HeadFrames reader(bag);
   DepthFrames f;
   RgbdFrame frame;
   while (int(f.depth.size()) < count && reader.next(frame)) {
@@ -299,7 +320,7 @@ IcpFigures runFastIcp(const BagInfo& bag, const TrueHead& truth, const IcpParams
   fig.bag = bag.path;
   fig.head = bag.head;
   fig.params = p.name;
-  BagFrameReader reader(bag.path);
+  HeadFrames reader(bag.path);
   RgbdFrame frame;
   cv::Ptr<cv::rgbd::FastICPOdometry> icp;
   cv::Ptr<cv::rgbd::OdometryFrame> previous;
@@ -537,7 +558,7 @@ void runSlamPass(open3d::t::pipelines::slam::Model& model, const std::string& ba
                  Poses& est, Poses& gt, std::vector<bool>& tracked, std::vector<double>* track_ms,
                  std::vector<double>* raycast_ms, std::vector<double>* step_ms, int max_frames, float depth_diff) {
   namespace o3d = open3d;
-  BagFrameReader reader(bag);
+  HeadFrames reader(bag);
   RgbdFrame f;
   std::unique_ptr<o3d::t::pipelines::slam::Frame> input, raycast;
   const o3d::core::Device cpu("CPU:0");
