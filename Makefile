@@ -11,7 +11,11 @@ ROOT := $(CURDIR)
 DATA ?= $(shell $(ROOT)/tools/data_dir.sh)
 ROS := source $(ROOT)/tools/ros_env.sh;
 BIN := $(ROOT)/catkin_ws/devel/lib
-GEN = $(ROS) $(BIN)/marvis_sim/generate_recording --data $(DATA) --if-changed
+# REALISM=clean: the recordings before issue 14 (the head alone, no lens, independent noise);
+# the default, real, adds the body and chair, fixed-pattern noise, lens distortion, a
+# colour/depth offset and auto-exposure (generate_recording --help).
+REALISM ?= real
+GEN = $(ROS) $(BIN)/marvis_sim/generate_recording --data $(DATA) --realism $(REALISM) --if-changed
 
 # Recordings: short ones for the tests (seconds), full-length ones for the demo and the
 # benchmarks. Each is made once and remade only when its inputs (generator binary,
@@ -22,7 +26,7 @@ HEADS := headsq chris_t1
 SCRIPTS := scan live fast occlusion leave
 FULL_BAGS := $(foreach h,$(HEADS),$(foreach s,$(SCRIPTS),bags/$(h)_$(s).bag))
 
-.PHONY: all deps build test demo bench bench-ar bench-recordings recordings-env recordings-real bench-tracking-real bench-tracking-start bench-tracking bench-tracking-peers bench-lighting bench-render bench-head-pose recordings recordings-test clean distclean
+.PHONY: all deps build test demo bench bench-ar bench-recordings recordings-env bench-tracking-start bench-tracking bench-tracking-peers bench-lighting bench-render bench-head-pose recordings recordings-test clean distclean
 
 all: build
 
@@ -86,19 +90,6 @@ bench-recordings: build recordings-env
 bench-tracking-start: build recordings-env
 	@mkdir -p build/bench
 	@$(ROS) $(BIN)/marvis_sim/bench_tracking_start --out build/bench/tracking_start.json $(ENV_BAGS)
-
-# The realistic recordings (issue 14: body and chair, fixed-pattern noise, lens distortion,
-# colour/depth offset, auto-exposure) of scan and live for both heads, in bags/real/, and our
-# tracking on them (build/bench/tracking_real.json): the step before they become the default.
-REAL_BAGS := $(foreach h,$(HEADS),$(foreach s,scan live,bags/real/$(h)_$(s).bag))
-recordings-real: build
-	@mkdir -p bags/real
-	@for h in $(HEADS); do for s in scan live; do \
-	  $(GEN) --out bags/real/$${h}_$${s}.bag --head $$h --script $$s --seed 1 --realism real; done; done
-
-bench-tracking-real: build recordings-real
-	@mkdir -p build/bench
-	@$(ROS) $(BIN)/marvis_sim/bench_tracking --data $(DATA) --bags bags/real --scripts live --out build/bench/tracking_real.json
 
 bench-tracking-peers: build
 	@for h in $(HEADS); do for s in scan live; do $(GEN) --out bags/$${h}_$${s}.bag --head $$h --script $$s --seed 1; done; done

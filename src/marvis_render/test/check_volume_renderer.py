@@ -4,15 +4,26 @@ import threading
 import time
 import unittest
 
+import cv2
 import numpy as np
 import rospy
 import rostest
-from sensor_msgs.msg import Image
+from sensor_msgs.msg import CameraInfo, Image
 
 
 def as_array(m, dtype, channels):
     a = np.frombuffer(m.data, dtype=dtype)
     return a.reshape(m.height, m.width, channels) if channels > 1 else a.reshape(m.height, m.width)
+
+
+def rectified(depth, info):
+    """The raw depth in the rectified camera the renderer draws in (P), nearest pixel."""
+    K, D = np.array(info.K).reshape(3, 3), np.array(info.D)
+    if not D.any():
+        return depth
+    P = np.array(info.P).reshape(3, 4)[:, :3]
+    mx, my = cv2.initUndistortRectifyMap(K, D, None, P, (info.width, info.height), cv2.CV_32FC1)
+    return cv2.remap(depth, mx, my, cv2.INTER_NEAREST, borderValue=0)
 
 
 class Replay(unittest.TestCase):
@@ -28,6 +39,8 @@ class Replay(unittest.TestCase):
 
         rospy.Subscriber("/camera/rgb/image_raw", Image, keep("colour"), queue_size=200)
         rospy.Subscriber("/camera/depth_registered/image_raw", Image, keep("depth"), queue_size=200)
+        info = []
+        rospy.Subscriber("/camera/depth_registered/camera_info", CameraInfo, info.append, queue_size=1)
         rospy.Subscriber("/marvis/render/volume_depth", Image, keep("render_depth"), queue_size=200)
         rospy.Subscriber("/marvis/render/volume_image", Image, keep("render"), queue_size=200)
         rospy.Subscriber("/marvis/augmented/image_raw", Image, keep("augmented"), queue_size=200)
@@ -50,12 +63,17 @@ class Replay(unittest.TestCase):
             self.assertEqual(m.encoding, "rgba8")
             self.assertEqual(next(iter(got["augmented"].values())).encoding, "rgb8")
             errors, signed, checked = [], [], 0
+            depth_stamps = np.array(sorted(got["depth"]))
             for stamp, rd in got["render_depth"].items():
                 self.assertEqual(rd.encoding, "32FC1")
-                if stamp not in got["depth"]:
+                # The depth frame of this colour frame: the nearest stamp, within 17 ms (a
+                # realistic recording captures colour 12 ms after depth).
+                nearest = int(depth_stamps[np.argmin(np.abs(depth_stamps - stamp))]) if len(depth_stamps) else None
+                if nearest is None or abs(nearest - stamp) > 17e6 or not info:
                     continue
                 rendered = as_array(rd, np.float32, 1)
-                sensor = as_array(got["depth"][stamp], np.uint16, 1).astype(np.float64) / 1000.0
+                raw = as_array(got["depth"][nearest], np.uint16, 1)
+                sensor = rectified(raw, info[-1]).astype(np.float64) / 1000.0
                 both = np.isfinite(rendered) & (sensor > 0)
                 if both.sum() < 2000:
                     continue

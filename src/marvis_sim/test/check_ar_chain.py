@@ -76,7 +76,7 @@ class ArChain(unittest.TestCase):
 
         # Where the volume was drawn, it lies on the head: its placement against the truth at
         # points around the true head centre, and the image changed there.
-        K = np.array(info[-1].K).reshape(3, 3)
+        K = np.array(info[-1].P).reshape(3, 4)[:, :3]  # the volume image is rectified: P's camera
         errors, changed, looked = [], 0, 0
         for stamp in sorted(shared):
             try:

@@ -34,6 +34,17 @@ def quaternion_matrix(q):
                      [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
 
 
+def sidecar(bag):
+    """`key: value` lines of the NAME.yaml generate_recording writes beside NAME.bag."""
+    values = {}
+    with open(bag[:-4] + ".yaml") as f:
+        for line in f:
+            if ": " in line and not line.startswith(" "):
+                k, v = line.rstrip("\n").split(": ", 1)
+                values[k] = v
+    return values
+
+
 class RecordingReplay(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
@@ -42,6 +53,7 @@ class RecordingReplay(unittest.TestCase):
         bag = rospy.get_param("~bag")
         if not os.path.exists(bag):
             raise RuntimeError("recording %s is missing: run 'make recordings-test'" % bag)
+        cls.sidecar = sidecar(bag)
         cls.messages = {t: [] for t in TOPICS}
         cls.lock = threading.Lock()
         cls.tf_buffer = tf2_ros.Buffer(cache_time=rospy.Duration(60))
@@ -70,9 +82,18 @@ class RecordingReplay(unittest.TestCase):
             self.assertTrue(np.allclose(dt, 1.0 / 30.0, atol=1e-3), "%s: not 30 Hz: %s" % (topic, dt[:5]))
 
     def test_colour_and_depth_are_synchronised(self):
-        rgb = [m.header.stamp for m in self.messages["/camera/rgb/image_raw"]]
-        depth = [m.header.stamp for m in self.messages["/camera/depth_registered/image_raw"]]
-        self.assertEqual(rgb, depth)
+        # Colour is captured the recording's offset after depth (0 in a clean recording).
+        offset = float(self.sidecar.get("colour_time_offset_ms", "0")) / 1000.0
+        rgb = [m.header.stamp.to_sec() for m in self.messages["/camera/rgb/image_raw"]]
+        depth = [m.header.stamp.to_sec() for m in self.messages["/camera/depth_registered/image_raw"]]
+        self.assertEqual(len(rgb), len(depth))
+        self.assertTrue(np.allclose(np.array(rgb) - np.array(depth), offset, atol=1e-6), (rgb[:3], depth[:3], offset))
+
+    def depth_stamp_of(self, colour_stamp):
+        """The depth frame a colour image pairs with: the nearest stamp (as BagFrameReader pairs)."""
+        if not hasattr(self, "_depth_stamps"):
+            self._depth_stamps = [m.header.stamp for m in self.messages["/camera/depth_registered/image_raw"]]
+        return min(self._depth_stamps, key=lambda d: abs((d - colour_stamp).to_sec()))
 
     def test_encodings_and_sizes(self):
         for topic, enc in [("/camera/rgb/image_raw", "rgb8"), ("/camera/depth_registered/image_raw", "16UC1"),
@@ -134,7 +155,8 @@ class RecordingReplay(unittest.TestCase):
         poses = {m.header.stamp: m for m in self.messages["/marvis/ground_truth/head_pose"]}
         depths = {m.header.stamp: m for m in self.messages["/camera/depth_registered/image_raw"]}
         for im in self.messages["/camera/rgb/image_raw"]:
-            pose = poses[im.header.stamp].pose
+            stamp = self.depth_stamp_of(im.header.stamp)  # the ground truth is at the depth's stamp
+            pose = poses[stamp].pose
             R = quaternion_matrix(pose.orientation)
             t = np.array([pose.position.x, pose.position.y, pose.position.z])
             angle = math.degrees(math.acos(np.clip(np.dot(R[:, 0], -t / np.linalg.norm(t)), -1, 1)))
@@ -144,7 +166,7 @@ class RecordingReplay(unittest.TestCase):
             rgb = np.frombuffer(im.data, np.uint8).reshape(im.height, im.width, 3)
             grey = cv2.equalizeHist(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY))
             faces = cascade.detectMultiScale(grey, 1.1, 4, minSize=(40, 40))
-            depth = np.frombuffer(depths[im.header.stamp].data, np.uint16).reshape(im.height, im.width)
+            depth = np.frombuffer(depths[stamp].data, np.uint16).reshape(im.height, im.width)
             for x, y, w, h in faces:
                 # The face must lie on the head: its depth near the true head's.
                 z = np.median(depth[y + h // 3:y + 2 * h // 3, x + w // 3:x + 2 * w // 3]) / 1000.0

@@ -51,7 +51,8 @@ const char* kUsage = R"(usage: generate_recording --out BAG [options]
   --face PATH          face photo projected on the face, 'none' for skin  [astronaut.png]
   --data DIR           shared data folder                                   [../shared/data]
   --no-noise           ideal depth (no sensor noise)
-  --realism NAME       clean: today's recordings; real: all of the following on  [clean]
+  --realism NAME       real: all of the following on; clean: the head alone, ideal   [real]
+                       pinhole, independent noise (the recordings before issue 14)
                        (body, fixed-pattern depth noise, lens, time offset, auto-exposure)
   --no-body / --body   without / with the neck, shoulders, torso and chair back
   --fixed-noise F,B    shares of the depth noise variance fixed per seed: a correlated
@@ -72,7 +73,7 @@ struct Options {
   RecordingConfig config;
   bool iso_set = false, axes_set = false;
   double extension = -1;  // < 0: the preset's
-  std::string realism = "clean";
+  std::string realism = "real";  // what a Kinect beside a seated patient sees (issue 14)
 };
 
 // "a,b,c" -> numbers; throws std::invalid_argument on anything else.

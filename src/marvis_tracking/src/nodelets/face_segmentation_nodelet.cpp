@@ -3,8 +3,7 @@
 // and bilateral filter every frame (the work lives in FaceSegmenter).
 //
 // Subscribes rgb/image_rect_color, depth_registered/image_rect (16UC1 mm or 32FC1 m, paired
-// by stamp: exactly, or with ~approximate_sync for drivers that stamp them apart), both
-// rectified (marvis_tracking/Rectify; the camera is P's pinhole), depth_registered/camera_info
+// by stamp: the nearest within ~max_stamp_gap, as soon as both are in), both rectified (marvis_tracking/Rectify; the camera is P's pinhole), depth_registered/camera_info
 // (latest) and marvis/tracking/status (to know when reconstruction ends). Publishes
 // marvis/segmentation/depth (32FC1 m) with marvis/segmentation/camera_info (the rectified
 // camera: K = P, no distortion), the same depth before the filter on
@@ -20,11 +19,6 @@
 #include <marvis_msgs/frame_memory.h>
 #include <cv_bridge/cv_bridge.h>
 #include <image_transport/image_transport.h>
-#include <image_transport/subscriber_filter.h>
-#include <message_filters/subscriber.h>
-#include <message_filters/sync_policies/approximate_time.h>
-#include <message_filters/sync_policies/exact_time.h>
-#include <message_filters/synchronizer.h>
 #include <nodelet/nodelet.h>
 #include <ros/ros.h>
 #include <sensor_msgs/CameraInfo.h>
@@ -42,23 +36,19 @@
 
 #include <atomic>
 #include <chrono>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <pluginlib/class_list_macros.hpp>
 
 #include "marvis_tracking/face_segmentation.hpp"
+#include "marvis_tracking/frame_pairer.hpp"
 
 namespace marvis_tracking {
 
 namespace enc = sensor_msgs::image_encodings;
 
 class FaceSegmentationNodelet : public nodelet::Nodelet {
-  // depth_capture (and the recordings) stamp a colour / depth pair alike: exact pairing hands a
-  // pair on as soon as both are in. Approximate pairing, for drivers that stamp them apart,
-  // must wait for the next frame to be sure of a match: a frame (33 ms) more latency.
-  using ExactPolicy = message_filters::sync_policies::ExactTime<sensor_msgs::Image, sensor_msgs::Image>;
-  using ApproximatePolicy = message_filters::sync_policies::ApproximateTime<sensor_msgs::Image, sensor_msgs::Image>;
-
   void onInit() override {
     marvis_msgs::keepFreedMemoryForReuse();
     ros::NodeHandle& nh = getNodeHandle();
@@ -115,17 +105,19 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
     timing_pub_ = nh.advertise<marvis_msgs::StageTiming>("marvis/timing", 10);
     info_sub_ = nh.subscribe("depth_registered/camera_info", 2, &FaceSegmentationNodelet::onInfo, this);
     status_sub_ = nh.subscribe("marvis/tracking/status", 2, &FaceSegmentationNodelet::onStatus, this);
-    rgb_sub_.subscribe(*it_, "rgb/image_rect_color", 2);
-    depth_sub_.subscribe(*it_, "depth_registered/image_rect", 2);
-    pnh.param("approximate_sync", approximate_sync_, false);
-    if (approximate_sync_) {
-      approximate_sync_filter_ =
-          std::make_unique<message_filters::Synchronizer<ApproximatePolicy>>(ApproximatePolicy(5), rgb_sub_, depth_sub_);
-      approximate_sync_filter_->registerCallback(&FaceSegmentationNodelet::onImages, this);
-    } else {
-      exact_sync_ = std::make_unique<message_filters::Synchronizer<ExactPolicy>>(ExactPolicy(5), rgb_sub_, depth_sub_);
-      exact_sync_->registerCallback(&FaceSegmentationNodelet::onImages, this);
+    // A Kinect (and the realistic recordings) captures colour up to 16 ms after depth: exact
+    // pairing would drop every frame, and message_filters' approximate policy waits for the
+    // next frame to be sure of a match (33 ms more latency). The pairer hands a pair on as soon
+    // as its second image is in.
+    double gap_s = 0.017;
+    pnh.param("max_stamp_gap", gap_s, gap_s);
+    if (!(gap_s >= 0 && gap_s < 1)) {
+      NODELET_ERROR("face_segmentation: ~max_stamp_gap %.3f s is not within [0, 1): 0.017 used", gap_s);
+      gap_s = 0.017;
     }
+    pairer_ = std::make_unique<FramePairer>(std::uint64_t(gap_s * 1e6));
+    rgb_sub_ = it_->subscribe("rgb/image_rect_color", 2, &FaceSegmentationNodelet::onRgb, this);
+    depth_sub_ = it_->subscribe("depth_registered/image_rect", 2, &FaceSegmentationNodelet::onDepth, this);
     watchdog_ = nh.createWallTimer(ros::WallDuration(3.0), &FaceSegmentationNodelet::onWatchdog, this);
   }
 
@@ -204,6 +196,37 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
     else if (frames_in_ == 0 && (rgb_sub_.getNumPublishers() > 0 || depth_sub_.getNumPublishers() > 0))
       NODELET_WARN_THROTTLE(10, "face_segmentation: no paired colour and depth images yet on %s and %s",
                             rgb_sub_.getTopic().c_str(), depth_sub_.getTopic().c_str());
+  }
+
+  void onRgb(const sensor_msgs::ImageConstPtr& rgb) { offer(rgb, false); }
+  void onDepth(const sensor_msgs::ImageConstPtr& depth) { offer(depth, true); }
+
+  // Hands an image to the pairer (by its stamp); segments the pair it completes, if any.
+  void offer(const sensor_msgs::ImageConstPtr& image, bool is_depth) {
+    sensor_msgs::ImageConstPtr rgb, depth;
+    {
+      std::lock_guard<std::mutex> lock(pair_mutex_);
+      const std::uint64_t us = image->header.stamp.toNSec() / 1000;
+      auto& own = is_depth ? waiting_depth_ : waiting_rgb_;
+      own[us] = image;
+      while (own.size() > 8) own.erase(own.begin());  // the pairer keeps fewer: these are gone
+      TimedFrame frame;
+      frame.device_time_us = us;
+      const auto pair = is_depth ? pairer_->addDepth(frame) : pairer_->addColor(frame);
+      if (!pair) return;
+      depth = takeUpTo(waiting_depth_, pair->depth.device_time_us);
+      rgb = takeUpTo(waiting_rgb_, pair->color.device_time_us);
+    }
+    if (rgb && depth) onImages(rgb, depth);
+  }
+
+  // The image with this stamp, dropping it and every older one.
+  static sensor_msgs::ImageConstPtr takeUpTo(std::map<std::uint64_t, sensor_msgs::ImageConstPtr>& waiting,
+                                             std::uint64_t us) {
+    const auto it = waiting.find(us);
+    sensor_msgs::ImageConstPtr image = it == waiting.end() ? nullptr : it->second;
+    waiting.erase(waiting.begin(), waiting.upper_bound(us));
+    return image;
   }
 
   void onImages(const sensor_msgs::ImageConstPtr& rgb, const sensor_msgs::ImageConstPtr& depth) {
@@ -301,10 +324,10 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
 
   std::unique_ptr<FaceSegmenter> segmenter_;
   std::unique_ptr<image_transport::ImageTransport> it_;
-  image_transport::SubscriberFilter rgb_sub_, depth_sub_;
-  bool approximate_sync_ = false;
-  std::unique_ptr<message_filters::Synchronizer<ExactPolicy>> exact_sync_;
-  std::unique_ptr<message_filters::Synchronizer<ApproximatePolicy>> approximate_sync_filter_;
+  image_transport::Subscriber rgb_sub_, depth_sub_;
+  std::unique_ptr<FramePairer> pairer_;
+  std::mutex pair_mutex_;
+  std::map<std::uint64_t, sensor_msgs::ImageConstPtr> waiting_rgb_, waiting_depth_;  // by stamp (us)
   image_transport::Publisher depth_pub_, raw_pub_;
   ros::Publisher info_pub_, roi_pub_, cloud_pub_, timing_pub_;
   ros::Subscriber info_sub_, status_sub_, clicked_sub_;
