@@ -159,3 +159,20 @@ TEST(FaceSegmenter, HeadBoxOfAFaceLeavesOutNeckAndShoulders) {
   const cv::Rect edge = headBoxOfFace(cv::Rect(600, 10, 80, 80), FaceSegmentationParams{}, s.depth_m.size());
   EXPECT_EQ(edge & cv::Rect(0, 0, 640, 480), edge);
 }
+
+// While the tracker holds the head, only the depth in its box is kept (and filtered): the
+// torso and the wall outside it cost nothing.
+TEST(FaceSegmenter, KeepsOnlyTheTrackersBoxWhileTracking) {
+  const Scene s = headTorsoWall();
+  FaceSegmenter segmenter;
+  const cv::Rect box = cv::boundingRect(s.head);
+  const SegmentedDepth out = segmenter.process(flatColour(), s.depth_m, false, false, false, box);
+  EXPECT_EQ(countKept(out.raw_m, s.head), cv::countNonZero(s.head));
+  cv::Mat outside(s.depth_m.size(), CV_8UC1, cv::Scalar(255));
+  outside(box).setTo(0);
+  EXPECT_EQ(countKept(out.raw_m, outside), 0);
+  EXPECT_EQ(countKept(out.depth_m, outside), 0);
+  // No box: everything before the cut (1.3 m) stays.
+  const SegmentedDepth all = segmenter.process(flatColour(), s.depth_m, false, false, false);
+  EXPECT_GT(countKept(all.raw_m, s.torso), 0);
+}

@@ -63,6 +63,12 @@ TEST(KinfuTracker, ReconstructsTracksSavesAndResumes) {
   EXPECT_FALSE(r.integrated);
   EXPECT_EQ(tracker.volume().allocatedBlocks(), blocks);
   EXPECT_GT(cv::countNonZero(tracker.modelView().depth), 5000);
+  // Where the head lies, for the next frame's segmentation: the head's pixels and a margin,
+  // not the whole image; nothing while reconstructing or lost.
+  const cv::Rect head_px = cv::boundingRect(live > 0);
+  const cv::Rect roi = tracker.trackedHeadRoi(20);
+  EXPECT_EQ((roi & head_px).area(), head_px.area());
+  EXPECT_LT(roi.area(), 0.5 * K.width * K.height);
 
   // A restarted tracker loads the model, starts LOST, and resumes from a pose guess.
   const std::string prefix = ::testing::TempDir() + "/marvis_head_model";
@@ -70,6 +76,7 @@ TEST(KinfuTracker, ReconstructsTracksSavesAndResumes) {
   KinfuTracker restarted(params, K);
   restarted.loadModel(prefix);
   EXPECT_EQ(restarted.state(), TrackingState::Lost);
+  EXPECT_TRUE(restarted.trackedHeadRoi().empty());
   EXPECT_TRUE(restarted.frozen());
   restarted.setPoseGuess(tracker.pose());
   const cv::Mat next = renderDepth(head, K, facingAtYaw(1.8f));

@@ -77,7 +77,8 @@ Sequence run(KinfuTracker& tracker, FaceSegmenter& segmenter, const std::string&
     // The whole per-frame path as the nodelets run it: face detection and segmentation,
     // then filtering, maps, ICP, the model view (and fusion while reconstructing).
     const auto path_start = std::chrono::steady_clock::now();
-    const SegmentedDepth seg = segmenter.process(f.rgb, f.depth_mm, restrict);
+    // While tracking, only the depth around the head the last frame was tracked at.
+    const SegmentedDepth seg = segmenter.process(f.rgb, f.depth_mm, restrict, false, true, tracker.trackedHeadRoi());
     const FrameReport r = tracker.process(seg.depth_m, seg.raw_m);
     const double path_ms =
         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - path_start).count();

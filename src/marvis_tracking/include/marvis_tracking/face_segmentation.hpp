@@ -96,8 +96,10 @@ class FaceSegmenter {
   // without a face then, nothing is kept. Without detect_face the face is not searched for
   // in this frame and the last one stands (a tracker that holds the head needs it only as a
   // hint for relocalisation, not every frame). Throws std::invalid_argument on bad input.
+  // keep_only (depth pixels), when not empty and not restricting to the head: the depth
+  // outside it is removed too (the tracker's trackedHeadRoi while it holds the head).
   SegmentedDepth process(const cv::Mat& colour, const cv::Mat& depth, bool restrict_to_head, bool is_bgr = false,
-                         bool detect_face = true);
+                         bool detect_face = true, const cv::Rect& keep_only = cv::Rect());
 
   // A point on the head given by the user, in depth pixels: while it is set, the head is the
   // depth region around it (followed from frame to frame), before any face. Cleared by

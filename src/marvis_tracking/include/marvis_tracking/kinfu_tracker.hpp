@@ -101,6 +101,11 @@ class KinfuTracker {
   bool frozen() const { return frozen_; }
   const Eigen::Isometry3f& pose() const { return pose_; }   // camera_from_model of the last tracked frame
   const ModelView& modelView() const { return view_; }     // the model at pose()
+  // Where the tracked head lies in the image: the model view's pixels at pose(), grown by
+  // `margin` px (a fast head moves some 20 px a frame); empty unless the frozen model is
+  // tracked. While tracking, segmentation keeps only the depth there (trackedHeadRoi of the
+  // last frame): a body, a chair and the room need no filtering, maps or ICP.
+  cv::Rect trackedHeadRoi(int margin = 40) const;
   const LiveFrame& liveFrame() const { return live_; }     // the last frame's live maps
   const TsdfVolume& volume() const { return volume_; }
   const TriangleMesh& mesh() const { return mesh_; }       // after finishReconstruction / loadModel

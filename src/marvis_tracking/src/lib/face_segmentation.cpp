@@ -242,7 +242,7 @@ std::optional<HeadRegion> FaceSegmenter::headRegion(const cv::Mat& metres, const
 }
 
 SegmentedDepth FaceSegmenter::process(const cv::Mat& colour, const cv::Mat& depth, bool restrict_to_head, bool is_bgr,
-                                      bool detect_face) {
+                                      bool detect_face, const cv::Rect& keep_only) {
   if (colour.empty() || depth.empty()) throw std::invalid_argument("face segmentation: empty image");
   if (depth.type() != CV_16UC1 && depth.type() != CV_32FC1)
     throw std::invalid_argument("face segmentation: depth must be 16UC1 (mm) or 32FC1 (m)");
@@ -297,6 +297,11 @@ SegmentedDepth FaceSegmenter::process(const cv::Mat& colour, const cv::Mat& dept
           if (src[u] >= lo && src[u] <= hi) dst[u] = src[u];
       }
     }
+    metres = kept;
+  } else if (!keep_only.empty()) {
+    cv::Mat kept(metres.size(), CV_32FC1, cv::Scalar(0));
+    const cv::Rect area = keep_only & cv::Rect(0, 0, metres.cols, metres.rows);
+    metres(area).copyTo(kept(area));
     metres = kept;
   }
   const cv::Rect bounds = cv::boundingRect(metres > 0);  // the pixels that hold depth

@@ -171,6 +171,14 @@ float KinfuTracker::visibleModelShare(const Eigen::Isometry3f& T) const {
   return facing ? float(inside) / float(facing) : 0.f;
 }
 
+cv::Rect KinfuTracker::trackedHeadRoi(int margin) const {
+  if (!frozen_ || state_ != TrackingState::Tracking || view_.depth.empty()) return {};
+  const cv::Rect seen = cv::boundingRect(view_.depth > 0);
+  if (seen.empty()) return {};
+  return cv::Rect(seen.x - margin, seen.y - margin, seen.width + 2 * margin, seen.height + 2 * margin) &
+         cv::Rect(0, 0, view_.depth.cols, view_.depth.rows);
+}
+
 void KinfuTracker::updateView(FrameReport& report) {
   const auto t0 = Clock::now();
   modelViewAt(pose_, true, view_);  // the last view is spent (its depth made the ray ranges)

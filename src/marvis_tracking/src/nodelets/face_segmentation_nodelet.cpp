@@ -2,13 +2,15 @@
 // depth, the depth restricted to the head while the tracker reconstructs, background cut
 // and bilateral filter every frame (the work lives in FaceSegmenter).
 //
-// Subscribes rgb/image_rect_color, depth_registered/image_rect (16UC1 mm or 32FC1 m, paired
-// by stamp: the nearest within ~max_stamp_gap, as soon as both are in), both rectified (marvis_tracking/Rectify; the camera is P's pinhole), depth_registered/camera_info
-// (latest) and marvis/tracking/status (to know when reconstruction ends). Publishes
-// marvis/segmentation/depth (32FC1 m) with marvis/segmentation/camera_info (the rectified
-// camera: K = P, no distortion), the same depth before the filter on
-// marvis/segmentation/depth_unfiltered (the tracker fuses it), marvis/segmentation/face_roi (RegionOfInterest, depth
-// pixels) and marvis/segmentation/cloud (PointCloud2, throttled) for rviz.
+// Subscribes rgb/image_rect_color and depth_registered/image_rect (16UC1 mm or 32FC1 m),
+// both rectified (marvis_tracking/Rectify: the camera is P's pinhole) and paired by stamp
+// (the nearest within ~max_stamp_gap, as soon as both are in), depth_registered/camera_info
+// (latest), marvis/tracking/status (to know when reconstruction ends) and
+// marvis/tracking/head_roi (while the tracker holds the head, only the depth there is kept).
+// Publishes marvis/segmentation/depth (32FC1 m) with marvis/segmentation/camera_info (the
+// rectified camera: K = P, no distortion), the same depth before the filter on
+// marvis/segmentation/depth_unfiltered (the tracker fuses it), marvis/segmentation/face_roi
+// (RegionOfInterest, depth pixels) and marvis/segmentation/cloud (PointCloud2, throttled).
 //
 // Without a face the head can still be seeded (FaceSegmenter): by a point the user clicks in
 // rviz ("Publish Point" on /clicked_point, geometry_msgs/PointStamped, any frame tf knows) or
@@ -105,6 +107,7 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
     timing_pub_ = nh.advertise<marvis_msgs::StageTiming>("marvis/timing", 10);
     info_sub_ = nh.subscribe("depth_registered/camera_info", 2, &FaceSegmentationNodelet::onInfo, this);
     status_sub_ = nh.subscribe("marvis/tracking/status", 2, &FaceSegmentationNodelet::onStatus, this);
+    head_roi_sub_ = nh.subscribe("marvis/tracking/head_roi", 2, &FaceSegmentationNodelet::onHeadRoi, this);
     // A Kinect (and the realistic recordings) captures colour up to 16 ms after depth: exact
     // pairing would drop every frame, and message_filters' approximate policy waits for the
     // next frame to be sure of a match (33 ms more latency). The pairer hands a pair on as soon
@@ -184,6 +187,11 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
                    seg.head_roi.width, seg.head_roi.height, seg.head_roi.x, seg.head_roi.y);
   }
 
+  void onHeadRoi(const sensor_msgs::RegionOfInterestConstPtr& roi) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    head_roi_ = cv::Rect(int(roi->x_offset), int(roi->y_offset), int(roi->width), int(roi->height));
+  }
+
   void onStatus(const marvis_msgs::TrackingStatusConstPtr& s) {
     reconstructing_ = s->state == marvis_msgs::TrackingStatus::RECONSTRUCTING;
     tracking_ = s->state == marvis_msgs::TrackingStatus::TRACKING;
@@ -232,9 +240,11 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
   void onImages(const sensor_msgs::ImageConstPtr& rgb, const sensor_msgs::ImageConstPtr& depth) {
     ++frames_in_;
     sensor_msgs::CameraInfoConstPtr info;
+    cv::Rect head_roi;
     {
       std::lock_guard<std::mutex> lock(mutex_);
       info = info_;
+      head_roi = head_roi_;
     }
     if (!info) {
       NODELET_ERROR_THROTTLE(5, "face_segmentation: no camera_info received on %s: cannot pass on the depth",
@@ -269,7 +279,9 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
       const cv::Mat colour = cv_bridge::toCvShare(rgb)->image;
       const cv::Mat d = cv_bridge::toCvShare(depth)->image;
       const bool detect = !tracking_ || detect_every_tracking_ <= 1 || frames_in_ % detect_every_tracking_ == 0;
-      seg = segmenter_->process(colour, d, restrict, rgb->encoding == enc::BGR8, detect);
+      // While the tracker holds the head, only the depth around it (the tracker's last box).
+      seg = segmenter_->process(colour, d, restrict, rgb->encoding == enc::BGR8, detect,
+                                tracking_ ? head_roi : cv::Rect());
     } catch (const std::exception& e) {
       NODELET_ERROR_THROTTLE(5, "face_segmentation: frame dropped: %s", e.what());
       return;
@@ -330,7 +342,8 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
   std::map<std::uint64_t, sensor_msgs::ImageConstPtr> waiting_rgb_, waiting_depth_;  // by stamp (us)
   image_transport::Publisher depth_pub_, raw_pub_;
   ros::Publisher info_pub_, roi_pub_, cloud_pub_, timing_pub_;
-  ros::Subscriber info_sub_, status_sub_, clicked_sub_;
+  ros::Subscriber info_sub_, status_sub_, clicked_sub_, head_roi_sub_;
+  cv::Rect head_roi_;  // the tracker's, depth pixels (empty: not tracking)
   std::unique_ptr<tf2_ros::Buffer> tf_buffer_;
   std::unique_ptr<tf2_ros::TransformListener> tf_listener_;
   geometry_msgs::PointStampedConstPtr clicked_;  // the latest click not yet applied

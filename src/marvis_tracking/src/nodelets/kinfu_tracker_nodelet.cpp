@@ -24,6 +24,7 @@
 #include <nodelet/nodelet.h>
 #include <ros/ros.h>
 #include <sensor_msgs/CameraInfo.h>
+#include <sensor_msgs/RegionOfInterest.h>
 #include <sensor_msgs/PointCloud2.h>
 #include <sensor_msgs/image_encodings.h>
 #include <sensor_msgs/point_cloud2_iterator.h>
@@ -85,6 +86,7 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
     it_ = std::make_unique<image_transport::ImageTransport>(nh);
     ref_depth_pub_ = it_->advertise("marvis/reference/depth", 2);
     status_pub_ = nh.advertise<marvis_msgs::TrackingStatus>("marvis/tracking/status", 10);
+    head_roi_pub_ = nh.advertise<sensor_msgs::RegionOfInterest>("marvis/tracking/head_roi", 2);
     ref_cloud_pub_ = nh.advertise<sensor_msgs::PointCloud2>("marvis/reference/cloud", 1, true);
     live_cloud_pub_ = nh.advertise<sensor_msgs::PointCloud2>("marvis/tracking/live_cloud", 1);
     model_pub_ = nh.advertise<sensor_msgs::PointCloud2>("marvis/reference/model", 1, true);
@@ -202,6 +204,7 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
       NODELET_INFO("kinfu_tracker: %d frames, %s, %d integrated, ICP %.2f mm RMS, %.1f ms/frame", frames_,
                    toString(report.state), tracker_->integratedFrames(), report.icp.rms * 1000, total_ms);
     publishStatus(msg->header, report, total_ms);
+    publishHeadRoi();
     if (report.tracked) {
       publishPose(msg->header);
       publishViews(msg->header);
@@ -246,6 +249,16 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
       for (int a = 0; a < 3; ++a) p[a] = mesh.vertices[i][a], n[a] = mesh.normals[i][a];
     }
     return cloud;
+  }
+
+  // Where the tracked head lies (depth pixels; empty when not tracking): segmentation keeps
+  // only the depth there for the next frame.
+  void publishHeadRoi() {
+    const cv::Rect r = tracker_->trackedHeadRoi();
+    sensor_msgs::RegionOfInterest roi;
+    roi.x_offset = uint32_t(r.x), roi.y_offset = uint32_t(r.y);
+    roi.width = uint32_t(r.width), roi.height = uint32_t(r.height);
+    head_roi_pub_.publish(roi);
   }
 
   void publishStatus(const std_msgs::Header& header, const FrameReport& r, double total_ms) {
@@ -438,6 +451,7 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
   std::unique_ptr<message_filters::Synchronizer<SyncPolicy>> sync_;
   bool use_unfiltered_ = true;
   image_transport::Publisher ref_depth_pub_;
+  ros::Publisher head_roi_pub_;
   ros::Publisher status_pub_, ref_cloud_pub_, live_cloud_pub_, model_pub_, timing_pub_;
   ros::Subscriber info_sub_;
   ros::ServiceServer reset_srv_, finish_srv_, save_srv_, load_srv_;
