@@ -307,8 +307,16 @@ class ArBenchNodelet : public nodelet::Nodelet {
           if (!(msg.info = m.instantiate<sensor_msgs::CameraInfo>())) continue;
           stamp = msg.info->header.stamp;
         }
-        if (stamp != frame.recorded) push();
-        frame.recorded = stamp;
+        // One frame: the messages of one stamp, and the colour captured up to 17 ms from the
+        // depth (--realism real: 12 ms after it), as BagFrameReader pairs them. All are
+        // published with one new stamp; the offset stays in the images' content.
+        const bool taken = std::any_of(frame.messages.begin(), frame.messages.end(),
+                                       [&](const Message& x) { return x.topic == msg.topic; });
+        if (frame.messages.empty() || taken || std::abs((stamp - frame.recorded).toSec()) > 0.017) {
+          push();
+          frame.recorded = stamp;
+        }
+        if (msg.topic == 2) frame.recorded = stamp;  // the ground truth is at the depth's stamp
         frame.messages.push_back(msg);
       }
       push();

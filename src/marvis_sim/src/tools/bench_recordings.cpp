@@ -17,11 +17,6 @@
 #include "marvis_tracking/face_detector.hpp"
 #include "marvis_tracking/face_segmentation.hpp"
 
-#include <cv_bridge/cv_bridge.h>
-#include <geometry_msgs/PoseStamped.h>
-#include <rosbag/bag.h>
-#include <rosbag/view.h>
-#include <sensor_msgs/Image.h>
 
 #include <algorithm>
 #include <chrono>
@@ -96,14 +91,6 @@ std::vector<Candidate> candidates() {
 constexpr std::size_t kDefaultFull = 0, kDefault = 1, kDefaultInSegmenter = 2, kSeed = 3;
 
 
-Eigen::Isometry3d poseOf(const geometry_msgs::PoseStamped& p) {
-  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-  T.translation() = Eigen::Vector3d(p.pose.position.x, p.pose.position.y, p.pose.position.z);
-  T.linear() = Eigen::Quaterniond(p.pose.orientation.w, p.pose.orientation.x, p.pose.orientation.y,
-                                  p.pose.orientation.z).normalized().toRotationMatrix();
-  return T;
-}
-
 // A detection counts when it lies on the head: the registered depth at the box centre
 // (median of its middle ninth) is within 20 cm in front of / 5 cm behind the head centre.
 bool onTheHead(const cv::Rect& box, const cv::Mat& depth_mm, const Eigen::Isometry3d& camera_from_head) {
@@ -129,10 +116,6 @@ FaceFigures faceRate(const std::string& path, const std::vector<Candidate>& cand
   fig.environment = sidecarEnvironment(path);
   if (fig.head.empty() || fig.environment.empty()) throw std::runtime_error("no head or environment in the yaml of " + path);
   fig.candidates.resize(cands.size());
-  rosbag::Bag bag(path, rosbag::bagmode::Read);
-  const std::vector<std::string> topics = {"/camera/rgb/image_raw", "/camera/depth_registered/image_raw",
-                                           "/marvis/ground_truth/head_pose"};
-  rosbag::View view(bag, rosbag::TopicQuery(topics));
   std::vector<std::unique_ptr<marvis_tracking::FaceSegmenter>> detectors;
   for (const Candidate& c : cands) {
     marvis_tracking::FaceSegmentationParams p;
@@ -143,22 +126,18 @@ FaceFigures faceRate(const std::string& path, const std::vector<Candidate>& cand
   marvis_tracking::FaceSegmentationParams seed_params;
   seed_params.detector = cands[kSeed].params;
   marvis_tracking::FaceSegmenter live_seed(seed_params);
-  std::map<ros::Time, Eigen::Isometry3d> poses;
-  std::map<ros::Time, sensor_msgs::ImageConstPtr> images, depths;
-  for (const rosbag::MessageInstance& m : view) {
-    if (auto p = m.instantiate<geometry_msgs::PoseStamped>()) poses[p->header.stamp] = poseOf(*p);
-    if (auto im = m.instantiate<sensor_msgs::Image>())
-      (m.getTopic() == "/camera/rgb/image_raw" ? images : depths)[im->header.stamp] = im;
-  }
-  for (const auto& [stamp, im] : images) {
-    auto pose = poses.find(stamp);
-    auto depth_msg = depths.find(stamp);
-    if (pose == poses.end() || depth_msg == depths.end()) continue;
-    const cv::Mat rgb = cv_bridge::toCvShare(im, "rgb8")->image;
-    const cv::Mat depth = cv_bridge::toCvShare(depth_msg->second, "16UC1")->image;
+  // The frames as the nodes see them: colour paired with its depth (a realistic recording
+  // captures it 12 ms later), both rectified, the ground truth at the depth's stamp.
+  marvis_sim::BagFrameReader reader(path);
+  marvis_sim::RgbdFrame frame;
+  while (reader.next(frame)) {
+    if (!frame.has_ground_truth) continue;
+    const cv::Mat& rgb = frame.rgb;
+    const cv::Mat& depth = frame.depth_mm;
+    const Eigen::Isometry3d head = frame.camera_from_head_gt;
     fig.live_ms.push_back(live.process(rgb, depth, true).detect_ms);
     fig.live_ms_seed.push_back(live_seed.process(rgb, depth, true).detect_ms);
-    if (faceAngleToCamera(pose->second) > 20.0) continue;
+    if (faceAngleToCamera(head) > 20.0) continue;
     ++fig.frontal;
     for (std::size_t c = 0; c < detectors.size(); ++c) {
       detectors[c]->reset();  // every frame searched whole: no help from the last face
@@ -171,7 +150,7 @@ FaceFigures faceRate(const std::string& path, const std::vector<Candidate>& cand
         face = detectors[c]->detector().detect(rgb);
       }
       fig.candidates[c].ms_sum += msSince(t0);
-      if (face && onTheHead(*face, depth, pose->second)) ++fig.candidates[c].found;
+      if (face && onTheHead(*face, depth, head)) ++fig.candidates[c].found;
       else if (face) ++fig.candidates[c].off_head;
     }
   }
