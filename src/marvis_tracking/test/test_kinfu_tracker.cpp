@@ -162,3 +162,33 @@ TEST(KinfuTracker, AHeadHalfOutOfViewIsDeclaredLostUntilItIsBack) {
   EXPECT_TRUE(back.tracked) << back.message;
   EXPECT_GT(back.visible_model_share, 0.95f);
 }
+
+// With clutter in view (a body, a chair) ICP can fit the model where few of its live points
+// lie; a pose is published only while the model's visible surface mostly has depth at it.
+TEST(KinfuTracker, AModelMostlyWithoutDepthAtItIsLost) {
+  const Intrinsics K;
+  const Sdf head = headLike();
+  KinfuParams params;
+  params.recovery = false;
+  KinfuTracker tracker(params, K);
+  reconstructAndFreeze(tracker, head, K);
+  const cv::Mat d0 = renderDepth(head, K, facingAtYaw(1.5f));
+  const FrameReport first = tracker.process(bilateralFilterDepth(d0), d0);
+  ASSERT_TRUE(first.tracked) << first.message;
+  EXPECT_GT(first.model_support, 0.8f);
+  // Only the top third of the head keeps its depth (the rest cut away, as a wrong
+  // segmentation or a pose fitted to something else would leave it).
+  const cv::Rect head_px = cv::boundingRect(d0 > 0);
+  cv::Mat cut = d0.clone();
+  cut(cv::Rect(0, head_px.y + head_px.height / 3, K.width, K.height - head_px.y - head_px.height / 3)).setTo(0.f);
+  const Eigen::Isometry3f before = tracker.pose();
+  const FrameReport r = tracker.process(bilateralFilterDepth(cut), cut);
+  EXPECT_FALSE(r.tracked);
+  EXPECT_EQ(r.state, TrackingState::Lost);
+  EXPECT_LT(r.model_support, params.min_model_support);
+  EXPECT_NE(r.message.find("not where the depth is"), std::string::npos) << r.message;
+  EXPECT_TRUE(tracker.pose().isApprox(before)) << "the last good pose stays";
+  // The whole head again: tracked.
+  const FrameReport back = tracker.process(bilateralFilterDepth(d0), d0);
+  EXPECT_TRUE(back.tracked) << back.message;
+}

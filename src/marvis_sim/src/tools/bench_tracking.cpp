@@ -99,7 +99,8 @@ Sequence run(KinfuTracker& tracker, FaceSegmenter& segmenter, const std::string&
                 << r.icp.rms * 1000 << " mm inliers " << r.icp.inliers << "/" << r.icp.live_points << " eig "
                 << r.icp.min_eigenvalue << " face " << seg.face_detected << " box "
                 << (seg.face ? std::to_string(seg.face->x) + "," + std::to_string(seg.face->y) + " " + std::to_string(seg.face->width) : "-")
-                << " kept " << cv::countNonZero(seg.depth_m) << " " << r.message << "\n";
+                << " kept " << cv::countNonZero(seg.depth_m) << " support " << r.model_support << " visible "
+                << r.visible_model_share << " " << r.message << "\n";
     s.recovered += r.recovered;
     s.relocalized += r.relocalized;
     s.lost_frames += !r.tracked;
@@ -233,7 +234,11 @@ HeadResult benchHead(const std::string& head_name, const std::string& data, cons
   for (const auto& [name, s] : seqs) {
     const std::vector<double> overlay = marvis_sim::overlayErrorsMm(s.est, s.gt, offset, skin, s.tracked);
     std::vector<bool>& good = within3mm[name];
-    for (std::size_t i = 0; i < overlay.size(); ++i) good.push_back(s.tracked[i] && overlay[i] <= 3.0);
+    for (std::size_t i = 0; i < overlay.size(); ++i) {
+      good.push_back(s.tracked[i] && overlay[i] <= 3.0);
+      if (g_verbose_frames < 0 && s.tracked[i] && overlay[i] > 3.0)  // tracked, but off
+        std::cout << "    " << name << " " << i + 1 << " tracked " << overlay[i] << " mm off\n";
+    }
     F[name + "_tracked_ratio"] = 1.0 - double(s.lost_frames) / s.tracked.size();
     F[name + "_tracked_3mm_ratio"] = double(std::count(good.begin(), good.end(), true)) / good.size();
     F[name + "_ate_rmse_mm"] = marvis_sim::ateRmseMm(s.est, s.gt, offset, s.tracked);

@@ -56,6 +56,14 @@ struct KinfuParams {
   // visible part with a small residual but can slide along it; the pose is then not published
   // (LOST) while ICP goes on following the head, until enough of it is back. 0 disables.
   float min_visible_model_share = 0.7f;
+  // ... and only while this share of the model's camera-facing surface in the image has depth
+  // at it (within model_support_tolerance; surface hidden behind nearer depth, a hand, counts
+  // neither way while tracked, and against it when relocalising: a head found again must be
+  // in plain view). ICP's inliers count live points on the model, which a wrong pose can find
+  // on a shoulder or a chair back; the model's own surface seen through empty space, or sunk
+  // into a torso, cannot. 0 disables.
+  float min_model_support = 0.5f;
+  float model_support_tolerance = 0.015f;  // metres
 };
 
 struct StageTimes {
@@ -70,6 +78,7 @@ struct FrameReport {
   bool relocalized = false;  // ... after the head had been lost
   bool integrated = false;
   float visible_model_share = 1.f;  // of the frozen model's camera-facing surface, in the image
+  float model_support = 1.f;        // ... of that, the share with depth at it (see min_model_support)
   IcpResult icp;
   std::string message;       // why not tracked, or what happened
   StageTimes times;
@@ -133,6 +142,8 @@ class KinfuTracker {
   bool splatsModel() const;  // frozen, splatting enabled and a mesh to splat
   // Share of the frozen surface's camera-facing points that camera_from_model puts in the image.
   float visibleModelShare(const Eigen::Isometry3f& camera_from_model) const;
+  // Share of the frozen surface's camera-facing points in the image that have depth at them.
+  float modelSupport(const Eigen::Isometry3f& camera_from_model, const cv::Mat& depth, bool hidden_counts_against) const;
   void freeze();
   bool coversEnoughViews() const;
 

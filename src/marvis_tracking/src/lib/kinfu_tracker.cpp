@@ -171,6 +171,22 @@ float KinfuTracker::visibleModelShare(const Eigen::Isometry3f& T) const {
   return facing ? float(inside) / float(facing) : 0.f;
 }
 
+float KinfuTracker::modelSupport(const Eigen::Isometry3f& T, const cv::Mat& depth, bool hidden_counts_against) const {
+  constexpr std::size_t kStride = 8;
+  const float tol = params_.model_support_tolerance;
+  int supported = 0, unsupported = 0;
+  for (std::size_t i = 0; i < surface_points_.size(); i += kStride) {
+    const Eigen::Vector3f p = T * surface_points_[i];
+    if (p.z() <= 0 || (T.linear() * surface_normals_[i]).dot(p) >= 0) continue;
+    const int u = int(K_.fx * p.x() / p.z() + K_.cx), v = int(K_.fy * p.y() / p.z() + K_.cy);
+    if (u < 0 || v < 0 || u >= depth.cols || v >= depth.rows) continue;
+    const float z = depth.at<float>(v, u);
+    if (z > 0 && z < p.z() - tol && !hidden_counts_against) continue;  // behind nearer depth: a hand
+    (z > 0 && z <= p.z() + tol ? supported : unsupported)++;
+  }
+  return supported + unsupported > 0 ? float(supported) / float(supported + unsupported) : 0.f;
+}
+
 cv::Rect KinfuTracker::trackedHeadRoi(int margin) const {
   if (!frozen_ || state_ != TrackingState::Tracking || view_.depth.empty()) return {};
   const cv::Rect seen = cv::boundingRect(view_.depth > 0);
@@ -302,10 +318,23 @@ FrameReport KinfuTracker::process(const cv::Mat& depth, const cv::Mat& raw) {
   report.times.maps_ms = msSince(t0);
 
   const bool was_lost = state_ == TrackingState::Lost;
+  const Eigen::Isometry3f last_pose = pose_;
   bool ok = trackIcp(live, view_, pose_, pose_, report);
   if (!ok && recoverWithHeadPose(live, report)) {
     ok = true;
     (was_lost ? report.relocalized : report.recovered) = true;
+  }
+  if (ok && frozen_ && params_.min_model_support > 0 && !surface_points_.empty()) {
+    report.model_support = modelSupport(pose_, depth, was_lost);
+    if (report.model_support < params_.min_model_support) {
+      pose_ = last_pose;  // a wrong fit: the view stays at the last good pose
+      state_ = TrackingState::Lost;
+      report.tracked = report.recovered = report.relocalized = false;
+      report.message = "the model is not where the depth is: " + std::to_string(int(report.model_support * 100)) +
+                       " % of its visible surface has depth at it";
+      report.state = state_;
+      return report;
+    }
   }
   if (ok && frozen_ && params_.min_visible_model_share > 0 && !surface_points_.empty()) {
     report.visible_model_share = visibleModelShare(pose_);
