@@ -57,11 +57,11 @@ struct KinfuParams {
   // (LOST) while ICP goes on following the head, until enough of it is back. 0 disables.
   float min_visible_model_share = 0.7f;
   // ... and only while this share of the model's camera-facing surface in the image has depth
-  // at it (within model_support_tolerance; surface hidden behind nearer depth, a hand, counts
-  // neither way while tracked, and against it when relocalising: a head found again must be
-  // in plain view). ICP's inliers count live points on the model, which a wrong pose can find
-  // on a shoulder or a chair back; the model's own surface seen through empty space, or sunk
-  // into a torso, cannot. 0 disables.
+  // at it (within model_support_tolerance, model_support.hpp). Surface hidden behind nearer
+  // depth (a hand) counts neither way while tracked, and for the model when relocalising, so
+  // that a hand before the face does not keep the head lost. ICP's inliers count live points
+  // on the model, which a wrong pose can find on a shoulder or a chair back; the model's own
+  // surface seen through empty space cannot. 0 disables.
   float min_model_support = 0.5f;
   float model_support_tolerance = 0.015f;  // metres
 };
@@ -143,7 +143,7 @@ class KinfuTracker {
   // Share of the frozen surface's camera-facing points that camera_from_model puts in the image.
   float visibleModelShare(const Eigen::Isometry3f& camera_from_model) const;
   // Share of the frozen surface's camera-facing points in the image that have depth at them.
-  float modelSupport(const Eigen::Isometry3f& camera_from_model, const cv::Mat& depth, bool hidden_counts_against) const;
+  float modelSupport(const Eigen::Isometry3f& camera_from_model, const cv::Mat& depth, bool hidden_as_supported) const;
   void freeze();
   bool coversEnoughViews() const;
 

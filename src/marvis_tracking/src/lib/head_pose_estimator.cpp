@@ -1,4 +1,5 @@
 #include "marvis_tracking/head_pose_estimator.hpp"
+#include "marvis_tracking/model_support.hpp"
 
 #include <Eigen/Cholesky>
 
@@ -423,24 +424,23 @@ Projection fitProjection(const cv::Mat& vertices) {
 }
 
 // Share of the posed model's samples that the camera should see (facing it, in the image, not
-// hidden behind something nearer) which the live map does show at their depth. A pose that
-// explains the live points but puts model surface where the camera saw nothing, or saw
-// through, scores low: a ball matched to the crown, a wall matched to the forehead.
+// hidden behind something nearer) which the live map does show at their depth: a ball matched
+// to the crown, a wall matched to the forehead score low.
 float modelSupport(const OrientedCloud& samples, const Eigen::Isometry3f& camera_from_model, const cv::Mat& vertices,
                    const cv::Rect& roi, const Projection& P, float tolerance) {
   if (!P.valid) return 1.0f;
-  int supported = 0, violated = 0;
-  for (std::size_t i = 0; i < samples.size(); ++i) {
-    const Vec3 p = camera_from_model * samples.points[i];
-    if (p.z() <= 0.05f || (camera_from_model.linear() * samples.normals[i]).dot(-p.normalized()) < 0.3f) continue;
-    const Eigen::Vector2f uv = P.pixel(p);
-    const int u = int(std::lround(uv.x())), v = int(std::lround(uv.y()));
-    if (u < roi.x || v < roi.y || u >= roi.x + roi.width || v >= roi.y + roi.height) continue;
-    const float z = vertices.ptr<cv::Vec3f>(v)[u][2];
-    if (!(z > 0) || z > p.z() + tolerance) ++violated;
-    else if (z > p.z() - tolerance) ++supported;
-  }
-  return supported + violated >= 20 ? float(supported) / float(supported + violated) : 0.0f;
+  ModelSupportParams params;
+  params.tolerance = tolerance;
+  params.min_z = 0.05f;
+  params.min_cos = 0.3f;
+  const ModelSupport s = countModelSupport(
+      samples.points, samples.normals, camera_from_model, roi, params,
+      [&](const Vec3& p) {
+        const Eigen::Vector2f uv = P.pixel(p);
+        return cv::Point(int(std::lround(uv.x())), int(std::lround(uv.y())));
+      },
+      [&](int u, int v) { return vertices.ptr<cv::Vec3f>(v)[u][2]; });
+  return s.ratio(false, 20);
 }
 
 }  // namespace

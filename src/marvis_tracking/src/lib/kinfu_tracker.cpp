@@ -1,4 +1,5 @@
 #include "marvis_tracking/kinfu_tracker.hpp"
+#include "marvis_tracking/model_support.hpp"
 #include "marvis_tracking/surface_splatting.hpp"
 
 #include <opencv2/imgproc.hpp>
@@ -171,20 +172,17 @@ float KinfuTracker::visibleModelShare(const Eigen::Isometry3f& T) const {
   return facing ? float(inside) / float(facing) : 0.f;
 }
 
-float KinfuTracker::modelSupport(const Eigen::Isometry3f& T, const cv::Mat& depth, bool hidden_counts_against) const {
-  constexpr std::size_t kStride = 8;
-  const float tol = params_.model_support_tolerance;
-  int supported = 0, unsupported = 0;
-  for (std::size_t i = 0; i < surface_points_.size(); i += kStride) {
-    const Eigen::Vector3f p = T * surface_points_[i];
-    if (p.z() <= 0 || (T.linear() * surface_normals_[i]).dot(p) >= 0) continue;
-    const int u = int(K_.fx * p.x() / p.z() + K_.cx), v = int(K_.fy * p.y() / p.z() + K_.cy);
-    if (u < 0 || v < 0 || u >= depth.cols || v >= depth.rows) continue;
-    const float z = depth.at<float>(v, u);
-    if (z > 0 && z < p.z() - tol && !hidden_counts_against) continue;  // behind nearer depth: a hand
-    (z > 0 && z <= p.z() + tol ? supported : unsupported)++;
-  }
-  return supported + unsupported > 0 ? float(supported) / float(supported + unsupported) : 0.f;
+float KinfuTracker::modelSupport(const Eigen::Isometry3f& T, const cv::Mat& depth, bool hidden_as_supported) const {
+  ModelSupportParams params;
+  params.tolerance = params_.model_support_tolerance;
+  params.stride = 8;  // a sample of the surface is enough for a share
+  const ModelSupport s = countModelSupport(
+      surface_points_, surface_normals_, T, cv::Rect(0, 0, depth.cols, depth.rows), params,
+      [&](const Eigen::Vector3f& p) {
+        return cv::Point(int(K_.fx * p.x() / p.z() + K_.cx), int(K_.fy * p.y() / p.z() + K_.cy));
+      },
+      [&](int u, int v) { return depth.at<float>(v, u); });
+  return s.ratio(hidden_as_supported);
 }
 
 cv::Rect KinfuTracker::trackedHeadRoi(int margin) const {
