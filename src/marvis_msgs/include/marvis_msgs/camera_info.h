@@ -7,8 +7,6 @@
 
 #include <sensor_msgs/CameraInfo.h>
 
-#include <algorithm>
-
 namespace marvis_msgs {
 
 struct Pinhole {
@@ -19,11 +17,6 @@ struct Pinhole {
 inline Pinhole rectifiedPinhole(const sensor_msgs::CameraInfo& info) {
   if (info.P[0] > 0 && info.P[5] > 0) return {info.P[0], info.P[5], info.P[2], info.P[6]};
   return {info.K[0], info.K[4], info.K[2], info.K[5]};
-}
-
-// A lens that moves pixels: its raw images must be rectified before they are used as a pinhole's.
-inline bool hasDistortion(const sensor_msgs::CameraInfo& info) {
-  return std::any_of(info.D.begin(), info.D.end(), [](double d) { return d != 0.0; });
 }
 
 // The camera_info of the rectified images: K is P's pinhole, no distortion, R the identity.

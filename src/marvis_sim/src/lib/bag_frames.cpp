@@ -3,7 +3,7 @@
 #include <fstream>
 #include <optional>
 
-#include "marvis_tracking/rectification.hpp"
+#include "marvis_tracking/camera_calibration_msg.hpp"
 
 #include <cv_bridge/cv_bridge.h>
 #include <geometry_msgs/PoseStamped.h>
@@ -94,15 +94,9 @@ struct BagFrameReader::Impl {
 
   // As the graph's Rectify nodelets do: the images in the pinhole camera of P.
   const marvis_tracking::Rectifier& rectifierFor(const sensor_msgs::CameraInfo& info, const std::string& where) {
-    marvis_tracking::CameraCalibration c;
-    c.width = int(info.width), c.height = int(info.height);
-    std::copy(info.K.begin(), info.K.end(), c.K.begin());
-    std::copy(info.P.begin(), info.P.end(), c.P.begin());
-    c.D = info.D;
+    marvis_tracking::CameraCalibration c = marvis_tracking::calibrationOf(info);
     if (!rectify) c.D.clear(), c.P = {};
-    const auto& old = rectifier ? rectifier->camera() : marvis_tracking::CameraCalibration{};
-    if (rectifier && old.width == c.width && old.height == c.height && old.K == c.K && old.P == c.P && old.D == c.D)
-      return *rectifier;
+    if (rectifier && rectifier->camera() == c) return *rectifier;
     auto made = marvis_tracking::Rectifier::create(c);
     if (!made.ok()) throw std::runtime_error(where + "depth camera_info: " + made.error());
     rectifier = made.value();

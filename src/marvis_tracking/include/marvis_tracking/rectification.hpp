@@ -21,6 +21,10 @@ struct CameraCalibration {
   std::array<double, 9> K{};
   std::vector<double> D;
   std::array<double, 12> P{};
+
+  bool operator==(const CameraCalibration& o) const {
+    return width == o.width && height == o.height && K == o.K && D == o.D && P == o.P;
+  }
 };
 
 // The pinhole camera that rectified images are in: P's focal lengths and principal point

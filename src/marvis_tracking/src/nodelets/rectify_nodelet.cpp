@@ -21,28 +21,11 @@
 #include <optional>
 #include <pluginlib/class_list_macros.hpp>
 
-#include "marvis_tracking/rectification.hpp"
+#include "marvis_tracking/camera_calibration_msg.hpp"
 
 namespace marvis_tracking {
 
 namespace enc = sensor_msgs::image_encodings;
-
-namespace {
-
-CameraCalibration calibrationOf(const sensor_msgs::CameraInfo& info) {
-  CameraCalibration c;
-  c.width = int(info.width), c.height = int(info.height);
-  std::copy(info.K.begin(), info.K.end(), c.K.begin());
-  std::copy(info.P.begin(), info.P.end(), c.P.begin());
-  c.D = info.D;
-  return c;
-}
-
-bool sameCalibration(const CameraCalibration& a, const CameraCalibration& b) {
-  return a.width == b.width && a.height == b.height && a.K == b.K && a.P == b.P && a.D == b.D;
-}
-
-}  // namespace
 
 class RectifyNodelet : public nodelet::Nodelet {
   void onInit() override {
@@ -70,8 +53,8 @@ class RectifyNodelet : public nodelet::Nodelet {
   // The rectifier of this camera_info: built once, again when the calibration changes.
   const Rectifier* rectifierFor(const sensor_msgs::CameraInfo& info) {
     const CameraCalibration c = calibrationOf(info);
-    if (rectifier_ && sameCalibration(rectifier_->camera(), c)) return &*rectifier_;
-    if (failed_ && sameCalibration(*failed_, c)) return nullptr;
+    if (rectifier_ && rectifier_->camera() == c) return &*rectifier_;
+    if (failed_ && *failed_ == c) return nullptr;
     auto r = Rectifier::create(c);
     if (!r.ok()) {
       NODELET_ERROR("rectify: camera_info on %s is unusable (%s): its images are dropped until it changes",
