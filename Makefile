@@ -20,7 +20,8 @@ GEN = $(ROS) $(BIN)/marvis_sim/generate_recording --data $(DATA) --realism $(REA
 # Recordings: short ones for the tests (seconds), full-length ones for the demo and the
 # benchmarks. Each is made once and remade only when its inputs (generator binary,
 # volume, probe, photo, script, seed) change: see generate_recording --if-changed.
-TEST_BAGS := bags/test/headsq_scan_3s.bag bags/test/chris_t1_scan_2s.bag bags/test/headsq_scan_live_8s.bag
+TEST_BAGS := bags/test/headsq_scan_3s.bag bags/test/chris_t1_scan_2s.bag bags/test/headsq_scan_live_8s.bag \
+  bags/test/headsq_scan_occlusion_10s.bag
 DEMO_BAG := bags/demo/headsq_scan_live.bag
 HEADS := headsq chris_t1
 SCRIPTS := scan live fast occlusion leave
@@ -46,6 +47,7 @@ recordings-test: build
 	@$(GEN) --out bags/test/headsq_scan_3s.bag --head headsq --script scan --duration 3 --seed 7
 	@$(GEN) --out bags/test/chris_t1_scan_2s.bag --head chris_t1 --script scan --duration 2 --seed 7
 	@$(GEN) --out bags/test/headsq_scan_live_8s.bag --head headsq --script scan_live --scan-seconds 5 --duration 8 --seed 7
+	@$(GEN) --out bags/test/headsq_scan_occlusion_10s.bag --head headsq --script scan_occlusion --scan-seconds 5 --duration 10.5 --seed 7
 
 recordings: build
 	@for h in $(HEADS); do for s in $(SCRIPTS); do \
@@ -145,4 +147,4 @@ clean:
 	rm -rf catkin_ws/build catkin_ws/devel build
 
 distclean: clean
-	rm -rf bags/*.bag bags/*.key bags/*.yaml bags/*.png bags/*.tum bags/test bags/demo bags/env bags/real
+	rm -rf bags/*.bag bags/*.key bags/*.yaml bags/*.png bags/*.tum bags/*_occluder bags/test bags/demo bags/env bags/real

@@ -1,8 +1,9 @@
 <!-- The augmented-reality chain, fed by a camera (live.launch) or a replay (demo.launch), in
      one nodelet manager (zero-copy images): face segmentation -> KinectFusion tracker
      (reconstructs, finishes by itself, tracks) -> registration of the volume to the model ->
-     volume renderer at the registered placement, lit by the light probe's SH ->
-     marvis/augmented/image_raw. No node reads ground truth.
+     volume renderer at the registered placement, lit by the light probe's SH -> compositor
+     (focus + context technique, occlusion) -> marvis/augmented/image_raw. No node reads
+     ground truth.
      A saved model (model:=prefix) skips the reconstruction; a reconstructed one is saved to
      model_out (with its registration beside it, so that a restart loses nothing). -->
 <launch>
@@ -20,9 +21,12 @@
   <arg name="preset" default="" doc="transfer function (empty: mr_skin for NIfTI, else ct_skin)"/>
   <arg name="render_threads" default="2"/>
   <arg name="snapshot_dir" default=""/>
+  <arg name="snapshot_techniques" default="false" doc="with snapshot_dir: stills of every focus + context technique side by side"/>
   <arg name="auto_finish_yaw_span_deg" default="60"/>
   <arg name="auto_finish_after_frames" default="0"/>
   <arg name="detect_every_while_tracking" default="5" doc="face detection in every n-th frame while the head is tracked (a relocalisation hint)"/>
+  <arg name="technique" default="blend" doc="focus + context: blend cam smooth_contours visible_background_ct visible_background_mri"/>
+  <arg name="background_file" default="" doc="the captured background (compositing.launch); empty: not saved"/>
   <arg name="lighting_rate" default="10" doc="SH estimates per second (the room's light changes slowly); 0: every probe image"/>
 
   <include file="$(dirname)/tracking.launch">
@@ -58,6 +62,14 @@
     <arg name="publish_placement" value="false"/>
     <arg name="rectify" value="false"/>  <!-- tracking.launch rectifies colour and depth -->
     <arg name="threads" value="$(arg render_threads)"/>
+    <arg name="publish_augmented" value="false"/>  <!-- the compositor does -->
+  </include>
+  <include file="$(dirname)/compositing.launch">
+    <arg name="manager" value="$(arg manager)"/>
+    <arg name="camera" value="$(arg camera)"/>
+    <arg name="technique" value="$(arg technique)"/>
+    <arg name="background_file" value="$(arg background_file)"/>
     <arg name="snapshot_dir" value="$(arg snapshot_dir)"/>
+    <arg name="snapshot_techniques" value="$(arg snapshot_techniques)"/>
   </include>
 </launch>

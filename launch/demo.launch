@@ -31,6 +31,7 @@
     <arg name="superior" value="$(arg superior)"/>
     <arg name="model_out" value="$(arg out)/model"/>
     <arg name="snapshot_dir" value="$(arg out)"/>
+    <arg name="snapshot_techniques" value="true"/>
   </include>
 
   <node pkg="marvis_sim" type="demo_exporter" name="demo_exporter" output="screen">

@@ -26,6 +26,8 @@
   <arg name="model_out" default="$(env HOME)/.ros/marvis/model" doc="where a reconstructed model and its registration are saved"/>
   <arg name="mode" default="lit"/>
   <arg name="preset" default=""/>
+  <arg name="technique" default="blend" doc="focus + context: blend cam smooth_contours visible_background_ct visible_background_mri"/>
+  <arg name="background_file" default="$(env HOME)/.ros/marvis/background.png" doc="the empty room (rosservice call /marvis/background/capture), kept across restarts"/>
   <arg name="rviz" default="true"/>
   <arg name="manager" default="marvis_manager"/>
 
@@ -59,6 +61,8 @@
     <arg name="registration_file" value="$(eval (arg('model') or arg('model_out')) + '.registration')"/>
     <arg name="mode" value="$(arg mode)"/>
     <arg name="preset" value="$(arg preset)"/>
+    <arg name="technique" value="$(arg technique)"/>
+    <arg name="background_file" value="$(arg background_file)"/>
   </include>
   <node if="$(arg rviz)" pkg="rviz" type="rviz" name="rviz" args="-d $(dirname)/../rviz/marvis.rviz"/>
 </launch>

@@ -17,6 +17,7 @@
   <arg name="manager" default="" doc="load into this nodelet manager; empty = standalone"/>
   <arg name="camera" default="camera" doc="namespace of the colour topics"/>
   <arg name="threads" default="2" doc="render threads"/>
+  <arg name="publish_augmented" default="true" doc="publish marvis/augmented/image_raw (the plain blend); false: compositing.launch does"/>
   <arg name="rectify" default="true" doc="rectify the colour image here (rectify.launch; needs a manager); false: tracking.launch does"/>
 
   <arg name="launch_mode" value="standalone marvis_render/VolumeRenderer" if="$(eval manager == '')"/>
@@ -39,6 +40,7 @@
     <param name="step_mm" value="$(arg step_mm)"/>
     <param name="volume_frame" value="$(arg volume_frame)"/>
     <param name="publish_placement" value="$(arg publish_placement)"/>
+    <param name="publish_augmented" value="$(arg publish_augmented)"/>
     <param name="snapshot_dir" value="$(arg snapshot_dir)"/>
     <param name="threads" value="$(arg threads)"/>
     <remap from="camera/rgb/image_rect_color" to="$(arg camera)/rgb/image_rect_color"/>

@@ -7,7 +7,7 @@ if(NOT CMAKE_BUILD_TYPE)
 endif()
 
 find_package(catkin REQUIRED COMPONENTS roscpp roslib nodelet pluginlib sensor_msgs image_transport cv_bridge
-  tf2_ros tf2_eigen marvis_msgs dynamic_reconfigure interactive_markers visualization_msgs)
+  tf2_ros tf2_eigen marvis_msgs dynamic_reconfigure interactive_markers visualization_msgs geometry_msgs std_srvs)
 find_package(Eigen3 REQUIRED)
 find_package(ZLIB REQUIRED)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
@@ -21,8 +21,8 @@ if(NOT MARVIS_SHARED_DATA)
   set(MARVIS_SHARED_DATA "${MARVIS_ROOT}/../shared/data")
 endif()
 
-generate_dynamic_reconfigure_options(cfg/VolumeRenderer.cfg)
-catkin_package(INCLUDE_DIRS include ${EIGEN3_INCLUDE_DIR} LIBRARIES marvis_render marvis_volume_io marvis_raycast marvis_registration
+generate_dynamic_reconfigure_options(cfg/VolumeRenderer.cfg cfg/Compositor.cfg)
+catkin_package(INCLUDE_DIRS include ${EIGEN3_INCLUDE_DIR} LIBRARIES marvis_render marvis_volume_io marvis_raycast marvis_registration marvis_compositing
   CATKIN_DEPENDS roscpp nodelet sensor_msgs image_transport cv_bridge tf2_ros marvis_msgs dynamic_reconfigure
   interactive_markers visualization_msgs)
 
@@ -57,6 +57,13 @@ set_target_properties(marvis_registration PROPERTIES POSITION_INDEPENDENT_CODE O
 target_include_directories(marvis_registration PUBLIC include ${EIGEN3_INCLUDE_DIR})
 target_link_libraries(marvis_registration marvis_render OpenMP::OpenMP_CXX)
 
+# Focus + context compositing of the render over the camera image, and occlusion.
+add_library(marvis_compositing STATIC src/lib/compositing.cpp)
+set_target_properties(marvis_compositing PROPERTIES POSITION_INDEPENDENT_CODE ON)
+target_compile_options(marvis_compositing PRIVATE -O3)
+target_include_directories(marvis_compositing PUBLIC include ${EIGEN3_INCLUDE_DIR} ${OpenCV_INCLUDE_DIRS})
+target_link_libraries(marvis_compositing ${OpenCV_LIBS})
+
 # The VTK reference (vtkFixedPointVolumeRayCastMapper) for the comparison test and the benchmark.
 add_library(marvis_vtk_reference STATIC src/lib/vtk_reference.cpp)
 target_link_libraries(marvis_vtk_reference marvis_raycast ${VTK_LIBRARIES})
@@ -67,6 +74,11 @@ add_library(marvis_render_nodelets src/nodelets/volume_renderer_nodelet.cpp)
 target_include_directories(marvis_render_nodelets PRIVATE ${catkin_INCLUDE_DIRS})
 target_link_libraries(marvis_render_nodelets marvis_raycast marvis_volume_io ${catkin_LIBRARIES})
 add_dependencies(marvis_render_nodelets ${catkin_EXPORTED_TARGETS} ${PROJECT_NAME}_gencfg)
+add_library(marvis_compositor_nodelet src/nodelets/compositor_nodelet.cpp src/nodelets/background_capture_nodelet.cpp)
+target_include_directories(marvis_compositor_nodelet PRIVATE ${catkin_INCLUDE_DIRS})
+target_link_libraries(marvis_compositor_nodelet marvis_compositing ${catkin_LIBRARIES})
+add_dependencies(marvis_compositor_nodelet ${catkin_EXPORTED_TARGETS} ${PROJECT_NAME}_gencfg)
+install(TARGETS marvis_compositor_nodelet LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})
 add_library(marvis_registration_nodelet src/nodelets/registration_nodelet.cpp)
 target_include_directories(marvis_registration_nodelet PRIVATE ${catkin_INCLUDE_DIRS})
 target_link_libraries(marvis_registration_nodelet marvis_registration marvis_raycast marvis_volume_io ${catkin_LIBRARIES})
@@ -108,6 +120,8 @@ if(CATKIN_ENABLE_TESTING)
   target_link_libraries(test_registration marvis_registration marvis_raycast marvis_volume_io gtest_main)
   catkin_add_gtest(test_display test/test_display.cpp)
   target_link_libraries(test_display marvis_raycast gtest_main)
+  catkin_add_gtest(test_compositing test/test_compositing.cpp)
+  target_link_libraries(test_compositing marvis_compositing gtest_main)
   catkin_add_gtest(test_virtual_display test/test_virtual_display.cpp)
   target_link_libraries(test_virtual_display gtest_main)
   find_package(rostest REQUIRED)
@@ -115,7 +129,7 @@ if(CATKIN_ENABLE_TESTING)
   add_rostest(test/registration_bad_input.test ARGS root:=${MARVIS_ROOT} data:=${MARVIS_SHARED_DATA})
 endif()
 
-install(TARGETS marvis_render marvis_volume_io marvis_raycast marvis_registration marvis_render_volume
+install(TARGETS marvis_render marvis_volume_io marvis_raycast marvis_registration marvis_compositing marvis_render_volume
   RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION}
   ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})

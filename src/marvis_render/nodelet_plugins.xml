@@ -19,3 +19,22 @@
     </description>
   </class>
 </library>
+<library path="lib/libmarvis_compositor_nodelet">
+  <class name="marvis_render/Compositor" type="marvis_render::CompositorNodelet"
+         base_class_type="nodelet::Nodelet">
+    <description>
+      Composites the renderer's volume image over the colour image with a focus + context
+      technique (blend, CAM, smooth contours, visible background on CT or MRI) and lets
+      occluders in front of the reference model show the real image; publishes
+      marvis/augmented/image_raw and marvis/augmented/occlusion_mask.
+    </description>
+  </class>
+  <class name="marvis_render/BackgroundCapture" type="marvis_render::BackgroundCaptureNodelet"
+         base_class_type="nodelet::Nodelet">
+    <description>
+      Captures the empty room on marvis/background/capture (std_srvs/Trigger): the mean of
+      ~frames rectified colour images, saved to ~file and published latched on
+      marvis/background/image (loaded from ~file at start).
+    </description>
+  </class>
+</library>

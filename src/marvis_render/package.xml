@@ -23,6 +23,8 @@
   <depend>dynamic_reconfigure</depend>
   <depend>interactive_markers</depend>
   <depend>visualization_msgs</depend>
+  <depend>geometry_msgs</depend>
+  <depend>std_srvs</depend>
   <exec_depend>zlib</exec_depend>
   <test_depend>rosunit</test_depend>
   <export>

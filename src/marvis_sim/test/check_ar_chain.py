@@ -13,7 +13,8 @@ import tf2_ros
 from marvis_msgs.msg import RegistrationStatus
 from sensor_msgs.msg import CameraInfo, Image
 
-CHAIN = ("/face_segmentation", "/kinfu_tracker", "/registration", "/volume_renderer", "/light_probe_sh")
+CHAIN = ("/face_segmentation", "/kinfu_tracker", "/registration", "/volume_renderer", "/light_probe_sh", "/compositor",
+         "/background_capture")
 
 
 def matrix(t):
@@ -91,7 +92,7 @@ class ArChain(unittest.TestCase):
             # The volume's render is opaque where the true head is (the face's middle).
             c = K @ head[:3, 3]
             u, v = int(c[0] / c[2]), int(c[1] / c[2])
-            if stamp in volume:
+            if stamp in volume and volume[stamp].width > 0:  # 0x0: no placement yet
                 looked += 1
                 changed += int(np.median(pixels(volume[stamp])[v - 10:v + 10, u - 10:u + 10, 3])) > 128
         self.assertGreater(len(errors), 20, "too few frames with the volume placed: %d" % len(errors))

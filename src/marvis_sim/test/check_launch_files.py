@@ -21,6 +21,7 @@ REQUIRED = {
     "render.launch": ["volume:=x.nii.gz"],
     "replay.launch": ["bag:=x.bag"],
     "rectify.launch": ["manager:=x"],
+    "compositing.launch": ["manager:=x"],
 }
 VARIANTS = {"live.launch": [["model:=/tmp/model"], ["estimate_scale:=true", "rviz:=false"]]}
 

@@ -1,7 +1,8 @@
 // VolumeRenderer: colour image + camera_info in; the volume rendered at the camera's
 // intrinsics and at the pose of `volume_frame` from tf out (marvis/render/volume_image rgba8,
 // marvis/render/volume_depth 32FC1), and that render composited over the colour image
-// (marvis/augmented/image_raw). Lighting from marvis/lighting/sh (a headlight until one
+// (marvis/augmented/image_raw; ~publish_augmented false leaves that to the Compositor, which
+// then gets an empty, 0x0, volume image for a colour image without the volume). Lighting from marvis/lighting/sh (a headlight until one
 // arrives). All rendering lives in the ROS-free library; this adapts topics, tf, parameters.
 //
 // Every colour image becomes one augmented image. An image waits (in arrival order) until tf
@@ -79,6 +80,7 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
     pnh.param("volume_frame", volume_frame_, std::string("medical_volume"));
     pnh.param("head_frame", head_frame_, std::string("patient_head"));
     pnh.param("publish_placement", publish_placement_, false);
+    pnh.param("publish_augmented", publish_augmented_, true);
     pnh.param("pose_timeout", pose_timeout_, 0.15);
     pnh.param("queue_size", queue_size_, 8);
     pnh.param("snapshot_dir", snapshot_dir_, std::string());  // write every snapshot_every-th augmented frame
@@ -293,7 +295,13 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
       NODELET_WARN_THROTTLE(2.0, "volume_renderer: colour image: %s", e.what());
       return;
     }
-    augmented_pub_.publish(cv_bridge::CvImage(p.image->header, sensor_msgs::image_encodings::RGB8, colour->image).toImageMsg());
+    if (publish_augmented_)
+      augmented_pub_.publish(cv_bridge::CvImage(p.image->header, sensor_msgs::image_encodings::RGB8, colour->image).toImageMsg());
+    // The compositor pairs every colour image with a volume image: a 0x0 one says "no volume".
+    if (image_pub_.getNumSubscribers() > 0)
+      image_pub_.publish(cv_bridge::CvImage(p.image->header, sensor_msgs::image_encodings::RGBA8, cv::Mat()).toImageMsg());
+    if (depth_pub_.getNumSubscribers() > 0)
+      depth_pub_.publish(cv_bridge::CvImage(p.image->header, sensor_msgs::image_encodings::TYPE_32FC1, cv::Mat()).toImageMsg());
   }
 
   void render(const Pending& p) {
@@ -345,8 +353,10 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
     const auto t1 = std::chrono::steady_clock::now();
     if (match_exposure_) display_.gain = exposure_.update(exposureMatchingGain(result_.rgba, colour->image, display_.gamma));
     cv::Mat augmented;
-    compositeOver(result_.rgba, colour->image, display_, augmented);
-    augmented_pub_.publish(cv_bridge::CvImage(image.header, sensor_msgs::image_encodings::RGB8, augmented).toImageMsg());
+    if (publish_augmented_) {
+      compositeOver(result_.rgba, colour->image, display_, augmented);
+      augmented_pub_.publish(cv_bridge::CvImage(image.header, sensor_msgs::image_encodings::RGB8, augmented).toImageMsg());
+    }
     const auto t2 = std::chrono::steady_clock::now();
     if (image_pub_.getNumSubscribers() > 0)
       image_pub_.publish(
@@ -355,10 +365,11 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
       depth_pub_.publish(cv_bridge::CvImage(image.header, sensor_msgs::image_encodings::TYPE_32FC1, result_.depth).toImageMsg());
     timing_pub_.publish(marvis_msgs::stageTiming(image.header, "rendering", started,
                                                  std::chrono::duration<double, std::milli>(t1 - t0).count()));
-    timing_pub_.publish(marvis_msgs::stageTiming(image.header, "blending",
-                                                 started + ros::Duration(std::chrono::duration<double>(t1 - t0).count()),
-                                                 std::chrono::duration<double, std::milli>(t2 - t1).count()));
-    if (!snapshot_dir_.empty() && snapshot_every_ > 0 && frames_ % snapshot_every_ == 0) {
+    if (publish_augmented_)
+      timing_pub_.publish(marvis_msgs::stageTiming(image.header, "blending",
+                                                   started + ros::Duration(std::chrono::duration<double>(t1 - t0).count()),
+                                                   std::chrono::duration<double, std::milli>(t2 - t1).count()));
+    if (publish_augmented_ && !snapshot_dir_.empty() && snapshot_every_ > 0 && frames_ % snapshot_every_ == 0) {
       cv::Mat bgr;
       cv::cvtColor(augmented, bgr, cv::COLOR_RGB2BGR);
       char name[64];
@@ -383,6 +394,7 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
   std::string presets_dir_, volume_frame_, head_frame_, preset_text_;
   float preset_iso_ = 0;
   bool publish_placement_ = false;
+  bool publish_augmented_ = true;  // false: the Compositor publishes marvis/augmented/image_raw
   std::atomic<bool> configured_{false};
   double pose_timeout_ = 0.15, light_exposure_ = 0.0;
   int queue_size_ = 8;

@@ -25,6 +25,7 @@ using Trajectory = std::vector<PoseSample>;
 //  still     the neutral pose, not moving (noise measurements)
 //  scan_live a scan of scan_s seconds, then live motion: what a session looks like from the
 //            start (the tracker reconstructs, registers the volume, then tracks; about 27.5 s)
+//  scan_occlusion  a scan of scan_s seconds, then `occlusion` (the chain's occlusion test)
 //  distance  gentle motion while the head moves slowly from 0.5 m to 1.2 m and back (20 s;
 //            distance_m does not apply)
 struct MotionParams {
@@ -56,8 +57,8 @@ void saveTrajectory(const Trajectory& trajectory, const std::string& path, doubl
 // Angle (degrees) between the head's forward axis and the direction from the head to the camera.
 double faceAngleToCamera(const Eigen::Isometry3d& camera_from_head);
 
-// Hand occluder of the `occlusion` script at time t: its pose in the camera frame, or false
-// when no hand is in the scene.
-bool occluderPose(const std::string& script, double t, Eigen::Isometry3d& camera_from_hand);
+// Hand occluder of the `occlusion` script at time t (of `scan_occlusion`: after its scan of
+// scan_s seconds): its pose in the camera frame, or false when no hand is in the scene.
+bool occluderPose(const std::string& script, double t, Eigen::Isometry3d& camera_from_hand, double scan_s = 0);
 
 }  // namespace marvis_sim

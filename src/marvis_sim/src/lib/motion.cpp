@@ -98,7 +98,7 @@ Eigen::Isometry3d compose(const Eigen::Isometry3d& neutral, const HeadMotion& m)
 
 bool isKnownScript(const std::string& s) {
   return s == "scan" || s == "live" || s == "fast" || s == "occlusion" || s == "leave" || s == "still" ||
-         s == "scan_live" || s == "distance";
+         s == "scan_live" || s == "scan_occlusion" || s == "distance";
 }
 
 double defaultDuration(const std::string& s) {
@@ -109,9 +109,10 @@ double defaultDuration(const std::string& s) {
   if (s == "leave") return 14;
   if (s == "still") return 3;
   if (s == "scan_live") return 27.5;
+  if (s == "scan_occlusion") return 7.5 + 12;
   if (s == "distance") return 20;
   throw std::invalid_argument("unknown motion script '" + s +
-                              "' (expected scan, live, fast, occlusion, leave, still, scan_live or distance)");
+                              "' (expected scan, live, fast, occlusion, leave, still, scan_live scan_occlusion or distance)");
 }
 
 Eigen::Isometry3d neutralPose(double distance_m) {
@@ -142,7 +143,7 @@ Trajectory makeTrajectory(const MotionParams& p) {
     HeadMotion m;
     if (p.script == "scan") {
       m = scanMotion(t, duration);
-    } else if (p.script == "scan_live") {
+    } else if (p.script == "scan_live" || p.script == "scan_occlusion") {
       // Both parts start and end at the neutral pose, so the joint is smooth.
       m = t < p.scan_s ? scanMotion(t, p.scan_s) : small.at(t - p.scan_s);
     } else if (p.script == "live" || p.script == "occlusion") {
@@ -249,8 +250,9 @@ double faceAngleToCamera(const Eigen::Isometry3d& camera_from_head) {
   return std::acos(std::clamp(forward.dot(to_camera), -1.0, 1.0)) / kDeg;
 }
 
-bool occluderPose(const std::string& script, double t, Eigen::Isometry3d& camera_from_hand) {
-  if (script != "occlusion") return false;
+bool occluderPose(const std::string& script, double t, Eigen::Isometry3d& camera_from_hand, double scan_s) {
+  if (script == "scan_occlusion") t -= scan_s;
+  else if (script != "occlusion") return false;
   // Two passes, left to right then right to left, 2.5 s each, 0.45 m from the camera.
   const double passes[][2] = {{3.0, 1.0}, {7.0, -1.0}};
   for (const auto& pass : passes) {

@@ -185,19 +185,22 @@ GeneratedFrame RecordingGenerator::frame(std::size_t index) const {
   out.camera_from_head_rgb = pose.camera_from_head;
   out.exposure_gain = exposure_drift_ ? exposure_drift_->gain(out.rgb_time) : 1.0;
   Eigen::Isometry3d hand;
-  out.occluder_present = occluderPose(config_.motion.script, pose.time, hand);
+  out.occluder_present = occluderPose(config_.motion.script, pose.time, hand, config_.motion.scan_s);
   RenderedFrame r = renderer_->render(pose.camera_from_head, out.occluder_present ? &hand : nullptr, seed,
                                       out.exposure_gain);
   KinectNoiseModel noise(config_.noise, seed + 1, depth_pattern_);
   out.depth_mm = noise.apply(r.depth_m, r.cos_incidence);
   out.rgb = r.rgb;
   out.label = r.label;
+  out.occluder_rgb = r.occluder;
   if (out.rgb_time != pose.time) {
     // The colour camera's shutter at another instant: the scene rendered again there.
     out.camera_from_head_rgb = interpolatePose(trajectory_, out.rgb_time);
     Eigen::Isometry3d hand_rgb;
-    const bool hand_in_rgb = occluderPose(config_.motion.script, out.rgb_time, hand_rgb);
-    out.rgb = renderer_->render(out.camera_from_head_rgb, hand_in_rgb ? &hand_rgb : nullptr, seed, out.exposure_gain).rgb;
+    const bool hand_in_rgb = occluderPose(config_.motion.script, out.rgb_time, hand_rgb, config_.motion.scan_s);
+    RenderedFrame r_rgb = renderer_->render(out.camera_from_head_rgb, hand_in_rgb ? &hand_rgb : nullptr, seed, out.exposure_gain);
+    out.rgb = r_rgb.rgb;
+    out.occluder_rgb = r_rgb.occluder;
   }
   out.probe_rgb = marvis_lighting::toLdr8(probe_linear_, probe_exposure_, 2.2, config_.probe_noise, seed + 2);
   return out;

@@ -514,7 +514,7 @@ class ArBenchNodelet : public nodelet::Nodelet {
     }
     j << "}, \"waits_ms\": {";
     // Where a frame waits: before each stage starts, after the previous one ended.
-    const char* chain[] = {"segmentation", "tracking", "rendering", "blending"};
+    const char* chain[] = {"segmentation", "tracking", "rendering", "compositing"};
     for (int k = 0; k <= 4; ++k) {
       std::vector<double> v;
       for (const InputFrame& f : in) {
@@ -538,7 +538,7 @@ class ArBenchNodelet : public nodelet::Nodelet {
         v.push_back(1e3 * (begin - ready));
       }
       const Quantiles q = quantilesOf(v);
-      j << (k ? ", " : "") << "\"" << (k < 4 ? std::string("before_") + chain[k] : std::string("after_blending")) << "\": {\"median\": "
+      j << (k ? ", " : "") << "\"" << (k < 4 ? std::string("before_") + chain[k] : std::string("after_compositing")) << "\": {\"median\": "
         << json(q.p50) << ", \"p95\": " << json(q.p95) << "}";
     }
     j << "}";

@@ -2,7 +2,9 @@
 // truth and writes it as a rosbag (lz4) with the topics, encodings, camera_info and frames
 // of depth_capture. Thin ROS adapter: all rendering lives in the marvis_sim library.
 #include "marvis_sim/recording.hpp"
+#include "marvis_tracking/camera_calibration_msg.hpp"
 #include "marvis_tracking/camera_tf_layout.hpp"
+#include "marvis_tracking/rectification.hpp"
 
 #include <cv_bridge/cv_bridge.h>
 #include <geometry_msgs/PoseStamped.h>
@@ -40,10 +42,10 @@ const char* kUsage = R"(usage: generate_recording --out BAG [options]
   --iso VALUE          skin iso-value (preset's by default)
   --anterior AXIS --superior AXIS   anatomy of a custom volume, e.g. -y +z
   --extend-inferior MM continue a head cut off below by a tapered extrusion (preset's)
-  --script NAME        scan | live | fast | occlusion | leave | still | scan_live | distance
+  --script NAME        scan | live | fast | occlusion | leave | still | scan_live | scan_occlusion | distance
                        (distance: the head from 0.5 m to 1.2 m and back, 20 s)  [live]
   --distance M         the head's mean distance from the camera, 0.4-3.5      [0.75]
-  --scan-seconds S     scan_live: length of the scan before the live motion  [7.5]
+  --scan-seconds S     scan_live, scan_occlusion: length of the scan before the rest  [7.5]
   --trajectory FILE    TUM trajectory (time tx ty tz qx qy qz qw) instead of a script
   --duration S         seconds (script's own length by default)
   --seed N             random seed; output is deterministic for a seed      [1]
@@ -179,7 +181,7 @@ Options parse(int argc, char** argv) {
   if (!values.empty()) die("unknown option --" + values.begin()->first + "\n" + kUsage);
   if (o.out.empty()) die(std::string("--out is required\n") + kUsage);
   if (o.config.trajectory_path.empty() && !isKnownScript(o.config.motion.script))
-    die("unknown script '" + o.config.motion.script + "' (scan, live, fast, occlusion, leave, still, scan_live, distance)");
+    die("unknown script '" + o.config.motion.script + "' (scan, live, fast, occlusion, leave, still, scan_live, scan_occlusion, distance)");
 
   RecordingConfig& c = o.config;
   if (o.volume.empty()) {
@@ -341,7 +343,21 @@ void writeStatic(rosbag::Bag& bag, const RecordingGenerator& gen, const ros::Tim
   for (const marvis_tracking::StaticTransform& s : marvis_tracking::cameraTfLayout("camera"))
     tf.transforms.push_back(toTransform(toIsometry(s), s.parent, s.child, t0));
   bag.write("/tf_static", t0, tf, latchedHeader<tf2_msgs::TFMessage>());
-  bag.write("/marvis/ground_truth/background", t0, image(gen.background(), "rgb8", "camera_rgb_optical_frame", t0),
+}
+
+// The colour camera's rectifier: the background and the occluder masks are given in the
+// rectified image, as the compositor sees the colour image.
+marvis_tracking::Rectifier colourRectifier(const PinholeCamera& cam) {
+  auto r = marvis_tracking::Rectifier::create(marvis_tracking::calibrationOf(
+      cameraInfo(cam.width, cam.height, cam.fx, cam.fy, cam.cx, cam.cy, "camera_rgb_optical_frame", ros::Time(), cam.D)));
+  if (!r) throw std::runtime_error("the colour camera cannot be rectified: " + r.error());
+  return r.value();
+}
+
+// What BackgroundCapture would have published before the patient sat down: the empty room,
+// rectified, averaged (noise-free), latched. Not ground truth: the compositor reads it.
+void writeBackground(rosbag::Bag& bag, const cv::Mat& background_rect, const ros::Time& t0) {
+  bag.write("/marvis/background/image", t0, image(background_rect, "rgb8", "camera_rgb_optical_frame", t0),
             latchedHeader<sensor_msgs::Image>());
 }
 
@@ -351,7 +367,7 @@ void writeSidecar(const std::string& path, const Options& o, const RecordingGene
   y << "# generate_recording: what this bag was made from and its fixed ground truth\n";
   y << "head: " << o.head << "\nvolume: " << c.volume_path << "\niso_value: " << c.iso_value
     << "\nscript: " << (c.trajectory_path.empty() ? c.motion.script : "file:" + c.trajectory_path)
-    << (c.motion.script == "scan_live" ? "\nscan_seconds: " + std::to_string(c.motion.scan_s) : std::string())
+    << (c.motion.script == "scan_live" || c.motion.script == "scan_occlusion" ? "\nscan_seconds: " + std::to_string(c.motion.scan_s) : std::string())
     << "\nseed: " << c.motion.seed << "\nframes: " << gen.frameCount() << "\nfps: " << c.motion.fps
     << "\nenvironment: " << c.environment_path << "\nface_photo: " << c.face_photo_path
     << "\ndepth_noise: " << (c.noise.enabled ? "kinect_v1_nguyen2012" : "none")
@@ -393,6 +409,13 @@ int main(int argc, char** argv) {
     bag.setCompression(rosbag::compression::LZ4);
     const ros::Time t0(1700000000, 0);
     writeStatic(bag, gen, t0);
+    const marvis_tracking::Rectifier rectifier = colourRectifier(o.config.camera);
+    const bool occlusionScript = o.config.motion.script == "occlusion" || o.config.motion.script == "scan_occlusion";
+    const std::string stem = o.out.substr(0, o.out.size() - (o.out.size() > 4 && o.out.substr(o.out.size() - 4) == ".bag" ? 4 : 0));
+    const std::string occluder_dir = stem + "_occluder";  // one PNG per frame, of the colour image
+    if (occlusionScript) ::mkdir(occluder_dir.c_str(), 0755);
+    const cv::Mat background_rect = rectifier.rectifyColour(gen.background());
+    writeBackground(bag, background_rect, t0);
 
     const PinholeCamera& cam = o.config.camera;
     const std::string rgb_frame = "camera_rgb_optical_frame";
@@ -423,6 +446,14 @@ int main(int argc, char** argv) {
       pose.pose.position.z = f.camera_from_head.translation().z();
       pose.pose.orientation = tf.transforms[0].transform.rotation;
       bag.write("/marvis/ground_truth/head_pose", stamp, pose);
+      // Scoring only (issue 13): where the hand hides the head in the rectified colour image.
+      const cv::Mat occluder = rectifier.rectifyColour(f.occluder_rgb, true);
+      if (occlusionScript) {
+        bag.write("/marvis/ground_truth/occluder_mask", rgb_stamp, image(occluder, "mono8", rgb_frame, rgb_stamp));
+        char name[64];
+        std::snprintf(name, sizeof(name), "/frame_%04zu.png", i);
+        cv::imwrite(occluder_dir + name, occluder);
+      }
       if (!o.png_dir.empty() && i % o.png_every == 0) {
         char name[64];
         std::snprintf(name, sizeof(name), "/frame_%04zu", i);
@@ -432,6 +463,7 @@ int main(int argc, char** argv) {
         cv::imwrite(o.png_dir + name + "_depth.png", f.depth_mm);
         cv::cvtColor(f.probe_rgb, bgr, cv::COLOR_RGB2BGR);
         cv::imwrite(o.png_dir + name + "_probe.png", bgr);
+        if (occlusionScript) cv::imwrite(o.png_dir + name + "_occluder.png", occluder);
       }
       if ((i + 1) % 60 == 0 || i + 1 == gen.frameCount())
         std::cout << "generate_recording: " << o.out << ": frame " << i + 1 << "/" << gen.frameCount() << "\n"
@@ -439,9 +471,8 @@ int main(int argc, char** argv) {
     }
     bag.close();
 
-    const std::string stem = o.out.substr(0, o.out.size() - (o.out.size() > 4 && o.out.substr(o.out.size() - 4) == ".bag" ? 4 : 0));
     cv::Mat bgr;
-    cv::cvtColor(gen.background(), bgr, cv::COLOR_RGB2BGR);
+    cv::cvtColor(background_rect, bgr, cv::COLOR_RGB2BGR);
     cv::imwrite(stem + "_background.png", bgr);
     saveTrajectory(gen.trajectory(), stem + "_groundtruth.tum", t0.toSec());
     writeSidecar(stem + ".yaml", o, gen);

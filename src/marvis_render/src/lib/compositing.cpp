@@ -1,0 +1,421 @@
+#include "marvis_render/compositing.hpp"
+
+#include <Eigen/Geometry>
+#include <opencv2/imgproc.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+namespace marvis_render {
+namespace {
+
+bool valid(float z) { return z > 0 && std::isfinite(z); }
+
+// Kinect v1 depth noise (Nguyen 2012), metres at depth z.
+double kinectSigma(double z) { return 0.0012 + 0.0019 * (z - 0.4) * (z - 0.4); }
+
+cv::Mat ellipse(int radius) {
+  return cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * radius + 1, 2 * radius + 1));
+}
+
+void requireSize(const cv::Mat& m, const cv::Size& size, int type, const char* what, const char* type_name) {
+  if (m.empty()) return;
+  if (m.size() != size)
+    throw std::invalid_argument(std::string("compositing: ") + what + " is " + std::to_string(m.cols) + "x" +
+                                std::to_string(m.rows) + ", the colour image " + std::to_string(size.width) + "x" +
+                                std::to_string(size.height));
+  if (m.type() != type) throw std::invalid_argument(std::string("compositing: ") + what + " must be " + type_name);
+}
+
+void validate(const CompositingFrame& f, const CompositingParams& p) {
+  if (f.colour.empty() || f.colour.type() != CV_8UC3)
+    throw std::invalid_argument("compositing: the colour image must be CV_8UC3 RGB");
+  const cv::Size size = f.colour.size();
+  requireSize(f.volume, size, CV_8UC4, "the volume image", "CV_8UC4 RGBA");
+  requireSize(f.volume_depth, size, CV_32FC1, "the volume depth", "CV_32FC1 (m)");
+  requireSize(f.reference_depth, size, CV_32FC1, "the reference depth", "CV_32FC1 (m)");
+  if (!f.live_depth.empty() && f.live_depth.type() != CV_32FC1 && f.live_depth.type() != CV_16UC1)
+    throw std::invalid_argument("compositing: the live depth must be CV_32FC1 (m) or CV_16UC1 (mm)");
+  requireSize(f.live_depth, size, f.live_depth.type(), "the live depth", "");
+  requireSize(f.background, size, CV_8UC3, "the background", "CV_8UC3 RGB");
+  requireSize(f.subtraction, size, CV_8UC1, "the subtraction mask", "CV_8UC1");
+  const bool vb = p.technique == Technique::VisibleBackgroundCt || p.technique == Technique::VisibleBackgroundMri;
+  if (vb && f.background.empty())
+    throw std::invalid_argument(std::string("compositing: ") + techniqueName(p.technique) +
+                                " needs the background image (none captured yet)");
+  if (p.technique == Technique::VisibleBackgroundMri && f.subtraction.empty())
+    throw std::invalid_argument("compositing: visible_background_mri needs the clipped model's subtraction mask");
+}
+
+// Grey of the volume image as the seed's frame buffer holds it (associated colour over black),
+// in [0, 1].
+void volumeGrey(const cv::Mat& rgba8, cv::Mat& grey) {
+  grey.create(rgba8.size(), CV_32FC1);
+  for (int v = 0; v < rgba8.rows; ++v) {
+    const cv::Vec4b* s = rgba8.ptr<cv::Vec4b>(v);
+    float* g = grey.ptr<float>(v);
+    for (int u = 0; u < rgba8.cols; ++u)
+      g[u] = (0.299f * s[u][0] + 0.587f * s[u][1] + 0.114f * s[u][2]) * s[u][3] * (1.0f / (255.0f * 255.0f));
+  }
+}
+
+cv::Mat toMetres(const cv::Mat& depth) {
+  if (depth.type() == CV_32FC1) return depth;
+  cv::Mat m;
+  depth.convertTo(m, CV_32FC1, 0.001);
+  return m;
+}
+
+Eigen::Vector3d backProject(const CompositingCamera& c, double u, double v, double z) {
+  return Eigen::Vector3d((u - c.cx) / c.fx * z, (v - c.cy) / c.fy * z, z);
+}
+
+// The skin CAM works on: the model's depth, the volume's first hit where the model has none.
+cv::Mat camSurface(const CompositingFrame& f) {
+  cv::Mat s(f.colour.size(), CV_32FC1, cv::Scalar(0));
+  for (int v = 0; v < s.rows; ++v) {
+    float* o = s.ptr<float>(v);
+    const float* r = f.reference_depth.empty() ? nullptr : f.reference_depth.ptr<float>(v);
+    const float* d = f.volume_depth.empty() ? nullptr : f.volume_depth.ptr<float>(v);
+    for (int u = 0; u < s.cols; ++u) o[u] = r && valid(r[u]) ? r[u] : d && valid(d[u]) ? d[u] : 0.0f;
+  }
+  return s;
+}
+
+// What an occluder must be in front of: the model's skin, and where the model has no depth
+// (a hole, the edge of what was reconstructed) the depth of the volume drawn there.
+cv::Mat occlusionReference(const CompositingFrame& f) {
+  if (f.volume_depth.empty()) return f.reference_depth;
+  if (f.reference_depth.empty()) return f.volume_depth;
+  cv::Mat r = f.reference_depth.clone();
+  for (int v = 0; v < r.rows; ++v) {
+    float* o = r.ptr<float>(v);
+    const float* d = f.volume_depth.ptr<float>(v);
+    for (int u = 0; u < r.cols; ++u)
+      if (!valid(o[u]) && valid(d[u])) o[u] = d[u];
+  }
+  return r;
+}
+
+// The skin point on the principal point's ray, or the one nearest to it in the image.
+std::optional<Eigen::Vector3d> lineOfSightFocus(const cv::Mat& surface, const CompositingCamera& c) {
+  const int u0 = std::clamp(int(std::lround(c.cx)), 0, surface.cols - 1);
+  const int v0 = std::clamp(int(std::lround(c.cy)), 0, surface.rows - 1);
+  if (valid(surface.at<float>(v0, u0))) return backProject(c, u0, v0, surface.at<float>(v0, u0));
+  long best = -1;
+  int bu = 0, bv = 0;
+  for (int v = 0; v < surface.rows; ++v) {
+    const float* s = surface.ptr<float>(v);
+    for (int u = 0; u < surface.cols; ++u) {
+      if (!valid(s[u])) continue;
+      const long d2 = long(u - u0) * (u - u0) + long(v - v0) * (v - v0);
+      if (best < 0 || d2 < best) best = d2, bu = u, bv = v;
+    }
+  }
+  if (best < 0) return std::nullopt;
+  return backProject(c, bu, bv, surface.at<float>(bv, bu));
+}
+
+// Unit normals (towards the camera) of a depth image from central differences over `step`
+// pixels; NaN where a difference leaves the surface (a neighbour without depth or > 5 % away).
+cv::Mat surfaceNormals(const cv::Mat& depth, const CompositingCamera& c, int step) {
+  cv::Mat normals(depth.size(), CV_32FC3, cv::Scalar::all(std::nanf("")));
+  auto smooth = [](float a, float b) { return valid(a) && valid(b) && std::abs(a - b) < 0.05f * std::min(a, b); };
+  for (int v = step; v < depth.rows - step; ++v)
+    for (int u = step; u < depth.cols - step; ++u) {
+      const float z = depth.at<float>(v, u);
+      if (!valid(z)) continue;
+      const float zl = depth.at<float>(v, u - step), zr = depth.at<float>(v, u + step);
+      const float zu = depth.at<float>(v - step, u), zd = depth.at<float>(v + step, u);
+      if (!smooth(z, zl) || !smooth(z, zr) || !smooth(z, zu) || !smooth(z, zd)) continue;
+      const Eigen::Vector3d du = backProject(c, u + step, v, zr) - backProject(c, u - step, v, zl);
+      const Eigen::Vector3d dv = backProject(c, u, v + step, zd) - backProject(c, u, v - step, zu);
+      Eigen::Vector3d n = dv.cross(du);
+      if (n.z() > 0) n = -n;  // towards the camera
+      const double len = n.norm();
+      if (!(len > 0)) continue;
+      n /= len;
+      normals.at<cv::Vec3f>(v, u) = cv::Vec3f(float(n.x()), float(n.y()), float(n.z()));
+    }
+  return normals;
+}
+
+cv::Rect nonZeroBounds(const cv::Mat& mask8, int margin) {
+  std::vector<cv::Point> points;
+  cv::findNonZero(mask8, points);
+  if (points.empty()) return cv::Rect();
+  cv::Rect r = cv::boundingRect(points);
+  r.x -= margin, r.y -= margin, r.width += 2 * margin, r.height += 2 * margin;
+  return r & cv::Rect(0, 0, mask8.cols, mask8.rows);
+}
+
+}  // namespace
+
+Technique techniqueFromName(const std::string& name) {
+  if (name == "blend") return Technique::Blend;
+  if (name == "cam") return Technique::Cam;
+  if (name == "smooth_contours") return Technique::SmoothContours;
+  if (name == "visible_background_ct") return Technique::VisibleBackgroundCt;
+  if (name == "visible_background_mri") return Technique::VisibleBackgroundMri;
+  throw std::invalid_argument("unknown compositing technique '" + name +
+                              "' (blend, cam, smooth_contours, visible_background_ct, visible_background_mri)");
+}
+
+const char* techniqueName(Technique t) {
+  switch (t) {
+    case Technique::Blend: return "blend";
+    case Technique::Cam: return "cam";
+    case Technique::SmoothContours: return "smooth_contours";
+    case Technique::VisibleBackgroundCt: return "visible_background_ct";
+    case Technique::VisibleBackgroundMri: return "visible_background_mri";
+  }
+  return "?";
+}
+
+cv::Mat smoothContourAlpha(const cv::Mat& volume_rgba8, const SmoothContourParams& p) {
+  if (volume_rgba8.type() != CV_8UC4) throw std::invalid_argument("smoothContourAlpha: needs a CV_8UC4 image");
+  if (p.order < 1 || !(p.sigma_px > 0)) throw std::invalid_argument("smoothContourAlpha: order >= 1 and sigma > 0");
+  cv::Mat grey;
+  volumeGrey(volume_rgba8, grey);
+  cv::Mat binary;
+  cv::threshold(grey, binary, p.threshold, 1.0, cv::THRESH_BINARY);
+  cv::Mat alpha(volume_rgba8.size(), CV_32FC1, cv::Scalar(0));
+  cv::Mat binary8;
+  binary.convertTo(binary8, CV_8UC1, 255);
+  // The blur reaches about 4 effective sigmas: only the contour's neighbourhood is worked on.
+  const double sigma_eff = p.sigma_px * std::sqrt(double(p.order));
+  cv::Mat edge_region;
+  cv::morphologyEx(binary8, edge_region, cv::MORPH_GRADIENT, cv::Mat());
+  const cv::Rect roi = nonZeroBounds(edge_region, int(std::ceil(4 * sigma_eff)) + 2);
+  if (roi.empty()) return alpha;
+  cv::Mat gx, gy;
+  cv::Sobel(binary(roi), gx, CV_32F, 1, 0, 3, 1, 0, cv::BORDER_REPLICATE);
+  cv::Sobel(binary(roi), gy, CV_32F, 0, 1, 3, 1, 0, cv::BORDER_REPLICATE);
+  cv::Mat edges = cv::abs(gx) + cv::abs(gy);
+  cv::threshold(edges, edges, 1e-6, 1.0, cv::THRESH_BINARY);  // the contour: 1, two pixels wide
+  const int k = 2 * int(std::ceil(3 * p.sigma_px)) + 1;
+  for (int i = 0; i < p.order; ++i) cv::GaussianBlur(edges, edges, cv::Size(k, k), p.sigma_px, p.sigma_px, cv::BORDER_REPLICATE);
+  // A straight two-pixel contour blurred to sigma_eff peaks at 2 / (sqrt(2 pi) sigma_eff).
+  edges *= std::sqrt(2 * M_PI) * sigma_eff / 2.0;
+  cv::min(edges, 1.0, edges);
+  edges.copyTo(alpha(roi));
+  return alpha;
+}
+
+cv::Mat surfaceCurvature(const cv::Mat& depth_m, const CompositingCamera& c, int step) {
+  if (depth_m.type() != CV_32FC1) throw std::invalid_argument("surfaceCurvature: needs CV_32FC1 depth (m)");
+  step = std::max(1, step);
+  const cv::Mat normals = surfaceNormals(depth_m, c, step);
+  cv::Mat curvature(depth_m.size(), CV_32FC1, cv::Scalar(0));
+  for (int v = 2 * step; v < depth_m.rows - 2 * step; ++v)
+    for (int u = 2 * step; u < depth_m.cols - 2 * step; ++u) {
+      const cv::Vec3f &nl = normals.at<cv::Vec3f>(v, u - step), &nr = normals.at<cv::Vec3f>(v, u + step);
+      const cv::Vec3f &nu = normals.at<cv::Vec3f>(v - step, u), &nd = normals.at<cv::Vec3f>(v + step, u);
+      if (!std::isfinite(nl[0]) || !std::isfinite(nr[0]) || !std::isfinite(nu[0]) || !std::isfinite(nd[0])) continue;
+      const Eigen::Vector3d pl = backProject(c, u - step, v, depth_m.at<float>(v, u - step));
+      const Eigen::Vector3d pr = backProject(c, u + step, v, depth_m.at<float>(v, u + step));
+      const Eigen::Vector3d pu = backProject(c, u, v - step, depth_m.at<float>(v - step, u));
+      const Eigen::Vector3d pd = backProject(c, u, v + step, depth_m.at<float>(v + step, u));
+      // Normal change per unit arc along each image axis: 1 / R on a sphere of radius R.
+      const double ku = cv::norm(nr - nl) / std::max(1e-9, (pr - pl).norm());
+      const double kv = cv::norm(nd - nu) / std::max(1e-9, (pd - pu).norm());
+      curvature.at<float>(v, u) = float(std::sqrt(0.5 * (ku * ku + kv * kv)));
+    }
+  return curvature;
+}
+
+cv::Mat occluderMask(const cv::Mat& reference_depth_m, const cv::Mat& live_depth, const OcclusionParams& p) {
+  if (reference_depth_m.type() != CV_32FC1) throw std::invalid_argument("occluderMask: reference depth must be CV_32FC1");
+  const cv::Mat live = toMetres(live_depth);
+  if (live.size() != reference_depth_m.size()) throw std::invalid_argument("occluderMask: depth images of two sizes");
+  cv::Mat mask(live.size(), CV_8UC1, cv::Scalar(0));
+  bool any = false;
+  for (int v = 0; v < live.rows; ++v) {
+    const float* r = reference_depth_m.ptr<float>(v);
+    const float* l = live.ptr<float>(v);
+    uchar* m = mask.ptr<uchar>(v);
+    for (int u = 0; u < live.cols; ++u)
+      if (valid(r[u]) && valid(l[u]) && l[u] < r[u] - (p.margin_m + 3 * kinectSigma(l[u]))) m[u] = 255, any = true;
+  }
+  if (!any) return mask;
+  if (p.open_px > 0) cv::morphologyEx(mask, mask, cv::MORPH_OPEN, ellipse(p.open_px));
+  if (p.close_px > 0) cv::morphologyEx(mask, mask, cv::MORPH_CLOSE, ellipse(p.close_px));
+  if (p.min_area_px > 1) {
+    cv::Mat labels, stats, centroids;
+    const int n = cv::connectedComponentsWithStats(mask, labels, stats, centroids, 8, CV_32S);
+    std::vector<uchar> keep(std::size_t(n), 0);
+    for (int i = 1; i < n; ++i) keep[std::size_t(i)] = stats.at<int>(i, cv::CC_STAT_AREA) >= p.min_area_px;
+    for (int v = 0; v < mask.rows; ++v) {
+      const int* lab = labels.ptr<int>(v);
+      uchar* m = mask.ptr<uchar>(v);
+      for (int u = 0; u < mask.cols; ++u) m[u] = keep[std::size_t(lab[u])] ? m[u] : 0;
+    }
+  }
+  if (p.grow_px > 0) cv::dilate(mask, mask, ellipse(p.grow_px));
+  return mask;
+}
+
+cv::Mat interpolateMasks(const cv::Mat& before, const cv::Mat& after, double w) {
+  if (before.type() != CV_8UC1 || after.type() != CV_8UC1 || before.size() != after.size())
+    throw std::invalid_argument("interpolateMasks: two CV_8UC1 masks of one size");
+  if (w <= 0) return before.clone();
+  if (w >= 1) return after.clone();
+  cv::Mat both = before | after;
+  cv::Mat out(before.size(), CV_8UC1, cv::Scalar(0));
+  // Only around the masks: the distance fields are needed within the motion between them.
+  const cv::Rect roi = nonZeroBounds(both, 8);
+  if (roi.empty()) return out;
+  auto signedDistance = [&](const cv::Mat& m) {
+    cv::Mat inside, outside, not_m = m(roi) == 0;
+    cv::distanceTransform(m(roi), inside, cv::DIST_L2, 3);   // > 0 inside: to the nearest outside pixel
+    cv::distanceTransform(not_m, outside, cv::DIST_L2, 3);  // > 0 outside
+    return cv::Mat(outside - inside);                        // negative inside
+  };
+  if (cv::countNonZero(before(roi)) == 0 || cv::countNonZero(after(roi)) == 0)
+    return w < 0.5 ? before.clone() : after.clone();  // appearing or vanishing: the nearer one
+  const cv::Mat d = (1 - w) * signedDistance(before) + w * signedDistance(after);
+  out(roi).setTo(255, d < 0.5f);
+  return out;
+}
+
+cv::Mat dilateOnContours(const cv::Mat& depth_m, int dilate_px) {
+  if (depth_m.type() != CV_32FC1) throw std::invalid_argument("dilateOnContours: needs CV_32FC1 depth (m)");
+  cv::Mat clean = depth_m.clone();
+  cv::patchNaNs(clean, 0);  // NaN: no depth
+  if (dilate_px <= 0) return clean;
+  cv::Mat grown;
+  cv::dilate(clean, grown, ellipse(dilate_px));
+  grown.copyTo(clean, clean <= 0);
+  return clean;
+}
+
+void Compositor::compose(const CompositingFrame& f, const CompositingCamera& camera, const CompositingParams& p,
+                         CompositingResult& out) {
+  validate(f, p);
+  const cv::Size size = f.colour.size();
+  out.focus.reset();
+  out.occlusion = cv::Mat(size, CV_8UC1, cv::Scalar(0));
+  out.beta = cv::Mat(size, CV_32FC1, cv::Scalar(1));
+  f.colour.copyTo(out.image);
+  if (f.volume.empty()) return;  // nothing rendered this frame: the camera image
+
+  if (p.occlusion.enabled && !f.live_depth.empty() && !(f.reference_depth.empty() && f.volume_depth.empty())) {
+    out.occlusion = occluderMask(occlusionReference(f), f.live_depth, p.occlusion);
+    if (!f.live_depth_after.empty() && f.live_weight > 0) {
+      CompositingFrame next = f;
+      next.reference_depth = f.reference_depth_after.empty() ? f.reference_depth : f.reference_depth_after;
+      out.occlusion = interpolateMasks(out.occlusion, occluderMask(occlusionReference(next), f.live_depth_after, p.occlusion),
+                                       std::min(1.0, f.live_weight));
+    }
+  }
+  volumeGrey(f.volume, grey_);
+  const bool vb = p.technique == Technique::VisibleBackgroundCt || p.technique == Technique::VisibleBackgroundMri;
+
+  if (vb) {
+    // Algorithm 3: the real image outside the (dilated) model and where something is in front
+    // of it; inside the subtraction mask the volume over the background.
+    const cv::Mat ref = f.reference_depth.empty() ? cv::Mat(size, CV_32FC1, cv::Scalar(0))
+                                                  : dilateOnContours(f.reference_depth, p.background.dilate_px);
+    cv::Mat subtraction;
+    if (p.technique == Technique::VisibleBackgroundCt) {
+      cv::compare(grey_, p.contours.threshold, subtraction, cv::CMP_GT);  // the clipped volume, binarized
+    } else {
+      subtraction = f.subtraction != 0;
+      if (p.background.dilate_px > 0) cv::dilate(subtraction, subtraction, ellipse(p.background.dilate_px));
+    }
+    const bool ct = p.technique == Technique::VisibleBackgroundCt;
+    const float w_gray = float(p.background.w_gray_level);
+    for (int v = 0; v < size.height; ++v) {
+      const float* r = ref.ptr<float>(v);
+      const uchar* occ = out.occlusion.ptr<uchar>(v);
+      const uchar* sub = subtraction.ptr<uchar>(v);
+      const float* g = grey_.ptr<float>(v);
+      const cv::Vec4b* vol = f.volume.ptr<cv::Vec4b>(v);
+      const cv::Vec3b* bg = f.background.ptr<cv::Vec3b>(v);
+      cv::Vec3b* o = out.image.ptr<cv::Vec3b>(v);
+      for (int u = 0; u < size.width; ++u) {
+        if (!(r[u] > 0) || occ[u] || !sub[u]) continue;  // I_real
+        const float a = vol[u][3] / 255.0f;
+        cv::Vec3f medical;  // the volume over the background
+        for (int c = 0; c < 3; ++c) medical[c] = a * vol[u][c] + (1 - a) * bg[u][c];
+        float beta = 0;
+        if (ct) beta = g[u] < w_gray ? g[u] : 0.0f;       // soft tissue blended with the background
+        else if (vol[u][3] == 0) beta = 1;                 // MRI: no data, the background
+        for (int c = 0; c < 3; ++c) o[u][c] = cv::saturate_cast<uchar>(beta * bg[u][c] + (1 - beta) * medical[c]);
+      }
+    }
+    return;
+  }
+
+  // Eq. 4.8-4.9: I_final = beta I_real + (1 - beta) I_medical, I_medical the volume over I_real.
+  cv::Mat beta(size, CV_32FC1, cv::Scalar(0));
+  const bool cam = p.technique == Technique::Cam;
+  const bool contours = p.technique == Technique::SmoothContours;
+  if (contours) {
+    const cv::Mat sc = smoothContourAlpha(f.volume, p.contours);
+    beta = sc * p.contours.w_c;
+  }
+  if (cam || (contours && p.contours.with_falloff)) {
+    const cv::Mat surface = camSurface(f);
+    out.focus = p.cam.focus ? p.cam.focus : lineOfSightFocus(surface, camera);
+    const cv::Mat normals = cam ? surfaceNormals(surface, camera, p.cam.normal_step_px) : cv::Mat();
+    const cv::Mat curvature = cam ? surfaceCurvature(surface, camera, p.cam.normal_step_px) : cv::Mat();
+    const double radius = std::max(1e-6, p.cam.radius_m);
+    for (int v = 0; v < size.height; ++v) {
+      const cv::Vec4b* vol = f.volume.ptr<cv::Vec4b>(v);
+      const float* s = surface.ptr<float>(v);
+      float* b = beta.ptr<float>(v);
+      for (int u = 0; u < size.width; ++u) {
+        if (vol[u][3] == 0) continue;
+        if (!valid(s[u]) || !out.focus) {
+          b[u] = 1;  // no skin to place the volume on: the real image
+          continue;
+        }
+        const Eigen::Vector3d point = backProject(camera, u, v, s[u]);
+        const double falloff = std::pow((point - *out.focus).norm() / radius, p.cam.falloff_exponent);
+        double alpha = falloff;
+        if (cam) {
+          const cv::Vec3f& n = normals.at<cv::Vec3f>(v, u);
+          const double cos_incidence = std::isfinite(n[0]) ? std::abs(Eigen::Vector3d(n[0], n[1], n[2]).dot(point.normalized())) : 1.0;
+          const double alpha_curv = curvature.at<float>(v, u) * p.cam.curvature_scale_m + p.cam.incidence_weight * (1 - cos_incidence);
+          alpha = std::max(alpha, alpha_curv);
+        }
+        b[u] = std::max(b[u], float(alpha));
+      }
+    }
+  }
+  cv::min(beta, 1.0, beta);
+  cv::max(beta, 0.0, beta);
+  for (int v = 0; v < size.height; ++v) {
+    const cv::Vec4b* vol = f.volume.ptr<cv::Vec4b>(v);
+    const uchar* occ = out.occlusion.ptr<uchar>(v);
+    const float* b = beta.ptr<float>(v);
+    const cv::Vec3b* real = f.colour.ptr<cv::Vec3b>(v);
+    cv::Vec3b* o = out.image.ptr<cv::Vec3b>(v);
+    for (int u = 0; u < size.width; ++u) {
+      if (vol[u][3] == 0 || occ[u]) continue;
+      const float w = (1 - b[u]) * (vol[u][3] / 255.0f);  // the volume's share of the pixel
+      for (int c = 0; c < 3; ++c) o[u][c] = cv::saturate_cast<uchar>(real[u][c] + w * (float(vol[u][c]) - real[u][c]));
+    }
+  }
+  beta.copyTo(out.beta);
+  out.beta.setTo(1, out.occlusion);
+}
+
+void BackgroundAverager::add(const cv::Mat& rgb8) {
+  if (rgb8.type() != CV_8UC3) throw std::invalid_argument("background: the colour image must be CV_8UC3");
+  if (!sum_.empty() && rgb8.size() != sum_.size())
+    throw std::invalid_argument("background: the colour image changed size during the capture");
+  if (sum_.empty()) sum_ = cv::Mat(rgb8.size(), CV_32FC3, cv::Scalar::all(0));
+  cv::accumulate(rgb8, sum_);
+  ++count_;
+}
+
+cv::Mat BackgroundAverager::mean() const {
+  cv::Mat out;
+  if (count_ > 0) sum_.convertTo(out, CV_8UC3, 1.0 / count_);
+  return out;
+}
+
+}  // namespace marvis_render

@@ -1,0 +1,438 @@
+// Compositor: the volume render composited over the camera image with a focus + context
+// technique (compositing.hpp), and occluders in front of the patient (a hand, an instrument)
+// shown as they are. In:
+//   camera/rgb/image_rect_color + camera_info   the colour image and its rectified camera (P)
+//   marvis/render/volume_image (rgba8), marvis/render/volume_depth (32FC1)   the renderer's
+//       output, stamped like the colour image (0x0 when it had no volume for it)
+//   camera/depth_registered/image_rect   the live depth frames just before and after the colour
+//       image's stamp (within 2 ~max_stamp_gap; the occluder is placed between them), or the
+//       nearest one, and marvis/reference/depth (32FC1) the model's depth at the tracked pose
+//       of each (the nearest within ~max_reference_age)
+//   marvis/background/image (rgb8, latched)   BackgroundCapture's, or a recording's
+//   marvis/compositing/subtraction (mono8)    VB-MRI's clipped-model mask
+//   /clicked_point (~clicked_point_topic)     CAM's focus, held on the patient's head frame
+// Out: marvis/augmented/image_raw (rgb8), marvis/augmented/occlusion_mask (mono8),
+// marvis/augmented/beta (mono8: the real image's weight, 255 = the camera), marvis/timing.
+// Technique and every parameter in dynamic_reconfigure (cfg/Compositor.cfg). A frame the
+// technique cannot composite (no background yet, a bad image) is published as the plain
+// blend, with the reason in the log.
+#include "marvis_render/compositing.hpp"
+
+#include <cv_bridge/cv_bridge.h>
+#include <dynamic_reconfigure/server.h>
+#include <geometry_msgs/PointStamped.h>
+#include <image_transport/image_transport.h>
+#include <marvis_msgs/camera_info.h>
+#include <marvis_msgs/stage_timing.h>
+#include <marvis_render/CompositorConfig.h>
+#include <nodelet/nodelet.h>
+#include <pluginlib/class_list_macros.hpp>
+#include <ros/ros.h>
+#include <sensor_msgs/image_encodings.h>
+#include <tf2_eigen/tf2_eigen.h>
+#include <tf2_ros/transform_listener.h>
+
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <chrono>
+#include <condition_variable>
+#include <deque>
+#include <mutex>
+#include <thread>
+
+namespace marvis_render {
+namespace enc = sensor_msgs::image_encodings;
+
+class CompositorNodelet : public nodelet::Nodelet {
+ private:
+  // Images held while their partners are on the way: the render lags the camera by the
+  // tracker's and the renderer's time (several frames on a loaded machine), 3 s at 30 Hz.
+  static constexpr std::size_t kMaxWaiting = 90;
+
+  struct Colour {
+    sensor_msgs::ImageConstPtr image;
+    sensor_msgs::CameraInfoConstPtr info;
+  };
+
+  ~CompositorNodelet() override {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      stopping_ = true;
+    }
+    arrived_.notify_all();
+    if (worker_.joinable()) worker_.join();
+  }
+
+  void onInit() override {
+    ros::NodeHandle& nh = getNodeHandle();
+    ros::NodeHandle& pnh = getPrivateNodeHandle();
+    pnh.param("head_frame", head_frame_, std::string("patient_head"));
+    pnh.param("max_stamp_gap", max_stamp_gap_, 0.02);
+    pnh.param("max_reference_age", max_reference_age_, 0.1);
+    pnh.param("snapshot_dir", snapshot_dir_, std::string());
+    pnh.param("snapshot_every", snapshot_every_, 30);
+    pnh.param("snapshot_techniques", snapshot_techniques_, false);
+    std::string clicked_topic;
+    pnh.param<std::string>("clicked_point_topic", clicked_topic, "/clicked_point");
+    tf_listener_ = std::make_unique<tf2_ros::TransformListener>(tf_buffer_);
+    it_ = std::make_unique<image_transport::ImageTransport>(nh);
+    augmented_pub_ = it_->advertise("marvis/augmented/image_raw", 2);
+    occlusion_pub_ = it_->advertise("marvis/augmented/occlusion_mask", 2);
+    beta_pub_ = it_->advertise("marvis/augmented/beta", 2);
+    timing_pub_ = nh.advertise<marvis_msgs::StageTiming>("marvis/timing", 10);
+    reconfigure_ = std::make_unique<dynamic_reconfigure::Server<CompositorConfig>>(config_mutex_, pnh);
+    reconfigure_->setCallback([this](CompositorConfig& c, uint32_t) { onReconfigure(c); });
+    worker_ = std::thread([this] { composeLoop(); });
+    colour_sub_ = it_->subscribeCamera("camera/rgb/image_rect_color", 8, &CompositorNodelet::onColour, this);
+    volume_sub_ = it_->subscribe("marvis/render/volume_image", 8, &CompositorNodelet::onVolume, this);
+    volume_depth_sub_ = it_->subscribe("marvis/render/volume_depth", 8, &CompositorNodelet::onVolumeDepth, this);
+    reference_sub_ = it_->subscribe("marvis/reference/depth", 8, &CompositorNodelet::onReference, this);
+    live_sub_ = it_->subscribe("camera/depth_registered/image_rect", 8, &CompositorNodelet::onLive, this);
+    background_sub_ = it_->subscribe("marvis/background/image", 1, &CompositorNodelet::onBackground, this);
+    subtraction_sub_ = it_->subscribe("marvis/compositing/subtraction", 2, &CompositorNodelet::onSubtraction, this);
+    clicked_sub_ = nh.subscribe(clicked_topic, 1, &CompositorNodelet::onClickedPoint, this);
+    NODELET_INFO("compositor: technique %s; waiting for the renderer's volume images", techniqueName(params_.technique));
+  }
+
+  void onReconfigure(CompositorConfig& c) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    try {
+      params_.technique = techniqueFromName(c.technique);
+    } catch (const std::invalid_argument& e) {
+      NODELET_ERROR("compositor: %s; keeping %s", e.what(), techniqueName(params_.technique));
+      c.technique = techniqueName(params_.technique);
+    }
+    OcclusionParams& o = params_.occlusion;
+    o.enabled = c.occlusion;
+    o.margin_m = c.occlusion_margin_m;
+    o.open_px = c.occlusion_open_px;
+    o.close_px = c.occlusion_close_px;
+    o.min_area_px = c.occlusion_min_area_px;
+    o.grow_px = c.occlusion_grow_px;
+    CamParams& cam = params_.cam;
+    cam.radius_m = c.focus_radius_m;
+    cam.falloff_exponent = c.falloff_exponent;
+    cam.curvature_scale_m = c.curvature_scale_m;
+    cam.incidence_weight = c.incidence_weight;
+    if (c.focus_on_line_of_sight) focus_in_head_.reset();
+    SmoothContourParams& sc = params_.contours;
+    sc.threshold = c.contour_threshold;
+    sc.order = c.contour_order;
+    sc.sigma_px = c.contour_sigma_px;
+    sc.w_c = c.w_c;
+    sc.with_falloff = c.contours_with_falloff;
+    params_.background.w_gray_level = c.w_gray_level;
+    params_.background.dilate_px = c.background_dilate_px;
+    config_ = c;
+    NODELET_INFO("compositor: technique %s", techniqueName(params_.technique));
+  }
+
+  // A point clicked in rviz becomes CAM's focus, fixed on the head so that it moves with it.
+  void onClickedPoint(const geometry_msgs::PointStampedConstPtr& point) {
+    Eigen::Vector3d p(point->point.x, point->point.y, point->point.z);
+    try {
+      const Eigen::Isometry3d head_from_frame = tf2::transformToEigen(
+          tf_buffer_.lookupTransform(head_frame_, point->header.frame_id, ros::Time(0), ros::Duration(0.2)));
+      std::lock_guard<std::mutex> lock(mutex_);
+      focus_in_head_ = head_from_frame * p;
+      config_.focus_on_line_of_sight = false;
+      NODELET_INFO("compositor: focus point set to (%.3f, %.3f, %.3f) m in %s", focus_in_head_->x(),
+                   focus_in_head_->y(), focus_in_head_->z(), head_frame_.c_str());
+    } catch (const tf2::TransformException& e) {
+      NODELET_WARN("compositor: clicked point in '%s' not used: %s", point->header.frame_id.c_str(), e.what());
+      return;
+    }
+    reconfigure_->updateConfig(config_);
+  }
+
+  void onBackground(const sensor_msgs::ImageConstPtr& msg) {
+    try {
+      cv::Mat bg = cv_bridge::toCvCopy(msg, enc::RGB8)->image;
+      std::lock_guard<std::mutex> lock(mutex_);
+      background_ = bg;
+      NODELET_INFO("compositor: background %dx%d received", bg.cols, bg.rows);
+    } catch (const cv_bridge::Exception& e) {
+      NODELET_ERROR("compositor: background image (%s): %s", msg->encoding.c_str(), e.what());
+    }
+  }
+
+  void onSubtraction(const sensor_msgs::ImageConstPtr& msg) { keep(subtraction_, msg, 4); }
+  void onReference(const sensor_msgs::ImageConstPtr& msg) { keep(reference_, msg, kMaxWaiting); }
+  void onLive(const sensor_msgs::ImageConstPtr& msg) { keep(live_, msg, kMaxWaiting); }
+  void onVolumeDepth(const sensor_msgs::ImageConstPtr& msg) {
+    keep(volume_depth_, msg, kMaxWaiting);
+    arrived_.notify_one();
+  }
+  void onVolume(const sensor_msgs::ImageConstPtr& msg) {
+    keep(volume_, msg, kMaxWaiting);
+    arrived_.notify_one();
+  }
+  void onColour(const sensor_msgs::ImageConstPtr& image, const sensor_msgs::CameraInfoConstPtr& info) {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      colour_.push_back({image, info});
+      while (colour_.size() > kMaxWaiting) colour_.pop_front();
+    }
+    arrived_.notify_one();
+  }
+
+  void keep(std::deque<sensor_msgs::ImageConstPtr>& q, const sensor_msgs::ImageConstPtr& msg, std::size_t max) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    q.push_back(msg);
+    while (q.size() > max) q.pop_front();
+  }
+
+  static sensor_msgs::ImageConstPtr takeExact(std::deque<sensor_msgs::ImageConstPtr>& q, const ros::Time& t) {
+    for (auto it = q.begin(); it != q.end(); ++it)
+      if ((*it)->header.stamp == t) {
+        sensor_msgs::ImageConstPtr m = *it;
+        q.erase(q.begin(), it + 1);  // older ones will never be needed
+        return m;
+      }
+    return nullptr;
+  }
+
+  static sensor_msgs::ImageConstPtr latestUpTo(const std::deque<sensor_msgs::ImageConstPtr>& q, const ros::Time& t,
+                                               double max_gap) {
+    sensor_msgs::ImageConstPtr best;
+    for (const auto& m : q)
+      if (m->header.stamp <= t && (t - m->header.stamp).toSec() <= max_gap && (!best || m->header.stamp > best->header.stamp))
+        best = m;
+    return best;
+  }
+  static sensor_msgs::ImageConstPtr earliestAfter(const std::deque<sensor_msgs::ImageConstPtr>& q, const ros::Time& t,
+                                                  double max_gap) {
+    sensor_msgs::ImageConstPtr best;
+    for (const auto& m : q)
+      if (m->header.stamp > t && (m->header.stamp - t).toSec() <= max_gap && (!best || m->header.stamp < best->header.stamp))
+        best = m;
+    return best;
+  }
+
+  static sensor_msgs::ImageConstPtr nearest(const std::deque<sensor_msgs::ImageConstPtr>& q, const ros::Time& t,
+                                            double max_gap) {
+    sensor_msgs::ImageConstPtr best;
+    double best_gap = max_gap;
+    for (const auto& m : q) {
+      const double gap = std::abs((m->header.stamp - t).toSec());
+      if (gap <= best_gap) best = m, best_gap = gap;
+    }
+    return best;
+  }
+
+  // Composes, in stamp order, every colour image whose volume image and volume depth have
+  // arrived; on its own thread, so that no subscriber callback waits (and drops images).
+  void composeLoop() {
+    while (true) {
+      Colour colour;
+      sensor_msgs::ImageConstPtr volume, volume_depth, reference, live, subtraction;
+      sensor_msgs::ImageConstPtr live_before, live_after, reference_before, reference_after;
+      CompositingParams params;
+      cv::Mat background;
+      std::optional<Eigen::Vector3d> focus_in_head;
+      {
+        std::unique_lock<std::mutex> lock(mutex_);
+        auto it = colour_.end();
+        arrived_.wait(lock, [&] {
+          for (it = colour_.begin(); it != colour_.end(); ++it) {
+            const ros::Time t = it->image->header.stamp;
+            auto same = [&](const sensor_msgs::ImageConstPtr& m) { return m->header.stamp == t; };
+            if (std::any_of(volume_.begin(), volume_.end(), same) &&
+                std::any_of(volume_depth_.begin(), volume_depth_.end(), same))
+              break;
+          }
+          return stopping_ || it != colour_.end();
+        });
+        if (stopping_) return;
+        colour = *it;
+        colour_.erase(colour_.begin(), it + 1);
+        const ros::Time t = colour.image->header.stamp;
+        volume = takeExact(volume_, t);
+        volume_depth = takeExact(volume_depth_, t);
+        // The live depth of the colour image's instant; the model's depth of that frame, or of
+        // one a frame or two before when the tracker skipped it (the head moves little).
+        live = nearest(live_, t, max_stamp_gap_);
+        reference = nearest(reference_, t, max_reference_age_);
+        // The depth frames around the colour image's instant, when both are here: a moving
+        // occluder is placed between them.
+        live_before = latestUpTo(live_, t, 2 * max_stamp_gap_);
+        live_after = earliestAfter(live_, t, 2 * max_stamp_gap_);
+        if (live_before && live_after) {  // each with its model depth, where the tracker made one
+          reference_before = nearest(reference_, live_before->header.stamp, max_reference_age_);
+          reference_after = nearest(reference_, live_after->header.stamp, max_reference_age_);
+        }
+        subtraction = nearest(subtraction_, t, 1e-6);
+        params = params_;
+        background = background_;
+        focus_in_head = focus_in_head_;
+      }
+      if (live_before && live_after) {
+        compose(colour, volume, volume_depth, reference_before, live_before, subtraction, background, params,
+                focus_in_head, reference_after, live_after);
+      } else {
+        compose(colour, volume, volume_depth, reference, live, subtraction, background, params, focus_in_head);
+      }
+    }
+  }
+
+  void compose(const Colour& colour, const sensor_msgs::ImageConstPtr& volume,
+               const sensor_msgs::ImageConstPtr& volume_depth, const sensor_msgs::ImageConstPtr& reference,
+               const sensor_msgs::ImageConstPtr& live, const sensor_msgs::ImageConstPtr& subtraction,
+               const cv::Mat& background, CompositingParams params, const std::optional<Eigen::Vector3d>& focus_in_head,
+               const sensor_msgs::ImageConstPtr& reference_after = nullptr,
+               const sensor_msgs::ImageConstPtr& live_after = nullptr) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const ros::Time started = ros::Time::now();
+    const std_msgs::Header& header = colour.image->header;
+    CompositingFrame frame;
+    try {
+      frame.colour = cv_bridge::toCvShare(colour.image, enc::RGB8)->image;
+      if (volume->width > 0 && volume->height > 0) {  // 0x0: the renderer had no volume for this image
+        frame.volume = cv_bridge::toCvShare(volume, enc::RGBA8)->image;
+        if (volume_depth->width > 0) frame.volume_depth = cv_bridge::toCvShare(volume_depth, enc::TYPE_32FC1)->image;
+      }
+      if (live) {
+        frame.live_depth = cv_bridge::toCvShare(live)->image;
+        if (reference) frame.reference_depth = cv_bridge::toCvShare(reference, enc::TYPE_32FC1)->image;
+        else
+          NODELET_WARN_THROTTLE(5.0, "compositor: no model depth (marvis/reference/depth) within %.0f ms of the colour "
+                                "image: occluders judged against the drawn volume's depth", max_reference_age_ * 1000);
+        if (live_after) {
+          frame.live_depth_after = cv_bridge::toCvShare(live_after)->image;
+          if (reference_after) frame.reference_depth_after = cv_bridge::toCvShare(reference_after, enc::TYPE_32FC1)->image;
+          const double span = (live_after->header.stamp - live->header.stamp).toSec();
+          frame.live_weight = span > 0 ? (header.stamp - live->header.stamp).toSec() / span : 0.0;
+        }
+      } else {
+        NODELET_WARN_THROTTLE(5.0, "compositor: no live depth within %.0f ms of the colour image: no occlusion this frame",
+                              max_stamp_gap_ * 1000);
+      }
+      if (subtraction) frame.subtraction = cv_bridge::toCvShare(subtraction, enc::MONO8)->image;
+    } catch (const cv_bridge::Exception& e) {
+      NODELET_ERROR_THROTTLE(2.0, "compositor: %s; frame dropped", e.what());
+      return;
+    }
+    frame.background = background;
+    const marvis_msgs::Pinhole k = marvis_msgs::rectifiedPinhole(*colour.info);
+    const CompositingCamera camera{k.fx, k.fy, k.cx, k.cy};
+    if (focus_in_head) {
+      try {
+        const Eigen::Isometry3d camera_from_head =
+            tf2::transformToEigen(tf_buffer_.lookupTransform(header.frame_id, head_frame_, header.stamp));
+        params.cam.focus = camera_from_head * *focus_in_head;
+      } catch (const tf2::TransformException& e) {
+        NODELET_WARN_THROTTLE(5.0, "compositor: clicked focus not placed (%s): line of sight", e.what());
+      }
+    }
+    try {
+      compositor_.compose(frame, camera, params, result_);
+    } catch (const std::invalid_argument& e) {
+      NODELET_WARN_THROTTLE(5.0, "compositor: %s; published as the plain blend", e.what());
+      params.technique = Technique::Blend;
+      try {
+        compositor_.compose(frame, camera, params, result_);
+      } catch (const std::invalid_argument& e2) {
+        NODELET_ERROR_THROTTLE(2.0, "compositor: %s; frame dropped", e2.what());
+        return;
+      }
+    }
+    augmented_pub_.publish(cv_bridge::CvImage(header, enc::RGB8, result_.image).toImageMsg());
+    if (occlusion_pub_.getNumSubscribers() > 0)
+      occlusion_pub_.publish(cv_bridge::CvImage(header, enc::MONO8, result_.occlusion).toImageMsg());
+    if (beta_pub_.getNumSubscribers() > 0) {
+      cv::Mat beta8;
+      result_.beta.convertTo(beta8, CV_8UC1, 255.0);
+      beta_pub_.publish(cv_bridge::CvImage(header, enc::MONO8, beta8).toImageMsg());
+    }
+    const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    timing_pub_.publish(marvis_msgs::stageTiming(header, "compositing", started, ms));
+    if (!snapshot_dir_.empty() && snapshot_every_ > 0 && frames_ % snapshot_every_ == 0 && snapshot_techniques_ &&
+        !frame.volume.empty())
+      snapshotTechniques(frame, camera, params);
+    if (!snapshot_dir_.empty() && snapshot_every_ > 0 && frames_ % snapshot_every_ == 0) {
+      cv::Mat bgr;
+      cv::cvtColor(result_.image, bgr, cv::COLOR_RGB2BGR);
+      char name[96];
+      std::snprintf(name, sizeof name, "/augmented_%s_%04d.png", techniqueName(params.technique), frames_);
+      if (!cv::imwrite(snapshot_dir_ + name, bgr)) NODELET_WARN_ONCE("compositor: cannot write %s", (snapshot_dir_ + name).c_str());
+    }
+    if (++frames_ % 300 == 0)
+      NODELET_INFO("compositor: %d frames composited (%s), %.1f ms this frame", frames_, techniqueName(params.technique), ms);
+  }
+
+  // The same frame composited with every technique, side by side with the camera image
+  // (make demo's stills): snapshot_dir/techniques_NNNN.png.
+  void snapshotTechniques(const CompositingFrame& frame, const CompositingCamera& camera, CompositingParams params) {
+    std::vector<cv::Mat> tiles;
+    auto label = [](cv::Mat tile, const std::string& text) {
+      cv::putText(tile, text, cv::Point(12, 30), cv::FONT_HERSHEY_SIMPLEX, 0.8, cv::Scalar(0, 0, 0), 4, cv::LINE_AA);
+      cv::putText(tile, text, cv::Point(12, 30), cv::FONT_HERSHEY_SIMPLEX, 0.8, cv::Scalar(255, 255, 255), 2, cv::LINE_AA);
+      return tile;
+    };
+    tiles.push_back(label(frame.colour.clone(), "camera"));
+    Compositor compositor;
+    CompositingResult r;
+    cv::Mat cam_beta;
+    for (Technique t : {Technique::Blend, Technique::Cam, Technique::SmoothContours, Technique::VisibleBackgroundCt,
+                        Technique::VisibleBackgroundMri}) {
+      params.technique = t;
+      try {
+        compositor.compose(frame, camera, params, r);
+        tiles.push_back(label(r.image.clone(), techniqueName(t)));
+        if (t == Technique::Cam) cam_beta = betaImage(r.beta);
+      } catch (const std::invalid_argument& e) {
+        // In its place CAM's weight of the real image (white: the camera, black: the volume).
+        tiles.push_back(label(cam_beta.empty() ? cv::Mat(frame.colour.size(), CV_8UC3, cv::Scalar(40, 40, 40)) : cam_beta,
+                              std::string(techniqueName(t)) + ": n/a; cam beta"));
+        NODELET_INFO_ONCE("compositor: still without %s: %s", techniqueName(t), e.what());
+      }
+    }
+    cv::Mat top, bottom, grid, bgr;
+    cv::hconcat(std::vector<cv::Mat>(tiles.begin(), tiles.begin() + 3), top);
+    cv::hconcat(std::vector<cv::Mat>(tiles.begin() + 3, tiles.end()), bottom);
+    cv::vconcat(top, bottom, grid);
+    cv::cvtColor(grid, bgr, cv::COLOR_RGB2BGR);
+    char name[64];
+    std::snprintf(name, sizeof name, "/techniques_%04d.png", frames_);
+    if (!cv::imwrite(snapshot_dir_ + name, bgr)) NODELET_WARN_ONCE("compositor: cannot write %s", (snapshot_dir_ + name).c_str());
+  }
+
+  static cv::Mat betaImage(const cv::Mat& beta) {
+    cv::Mat grey, rgb;
+    beta.convertTo(grey, CV_8UC1, 255.0);
+    cv::cvtColor(grey, rgb, cv::COLOR_GRAY2RGB);
+    return rgb;
+  }
+
+  bool snapshot_techniques_ = false;
+  std::string head_frame_, snapshot_dir_;
+  double max_stamp_gap_ = 0.02, max_reference_age_ = 0.1;
+  int snapshot_every_ = 30, frames_ = 0;
+  std::mutex mutex_;  // queues, parameters, background, focus
+  boost::recursive_mutex config_mutex_;
+  CompositorConfig config_;
+  CompositingParams params_;
+  std::optional<Eigen::Vector3d> focus_in_head_;
+  cv::Mat background_;
+  std::deque<Colour> colour_;
+  std::deque<sensor_msgs::ImageConstPtr> volume_, volume_depth_, reference_, live_, subtraction_;
+  std::condition_variable arrived_;
+  bool stopping_ = false;
+  std::thread worker_;
+  Compositor compositor_;  // the worker's
+  CompositingResult result_;
+  tf2_ros::Buffer tf_buffer_;
+  std::unique_ptr<tf2_ros::TransformListener> tf_listener_;
+  std::unique_ptr<image_transport::ImageTransport> it_;
+  image_transport::Publisher augmented_pub_, occlusion_pub_, beta_pub_;
+  image_transport::CameraSubscriber colour_sub_;
+  image_transport::Subscriber volume_sub_, volume_depth_sub_, reference_sub_, live_sub_, background_sub_, subtraction_sub_;
+  ros::Subscriber clicked_sub_;
+  ros::Publisher timing_pub_;
+  std::unique_ptr<dynamic_reconfigure::Server<CompositorConfig>> reconfigure_;
+};
+
+}  // namespace marvis_render
+
+PLUGINLIB_EXPORT_CLASS(marvis_render::CompositorNodelet, nodelet::Nodelet)
