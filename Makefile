@@ -27,7 +27,7 @@ HEADS := headsq chris_t1
 SCRIPTS := scan live fast occlusion leave
 FULL_BAGS := $(foreach h,$(HEADS),$(foreach s,$(SCRIPTS),bags/$(h)_$(s).bag))
 
-.PHONY: all deps build test demo bench bench-ar bench-recordings recordings-env bench-tracking-start bench-tracking bench-tracking-peers bench-lighting bench-render bench-head-pose recordings recordings-test clean distclean
+.PHONY: all deps build test demo bench bench-ar bench-compositing bench-recordings recordings-env bench-tracking-start bench-tracking bench-tracking-peers bench-lighting bench-render bench-head-pose recordings recordings-test clean distclean
 
 all: build
 
@@ -67,7 +67,7 @@ demo: build
 	@$(ROS) src/marvis_render/scripts/render_gallery.sh $(BIN)/marvis_render/marvis_render_volume $(DATA) build/demo/render
 	@echo "demo outputs in $(ROOT)/build/demo:"; ls -1 build/demo | sed 's/^/  /'
 
-bench: bench-recordings bench-lighting bench-render bench-head-pose bench-tracking bench-ar
+bench: bench-recordings bench-lighting bench-render bench-head-pose bench-tracking bench-ar bench-compositing
 
 # Every lighting environment (issue 14): `scan` of both heads under each shared HDR; wells is
 # the benchmarks' own bags/<head>_scan.bag, the others bags/env/<head>_scan_<env>.bag.
@@ -136,6 +136,29 @@ bench-ar: build
 	@mkdir -p build/bench
 	$(foreach h,$(HEADS),$(call bench_ar_head,$(h)))
 	@/usr/bin/python3 src/marvis_sim/scripts/merge_ar_bench.py build/bench/ar.json $(foreach h,$(HEADS),build/bench/ar_$(h).json)
+	@../shared/tools/goals . 2>/dev/null || true
+
+# Focus + context compositing (issue 13): headsq's scan then live through the chain once per
+# technique (output rate, latency, the compositor's ms), then each head's scan then occlusion
+# scored against the true occluder masks; build/bench/compositing.json.
+TECHNIQUES := blend cam smooth_contours visible_background_ct
+define bench_compositing_run
+	@mkdir -p build/bench/compositing_$(2) build/logs
+	@echo "bench-compositing: $(2): $(1) through the chain (log: build/logs/bench_compositing_$(2).log)"
+	@$(ROS) roslaunch --skip-log-check $(ROOT)/launch/bench_ar.launch head:=$(1) data:=$(DATA) registration_study:=false \
+	  bags:="$(ROOT)/bags/$(1)_scan.bag $(ROOT)/bags/$(1)_$(3).bag" phases:="scan $(3)" technique:=$(4) \
+	  score_occlusion:=$(if $(filter occlusion,$(3)),true,false) out:=$(ROOT)/build/bench/compositing_$(2).json \
+	  work:=$(ROOT)/build/bench/compositing_$(2) $(AR_$(1)) > build/logs/bench_compositing_$(2).log 2>&1 || true
+
+endef
+bench-compositing: build
+	@for h in $(HEADS); do for s in scan live occlusion; do $(GEN) --out bags/$${h}_$${s}.bag --head $$h --script $$s --seed 1; done; done
+	@mkdir -p build/bench
+	$(foreach t,$(TECHNIQUES),$(call bench_compositing_run,headsq,$(t),live,$(t)))
+	$(foreach h,$(HEADS),$(call bench_compositing_run,$(h),occlusion_$(h),occlusion,blend))
+	@/usr/bin/python3 src/marvis_sim/scripts/merge_compositing_bench.py build/bench/compositing.json \
+	  $(foreach t,$(TECHNIQUES),$(t)=build/bench/compositing_$(t).json) \
+	  $(foreach h,$(HEADS),occlusion=build/bench/compositing_occlusion_$(h).json)
 	@../shared/tools/goals . 2>/dev/null || true
 
 bench-head-pose: build

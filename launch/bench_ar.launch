@@ -14,6 +14,9 @@
   <arg name="anterior" default="-y"/>
   <arg name="superior" default="+z"/>
   <arg name="mode" default="lit"/>
+  <arg name="technique" default="blend" doc="the compositor's focus + context technique"/>
+  <arg name="registration_study" default="true" doc="also the registration from perturbed starts"/>
+  <arg name="score_occlusion" default="false" doc="score occlusion against the recordings' true occluder masks"/>
 
   <node pkg="nodelet" type="nodelet" name="marvis_manager" args="manager" output="screen" required="true">
     <param name="num_worker_threads" value="6"/>  <!-- default: one per core; stages must not queue behind each other -->
@@ -27,6 +30,7 @@
     <arg name="anterior" value="$(arg anterior)"/>
     <arg name="superior" value="$(arg superior)"/>
     <arg name="mode" value="$(arg mode)"/>
+    <arg name="technique" value="$(arg technique)"/>
     <arg name="model_out" value="$(arg work)/model"/>
   </include>
   <node pkg="nodelet" type="nodelet" name="ar_bench" args="load marvis_sim/ArBench marvis_manager" output="screen">
@@ -37,5 +41,7 @@
     <param name="out" value="$(arg out)"/>
     <param name="value_offset" value="$(arg value_offset)"/>
     <param name="model_ply" value="$(arg work)/model.ply"/>
+    <param name="registration_study" value="$(arg registration_study)"/>
+    <param name="score_occlusion" value="$(arg score_occlusion)"/>
   </node>
 </launch>

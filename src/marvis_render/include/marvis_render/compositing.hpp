@@ -127,7 +127,11 @@ class Compositor {
                CompositingResult& out);
 
  private:
+  // The work on the part of the image that can change (cropped inputs, shifted camera).
+  void composeRegion(const CompositingFrame& frame, const CompositingCamera& camera, const CompositingParams& params,
+                     CompositingResult& out);
   cv::Mat grey_;  // scratch, kept between frames
+  CompositingResult region_;
 };
 
 // The background image captured before the patient sits down: the mean of `frames` colour

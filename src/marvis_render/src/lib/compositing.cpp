@@ -290,9 +290,57 @@ cv::Mat dilateOnContours(const cv::Mat& depth_m, int dilate_px) {
   return clean;
 }
 
+namespace {
+
+// The part of the image compositing can change: the volume's footprint (and VB-MRI's mask),
+// with a margin for the occlusion mask's morphology. Everything else is the camera image.
+cv::Rect workRegion(const CompositingFrame& f, int margin) {
+  int u0 = f.volume.cols, v0 = f.volume.rows, u1 = -1, v1 = -1;
+  for (int v = 0; v < f.volume.rows; ++v) {
+    const cv::Vec4b* row = f.volume.ptr<cv::Vec4b>(v);
+    const uchar* sub = f.subtraction.empty() ? nullptr : f.subtraction.ptr<uchar>(v);
+    for (int u = 0; u < f.volume.cols; ++u)
+      if (row[u][3] || (sub && sub[u])) u0 = std::min(u0, u), u1 = std::max(u1, u), v0 = std::min(v0, v), v1 = std::max(v1, v);
+  }
+  if (u1 < 0) return cv::Rect();
+  return cv::Rect(cv::Point(u0 - margin, v0 - margin), cv::Point(u1 + margin + 1, v1 + margin + 1)) &
+         cv::Rect(0, 0, f.volume.cols, f.volume.rows);
+}
+
+CompositingFrame cropFrame(const CompositingFrame& f, const cv::Rect& r) {
+  auto crop = [&](const cv::Mat& m) { return m.empty() ? cv::Mat() : m(r); };
+  CompositingFrame c;
+  c.colour = crop(f.colour), c.volume = crop(f.volume), c.volume_depth = crop(f.volume_depth);
+  c.reference_depth = crop(f.reference_depth), c.live_depth = crop(f.live_depth);
+  c.live_depth_after = crop(f.live_depth_after), c.reference_depth_after = crop(f.reference_depth_after);
+  c.live_weight = f.live_weight;
+  c.background = crop(f.background), c.subtraction = crop(f.subtraction);
+  return c;
+}
+
+}  // namespace
+
 void Compositor::compose(const CompositingFrame& f, const CompositingCamera& camera, const CompositingParams& p,
                          CompositingResult& out) {
   validate(f, p);
+  out.focus.reset();
+  out.occlusion = cv::Mat(f.colour.size(), CV_8UC1, cv::Scalar(0));
+  out.beta = cv::Mat(f.colour.size(), CV_32FC1, cv::Scalar(1));
+  f.colour.copyTo(out.image);
+  if (f.volume.empty()) return;  // nothing rendered this frame: the camera image
+  const cv::Rect roi = workRegion(f, 8 + p.occlusion.close_px + p.occlusion.grow_px);
+  if (roi.empty()) return;
+  CompositingCamera shifted = camera;
+  shifted.cx -= roi.x, shifted.cy -= roi.y;
+  composeRegion(cropFrame(f, roi), shifted, p, region_);
+  region_.image.copyTo(out.image(roi));
+  region_.occlusion.copyTo(out.occlusion(roi));
+  region_.beta.copyTo(out.beta(roi));
+  out.focus = region_.focus;
+}
+
+void Compositor::composeRegion(const CompositingFrame& f, const CompositingCamera& camera, const CompositingParams& p,
+                               CompositingResult& out) {
   const cv::Size size = f.colour.size();
   out.focus.reset();
   out.occlusion = cv::Mat(size, CV_8UC1, cv::Scalar(0));

@@ -12,7 +12,11 @@
 // (live) the overlay error through the chain, T_live * T_med against the truth on the skin,
 // with the automatic and with the coarse placement. Then the registration alone: from the
 // tracker's saved model, error after coarse and fine against the placement that the truth
-// implies, and from 20 starts turned 30 deg and moved 30 mm. Writes JSON and shuts down.
+// implies, and from 20 starts turned 30 deg and moved 30 mm (~registration_study). With
+// ~score_occlusion, on a phase whose recording has the true occluder masks: where the hand
+// hides the drawn volume, the share of pixels that show the camera image, and the IoU of the
+// compositor's occlusion mask with the truth there. The recording's background is published
+// on marvis/background/image, as BackgroundCapture would. Writes JSON and shuts down.
 #include "marvis_render/registration.hpp"
 #include "marvis_render/render_setup.hpp"
 #include "marvis_render/volume_itk.hpp"
@@ -144,6 +148,8 @@ class ArBenchNodelet : public nodelet::Nodelet {
     pnh.param("perturbed_starts", perturbed_starts_, 20);
     pnh.param("value_offset", value_offset_, 0.0);
     pnh.param("presets_dir", presets_dir_, ros::package::getPath("marvis_render") + "/transfer_functions");
+    pnh.param("registration_study", registration_study_, true);
+    pnh.param("score_occlusion", score_occlusion_, false);
     if (bags_.empty()) {
       NODELET_FATAL("ar_bench: parameter ~bags is empty");
       return;
@@ -154,6 +160,11 @@ class ArBenchNodelet : public nodelet::Nodelet {
     depth_info_pub_ = nh.advertise<sensor_msgs::CameraInfo>("camera/depth_registered/camera_info", 5);
     probe_pub_ = nh.advertise<sensor_msgs::Image>("probe_camera/image_raw", 5);
     probe_info_pub_ = nh.advertise<sensor_msgs::CameraInfo>("probe_camera/camera_info", 5);
+    background_pub_ = nh.advertise<sensor_msgs::Image>("marvis/background/image", 1, true);
+    if (score_occlusion_) {
+      rect_sub_ = nh.subscribe("camera/rgb/image_rect_color", 30, &ArBenchNodelet::onRectified, this);
+      mask_sub_ = nh.subscribe("marvis/augmented/occlusion_mask", 30, &ArBenchNodelet::onOcclusionMask, this);
+    }
     tf_buffer_ = std::make_unique<tf2_ros::Buffer>(ros::Duration(600));
     tf_listener_ = std::make_unique<tf2_ros::TransformListener>(*tf_buffer_);
     augmented_sub_ = nh.subscribe("marvis/augmented/image_raw", 30, &ArBenchNodelet::onAugmented, this);
@@ -171,6 +182,53 @@ class ArBenchNodelet : public nodelet::Nodelet {
     arrivals_.emplace(msg->header.stamp, now);
     keepRecent(recent_augmented_, msg);
     exposureCheck(msg->header.stamp);
+    occlusionCheck(msg->header.stamp);
+  }
+  void onRectified(const sensor_msgs::ImageConstPtr& msg) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (!occluder_truth_.count(msg->header.stamp)) return;
+    rect_for_occlusion_[msg->header.stamp] = msg;
+    occlusionCheck(msg->header.stamp);
+  }
+  void onOcclusionMask(const sensor_msgs::ImageConstPtr& msg) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (!occluder_truth_.count(msg->header.stamp)) return;
+    mask_for_occlusion_[msg->header.stamp] = msg;
+    occlusionCheck(msg->header.stamp);
+  }
+  // Where the true occluder hides the drawn volume (the augmented image differs from the
+  // camera's, or the compositor kept it real): the share shown as the camera image, and the
+  // compositor's mask against it. Caller holds mutex_.
+  void occlusionCheck(const ros::Time& stamp) {
+    const auto t = occluder_truth_.find(stamp);
+    const auto r = rect_for_occlusion_.find(stamp), m = mask_for_occlusion_.find(stamp);
+    const auto a = recent_augmented_.find(stamp);
+    if (t == occluder_truth_.end() || r == rect_for_occlusion_.end() || m == mask_for_occlusion_.end() ||
+        a == recent_augmented_.end())
+      return;
+    const sensor_msgs::Image &truth = *t->second.mask, &rect = *r->second, &mask = *m->second, &aug = *a->second;
+    OcclusionScore& score = occlusion_[t->second.phase];
+    const std::size_t n = std::size_t(truth.width) * truth.height;
+    if (truth.encoding == "mono8" && mask.encoding == "mono8" && rect.encoding == "rgb8" && aug.encoding == "rgb8" &&
+        truth.data.size() == n && mask.data.size() == n && rect.data.size() == 3 * n && aug.data.size() == 3 * n) {
+      long hidden = 0, real = 0, inter = 0, uni = 0;
+      for (std::size_t p = 0; p < n; ++p) {
+        bool same = true;
+        for (int k = 0; k < 3; ++k) same &= std::abs(int(aug.data[3 * p + k]) - int(rect.data[3 * p + k])) <= 2;
+        const bool masked = mask.data[p] != 0, hides = truth.data[p] != 0 && (!same || masked);
+        hidden += hides, real += hides && same, inter += hides && masked, uni += hides || masked;
+      }
+      if (hidden >= 300) {
+        ++score.frames;
+        score.hidden_px += hidden, score.real_px += real, score.inter_px += inter, score.union_px += uni;
+        score.frame_real_share.push_back(double(real) / hidden);
+      }
+    } else {
+      ++score.skipped;
+    }
+    occluder_truth_.erase(t);
+    rect_for_occlusion_.erase(r);
+    mask_for_occlusion_.erase(m);
   }
   void onVolumeImage(const sensor_msgs::ImageConstPtr& msg) {
     std::lock_guard<std::mutex> lock(mutex_);
@@ -264,6 +322,20 @@ class ArBenchNodelet : public nodelet::Nodelet {
           truth[p->header.stamp] = x;
         }
     }
+    {  // the room before the patient sat down: what BackgroundCapture would publish
+      rosbag::View bgs(bag, rosbag::TopicQuery(std::vector<std::string>{"/marvis/background/image"}));
+      for (const auto& m : bgs)
+        if (auto bg = m.instantiate<sensor_msgs::Image>()) {
+          bg->header.stamp = ros::Time::now();
+          background_pub_.publish(bg);
+        }
+    }
+    std::map<ros::Time, sensor_msgs::ImageConstPtr> occluders;  // scoring only, by the colour's stamp
+    if (score_occlusion_) {
+      rosbag::View masks(bag, rosbag::TopicQuery(std::vector<std::string>{"/marvis/ground_truth/occluder_mask"}));
+      for (const auto& m : masks)
+        if (auto mask = m.instantiate<sensor_msgs::Image>()) occluders[mask->header.stamp] = mask;
+    }
     const std::vector<std::string> topics{"/camera/rgb/image_raw", "/camera/rgb/camera_info",
                                           "/camera/depth_registered/image_raw", "/camera/depth_registered/camera_info",
                                           "/probe_camera/image_raw", "/probe_camera/camera_info"};
@@ -354,6 +426,13 @@ class ArBenchNodelet : public nodelet::Nodelet {
       bool colour = false;
       for (const Message& m : f.messages) {
         if (m.image) {
+          if (m.topic == 0 && !occluders.empty()) {
+            const auto o = occluders.find(m.image->header.stamp);
+            if (o != occluders.end()) {
+              std::lock_guard<std::mutex> lock(mutex_);
+              occluder_truth_[now] = {o->second, phase};
+            }
+          }
           m.image->header.stamp = now;
           publishers[m.topic]->publish(m.image);
           colour |= m.topic == 0;
@@ -407,7 +486,7 @@ class ArBenchNodelet : public nodelet::Nodelet {
     const double wall = (live_end_wall_ - live_start_wall_).toSec();
     js << "  \"process\": {\"cpu_cores_live\": " << json(wall > 0 ? (live_end_cpu_ - live_start_cpu_) / wall : NAN)
        << ", \"reader_fell_behind\": " << late_frames_ << ", \"rss_includes\": \"the benchmark's bag reader, up to 20 decoded frames ahead (about 50 MB)\"" << ", \"rss_mb\": " << json(statusMb("VmRSS")) << ", \"rss_peak_mb\": " << json(statusMb("VmHWM")) << "},\n";
-    const RegistrationStudy reg = registrationStudy(volume, *preset, skin);
+    const RegistrationStudy reg = registration_study_ ? registrationStudy(volume, *preset, skin) : RegistrationStudy{};
     js << "  \"registration\": " << reg.json << ",\n";
     const Quantiles ex = quantilesOf(exposure_ratios_);
     js << "  \"exposure\": {\"augmented_over_camera_luminance\": {\"median\": " << json(ex.p50) << ", \"frames\": " << ex.count
@@ -416,7 +495,8 @@ class ArBenchNodelet : public nodelet::Nodelet {
        << ", \"dropped_ratio\": " << json(live.dropped) << ", \"overlay_rms_mm\": " << json(live.overlay_rms)
        << ", \"overlay_coarse_rms_mm\": " << json(live.overlay_coarse_rms)
        << ", \"registration_success_ratio\": " << json(reg.success_ratio) << ", \"registration_s\": "
-       << json(reg.max_s) << "}\n}\n";
+       << json(reg.max_s) << ", \"compositing_ms_median\": " << json(live.compositing_ms)
+       << ", \"occlusion_iou\": " << json(live.occlusion_iou) << "}\n}\n";
     std::ofstream(out_) << js.str();
     NODELET_INFO("ar_bench: wrote %s: %.1f augmented images/s, latency p95 %.1f ms, %.2f %% dropped, overlay %.2f mm "
                  "(coarse %.2f mm), registration %.0f %% from perturbed starts, %.2f s",
@@ -424,8 +504,19 @@ class ArBenchNodelet : public nodelet::Nodelet {
                  100 * reg.success_ratio, reg.max_s);
   }
 
+  struct OcclusionScore {
+    int frames = 0, skipped = 0;
+    long hidden_px = 0, real_px = 0, inter_px = 0, union_px = 0;
+    std::vector<double> frame_real_share;
+  };
+  struct OccluderTruth {
+    sensor_msgs::ImageConstPtr mask;
+    int phase = 0;
+  };
+
   struct Summary {
-    double fps = 0, latency_p95 = 0, dropped = 0, overlay_rms = NAN, overlay_coarse_rms = NAN;
+    double fps = 0, latency_p95 = 0, dropped = 0, overlay_rms = NAN, overlay_coarse_rms = NAN, occlusion_iou = NAN,
+           compositing_ms = NAN;
     std::string json;
   };
 
@@ -494,6 +585,7 @@ class ArBenchNodelet : public nodelet::Nodelet {
       }
       if (v.empty()) continue;
       const Quantiles q = quantilesOf(v);
+      if (stage == "compositing") s.compositing_ms = q.p50;
       j << (first ? "" : ", ") << "\"" << stage << "\": {\"median\": " << json(q.p50) << ", \"p95\": " << json(q.p95)
         << ", \"frames\": " << q.count << "}";
       first = false;
@@ -542,6 +634,16 @@ class ArBenchNodelet : public nodelet::Nodelet {
         << json(q.p50) << ", \"p95\": " << json(q.p95) << "}";
     }
     j << "}";
+    if (occlusion_.count(phase)) {
+      const OcclusionScore& o = occlusion_[phase];
+      s.occlusion_iou = o.union_px > 0 ? double(o.inter_px) / o.union_px : NAN;
+      j << ", \"occlusion\": {\"frames\": " << o.frames << ", \"iou\": " << json(s.occlusion_iou)
+        << ", \"real_share\": " << json(o.hidden_px > 0 ? double(o.real_px) / o.hidden_px : NAN)
+        << ", \"volume_share\": " << json(o.hidden_px > 0 ? 1.0 - double(o.real_px) / o.hidden_px : NAN)
+        << ", \"real_share_worst_frame\": " << json(o.frame_real_share.empty() ? NAN : *std::min_element(o.frame_real_share.begin(), o.frame_real_share.end()))
+        << ", \"skipped\": " << o.skipped
+        << ", \"where\": \"pixels where the true occluder hides the drawn volume; IoU of the compositor's mask with them\"}";
+    }
     if (!overlay.empty())
       j << ", \"overlay_rms_mm\": " << json(s.overlay_rms) << ", \"overlay_frame_mm\": {\"median\": "
         << json(quantilesOf(overlay).p50) << ", \"max\": " << json(quantilesOf(overlay).max)
@@ -653,6 +755,12 @@ class ArBenchNodelet : public nodelet::Nodelet {
   ros::Publisher rgb_pub_, rgb_info_pub_, depth_pub_, depth_info_pub_, probe_pub_, probe_info_pub_;
   ros::Subscriber augmented_sub_, timing_sub_, registration_sub_, tracking_sub_, volume_sub_;
   std::map<ros::Time, sensor_msgs::ImageConstPtr> recent_colour_, recent_augmented_, recent_volume_;
+  std::map<ros::Time, OccluderTruth> occluder_truth_;  // scoring only: by the published stamp
+  std::map<ros::Time, sensor_msgs::ImageConstPtr> rect_for_occlusion_, mask_for_occlusion_;
+  std::map<int, OcclusionScore> occlusion_;
+  bool registration_study_ = true, score_occlusion_ = false;
+  ros::Publisher background_pub_;
+  ros::Subscriber rect_sub_, mask_sub_;
   std::vector<double> exposure_ratios_;
   std::map<ros::Time, marvis_msgs::TrackingStatusConstPtr> tracking_;
   std::unique_ptr<tf2_ros::Buffer> tf_buffer_;
