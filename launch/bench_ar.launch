@@ -43,5 +43,6 @@
     <param name="model_ply" value="$(arg work)/model.ply"/>
     <param name="registration_study" value="$(arg registration_study)"/>
     <param name="score_occlusion" value="$(arg score_occlusion)"/>
+    <param name="occlusion_dump_dir" value="$(arg work)" if="$(arg score_occlusion)"/>
   </node>
 </launch>

@@ -275,6 +275,7 @@ TEST(Compositing, EveryTechniqueShowsTheRealImageOnTheOccluder) {
     CompositingParams p;
     p.technique = t;
     p.cam.radius_m = 10;  // CAM's window over the whole plane
+    p.occlusion.grow_px = 1;  // gives back the box's corners that the opening rounds
     CompositingResult out;
     compositor.compose(f, kCamera, p, out);
     cv::Mat shows_real;
@@ -300,10 +301,12 @@ TEST(Compositing, WhereTheModelHasNoDepthTheOccluderIsInFrontOfTheDrawnVolume) {
   f.volume_depth = s.reference.clone();  // the drawn skin, where the model would be
   Compositor compositor;
   CompositingResult out;
-  compositor.compose(f, kCamera, CompositingParams{}, out);
+  CompositingParams p;
+  p.occlusion.grow_px = 0;
+  compositor.compose(f, kCamera, p, out);
   EXPECT_GT(iou(out.occlusion, s.hand), 0.85);
   f.volume_depth.release();  // without the volume's depth that half is lost
-  compositor.compose(f, kCamera, CompositingParams{}, out);
+  compositor.compose(f, kCamera, p, out);
   EXPECT_LT(iou(out.occlusion, s.hand), 0.65);
 }
 

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
-"""rostest of occlusion through the whole chain: where the recording's hand hides the head and
-the volume is drawn, the augmented image shows the rectified camera image, and the compositor's
-occlusion mask covers the hand there (IoU within the drawn volume's pixels)."""
+"""rostest of occlusion through the whole chain: where the recording's hand lies over the drawn
+volume, the augmented image shows the rectified camera image, and the compositor's occlusion
+mask covers the hand there."""
 import threading
 import time
 import unittest

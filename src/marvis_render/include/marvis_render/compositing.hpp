@@ -64,14 +64,15 @@ struct VisibleBackgroundParams {
 // the volume drawn there) by more than the margin (plus
 // three times the Kinect's noise at that depth), the real image wins. The mask is opened
 // (depth speckle), closed (holes in the occluder's depth), components smaller than
-// min_area_px dropped, then grown by grow_px (the colour image's edge of the occluder).
+// min_area_px dropped, then grown by grow_px (the colour image's edge of the occluder; 2 px
+// left the fewest of the hand's pixels to the volume in bench-compositing, IoU unchanged).
 struct OcclusionParams {
   bool enabled = true;
   double margin_m = 0.015;
   int open_px = 1;
   int close_px = 3;
   int min_area_px = 40;
-  int grow_px = 1;
+  int grow_px = 2;
 };
 
 struct CompositingParams {

@@ -96,7 +96,7 @@ struct GeneratedFrame {
   cv::Mat depth_mm;                    // CV_16UC1, registered to colour
   cv::Mat probe_rgb;                   // CV_8UC3 RGB
   cv::Mat label;                       // CV_8UC1 of depth: 0 background, 1 head, 2 hand, 3 body, 4 chair
-  cv::Mat occluder_rgb;                // CV_8UC1 of colour: 255 where the hand hides the head
+  cv::Mat occluder_rgb;                // CV_8UC1 of colour: 255 where the hand is seen
   bool occluder_present = false;
 };
 

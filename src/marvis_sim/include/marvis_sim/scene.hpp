@@ -73,7 +73,7 @@ struct RenderedFrame {
   cv::Mat depth_m;        // CV_32FC1, clean range along the optical axis, 0 = nothing
   cv::Mat cos_incidence;  // CV_32FC1
   cv::Mat label;          // CV_8UC1: 0 background, 1 head, 2 occluder, 3 body, 4 chair
-  cv::Mat occluder;       // CV_8UC1: 255 where the occluder hides the head (the head is behind it)
+  cv::Mat occluder;       // CV_8UC1: 255 where the occluder is seen (it is in front of all else)
 };
 
 // Neck, shoulders and torso of the patient and the back of the chair behind them (smooth

@@ -314,14 +314,13 @@ RenderedFrame SceneRenderer::render(const Eigen::Isometry3d& camera_from_head,
           label = part == BodyPart::Chair ? 4 : 3;
         }
       }
-      const int label_without_hand = label;
       if (camera_from_hand && intersectHand(hand_from_camera.translation(), hand_from_camera.linear() * d, t, n) &&
           t < t_best) {
         t_best = t;
         n_cam = camera_from_hand->linear() * n;
         colour = shade(Eigen::Vector3d(0.42, 0.26, 0.19), n_cam);
         label = 2;
-        if (label_without_hand == 1) f.occluder.at<uint8_t>(v, u) = 255;
+        f.occluder.at<uint8_t>(v, u) = 255;
       }
       if (label == 0) continue;
       f.depth_m.at<float>(v, u) = float(t_best);

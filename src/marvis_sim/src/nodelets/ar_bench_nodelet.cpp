@@ -27,6 +27,8 @@
 #include "marvis_tracking/marching_cubes.hpp"
 
 #include <geometry_msgs/PoseStamped.h>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
 #include <marvis_msgs/RegistrationStatus.h>
 #include <marvis_msgs/StageTiming.h>
 #include <marvis_msgs/TrackingStatus.h>
@@ -150,6 +152,7 @@ class ArBenchNodelet : public nodelet::Nodelet {
     pnh.param("presets_dir", presets_dir_, ros::package::getPath("marvis_render") + "/transfer_functions");
     pnh.param("registration_study", registration_study_, true);
     pnh.param("score_occlusion", score_occlusion_, false);
+    pnh.param("occlusion_dump_dir", occlusion_dump_dir_, std::string());  // every 5th scored frame as PNG
     if (bags_.empty()) {
       NODELET_FATAL("ar_bench: parameter ~bags is empty");
       return;
@@ -196,27 +199,45 @@ class ArBenchNodelet : public nodelet::Nodelet {
     mask_for_occlusion_[msg->header.stamp] = msg;
     occlusionCheck(msg->header.stamp);
   }
-  // Where the true occluder hides the drawn volume (the augmented image differs from the
-  // camera's, or the compositor kept it real): the share shown as the camera image, and the
-  // compositor's mask against it. Caller holds mutex_.
+  // Where the volume is drawn (its alpha) and the true occluder hides it: the share shown as
+  // the camera image, and the IoU of the compositor's mask, there, with it. Caller holds mutex_.
   void occlusionCheck(const ros::Time& stamp) {
     const auto t = occluder_truth_.find(stamp);
     const auto r = rect_for_occlusion_.find(stamp), m = mask_for_occlusion_.find(stamp);
     const auto a = recent_augmented_.find(stamp);
+    const auto vi = volume_for_occlusion_.find(stamp);
     if (t == occluder_truth_.end() || r == rect_for_occlusion_.end() || m == mask_for_occlusion_.end() ||
-        a == recent_augmented_.end())
+        a == recent_augmented_.end() || vi == volume_for_occlusion_.end())
       return;
     const sensor_msgs::Image &truth = *t->second.mask, &rect = *r->second, &mask = *m->second, &aug = *a->second;
+    const sensor_msgs::Image& vol = *vi->second;
     OcclusionScore& score = occlusion_[t->second.phase];
     const std::size_t n = std::size_t(truth.width) * truth.height;
-    if (truth.encoding == "mono8" && mask.encoding == "mono8" && rect.encoding == "rgb8" && aug.encoding == "rgb8" &&
-        truth.data.size() == n && mask.data.size() == n && rect.data.size() == 3 * n && aug.data.size() == 3 * n) {
+    if (vol.width == 0) {  // no volume drawn in this frame: nothing to hide
+    } else if (truth.encoding == "mono8" && mask.encoding == "mono8" && rect.encoding == "rgb8" && aug.encoding == "rgb8" &&
+               vol.encoding == "rgba8" && truth.data.size() == n && mask.data.size() == n && rect.data.size() == 3 * n &&
+               aug.data.size() == 3 * n && vol.data.size() == 4 * n) {
       long hidden = 0, real = 0, inter = 0, uni = 0;
       for (std::size_t p = 0; p < n; ++p) {
+        if (vol.data[4 * p + 3] == 0) continue;  // the volume is not drawn here
         bool same = true;
         for (int k = 0; k < 3; ++k) same &= std::abs(int(aug.data[3 * p + k]) - int(rect.data[3 * p + k])) <= 2;
-        const bool masked = mask.data[p] != 0, hides = truth.data[p] != 0 && (!same || masked);
+        const bool masked = mask.data[p] != 0, hides = truth.data[p] != 0;
         hidden += hides, real += hides && same, inter += hides && masked, uni += hides || masked;
+      }
+      if (hidden >= 300 && !occlusion_dump_dir_.empty() && score.frames % 5 == 0) {
+        // The camera image; red: hidden by the true occluder only, green: the mask only, yellow: both.
+        cv::Mat out(int(truth.height), int(truth.width), CV_8UC3);
+        for (std::size_t p = 0; p < n; ++p) {
+          const bool drawn = vol.data[4 * p + 3] != 0;
+          const bool masked = drawn && mask.data[p] != 0, hides = drawn && truth.data[p] != 0;
+          cv::Vec3b c(rect.data[3 * p + 2], rect.data[3 * p + 1], rect.data[3 * p]);  // BGR
+          if (hides || masked) c = cv::Vec3b(0, masked ? 255 : 0, hides ? 255 : 0);
+          out.at<cv::Vec3b>(int(p / truth.width), int(p % truth.width)) = c;
+        }
+        char name[64];
+        std::snprintf(name, sizeof name, "/occlusion_%d_%03d.png", t->second.phase, score.frames);
+        cv::imwrite(occlusion_dump_dir_ + name, out);
       }
       if (hidden >= 300) {
         ++score.frames;
@@ -229,11 +250,16 @@ class ArBenchNodelet : public nodelet::Nodelet {
     occluder_truth_.erase(t);
     rect_for_occlusion_.erase(r);
     mask_for_occlusion_.erase(m);
+    volume_for_occlusion_.erase(vi);
   }
   void onVolumeImage(const sensor_msgs::ImageConstPtr& msg) {
     std::lock_guard<std::mutex> lock(mutex_);
     keepRecent(recent_volume_, msg);
     exposureCheck(msg->header.stamp);
+    if (occluder_truth_.count(msg->header.stamp)) {
+      volume_for_occlusion_[msg->header.stamp] = msg;
+      occlusionCheck(msg->header.stamp);
+    }
   }
   static void keepRecent(std::map<ros::Time, sensor_msgs::ImageConstPtr>& m, const sensor_msgs::ImageConstPtr& msg) {
     m[msg->header.stamp] = msg;
@@ -401,7 +427,8 @@ class ArBenchNodelet : public nodelet::Nodelet {
       ready_cv.wait(lock, [&] { return ready.size() >= 15 || done; });
     }
     ros::Publisher* publishers[6] = {&rgb_pub_, &rgb_info_pub_, &depth_pub_, &depth_info_pub_, &probe_pub_, &probe_info_pub_};
-    if (phase + 1 == int(bags_.size())) volume_sub_.shutdown();  // the measured phase: no extra image
+    // The measured phase: no extra image (unless occlusion is scored: where the volume is drawn).
+    if (phase + 1 == int(bags_.size()) && !score_occlusion_) volume_sub_.shutdown();
     const auto start = std::chrono::steady_clock::now();
     int frame = 0, late = 0;
     while (!stop_) {
@@ -642,7 +669,7 @@ class ArBenchNodelet : public nodelet::Nodelet {
         << ", \"volume_share\": " << json(o.hidden_px > 0 ? 1.0 - double(o.real_px) / o.hidden_px : NAN)
         << ", \"real_share_worst_frame\": " << json(o.frame_real_share.empty() ? NAN : *std::min_element(o.frame_real_share.begin(), o.frame_real_share.end()))
         << ", \"skipped\": " << o.skipped
-        << ", \"where\": \"pixels where the true occluder hides the drawn volume; IoU of the compositor's mask with them\"}";
+        << ", \"where\": \"where the volume is drawn: the true occluder's pixels (real_share: shown as the camera image) and the IoU of the compositor's occlusion mask with them\"}";
     }
     if (!overlay.empty())
       j << ", \"overlay_rms_mm\": " << json(s.overlay_rms) << ", \"overlay_frame_mm\": {\"median\": "
@@ -756,9 +783,10 @@ class ArBenchNodelet : public nodelet::Nodelet {
   ros::Subscriber augmented_sub_, timing_sub_, registration_sub_, tracking_sub_, volume_sub_;
   std::map<ros::Time, sensor_msgs::ImageConstPtr> recent_colour_, recent_augmented_, recent_volume_;
   std::map<ros::Time, OccluderTruth> occluder_truth_;  // scoring only: by the published stamp
-  std::map<ros::Time, sensor_msgs::ImageConstPtr> rect_for_occlusion_, mask_for_occlusion_;
+  std::map<ros::Time, sensor_msgs::ImageConstPtr> rect_for_occlusion_, mask_for_occlusion_, volume_for_occlusion_;
   std::map<int, OcclusionScore> occlusion_;
   bool registration_study_ = true, score_occlusion_ = false;
+  std::string occlusion_dump_dir_;
   ros::Publisher background_pub_;
   ros::Subscriber rect_sub_, mask_sub_;
   std::vector<double> exposure_ratios_;

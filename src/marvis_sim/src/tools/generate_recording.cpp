@@ -446,7 +446,8 @@ int main(int argc, char** argv) {
       pose.pose.position.z = f.camera_from_head.translation().z();
       pose.pose.orientation = tf.transforms[0].transform.rotation;
       bag.write("/marvis/ground_truth/head_pose", stamp, pose);
-      // Scoring only (issue 13): where the hand hides the head in the rectified colour image.
+      // Scoring only (issue 13): where the hand is in the rectified colour image (in front of
+      // all else; a scorer intersects it with where the volume is drawn).
       const cv::Mat occluder = rectifier.rectifyColour(f.occluder_rgb, true);
       if (occlusionScript) {
         bag.write("/marvis/ground_truth/occluder_mask", rgb_stamp, image(occluder, "mono8", rgb_frame, rgb_stamp));
