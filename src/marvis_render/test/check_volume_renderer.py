@@ -45,11 +45,14 @@ class Replay(unittest.TestCase):
         rospy.Subscriber("/marvis/render/volume_image", Image, keep("render"), queue_size=200)
         rospy.Subscriber("/marvis/augmented/image_raw", Image, keep("augmented"), queue_size=200)
         start = time.time()
-        while time.time() - start < 60 and not (len(got["colour"]) > 60 and len(got["render_depth"]) > 20):
+        def renders():  # a 0x0 image: the renderer had no placement for that colour image
+            return sum(1 for m in got["render_depth"].values() if m.width > 0)
+
+        while time.time() - start < 60 and not (len(got["colour"]) > 60 and renders() > 20):
             time.sleep(0.2)
         time.sleep(1.0)
         with lock:
-            self.assertGreater(len(got["render_depth"]), 20, "too few renders: %d" % len(got["render_depth"]))
+            self.assertGreater(renders(), 20, "too few renders: %d" % renders())
             # Outputs carry the stamps of colour frames: the recording's frames lie on a 30 Hz
             # grid from its start (a busy machine may drop frames in this subscriber, so the
             # grid, not the frames we happened to receive, is the reference).
@@ -66,6 +69,8 @@ class Replay(unittest.TestCase):
             depth_stamps = np.array(sorted(got["depth"]))
             for stamp, rd in got["render_depth"].items():
                 self.assertEqual(rd.encoding, "32FC1")
+                if rd.width == 0:
+                    continue  # 0x0: the renderer had no placement for this colour image yet
                 # The depth frame of this colour frame: the nearest stamp, within 17 ms (a
                 # realistic recording captures colour 12 ms after depth).
                 nearest = int(depth_stamps[np.argmin(np.abs(depth_stamps - stamp))]) if len(depth_stamps) else None
