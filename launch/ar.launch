@@ -22,6 +22,7 @@
   <arg name="render_threads" default="2"/>
   <arg name="snapshot_dir" default=""/>
   <arg name="snapshot_techniques" default="false" doc="with snapshot_dir: stills of every focus + context technique side by side"/>
+  <arg name="cycle_techniques_every" default="0" doc="demo: the compositor changes technique every n frames, named in the image"/>
   <arg name="auto_finish_yaw_span_deg" default="60"/>
   <arg name="auto_finish_after_frames" default="0"/>
   <arg name="detect_every_while_tracking" default="5" doc="face detection in every n-th frame while the head is tracked (a relocalisation hint)"/>
@@ -71,5 +72,6 @@
     <arg name="background_file" value="$(arg background_file)"/>
     <arg name="snapshot_dir" value="$(arg snapshot_dir)"/>
     <arg name="snapshot_techniques" value="$(arg snapshot_techniques)"/>
+    <arg name="cycle_every" value="$(arg cycle_techniques_every)"/>
   </include>
 </launch>

@@ -14,11 +14,13 @@
   <arg name="background_frames" default="30" doc="colour images averaged into the background"/>
   <arg name="snapshot_dir" default="" doc="write every 30th augmented frame here as PNG"/>
   <arg name="snapshot_techniques" default="false" doc="with snapshot_dir: also that frame with every technique side by side"/>
+  <arg name="cycle_every" default="0" doc="demo: change the technique every n frames, named in the image (0: off)"/>
 
   <node pkg="nodelet" type="nodelet" name="compositor" args="load marvis_render/Compositor $(arg manager)" output="screen">
     <param name="technique" value="$(arg technique)"/>
     <param name="snapshot_dir" value="$(arg snapshot_dir)"/>
     <param name="snapshot_techniques" value="$(arg snapshot_techniques)"/>
+    <param name="cycle_every" value="$(arg cycle_every)"/>
     <remap from="camera/rgb/image_rect_color" to="$(arg camera)/rgb/image_rect_color"/>
     <remap from="camera/rgb/camera_info" to="$(arg camera)/rgb/camera_info"/>
     <remap from="camera/depth_registered/image_rect" to="$(arg camera)/depth_registered/image_rect"/>

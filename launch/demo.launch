@@ -32,6 +32,7 @@
     <arg name="model_out" value="$(arg out)/model"/>
     <arg name="snapshot_dir" value="$(arg out)"/>
     <arg name="snapshot_techniques" value="true"/>
+    <arg name="cycle_techniques_every" value="60"/>  <!-- recording.avi shows each technique for 2 s in turn -->
   </include>
 
   <node pkg="marvis_sim" type="demo_exporter" name="demo_exporter" output="screen">

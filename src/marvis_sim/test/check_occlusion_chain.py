@@ -46,7 +46,7 @@ class OcclusionChain(unittest.TestCase):
                 break
         with self.lock:
             s = {k: dict(v) for k, v in self.stores.items()}
-        self.assertGreater(len(s["truth"]), 250, "the recording did not play")
+        self.assertGreater(len(s["truth"]), 350, "the recording did not play")
         print("occlusion_chain: received " + ", ".join("%s %d" % (k, len(v)) for k, v in s.items()))
         frames, real_share, ious = 0, [], []
         for stamp, truth_msg in sorted(s["truth"].items()):

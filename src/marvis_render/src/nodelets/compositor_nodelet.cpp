@@ -35,6 +35,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include <array>
 #include <chrono>
 #include <condition_variable>
 #include <deque>
@@ -73,6 +74,9 @@ class CompositorNodelet : public nodelet::Nodelet {
     pnh.param("snapshot_dir", snapshot_dir_, std::string());
     pnh.param("snapshot_every", snapshot_every_, 30);
     pnh.param("snapshot_techniques", snapshot_techniques_, false);
+    // make demo: the technique changes every ~cycle_every frames, named in the image, so that
+    // one video shows them all (0: the configured technique, unlabelled).
+    pnh.param("cycle_every", cycle_every_, 0);
     std::string clicked_topic;
     pnh.param<std::string>("clicked_point_topic", clicked_topic, "/clicked_point");
     tf_listener_ = std::make_unique<tf2_ros::TransformListener>(tf_buffer_);
@@ -264,6 +268,7 @@ class CompositorNodelet : public nodelet::Nodelet {
         }
         subtraction = nearest(subtraction_, t, 1e-6);
         params = params_;
+        if (cycle_every_ > 0) params.technique = kCycle[std::size_t(frames_ / cycle_every_) % kCycle.size()];
         background = background_;
         focus_in_head = focus_in_head_;
       }
@@ -337,6 +342,12 @@ class CompositorNodelet : public nodelet::Nodelet {
         return;
       }
     }
+    if (cycle_every_ > 0) {  // top right: the demo's exporter writes its own lines on the left
+      int baseline = 0;
+      const cv::Size text = cv::getTextSize(techniqueName(params.technique), cv::FONT_HERSHEY_SIMPLEX, 0.8, 2, &baseline);
+      cv::putText(result_.image, techniqueName(params.technique), cv::Point(result_.image.cols - text.width - 12, 60),
+                  cv::FONT_HERSHEY_SIMPLEX, 0.8, cv::Scalar(255, 255, 255), 2, cv::LINE_AA);
+    }
     augmented_pub_.publish(cv_bridge::CvImage(header, enc::RGB8, result_.image).toImageMsg());
     if (occlusion_pub_.getNumSubscribers() > 0)
       occlusion_pub_.publish(cv_bridge::CvImage(header, enc::MONO8, result_.occlusion).toImageMsg());
@@ -405,6 +416,9 @@ class CompositorNodelet : public nodelet::Nodelet {
     return rgb;
   }
 
+  static constexpr std::array<Technique, 4> kCycle{Technique::Blend, Technique::Cam, Technique::SmoothContours,
+                                                   Technique::VisibleBackgroundCt};
+  int cycle_every_ = 0;
   bool snapshot_techniques_ = false;
   std::string head_frame_, snapshot_dir_;
   double max_stamp_gap_ = 0.02, max_reference_age_ = 0.1;

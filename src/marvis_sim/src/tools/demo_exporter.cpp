@@ -13,7 +13,8 @@
 
 #include <cv_bridge/cv_bridge.h>
 #include <message_filters/subscriber.h>
-#include <message_filters/time_synchronizer.h>
+#include <message_filters/sync_policies/approximate_time.h>
+#include <message_filters/synchronizer.h>
 #include <ros/ros.h>
 #include <sensor_msgs/CameraInfo.h>
 #include <sensor_msgs/Image.h>
@@ -37,7 +38,10 @@ class DemoExporter {
         depth_(nh, "camera/depth_registered/image_raw", 30),
         probe_(nh, "probe_camera/image_raw", 30),
         augmented_(nh, "marvis/augmented/image_raw", 30),
-        sync_(rgb_, depth_, probe_, augmented_, 60) {
+        sync_(Policy(60), rgb_, depth_, probe_, augmented_) {
+    // Colour and depth of one frame carry their own capture times (a realistic recording: the
+    // colour 12 ms after the depth); the augmented image has the colour's.
+    sync_.setMaxIntervalDuration(ros::Duration(0.02));
     pnh.param<std::string>("out", out_, "build/demo");
     pnh.param<int>("snapshot_every", snapshot_every_, 60);
     pnh.param<std::string>("volume_frame", volume_frame_, "medical_volume");
@@ -197,7 +201,9 @@ class DemoExporter {
   tf2_ros::Buffer tf_buffer_;
   tf2_ros::TransformListener tf_listener_;
   message_filters::Subscriber<sensor_msgs::Image> rgb_, depth_, probe_, augmented_;
-  message_filters::TimeSynchronizer<sensor_msgs::Image, sensor_msgs::Image, sensor_msgs::Image, sensor_msgs::Image> sync_;
+  using Policy = message_filters::sync_policies::ApproximateTime<sensor_msgs::Image, sensor_msgs::Image,
+                                                                 sensor_msgs::Image, sensor_msgs::Image>;
+  message_filters::Synchronizer<Policy> sync_;
   ros::Subscriber info_sub_, sh_sub_, tracking_sub_, registration_sub_;
   marvis_msgs::TrackingStatusConstPtr tracking_;
   marvis_msgs::RegistrationStatusConstPtr registration_;
