@@ -81,7 +81,8 @@ class CompositorNodelet : public nodelet::Nodelet {
     pnh.param<std::string>("clicked_point_topic", clicked_topic, "/clicked_point");
     tf_listener_ = std::make_unique<tf2_ros::TransformListener>(tf_buffer_);
     it_ = std::make_unique<image_transport::ImageTransport>(nh);
-    augmented_pub_ = it_->advertise("marvis/augmented/image_raw", 2);
+    // A slow subscriber (a remote rviz, a recorder, a test in Python) gets a few frames of slack.
+    augmented_pub_ = it_->advertise("marvis/augmented/image_raw", 10);
     occlusion_pub_ = it_->advertise("marvis/augmented/occlusion_mask", 2);
     beta_pub_ = it_->advertise("marvis/augmented/beta", 2);
     timing_pub_ = nh.advertise<marvis_msgs::StageTiming>("marvis/timing", 10);
