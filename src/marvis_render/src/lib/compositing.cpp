@@ -71,31 +71,20 @@ Eigen::Vector3d backProject(const CompositingCamera& c, double u, double v, doub
   return Eigen::Vector3d((u - c.cx) / c.fx * z, (v - c.cy) / c.fy * z, z);
 }
 
-// The skin CAM works on: the model's depth, the volume's first hit where the model has none.
-cv::Mat camSurface(const CompositingFrame& f) {
-  cv::Mat s(f.colour.size(), CV_32FC1, cv::Scalar(0));
+// The patient's skin as CAM shapes it and as an occluder must be in front of it: the model's
+// depth, and where the model has none (a hole, the edge of what was reconstructed) the depth of
+// the volume drawn there; 0 where neither. Empty when both are.
+cv::Mat skinDepth(const cv::Mat& reference_depth, const cv::Mat& volume_depth) {
+  if (reference_depth.empty() && volume_depth.empty()) return cv::Mat();
+  const cv::Size size = reference_depth.empty() ? volume_depth.size() : reference_depth.size();
+  cv::Mat s(size, CV_32FC1, cv::Scalar(0));
   for (int v = 0; v < s.rows; ++v) {
     float* o = s.ptr<float>(v);
-    const float* r = f.reference_depth.empty() ? nullptr : f.reference_depth.ptr<float>(v);
-    const float* d = f.volume_depth.empty() ? nullptr : f.volume_depth.ptr<float>(v);
+    const float* r = reference_depth.empty() ? nullptr : reference_depth.ptr<float>(v);
+    const float* d = volume_depth.empty() ? nullptr : volume_depth.ptr<float>(v);
     for (int u = 0; u < s.cols; ++u) o[u] = r && valid(r[u]) ? r[u] : d && valid(d[u]) ? d[u] : 0.0f;
   }
   return s;
-}
-
-// What an occluder must be in front of: the model's skin, and where the model has no depth
-// (a hole, the edge of what was reconstructed) the depth of the volume drawn there.
-cv::Mat occlusionReference(const CompositingFrame& f) {
-  if (f.volume_depth.empty()) return f.reference_depth;
-  if (f.reference_depth.empty()) return f.volume_depth;
-  cv::Mat r = f.reference_depth.clone();
-  for (int v = 0; v < r.rows; ++v) {
-    float* o = r.ptr<float>(v);
-    const float* d = f.volume_depth.ptr<float>(v);
-    for (int u = 0; u < r.cols; ++u)
-      if (!valid(o[u]) && valid(d[u])) o[u] = d[u];
-  }
-  return r;
 }
 
 // The skin point on the principal point's ray, or the one nearest to it in the image.
@@ -173,14 +162,14 @@ const char* techniqueName(Technique t) {
   return "?";
 }
 
-cv::Mat smoothContourAlpha(const cv::Mat& volume_rgba8, const SmoothContourParams& p) {
-  if (volume_rgba8.type() != CV_8UC4) throw std::invalid_argument("smoothContourAlpha: needs a CV_8UC4 image");
+namespace {
+
+// smoothContourAlpha of the volume image's grey (volumeGrey).
+cv::Mat smoothContourAlphaOfGrey(const cv::Mat& grey, const SmoothContourParams& p) {
   if (p.order < 1 || !(p.sigma_px > 0)) throw std::invalid_argument("smoothContourAlpha: order >= 1 and sigma > 0");
-  cv::Mat grey;
-  volumeGrey(volume_rgba8, grey);
   cv::Mat binary;
   cv::threshold(grey, binary, p.threshold, 1.0, cv::THRESH_BINARY);
-  cv::Mat alpha(volume_rgba8.size(), CV_32FC1, cv::Scalar(0));
+  cv::Mat alpha(grey.size(), CV_32FC1, cv::Scalar(0));
   cv::Mat binary8;
   binary.convertTo(binary8, CV_8UC1, 255);
   // The blur reaches about 4 effective sigmas: only the contour's neighbourhood is worked on.
@@ -203,10 +192,19 @@ cv::Mat smoothContourAlpha(const cv::Mat& volume_rgba8, const SmoothContourParam
   return alpha;
 }
 
-cv::Mat surfaceCurvature(const cv::Mat& depth_m, const CompositingCamera& c, int step) {
-  if (depth_m.type() != CV_32FC1) throw std::invalid_argument("surfaceCurvature: needs CV_32FC1 depth (m)");
-  step = std::max(1, step);
-  const cv::Mat normals = surfaceNormals(depth_m, c, step);
+}  // namespace
+
+cv::Mat smoothContourAlpha(const cv::Mat& volume_rgba8, const SmoothContourParams& p) {
+  if (volume_rgba8.type() != CV_8UC4) throw std::invalid_argument("smoothContourAlpha: needs a CV_8UC4 image");
+  cv::Mat grey;
+  volumeGrey(volume_rgba8, grey);
+  return smoothContourAlphaOfGrey(grey, p);
+}
+
+namespace {
+
+// Curvature of a depth image's surface from its normals (surfaceNormals with the same step).
+cv::Mat curvatureFromNormals(const cv::Mat& depth_m, const cv::Mat& normals, const CompositingCamera& c, int step) {
   cv::Mat curvature(depth_m.size(), CV_32FC1, cv::Scalar(0));
   for (int v = 2 * step; v < depth_m.rows - 2 * step; ++v)
     for (int u = 2 * step; u < depth_m.cols - 2 * step; ++u) {
@@ -223,6 +221,14 @@ cv::Mat surfaceCurvature(const cv::Mat& depth_m, const CompositingCamera& c, int
       curvature.at<float>(v, u) = float(std::sqrt(0.5 * (ku * ku + kv * kv)));
     }
   return curvature;
+}
+
+}  // namespace
+
+cv::Mat surfaceCurvature(const cv::Mat& depth_m, const CompositingCamera& c, int step) {
+  if (depth_m.type() != CV_32FC1) throw std::invalid_argument("surfaceCurvature: needs CV_32FC1 depth (m)");
+  step = std::max(1, step);
+  return curvatureFromNormals(depth_m, surfaceNormals(depth_m, c, step), c, step);
 }
 
 cv::Mat occluderMask(const cv::Mat& reference_depth_m, const cv::Mat& live_depth, const OcclusionParams& p) {
@@ -345,15 +351,15 @@ void Compositor::composeRegion(const CompositingFrame& f, const CompositingCamer
   out.focus.reset();
   out.occlusion = cv::Mat(size, CV_8UC1, cv::Scalar(0));
   out.beta = cv::Mat(size, CV_32FC1, cv::Scalar(1));
-  f.colour.copyTo(out.image);
-  if (f.volume.empty()) return;  // nothing rendered this frame: the camera image
+  f.colour.copyTo(out.image);  // compose() has checked that there is a volume image
 
-  if (p.occlusion.enabled && !f.live_depth.empty() && !(f.reference_depth.empty() && f.volume_depth.empty())) {
-    out.occlusion = occluderMask(occlusionReference(f), f.live_depth, p.occlusion);
+  const cv::Mat skin = skinDepth(f.reference_depth, f.volume_depth);
+  if (p.occlusion.enabled && !f.live_depth.empty() && !skin.empty()) {
+    out.occlusion = occluderMask(skin, f.live_depth, p.occlusion);
     if (!f.live_depth_after.empty() && f.live_weight > 0) {
-      CompositingFrame next = f;
-      next.reference_depth = f.reference_depth_after.empty() ? f.reference_depth : f.reference_depth_after;
-      out.occlusion = interpolateMasks(out.occlusion, occluderMask(occlusionReference(next), f.live_depth_after, p.occlusion),
+      const cv::Mat skin_after =
+          f.reference_depth_after.empty() ? skin : skinDepth(f.reference_depth_after, f.volume_depth);
+      out.occlusion = interpolateMasks(out.occlusion, occluderMask(skin_after, f.live_depth_after, p.occlusion),
                                        std::min(1.0, f.live_weight));
     }
   }
@@ -401,14 +407,14 @@ void Compositor::composeRegion(const CompositingFrame& f, const CompositingCamer
   const bool cam = p.technique == Technique::Cam;
   const bool contours = p.technique == Technique::SmoothContours;
   if (contours) {
-    const cv::Mat sc = smoothContourAlpha(f.volume, p.contours);
-    beta = sc * p.contours.w_c;
+    beta = smoothContourAlphaOfGrey(grey_, p.contours) * p.contours.w_c;
   }
   if (cam || (contours && p.contours.with_falloff)) {
-    const cv::Mat surface = camSurface(f);
+    const cv::Mat surface = skin.empty() ? cv::Mat(size, CV_32FC1, cv::Scalar(0)) : skin;
     out.focus = p.cam.focus ? p.cam.focus : lineOfSightFocus(surface, camera);
-    const cv::Mat normals = cam ? surfaceNormals(surface, camera, p.cam.normal_step_px) : cv::Mat();
-    const cv::Mat curvature = cam ? surfaceCurvature(surface, camera, p.cam.normal_step_px) : cv::Mat();
+    const int step = std::max(1, p.cam.normal_step_px);
+    const cv::Mat normals = cam ? surfaceNormals(surface, camera, step) : cv::Mat();
+    const cv::Mat curvature = cam ? curvatureFromNormals(surface, normals, camera, step) : cv::Mat();
     const double radius = std::max(1e-6, p.cam.radius_m);
     for (int v = 0; v < size.height; ++v) {
       const cv::Vec4b* vol = f.volume.ptr<cv::Vec4b>(v);

@@ -55,6 +55,12 @@ class CompositorNodelet : public nodelet::Nodelet {
     sensor_msgs::ImageConstPtr image;
     sensor_msgs::CameraInfoConstPtr info;
   };
+  // The images one colour image is composited with (any may be missing but the volume's).
+  struct Partners {
+    sensor_msgs::ImageConstPtr volume, volume_depth, subtraction;
+    sensor_msgs::ImageConstPtr live, reference;              // the depth frame at or before the colour image
+    sensor_msgs::ImageConstPtr live_after, reference_after;  // and the one after it, when both are here
+  };
 
   ~CompositorNodelet() override {
     {
@@ -231,8 +237,7 @@ class CompositorNodelet : public nodelet::Nodelet {
   void composeLoop() {
     while (true) {
       Colour colour;
-      sensor_msgs::ImageConstPtr volume, volume_depth, reference, live, subtraction;
-      sensor_msgs::ImageConstPtr live_before, live_after, reference_before, reference_after;
+      Partners with;
       CompositingParams params;
       cv::Mat background;
       std::optional<Eigen::Vector3d> focus_in_head;
@@ -253,41 +258,32 @@ class CompositorNodelet : public nodelet::Nodelet {
         colour = *it;
         colour_.erase(colour_.begin(), it + 1);
         const ros::Time t = colour.image->header.stamp;
-        volume = takeExact(volume_, t);
-        volume_depth = takeExact(volume_depth_, t);
-        // The live depth of the colour image's instant; the model's depth of that frame, or of
-        // one a frame or two before when the tracker skipped it (the head moves little).
-        live = nearest(live_, t, max_stamp_gap_);
-        reference = nearest(reference_, t, max_reference_age_);
+        with.volume = takeExact(volume_, t);
+        with.volume_depth = takeExact(volume_depth_, t);
+        with.subtraction = nearest(subtraction_, t, 1e-6);
         // The depth frames around the colour image's instant, when both are here: a moving
-        // occluder is placed between them.
-        live_before = latestUpTo(live_, t, 2 * max_stamp_gap_);
-        live_after = earliestAfter(live_, t, 2 * max_stamp_gap_);
-        if (live_before && live_after) {  // each with its model depth, where the tracker made one
-          reference_before = nearest(reference_, live_before->header.stamp, max_reference_age_);
-          reference_after = nearest(reference_, live_after->header.stamp, max_reference_age_);
-        }
-        subtraction = nearest(subtraction_, t, 1e-6);
+        // occluder is placed between them. Else the live depth nearest that instant.
+        const auto before = latestUpTo(live_, t, 2 * max_stamp_gap_), after = earliestAfter(live_, t, 2 * max_stamp_gap_);
+        with.live = before && after ? before : nearest(live_, t, max_stamp_gap_);
+        if (before && after) with.live_after = after;
+        // Each with the model's depth of its frame, or of one a frame or two before when the
+        // tracker skipped it (the head moves little).
+        if (with.live) with.reference = nearest(reference_, with.live->header.stamp, max_reference_age_);
+        if (with.live_after) with.reference_after = nearest(reference_, with.live_after->header.stamp, max_reference_age_);
         params = params_;
         if (cycle_every_ > 0) params.technique = kCycle[std::size_t(frames_ / cycle_every_) % kCycle.size()];
         background = background_;
         focus_in_head = focus_in_head_;
       }
-      if (live_before && live_after) {
-        compose(colour, volume, volume_depth, reference_before, live_before, subtraction, background, params,
-                focus_in_head, reference_after, live_after);
-      } else {
-        compose(colour, volume, volume_depth, reference, live, subtraction, background, params, focus_in_head);
-      }
+      compose(colour, with, background, params, focus_in_head);
     }
   }
 
-  void compose(const Colour& colour, const sensor_msgs::ImageConstPtr& volume,
-               const sensor_msgs::ImageConstPtr& volume_depth, const sensor_msgs::ImageConstPtr& reference,
-               const sensor_msgs::ImageConstPtr& live, const sensor_msgs::ImageConstPtr& subtraction,
-               const cv::Mat& background, CompositingParams params, const std::optional<Eigen::Vector3d>& focus_in_head,
-               const sensor_msgs::ImageConstPtr& reference_after = nullptr,
-               const sensor_msgs::ImageConstPtr& live_after = nullptr) {
+  void compose(const Colour& colour, const Partners& with, const cv::Mat& background, CompositingParams params,
+               const std::optional<Eigen::Vector3d>& focus_in_head) {
+    const sensor_msgs::ImageConstPtr &volume = with.volume, &volume_depth = with.volume_depth, &live = with.live,
+                                     &reference = with.reference, &live_after = with.live_after,
+                                     &reference_after = with.reference_after, &subtraction = with.subtraction;
     const auto t0 = std::chrono::steady_clock::now();
     const ros::Time started = ros::Time::now();
     const std_msgs::Header& header = colour.image->header;

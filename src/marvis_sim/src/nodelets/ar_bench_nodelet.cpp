@@ -218,26 +218,27 @@ class ArBenchNodelet : public nodelet::Nodelet {
                vol.encoding == "rgba8" && truth.data.size() == n && mask.data.size() == n && rect.data.size() == 3 * n &&
                aug.data.size() == 3 * n && vol.data.size() == 4 * n) {
       long hidden = 0, real = 0, inter = 0, uni = 0;
+      // With a dump: the camera image; red: the true occluder only, green: the mask only, yellow: both.
+      const bool dump = !occlusion_dump_dir_.empty() && score.frames % 5 == 0;
+      cv::Mat picture;
+      if (dump) picture.create(int(truth.height), int(truth.width), CV_8UC3);
       for (std::size_t p = 0; p < n; ++p) {
-        if (vol.data[4 * p + 3] == 0) continue;  // the volume is not drawn here
+        const bool drawn = vol.data[4 * p + 3] != 0;  // only where the volume is drawn
+        const bool masked = drawn && mask.data[p] != 0, hides = drawn && truth.data[p] != 0;
+        if (dump) {
+          const cv::Vec3b camera(rect.data[3 * p + 2], rect.data[3 * p + 1], rect.data[3 * p]);  // BGR
+          picture.at<cv::Vec3b>(int(p / truth.width), int(p % truth.width)) =
+              hides || masked ? cv::Vec3b(0, masked ? 255 : 0, hides ? 255 : 0) : camera;
+        }
+        if (!drawn) continue;
         bool same = true;
         for (int k = 0; k < 3; ++k) same &= std::abs(int(aug.data[3 * p + k]) - int(rect.data[3 * p + k])) <= 2;
-        const bool masked = mask.data[p] != 0, hides = truth.data[p] != 0;
         hidden += hides, real += hides && same, inter += hides && masked, uni += hides || masked;
       }
-      if (hidden >= 300 && !occlusion_dump_dir_.empty() && score.frames % 5 == 0) {
-        // The camera image; red: hidden by the true occluder only, green: the mask only, yellow: both.
-        cv::Mat out(int(truth.height), int(truth.width), CV_8UC3);
-        for (std::size_t p = 0; p < n; ++p) {
-          const bool drawn = vol.data[4 * p + 3] != 0;
-          const bool masked = drawn && mask.data[p] != 0, hides = drawn && truth.data[p] != 0;
-          cv::Vec3b c(rect.data[3 * p + 2], rect.data[3 * p + 1], rect.data[3 * p]);  // BGR
-          if (hides || masked) c = cv::Vec3b(0, masked ? 255 : 0, hides ? 255 : 0);
-          out.at<cv::Vec3b>(int(p / truth.width), int(p % truth.width)) = c;
-        }
+      if (dump && hidden >= 300) {
         char name[64];
         std::snprintf(name, sizeof name, "/occlusion_%d_%03d.png", t->second.phase, score.frames);
-        cv::imwrite(occlusion_dump_dir_ + name, out);
+        cv::imwrite(occlusion_dump_dir_ + name, picture);
       }
       if (hidden >= 300) {
         ++score.frames;
