@@ -63,7 +63,7 @@ demo: build
 	@mkdir -p bags/demo
 	@$(GEN) --out $(DEMO_BAG) --head headsq --script scan_live --scan-seconds 7.5 --duration 16 --seed 1
 	@rm -rf build/demo; mkdir -p build/demo
-	@$(ROS) roslaunch --skip-log-check $(ROOT)/launch/demo.launch bag:=$(ROOT)/$(DEMO_BAG) out:=$(ROOT)/build/demo volume:=$(DATA)/volumes/headsq_64x64x93_u16le.mhd 2>&1 | tools/quiet_build.sh --launch
+	@$(ROS) roslaunch --skip-log-check $(ROOT)/launch/demo.launch bag:=$(ROOT)/$(DEMO_BAG) out:=$(ROOT)/build/demo volume:=$(DATA)/volumes/headsq_64x64x93_u16le.mhd clip:="$(VB_CLIP)" 2>&1 | tools/quiet_build.sh --launch
 	@$(ROS) src/marvis_render/scripts/render_gallery.sh $(BIN)/marvis_render/marvis_render_volume $(DATA) build/demo/render
 	@echo "demo outputs in $(ROOT)/build/demo:"; ls -1 build/demo | sed 's/^/  /'
 
@@ -139,25 +139,30 @@ bench-ar: build
 	@../shared/tools/goals . 2>/dev/null || true
 
 # Focus + context compositing (issue 13): headsq's scan then live through the chain once per
-# technique (output rate, latency, the compositor's ms), then each head's scan then occlusion
-# scored against the true occluder masks; build/bench/compositing.json.
+# technique (output rate, latency, the compositor's ms); VB-MRI on the MRI head, chris_t1, with
+# one lateral half of the volume (index x < 0.5) clipped away (VB_CLIP), once with Algorithm 4's adaptive step and once
+# with its fine step everywhere; then each head's scan then occlusion scored against the true
+# occluder masks; build/bench/compositing.json.
 TECHNIQUES := blend cam smooth_contours visible_background_ct
+VB_CLIP := 0.5 0 0 1 1 1
 define bench_compositing_run
 	@mkdir -p build/bench/compositing_$(2) build/logs
 	@echo "bench-compositing: $(2): $(1) through the chain (log: build/logs/bench_compositing_$(2).log)"
 	@$(ROS) roslaunch --skip-log-check $(ROOT)/launch/bench_ar.launch head:=$(1) data:=$(DATA) registration_study:=false \
 	  bags:="$(ROOT)/bags/$(1)_scan.bag $(ROOT)/bags/$(1)_$(3).bag" phases:="scan $(3)" technique:=$(4) \
 	  score_occlusion:=$(if $(filter occlusion,$(3)),true,false) out:=$(ROOT)/build/bench/compositing_$(2).json \
-	  work:=$(ROOT)/build/bench/compositing_$(2) $(AR_$(1)) > build/logs/bench_compositing_$(2).log 2>&1 || true
+	  work:=$(ROOT)/build/bench/compositing_$(2) $(AR_$(1)) $(5) > build/logs/bench_compositing_$(2).log 2>&1 || true
 
 endef
 bench-compositing: build
 	@for h in $(HEADS); do for s in scan live occlusion; do $(GEN) --out bags/$${h}_$${s}.bag --head $$h --script $$s --seed 1; done; done
 	@mkdir -p build/bench
 	$(foreach t,$(TECHNIQUES),$(call bench_compositing_run,headsq,$(t),live,$(t)))
+	$(call bench_compositing_run,chris_t1,visible_background_mri,live,visible_background_mri,clip:="$(VB_CLIP)")
+	$(call bench_compositing_run,chris_t1,visible_background_mri_uniform,live,visible_background_mri,clip:="$(VB_CLIP)" clipped_cast_adaptive:=false)
 	$(foreach h,$(HEADS),$(call bench_compositing_run,$(h),occlusion_$(h),occlusion,blend))
 	@/usr/bin/python3 src/marvis_sim/scripts/merge_compositing_bench.py build/bench/compositing.json \
-	  $(foreach t,$(TECHNIQUES),$(t)=build/bench/compositing_$(t).json) \
+	  $(foreach t,$(TECHNIQUES) visible_background_mri visible_background_mri_uniform,$(t)=build/bench/compositing_$(t).json) \
 	  $(foreach h,$(HEADS),occlusion=build/bench/compositing_occlusion_$(h).json)
 	@../shared/tools/goals . 2>/dev/null || true
 

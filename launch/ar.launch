@@ -20,6 +20,8 @@
   <arg name="mode" default="lit" doc="rendering mode: dvr mip iso preint lit preint_lit cpvr"/>
   <arg name="preset" default="" doc="transfer function (empty: mr_skin for NIfTI, else ct_skin)"/>
   <arg name="render_threads" default="2"/>
+  <arg name="clip" default="" doc="the volume's kept box, 'min_x min_y min_z max_x max_y max_z' (fractions of its index axes); empty: no clipping"/>
+  <arg name="clipped_cast_adaptive" default="true" doc="VB-MRI's cast of the clipped model with Algorithm 4's finer step near the surface; false: that step everywhere"/>
   <arg name="snapshot_dir" default=""/>
   <arg name="snapshot_techniques" default="false" doc="with snapshot_dir: stills of every focus + context technique side by side"/>
   <arg name="cycle_techniques_every" default="0" doc="demo: the compositor changes technique every n frames, named in the image"/>
@@ -38,6 +40,7 @@
     <arg name="auto_finish_yaw_span_deg" value="$(arg auto_finish_yaw_span_deg)"/>
     <arg name="auto_finish_after_frames" value="$(arg auto_finish_after_frames)"/>
     <arg name="detect_every_while_tracking" value="$(arg detect_every_while_tracking)"/>
+    <arg name="clipped_cast_adaptive" value="$(arg clipped_cast_adaptive)"/>
   </include>
   <include file="$(dirname)/registration.launch">
     <arg name="manager" value="$(arg manager)"/>
@@ -63,6 +66,7 @@
     <arg name="publish_placement" value="false"/>
     <arg name="rectify" value="false"/>  <!-- tracking.launch rectifies colour and depth -->
     <arg name="threads" value="$(arg render_threads)"/>
+    <arg name="clip" value="$(arg clip)"/>
     <arg name="publish_augmented" value="false"/>  <!-- the compositor does -->
   </include>
   <include file="$(dirname)/compositing.launch">

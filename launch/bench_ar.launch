@@ -15,6 +15,8 @@
   <arg name="superior" default="+z"/>
   <arg name="mode" default="lit"/>
   <arg name="technique" default="blend" doc="the compositor's focus + context technique"/>
+  <arg name="clip" default="" doc="the renderer's kept box (ar.launch); VB-MRI needs one"/>
+  <arg name="clipped_cast_adaptive" default="true"/>
   <arg name="registration_study" default="true" doc="also the registration from perturbed starts"/>
   <arg name="score_occlusion" default="false" doc="score occlusion against the recordings' true occluder masks"/>
 
@@ -31,6 +33,8 @@
     <arg name="superior" value="$(arg superior)"/>
     <arg name="mode" value="$(arg mode)"/>
     <arg name="technique" value="$(arg technique)"/>
+    <arg name="clip" value="$(arg clip)"/>
+    <arg name="clipped_cast_adaptive" value="$(arg clipped_cast_adaptive)"/>
     <arg name="model_out" value="$(arg work)/model"/>
   </include>
   <node pkg="nodelet" type="nodelet" name="ar_bench" args="load marvis_sim/ArBench marvis_manager" output="screen">

@@ -11,6 +11,7 @@
   <arg name="value_offset" default="-1000" doc="headsq stores HU + 1000"/>
   <arg name="superior" default="-z" doc="headsq: the crown toward low z"/>
   <arg name="rviz" default="false"/>
+  <arg name="clip" default="" doc="the volume's kept box (ar.launch): the visible-background techniques show what is clipped away"/>
 
   <include file="$(dirname)/replay.launch">
     <arg name="bag" value="$(arg bag)"/>
@@ -32,6 +33,7 @@
     <arg name="model_out" value="$(arg out)/model"/>
     <arg name="snapshot_dir" value="$(arg out)"/>
     <arg name="snapshot_techniques" value="true"/>
+    <arg name="clip" value="$(arg clip)"/>
     <arg name="cycle_techniques_every" value="60"/>  <!-- recording.avi shows each technique for 2 s in turn -->
   </include>
 

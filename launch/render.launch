@@ -18,6 +18,7 @@
   <arg name="camera" default="camera" doc="namespace of the colour topics"/>
   <arg name="threads" default="2" doc="render threads"/>
   <arg name="publish_augmented" default="true" doc="publish marvis/augmented/image_raw (the plain blend); false: compositing.launch does"/>
+  <arg name="clip" default="" doc="keep only this box of the volume, 'min_x min_y min_z max_x max_y max_z' as fractions of each index axis (VB-MRI shows the background where the clipped part was); empty: the whole volume"/>
   <arg name="rectify" default="true" doc="rectify the colour image here (rectify.launch; needs a manager); false: tracking.launch does"/>
 
   <arg name="launch_mode" value="standalone marvis_render/VolumeRenderer" if="$(eval manager == '')"/>
@@ -43,6 +44,13 @@
     <param name="publish_augmented" value="$(arg publish_augmented)"/>
     <param name="snapshot_dir" value="$(arg snapshot_dir)"/>
     <param name="threads" value="$(arg threads)"/>
+    <param name="clip_box" value="$(eval arg('clip') != '')"/>
+    <param name="clip_min_x" value="$(eval float((arg('clip') or '0 0 0 1 1 1').split()[0]))"/>
+    <param name="clip_min_y" value="$(eval float((arg('clip') or '0 0 0 1 1 1').split()[1]))"/>
+    <param name="clip_min_z" value="$(eval float((arg('clip') or '0 0 0 1 1 1').split()[2]))"/>
+    <param name="clip_max_x" value="$(eval float((arg('clip') or '0 0 0 1 1 1').split()[3]))"/>
+    <param name="clip_max_y" value="$(eval float((arg('clip') or '0 0 0 1 1 1').split()[4]))"/>
+    <param name="clip_max_z" value="$(eval float((arg('clip') or '0 0 0 1 1 1').split()[5]))"/>
     <remap from="camera/rgb/image_rect_color" to="$(arg camera)/rgb/image_rect_color"/>
     <remap from="camera/rgb/camera_info" to="$(arg camera)/rgb/camera_info"/>
   </node>

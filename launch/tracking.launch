@@ -14,6 +14,7 @@
   <arg name="save_model_to" default="" doc="save a reconstructed model here (prefix) when reconstruction ends"/>
   <arg name="parent_frame" default="camera_depth_optical_frame"/>
   <arg name="detect_every_while_tracking" default="1" doc="face detection in every n-th frame while the tracker holds the head"/>
+  <arg name="clipped_cast_adaptive" default="true" doc="marvis/reference/clipped_mask (VB-MRI): Algorithm 4's finer step only near the surface; false: everywhere"/>
 
   <arg name="rectify" default="true" doc="rectify colour and depth here (rectify.launch); false: another node publishes image_rect"/>
 
@@ -42,5 +43,6 @@
     <param name="model_path" value="$(arg model)"/>
     <param name="save_model_to" value="$(arg save_model_to)"/>
     <param name="parent_frame" value="$(arg parent_frame)"/>
+    <param name="clipped_cast_adaptive" value="$(arg clipped_cast_adaptive)"/>
   </node>
 </launch>

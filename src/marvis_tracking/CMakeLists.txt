@@ -7,7 +7,7 @@ if(NOT CMAKE_BUILD_TYPE)
 endif()
 
 find_package(catkin REQUIRED COMPONENTS roscpp nodelet sensor_msgs geometry_msgs image_transport
-  camera_info_manager cv_bridge tf2 tf2_ros tf2_eigen message_filters marvis_msgs)
+  camera_info_manager cv_bridge tf2 tf2_ros tf2_eigen message_filters marvis_msgs visualization_msgs)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs objdetect calib3d)
 find_package(OpenMP REQUIRED)
 find_package(Eigen3 REQUIRED)

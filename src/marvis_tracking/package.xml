@@ -18,6 +18,7 @@
   <depend>tf2_eigen</depend>
   <depend>message_filters</depend>
   <depend>marvis_msgs</depend>
+  <depend>visualization_msgs</depend>
   <build_depend>libopenni2-dev</build_depend>
   <build_depend>eigen</build_depend>
   <depend>libopencv-dev</depend>

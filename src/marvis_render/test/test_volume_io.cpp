@@ -93,3 +93,26 @@ TEST(VolumeIo, ClearErrorsForBadFiles) {
   writeText(tempPath("text.nii"), std::string(400, 'x'));
   expectReadError(tempPath("text.nii"), "not a NIfTI-1");
 }
+
+// The clipping box of a flipped, anisotropic grid in metres: its eight corners are the index
+// box's corners mapped to physical space, whatever sign the axes have.
+TEST(VolumeGeometry, PhysicalBoxHoldsTheIndexBoxCorners) {
+  Volume v;
+  v.size = Eigen::Vector3i(11, 21, 31);
+  v.spacing = Eigen::Vector3d(1, 2, 3);
+  v.origin = Eigen::Vector3d(10, 20, 30);
+  v.direction = Eigen::Vector3d(-1, 1, 1).asDiagonal();  // a left-handed index frame
+  const Eigen::Vector3d lo(0, 0.5, 0.2), hi(1, 1, 0.6);
+  const PhysicalBox box = physicalBox(v, lo, hi);
+  EXPECT_NEAR(box.axes.determinant(), 1.0, 1e-12);
+  EXPECT_NEAR(box.half_m.x(), 0.5 * 10 * 1e-3, 1e-12);
+  EXPECT_NEAR(box.half_m.y(), 0.5 * 10 * 2e-3, 1e-12);
+  EXPECT_NEAR(box.half_m.z(), 0.5 * 12 * 3e-3, 1e-12);
+  const Eigen::Vector3d last(10, 20, 30);
+  for (int k = 0; k < 8; ++k) {
+    const Eigen::Vector3d f((k & 1) ? hi.x() : lo.x(), (k & 2) ? hi.y() : lo.y(), (k & 4) ? hi.z() : lo.z());
+    const Eigen::Vector3d corner = v.indexToPhysical() * f.cwiseProduct(last) * 1e-3;
+    const Eigen::Vector3d q = box.axes.transpose() * (corner - box.centre_m);
+    EXPECT_NEAR((q.cwiseAbs() - box.half_m).cwiseAbs().maxCoeff(), 0.0, 1e-12) << k;
+  }
+}

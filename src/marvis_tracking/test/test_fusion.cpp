@@ -187,6 +187,63 @@ TEST(Tsdf, RayRangesInAWindowKeepTheSurface) {
   EXPECT_THROW(volume.rayCastInto(view, K, T, 0.2f, 1.3f, window, cv::Mat(10, 10, CV_32FC2)), std::invalid_argument);
 }
 
+// Algorithm 4 on a sphere whose x > 0 half the renderer clips away: the mask is set exactly
+// where the ray's first hit on the sphere has x > 0, with the adaptive step and with the
+// uniformly fine one, and marched only around the pose's ray-cast surface; nothing when nothing
+// is clipped; bad cameras, steps and model depths refused.
+TEST(Tsdf, ClippedRegionCastMarksTheClippedHalf) {
+  const Intrinsics K;
+  const Eigen::Isometry3f T(Eigen::Translation3f(0, 0, 0.6f));
+  const float r = 0.1f;
+  const TsdfVolume volume = fuseViews(sphere(Eigen::Vector3f::Zero(), r), K, {T});
+  ClippedRegion region;
+  region.volume.half = Eigen::Vector3f::Constant(0.15f);
+  region.kept.centre = Eigen::Vector3f(-0.075f, 0, 0);
+  region.kept.half = Eigen::Vector3f(0.075f, 0.15f, 0.15f);
+  ClippedCastParams uniform;
+  uniform.adaptive = false;
+  const cv::Mat adaptive_mask = volume.castClippedRegion(K, T, region), uniform_mask = volume.castClippedRegion(K, T, region, uniform);
+  // Marched only around the surface that the pose's ray cast found (it has no depth where
+  // it found no normal, at the rim).
+  const cv::Mat seeded = volume.castClippedRegion(K, T, region, {}, volume.rayCast(K, T).depth);
+  ASSERT_EQ(adaptive_mask.type(), CV_8UC1);
+  ASSERT_EQ(adaptive_mask.size(), cv::Size(K.width, K.height));
+  for (const cv::Mat* mask : {&adaptive_mask, &uniform_mask, &seeded}) {
+    int set = 0, wrong = 0;
+    for (int v = 0; v < K.height; ++v)
+      for (int u = 0; u < K.width; ++u) {
+        // The analytic first hit of the pixel's ray on the sphere (camera at -0.6 m on z).
+        const Eigen::Vector3f d = Eigen::Vector3f((u - K.cx) / K.fx, (v - K.cy) / K.fy, 1.f).normalized();
+        const Eigen::Vector3f o(0, 0, -0.6f);
+        const float b = o.dot(d), disc = b * b - (o.squaredNorm() - r * r);
+        const bool hit = disc > 0;
+        const Eigen::Vector3f p = o + d * (-b - std::sqrt(std::max(disc, 0.f)));
+        const bool expected = hit && p.x() > 0;
+        const bool is_set = mask->at<uchar>(v, u) == 255;
+        set += is_set;
+        // Near the clipping plane, and at the rim (where one view leaves the band one-sided),
+        // either answer is right.
+        const float miss_distance = std::sqrt(std::max(0.f, o.squaredNorm() - b * b));
+        const bool grazing = hit && (p / r).dot(d) > -0.3f;
+        const bool ambiguous = std::abs(p.x()) < 0.002f || std::abs(miss_distance - r) < 0.003f || grazing;
+        if (is_set != expected && !ambiguous) ++wrong;
+      }
+    EXPECT_GT(set, 5000);
+    EXPECT_EQ(wrong, 0);
+  }
+  EXPECT_LT(cv::countNonZero(adaptive_mask != uniform_mask), 40);  // both find the same crossings
+  EXPECT_THROW(volume.castClippedRegion(K, T, region, {}, cv::Mat(10, 10, CV_32FC1)), std::invalid_argument);
+  // Nothing clipped: the kept box holds the volume's.
+  region.kept = region.volume;
+  EXPECT_EQ(cv::countNonZero(volume.castClippedRegion(K, T, region)), 0);
+  Intrinsics bad = K;
+  bad.fx = 0;
+  EXPECT_THROW(volume.castClippedRegion(bad, T, region), std::invalid_argument);
+  ClippedCastParams bad_step;
+  bad_step.near_step_factor = 0;
+  EXPECT_THROW(volume.castClippedRegion(K, T, region, bad_step), std::invalid_argument);
+}
+
 // Every case of the derived marching-cubes table is closed: each edge used by a case's
 // triangles is shared by exactly two of them (inside the cube) or lies on the cube's faces
 // where the neighbour continues it; here: every cut edge is used, no uncut edge is.

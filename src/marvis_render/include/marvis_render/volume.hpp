@@ -37,4 +37,14 @@ struct Volume {
   float sample(const Eigen::Vector3d& index) const;
 };
 
+// A box of the index grid, [lo, hi] as fractions of each index axis (the renderer's clipping
+// box; 0 and 1 are the first and last voxel centres), in the volume's frame in metres
+// (physical / 1000): centre, right-handed unit axes (columns) and half edge lengths. Exact for
+// orthogonal index axes (a scanner's grid); a sheared grid gets the nearest rotation.
+struct PhysicalBox {
+  Eigen::Vector3d centre_m = Eigen::Vector3d::Zero(), half_m = Eigen::Vector3d::Zero();
+  Eigen::Matrix3d axes = Eigen::Matrix3d::Identity();
+};
+PhysicalBox physicalBox(const Volume& volume, const Eigen::Vector3d& lo, const Eigen::Vector3d& hi);
+
 }  // namespace marvis_render

@@ -1,5 +1,7 @@
 #include "marvis_render/volume.hpp"
 
+#include <Eigen/SVD>
+
 #include <algorithm>
 #include <cmath>
 
@@ -29,6 +31,25 @@ float Volume::sample(const Eigen::Vector3d& index) const {
   const double c0 = c00 * (1 - fy) + c10 * fy;
   const double c1 = c01 * (1 - fy) + c11 * fy;
   return static_cast<float>(c0 * (1 - fz) + c1 * fz);
+}
+
+PhysicalBox physicalBox(const Volume& volume, const Eigen::Vector3d& lo, const Eigen::Vector3d& hi) {
+  const Eigen::Vector3d last = (volume.size - Eigen::Vector3i::Ones()).cwiseMax(0).cast<double>();
+  const Eigen::Vector3d index_lo = lo.cwiseMax(0.0).cwiseMin(1.0).cwiseProduct(last);
+  const Eigen::Vector3d index_hi = hi.cwiseMax(0.0).cwiseMin(1.0).cwiseProduct(last).cwiseMax(index_lo);
+  const Eigen::Affine3d to_physical = volume.indexToPhysical();
+  PhysicalBox box;
+  box.centre_m = to_physical * (0.5 * (index_lo + index_hi)) * 1e-3;
+  Eigen::Matrix3d axes;
+  for (int a = 0; a < 3; ++a) {
+    const Eigen::Vector3d edge = to_physical.linear().col(a);
+    box.half_m[a] = 0.5 * edge.norm() * (index_hi[a] - index_lo[a]) * 1e-3;
+    axes.col(a) = edge.normalized();
+  }
+  const Eigen::JacobiSVD<Eigen::Matrix3d> svd(axes, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  box.axes = svd.matrixU() * svd.matrixV().transpose();
+  if (box.axes.determinant() < 0) box.axes.col(2) *= -1;  // a box is symmetric: flip an axis, not the box
+  return box;
 }
 
 }  // namespace marvis_render

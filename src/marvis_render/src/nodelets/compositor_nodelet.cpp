@@ -9,7 +9,8 @@
 //       nearest one, and marvis/reference/depth (32FC1) the model's depth at the tracked pose
 //       of each (the nearest within ~max_reference_age)
 //   marvis/background/image (rgb8, latched)   BackgroundCapture's, or a recording's
-//   marvis/compositing/subtraction (mono8)    VB-MRI's clipped-model mask
+//   marvis/reference/clipped_mask (mono8)     VB-MRI's subtraction mask: where the model's surface
+//       was clipped away (the tracker's Algorithm 4), at the pose of the live depth frame
 //   /clicked_point (~clicked_point_topic)     CAM's focus, held on the patient's head frame
 // Out: marvis/augmented/image_raw (rgb8), marvis/augmented/occlusion_mask (mono8),
 // marvis/augmented/beta (mono8: the real image's weight, 255 = the camera), marvis/timing.
@@ -101,7 +102,7 @@ class CompositorNodelet : public nodelet::Nodelet {
     reference_sub_ = it_->subscribe("marvis/reference/depth", 8, &CompositorNodelet::onReference, this);
     live_sub_ = it_->subscribe("camera/depth_registered/image_rect", 8, &CompositorNodelet::onLive, this);
     background_sub_ = it_->subscribe("marvis/background/image", 1, &CompositorNodelet::onBackground, this);
-    subtraction_sub_ = it_->subscribe("marvis/compositing/subtraction", 2, &CompositorNodelet::onSubtraction, this);
+    updateSubtractionSubscription();
     clicked_sub_ = nh.subscribe(clicked_topic, 1, &CompositorNodelet::onClickedPoint, this);
     NODELET_INFO("compositor: technique %s; waiting for the renderer's volume images", techniqueName(params_.technique));
   }
@@ -136,7 +137,18 @@ class CompositorNodelet : public nodelet::Nodelet {
     params_.background.w_gray_level = c.w_gray_level;
     params_.background.dilate_px = c.background_dilate_px;
     config_ = c;
+    if (it_) updateSubtractionSubscription();
     NODELET_INFO("compositor: technique %s", techniqueName(params_.technique));
+  }
+
+  // The tracker casts the clipped model only while someone listens: only VB-MRI (also when
+  // cycling through the techniques or drawing them all) needs it.
+  void updateSubtractionSubscription() {
+    const bool needed = params_.technique == Technique::VisibleBackgroundMri || cycle_every_ > 0 || snapshot_techniques_;
+    if (needed && !subtraction_sub_)
+      subtraction_sub_ = it_->subscribe("marvis/reference/clipped_mask", 4, &CompositorNodelet::onSubtraction, this);
+    else if (!needed && subtraction_sub_)
+      subtraction_sub_.shutdown();
   }
 
   // A point clicked in rviz becomes CAM's focus, fixed on the head so that it moves with it.
@@ -260,7 +272,6 @@ class CompositorNodelet : public nodelet::Nodelet {
         const ros::Time t = colour.image->header.stamp;
         with.volume = takeExact(volume_, t);
         with.volume_depth = takeExact(volume_depth_, t);
-        with.subtraction = nearest(subtraction_, t, 1e-6);
         // The depth frames around the colour image's instant, when both are here: a moving
         // occluder is placed between them. Else the live depth nearest that instant.
         const auto before = latestUpTo(live_, t, 2 * max_stamp_gap_), after = earliestAfter(live_, t, 2 * max_stamp_gap_);
@@ -270,6 +281,7 @@ class CompositorNodelet : public nodelet::Nodelet {
         // tracker skipped it (the head moves little).
         if (with.live) with.reference = nearest(reference_, with.live->header.stamp, max_reference_age_);
         if (with.live_after) with.reference_after = nearest(reference_, with.live_after->header.stamp, max_reference_age_);
+        with.subtraction = nearest(subtraction_, with.live ? with.live->header.stamp : t, max_reference_age_);
         params = params_;
         if (cycle_every_ > 0) params.technique = kCycle[std::size_t(frames_ / cycle_every_) % kCycle.size()];
         background = background_;

@@ -2,7 +2,8 @@
 // intrinsics and at the pose of `volume_frame` from tf out (marvis/render/volume_image rgba8,
 // marvis/render/volume_depth 32FC1), and that render composited over the colour image
 // (marvis/augmented/image_raw; ~publish_augmented false leaves that to the Compositor, which
-// then gets an empty, 0x0, volume image for a colour image without the volume). Lighting from marvis/lighting/sh (a headlight until one
+// then gets an empty, 0x0, volume image for a colour image without the volume), and latched
+// marvis/render/clip_region (the volume's box and the clipping box it keeps). Lighting from marvis/lighting/sh (a headlight until one
 // arrives). All rendering lives in the ROS-free library; this adapts topics, tf, parameters.
 //
 // Every colour image becomes one augmented image. An image waits (in arrival order) until tf
@@ -35,6 +36,7 @@
 #include <tf2_eigen/tf2_eigen.h>
 #include <tf2_ros/static_transform_broadcaster.h>
 #include <tf2_ros/transform_listener.h>
+#include <visualization_msgs/MarkerArray.h>
 
 #include <atomic>
 #include <chrono>
@@ -115,6 +117,7 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
     depth_pub_ = it_->advertise("marvis/render/volume_depth", 1);
     augmented_pub_ = it_->advertise("marvis/augmented/image_raw", 2);
     timing_pub_ = nh.advertise<marvis_msgs::StageTiming>("marvis/timing", 10);
+    clip_region_pub_ = nh.advertise<visualization_msgs::MarkerArray>("marvis/render/clip_region", 1, true);
     sh_sub_ = nh.subscribe("marvis/lighting/sh", 2, &VolumeRendererNodelet::onSh, this);
     status_sub_ = nh.subscribe("marvis/tracking/status", 10, &VolumeRendererNodelet::onTrackingStatus, this);
     registration_sub_ = nh.subscribe("marvis/registration/status", 1, &VolumeRendererNodelet::onRegistration, this);
@@ -159,11 +162,43 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
     o.occlude_clipped_interior = c.occlude_clipped_interior;
     o.threads = c.threads;
     options_ = o;
+    publishClipRegion();
     light_exposure_ = c.light_exposure;
     match_exposure_ = c.match_camera_exposure;
     display_.gamma = float(c.display_gamma);
     if (!match_exposure_) display_.gain = float(c.exposure_gain);
     configured_ = true;
+  }
+
+  // The volume's box and the box the renderer keeps (the whole volume without clipping),
+  // latched, in volume_frame_ (markers ns "volume_box" and "kept_box"): the tracker casts the
+  // model's clipped region from them for VB-MRI (Algorithm 4), rviz shows them.
+  void publishClipRegion() {  // render_mutex_ held
+    Volume grid;  // the geometry of the caster's (scaled) volume, without its samples
+    grid.size = volume_.size;
+    grid.spacing = volume_.spacing;
+    grid.direction = scale_.asDiagonal() * volume_.direction;
+    grid.origin = scale_.cwiseProduct(volume_.origin);
+    visualization_msgs::MarkerArray markers;
+    auto add = [&](const char* ns, const PhysicalBox& box, float r, float g, float b, float a) {
+      visualization_msgs::Marker m;
+      m.header.frame_id = volume_frame_;
+      m.header.stamp = ros::Time::now();
+      m.ns = ns;
+      m.type = visualization_msgs::Marker::CUBE;
+      m.action = visualization_msgs::Marker::ADD;
+      m.pose.position.x = box.centre_m.x(), m.pose.position.y = box.centre_m.y(), m.pose.position.z = box.centre_m.z();
+      const Eigen::Quaterniond q(box.axes);
+      m.pose.orientation.w = q.w(), m.pose.orientation.x = q.x(), m.pose.orientation.y = q.y(), m.pose.orientation.z = q.z();
+      m.scale.x = 2 * box.half_m.x(), m.scale.y = 2 * box.half_m.y(), m.scale.z = 2 * box.half_m.z();
+      m.color.r = r, m.color.g = g, m.color.b = b, m.color.a = a;
+      markers.markers.push_back(m);
+    };
+    add("volume_box", physicalBox(grid, Eigen::Vector3d::Zero(), Eigen::Vector3d::Ones()), 0.6f, 0.6f, 0.6f, 0.1f);
+    add("kept_box", options_.clip_box ? physicalBox(grid, options_.clip_min, options_.clip_max)
+                                      : physicalBox(grid, Eigen::Vector3d::Zero(), Eigen::Vector3d::Ones()),
+        0.2f, 0.8f, 0.3f, 0.2f);
+    clip_region_pub_.publish(markers);
   }
 
   void onSh(const marvis_msgs::SphericalHarmonics::ConstPtr& msg) {
@@ -202,6 +237,7 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
     caster_ = std::make_unique<RayCaster>(scaled);
     if (!preset_text_.empty()) caster_->setTransferFunction(tf_);
     scale_ = scale;
+    publishClipRegion();
     NODELET_INFO("volume_renderer: the volume is scaled by %.3f %.3f %.3f along its axes", scale.x(), scale.y(), scale.z());
   }
 
@@ -422,7 +458,7 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
   std::unique_ptr<image_transport::ImageTransport> it_;
   image_transport::CameraSubscriber camera_sub_;
   image_transport::Publisher image_pub_, depth_pub_, augmented_pub_;
-  ros::Publisher timing_pub_;
+  ros::Publisher timing_pub_, clip_region_pub_;
   ros::Subscriber sh_sub_, status_sub_, registration_sub_;
   std::unique_ptr<dynamic_reconfigure::Server<VolumeRendererConfig>> reconfigure_;
 };

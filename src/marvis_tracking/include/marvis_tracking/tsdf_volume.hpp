@@ -59,6 +59,32 @@ struct ModelView {
   cv::Mat vertices, normals, depth;
 };
 
+// A box with its own axes: centre, unit axes (columns) and half edge lengths, metres.
+struct OrientedBox {
+  Eigen::Vector3f centre = Eigen::Vector3f::Zero(), half = Eigen::Vector3f::Zero();
+  Eigen::Matrix3f axes = Eigen::Matrix3f::Identity();
+  bool contains(const Eigen::Vector3f& p) const {
+    return ((axes.transpose() * (p - centre)).cwiseAbs() - half).maxCoeff() <= 0.f;
+  }
+};
+
+// What the renderer clips away of the medical volume, in the model frame: inside the volume's
+// box, outside the box it keeps. Empty when the kept box holds the whole volume.
+struct ClippedRegion {
+  OrientedBox volume, kept;
+  bool contains(const Eigen::Vector3f& p) const { return volume.contains(p) && !kept.contains(p); }
+  bool empty() const;
+};
+
+// Algorithm 4 (SPEC section 6): the ray's step, and the finer one near the surface that puts
+// the zero crossing precisely where the surface meets a clipping plane.
+struct ClippedCastParams {
+  float step_voxels = 4.f;        // away from the surface (half the truncation distance)
+  float near_surface = 0.5f;      // t_prox: |normalised distance| below which the step is finer
+  float near_step_factor = 0.25f; // w_s: the finer step, as a fraction of step_voxels
+  bool adaptive = true;           // false: the fine step everywhere (the seed's uniform comparison)
+};
+
 class TsdfVolume {
  public:
   explicit TsdfVolume(const TsdfParams& params = {});
@@ -88,6 +114,14 @@ class TsdfVolume {
   // 8.6 MB, allocated afresh, costs page faults).
   void rayCastInto(ModelView& view, const Intrinsics& K, const Eigen::Isometry3f& camera_from_model, float z_min,
                    float z_max, const cv::Rect& window, const cv::Mat& ray_range) const;
+
+  // Algorithm 4: CV_8UC1 (K's size), 255 where the ray's first zero crossing (outside to
+  // inside) lies in `region`, else 0. Rays are marched only through the volume's box, and,
+  // given `model_depth` (CV_32FC1 of K's size: this pose's rayCast depth), only where it has a
+  // surface and from a truncation distance before it to half of one behind it: the tracker
+  // has just cast this pose, and a whole ray's march costs five times as much.
+  cv::Mat castClippedRegion(const Intrinsics& K, const Eigen::Isometry3f& camera_from_model, const ClippedRegion& region,
+                            const ClippedCastParams& params = {}, const cv::Mat& model_depth = cv::Mat()) const;
 
   // Trilinear signed distance in metres at a model point; false where any of the eight
   // voxels is unobserved.
@@ -126,6 +160,8 @@ class TsdfVolume {
     cv::Point range_origin;  // image position of ray_range's first pixel
   };
   void castSpan(const RayCastFrame& frame, int v, int u_lo, int u_hi, ModelView& view) const;
+  bool firstCrossing(const Eigen::Vector3f& origin_g, const Eigen::Vector3f& dir, float t0, float t1,
+                     const ClippedCastParams& params, float& t_hit) const;
 
   TsdfParams params_;
   float voxel_size_;

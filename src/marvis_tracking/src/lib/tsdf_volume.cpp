@@ -544,6 +544,140 @@ void TsdfVolume::castSpan(const RayCastFrame& fr, int v, int u_lo, int u_hi, Mod
   }
 }
 
+// ---- Algorithm 4: the clipped region of the model ------------------------------------------
+
+bool ClippedRegion::empty() const {
+  if (!(volume.half.minCoeff() > 0)) return true;
+  for (int k = 0; k < 8; ++k) {  // the kept box is convex: it holds the volume's box if it holds its corners
+    const Eigen::Vector3f corner((k & 1) ? 1.f : -1.f, (k & 2) ? 1.f : -1.f, (k & 4) ? 1.f : -1.f);
+    if (!kept.contains(volume.centre + volume.axes * corner.cwiseProduct(volume.half * 0.999f))) return false;
+  }
+  return true;
+}
+
+namespace {
+// Where the line o + d t lies inside the box (given in the same units), narrowing [t0, t1].
+void clipToBox(const Eigen::Vector3f& o, const Eigen::Vector3f& d, const Eigen::Vector3f& centre,
+               const Eigen::Matrix3f& axes, const Eigen::Vector3f& half, float& t0, float& t1) {
+  const Eigen::Vector3f q = axes.transpose() * (o - centre), qd = axes.transpose() * d;
+  for (int a = 0; a < 3; ++a) {
+    if (std::abs(qd[a]) < 1e-12f) {
+      if (std::abs(q[a]) > half[a]) t1 = -1;
+      continue;
+    }
+    float ta = (-half[a] - q[a]) / qd[a], tb = (half[a] - q[a]) / qd[a];
+    if (ta > tb) std::swap(ta, tb);
+    t0 = std::max(t0, ta);
+    t1 = std::min(t1, tb);
+  }
+}
+}  // namespace
+
+cv::Mat TsdfVolume::castClippedRegion(const Intrinsics& K, const Eigen::Isometry3f& T, const ClippedRegion& region,
+                                      const ClippedCastParams& p, const cv::Mat& model_depth) const {
+  if (K.width <= 0 || K.height <= 0 || !(K.fx > 0) || !(K.fy > 0))
+    throw std::invalid_argument("TsdfVolume::castClippedRegion: the camera has no size or focal length");
+  if (!(p.step_voxels > 0) || !(p.near_step_factor > 0) || p.near_step_factor > 1 || !(p.near_surface >= 0))
+    throw std::invalid_argument("TsdfVolume::castClippedRegion: step > 0, 0 < w_s <= 1 and t_prox >= 0 are needed");
+  if (!model_depth.empty() && (model_depth.type() != CV_32FC1 || model_depth.cols != K.width || model_depth.rows != K.height))
+    throw std::invalid_argument("TsdfVolume::castClippedRegion: the model depth must be CV_32FC1 of the camera's size");
+  cv::Mat mask(K.height, K.width, CV_8UC1, cv::Scalar(0));
+  if (blocks_.empty() || region.empty()) return mask;
+
+  // Grid units (voxel centres at integers), as rayCast.
+  const Eigen::Isometry3f model_from_camera = T.inverse();
+  const Eigen::Matrix3f R_mc = model_from_camera.linear();
+  const Eigen::Vector3f half_voxel = Eigen::Vector3f::Constant(0.5f);
+  const Eigen::Vector3f origin_g = (model_from_camera.translation() - origin_) / voxel_size_ - half_voxel;
+  const Eigen::Vector3f box_lo = used_min_.cast<float>() * kBlockSide - half_voxel;
+  const Eigen::Vector3f box_hi = (used_max_ + Eigen::Vector3i::Ones()).cast<float>() * kBlockSide - half_voxel;
+  const Eigen::Vector3f volume_centre_g = (region.volume.centre - origin_) / voxel_size_ - half_voxel;
+  const Eigen::Vector3f volume_half_g = region.volume.half / voxel_size_;
+
+  // Only rays through the volume's box can meet the clipped region.
+  int u_lo = K.width, u_hi = -1, v_lo = K.height, v_hi = -1;
+  bool behind = false;
+  for (int k = 0; k < 8 && !behind; ++k) {
+    const Eigen::Vector3f corner((k & 1) ? 1.f : -1.f, (k & 2) ? 1.f : -1.f, (k & 4) ? 1.f : -1.f);
+    const Eigen::Vector3f pc = T * (region.volume.centre + region.volume.axes * corner.cwiseProduct(region.volume.half));
+    if (pc.z() <= 1e-3f) { behind = true; break; }
+    const float u = K.fx * pc.x() / pc.z() + K.cx, v = K.fy * pc.y() / pc.z() + K.cy;
+    u_lo = std::min(u_lo, int(std::floor(u))); u_hi = std::max(u_hi, int(std::ceil(u)));
+    v_lo = std::min(v_lo, int(std::floor(v))); v_hi = std::max(v_hi, int(std::ceil(v)));
+  }
+  if (behind) { u_lo = 0; v_lo = 0; u_hi = K.width - 1; v_hi = K.height - 1; }
+  u_lo = std::max(u_lo, 0); v_lo = std::max(v_lo, 0);
+  u_hi = std::min(u_hi, K.width - 1); v_hi = std::min(v_hi, K.height - 1);
+
+#pragma omp parallel for schedule(dynamic, 4)
+  for (int v = v_lo; v <= v_hi; ++v) {
+    uchar* row = mask.ptr<uchar>(v);
+    const float* depth_row = model_depth.empty() ? nullptr : model_depth.ptr<float>(v);
+    for (int u = u_lo; u <= u_hi; ++u) {
+      const Eigen::Vector3f ray_c((u - K.cx) / K.fx, (v - K.cy) / K.fy, 1.f);  // z = 1: t is depth
+      const Eigen::Vector3f dir = R_mc * ray_c / voxel_size_;
+      float t0 = 1e-3f, t1 = std::numeric_limits<float>::max();
+      if (depth_row) {
+        if (!(depth_row[u] > 0)) continue;
+        t0 = depth_row[u] - truncation();
+        t1 = depth_row[u] + 0.5f * truncation();
+      }
+      clipToBox(origin_g, dir, 0.5f * (box_lo + box_hi), Eigen::Matrix3f::Identity(), 0.5f * (box_hi - box_lo), t0, t1);
+      clipToBox(origin_g, dir, volume_centre_g, region.volume.axes, volume_half_g, t0, t1);
+      if (t0 >= t1) continue;
+      // A segment within the kept box (convex: both ends in it) cannot cross in the clipped region.
+      auto model_at = [&](float t) { return Eigen::Vector3f(origin_ + (origin_g + dir * t + half_voxel) * voxel_size_); };
+      if (region.kept.contains(model_at(t0)) && region.kept.contains(model_at(t1))) continue;
+      float t_hit;
+      if (!firstCrossing(origin_g, dir, t0, t1, p, t_hit)) continue;
+      if (region.contains(model_at(t_hit))) row[u] = 255;
+    }
+  }
+  return mask;
+}
+
+// The first crossing from outside to inside along origin_g + dir t, t in [t0, t1]: Algorithm
+// 4's march (the step w_s near the surface, |distance| < t_prox), skipping unallocated blocks.
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+__attribute__((target_clones("arch=x86-64-v3", "default"), flatten))
+#endif
+bool TsdfVolume::firstCrossing(const Eigen::Vector3f& origin_g, const Eigen::Vector3f& dir, float t0, float t1,
+                               const ClippedCastParams& p, float& t_hit) const {
+  const float per_voxel = 1.f / dir.norm();  // t per voxel
+  const float fine = p.step_voxels * p.near_step_factor * per_voxel;
+  const float coarse = p.adaptive ? p.step_voxels * per_voxel : fine;
+  const float block_skip = 0.5f * kBlockSide * per_voxel;
+  float t = t0, prev_t = t0, prev_s = 1.f;
+  bool prev_valid = false;
+  while (t < t1) {
+    const Eigen::Vector3f g = origin_g + dir * t;
+    const int bx = fastFloor(g.x() + 0.5f) >> 3, by = fastFloor(g.y() + 0.5f) >> 3, bz = fastFloor(g.z() + 0.5f) >> 3;
+    if (bx < 0 || by < 0 || bz < 0 || bx >= block_dims_.x() || by >= block_dims_.y() || bz >= block_dims_.z() ||
+        slot_to_block_[std::size_t(blockSlot(bx, by, bz))] < 0) {
+      prev_valid = false;
+      t += block_skip;
+      continue;
+    }
+    bool valid;
+    const float s = sampleNormalised(g, valid);
+    if (!valid) {
+      prev_valid = false;
+      t += per_voxel;
+      continue;
+    }
+    if (prev_valid && prev_s > 0 && s <= 0) {
+      t_hit = prev_t + (t - prev_t) * prev_s / (prev_s - s);
+      return true;
+    }
+    if (prev_valid && prev_s < 0 && s > 0) return false;  // left a surface from behind: no front face
+    prev_valid = true;
+    prev_s = s;
+    prev_t = t;
+    t += std::abs(s) < p.near_surface ? fine : coarse;
+  }
+  return false;
+}
+
 void TsdfVolume::forEachBlock(const std::function<void(const Eigen::Vector3i&, const TsdfBlock&)>& f) const {
   for (std::size_t i = 0; i < blocks_.size(); ++i) f(block_coords_[i], blocks_[i]);
 }

@@ -32,6 +32,7 @@
 #include <tf2_ros/buffer.h>
 #include <tf2_ros/transform_broadcaster.h>
 #include <tf2_ros/transform_listener.h>
+#include <visualization_msgs/MarkerArray.h>
 
 #include <marvis_msgs/FinishReconstruction.h>
 #include <marvis_msgs/LoadModel.h>
@@ -82,9 +83,15 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
     pnh.param("cloud_period", cloud_period_, 2.0);
     pnh.param<std::string>("model_path", initial_model_, "");
     pnh.param<std::string>("save_model_to", save_model_to_, "");
+    double clip_step = clipped_params_.step_voxels;
+    pnh.param("clipped_cast_step_voxels", clip_step, clip_step);
+    pnh.param("clipped_cast_adaptive", clipped_params_.adaptive, clipped_params_.adaptive);
+    clipped_params_.step_voxels = float(clip_step);
 
     it_ = std::make_unique<image_transport::ImageTransport>(nh);
     ref_depth_pub_ = it_->advertise("marvis/reference/depth", 2);
+    clipped_mask_pub_ = it_->advertise("marvis/reference/clipped_mask", 2);
+    clip_region_sub_ = nh.subscribe("marvis/render/clip_region", 1, &KinfuTrackerNodelet::onClipRegion, this);
     status_pub_ = nh.advertise<marvis_msgs::TrackingStatus>("marvis/tracking/status", 10);
     head_roi_pub_ = nh.advertise<sensor_msgs::RegionOfInterest>("marvis/tracking/head_roi", 2);
     ref_cloud_pub_ = nh.advertise<sensor_msgs::PointCloud2>("marvis/reference/cloud", 1, true);
@@ -154,6 +161,11 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
   }
 
   void onDepth(const sensor_msgs::ImageConstPtr& msg) { onDepthPair(msg, nullptr); }
+
+  void onClipRegion(const visualization_msgs::MarkerArrayConstPtr& msg) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    clip_region_ = msg;
+  }
 
   cv::Mat toMetres(const sensor_msgs::ImageConstPtr& msg) const {
     cv::Mat depth = msg->encoding == enc::TYPE_16UC1 ? depthToMetres(cv_bridge::toCvShare(msg)->image)
@@ -305,6 +317,7 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
     const ModelView& view = tracker_->modelView();
     if (ref_depth_pub_.getNumSubscribers() > 0)
       ref_depth_pub_.publish(cv_bridge::CvImage(header, enc::TYPE_32FC1, view.depth).toImageMsg());
+    if (clipped_mask_pub_.getNumSubscribers() > 0) publishClippedMask(header);
     if (live_cloud_pub_.getNumSubscribers() > 0 && !tracker_->liveFrame().vertices.empty())
       live_cloud_pub_.publish(liveCloud(header));
     const ros::WallTime now = ros::WallTime::now();
@@ -312,6 +325,64 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
       last_cloud_ = now;
       ref_cloud_pub_.publish(modelCloud(header.stamp));
     }
+  }
+
+  // The renderer's boxes (marvis/render/clip_region) in the model frame.
+  bool clippedRegionInModel(ClippedRegion& region) {
+    const visualization_msgs::Marker *volume = nullptr, *kept = nullptr;
+    for (const auto& m : clip_region_->markers) {
+      if (m.ns == "volume_box") volume = &m;
+      if (m.ns == "kept_box") kept = &m;
+    }
+    if (!volume || !kept || volume->header.frame_id != kept->header.frame_id) {
+      NODELET_ERROR_THROTTLE(10, "kinfu_tracker: marvis/render/clip_region needs markers volume_box and kept_box in "
+                             "one frame: no clipped mask");
+      return false;
+    }
+    Eigen::Isometry3d model_from_volume;
+    try {
+      model_from_volume =
+          tf2::transformToEigen(tf_buffer_->lookupTransform(model_frame_, volume->header.frame_id, ros::Time(0)));
+    } catch (const tf2::TransformException& e) {
+      NODELET_WARN_THROTTLE(10, "kinfu_tracker: the volume is not placed yet (%s): no clipped mask", e.what());
+      return false;
+    }
+    auto inModel = [&](const visualization_msgs::Marker& m) {
+      Eigen::Isometry3d pose;
+      tf2::fromMsg(m.pose, pose);
+      const Eigen::Isometry3d box = model_from_volume * pose;
+      OrientedBox b;
+      b.centre = box.translation().cast<float>();
+      b.axes = box.linear().cast<float>();
+      b.half = 0.5f * Eigen::Vector3f(float(m.scale.x), float(m.scale.y), float(m.scale.z));
+      return b;
+    };
+    region.volume = inModel(*volume);
+    region.kept = inModel(*kept);
+    return true;
+  }
+
+  // Algorithm 4 at this frame's pose: VB-MRI's subtraction mask.
+  void publishClippedMask(const std_msgs::Header& header) {
+    if (!clip_region_) {
+      NODELET_WARN_THROTTLE(10, "kinfu_tracker: nothing on marvis/render/clip_region yet: no clipped mask");
+      return;
+    }
+    ClippedRegion region;
+    if (!clippedRegionInModel(region)) return;
+    const ros::Time started = ros::Time::now();
+    const auto t0 = std::chrono::steady_clock::now();
+    cv::Mat mask;
+    try {
+      mask = tracker_->volume().castClippedRegion(tracker_->intrinsics(), tracker_->pose(), region, clipped_params_,
+                                                  tracker_->modelView().depth);
+    } catch (const std::exception& e) {
+      NODELET_ERROR_THROTTLE(10, "kinfu_tracker: clipped mask: %s", e.what());
+      return;
+    }
+    const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    clipped_mask_pub_.publish(cv_bridge::CvImage(header, enc::MONO8, mask).toImageMsg());
+    timing_pub_.publish(marvis_msgs::stageTiming(header, "clipped_model_cast", started, ms));
   }
 
   sensor_msgs::PointCloud2 liveCloud(const std_msgs::Header& header) const {
@@ -450,7 +521,10 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
   image_transport::SubscriberFilter filtered_sub_, unfiltered_sub_;
   std::unique_ptr<message_filters::Synchronizer<SyncPolicy>> sync_;
   bool use_unfiltered_ = true;
-  image_transport::Publisher ref_depth_pub_;
+  image_transport::Publisher ref_depth_pub_, clipped_mask_pub_;
+  ros::Subscriber clip_region_sub_;
+  visualization_msgs::MarkerArrayConstPtr clip_region_;
+  ClippedCastParams clipped_params_;
   ros::Publisher head_roi_pub_;
   ros::Publisher status_pub_, ref_cloud_pub_, live_cloud_pub_, model_pub_, timing_pub_;
   ros::Subscriber info_sub_;
