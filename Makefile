@@ -139,10 +139,11 @@ bench-ar: build
 	@../shared/tools/goals . 2>/dev/null || true
 
 # Focus + context compositing (issue 13): headsq's scan then live through the chain once per
-# technique (output rate, latency, the compositor's ms); VB-MRI on the MRI head, chris_t1, with
-# one lateral half of the volume (index x < 0.5) clipped away (VB_CLIP), once with Algorithm 4's adaptive step and once
-# with its fine step everywhere; then each head's scan then occlusion scored against the true
-# occluder masks; build/bench/compositing.json.
+# technique (output rate, latency, the compositor's ms); VB-MRI on the same frames with one
+# lateral half of the volume (index x < 0.5) clipped away (VB_CLIP), once with Algorithm 4's
+# adaptive step and once with its fine step everywhere (its cost is the model's, not the
+# modality's); then each head's scan then occlusion scored against the true occluder masks;
+# build/bench/compositing.json.
 TECHNIQUES := blend cam smooth_contours visible_background_ct
 VB_CLIP := 0.5 0 0 1 1 1
 define bench_compositing_run
@@ -158,8 +159,8 @@ bench-compositing: build
 	@for h in $(HEADS); do for s in scan live occlusion; do $(GEN) --out bags/$${h}_$${s}.bag --head $$h --script $$s --seed 1; done; done
 	@mkdir -p build/bench
 	$(foreach t,$(TECHNIQUES),$(call bench_compositing_run,headsq,$(t),live,$(t)))
-	$(call bench_compositing_run,chris_t1,visible_background_mri,live,visible_background_mri,clip:="$(VB_CLIP)")
-	$(call bench_compositing_run,chris_t1,visible_background_mri_uniform,live,visible_background_mri,clip:="$(VB_CLIP)" clipped_cast_adaptive:=false)
+	$(call bench_compositing_run,headsq,visible_background_mri,live,visible_background_mri,clip:="$(VB_CLIP)")
+	$(call bench_compositing_run,headsq,visible_background_mri_uniform,live,visible_background_mri,clip:="$(VB_CLIP)" clipped_cast_adaptive:=false)
 	$(foreach h,$(HEADS),$(call bench_compositing_run,$(h),occlusion_$(h),occlusion,blend))
 	@/usr/bin/python3 src/marvis_sim/scripts/merge_compositing_bench.py build/bench/compositing.json \
 	  $(foreach t,$(TECHNIQUES) visible_background_mri visible_background_mri_uniform,$(t)=build/bench/compositing_$(t).json) \

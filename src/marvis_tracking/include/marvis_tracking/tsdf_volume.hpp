@@ -119,7 +119,7 @@ class TsdfVolume {
   // inside) lies in `region`, else 0. Rays are marched only through the volume's box, and,
   // given `model_depth` (CV_32FC1 of K's size: this pose's rayCast depth), only where it has a
   // surface and from a truncation distance before it to half of one behind it: the tracker
-  // has just cast this pose, and a whole ray's march costs five times as much.
+  // has just cast this pose, and whole rays through the volume's box cost several times as much.
   cv::Mat castClippedRegion(const Intrinsics& K, const Eigen::Isometry3f& camera_from_model, const ClippedRegion& region,
                             const ClippedCastParams& params = {}, const cv::Mat& model_depth = cv::Mat()) const;
 
