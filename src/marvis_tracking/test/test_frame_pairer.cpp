@@ -4,6 +4,8 @@
 
 using marvis_tracking::FramePairer;
 using marvis_tracking::TimedFrame;
+using marvis_tracking::CaptureAges;
+using marvis_tracking::FramePair;
 
 namespace {
 
@@ -100,4 +102,18 @@ TEST(FramePairer, PairsAStreamOfSlightlyOffsetFrames) {
   }
   EXPECT_EQ(pairs, 30);
   EXPECT_EQ(pairer.droppedCount(), 0u);
+}
+
+// Each image keeps its own capture time: colour exposed 12 ms after depth is 12 ms younger.
+TEST(FramePairer, CaptureAgesKeepTheStreamsOffset) {
+  FramePair pair;
+  pair.depth.device_time_us = 1'000'000;
+  pair.color.device_time_us = 1'012'000;
+  CaptureAges ages = captureAges(pair);
+  EXPECT_DOUBLE_EQ(ages.depth_s, 0.012);
+  EXPECT_DOUBLE_EQ(ages.color_s, 0.0);
+  std::swap(pair.depth.device_time_us, pair.color.device_time_us);  // colour first
+  ages = captureAges(pair);
+  EXPECT_DOUBLE_EQ(ages.depth_s, 0.0);
+  EXPECT_DOUBLE_EQ(ages.color_s, 0.012);
 }

@@ -8,7 +8,7 @@
 //
 // Every colour image becomes one augmented image. An image waits (in arrival order) until tf
 // can place the volume at its stamp, i.e. until the tracker has published the head's pose for
-// that frame; when the tracker reports the frame lost, when the volume has no placement yet
+// that frame, or for the depth frame up to ~max_pose_lag (20 ms) before it; when the tracker reports the frame lost, when the volume has no placement yet
 // (before registration) or after ~pose_timeout, the colour image is passed on as it is.
 // A scale in marvis/registration/status (a generic volume) is applied to the volume's axes.
 // The render is exposed like the camera (display.hpp): its gain follows the camera image's
@@ -84,6 +84,7 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
     pnh.param("publish_placement", publish_placement_, false);
     pnh.param("publish_augmented", publish_augmented_, true);
     pnh.param("pose_timeout", pose_timeout_, 0.15);
+    pnh.param("max_pose_lag", max_pose_lag_, 0.02);
     pnh.param("queue_size", queue_size_, 8);
     pnh.param("snapshot_dir", snapshot_dir_, std::string());  // write every snapshot_every-th augmented frame
     pnh.param("snapshot_every", snapshot_every_, 30);
@@ -275,16 +276,44 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
 
   enum class Readiness { Wait, Render, PassOn };
 
+  // The volume's placement for an image: at its stamp, or the head's latest pose when that is
+  // at most ~max_pose_lag older (the colour camera exposes some 12 ms after the depth camera
+  // whose frame the pose is for: waiting for the next one would cost a frame of latency).
+  bool placementFor(const std_msgs::Header& image, Eigen::Isometry3d& camera_from_volume) {
+    try {
+      if (tf_buffer_.canTransform(image.frame_id, volume_frame_, image.stamp)) {
+        camera_from_volume = tf2::transformToEigen(tf_buffer_.lookupTransform(image.frame_id, volume_frame_, image.stamp));
+        return true;
+      }
+      if (!(max_pose_lag_ > 0) || !tf_buffer_.canTransform(image.frame_id, volume_frame_, ros::Time(0))) return false;
+      const geometry_msgs::TransformStamped latest = tf_buffer_.lookupTransform(image.frame_id, volume_frame_, ros::Time(0));
+      const double lag = (image.stamp - latest.header.stamp).toSec();
+      if (lag < 0 || lag > max_pose_lag_) return false;
+      camera_from_volume = tf2::transformToEigen(latest);
+      return true;
+    } catch (const tf2::TransformException&) {
+      return false;
+    }
+  }
+
+  // Whether the tracker lost the frame this image goes with (its stamp, or up to
+  // ~max_pose_lag before it). Caller holds queue_mutex_.
+  bool lostFor(const ros::Time& stamp) const {
+    const auto it = lost_.lower_bound(stamp - ros::Duration(std::max(0.0, max_pose_lag_)));
+    return it != lost_.end() && *it <= stamp;
+  }
+
   // Caller holds queue_mutex_.
   Readiness readiness(const Pending& p, std::string& why) {
     const std::string& frame = p.image->header.frame_id;
-    if (tf_buffer_.canTransform(frame, volume_frame_, p.image->header.stamp)) return Readiness::Render;
+    Eigen::Isometry3d placement;
+    if (placementFor(p.image->header, placement)) return Readiness::Render;
     if (!tf_buffer_.canTransform(frame, volume_frame_, ros::Time(0))) {
       why = "the volume has no placement yet (" + volume_frame_ + " not connected to " + frame +
             " on tf: waiting for the tracker and the registration)";
       return Readiness::PassOn;
     }
-    if (lost_.count(p.image->header.stamp)) {
+    if (lostFor(p.image->header.stamp)) {
       why = "the tracker lost the head in this frame";
       return Readiness::PassOn;
     }
@@ -367,11 +396,8 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
       return;
     }
     Eigen::Isometry3d camera_from_volume;
-    try {
-      camera_from_volume =
-          tf2::transformToEigen(tf_buffer_.lookupTransform(image.header.frame_id, volume_frame_, image.header.stamp));
-    } catch (const tf2::TransformException& e) {
-      passOn(p, e.what());
+    if (!placementFor(image.header, camera_from_volume)) {
+      passOn(p, "no placement of the volume for this image on tf");
       return;
     }
     std::lock_guard<std::mutex> lock(render_mutex_);
@@ -432,7 +458,7 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
   bool publish_placement_ = false;
   bool publish_augmented_ = true;  // false: the Compositor publishes marvis/augmented/image_raw
   std::atomic<bool> configured_{false};
-  double pose_timeout_ = 0.15, light_exposure_ = 0.0;
+  double pose_timeout_ = 0.15, max_pose_lag_ = 0.02, light_exposure_ = 0.0;
   int queue_size_ = 8;
   std::string snapshot_dir_;
   int snapshot_every_ = 30, frames_ = 0;  // frames_: rendered so far

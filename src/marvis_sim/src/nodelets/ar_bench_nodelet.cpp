@@ -1,13 +1,14 @@
 // ArBench: the live AR benchmark (make bench-ar). Loaded into the same nodelet manager as the
 // chain (launch/bench_ar.launch), it acts as the sensor, replaying recordings at 30 Hz of wall
-// time and stamping each frame with the time it is published, as a driver would; and it
+// time and stamping each image with the time it is published, as a driver would: the depth
+// frame first, the colour image as long after it as in the recording (12 ms); and it
 // scores what comes out. The graph gets the camera's topics and static frames only: the
 // recordings' ground truth (head poses, the volume's true placement) stays in this nodelet,
 // which scores the chain's tf against it with its own skin points (marvis_sim's HeadModel,
 // not the registration's skin).
 //
 // Per phase (bag): augmented images per second, the share of input frames with no augmented
-// image, latency from the colour stamp to the augmented image's arrival here (p50 / p95 /
+// image, latency from the colour image's stamp to the augmented image's arrival here (p50 / p95 /
 // max), per-stage times (marvis/timing), the process's CPU and memory. On the last phase
 // (live) the overlay error through the chain, T_live * T_med against the truth on the skin,
 // with the automatic and with the coarse placement. Then the registration alone: from the
@@ -123,7 +124,8 @@ class ArBenchNodelet : public nodelet::Nodelet {
   // One frame as the graph received it.
   struct InputFrame {
     int phase = 0;
-    ros::Time stamp;                    // the new stamp (publish time)
+    ros::Time stamp;                    // the colour image's new stamp (its publish time)
+    ros::Time depth_stamp;              // the depth frame's (published first, as a Kinect delivers)
     Eigen::Isometry3d camera_from_head_gt = Eigen::Isometry3d::Identity();
     bool has_gt = false;
   };
@@ -443,34 +445,49 @@ class ArBenchNodelet : public nodelet::Nodelet {
         ready.pop_front();
         ready_cv.notify_all();
       }
-      std::this_thread::sleep_until(start + std::chrono::duration<double>(frame / rate_));
+      const auto frame_start = start + std::chrono::duration<double>(frame / rate_);
+      std::this_thread::sleep_until(frame_start);
       const ros::Time now = ros::Time::now();
       InputFrame in;
       in.phase = phase;
-      in.stamp = now;
+      in.stamp = in.depth_stamp = now;
       const auto gt = truth.find(f.recorded);
       in.has_gt = gt != truth.end();
       if (in.has_gt) in.camera_from_head_gt = gt->second;
+      // As a driver delivers them: the depth frame (and the probe) now, the colour image when
+      // it was exposed, as long after the depth as in the recording (12 ms), with that stamp.
+      double colour_offset = 0;
+      for (const Message& m : f.messages)
+        if (m.topic == 0 && m.image) colour_offset = std::clamp((m.image->header.stamp - f.recorded).toSec(), 0.0, 0.5 / rate_);
       bool colour = false;
-      for (const Message& m : f.messages) {
-        if (m.image) {
-          if (m.topic == 0 && !occluders.empty()) {
-            const auto o = occluders.find(m.image->header.stamp);
-            if (o != occluders.end()) {
-              std::lock_guard<std::mutex> lock(mutex_);
-              occluder_truth_[now] = {o->second, phase};
+      for (int pass = 0; pass < 2; ++pass) {
+        const bool colour_pass = pass == 1;
+        if (colour_pass && colour_offset > 0) {
+          std::this_thread::sleep_until(frame_start + std::chrono::duration<double>(colour_offset));
+          in.stamp = now + ros::Duration(colour_offset);
+        }
+        for (const Message& m : f.messages) {
+          if ((m.topic < 2) != colour_pass) continue;
+          const ros::Time stamp = m.topic < 2 ? in.stamp : now;
+          if (m.image) {
+            if (m.topic == 0 && !occluders.empty()) {
+              const auto o = occluders.find(m.image->header.stamp);
+              if (o != occluders.end()) {
+                std::lock_guard<std::mutex> lock(mutex_);
+                occluder_truth_[stamp] = {o->second, phase};
+              }
             }
+            m.image->header.stamp = stamp;
+            publishers[m.topic]->publish(m.image);
+            colour |= m.topic == 0;
+            if (m.topic == 0 && phase + 1 < int(bags_.size())) {
+              std::lock_guard<std::mutex> lock(mutex_);
+              keepRecent(recent_colour_, m.image);
+            }
+          } else {
+            m.info->header.stamp = stamp;
+            publishers[m.topic]->publish(m.info);
           }
-          m.image->header.stamp = now;
-          publishers[m.topic]->publish(m.image);
-          colour |= m.topic == 0;
-          if (m.topic == 0 && phase + 1 < int(bags_.size())) {
-            std::lock_guard<std::mutex> lock(mutex_);
-            keepRecent(recent_colour_, m.image);
-          }
-        } else {
-          m.info->header.stamp = now;
-          publishers[m.topic]->publish(m.info);
         }
       }
       if (colour) {
@@ -548,6 +565,14 @@ class ArBenchNodelet : public nodelet::Nodelet {
     std::string json;
   };
 
+  // A stage's entry for an input frame: under the colour image's stamp (rendering,
+  // compositing) or the depth frame's (segmentation, tracking).
+  template <class Map>
+  static typename Map::const_iterator findFor(const Map& m, const InputFrame& f) {
+    const auto it = m.find(f.stamp);
+    return it != m.end() ? it : m.find(f.depth_stamp);
+  }
+
   // Caller holds mutex_.
   Summary scorePhase(int phase, const std::vector<Eigen::Vector3d>& skin) {
     std::vector<InputFrame> in;
@@ -581,7 +606,8 @@ class ArBenchNodelet : public nodelet::Nodelet {
       if (!f.has_gt || !have_reg) continue;
       Eigen::Isometry3d camera_from_volume_tf;
       try {
-        camera_from_volume_tf = tf2::transformToEigen(tf_buffer_->lookupTransform(camera_frame_, volume_frame_, f.stamp));
+        // The chain's placement for the depth frame, against the truth at its instant.
+        camera_from_volume_tf = tf2::transformToEigen(tf_buffer_->lookupTransform(camera_frame_, volume_frame_, f.depth_stamp));
       } catch (const tf2::TransformException&) {
         continue;
       }
@@ -608,7 +634,7 @@ class ArBenchNodelet : public nodelet::Nodelet {
     for (const auto& [stage, per_frame] : timings_) {
       std::vector<double> v;
       for (const InputFrame& f : in) {
-        const auto t = per_frame.find(f.stamp);
+        const auto t = findFor(per_frame, f);
         if (t != per_frame.end()) v.push_back(t->second);
       }
       if (v.empty()) continue;
@@ -622,7 +648,7 @@ class ArBenchNodelet : public nodelet::Nodelet {
       int recovered = 0, lost = 0, reconstructing = 0;
       std::vector<double> recovery;
       for (const InputFrame& f : in) {
-        const auto t = tracking_.find(f.stamp);
+        const auto t = tracking_.find(f.depth_stamp);
         if (t == tracking_.end()) continue;
         recovered += t->second->state == marvis_msgs::TrackingStatus::RECOVERED;
         lost += t->second->state == marvis_msgs::TrackingStatus::LOST;
@@ -641,13 +667,13 @@ class ArBenchNodelet : public nodelet::Nodelet {
         double ready = f.stamp.toSec(), begin = NAN;
         if (k > 0) {
           const auto& st = starts_[chain[k - 1]];
-          const auto a = st.find(f.stamp);
+          const auto a = findFor(st, f);
           if (a == st.end()) continue;
-          ready = a->second + timings_[chain[k - 1]][f.stamp] / 1e3;
+          ready = a->second + findFor(timings_[chain[k - 1]], f)->second / 1e3;
         }
         if (k < 4) {
           const auto& st = starts_[chain[k]];
-          const auto b = st.find(f.stamp);
+          const auto b = findFor(st, f);
           if (b == st.end()) continue;
           begin = b->second;
         } else {

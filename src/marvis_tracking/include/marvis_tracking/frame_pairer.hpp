@@ -20,6 +20,14 @@ struct FramePair {
   TimedFrame color;
 };
 
+// How long before the pair's later frame each was captured (seconds, >= 0): a driver stamps
+// each image with its own capture time (the colour camera exposes ~12 ms after the depth
+// camera), so that what comes after can place a moving hand, or the head, at that instant.
+struct CaptureAges {
+  double depth_s = 0, color_s = 0;
+};
+CaptureAges captureAges(const FramePair& pair);
+
 class FramePairer {
  public:
   // max_waiting bounds the frames kept per stream while the other stream is silent.

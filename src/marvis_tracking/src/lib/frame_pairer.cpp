@@ -1,5 +1,7 @@
 #include "marvis_tracking/frame_pairer.hpp"
 
+#include <algorithm>
+
 #include <cstdlib>
 
 namespace marvis_tracking {
@@ -20,6 +22,11 @@ void FramePairer::reset() {
   waiting_color_.clear();
   last_depth_us_ = -1;
   last_color_us_ = -1;
+}
+
+CaptureAges captureAges(const FramePair& pair) {
+  const std::uint64_t newest = std::max(pair.depth.device_time_us, pair.color.device_time_us);
+  return {double(newest - pair.depth.device_time_us) * 1e-6, double(newest - pair.color.device_time_us) * 1e-6};
 }
 
 std::optional<FramePair> FramePairer::addDepth(TimedFrame frame) {

@@ -233,8 +233,12 @@ void DepthCaptureNodelet::handleFrame(const ReadResult& read, FramePairer& paire
 }
 
 void DepthCaptureNodelet::publishPair(const FramePair& pair) {
+  // Each image stamped with its own capture time, as openni2_camera does: the pair completes
+  // now, with its later frame; the other was captured as much earlier as the device says.
+  const ros::Time now = ros::Time::now();
+  const CaptureAges ages = captureAges(pair);
   std_msgs::Header header;
-  header.stamp = ros::Time::now();  // one stamp for both images of a synced pair
+  header.stamp = now - ros::Duration(ages.color_s);
   header.frame_id = config_.color_frame_id;
   if (rgb_pub_.getNumSubscribers() > 0) {
     auto info = boost::make_shared<sensor_msgs::CameraInfo>(rgb_info_);
@@ -246,6 +250,7 @@ void DepthCaptureNodelet::publishPair(const FramePair& pair) {
   }
   auto& depth_pub = depth_registered_ ? depth_registered_pub_ : depth_pub_;
   if (depth_pub.getNumSubscribers() == 0) return;
+  header.stamp = now - ros::Duration(ages.depth_s);
   header.frame_id = depth_registered_ ? config_.color_frame_id : config_.depth_frame_id;
   auto info = boost::make_shared<sensor_msgs::CameraInfo>(depth_info_);
   info->header = header;
