@@ -241,6 +241,22 @@ TEST(Compositing, AMovingOccluderIsPlacedBetweenTheDepthFramesAroundTheColourIma
   EXPECT_EQ(cv::countNonZero(interpolateMasks(before, after, 0) != before), 0);
   EXPECT_EQ(cv::countNonZero(interpolateMasks(before, after, 1) != after), 0);
 
+  // A hand reaching past the model's edge (x < 40), with a gap between two fingers that shows
+  // its motion: moved by a third, and the edge it covers in both frames stays covered.
+  cv::Mat region = solid(CV_8UC1, cv::Scalar(0));
+  region(cv::Rect(40, 0, region.cols - 40, region.rows)).setTo(255);
+  auto hand = [&](int x0) {
+    cv::Mat m = solid(CV_8UC1, cv::Scalar(0));
+    cv::rectangle(m, cv::Rect(x0, 30, 40, 30), 255, cv::FILLED);
+    cv::rectangle(m, cv::Rect(x0 + 30, 30, 4, 20), 0, cv::FILLED);  // the gap between two fingers
+    return cv::Mat(m & region);
+  };
+  const cv::Mat reaching = interpolateMasks(hand(20), hand(32), 1.0 / 3.0, region);
+  EXPECT_GT(iou(reaching, hand(24)), 0.97);
+  EXPECT_EQ(cv::countNonZero(reaching(cv::Rect(40, 30, 4, 30))), 4 * 30);  // the edge stays covered
+  EXPECT_EQ(cv::countNonZero(reaching(cv::Rect(54, 30, 4, 20))), 0);       // the gap moved with the hand
+  EXPECT_THROW(interpolateMasks(before, after, 0.5, cv::Mat(5, 5, CV_8UC1)), std::invalid_argument);
+
   // Through compose(): the live depth before and after, the colour image a third between.
   const OcclusionScene s;
   CompositingFrame f;

@@ -64,15 +64,16 @@ struct VisibleBackgroundParams {
 // the volume drawn there) by more than the margin (plus
 // three times the Kinect's noise at that depth), the real image wins. The mask is opened
 // (depth speckle), closed (holes in the occluder's depth), components smaller than
-// min_area_px dropped, then grown by grow_px (the colour image's edge of the occluder; 2 px
-// left the fewest of the hand's pixels to the volume in bench-compositing, IoU unchanged).
+// min_area_px dropped, then grown by grow_px (the colour image's edge of the occluder: with
+// the mask placed at the colour image's instant, 1 px gave IoU 0.914 / 0.906 on the two heads'
+// `occlusion` in bench-compositing, 2 px 0.897 / 0.888 with fewer hand pixels left to the volume).
 struct OcclusionParams {
   bool enabled = true;
   double margin_m = 0.015;
   int open_px = 1;
   int close_px = 3;
   int min_area_px = 40;
-  int grow_px = 2;
+  int grow_px = 1;
 };
 
 struct CompositingParams {
@@ -112,9 +113,11 @@ cv::Mat surfaceCurvature(const cv::Mat& depth_m, const CompositingCamera& camera
 // The live depth's occluders in front of the reference depth, cleaned (CV_8UC1 0 / 255).
 cv::Mat occluderMask(const cv::Mat& reference_depth_m, const cv::Mat& live_depth, const OcclusionParams& p);
 // The occluder mask at an instant between two masks (of the depth frames before and after the
-// colour image: a moving hand is seen by the colour camera where it was in neither): their
-// signed distance fields interpolated with weight w (0: `before`, 1: `after`), thresholded.
-cv::Mat interpolateMasks(const cv::Mat& before, const cv::Mat& after, double w);
+// colour image: a moving hand is seen by the colour camera where it was in neither): the
+// nearer one moved by its share (weight w, 0: `before`, 1: `after`) of the motion between
+// them. With `region` (CV_8UC1, where an occluder can be told: the model), the result stays
+// inside it, and at its edge an occluder both masks hold stays.
+cv::Mat interpolateMasks(const cv::Mat& before, const cv::Mat& after, double w, const cv::Mat& region = cv::Mat());
 // D_ref with its holes at the contours filled from within dilate_px (the seed's dilation "on
 // its contours": the model's own depths are kept).
 cv::Mat dilateOnContours(const cv::Mat& depth_m, int dilate_px);

@@ -139,6 +139,53 @@ cv::Rect nonZeroBounds(const cv::Mat& mask8, int margin) {
   return r & cv::Rect(0, 0, mask8.cols, mask8.rows);
 }
 
+// The shift of `before` that best matches `after` (pixels; the least absolute difference of
+// their area-averaged images, at a quarter of the resolution within max_shift_px, then refined
+// at half of it): the occluder's motion from one depth frame to the next. Only pixels inside
+// `region` at both ends of the shift count: where the masks are cut by the edge of the model
+// they change their shape as they move (so the centroids would not do either).
+cv::Point matchShift(const cv::Mat& b, const cv::Mat& a, const cv::Mat& valid, cv::Point centre, int range) {
+  cv::Point best = centre;
+  double best_cost = -1;
+  for (int dy = centre.y - range; dy <= centre.y + range; ++dy)
+    for (int dx = centre.x - range; dx <= centre.x + range; ++dx) {
+      long diff = 0, count = 0;
+      for (int v = std::max(0, dy); v < std::min(b.rows, b.rows + dy); ++v) {
+        const uchar* br = b.ptr<uchar>(v - dy) - dx;
+        const uchar* vb = valid.ptr<uchar>(v - dy) - dx;
+        const uchar* ar = a.ptr<uchar>(v);
+        const uchar* va = valid.ptr<uchar>(v);
+        for (int u = std::max(0, dx); u < std::min(b.cols, b.cols + dx); ++u) {
+          const int both = vb[u] & va[u];  // 1 where both ends are inside
+          diff += both * std::abs(int(br[u]) - int(ar[u]));
+          count += both;
+        }
+      }
+      if (count == 0) continue;
+      const double cost = double(diff) / double(count);
+      const bool nearer = std::abs(dx) + std::abs(dy) < std::abs(best.x) + std::abs(best.y);
+      if (best_cost < 0 || cost < best_cost || (cost == best_cost && nearer)) best_cost = cost, best = cv::Point(dx, dy);
+    }
+  return best;
+}
+
+cv::Point2d maskMotion(const cv::Mat& before, const cv::Mat& after, const cv::Mat& region, const cv::Rect& roi,
+                       int max_shift_px) {
+  cv::Mat b2, a2, r2, b4, a4, r4;
+  const cv::Mat inside = region.empty() ? cv::Mat(before.size(), CV_8UC1, cv::Scalar(255)) : region;
+  cv::resize(before(roi), b2, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
+  cv::resize(after(roi), a2, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
+  cv::resize(inside(roi), r2, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
+  cv::resize(b2, b4, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
+  cv::resize(a2, a4, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
+  cv::resize(r2, r4, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
+  cv::threshold(r2, r2, 254, 1, cv::THRESH_BINARY);  // wholly inside
+  cv::threshold(r4, r4, 254, 1, cv::THRESH_BINARY);
+  const cv::Point coarse = matchShift(b4, a4, r4, cv::Point(0, 0), max_shift_px / 4);
+  const cv::Point fine = matchShift(b2, a2, r2, coarse * 2, 2);
+  return cv::Point2d(fine.x * 2, fine.y * 2);
+}
+
 }  // namespace
 
 Technique techniqueFromName(const std::string& name) {
@@ -262,27 +309,36 @@ cv::Mat occluderMask(const cv::Mat& reference_depth_m, const cv::Mat& live_depth
   return mask;
 }
 
-cv::Mat interpolateMasks(const cv::Mat& before, const cv::Mat& after, double w) {
+cv::Mat interpolateMasks(const cv::Mat& before, const cv::Mat& after, double w, const cv::Mat& region) {
   if (before.type() != CV_8UC1 || after.type() != CV_8UC1 || before.size() != after.size())
     throw std::invalid_argument("interpolateMasks: two CV_8UC1 masks of one size");
+  if (!region.empty() && (region.type() != CV_8UC1 || region.size() != before.size()))
+    throw std::invalid_argument("interpolateMasks: the region must be CV_8UC1 of the masks' size");
   if (w <= 0) return before.clone();
   if (w >= 1) return after.clone();
-  cv::Mat both = before | after;
-  cv::Mat out(before.size(), CV_8UC1, cv::Scalar(0));
-  // Only around the masks: the distance fields are needed within the motion between them.
-  const cv::Rect roi = nonZeroBounds(both, 8);
-  if (roi.empty()) return out;
-  auto signedDistance = [&](const cv::Mat& m) {
-    cv::Mat inside, outside, not_m = m(roi) == 0;
-    cv::distanceTransform(m(roi), inside, cv::DIST_L2, 3);   // > 0 inside: to the nearest outside pixel
-    cv::distanceTransform(not_m, outside, cv::DIST_L2, 3);  // > 0 outside
-    return cv::Mat(outside - inside);                        // negative inside
-  };
-  if (cv::countNonZero(before(roi)) == 0 || cv::countNonZero(after(roi)) == 0)
+  if (cv::countNonZero(before) == 0 || cv::countNonZero(after) == 0)
     return w < 0.5 ? before.clone() : after.clone();  // appearing or vanishing: the nearer one
-  const cv::Mat d = (1 - w) * signedDistance(before) + w * signedDistance(after);
-  out(roi).setTo(255, d < 0.5f);
-  return out;
+  // The nearer mask moved by its share of the motion between the two: a hand moves rigidly
+  // over 33 ms (blending the masks' distance fields instead widened fingers that move by more
+  // than the gap between them).
+  constexpr int kMaxShiftPx = 40;
+  const cv::Rect roi = nonZeroBounds(before | after, kMaxShiftPx);
+  const cv::Point2d motion = maskMotion(before, after, region, roi, kMaxShiftPx);
+  const bool from_before = w < 0.5;
+  const cv::Point2d shift = from_before ? motion * w : -motion * (1 - w);
+  const cv::Mat translation = (cv::Mat_<double>(2, 3) << 1, 0, shift.x, 0, 1, shift.y);
+  cv::Mat moved;
+  cv::warpAffine(from_before ? before : after, moved, translation, before.size(), cv::INTER_NEAREST,
+                 cv::BORDER_CONSTANT, 0);
+  if (region.empty()) return moved;
+  // A hand reaching past the region's edge covers the edge in both frames: there it stays
+  // where both masks agree, instead of moving off the edge with the rest.
+  const int reach = int(std::ceil(std::hypot(shift.x, shift.y))) + 1;
+  cv::Mat inner, edge;
+  cv::erode(region, inner, ellipse(reach));
+  cv::bitwise_and(region, ~inner, edge);
+  cv::Mat kept = before & after & edge;
+  return (moved & region) | kept;
 }
 
 cv::Mat dilateOnContours(const cv::Mat& depth_m, int dilate_px) {
@@ -360,7 +416,7 @@ void Compositor::composeRegion(const CompositingFrame& f, const CompositingCamer
       const cv::Mat skin_after =
           f.reference_depth_after.empty() ? skin : skinDepth(f.reference_depth_after, f.volume_depth);
       out.occlusion = interpolateMasks(out.occlusion, occluderMask(skin_after, f.live_depth_after, p.occlusion),
-                                       std::min(1.0, f.live_weight));
+                                       std::min(1.0, f.live_weight), skin > 0);
     }
   }
   volumeGrey(f.volume, grey_);
