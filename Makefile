@@ -23,6 +23,7 @@ GEN = $(ROS) $(BIN)/marvis_sim/generate_recording --data $(DATA) --realism $(REA
 TEST_BAGS := bags/test/headsq_scan_3s.bag bags/test/chris_t1_scan_2s.bag bags/test/headsq_scan_live_8s.bag \
   bags/test/headsq_scan_occlusion_15s.bag
 DEMO_BAG := bags/demo/headsq_scan_live.bag
+DEMO_OCCLUSION_BAG := bags/demo/headsq_scan_occlusion.bag
 HEADS := headsq chris_t1
 SCRIPTS := scan live fast occlusion leave
 FULL_BAGS := $(foreach h,$(HEADS),$(foreach s,$(SCRIPTS),bags/$(h)_$(s).bag))
@@ -64,6 +65,10 @@ demo: build
 	@$(GEN) --out $(DEMO_BAG) --head headsq --script scan_live --scan-seconds 7.5 --duration 16 --seed 1
 	@rm -rf build/demo; mkdir -p build/demo
 	@$(ROS) roslaunch --skip-log-check $(ROOT)/launch/demo.launch bag:=$(ROOT)/$(DEMO_BAG) out:=$(ROOT)/build/demo volume:=$(DATA)/volumes/headsq_64x64x93_u16le.mhd clip:="$(VB_CLIP)" 2>&1 | tools/quiet_build.sh --launch
+	@# The same chain on a scan and then a hand passing in front of the face: build/demo/occlusion.
+	@$(GEN) --out $(DEMO_OCCLUSION_BAG) --head headsq --script scan_occlusion --scan-seconds 7.5 --duration 17.5 --seed 1
+	@mkdir -p build/demo/occlusion
+	@$(ROS) roslaunch --skip-log-check $(ROOT)/launch/demo.launch bag:=$(ROOT)/$(DEMO_OCCLUSION_BAG) out:=$(ROOT)/build/demo/occlusion volume:=$(DATA)/volumes/headsq_64x64x93_u16le.mhd clip:="$(VB_CLIP)" 2>&1 | tools/quiet_build.sh --launch
 	@$(ROS) src/marvis_render/scripts/render_gallery.sh $(BIN)/marvis_render/marvis_render_volume $(DATA) build/demo/render
 	@echo "demo outputs in $(ROOT)/build/demo:"; ls -1 build/demo | sed 's/^/  /'
 

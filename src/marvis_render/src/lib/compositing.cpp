@@ -412,7 +412,10 @@ void Compositor::composeRegion(const CompositingFrame& f, const CompositingCamer
   const cv::Mat skin = skinDepth(f.reference_depth, f.volume_depth);
   if (p.occlusion.enabled && !f.live_depth.empty() && !skin.empty()) {
     out.occlusion = occluderMask(skin, f.live_depth, p.occlusion);
-    if (!f.live_depth_after.empty() && f.live_weight > 0) {
+    // Nothing in front in the nearer frame: nothing to place (interpolateMasks keeps the
+    // nearer mask for an occluder appearing), so the other frame's mask is not needed.
+    const bool nearer_is_before = f.live_weight < 0.5;
+    if (!f.live_depth_after.empty() && f.live_weight > 0 && (!nearer_is_before || cv::countNonZero(out.occlusion) > 0)) {
       const cv::Mat skin_after =
           f.reference_depth_after.empty() ? skin : skinDepth(f.reference_depth_after, f.volume_depth);
       out.occlusion = interpolateMasks(out.occlusion, occluderMask(skin_after, f.live_depth_after, p.occlusion),
@@ -471,10 +474,19 @@ void Compositor::composeRegion(const CompositingFrame& f, const CompositingCamer
     const int step = std::max(1, p.cam.normal_step_px);
     const cv::Mat normals = cam ? surfaceNormals(surface, camera, step) : cv::Mat();
     const cv::Mat curvature = cam ? curvatureFromNormals(surface, normals, camera, step) : cv::Mat();
-    const double radius = std::max(1e-6, p.cam.radius_m);
+    // Per pixel in float, the falloff from the squared distance: (d / r)^e = (d^2 / r^2)^(e / 2),
+    // without a pow for the default e = 2.
+    const float inv_r2 = float(1.0 / std::max(1e-12, p.cam.radius_m * p.cam.radius_m));
+    const float half_exponent = float(0.5 * p.cam.falloff_exponent);
+    const bool squared = half_exponent == 1.f;
+    const float curvature_scale = float(p.cam.curvature_scale_m), incidence_weight = float(p.cam.incidence_weight);
+    const Eigen::Vector3f focus = out.focus ? Eigen::Vector3f(out.focus->cast<float>()) : Eigen::Vector3f(Eigen::Vector3f::Zero());
+    const float fx = float(camera.fx), fy = float(camera.fy), cx = float(camera.cx), cy = float(camera.cy);
     for (int v = 0; v < size.height; ++v) {
       const cv::Vec4b* vol = f.volume.ptr<cv::Vec4b>(v);
       const float* s = surface.ptr<float>(v);
+      const cv::Vec3f* nrow = cam ? normals.ptr<cv::Vec3f>(v) : nullptr;
+      const float* krow = cam ? curvature.ptr<float>(v) : nullptr;
       float* b = beta.ptr<float>(v);
       for (int u = 0; u < size.width; ++u) {
         if (vol[u][3] == 0) continue;
@@ -482,16 +494,16 @@ void Compositor::composeRegion(const CompositingFrame& f, const CompositingCamer
           b[u] = 1;  // no skin to place the volume on: the real image
           continue;
         }
-        const Eigen::Vector3d point = backProject(camera, u, v, s[u]);
-        const double falloff = std::pow((point - *out.focus).norm() / radius, p.cam.falloff_exponent);
-        double alpha = falloff;
+        const Eigen::Vector3f point((u - cx) / fx * s[u], (v - cy) / fy * s[u], s[u]);
+        const float d2 = (point - focus).squaredNorm() * inv_r2;
+        float alpha = squared ? d2 : std::pow(d2, half_exponent);
         if (cam) {
-          const cv::Vec3f& n = normals.at<cv::Vec3f>(v, u);
-          const double cos_incidence = std::isfinite(n[0]) ? std::abs(Eigen::Vector3d(n[0], n[1], n[2]).dot(point.normalized())) : 1.0;
-          const double alpha_curv = curvature.at<float>(v, u) * p.cam.curvature_scale_m + p.cam.incidence_weight * (1 - cos_incidence);
-          alpha = std::max(alpha, alpha_curv);
+          const cv::Vec3f& n = nrow[u];
+          const float cos_incidence =
+              std::isfinite(n[0]) ? std::abs(n[0] * point.x() + n[1] * point.y() + n[2] * point.z()) / point.norm() : 1.f;
+          alpha = std::max(alpha, krow[u] * curvature_scale + incidence_weight * (1 - cos_incidence));
         }
-        b[u] = std::max(b[u], float(alpha));
+        b[u] = std::max(b[u], alpha);
       }
     }
   }
