@@ -4,7 +4,9 @@
 //
 // Subscribes rgb/image_rect_color and depth_registered/image_rect (16UC1 mm or 32FC1 m),
 // both rectified (marvis_tracking/Rectify: the camera is P's pinhole) and paired by stamp
-// (the nearest within ~max_stamp_gap, as soon as both are in), depth_registered/camera_info
+// (the nearest within ~max_stamp_gap, as soon as both are in; while the tracker holds the head,
+// a depth frame whose colour image would not be searched is segmented alone, at once: the colour
+// camera exposes ~12 ms after it), depth_registered/camera_info
 // (latest), marvis/tracking/status (to know when reconstruction ends) and
 // marvis/tracking/head_roi (while the tracker holds the head, only the depth there is kept).
 // Publishes marvis/segmentation/depth (32FC1 m) with marvis/segmentation/camera_info (the
@@ -37,6 +39,7 @@
 #include <marvis_msgs/TrackingStatus.h>
 
 #include <atomic>
+#include <set>
 #include <chrono>
 #include <map>
 #include <memory>
@@ -209,23 +212,41 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
   void onRgb(const sensor_msgs::ImageConstPtr& rgb) { offer(rgb, false); }
   void onDepth(const sensor_msgs::ImageConstPtr& depth) { offer(depth, true); }
 
-  // Hands an image to the pairer (by its stamp); segments the pair it completes, if any.
+  // Hands an image to the pairer (by its stamp); segments the pair it completes, if any. While
+  // the tracker holds the head, a depth frame whose colour image would not be searched for the
+  // face is segmented at once, alone (the colour camera exposes 12 ms later, and the chain
+  // would wait for it); its colour partner, when it comes, is then passed over.
   void offer(const sensor_msgs::ImageConstPtr& image, bool is_depth) {
     sensor_msgs::ImageConstPtr rgb, depth;
+    bool alone = false;
     {
       std::lock_guard<std::mutex> lock(pair_mutex_);
       const std::uint64_t us = image->header.stamp.toNSec() / 1000;
       auto& own = is_depth ? waiting_depth_ : waiting_rgb_;
       own[us] = image;
       while (own.size() > 8) own.erase(own.begin());  // the pairer keeps fewer: these are gone
+      if (!is_depth) last_rgb_ = image;
+      alone = is_depth && last_rgb_ && !detectsNext();
+      if (alone) {
+        segmented_alone_.insert(us);
+        while (segmented_alone_.size() > 16) segmented_alone_.erase(segmented_alone_.begin());
+        depth = image, rgb = last_rgb_;  // the last colour image only for its size: no detection
+      }
       TimedFrame frame;
       frame.device_time_us = us;
       const auto pair = is_depth ? pairer_->addDepth(frame) : pairer_->addColor(frame);
-      if (!pair) return;
-      depth = takeUpTo(waiting_depth_, pair->depth.device_time_us);
-      rgb = takeUpTo(waiting_rgb_, pair->color.device_time_us);
+      if (pair) {
+        const auto paired_depth = takeUpTo(waiting_depth_, pair->depth.device_time_us);
+        const auto paired_rgb = takeUpTo(waiting_rgb_, pair->color.device_time_us);
+        if (!segmented_alone_.erase(pair->depth.device_time_us) && !alone) depth = paired_depth, rgb = paired_rgb;
+      }
     }
-    if (rgb && depth) onImages(rgb, depth);
+    if (rgb && depth) onImages(rgb, depth, alone);
+  }
+
+  // Whether the next frame segmented searches the colour image for the face.
+  bool detectsNext() const {
+    return !tracking_ || detect_every_tracking_ <= 1 || (frames_in_ + 1) % detect_every_tracking_ == 0;
   }
 
   // The image with this stamp, dropping it and every older one.
@@ -237,7 +258,8 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
     return image;
   }
 
-  void onImages(const sensor_msgs::ImageConstPtr& rgb, const sensor_msgs::ImageConstPtr& depth) {
+  // `alone`: the depth frame without its colour image (rgb only gives the colour camera's size).
+  void onImages(const sensor_msgs::ImageConstPtr& rgb, const sensor_msgs::ImageConstPtr& depth, bool alone) {
     ++frames_in_;
     sensor_msgs::CameraInfoConstPtr info;
     cv::Rect head_roi;
@@ -278,7 +300,8 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
       applyClickedPoint(depth->header, *info);
       const cv::Mat colour = cv_bridge::toCvShare(rgb)->image;
       const cv::Mat d = cv_bridge::toCvShare(depth)->image;
-      const bool detect = !tracking_ || detect_every_tracking_ <= 1 || frames_in_ % detect_every_tracking_ == 0;
+      const bool detect =
+          !alone && (!tracking_ || detect_every_tracking_ <= 1 || frames_in_ % detect_every_tracking_ == 0);
       // While the tracker holds the head, only the depth around it (the tracker's last box).
       seg = segmenter_->process(colour, d, restrict, rgb->encoding == enc::BGR8, detect,
                                 tracking_ ? head_roi : cv::Rect());
@@ -340,6 +363,8 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
   std::unique_ptr<FramePairer> pairer_;
   std::mutex pair_mutex_;
   std::map<std::uint64_t, sensor_msgs::ImageConstPtr> waiting_rgb_, waiting_depth_;  // by stamp (us)
+  sensor_msgs::ImageConstPtr last_rgb_;       // its size stands in for a depth frame segmented alone
+  std::set<std::uint64_t> segmented_alone_;   // depth stamps (us) whose colour partner is passed over
   image_transport::Publisher depth_pub_, raw_pub_;
   ros::Publisher info_pub_, roi_pub_, cloud_pub_, timing_pub_;
   ros::Subscriber info_sub_, status_sub_, clicked_sub_, head_roi_sub_;
