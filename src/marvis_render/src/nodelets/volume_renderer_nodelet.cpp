@@ -178,8 +178,7 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
     Volume grid;  // the geometry of the caster's (scaled) volume, without its samples
     grid.size = volume_.size;
     grid.spacing = volume_.spacing;
-    grid.direction = scale_.asDiagonal() * volume_.direction;
-    grid.origin = scale_.cwiseProduct(volume_.origin);
+    scaleAxes(grid, scale_);
     visualization_msgs::MarkerArray markers;
     auto add = [&](const char* ns, const PhysicalBox& box, float r, float g, float b, float a) {
       visualization_msgs::Marker m;
@@ -227,14 +226,19 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
   }
 
   // A generic volume is scaled along its own axes: the caster gets the scaled geometry.
+  // The loaded volume's placement with a generic volume's scale along its axes.
+  void scaleAxes(Volume& v, const Eigen::Vector3d& scale) const {
+    v.direction = scale.asDiagonal() * volume_.direction;
+    v.origin = scale.cwiseProduct(volume_.origin);
+  }
+
   void onRegistration(const marvis_msgs::RegistrationStatusConstPtr& s) {
     const Eigen::Vector3d scale(s->scale.x, s->scale.y, s->scale.z);
     if (!(scale.minCoeff() > 0) || !scale.allFinite()) return;
     std::lock_guard<std::mutex> lock(render_mutex_);
     if ((scale - scale_).cwiseAbs().maxCoeff() < 1e-6 || !caster_) return;
     Volume scaled = volume_;
-    scaled.direction = scale.asDiagonal() * volume_.direction;
-    scaled.origin = scale.cwiseProduct(volume_.origin);
+    scaleAxes(scaled, scale);
     caster_ = std::make_unique<RayCaster>(scaled);
     if (!preset_text_.empty()) caster_->setTransferFunction(tf_);
     scale_ = scale;

@@ -380,6 +380,24 @@ ModelView TsdfVolume::rayCast(const Intrinsics& K, const Eigen::Isometry3f& T, f
 }
 
 namespace {
+// Inclusive pixel bounds, within the image, of eight points (a box's corners) in the camera
+// frame; the whole image when one lies behind the camera. No ray outside them meets the box.
+struct PixelBounds {
+  int u_lo, u_hi, v_lo, v_hi;
+};
+PixelBounds projectedBounds(const Eigen::Vector3f (&corners_camera)[8], const Intrinsics& K) {
+  PixelBounds b{K.width, -1, K.height, -1};
+  for (const Eigen::Vector3f& pc : corners_camera) {
+    if (pc.z() <= 1e-3f) return {0, K.width - 1, 0, K.height - 1};
+    const float u = K.fx * pc.x() / pc.z() + K.cx, v = K.fy * pc.y() / pc.z() + K.cy;
+    b.u_lo = std::min(b.u_lo, int(std::floor(u))); b.u_hi = std::max(b.u_hi, int(std::ceil(u)));
+    b.v_lo = std::min(b.v_lo, int(std::floor(v))); b.v_hi = std::max(b.v_hi, int(std::ceil(v)));
+  }
+  b.u_lo = std::max(b.u_lo, 0); b.v_lo = std::max(b.v_lo, 0);
+  b.u_hi = std::min(b.u_hi, K.width - 1); b.v_hi = std::min(b.v_hi, K.height - 1);
+  return b;
+}
+
 void reuseOrCreate(cv::Mat& m, int rows, int cols, int type) {
   if (m.u && m.u->refcount > 1) m.release();  // shared: leave the other holder its copy
   m.create(rows, cols, type);
@@ -413,21 +431,15 @@ void TsdfVolume::rayCastInto(ModelView& view, const Intrinsics& K, const Eigen::
   const Eigen::Vector3f origin_g = (model_from_camera.translation() - origin_) / voxel_size_ - Eigen::Vector3f::Constant(0.5f);
   const Eigen::Matrix3f R_mc = model_from_camera.linear();
 
-  // Image rectangle that the box of allocated blocks projects to: no ray outside it hits.
-  int u_lo = K.width, u_hi = -1, v_lo = K.height, v_hi = -1;
-  bool behind = false;
+  // The image rectangle that the box of allocated blocks projects to.
+  Eigen::Vector3f corners[8];
   for (int k = 0; k < 8; ++k) {
     const Eigen::Vector3f corner_g((k & 1) ? box_hi.x() : box_lo.x(), (k & 2) ? box_hi.y() : box_lo.y(),
                                    (k & 4) ? box_hi.z() : box_lo.z());
-    const Eigen::Vector3f pc = T * (origin_ + (corner_g + Eigen::Vector3f::Constant(0.5f)) * voxel_size_);
-    if (pc.z() <= 1e-3f) { behind = true; break; }
-    const float u = K.fx * pc.x() / pc.z() + K.cx, v = K.fy * pc.y() / pc.z() + K.cy;
-    u_lo = std::min(u_lo, int(std::floor(u))); u_hi = std::max(u_hi, int(std::ceil(u)));
-    v_lo = std::min(v_lo, int(std::floor(v))); v_hi = std::max(v_hi, int(std::ceil(v)));
+    corners[k] = T * (origin_ + (corner_g + Eigen::Vector3f::Constant(0.5f)) * voxel_size_);
   }
-  if (behind) { u_lo = 0; v_lo = 0; u_hi = K.width - 1; v_hi = K.height - 1; }
-  u_lo = std::max(u_lo, 0); v_lo = std::max(v_lo, 0);
-  u_hi = std::min(u_hi, K.width - 1); v_hi = std::min(v_hi, K.height - 1);
+  const PixelBounds bounds = projectedBounds(corners, K);
+  int u_lo = bounds.u_lo, u_hi = bounds.u_hi, v_lo = bounds.v_lo, v_hi = bounds.v_hi;
   if (!window.empty()) {
     u_lo = std::max(u_lo, window.x); v_lo = std::max(v_lo, window.y);
     u_hi = std::min(u_hi, window.br().x - 1); v_hi = std::min(v_hi, window.br().y - 1);
@@ -595,19 +607,13 @@ cv::Mat TsdfVolume::castClippedRegion(const Intrinsics& K, const Eigen::Isometry
   const Eigen::Vector3f volume_half_g = region.volume.half / voxel_size_;
 
   // Only rays through the volume's box can meet the clipped region.
-  int u_lo = K.width, u_hi = -1, v_lo = K.height, v_hi = -1;
-  bool behind = false;
-  for (int k = 0; k < 8 && !behind; ++k) {
+  Eigen::Vector3f corners[8];
+  for (int k = 0; k < 8; ++k) {
     const Eigen::Vector3f corner((k & 1) ? 1.f : -1.f, (k & 2) ? 1.f : -1.f, (k & 4) ? 1.f : -1.f);
-    const Eigen::Vector3f pc = T * (region.volume.centre + region.volume.axes * corner.cwiseProduct(region.volume.half));
-    if (pc.z() <= 1e-3f) { behind = true; break; }
-    const float u = K.fx * pc.x() / pc.z() + K.cx, v = K.fy * pc.y() / pc.z() + K.cy;
-    u_lo = std::min(u_lo, int(std::floor(u))); u_hi = std::max(u_hi, int(std::ceil(u)));
-    v_lo = std::min(v_lo, int(std::floor(v))); v_hi = std::max(v_hi, int(std::ceil(v)));
+    corners[k] = T * (region.volume.centre + region.volume.axes * corner.cwiseProduct(region.volume.half));
   }
-  if (behind) { u_lo = 0; v_lo = 0; u_hi = K.width - 1; v_hi = K.height - 1; }
-  u_lo = std::max(u_lo, 0); v_lo = std::max(v_lo, 0);
-  u_hi = std::min(u_hi, K.width - 1); v_hi = std::min(v_hi, K.height - 1);
+  const PixelBounds bounds = projectedBounds(corners, K);
+  const int u_lo = bounds.u_lo, u_hi = bounds.u_hi, v_lo = bounds.v_lo, v_hi = bounds.v_hi;
 
 #pragma omp parallel for schedule(dynamic, 4)
   for (int v = v_lo; v <= v_hi; ++v) {

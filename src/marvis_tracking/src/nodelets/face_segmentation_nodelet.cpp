@@ -226,7 +226,7 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
       own[us] = image;
       while (own.size() > 8) own.erase(own.begin());  // the pairer keeps fewer: these are gone
       if (!is_depth) last_rgb_ = image;
-      alone = is_depth && last_rgb_ && !detectsNext();
+      alone = is_depth && last_rgb_ && !searchesFace(frames_in_ + 1);
       if (alone) {
         segmented_alone_.insert(us);
         while (segmented_alone_.size() > 16) segmented_alone_.erase(segmented_alone_.begin());
@@ -244,10 +244,8 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
     if (rgb && depth) onImages(rgb, depth, alone);
   }
 
-  // Whether the next frame segmented searches the colour image for the face.
-  bool detectsNext() const {
-    return !tracking_ || detect_every_tracking_ <= 1 || (frames_in_ + 1) % detect_every_tracking_ == 0;
-  }
+  // Whether the n-th frame segmented searches the colour image for the face.
+  bool searchesFace(int n) const { return !tracking_ || detect_every_tracking_ <= 1 || n % detect_every_tracking_ == 0; }
 
   // The image with this stamp, dropping it and every older one.
   static sensor_msgs::ImageConstPtr takeUpTo(std::map<std::uint64_t, sensor_msgs::ImageConstPtr>& waiting,
@@ -300,8 +298,7 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
       applyClickedPoint(depth->header, *info);
       const cv::Mat colour = cv_bridge::toCvShare(rgb)->image;
       const cv::Mat d = cv_bridge::toCvShare(depth)->image;
-      const bool detect =
-          !alone && (!tracking_ || detect_every_tracking_ <= 1 || frames_in_ % detect_every_tracking_ == 0);
+      const bool detect = !alone && searchesFace(frames_in_);
       // While the tracker holds the head, only the depth around it (the tracker's last box).
       seg = segmenter_->process(colour, d, restrict, rgb->encoding == enc::BGR8, detect,
                                 tracking_ ? head_roi : cv::Rect());
