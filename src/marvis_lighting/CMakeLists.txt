@@ -9,7 +9,7 @@ endif()
 find_package(catkin REQUIRED COMPONENTS roscpp nodelet pluginlib sensor_msgs image_transport cv_bridge tf2_ros marvis_msgs
   camera_info_manager)
 find_package(Eigen3 REQUIRED)
-find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs videoio)
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs videoio photo)
 find_package(OpenMP REQUIRED)
 
 get_filename_component(_pkg_real "${CMAKE_CURRENT_SOURCE_DIR}" REALPATH)
@@ -33,6 +33,7 @@ add_library(marvis_lighting STATIC
   src/lib/probe_estimator.cpp
   src/lib/perspective_probe.cpp
   src/lib/video_source.cpp
+  src/lib/hdr_bracket.cpp
 )
 set_target_properties(marvis_lighting PROPERTIES POSITION_INDEPENDENT_CODE ON)
 target_include_directories(marvis_lighting PUBLIC include ${EIGEN3_INCLUDE_DIR} ${OpenCV_INCLUDE_DIRS})
@@ -47,6 +48,8 @@ if(CATKIN_ENABLE_TESTING)
   target_link_libraries(test_light_probe marvis_lighting gtest_main)
   catkin_add_gtest(test_probe_raytracer test/test_probe_raytracer.cpp)
   target_link_libraries(test_probe_raytracer marvis_lighting marvis_lighting_probe_rt gtest_main)
+  catkin_add_gtest(test_hdr_bracket test/test_hdr_bracket.cpp)
+  target_link_libraries(test_hdr_bracket marvis_lighting gtest_main)
   catkin_add_gtest(test_video_source test/test_video_source.cpp)
   target_link_libraries(test_video_source marvis_lighting gtest_main)
   find_package(rostest REQUIRED)

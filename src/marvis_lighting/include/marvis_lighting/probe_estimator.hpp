@@ -4,6 +4,7 @@
 #pragma once
 
 #include "marvis_lighting/ball_detector.hpp"
+#include "marvis_lighting/hdr_bracket.hpp"
 #include "marvis_lighting/light_probe.hpp"
 #include "marvis_lighting/perspective_probe.hpp"
 
@@ -16,7 +17,8 @@ struct ProbeEstimatorParams {
   int w = 128;                       // crop size
   ProbeMapping mapping = ProbeMapping::kMirrorBall;
   double gamma = 2.2;                // inverse gamma, unless a response curve is given
-  std::string response_curve;        // file of 256 values, 8-bit -> linear
+  std::string response_curve;        // file of 256 values (or R G B triples), 8-bit -> linear
+  int bracket_size = 0;              // frames an exposure bracket must have (0: any, at least 2)
   std::optional<Circle> fixed_ball;  // skip detection when the ball does not move
   // The probe camera's intrinsics: tables follow its rays to the ball (a perspective view);
   // without them the ball is taken as seen from afar (orthographic), which a ball at a few
@@ -41,6 +43,16 @@ class ProbeEstimator {
 
   // Estimate from an 8-bit RGB image; on failure, nothing, and `why` says what is wrong.
   std::optional<ProbeEstimate> update(const cv::Mat& rgb, std::string& why);
+  // Estimate from an exposure bracket (8-bit RGB frames and their exposure times): the ball is
+  // found in the longest exposure and refined in every other frame where its outline shows,
+  // the frames are merged into radiance with the response curve, then projected. Refused, with `why`, when
+  // the bracket is malformed or has a frame missing, or when even its shortest exposure is
+  // saturated or its longest too dark.
+  std::optional<ProbeEstimate> updateBracket(const std::vector<cv::Mat>& frames, const std::vector<double>& exposures,
+                                             std::string& why);
+  // The response curve brackets are merged with (inverse gamma, or the params' file, until set).
+  void setResponse(const ResponseCurve& response) { response_ = response; }
+  const ResponseCurve& response() const { return response_; }
   // Forget the smoothing history and the tracked ball.
   void reset();
   // The table for a ball at `ball` (the perspective one when the camera is known).
@@ -53,8 +65,13 @@ class ProbeEstimator {
   ProbeTable table_;
   std::optional<Circle> table_ball_;  // the ball a perspective table_ was built for
   Linearisation linearisation_;
+  ResponseCurve response_;
   BallDetector detector_;
   std::optional<ShCoefficients> smoothed_;
+
+  // Saturated share and mean linear value of the ball's pixels in a crop.
+  void exposureStats(const cv::Mat& crop, const ProbeTable& table, double& saturated, double& mean) const;
+  ProbeEstimate finish(ShCoefficients sh, const Circle& ball);
 };
 
 // A sphere rendered with the estimate (diffuse + specular) for debug images, size x size RGB8,

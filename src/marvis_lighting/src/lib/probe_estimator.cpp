@@ -1,6 +1,7 @@
 #include "marvis_lighting/probe_estimator.hpp"
 
 #include <algorithm>
+#include <opencv2/imgproc.hpp>
 #include <cmath>
 
 namespace marvis_lighting {
@@ -8,14 +9,17 @@ namespace marvis_lighting {
 ProbeEstimator::ProbeEstimator(const ProbeEstimatorParams& params)
     : params_(params),
       table_(makeProbeTable(params.w, params.mapping)),
-      linearisation_(params.response_curve.empty() ? Linearisation::inverseGamma(params.gamma)
-                                                   : Linearisation::fromFile(params.response_curve)),
+      response_(params.response_curve.empty() ? ResponseCurve::fromGamma(params.gamma)
+                                              : ResponseCurve::load(params.response_curve)),
       detector_([&] {
         BallDetectorParams p;
         p.gamma = params.gamma;
         return p;
       }()) {
   if (params.smoothing < 0 || params.smoothing >= 1) throw std::invalid_argument("smoothing must lie in [0, 1)");
+  // A single exposure is linearised with the grey of the response.
+  for (int v = 0; v < 256; ++v)
+    linearisation_.table[v] = (response_.inverse[v][0] + response_.inverse[v][1] + response_.inverse[v][2]) / 3;
 }
 
 const ProbeTable& ProbeEstimator::tableFor(const Circle& ball) {
@@ -47,28 +51,86 @@ std::optional<ProbeEstimate> ProbeEstimator::update(const cv::Mat& rgb, std::str
   const cv::Mat crop = cropBall(rgb, *ball, params_.w);
   const ProbeTable& table = tableFor(*ball);
   // Unusable exposures: (nearly) all saturated or all black inside the ball.
-  int saturated = 0;
-  double mean = 0;
-  for (std::size_t n = 0; n < table.pixels.size(); ++n) {
-    const cv::Vec3b& p = crop.at<cv::Vec3b>(table.pixels[n] / table.w, table.pixels[n] % table.w);
-    saturated += (p[0] == 255 && p[1] == 255 && p[2] == 255);
-    mean += linearisation_.table[p[1]];
-  }
-  mean /= table.pixels.size();
-  if (saturated > params_.max_saturated * table.pixels.size()) {
-    why = "light probe saturated (" + std::to_string(100 * saturated / table.pixels.size()) + " % of the ball at 255)";
+  double saturated = 0, mean = 0;
+  exposureStats(crop, table, saturated, mean);
+  if (saturated > params_.max_saturated) {
+    why = "light probe saturated (" + std::to_string(int(100 * saturated)) + " % of the ball at 255)";
     return std::nullopt;
   }
   if (mean < params_.min_mean) {
     why = "light probe too dark (mean linear value " + std::to_string(mean) + ")";
     return std::nullopt;
   }
-  ShCoefficients sh = estimateSh(crop, table, linearisation_);
+  return finish(estimateSh(crop, table, linearisation_), *ball);
+}
+
+void ProbeEstimator::exposureStats(const cv::Mat& crop, const ProbeTable& table, double& saturated,
+                                   double& mean) const {
+  int at_255 = 0;
+  mean = 0;
+  for (std::size_t n = 0; n < table.pixels.size(); ++n) {
+    const cv::Vec3b& p = crop.at<cv::Vec3b>(table.pixels[n] / table.w, table.pixels[n] % table.w);
+    at_255 += (p[0] == 255 && p[1] == 255 && p[2] == 255);
+    mean += linearisation_.table[p[1]];
+  }
+  saturated = double(at_255) / table.pixels.size();
+  mean /= table.pixels.size();
+}
+
+ProbeEstimate ProbeEstimator::finish(ShCoefficients sh, const Circle& ball) {
   if (smoothed_ && params_.smoothing > 0)
     for (int i = 0; i < kShCount; ++i)
       sh.rgb[i] = params_.smoothing * smoothed_->rgb[i] + (1 - params_.smoothing) * sh.rgb[i];
   smoothed_ = sh;
-  return ProbeEstimate{sh, dominantLight(sh), *ball};
+  return ProbeEstimate{sh, dominantLight(sh), ball};
+}
+
+std::optional<ProbeEstimate> ProbeEstimator::updateBracket(const std::vector<cv::Mat>& frames,
+                                                           const std::vector<double>& exposures, std::string& why) {
+  why = checkBracket(frames, exposures, params_.bracket_size);
+  if (!why.empty()) return std::nullopt;
+  const auto shortest = std::min_element(exposures.begin(), exposures.end()) - exposures.begin();
+  const auto longest = std::max_element(exposures.begin(), exposures.end()) - exposures.begin();
+  // The ball is found in the longest exposure, the one that shows the wall around it; in the
+  // others its outline is refined where it can be seen (a dark frame shows neither the wall
+  // nor the rim, and fitOutline then keeps the guess), moving at most 2 % of its radius.
+  // Smoothed first: the step to the wall is found against the wall's noise, and a symmetric
+  // blur keeps a step's half-way point where it is.
+  cv::Mat smoothed;
+  if (!params_.fixed_ball) cv::GaussianBlur(frames[longest], smoothed, cv::Size(7, 7), 1.5);
+  std::optional<Circle> found = params_.fixed_ball ? params_.fixed_ball : detector_.detect(smoothed);
+  if (!found) {
+    why = "no mirror ball found in the bracket's longest exposure";
+    return std::nullopt;
+  }
+  std::vector<Circle> balls(frames.size(), *found);
+  Circle mean_ball{0, 0, 0};
+  for (std::size_t k = 0; k < frames.size(); ++k) {
+    if (!params_.fixed_ball && k != std::size_t(longest)) {
+      const Circle refined = fitOutline(frames[k], *found, params_.gamma);
+      if (std::hypot(refined.x - found->x, refined.y - found->y) + std::abs(refined.radius - found->radius) <
+          0.02 * found->radius)
+        balls[k] = refined;
+    }
+    mean_ball.x += balls[k].x / frames.size();
+    mean_ball.y += balls[k].y / frames.size();
+    mean_ball.radius += balls[k].radius / frames.size();
+  }
+  const ProbeTable& table = tableFor(mean_ball);
+  double saturated = 0, mean = 0;
+  exposureStats(cropBall(frames[shortest], balls[shortest], params_.w), table, saturated, mean);
+  if (saturated > params_.max_saturated) {
+    why = "bracket saturated even at its shortest exposure (" + std::to_string(int(100 * saturated)) +
+          " % of the ball at 255)";
+    return std::nullopt;
+  }
+  exposureStats(cropBall(frames[longest], balls[longest], params_.w), table, saturated, mean);
+  if (mean < params_.min_mean) {
+    why = "bracket too dark even at its longest exposure (mean linear value " + std::to_string(mean) + ")";
+    return std::nullopt;
+  }
+  const cv::Mat radiance = mergeBracketCrop(frames, exposures, balls, response_, params_.w);
+  return finish(estimateShLinear(radiance, table), mean_ball);
 }
 
 cv::Mat renderShadedSphere(const ProbeEstimate& e, int size, double exposure) {

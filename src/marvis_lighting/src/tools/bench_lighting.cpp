@@ -10,6 +10,7 @@
 // Usage: bench_lighting [--data DIR] [--out build/bench/lighting.json]
 #include "marvis_lighting/ball_detector.hpp"
 #include "marvis_lighting/environment_map.hpp"
+#include "marvis_lighting/hdr_bracket.hpp"
 #include "marvis_lighting/light_probe.hpp"
 #include "marvis_lighting/mirror_ball.hpp"
 #include "marvis_lighting/perspective_probe.hpp"
@@ -18,6 +19,7 @@
 #include "reference_sh.hpp"
 
 #include <Eigen/Geometry>
+#include <opencv2/imgproc.hpp>
 
 #include <algorithm>
 #include <chrono>
@@ -241,6 +243,139 @@ void writeIndependent(std::ostream& json, const char* key, const std::vector<Ind
   json << "\n  ]";
 }
 
+// --- exposure bracketing (issue 17) ------------------------------------------------------
+
+// The direction of a grey SH's band-1 vector, towards the light (probe_rt's basis order:
+// (1,-1) ~ y, (1,0) ~ z, (1,1) ~ x), computed apart from the estimator's dominantLight.
+Eigen::Vector3d band1Direction(const probe_rt::Sh9& sh) {
+  const Eigen::Vector3d lum(0.2126, 0.7152, 0.0722);
+  return Eigen::Vector3d(lum.dot(sh[3]), lum.dot(sh[1]), lum.dot(sh[2])).normalized();
+}
+
+double angleDeg(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
+  return std::acos(std::clamp(a.normalized().dot(b.normalized()), -1.0, 1.0)) * 180 / M_PI;
+}
+
+double median(std::vector<double> v) {
+  if (v.empty()) return 0;
+  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+  return v[v.size() / 2];
+}
+
+double msSince(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+constexpr double kProbeNoise = 0.004;  // linear units, as the recordings' probe camera
+constexpr double kBracketStops = 4.5;  // between exposures, down from the metered one
+
+// The camera's response, recovered once from a bracket of the room (the wells panorama seen
+// by the webcam: five exposures two stops apart around the metered one, with noise), as a
+// user calibrates once; every environment's bracket is merged with it.
+ResponseCurve calibrateOnce(const std::string& data, double& max_rel_error) {
+  const probe_rt::LatLongMap room = probe_rt::readLatLong(data + "/probes/wells.hdr");
+  cv::Mat small;
+  cv::resize(room.rgb, small, cv::Size(640, 320), 0, 0, cv::INTER_AREA);
+  const double metered = 0.18 / meanLuminance(room);
+  std::vector<cv::Mat> frames;
+  std::vector<double> exposures;
+  for (int k = -2; k <= 2; ++k) {
+    exposures.push_back(metered * std::pow(2.0, 2 * k));
+    frames.push_back(probe_rt::toWebcam8(small, exposures.back(), 2.2, kProbeNoise, 100 + k));
+  }
+  const ResponseCurve r = ResponseCurve::calibrate(frames, exposures);
+  max_rel_error = 0;
+  for (int v = 20; v <= 250; ++v)
+    for (int c = 0; c < 3; ++c) max_rel_error = std::max(max_rel_error, std::abs(r.inverse[v][c] / std::pow(v / 255.0, 2.2) - 1));
+  return r;
+}
+
+struct BracketRow {
+  std::string env;
+  int frames;                 // 1: the metered frame alone (8-bit, noise)
+  bool ok = false;
+  double ara = 0, dir_err_deg = 0;  // as the nodelet estimates: detected ball, recovered response
+  // Where the rest is lost: merged at the true outlines, and also with the true response.
+  double ara_true_outline = 0, ara_true_outline_response = 0;
+  double merge_ms = 0, estimate_ms = 0;  // the merge; the projection after it
+};
+
+// Brackets of a ray-traced probe: frame k exposed metered / 2^(4.5 k), the ball moving by about
+// a pixel per frame (a rig that is knocked), found by the estimator as the nodelet does.
+std::vector<BracketRow> bracketStudy(const std::string& data, const Eigen::Matrix3d& R, const ResponseCurve& response) {
+  std::vector<BracketRow> rows;
+  for (const std::string probe : {"grace", "uffizi", "pisa", "ennis", "wells"}) {
+    const probe_rt::LatLongMap env = probe_rt::readLatLong(data + "/probes/" + probe + ".hdr");
+    const probe_rt::Sh9 truth = probe_rt::project(env, R);
+    const double mean = meanLuminance(env), metered = 0.18 / mean;
+    probe_rt::ProbeScene scene = independentScene(R);
+    scene.wall = Eigen::Vector3d::Constant(0.1 * mean);
+    std::vector<cv::Mat> frames;
+    std::vector<double> exposures;
+    std::vector<Circle> outlines;
+    for (int k = 0; k < 5; ++k) {
+      probe_rt::ProbeScene moved = scene;
+      moved.ball_centre += k * Eigen::Vector3d(0.0006, -0.0004, 0.0003);
+      exposures.push_back(metered * std::pow(2.0, -kBracketStops * k));
+      frames.push_back(probe_rt::toWebcam8(probe_rt::renderProbe(env, moved), exposures.back(), 2.2, kProbeNoise, 7 + k));
+      const Eigen::Vector3d o = probe_rt::silhouette(moved);
+      outlines.push_back(Circle{o.x(), o.y(), o.z()});
+    }
+    const probe_rt::PinholeCamera& camera = scene.camera;
+    for (int n : {1, 3, 5}) {
+      ProbeEstimatorParams params;
+      params.w = 128;
+      params.camera = PinholeIntrinsics{camera.fx, camera.fy, camera.cx, camera.cy};
+      params.bracket_size = n > 1 ? n : 0;
+      ProbeEstimator estimator(params);
+      estimator.setResponse(response);
+      BracketRow row{probe, n};
+      std::string why;
+      const std::vector<cv::Mat> bracket(frames.begin(), frames.begin() + n);
+      const std::vector<double> times(exposures.begin(), exposures.begin() + n);
+      std::optional<ProbeEstimate> est = n == 1 ? estimator.update(frames[0], why) : estimator.updateBracket(bracket, times, why);
+      if (!est) {
+        std::fprintf(stderr, "%s, %d exposures: %s\n", probe.c_str(), n, why.c_str());
+        rows.push_back(row);
+        continue;
+      }
+      if (n == 1)
+        for (auto& c : est->sh.rgb) c /= exposures[0];
+      const probe_rt::Sh9 sh = toSh9(est->sh);
+      row.ok = true;
+      row.ara = independentAra(sh, truth);
+      row.dir_err_deg = angleDeg(band1Direction(sh), band1Direction(truth));
+      if (n == 1) {
+        rows.push_back(row);
+        continue;
+      }
+      const std::vector<Circle> true_balls(outlines.begin(), outlines.begin() + n);
+      Circle mean_ball{0, 0, 0};
+      for (const Circle& b : true_balls) mean_ball.x += b.x / n, mean_ball.y += b.y / n, mean_ball.radius += b.radius / n;
+      const ProbeTable& table = estimator.tableFor(mean_ball);
+      row.ara_true_outline =
+          independentAra(toSh9(estimateShLinear(mergeBracketCrop(bracket, times, true_balls, response, 128), table)), truth);
+      row.ara_true_outline_response = independentAra(
+          toSh9(estimateShLinear(mergeBracketCrop(bracket, times, true_balls, ResponseCurve::fromGamma(2.2), 128), table)),
+          truth);
+      std::vector<double> merge_ms, estimate_ms;  // the merge and the projection, timed apart
+      for (int rep = 0; rep < 20; ++rep) {
+        auto t0 = std::chrono::steady_clock::now();
+        const cv::Mat radiance = mergeBracketCrop(bracket, times, true_balls, response, 128);
+        merge_ms.push_back(msSince(t0));
+        t0 = std::chrono::steady_clock::now();
+        volatile double sink = estimateShLinear(radiance, table).rgb[0].x();
+        (void)sink;
+        estimate_ms.push_back(msSince(t0));
+      }
+      row.merge_ms = median(merge_ms);
+      row.estimate_ms = median(estimate_ms);
+      rows.push_back(row);
+    }
+  }
+  return rows;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -323,11 +458,32 @@ int main(int argc, char** argv) {
                               Circle{expected_ball.x(), expected_ball.y(), expected_ball.z()});
     const double table_ms =
         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t_table).count();
+    double response_error = 0;
+    const ResponseCurve response = calibrateOnce(data, response_error);
+    const std::vector<BracketRow> bracket_rows = bracketStudy(data, R, response);
     printIndependent("independent: ray-traced probes (pinhole, ball 5 cm at 0.45 m), detector crop, HDR truth by "
                      "direct projection", hdr_rows);
     printIndependent("independent: analytic environments against closed-form SH", analytic_rows);
     std::printf("true ball outline (%.2f, %.2f, %.2f); perspective table for w = 128 built in %.0f ms\n",
                 expected_ball.x(), expected_ball.y(), expected_ball.z(), table_ms);
+    std::printf("\nexposure brackets (8-bit, noise %.3f, %.1f stops apart, ball moving ~1 px per frame; response "
+                "recovered once, max error %.1f %% over 20..250)\n%-8s %9s %10s %14s %14s %16s %10s %12s\n",
+                kProbeNoise, kBracketStops, 100 * response_error, "probe", "exposures", "ARA", "light dir err",
+                "true outline", "+true response", "merge ms", "estimate ms");
+    double ara_b3 = 1, ara_b5 = 1, dir_b3 = 0;
+    std::vector<double> b3_estimate_ms, b3_merge_ms;
+    for (const BracketRow& r : bracket_rows) {
+      std::printf("%-8s %9d %9.2f%% %13.1f° %13.2f%% %15.2f%% %10.2f %12.3f%s\n", r.env.c_str(), r.frames, 100 * r.ara,
+                  r.dir_err_deg, 100 * r.ara_true_outline, 100 * r.ara_true_outline_response, r.merge_ms, r.estimate_ms,
+                  r.ok ? "" : "  (refused)");
+      if (r.frames == 3) {
+        ara_b3 = std::min(ara_b3, r.ok ? r.ara : 0.0);
+        dir_b3 = std::max(dir_b3, r.ok ? r.dir_err_deg : 180.0);
+        b3_estimate_ms.push_back(r.estimate_ms);
+        b3_merge_ms.push_back(r.merge_ms);
+      }
+      if (r.frames == 5) ara_b5 = std::min(ara_b5, r.ok ? r.ara : 0.0);
+    }
     std::ofstream json(out);
     if (!json) throw std::runtime_error("cannot write " + out);
     json << "{\n  \"summary\": {\n    \"ara_w128_min\": " << ara128 << ",\n    \"ara_w128_ldr_min\": " << ara128_ldr
@@ -341,6 +497,11 @@ int main(int argc, char** argv) {
          << minAt128(hdr_rows, &IndependentRow::ara_linear_true_ball)
          << ",\n    \"ara_analytic_min\": " << minAt128(analytic_rows, &IndependentRow::ara_linear)
          << ",\n    \"perspective_table_ms_w128\": " << table_ms
+         << ",\n    \"ara_w128_bracket3_min\": " << ara_b3 << ",\n    \"ara_w128_bracket5_min\": " << ara_b5
+         << ",\n    \"dominant_dir_err_deg_bracket3_max\": " << dir_b3
+         << ",\n    \"bracket3_estimate_ms_median\": " << median(b3_estimate_ms)
+         << ",\n    \"bracket3_merge_ms_median\": " << median(b3_merge_ms)
+         << ",\n    \"bracket_response_max_rel_error\": " << response_error
          << "\n  },\n  \"rows\": [";
     for (std::size_t i = 0; i < rows.size(); ++i)
       json << (i ? ",\n" : "\n") << "    {\"probe\": \"" << rows[i].probe << "\", \"w\": " << rows[i].w
@@ -350,6 +511,16 @@ int main(int argc, char** argv) {
     json << "\n  ]";
     writeIndependent(json, "independent_hdr", hdr_rows);
     writeIndependent(json, "independent_analytic", analytic_rows);
+    json << ",\n  \"bracket\": [";
+    for (std::size_t i = 0; i < bracket_rows.size(); ++i) {
+      const BracketRow& r = bracket_rows[i];
+      json << (i ? ",\n" : "\n") << "    {\"env\": \"" << r.env << "\", \"exposures\": " << r.frames
+           << ", \"estimated\": " << (r.ok ? "true" : "false") << ", \"ara\": " << r.ara
+           << ", \"dominant_dir_err_deg\": " << r.dir_err_deg << ", \"ara_true_outline\": " << r.ara_true_outline
+           << ", \"ara_true_outline_true_response\": " << r.ara_true_outline_response << ", \"merge_ms\": " << r.merge_ms
+           << ", \"estimate_ms\": " << r.estimate_ms << "}";
+    }
+    json << "\n  ]";
     json << "\n}\n";
     std::printf("\nwrote %s\n", out.c_str());
   } catch (const std::exception& e) {

@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <random>
 #include <stdexcept>
 
 namespace probe_rt {
@@ -148,13 +149,16 @@ cv::Mat renderProbe(const LatLongMap& env, const ProbeScene& scene) {
   return out;
 }
 
-cv::Mat toWebcam8(const cv::Mat& linear, double exposure, double gamma) {
+cv::Mat toWebcam8(const cv::Mat& linear, double exposure, double gamma, double noise, unsigned seed) {
   CV_Assert(linear.type() == CV_32FC3);
   cv::Mat out(linear.size(), CV_8UC3);
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> gauss(0.0, noise > 0 ? noise : 1.0);
   for (int y = 0; y < linear.rows; ++y)
     for (int x = 0; x < linear.cols; ++x)
       for (int c = 0; c < 3; ++c) {
-        const double v = std::clamp(double(linear.at<cv::Vec3f>(y, x)[c]) * exposure, 0.0, 1.0);
+        const double n = noise > 0 ? gauss(rng) : 0.0;
+        const double v = std::clamp(double(linear.at<cv::Vec3f>(y, x)[c]) * exposure + n, 0.0, 1.0);
         out.at<cv::Vec3b>(y, x)[c] = cv::saturate_cast<uchar>(std::lround(255.0 * std::pow(v, 1.0 / gamma)));
       }
   return out;

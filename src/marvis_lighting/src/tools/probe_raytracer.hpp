@@ -57,7 +57,9 @@ cv::Mat renderProbe(const LatLongMap& env, const ProbeScene& scene);
 // The ball's outline in the image (x, y, radius in pixels): the least-squares circle through
 // its silhouette (an ellipse off the axis), what a circle detector should find.
 Eigen::Vector3d silhouette(const ProbeScene& scene);
-// Webcam: linear * exposure, clipped to [0, 1], gamma 1/2.2, rounded to 8 bits (CV_8UC3, RGB).
-cv::Mat toWebcam8(const cv::Mat& linear_rgb, double exposure, double gamma = 2.2);
+// Webcam: linear * exposure (+ Gaussian noise of `noise` in linear units, fixed by `seed`),
+// clipped to [0, 1], gamma 1/2.2, rounded to 8 bits (CV_8UC3, RGB).
+cv::Mat toWebcam8(const cv::Mat& linear_rgb, double exposure, double gamma = 2.2, double noise = 0,
+                  unsigned seed = 0);
 
 }  // namespace probe_rt
