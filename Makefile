@@ -21,7 +21,7 @@ GEN = $(ROS) $(BIN)/marvis_sim/generate_recording --data $(DATA) --realism $(REA
 # benchmarks. Each is made once and remade only when its inputs (generator binary,
 # volume, probe, photo, script, seed) change: see generate_recording --if-changed.
 TEST_BAGS := bags/test/headsq_scan_3s.bag bags/test/chris_t1_scan_2s.bag bags/test/headsq_scan_live_8s.bag \
-  bags/test/headsq_scan_occlusion_15s.bag
+  bags/test/headsq_scan_occlusion_15s.bag bags/test/headsq_probe_bracket_3s.bag
 DEMO_BAG := bags/demo/headsq_scan_live.bag
 DEMO_OCCLUSION_BAG := bags/demo/headsq_scan_occlusion.bag
 HEADS := headsq chris_t1
@@ -49,6 +49,8 @@ recordings-test: build
 	@$(GEN) --out bags/test/chris_t1_scan_2s.bag --head chris_t1 --script scan --duration 2 --seed 7
 	@$(GEN) --out bags/test/headsq_scan_live_8s.bag --head headsq --script scan_live --scan-seconds 5 --duration 8 --seed 7
 	@$(GEN) --out bags/test/headsq_scan_occlusion_15s.bag --head headsq --script scan_occlusion --scan-seconds 5 --duration 15 --seed 7
+	@$(GEN) --out bags/test/headsq_probe_bracket_3s.bag --head headsq --script still --duration 3 --seed 7 \
+	  --probe $(DATA)/probes/grace.hdr --probe-bracket 3
 
 recordings: build
 	@for h in $(HEADS); do for s in $(SCRIPTS); do \

@@ -31,6 +31,8 @@
   <arg name="technique" default="blend" doc="focus + context: blend cam smooth_contours visible_background_ct visible_background_mri"/>
   <arg name="background_file" default="" doc="the captured background (compositing.launch); empty: not saved"/>
   <arg name="lighting_rate" default="10" doc="SH estimates per second (the room's light changes slowly); 0: every probe image"/>
+  <arg name="probe_bracket" default="1" doc="> 1: the probe camera's exposure brackets of this many frames (probe_camera/bracket) instead of single images"/>
+  <arg name="probe_response" default="$(env HOME)/.ros/marvis/probe_response.txt" doc="the probe camera's response curve; recovered from the first brackets and saved when missing"/>
 
   <include file="$(dirname)/tracking.launch">
     <arg name="manager" value="$(arg manager)"/>
@@ -55,6 +57,9 @@
   <include file="$(dirname)/lighting.launch">
     <arg name="manager" value="$(arg manager)"/>
     <arg name="max_rate" value="$(arg lighting_rate)"/>
+    <arg name="bracket" value="$(eval int(arg('probe_bracket')) > 1)"/>
+    <arg name="bracket_size" value="$(eval int(arg('probe_bracket')) if int(arg('probe_bracket')) > 1 else 0)"/>
+    <arg name="response_curve" value="$(eval arg('probe_response') if int(arg('probe_bracket')) > 1 else '')"/>
   </include>
   <include file="$(dirname)/render.launch">
     <arg name="manager" value="$(arg manager)"/>

@@ -1,13 +1,17 @@
 <!-- Lighting from a light probe: runs light_probe_sh on probe_camera/image_raw (any webcam
      driver publishing there, or a replayed recording) and publishes marvis/lighting/sh.
      roslaunch launch/lighting.launch [w:=128] [smoothing:=0.5] [ball_radius:=150 ball_x:=320 ball_y:=240]
+                                      [bracket:=true response_curve:=$HOME/.ros/probe_response.txt]
                                       [fx:=525 cx:=319.5 cy:=239.5]  (the probe camera's intrinsics)
      With no transform from the webcam's frame to target_frame on tf, publish one, e.g.
      rosrun tf2_ros static_transform_publisher X Y Z YAW PITCH ROLL camera_link probe_camera_optical_frame -->
 <launch>
   <arg name="w" default="128" doc="crop size of the ball"/>
   <arg name="gamma" default="2.2"/>
-  <arg name="response_curve" default="" doc="file of 256 linear values for 8-bit 0..255 (instead of gamma)"/>
+  <arg name="response_curve" default="" doc="file of 256 linear values (or R G B) for 8-bit 0..255 (instead of gamma); with bracket:=true and no such file yet, the response is recovered from the first brackets and saved there"/>
+  <arg name="bracket" default="false" doc="take exposure brackets (probe_camera/bracket, probe_camera's bracket_size) instead of single images"/>
+  <arg name="bracket_size" default="0" doc="frames a bracket must have (0: any)"/>
+  <arg name="calibration_brackets" default="3" doc="brackets the response is recovered from"/>
   <arg name="smoothing" default="0.5" doc="0 = none; weight of the previous estimate"/>
   <arg name="ball_x" default="0"/>
   <arg name="ball_y" default="0"/>
@@ -27,6 +31,9 @@
     <param name="w" value="$(arg w)"/>
     <param name="gamma" value="$(arg gamma)"/>
     <param name="response_curve" value="$(arg response_curve)"/>
+    <param name="bracket" value="$(arg bracket)"/>
+    <param name="bracket_size" value="$(arg bracket_size)"/>
+    <param name="calibration_brackets" value="$(arg calibration_brackets)"/>
     <param name="smoothing" value="$(arg smoothing)"/>
     <param name="ball_x" value="$(arg ball_x)"/>
     <param name="ball_y" value="$(arg ball_y)"/>

@@ -17,6 +17,9 @@
   <arg name="probe_device" default="0" doc="the probe webcam: V4L2 index, /dev/videoN or a video file"/>
   <arg name="probe_camera_info_url" default=""/>
   <arg name="probe_pose" default="0 0.25 0 0 0 0" doc="x y z yaw pitch roll of probe_camera_link in camera_link (m, rad)"/>
+  <arg name="probe_exposure" default="-1" doc="the probe webcam's manual exposure (CAP_PROP_EXPOSURE, V4L2: 100 us); -1: automatic"/>
+  <arg name="probe_bracket" default="1" doc="> 1: cycle this many exposures from probe_exposure down (needs probe_exposure > 0) for an HDR probe"/>
+  <arg name="probe_bracket_stops" default="4.5"/>
   <arg name="volume" doc="the patient's CT or MRI: DICOM series folder, NIfTI, NRRD or MetaImage"/>
   <arg name="value_offset" default="0"/>
   <arg name="anterior" default="-y"/>
@@ -47,6 +50,9 @@
     <param name="frame_id" value="probe_camera_optical_frame"/>
     <param name="parent_frame" value="camera_link"/>
     <param name="pose" value="$(arg probe_pose)"/>
+    <param name="exposure" value="$(arg probe_exposure)"/>
+    <param name="bracket_size" value="$(arg probe_bracket)"/>
+    <param name="bracket_stops" value="$(arg probe_bracket_stops)"/>
   </node>
   <include file="$(dirname)/ar.launch">
     <arg name="manager" value="$(arg manager)"/>
@@ -62,6 +68,7 @@
     <arg name="mode" value="$(arg mode)"/>
     <arg name="preset" value="$(arg preset)"/>
     <arg name="technique" value="$(arg technique)"/>
+    <arg name="probe_bracket" value="$(arg probe_bracket)"/>
     <arg name="background_file" value="$(arg background_file)"/>
   </include>
   <node if="$(arg rviz)" pkg="rviz" type="rviz" name="rviz" args="-d $(dirname)/../rviz/marvis.rviz"/>

@@ -55,7 +55,9 @@ if(CATKIN_ENABLE_TESTING)
   find_package(rostest REQUIRED)
   add_rostest(test/light_probe_sh_bad_input.test)
   add_rostest(test/probe_camera_file.test)
+  add_rostest(test/probe_camera_bracket.test)
   add_rostest(test/light_probe_sh_replay.test ARGS root:=${MARVIS_ROOT})
+  add_rostest(test/light_probe_sh_bracket.test ARGS root:=${MARVIS_ROOT})
 endif()
 
 install(TARGETS marvis_lighting

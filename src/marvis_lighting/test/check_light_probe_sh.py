@@ -103,10 +103,24 @@ class Replay(unittest.TestCase):
             n = len(c.sh)
             idle = idle + 1 if n == last and n > 0 else 0
             last = n
-        frames = int(meta["frames"])
+        bracket = rospy.get_param("~mode") == "bracket"
+        frames = int(meta["frames"]) // (int(meta["probe_bracket"]) if bracket else 1)
         self.assertGreaterEqual(len(c.sh), 0.95 * frames, "%d estimates for %d probe frames" % (len(c.sh), frames))
         self.assertFalse(any(m.stale for m in c.sh))
         self.assertEqual(c.sh[0].header.frame_id, "camera_rgb_optical_frame")
+        grey_truth = np.array(meta["sh_world_rgb"]) @ np.array([0.2126, 0.7152, 0.0722])
+        if bracket:
+            # The response recovered and saved, and the light in scale: L00 (rotation-invariant)
+            # within 15 % of the truth once the response is in use.
+            path = rospy.get_param("~response_curve")
+            self.assertTrue(c.wait(lambda: any("camera response recovered" in l for l in c.logs)), c.logs)
+            lines = open(path).read().split("\n")
+            self.assertEqual(len([l for l in lines if l.strip()]), 256, path)
+            os.remove(path)
+            last = c.sh[-1]
+            l00 = 0.2126 * last.red[0] + 0.7152 * last.green[0] + 0.0722 * last.blue[0]
+            rospy.loginfo("bracket: L00 %.4g against the room's %.4g", l00, grey_truth[0])
+            self.assertLess(abs(l00 / grey_truth[0] - 1), 0.15, "L00 %.4g against %.4g" % (l00, grey_truth[0]))
         # The environment's dominant direction (band 1 of its exact grey SH) in the camera's frame.
         sh = np.array(meta["sh_world_rgb"])
         grey = sh @ np.array([0.2126, 0.7152, 0.0722])
@@ -126,5 +140,5 @@ class Replay(unittest.TestCase):
 if __name__ == "__main__":
     rospy.init_node("check_light_probe_sh")
     mode = rospy.get_param("~mode")
-    case = BadInput if mode == "bad_input" else Replay
+    case = BadInput if mode == "bad_input" else Replay  # replay or bracket
     rostest.rosrun("marvis_lighting", "light_probe_sh_" + mode, case, sys.argv)

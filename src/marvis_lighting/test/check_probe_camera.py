@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """rostest of the ProbeCamera nodelet: a missing device is reported and retried; a video file
-is published as rgb8 images with their camera_info."""
+is published as rgb8 images with their camera_info (~bracket: as exposure brackets)."""
 import os
 import threading
 import time
@@ -12,12 +12,36 @@ import rospy
 import rostest
 import tf2_ros
 from rosgraph_msgs.msg import Log
+from marvis_msgs.msg import ExposureBracket
 from sensor_msgs.msg import CameraInfo, Image
+
+
+class ProbeCameraBracket(unittest.TestCase):
+    def test_a_cycling_cameras_video_in_brackets(self):
+        path = rospy.get_param("~video")
+        brackets = []
+        rospy.Subscriber("/probe_camera/bracket", ExposureBracket, lambda m: brackets.append(m), queue_size=100)
+        tmp = path + ".part.avi"
+        w = cv2.VideoWriter(tmp, cv2.VideoWriter_fourcc(*"MJPG"), 30, (160, 120))
+        for i in range(30):  # bright, middle, dark: the camera's cycle
+            w.write(np.full((120, 160, 3), (200, 100, 50)[i % 3], np.uint8))
+        w.release()
+        os.rename(tmp, path)
+        deadline = time.time() + 20
+        while time.time() < deadline and len(brackets) < 4:
+            time.sleep(0.1)
+        os.remove(path)
+        self.assertGreaterEqual(len(brackets), 4, "no brackets from the video file")
+        for b in brackets[:4]:
+            self.assertEqual(len(b.images), 3)
+            self.assertEqual(list(b.exposures), [100.0, 25.0, 6.25])
+            means = [np.frombuffer(m.data, np.uint8).mean() for m in b.images]
+            self.assertTrue(means[0] > means[1] > means[2], means)
+            self.assertEqual(b.header.stamp, b.images[-1].header.stamp)
 
 
 class ProbeCamera(unittest.TestCase):
     def test_missing_device_then_a_video_file(self):
-        rospy.init_node("check_probe_camera")
         path = rospy.get_param("~video")
         lock = threading.Lock()
         logs, images, infos = [], [], []
@@ -60,4 +84,8 @@ class ProbeCamera(unittest.TestCase):
 
 
 if __name__ == "__main__":
-    rostest.rosrun("marvis_lighting", "probe_camera_file", ProbeCamera)
+    rospy.init_node("check_probe_camera")
+    if rospy.get_param("~bracket", False):
+        rostest.rosrun("marvis_lighting", "probe_camera_bracket", ProbeCameraBracket)
+    else:
+        rostest.rosrun("marvis_lighting", "probe_camera_file", ProbeCamera)

@@ -185,6 +185,30 @@ TEST(HdrBracket, ABallThatMovesBetweenFramesMergesToItsRadiance) {
   EXPECT_GT(worstCoefficientError(single, truth), 0.2);
 }
 
+TEST(HdrBracket, FindsHowFarTheSceneMovedBetweenExposures) {
+  // A smooth scene over two decades, seen two stops apart, the second frame moved by (1.6, -0.7) px.
+  auto scene = [](double x, double y) {
+    return float(0.02 * std::pow(10.0, 1.0 + 0.6 * std::sin(x / 9.0) + 0.4 * std::cos(y / 7.0 + x / 23.0)));
+  };
+  const cv::Point2d moved(1.6, -0.7);
+  cv::Mat first(160, 200, CV_32FC3), second(160, 200, CV_32FC3);
+  for (int y = 0; y < 160; ++y)
+    for (int x = 0; x < 200; ++x) {
+      first.at<cv::Vec3f>(y, x) = cv::Vec3f::all(scene(x, y));
+      second.at<cv::Vec3f>(y, x) = cv::Vec3f::all(scene(x - moved.x, y - moved.y));
+    }
+  int shared = 0;
+  const cv::Point2d found = bracketShift(expose(first, 1.0), 1.0, expose(second, 0.25), 0.25, ResponseCurve::fromGamma(),
+                                         cv::Rect(20, 20, 160, 120), &shared);
+  EXPECT_GT(shared, 1000);
+  EXPECT_NEAR(found.x, moved.x, 0.15);
+  EXPECT_NEAR(found.y, moved.y, 0.15);
+  // Frames that share no well-exposed pixel say nothing.
+  EXPECT_EQ(bracketShift(expose(first, 1e3), 1e3, expose(second, 1e-6), 1e-6, ResponseCurve::fromGamma(),
+                         cv::Rect(20, 20, 160, 120)),
+            cv::Point2d(0, 0));
+}
+
 TEST(HdrBracket, BadBracketsAreRefusedWithAReason) {
   const cv::Mat grey(48, 64, CV_8UC3, cv::Scalar::all(100));
   EXPECT_NE(checkBracket({}, {}), "");

@@ -58,6 +58,14 @@ std::string checkBracket(const std::vector<cv::Mat>& frames, const std::vector<d
 cv::Mat mergeBracketCrop(const std::vector<cv::Mat>& frames, const std::vector<double>& exposures,
                          const std::vector<Circle>& balls, const ResponseCurve& response, int w);
 
+// How far the scene moved from frame `from` to frame `to` of a bracket (pixels, to minus
+// from), within `roi`: the log radiance of the pixels both frames expose well, matched by
+// Lucas-Kanade (translation only). A dark frame shows no outline of the ball, but the brighter
+// reflections it shares with the next longer exposure place it. Zero when they share too
+// little; `shared` (if given) says how many pixels were matched.
+cv::Point2d bracketShift(const cv::Mat& from, double from_exposure, const cv::Mat& to, double to_exposure,
+                         const ResponseCurve& response, const cv::Rect& roi, int* shared = nullptr);
+
 // The whole-image merge of a static bracket (CV_32FC3), for debug images and tests.
 cv::Mat mergeBracket(const std::vector<cv::Mat>& frames, const std::vector<double>& exposures,
                      const ResponseCurve& response);

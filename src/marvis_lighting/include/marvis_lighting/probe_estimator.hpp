@@ -44,8 +44,8 @@ class ProbeEstimator {
   // Estimate from an 8-bit RGB image; on failure, nothing, and `why` says what is wrong.
   std::optional<ProbeEstimate> update(const cv::Mat& rgb, std::string& why);
   // Estimate from an exposure bracket (8-bit RGB frames and their exposure times): the ball is
-  // found in the longest exposure and refined in every other frame where its outline shows,
-  // the frames are merged into radiance with the response curve, then projected. Refused, with `why`, when
+  // found in the longest exposure and followed into each shorter one by the reflections they
+  // share, the frames are merged into radiance with the response curve, then projected. Refused, with `why`, when
   // the bracket is malformed or has a frame missing, or when even its shortest exposure is
   // saturated or its longest too dark.
   std::optional<ProbeEstimate> updateBracket(const std::vector<cv::Mat>& frames, const std::vector<double>& exposures,

@@ -32,6 +32,9 @@ class VideoSource {
   // The next frame as RGB8 (CV_8UC3); false when the device gave none (unplugged, file end).
   bool read(cv::Mat& rgb);
   bool isFile() const { return is_file_; }
+  // Manual exposure (CAP_PROP_EXPOSURE's unit, e.g. V4L2's 100 us steps); false for a file or
+  // a camera that refuses it. A camera applies it a frame or two later.
+  bool setExposure(double exposure);
   // Rewinds a file to its first frame (for looping); false for a device.
   bool rewind();
   cv::Size size() const { return size_; }

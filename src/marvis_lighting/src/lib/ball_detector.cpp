@@ -87,11 +87,20 @@ std::optional<double> outermostStep(const cv::Mat& image, const Eigen::Vector2d&
   }();
   const int n = int((r1 - r0) / kStep) + 1;
   std::vector<cv::Vec3d> profile(n), linear(n);
+  // Each sample is the mean of a short tangential line across the ray: sensor noise averages
+  // out (noise 0.4 % of full scale had moved the outline by 5 px; a radial blur moves the
+  // half-way point outwards), while the curved edge moves by only offset^2 / 2r (0.005 px at
+  // 1 px and r = 100).
+  const Eigen::Vector2d across(-dir.y(), dir.x());
+  constexpr int kAcross = 1;  // samples each side, 1 px apart
   for (int i = 0; i < n; ++i) {
-    const Eigen::Vector2d p = centre + (r0 + i * kStep) * dir;
-    if (p.x() < 0 || p.y() < 0 || p.x() >= image.cols - 1 || p.y() >= image.rows - 1) return std::nullopt;
-    profile[i] = bilinear(image, p.x(), p.y(), identity);
-    linear[i] = bilinear(image, p.x(), p.y(), to_linear);
+    profile[i] = linear[i] = cv::Vec3d(0, 0, 0);
+    for (int j = -kAcross; j <= kAcross; ++j) {
+      const Eigen::Vector2d p = centre + (r0 + i * kStep) * dir + double(j) * across;
+      if (p.x() < 0 || p.y() < 0 || p.x() >= image.cols - 1 || p.y() >= image.rows - 1) return std::nullopt;
+      profile[i] += bilinear(image, p.x(), p.y(), identity) / double(2 * kAcross + 1);
+      linear[i] += bilinear(image, p.x(), p.y(), to_linear) / double(2 * kAcross + 1);
+    }
   }
   // Background: mean and spread of the outer sixth of the ray.
   const int outer = n - n / 6;

@@ -23,7 +23,7 @@ ResponseCurve ResponseCurve::calibrate(const std::vector<cv::Mat>& frames, const
   if (!why.empty()) throw std::invalid_argument("cannot recover the camera response: " + why);
   std::vector<float> times(exposures.begin(), exposures.end());
   cv::Mat curve;  // 256 x 1, CV_32FC3: exp(g(z)), g(128) = 0
-  cv::createCalibrateDebevec(300, 10.0f, false)->process(frames, curve, times);
+  cv::createCalibrateDebevec(150, 10.0f, false)->process(frames, curve, times);
   ResponseCurve r;
   for (int v = 0; v < 256; ++v)
     for (int c = 0; c < 3; ++c) r.inverse[v][c] = curve.at<cv::Vec3f>(v, 0)[c];
@@ -190,6 +190,60 @@ cv::Mat mergeBracketCrop(const std::vector<cv::Mat>& frames, const std::vector<d
     den += moved;
   }
   return cropBall(divide(num, den), Circle{ref.x - ref_roi.x, ref.y - ref_roi.y, ref.radius}, w);
+}
+
+cv::Point2d bracketShift(const cv::Mat& from, double from_exposure, const cv::Mat& to, double to_exposure,
+                         const ResponseCurve& response, const cv::Rect& roi_in, int* shared) {
+  if (shared) *shared = 0;
+  const cv::Rect roi = roi_in & cv::Rect(0, 0, std::min(from.cols, to.cols), std::min(from.rows, to.rows));
+  if (roi.width < 8 || roi.height < 8) return {0, 0};
+  // Grey log radiance, and where it can be trusted: clear of clipping and well above the noise
+  // (8-bit 40-235 in the green channel).
+  auto logRadiance = [&](const cv::Mat& frame, double exposure, cv::Mat& out, cv::Mat& valid) {
+    out.create(roi.size(), CV_32F);
+    valid.create(roi.size(), CV_8U);
+    for (int y = 0; y < roi.height; ++y) {
+      const cv::Vec3b* in = frame.ptr<cv::Vec3b>(roi.y + y) + roi.x;
+      for (int x = 0; x < roi.width; ++x) {
+        const int z = in[x][1];
+        out.at<float>(y, x) = float(std::log(std::max(response.inverse[z][1], 1e-9f) / exposure));
+        valid.at<uchar>(y, x) = z >= 40 && z <= 235 ? 255 : 0;
+      }
+    }
+  };
+  cv::Mat a, a_valid, b, b_valid;
+  logRadiance(from, from_exposure, a, a_valid);
+  logRadiance(to, to_exposure, b, b_valid);
+  cv::Mat gx, gy;
+  cv::Sobel(b, gx, CV_32F, 1, 0, 3, 1.0 / 8);
+  cv::Sobel(b, gy, CV_32F, 0, 1, 3, 1.0 / 8);
+  cv::Point2d d(0, 0);  // to(p + d) = from(p)
+  cv::Mat b_moved, gx_moved, gy_moved, valid_moved;
+  for (int iteration = 0; iteration < 10; ++iteration) {
+    const cv::Matx23d shift(1, 0, d.x, 0, 1, d.y);
+    cv::warpAffine(b, b_moved, shift, roi.size(), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP, cv::BORDER_REPLICATE);
+    cv::warpAffine(gx, gx_moved, shift, roi.size(), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP, cv::BORDER_REPLICATE);
+    cv::warpAffine(gy, gy_moved, shift, roi.size(), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP, cv::BORDER_REPLICATE);
+    cv::warpAffine(b_valid, valid_moved, shift, roi.size(), cv::INTER_NEAREST | cv::WARP_INVERSE_MAP);
+    double sxx = 0, sxy = 0, syy = 0, sxe = 0, sye = 0;
+    int n = 0;
+    for (int y = 1; y < roi.height - 1; ++y)
+      for (int x = 1; x < roi.width - 1; ++x) {
+        if (!a_valid.at<uchar>(y, x) || !valid_moved.at<uchar>(y, x)) continue;
+        const double ix = gx_moved.at<float>(y, x), iy = gy_moved.at<float>(y, x);
+        const double e = a.at<float>(y, x) - b_moved.at<float>(y, x);
+        sxx += ix * ix, sxy += ix * iy, syy += iy * iy, sxe += ix * e, sye += iy * e;
+        ++n;
+      }
+    const double det = sxx * syy - sxy * sxy;
+    if (n < 200 || det <= 1e-12 * (sxx + syy) * (sxx + syy)) return {0, 0};
+    const cv::Point2d step((syy * sxe - sxy * sye) / det, (sxx * sye - sxy * sxe) / det);
+    d += step;
+    if (shared) *shared = n;
+    if (std::hypot(d.x, d.y) > 0.1 * std::min(roi.width, roi.height)) return {0, 0};  // lost
+    if (std::hypot(step.x, step.y) < 0.01) break;
+  }
+  return d;
 }
 
 cv::Mat mergeBracket(const std::vector<cv::Mat>& frames, const std::vector<double>& exposures,

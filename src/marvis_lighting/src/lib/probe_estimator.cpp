@@ -1,7 +1,6 @@
 #include "marvis_lighting/probe_estimator.hpp"
 
 #include <algorithm>
-#include <opencv2/imgproc.hpp>
 #include <cmath>
 
 namespace marvis_lighting {
@@ -91,30 +90,31 @@ std::optional<ProbeEstimate> ProbeEstimator::updateBracket(const std::vector<cv:
   if (!why.empty()) return std::nullopt;
   const auto shortest = std::min_element(exposures.begin(), exposures.end()) - exposures.begin();
   const auto longest = std::max_element(exposures.begin(), exposures.end()) - exposures.begin();
-  // The ball is found in the longest exposure, the one that shows the wall around it; in the
-  // others its outline is refined where it can be seen (a dark frame shows neither the wall
-  // nor the rim, and fitOutline then keeps the guess), moving at most 2 % of its radius.
-  // Smoothed first: the step to the wall is found against the wall's noise, and a symmetric
-  // blur keeps a step's half-way point where it is.
-  cv::Mat smoothed;
-  if (!params_.fixed_ball) cv::GaussianBlur(frames[longest], smoothed, cv::Size(7, 7), 1.5);
-  std::optional<Circle> found = params_.fixed_ball ? params_.fixed_ball : detector_.detect(smoothed);
+  // The ball is found in the longest exposure, the one that shows the wall around it. A shorter
+  // one shows neither the wall nor the rim, so each is placed from the next longer one by the
+  // reflections both expose (bracketShift): a ball that moves during the bracket is followed.
+  std::optional<Circle> found = params_.fixed_ball ? params_.fixed_ball : detector_.detect(frames[longest]);
   if (!found) {
     why = "no mirror ball found in the bracket's longest exposure";
     return std::nullopt;
   }
+  std::vector<std::size_t> order(frames.size());
+  for (std::size_t k = 0; k < order.size(); ++k) order[k] = k;
+  std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return exposures[a] > exposures[b]; });
   std::vector<Circle> balls(frames.size(), *found);
+  for (std::size_t n = 1; n < order.size() && !params_.fixed_ball; ++n) {
+    const Circle& previous = balls[order[n - 1]];
+    const cv::Rect around(int(previous.x - 1.05 * previous.radius), int(previous.y - 1.05 * previous.radius),
+                          int(2.1 * previous.radius) + 1, int(2.1 * previous.radius) + 1);
+    const cv::Point2d moved = bracketShift(frames[order[n - 1]], exposures[order[n - 1]], frames[order[n]],
+                                           exposures[order[n]], response_, around);
+    balls[order[n]] = Circle{previous.x + moved.x, previous.y + moved.y, previous.radius};
+  }
   Circle mean_ball{0, 0, 0};
-  for (std::size_t k = 0; k < frames.size(); ++k) {
-    if (!params_.fixed_ball && k != std::size_t(longest)) {
-      const Circle refined = fitOutline(frames[k], *found, params_.gamma);
-      if (std::hypot(refined.x - found->x, refined.y - found->y) + std::abs(refined.radius - found->radius) <
-          0.02 * found->radius)
-        balls[k] = refined;
-    }
-    mean_ball.x += balls[k].x / frames.size();
-    mean_ball.y += balls[k].y / frames.size();
-    mean_ball.radius += balls[k].radius / frames.size();
+  for (const Circle& b : balls) {
+    mean_ball.x += b.x / frames.size();
+    mean_ball.y += b.y / frames.size();
+    mean_ball.radius += b.radius / frames.size();
   }
   const ProbeTable& table = tableFor(mean_ball);
   double saturated = 0, mean = 0;

@@ -63,6 +63,12 @@ bool VideoSource::read(cv::Mat& rgb) {
   return true;
 }
 
+bool VideoSource::setExposure(double exposure) {
+  if (is_file_ || !(exposure > 0)) return false;
+  capture_->set(cv::CAP_PROP_AUTO_EXPOSURE, 1);  // V4L2: manual
+  return capture_->set(cv::CAP_PROP_EXPOSURE, exposure);
+}
+
 bool VideoSource::rewind() { return is_file_ && capture_->set(cv::CAP_PROP_POS_FRAMES, 0); }
 
 }  // namespace marvis_lighting

@@ -1,11 +1,15 @@
 // LightProbeSh: light-probe webcam image in, marvis/lighting/sh out (9 x RGB SH coefficients
 // and the dominant light, expressed in `target_frame`), plus a debug image. All estimation
 // lives in the ROS-free library (ProbeEstimator); this adapts topics, parameters and tf.
+// With ~bracket it takes exposure brackets (probe_camera/bracket) instead, merged with the
+// camera's response: ~response_curve's file, or, when that file does not exist yet, the
+// response recovered from the first ~calibration_brackets brackets and saved there.
 #include <marvis_msgs/frame_memory.h>
 #include "marvis_lighting/probe_estimator.hpp"
 
 #include <cv_bridge/cv_bridge.h>
 #include <image_transport/image_transport.h>
+#include <marvis_msgs/ExposureBracket.h>
 #include <marvis_msgs/SphericalHarmonics.h>
 #include <nodelet/nodelet.h>
 #include <pluginlib/class_list_macros.hpp>
@@ -15,13 +19,22 @@
 
 #include <Eigen/Geometry>
 
+#include <filesystem>
+#include <fstream>
 #include <memory>
+#include <optional>
+#include <thread>
 #include <mutex>
 #include <opencv2/imgproc.hpp>
 
 namespace marvis_lighting {
 
 class LightProbeShNodelet : public nodelet::Nodelet {
+ public:
+  ~LightProbeShNodelet() override {
+    if (calibration_thread_.joinable()) calibration_thread_.join();
+  }
+
  private:
   void onInit() override {
     marvis_msgs::keepFreedMemoryForReuse();
@@ -31,6 +44,13 @@ class LightProbeShNodelet : public nodelet::Nodelet {
     pnh.param("w", p.w, p.w);
     pnh.param("gamma", p.gamma, p.gamma);
     pnh.param("response_curve", p.response_curve, p.response_curve);
+    pnh.param("bracket", bracket_, false);
+    pnh.param("bracket_size", p.bracket_size, 0);
+    pnh.param("calibration_brackets", calibration_brackets_, 3);
+    if (bracket_ && !p.response_curve.empty() && !std::ifstream(p.response_curve)) {
+      calibration_path_ = p.response_curve;  // recovered from the first brackets, then saved there
+      p.response_curve.clear();
+    }
     pnh.param("smoothing", p.smoothing, p.smoothing);
     std::string mapping = "mirror_ball";
     pnh.param("mapping", mapping, mapping);
@@ -63,8 +83,16 @@ class LightProbeShNodelet : public nodelet::Nodelet {
     sh_pub_ = nh.advertise<marvis_msgs::SphericalHarmonics>("marvis/lighting/sh", 5);
     it_ = std::make_unique<image_transport::ImageTransport>(pnh);
     debug_pub_ = it_->advertise("debug_image", 1);
-    image_transport::ImageTransport it(nh);
-    image_sub_ = it.subscribe("probe_camera/image_raw", 2, &LightProbeShNodelet::onImage, this);
+    if (bracket_) {
+      bracket_sub_ = nh.subscribe("probe_camera/bracket", 2, &LightProbeShNodelet::onBracket, this);
+      NODELET_INFO("light_probe_sh: exposure brackets from probe_camera/bracket, response %s",
+                   !calibration_path_.empty() ? ("recovered from the first brackets, saved to " + calibration_path_).c_str()
+                   : !p.response_curve.empty() ? ("from " + p.response_curve).c_str()
+                                               : "inverse gamma (give ~response_curve a path to recover and save it)");
+    } else {
+      image_transport::ImageTransport it(nh);
+      image_sub_ = it.subscribe("probe_camera/image_raw", 2, &LightProbeShNodelet::onImage, this);
+    }
     NODELET_INFO("light_probe_sh: w = %d, %s (%s), gamma %.2f, %s ball, smoothing %.2f, SH in '%s'", p.w,
                  mapping.c_str(), p.camera ? "perspective, from fx/fy/cx/cy" : "orthographic", p.gamma,
                  p.fixed_ball ? "fixed" : "detected", p.smoothing,
@@ -84,36 +112,113 @@ class LightProbeShNodelet : public nodelet::Nodelet {
       try {
         rgb = cv_bridge::toCvShare(msg, enc::RGB8)->image;
       } catch (const cv_bridge::Exception& e) {
-        return fail(msg, std::string("cannot read the image: ") + e.what());
+        return fail(msg->header, std::string("cannot read the image: ") + e.what());
       }
     } else {
-      return fail(msg, "unsupported encoding '" + msg->encoding + "' (expected rgb8, bgr8, rgba8 or bgra8)");
+      return fail(msg->header, "unsupported encoding '" + msg->encoding + "' (expected rgb8, bgr8, rgba8 or bgra8)");
     }
     std::string why;
     const auto estimate = estimator_->update(rgb, why);
-    if (!estimate) return fail(msg, why);
-    ProbeEstimate e = *estimate;
-    std::string frame = msg->header.frame_id;
+    if (!estimate) return fail(msg->header, why);
+    publish(*estimate, msg->header, rgb);
+  }
+
+  void onBracket(const marvis_msgs::ExposureBracketConstPtr& msg) {
+    namespace enc = sensor_msgs::image_encodings;
+    if (max_rate_ > 0) {
+      const ros::WallTime now = ros::WallTime::now();
+      if ((now - last_processed_).toSec() < 0.95 / max_rate_) return;
+      last_processed_ = now;
+    }
+    std::vector<cv::Mat> frames;
+    for (const sensor_msgs::Image& image : msg->images) {
+      if (image.encoding != enc::RGB8 && image.encoding != enc::BGR8 && image.encoding != enc::RGBA8 &&
+          image.encoding != enc::BGRA8)
+        return fail(msg->header, "unsupported encoding '" + image.encoding + "' in the bracket (expected rgb8, bgr8, rgba8 or bgra8)");
+      try {
+        frames.push_back(cv_bridge::toCvCopy(image, enc::RGB8)->image);
+      } catch (const cv_bridge::Exception& e) {
+        return fail(msg->header, std::string("cannot read a bracket frame: ") + e.what());
+      }
+    }
+    const std::vector<double> exposures(msg->exposures.begin(), msg->exposures.end());
+    if (!calibration_path_.empty()) calibrate(frames, exposures);
+    std::string why;
+    const auto estimate = estimator_->updateBracket(frames, exposures, why);
+    if (!estimate) return fail(msg->header, why);
+    std_msgs::Header header = msg->header;
+    if (header.frame_id.empty() && !msg->images.empty()) header.frame_id = msg->images.back().header.frame_id;
+    publish(*estimate, header, frames[0]);
+  }
+
+  // Collects the first brackets and recovers the camera's response from them (the scene taken
+  // as static meanwhile) on a thread of its own (seconds): estimates go on with inverse gamma
+  // until it is ready, then use it; it is saved once.
+  void calibrate(const std::vector<cv::Mat>& frames, const std::vector<double>& exposures) {
+    {
+      std::lock_guard<std::mutex> lock(response_mutex_);
+      if (recovered_) {
+        estimator_->setResponse(*recovered_);
+        recovered_.reset();
+        calibration_path_.clear();  // done
+        return;
+      }
+    }
+    if (calibrating_ || !checkBracket(frames, exposures).empty()) return;
+    calibration_frames_.insert(calibration_frames_.end(), frames.begin(), frames.end());
+    calibration_exposures_.insert(calibration_exposures_.end(), exposures.begin(), exposures.end());
+    if (int(calibration_frames_.size()) < calibration_brackets_ * int(frames.size())) return;
+    calibrating_ = true;
+    calibration_thread_ = std::thread([this, frames = std::move(calibration_frames_),
+                                       times = std::move(calibration_exposures_), path = calibration_path_] {
+      try {
+        const ResponseCurve response = ResponseCurve::calibrate(frames, times);
+        {
+          std::lock_guard<std::mutex> lock(response_mutex_);
+          recovered_ = response;
+        }
+        try {
+          const std::filesystem::path parent = std::filesystem::path(path).parent_path();
+          if (!parent.empty()) std::filesystem::create_directories(parent);
+          response.save(path);
+          NODELET_INFO("light_probe_sh: camera response recovered from %zu frames and saved to %s", frames.size(),
+                       path.c_str());
+        } catch (const std::exception& e) {
+          NODELET_ERROR("light_probe_sh: camera response recovered from %zu frames but not saved (%s): used in this "
+                        "run only", frames.size(), e.what());
+        }
+      } catch (const std::exception& e) {
+        NODELET_ERROR("light_probe_sh: cannot recover the camera response: %s; merging with inverse gamma", e.what());
+      }
+    });
+    calibration_frames_.clear();
+    calibration_exposures_.clear();
+  }
+
+  // A good estimate, in the target frame.
+  void publish(const ProbeEstimate& estimate, const std_msgs::Header& header, const cv::Mat& rgb) {
+    ProbeEstimate e = estimate;
+    std::string frame = header.frame_id;
     if (!target_frame_.empty() && target_frame_ != frame) {
       try {
-        const auto t = tf_buffer_.lookupTransform(frame, target_frame_, msg->header.stamp, ros::Duration(0.05));
+        const auto t = tf_buffer_.lookupTransform(frame, target_frame_, header.stamp, ros::Duration(0.05));
         const auto& q = t.transform.rotation;
         const Eigen::Matrix3d R_probe_target = Eigen::Quaterniond(q.w, q.x, q.y, q.z).toRotationMatrix();
         e.sh = rotated(e.sh, R_probe_target);
         e.light = dominantLight(e.sh);
         frame = target_frame_;
       } catch (const tf2::TransformException& ex) {
-        return fail(msg, "no transform " + msg->header.frame_id + " -> " + target_frame_ + ": " + ex.what());
+        return fail(header, "no transform " + header.frame_id + " -> " + target_frame_ + ": " + ex.what());
       }
     }
-    last_ = toMessage(e, msg->header.stamp, frame);
+    last_ = toMessage(e, header.stamp, frame);
     sh_pub_.publish(last_);
-    if (debug_pub_.getNumSubscribers() > 0) publishDebug(rgb, *estimate, msg->header);
+    if (debug_pub_.getNumSubscribers() > 0) publishDebug(rgb, estimate, header);
   }
 
   // A bad image: say why (a new reason at once, the same one at most every 2 s), keep the
   // last good estimate and mark it stale.
-  void fail(const sensor_msgs::ImageConstPtr& msg, const std::string& why) {
+  void fail(const std_msgs::Header& header, const std::string& why) {
     const ros::WallTime now = ros::WallTime::now();
     if (why != last_warning_ || (now - last_warning_time_).toSec() >= 2.0) {
       NODELET_WARN("light_probe_sh: %s; keeping the last good estimate", why.c_str());
@@ -122,7 +227,7 @@ class LightProbeShNodelet : public nodelet::Nodelet {
     }
     if (!last_) return;
     marvis_msgs::SphericalHarmonics stale = *last_;
-    stale.header.stamp = msg->header.stamp;
+    stale.header.stamp = header.stamp;
     stale.stale = true;
     sh_pub_.publish(stale);
   }
@@ -162,6 +267,16 @@ class LightProbeShNodelet : public nodelet::Nodelet {
   std::unique_ptr<tf2_ros::TransformListener> tf_listener_;
   std::unique_ptr<image_transport::ImageTransport> it_;
   image_transport::Subscriber image_sub_;
+  ros::Subscriber bracket_sub_;
+  std::thread calibration_thread_;
+  bool calibrating_ = false;
+  std::mutex response_mutex_;
+  std::optional<ResponseCurve> recovered_;  // from the calibration thread, not yet in use
+  bool bracket_ = false;
+  int calibration_brackets_ = 3;
+  std::string calibration_path_;  // where to save the response once recovered; empty: not recovering
+  std::vector<cv::Mat> calibration_frames_;
+  std::vector<double> calibration_exposures_;
   image_transport::Publisher debug_pub_;
   ros::Publisher sh_pub_;
   marvis_msgs::SphericalHarmonicsPtr last_;

@@ -6,8 +6,16 @@
 // (for tests and demos) is played at ~fps and looped with ~loop. With ~parent_frame it also
 // publishes where the webcam is, as static tf: ~parent_frame -> probe_camera_link (~pose: x y z
 // yaw pitch roll, metres and radians, REP 103) -> ~frame_id (the optical frame).
+// Exposure bracketing (~bracket_size > 1): the camera's manual exposure cycles through
+// ~exposure / 2^(~bracket_stops k), k = 0 .. size - 1 (~bracket_settle_frames dropped after each
+// change, while the camera applies it), every frame is still published on image_raw, and each
+// complete cycle on probe_camera/bracket (marvis_msgs/ExposureBracket) for light_probe_sh's
+// bracket mode. A video file is taken as recorded by such a cycling camera (frame k of each
+// cycle at exposure k).
 #include <marvis_msgs/frame_memory.h>
 #include "marvis_lighting/video_source.hpp"
+
+#include <marvis_msgs/ExposureBracket.h>
 
 #include <camera_info_manager/camera_info_manager.h>
 #include <cv_bridge/cv_bridge.h>
@@ -20,6 +28,7 @@
 #include <tf2_ros/static_transform_broadcaster.h>
 
 #include <atomic>
+#include <cmath>
 #include <sstream>
 #include <memory>
 #include <thread>
@@ -45,6 +54,18 @@ class ProbeCameraNodelet : public nodelet::Nodelet {
     pnh.param("frame_id", frame_id_, std::string("probe_camera_optical_frame"));
     pnh.param("retry_period", retry_period_, 3.0);
     pnh.param("loop", loop_, true);
+    pnh.param("bracket_size", bracket_size_, 1);
+    pnh.param("bracket_stops", bracket_stops_, 4.5);
+    pnh.param("bracket_settle_frames", settle_frames_, 1);
+    if (bracket_size_ > 1 && !(config_.exposure > 0)) {
+      NODELET_ERROR("probe_camera: bracketing needs a manual ~exposure (> 0, the bracket's longest); publishing single "
+                    "frames at the camera's automatic exposure");
+      bracket_size_ = 1;
+    }
+    if (bracket_size_ > 1 && !(bracket_stops_ > 0)) {
+      NODELET_ERROR("probe_camera: ~bracket_stops must be > 0 (it is %.2f); no brackets", bracket_stops_);
+      bracket_size_ = 1;
+    }
     std::string camera_name, url;
     pnh.param("camera_name", camera_name, std::string("probe_camera"));
     pnh.param("camera_info_url", url, std::string());
@@ -52,6 +73,11 @@ class ProbeCameraNodelet : public nodelet::Nodelet {
     info_manager_ = std::make_unique<camera_info_manager::CameraInfoManager>(camera_nh, camera_name, url);
     it_ = std::make_unique<image_transport::ImageTransport>(camera_nh);
     publisher_ = it_->advertiseCamera("image_raw", 2);
+    if (bracket_size_ > 1) {
+      bracket_pub_ = camera_nh.advertise<marvis_msgs::ExposureBracket>("bracket", 2);
+      NODELET_INFO("probe_camera: bracketing %d exposures %.1f stops apart from %g", bracket_size_, bracket_stops_,
+                   config_.exposure);
+    }
     publishPlacement(pnh);
     thread_ = std::thread([this] { run(); });
   }
@@ -111,9 +137,24 @@ class ProbeCameraNodelet : public nodelet::Nodelet {
     ros::WallTime next = ros::WallTime::now();
     cv::Mat rgb;
     int frames = 0;
+    bool bracketing = bracket_size_ > 1;
+    marvis_msgs::ExposureBracket bracket;
     while (!stop_ && ros::ok()) {
+      const int phase = bracketing ? frames % bracket_size_ : 0;
+      const double exposure = config_.exposure * std::pow(2.0, -bracket_stops_ * phase);
+      if (bracketing && !source.isFile()) {
+        if (!source.setExposure(exposure)) {
+          NODELET_ERROR("probe_camera: %s refuses manual exposure %g; publishing single frames",
+                        source.description().c_str(), exposure);
+          bracketing = false;
+        }
+        for (int k = 0; bracketing && k < settle_frames_; ++k) source.read(rgb);  // while the camera applies it
+      }
       if (!source.read(rgb)) {
-        if (source.isFile() && loop_ && frames > 0 && source.rewind()) continue;
+        if (source.isFile() && loop_ && frames > 0 && source.rewind()) {
+          if (bracketing) frames = (frames + bracket_size_ - 1) / bracket_size_ * bracket_size_;  // a cycle starts again
+          continue;
+        }
         NODELET_WARN("probe_camera: %s stopped delivering frames after %d; reopening", source.description().c_str(), frames);
         sleepFor(source.isFile() && !loop_ ? 1e9 : retry_period_);
         return;
@@ -136,7 +177,17 @@ class ProbeCameraNodelet : public nodelet::Nodelet {
         info->D.assign(5, 0.0);
       }
       info->header = header;
-      publisher_.publish(cv_bridge::CvImage(header, sensor_msgs::image_encodings::RGB8, rgb).toImageMsg(), info);
+      const sensor_msgs::ImagePtr image = cv_bridge::CvImage(header, sensor_msgs::image_encodings::RGB8, rgb).toImageMsg();
+      publisher_.publish(image, info);
+      if (bracketing) {
+        if (phase == 0) bracket = marvis_msgs::ExposureBracket();
+        bracket.images.push_back(*image);
+        bracket.exposures.push_back(exposure);
+        if (phase == bracket_size_ - 1) {
+          bracket.header = header;
+          bracket_pub_.publish(bracket);
+        }
+      }
       if (source.isFile()) {  // a file is paced; a camera paces itself
         next += ros::WallDuration(period);
         const ros::WallDuration wait = next - ros::WallTime::now();
@@ -155,6 +206,9 @@ class ProbeCameraNodelet : public nodelet::Nodelet {
   std::string frame_id_;
   double retry_period_ = 3.0;
   bool loop_ = true;
+  int bracket_size_ = 1, settle_frames_ = 1;
+  double bracket_stops_ = 4.5;
+  ros::Publisher bracket_pub_;
   int failures_ = 0;
   std::atomic<bool> stop_{false};
   std::thread thread_;

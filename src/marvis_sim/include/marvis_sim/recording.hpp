@@ -71,6 +71,10 @@ struct RecordingConfig {
   double probe_radius_px = 150;
   double probe_exposure = 0;      // 0: automatic (mean radiance to 18 % grey)
   double probe_noise = 0.004;
+  // Exposure bracketing (issue 17): frame i's probe exposure is probe_exposure /
+  // 2^(stops (i mod n)); n = 1: every frame at probe_exposure.
+  int probe_bracket = 1;
+  double probe_bracket_stops = 4.5;
   RealismParams realism;          // all off: the clean recordings
 };
 
@@ -95,6 +99,7 @@ struct GeneratedFrame {
   cv::Mat rgb;                         // CV_8UC3 RGB
   cv::Mat depth_mm;                    // CV_16UC1, registered to colour
   cv::Mat probe_rgb;                   // CV_8UC3 RGB
+  double probe_exposure = 1;           // its exposure (a bracket cycles it)
   cv::Mat label;                       // CV_8UC1 of depth: 0 background, 1 head, 2 hand, 3 body, 4 chair
   cv::Mat occluder_rgb;                // CV_8UC1 of colour: 255 where the hand is seen
   bool occluder_present = false;

@@ -202,7 +202,10 @@ GeneratedFrame RecordingGenerator::frame(std::size_t index) const {
     out.rgb = r_rgb.rgb;
     out.occluder_rgb = r_rgb.occluder;
   }
-  out.probe_rgb = marvis_lighting::toLdr8(probe_linear_, probe_exposure_, 2.2, config_.probe_noise, seed + 2);
+  out.probe_exposure = probe_exposure_;
+  if (config_.probe_bracket > 1)
+    out.probe_exposure *= std::pow(2.0, -config_.probe_bracket_stops * double(index % config_.probe_bracket));
+  out.probe_rgb = marvis_lighting::toLdr8(probe_linear_, out.probe_exposure, 2.2, config_.probe_noise, seed + 2);
   return out;
 }
 

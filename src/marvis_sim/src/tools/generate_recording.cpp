@@ -9,6 +9,7 @@
 #include <cv_bridge/cv_bridge.h>
 #include <geometry_msgs/PoseStamped.h>
 #include <geometry_msgs/TransformStamped.h>
+#include <marvis_msgs/ExposureBracket.h>
 #include <rosbag/bag.h>
 #include <sensor_msgs/CameraInfo.h>
 #include <sensor_msgs/Image.h>
@@ -63,6 +64,10 @@ const char* kUsage = R"(usage: generate_recording --out BAG [options]
                        [real: Kinect v1 RGB, Burrus: 0.2645,-0.8399,-0.0020,0.0014,0.9119]
   --time-offset-ms MS  colour captured and stamped MS after depth, |MS| <= 16  [real: 12]
   --no-auto-exposure / --auto-exposure   colour exposure drifting and stepping  [real: on]
+  --probe-bracket N    the probe camera cycles N exposures (its automatic one, then
+                       each --probe-bracket-stops darker) and each cycle is also written
+                       on /probe_camera/bracket (marvis_msgs/ExposureBracket)   [1: off]
+  --probe-bracket-stops S                                                  [4.5]
   --png-dir DIR        also write every Nth frame as PNG (see --png-every)
   --png-every N        [30]
   --if-changed         skip when BAG exists and was made from the same inputs
@@ -135,6 +140,15 @@ Options parse(int argc, char** argv) {
     if (take("scan-seconds", s)) o.config.motion.scan_s = std::stod(s);
     if (take("seed", s)) o.config.motion.seed = std::stoull(s);
     if (take("png-every", s)) o.png_every = std::max(1, std::stoi(s));
+    if (take("probe-bracket", s)) {
+      o.config.probe_bracket = std::stoi(s);
+      if (o.config.probe_bracket < 1 || o.config.probe_bracket > 9) die("--probe-bracket must lie within 1-9 frames");
+    }
+    if (take("probe-bracket-stops", s)) {
+      o.config.probe_bracket_stops = std::stod(s);
+      if (!(o.config.probe_bracket_stops > 0 && o.config.probe_bracket_stops <= 8))
+        die("--probe-bracket-stops must lie within 0-8 (exclusive of 0)");
+    }
     if (take("distance", s)) {
       o.config.motion.distance_m = std::stod(s);
       if (!(o.config.motion.distance_m >= 0.4 && o.config.motion.distance_m <= 3.5))
@@ -255,7 +269,8 @@ std::string cacheKey(const Options& o) {
     << "\nprobe " << fileStamp(c.environment_path) << "\nface " << fileStamp(c.face_photo_path)
     << "\nscript " << c.motion.script << " trajectory " << fileStamp(c.trajectory_path) << " duration "
     << c.motion.duration_s << " scan " << c.motion.scan_s << " seed " << c.motion.seed << " noise " << c.noise.enabled
-    << " distance " << c.motion.distance_m << "\n"
+    << " distance " << c.motion.distance_m << " probe_bracket " << c.probe_bracket << " stops "
+    << c.probe_bracket_stops << "\n"
     << realismText(o) << "\n";
   return k.str();
 }
@@ -372,6 +387,7 @@ void writeSidecar(const std::string& path, const Options& o, const RecordingGene
     << "\nenvironment: " << c.environment_path << "\nface_photo: " << c.face_photo_path
     << "\ndepth_noise: " << (c.noise.enabled ? "kinect_v1_nguyen2012" : "none")
     << "\nexposure: " << gen.lighting().exposure << "\nprobe_exposure: " << gen.probeExposure()
+    << "\nprobe_bracket: " << c.probe_bracket << "\nprobe_bracket_stops: " << c.probe_bracket_stops
     << "\ndistance_m: " << c.motion.distance_m << "\n" << realismText(o)
     << "\nprobe_ball: {cx: " << gen.probeView().centre.x() << ", cy: " << gen.probeView().centre.y()
     << ", radius_px: " << gen.probeView().radius_px << "}\n";
@@ -422,6 +438,7 @@ int main(int argc, char** argv) {
     const auto& pv = gen.probeView();
     // Telecentric probe camera: the focal length maps the 5 cm ball to its pixel radius at 1 m.
     const double probe_f = pv.radius_px / 0.05;
+    marvis_msgs::ExposureBracket bracket;
     for (std::size_t i = 0; i < gen.frameCount(); ++i) {
       const GeneratedFrame f = gen.frame(i);
       const ros::Time stamp = t0 + ros::Duration(f.time);
@@ -432,7 +449,17 @@ int main(int argc, char** argv) {
       bag.write("/camera/depth_registered/image_raw", stamp, image(f.depth_mm, "16UC1", rgb_frame, stamp));
       bag.write("/camera/depth_registered/camera_info", stamp,
                 cameraInfo(cam.width, cam.height, cam.fx, cam.fy, cam.cx, cam.cy, rgb_frame, stamp, cam.D));
-      bag.write("/probe_camera/image_raw", stamp, image(f.probe_rgb, "rgb8", "probe_camera_optical_frame", stamp));
+      const sensor_msgs::ImagePtr probe = image(f.probe_rgb, "rgb8", "probe_camera_optical_frame", stamp);
+      bag.write("/probe_camera/image_raw", stamp, probe);
+      if (o.config.probe_bracket > 1) {  // as ProbeCamera publishes a cycle
+        if (i % o.config.probe_bracket == 0) bracket = marvis_msgs::ExposureBracket();
+        bracket.images.push_back(*probe);
+        bracket.exposures.push_back(f.probe_exposure);
+        if ((i + 1) % o.config.probe_bracket == 0) {
+          bracket.header = probe->header;
+          bag.write("/probe_camera/bracket", stamp, bracket);
+        }
+      }
       bag.write("/probe_camera/camera_info", stamp,
                 cameraInfo(pv.image_size.width, pv.image_size.height, probe_f, probe_f, pv.centre.x(), pv.centre.y(),
                            "probe_camera_optical_frame", stamp));
