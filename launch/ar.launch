@@ -31,6 +31,7 @@
   <arg name="technique" default="blend" doc="focus + context: blend cam smooth_contours visible_background_ct visible_background_mri"/>
   <arg name="background_file" default="" doc="the captured background (compositing.launch); empty: not saved"/>
   <arg name="lighting_rate" default="10" doc="SH estimates per second (the room's light changes slowly); 0: every probe image"/>
+  <arg name="lighting_source" default="probe" doc="probe (a mirror ball's webcam) or face (the patient's face, no probe)"/>
   <arg name="probe_bracket" default="1" doc="> 1: the probe camera's exposure brackets of this many frames (probe_camera/bracket) instead of single images"/>
   <arg name="probe_response" default="$(env HOME)/.ros/marvis/probe_response.txt" doc="the probe camera's response curve; recovered from the first brackets and saved when missing"/>
 
@@ -57,6 +58,8 @@
   <include file="$(dirname)/lighting.launch">
     <arg name="manager" value="$(arg manager)"/>
     <arg name="max_rate" value="$(arg lighting_rate)"/>
+    <arg name="source" value="$(arg lighting_source)"/>
+    <arg name="camera" value="$(arg camera)"/>
     <arg name="bracket" value="$(eval int(arg('probe_bracket')) > 1)"/>
     <arg name="bracket_size" value="$(eval int(arg('probe_bracket')) if int(arg('probe_bracket')) > 1 else 0)"/>
     <arg name="response_curve" value="$(eval arg('probe_response') if int(arg('probe_bracket')) > 1 else '')"/>

@@ -34,6 +34,7 @@ add_library(marvis_lighting STATIC
   src/lib/perspective_probe.cpp
   src/lib/video_source.cpp
   src/lib/hdr_bracket.cpp
+  src/lib/face_lighting.cpp
 )
 set_target_properties(marvis_lighting PROPERTIES POSITION_INDEPENDENT_CODE ON)
 target_include_directories(marvis_lighting PUBLIC include ${EIGEN3_INCLUDE_DIR} ${OpenCV_INCLUDE_DIRS})
@@ -50,6 +51,8 @@ if(CATKIN_ENABLE_TESTING)
   target_link_libraries(test_probe_raytracer marvis_lighting marvis_lighting_probe_rt gtest_main)
   catkin_add_gtest(test_hdr_bracket test/test_hdr_bracket.cpp)
   target_link_libraries(test_hdr_bracket marvis_lighting gtest_main)
+  catkin_add_gtest(test_face_lighting test/test_face_lighting.cpp)
+  target_link_libraries(test_face_lighting marvis_lighting gtest_main)
   catkin_add_gtest(test_video_source test/test_video_source.cpp)
   target_link_libraries(test_video_source marvis_lighting gtest_main)
   find_package(rostest REQUIRED)
@@ -66,7 +69,8 @@ install(TARGETS marvis_lighting
 install(DIRECTORY include/ DESTINATION ${CATKIN_GLOBAL_INCLUDE_DESTINATION})
 
 # --- nodelet: adapts topics, parameters and tf to the library --------------------------
-add_library(marvis_lighting_nodelets src/nodelets/light_probe_sh_nodelet.cpp src/nodelets/probe_camera_nodelet.cpp)
+add_library(marvis_lighting_nodelets src/nodelets/light_probe_sh_nodelet.cpp src/nodelets/probe_camera_nodelet.cpp
+  src/nodelets/face_lighting_nodelet.cpp)
 target_include_directories(marvis_lighting_nodelets PRIVATE ${catkin_INCLUDE_DIRS})
 target_link_libraries(marvis_lighting_nodelets marvis_lighting ${catkin_LIBRARIES})
 add_dependencies(marvis_lighting_nodelets ${catkin_EXPORTED_TARGETS})

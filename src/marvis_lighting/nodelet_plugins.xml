@@ -13,4 +13,11 @@
       probe_camera/image_raw (rgb8) and camera_info (camera_info_manager).
     </description>
   </class>
+  <class name="marvis_lighting/FaceLighting" type="marvis_lighting::FaceLightingNodelet"
+         base_class_type="nodelet::Nodelet">
+    <description>
+      Lighting from the patient's face when there is no probe: the tracker's reference depth
+      and the rectified colour image to marvis/lighting/sh (9 x RGB SH, Lambertian fit).
+    </description>
+  </class>
 </library>

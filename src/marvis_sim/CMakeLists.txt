@@ -111,6 +111,7 @@ if(CATKIN_ENABLE_TESTING)
   add_rostest(test/replay_headsq.test ARGS root:=${MARVIS_ROOT})
   add_rostest(test/replay_chris_t1.test ARGS root:=${MARVIS_ROOT})
   add_rostest(test/ar_chain.test ARGS root:=${MARVIS_ROOT} data:=${MARVIS_SHARED_DATA})
+  add_rostest(test/face_lighting_chain.test ARGS root:=${MARVIS_ROOT} data:=${MARVIS_SHARED_DATA})
   add_rostest(test/occlusion_chain.test ARGS root:=${MARVIS_ROOT} data:=${MARVIS_SHARED_DATA})
   # Every launch file a user runs loads with its required arguments and names programs that exist.
   add_rostest(test/launch_files.test ARGS root:=${MARVIS_ROOT})

@@ -137,8 +137,46 @@ class Replay(unittest.TestCase):
         self.assertLess(angle, 30.0, "dominant light %.1f deg off (truth %s, estimate %s)" % (angle, truth, est))
 
 
+class Face(unittest.TestCase):
+    """face_lighting in the chain on a replayed scan-then-live recording: once the head is
+    tracked, fresh estimates whose dominant light lies within 30 deg of the room's."""
+
+    def test_lighting_from_the_face(self):
+        bag = rospy.get_param("~bag")
+        meta = yaml.safe_load(open(os.path.splitext(bag)[0] + ".yaml"))
+        buf = tf2_ros.Buffer()
+        tf2_ros.TransformListener(buf)
+        c = Collector()
+        # The whole recording: the model is complete once the scan ends.
+        start, last, idle = time.time(), -1, 0
+        while idle < 40 and time.time() - start < float(rospy.get_param("~bag_seconds")) + 60:
+            time.sleep(0.1)
+            n = len(c.sh)
+            idle = idle + 1 if n == last and n > 0 else 0
+            last = n
+        fresh = [m for m in c.sh if not m.stale]
+        self.assertGreaterEqual(len(fresh), 8, "%d fresh estimates; log: %s" % (len(fresh), c.logs[-5:]))
+        sh = np.array(meta["sh_world_rgb"])
+        grey = sh @ np.array([0.2126, 0.7152, 0.0722])
+        d_world = np.array([grey[3], grey[1], grey[2]])
+        frame = fresh[-1].header.frame_id
+        t = buf.lookup_transform(frame, "world", rospy.Time(0), rospy.Duration(5.0)).transform.rotation
+        x, y, z, w = t.x, t.y, t.z, t.w
+        R = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                      [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                      [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+        truth = R @ d_world / np.linalg.norm(d_world)
+        angles = []
+        for m in fresh[-8:]:
+            est = np.array([m.dominant_direction.x, m.dominant_direction.y, m.dominant_direction.z])
+            angles.append(math.degrees(math.acos(np.clip(np.dot(truth, est / np.linalg.norm(est)), -1, 1))))
+        rospy.loginfo("face lighting: %d fresh estimates; dominant light %.1f deg (median of the last 8) from the room's %s: %s",
+                      len(fresh), np.median(angles), truth, ["%.0f" % a for a in angles])
+        self.assertLess(np.median(angles), 30.0, "dominant light %s deg off" % angles)
+
+
 if __name__ == "__main__":
     rospy.init_node("check_light_probe_sh")
     mode = rospy.get_param("~mode")
-    case = BadInput if mode == "bad_input" else Replay  # replay or bracket
+    case = {"bad_input": BadInput, "face": Face}.get(mode, Replay)  # else replay or bracket
     rostest.rosrun("marvis_lighting", "light_probe_sh_" + mode, case, sys.argv)
