@@ -114,9 +114,10 @@ bench-tracking: bench-tracking-peers bench-tracking-start recordings
 	  --peers build/bench/tracking_peers.json --start build/bench/tracking_start.json
 	@../shared/tools/goals . 2>/dev/null || true
 
-bench-lighting: build
+bench-lighting: build recordings-env
 	@mkdir -p build/bench
 	@$(ROS) $(BIN)/marvis_lighting/bench_lighting --data $(DATA) --out build/bench/lighting.json
+	@$(ROS) $(BIN)/marvis_sim/bench_face_lighting --out build/bench/lighting_face.json --merge build/bench/lighting.json $(ENV_BAGS)
 	@../shared/tools/goals . 2>/dev/null || true
 
 bench-render: build

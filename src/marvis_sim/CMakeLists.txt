@@ -86,6 +86,8 @@ add_dependencies(demo_exporter ${catkin_EXPORTED_TARGETS})
 
 add_executable(bench_recordings src/tools/bench_recordings.cpp)
 target_link_libraries(bench_recordings marvis_sim marvis_sim_bag_frames ${catkin_LIBRARIES})
+add_executable(bench_face_lighting src/tools/bench_face_lighting.cpp)
+target_link_libraries(bench_face_lighting marvis_sim marvis_sim_bag_frames ${catkin_LIBRARIES})
 add_executable(bench_head_pose src/tools/bench_head_pose.cpp)
 target_link_libraries(bench_head_pose marvis_sim ${catkin_LIBRARIES})
 
