@@ -40,6 +40,19 @@ def ball_image(brightness):
     return img
 
 
+def room_light(meta, buf, frame, timeout):
+    """The environment's dominant direction (band 1 of its exact grey SH, from the recording's
+    sidecar) in `frame`, rotated with tf from the world frame."""
+    grey = np.array(meta["sh_world_rgb"]) @ np.array([0.2126, 0.7152, 0.0722])
+    d_world = np.array([grey[3], grey[1], grey[2]])
+    t = buf.lookup_transform(frame, "world", rospy.Time(0), rospy.Duration(timeout)).transform.rotation
+    x, y, z, w = t.x, t.y, t.z, t.w
+    R = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                  [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                  [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+    return R @ d_world / np.linalg.norm(d_world)
+
+
 class Collector:
     def __init__(self):
         self.sh, self.logs, self.lock = [], [], threading.Lock()
@@ -121,16 +134,7 @@ class Replay(unittest.TestCase):
             l00 = 0.2126 * last.red[0] + 0.7152 * last.green[0] + 0.0722 * last.blue[0]
             rospy.loginfo("bracket: L00 %.4g against the room's %.4g", l00, grey_truth[0])
             self.assertLess(abs(l00 / grey_truth[0] - 1), 0.15, "L00 %.4g against %.4g" % (l00, grey_truth[0]))
-        # The environment's dominant direction (band 1 of its exact grey SH) in the camera's frame.
-        sh = np.array(meta["sh_world_rgb"])
-        grey = sh @ np.array([0.2126, 0.7152, 0.0722])
-        d_world = np.array([grey[3], grey[1], grey[2]])
-        t = buf.lookup_transform("camera_rgb_optical_frame", "world", rospy.Time(0), rospy.Duration(2.0)).transform.rotation
-        x, y, z, w = t.x, t.y, t.z, t.w
-        R = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                      [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                      [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
-        truth = R @ d_world / np.linalg.norm(d_world)
+        truth = room_light(meta, buf, "camera_rgb_optical_frame", 2.0)
         m = c.sh[-1].dominant_direction
         est = np.array([m.x, m.y, m.z])
         angle = math.degrees(math.acos(np.clip(np.dot(truth, est / np.linalg.norm(est)), -1, 1)))
@@ -156,16 +160,7 @@ class Face(unittest.TestCase):
             last = n
         fresh = [m for m in c.sh if not m.stale]
         self.assertGreaterEqual(len(fresh), 8, "%d fresh estimates; log: %s" % (len(fresh), c.logs[-5:]))
-        sh = np.array(meta["sh_world_rgb"])
-        grey = sh @ np.array([0.2126, 0.7152, 0.0722])
-        d_world = np.array([grey[3], grey[1], grey[2]])
-        frame = fresh[-1].header.frame_id
-        t = buf.lookup_transform(frame, "world", rospy.Time(0), rospy.Duration(5.0)).transform.rotation
-        x, y, z, w = t.x, t.y, t.z, t.w
-        R = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                      [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                      [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
-        truth = R @ d_world / np.linalg.norm(d_world)
+        truth = room_light(meta, buf, fresh[-1].header.frame_id, 5.0)
         angles = []
         for m in fresh[-8:]:
             est = np.array([m.dominant_direction.x, m.dominant_direction.y, m.dominant_direction.z])

@@ -55,12 +55,11 @@ ProbeTable makeProbeTable(int w, ProbeMapping mapping = ProbeMapping::kMirrorBal
 // are set (pixels at least 3 crop pixels and 6 % of the radius outside the disc).
 void addBackground(ProbeTable& table);
 
-// 8-bit value -> linear radiance (inverse gamma by default, or an inverse camera response
-// curve: 256 values from a text file, one per line).
+// 8-bit value -> linear radiance, one table for every channel (inverse gamma here; a
+// recovered camera response: ResponseCurve in hdr_bracket.hpp).
 struct Linearisation {
   std::array<float, 256> table{};
   static Linearisation inverseGamma(double gamma = 2.2);
-  static Linearisation fromFile(const std::string& path);  // throws on a bad file
 };
 
 // SH of the radiance in a w x w RGB8 crop of the probe (the ball's bounding square), in the

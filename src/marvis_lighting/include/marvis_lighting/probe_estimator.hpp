@@ -50,8 +50,9 @@ class ProbeEstimator {
   // saturated or its longest too dark.
   std::optional<ProbeEstimate> updateBracket(const std::vector<cv::Mat>& frames, const std::vector<double>& exposures,
                                              std::string& why);
-  // The response curve brackets are merged with (inverse gamma, or the params' file, until set).
-  void setResponse(const ResponseCurve& response) { response_ = response; }
+  // The camera's response: brackets are merged with it, single images linearised with its grey
+  // (inverse gamma, or the params' file, until set).
+  void setResponse(const ResponseCurve& response);
   const ResponseCurve& response() const { return response_; }
   // Forget the smoothing history and the tracked ball.
   void reset();
@@ -64,8 +65,8 @@ class ProbeEstimator {
   ProbeEstimatorParams params_;
   ProbeTable table_;
   std::optional<Circle> table_ball_;  // the ball a perspective table_ was built for
-  Linearisation linearisation_;
   ResponseCurve response_;
+  Linearisation linearisation_;  // the grey of response_
   BallDetector detector_;
   std::optional<ShCoefficients> smoothed_;
 

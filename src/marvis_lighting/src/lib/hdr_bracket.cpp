@@ -151,14 +151,14 @@ cv::Mat divide(const cv::Mat& num, const cv::Mat& den) {
   return out;
 }
 
-}  // namespace
-
 // The ball's bounding square with a margin, inside the image.
 cv::Rect squareAround(const Circle& b, int margin, const cv::Size& image) {
   const int side = int(std::ceil(2 * b.radius)) + 1 + 2 * margin;
   const cv::Rect square(int(std::floor(b.x - b.radius)) - margin, int(std::floor(b.y - b.radius)) - margin, side, side);
   return square & cv::Rect(0, 0, image.width, image.height);
 }
+
+}  // namespace
 
 cv::Mat mergeBracketCrop(const std::vector<cv::Mat>& frames, const std::vector<double>& exposures,
                          const std::vector<Circle>& balls, const ResponseCurve& response, int w) {

@@ -6,7 +6,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <fstream>
 #include <stdexcept>
 
 namespace marvis_lighting {
@@ -119,19 +118,6 @@ Linearisation Linearisation::inverseGamma(double gamma) {
   if (!(gamma > 0)) throw std::invalid_argument("linearisation: gamma must be positive");
   Linearisation l;
   for (int v = 0; v < 256; ++v) l.table[v] = float(std::pow(v / 255.0, gamma));
-  return l;
-}
-
-Linearisation Linearisation::fromFile(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw std::runtime_error("cannot open camera response file '" + path + "'");
-  Linearisation l;
-  for (int v = 0; v < 256; ++v)
-    if (!(in >> l.table[v]) || !std::isfinite(l.table[v]))
-      throw std::runtime_error("camera response file '" + path + "' needs 256 numbers (8-bit value -> linear)");
-  for (int v = 1; v < 256; ++v)
-    if (l.table[v] < l.table[v - 1])
-      throw std::runtime_error("camera response file '" + path + "' must not decrease");
   return l;
 }
 

@@ -16,9 +16,13 @@ ProbeEstimator::ProbeEstimator(const ProbeEstimatorParams& params)
         return p;
       }()) {
   if (params.smoothing < 0 || params.smoothing >= 1) throw std::invalid_argument("smoothing must lie in [0, 1)");
-  // A single exposure is linearised with the grey of the response.
+  setResponse(response_);
+}
+
+void ProbeEstimator::setResponse(const ResponseCurve& response) {
+  response_ = response;
   for (int v = 0; v < 256; ++v)
-    linearisation_.table[v] = (response_.inverse[v][0] + response_.inverse[v][1] + response_.inverse[v][2]) / 3;
+    linearisation_.table[v] = (response.inverse[v][0] + response.inverse[v][1] + response.inverse[v][2]) / 3;
 }
 
 const ProbeTable& ProbeEstimator::tableFor(const Circle& ball) {

@@ -6,11 +6,11 @@
 // response recovered from the first ~calibration_brackets brackets and saved there.
 #include <marvis_msgs/frame_memory.h>
 #include "marvis_lighting/probe_estimator.hpp"
+#include "sh_output.hpp"
 
 #include <cv_bridge/cv_bridge.h>
 #include <image_transport/image_transport.h>
 #include <marvis_msgs/ExposureBracket.h>
-#include <marvis_msgs/SphericalHarmonics.h>
 #include <nodelet/nodelet.h>
 #include <pluginlib/class_list_macros.hpp>
 #include <ros/ros.h>
@@ -70,7 +70,8 @@ class LightProbeShNodelet : public nodelet::Nodelet {
     pnh.param("debug_exposure", debug_exposure_, 1.0);
     // The room's light changes slowly: a live graph may estimate it less often than the
     // probe camera delivers, leaving the CPU to the stages each frame waits for.
-    pnh.param("max_rate", max_rate_, 0.0);
+    double max_rate = 0;
+    pnh.param("max_rate", max_rate, max_rate);
     try {
       if (mapping == "angular_map") p.mapping = ProbeMapping::kAngularMap;
       else if (mapping != "mirror_ball") throw std::invalid_argument("mapping must be mirror_ball or angular_map");
@@ -80,7 +81,7 @@ class LightProbeShNodelet : public nodelet::Nodelet {
       return;
     }
     tf_listener_ = std::make_unique<tf2_ros::TransformListener>(tf_buffer_);
-    sh_pub_ = nh.advertise<marvis_msgs::SphericalHarmonics>("marvis/lighting/sh", 5);
+    output_.advertise(nh, "light_probe_sh", max_rate);
     it_ = std::make_unique<image_transport::ImageTransport>(pnh);
     debug_pub_ = it_->advertise("debug_image", 1);
     if (bracket_) {
@@ -100,52 +101,27 @@ class LightProbeShNodelet : public nodelet::Nodelet {
   }
 
   void onImage(const sensor_msgs::ImageConstPtr& msg) {
-    namespace enc = sensor_msgs::image_encodings;
-    if (max_rate_ > 0) {
-      const ros::WallTime now = ros::WallTime::now();
-      if ((now - last_processed_).toSec() < 0.95 / max_rate_) return;
-      last_processed_ = now;
-    }
-    cv::Mat rgb;
-    if (msg->encoding == enc::RGB8 || msg->encoding == enc::BGR8 || msg->encoding == enc::RGBA8 ||
-        msg->encoding == enc::BGRA8) {
-      try {
-        rgb = cv_bridge::toCvShare(msg, enc::RGB8)->image;
-      } catch (const cv_bridge::Exception& e) {
-        return fail(msg->header, std::string("cannot read the image: ") + e.what());
-      }
-    } else {
-      return fail(msg->header, "unsupported encoding '" + msg->encoding + "' (expected rgb8, bgr8, rgba8 or bgra8)");
-    }
+    if (!output_.due()) return;
     std::string why;
+    const cv::Mat rgb = rgbOf(msg, why);
+    if (rgb.empty()) return output_.fail(msg->header.stamp, why);
     const auto estimate = estimator_->update(rgb, why);
-    if (!estimate) return fail(msg->header, why);
+    if (!estimate) return output_.fail(msg->header.stamp, why);
     publish(*estimate, msg->header, rgb);
   }
 
   void onBracket(const marvis_msgs::ExposureBracketConstPtr& msg) {
-    namespace enc = sensor_msgs::image_encodings;
-    if (max_rate_ > 0) {
-      const ros::WallTime now = ros::WallTime::now();
-      if ((now - last_processed_).toSec() < 0.95 / max_rate_) return;
-      last_processed_ = now;
-    }
+    if (!output_.due()) return;
     std::vector<cv::Mat> frames;
+    std::string why;
     for (const sensor_msgs::Image& image : msg->images) {
-      if (image.encoding != enc::RGB8 && image.encoding != enc::BGR8 && image.encoding != enc::RGBA8 &&
-          image.encoding != enc::BGRA8)
-        return fail(msg->header, "unsupported encoding '" + image.encoding + "' in the bracket (expected rgb8, bgr8, rgba8 or bgra8)");
-      try {
-        frames.push_back(cv_bridge::toCvCopy(image, enc::RGB8)->image);
-      } catch (const cv_bridge::Exception& e) {
-        return fail(msg->header, std::string("cannot read a bracket frame: ") + e.what());
-      }
+      frames.push_back(rgbOf(sensor_msgs::ImageConstPtr(msg, &image), why));  // shares the bracket's memory
+      if (frames.back().empty()) return output_.fail(msg->header.stamp, "a bracket frame: " + why);
     }
     const std::vector<double> exposures(msg->exposures.begin(), msg->exposures.end());
     if (!calibration_path_.empty()) calibrate(frames, exposures);
-    std::string why;
     const auto estimate = estimator_->updateBracket(frames, exposures, why);
-    if (!estimate) return fail(msg->header, why);
+    if (!estimate) return output_.fail(msg->header.stamp, why);
     std_msgs::Header header = msg->header;
     if (header.frame_id.empty() && !msg->images.empty()) header.frame_id = msg->images.back().header.frame_id;
     publish(*estimate, header, frames[0]);
@@ -165,7 +141,7 @@ class LightProbeShNodelet : public nodelet::Nodelet {
       }
     }
     if (calibrating_ || !checkBracket(frames, exposures).empty()) return;
-    calibration_frames_.insert(calibration_frames_.end(), frames.begin(), frames.end());
+    for (const cv::Mat& frame : frames) calibration_frames_.push_back(frame.clone());  // outlives the message
     calibration_exposures_.insert(calibration_exposures_.end(), exposures.begin(), exposures.end());
     if (int(calibration_frames_.size()) < calibration_brackets_ * int(frames.size())) return;
     calibrating_ = true;
@@ -208,49 +184,11 @@ class LightProbeShNodelet : public nodelet::Nodelet {
         e.light = dominantLight(e.sh);
         frame = target_frame_;
       } catch (const tf2::TransformException& ex) {
-        return fail(header, "no transform " + header.frame_id + " -> " + target_frame_ + ": " + ex.what());
+        return output_.fail(header.stamp, "no transform " + header.frame_id + " -> " + target_frame_ + ": " + ex.what());
       }
     }
-    last_ = toMessage(e, header.stamp, frame);
-    sh_pub_.publish(last_);
+    output_.publish(e.sh, e.light, header.stamp, frame);
     if (debug_pub_.getNumSubscribers() > 0) publishDebug(rgb, estimate, header);
-  }
-
-  // A bad image: say why (a new reason at once, the same one at most every 2 s), keep the
-  // last good estimate and mark it stale.
-  void fail(const std_msgs::Header& header, const std::string& why) {
-    const ros::WallTime now = ros::WallTime::now();
-    if (why != last_warning_ || (now - last_warning_time_).toSec() >= 2.0) {
-      NODELET_WARN("light_probe_sh: %s; keeping the last good estimate", why.c_str());
-      last_warning_ = why;
-      last_warning_time_ = now;
-    }
-    if (!last_) return;
-    marvis_msgs::SphericalHarmonics stale = *last_;
-    stale.header.stamp = header.stamp;
-    stale.stale = true;
-    sh_pub_.publish(stale);
-  }
-
-  static marvis_msgs::SphericalHarmonicsPtr toMessage(const ProbeEstimate& e, const ros::Time& stamp,
-                                                      const std::string& frame) {
-    auto m = boost::make_shared<marvis_msgs::SphericalHarmonics>();
-    m->header.stamp = stamp;
-    m->header.frame_id = frame;
-    for (int i = 0; i < kShCount; ++i) {
-      m->red[i] = float(e.sh.rgb[i].x());
-      m->green[i] = float(e.sh.rgb[i].y());
-      m->blue[i] = float(e.sh.rgb[i].z());
-    }
-    m->dominant_direction.x = e.light.direction.x();
-    m->dominant_direction.y = e.light.direction.y();
-    m->dominant_direction.z = e.light.direction.z();
-    m->dominant_color.r = float(e.light.colour.x());
-    m->dominant_color.g = float(e.light.colour.y());
-    m->dominant_color.b = float(e.light.colour.z());
-    m->dominant_color.a = 1.0f;
-    m->stale = false;
-    return m;
   }
 
   // The input with the ball outlined and, beside it, a sphere lit by the estimate.
@@ -278,14 +216,9 @@ class LightProbeShNodelet : public nodelet::Nodelet {
   std::vector<cv::Mat> calibration_frames_;
   std::vector<double> calibration_exposures_;
   image_transport::Publisher debug_pub_;
-  ros::Publisher sh_pub_;
-  marvis_msgs::SphericalHarmonicsPtr last_;
+  ShOutput output_;
   std::string target_frame_;
   double debug_exposure_ = 1.0;
-  double max_rate_ = 0;  // Hz; 0: every image
-  ros::WallTime last_processed_;
-  std::string last_warning_;
-  ros::WallTime last_warning_time_;
 };
 
 }  // namespace marvis_lighting

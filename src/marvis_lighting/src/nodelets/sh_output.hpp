@@ -1,0 +1,100 @@
+// What the lighting nodelets (LightProbeSh, FaceLighting) share: publishing marvis/lighting/sh
+// at most ~max_rate times a second, and failing alike (the reason logged, a new one at once
+// and the same one at most every 2 s; the last good estimate re-sent with stale = true), and
+// reading a colour image as 8-bit RGB.
+#pragma once
+
+#include "marvis_lighting/light_probe.hpp"
+
+#include <cv_bridge/cv_bridge.h>
+#include <marvis_msgs/SphericalHarmonics.h>
+#include <ros/ros.h>
+#include <sensor_msgs/Image.h>
+#include <sensor_msgs/image_encodings.h>
+
+#include <string>
+
+namespace marvis_lighting {
+
+class ShOutput {
+ public:
+  // `node` names the nodelet in its warnings; max_rate 0: every input.
+  void advertise(ros::NodeHandle& nh, const std::string& node, double max_rate) {
+    node_ = node;
+    max_rate_ = max_rate;
+    pub_ = nh.advertise<marvis_msgs::SphericalHarmonics>("marvis/lighting/sh", 5);
+  }
+
+  // Whether an input arriving now should be processed (the room's light changes slowly: a live
+  // graph may estimate it less often than its inputs arrive).
+  bool due() {
+    if (max_rate_ <= 0) return true;
+    const ros::WallTime now = ros::WallTime::now();
+    if ((now - last_processed_).toSec() < 0.95 / max_rate_) return false;
+    last_processed_ = now;
+    return true;
+  }
+
+  void publish(const ShCoefficients& sh, const DominantLight& light, const ros::Time& stamp, const std::string& frame) {
+    auto m = boost::make_shared<marvis_msgs::SphericalHarmonics>();
+    m->header.stamp = stamp;
+    m->header.frame_id = frame;
+    for (int i = 0; i < kShCount; ++i) {
+      m->red[i] = float(sh.rgb[i].x());
+      m->green[i] = float(sh.rgb[i].y());
+      m->blue[i] = float(sh.rgb[i].z());
+    }
+    m->dominant_direction.x = light.direction.x();
+    m->dominant_direction.y = light.direction.y();
+    m->dominant_direction.z = light.direction.z();
+    m->dominant_color.r = float(light.colour.x());
+    m->dominant_color.g = float(light.colour.y());
+    m->dominant_color.b = float(light.colour.z());
+    m->dominant_color.a = 1.0f;
+    m->stale = false;
+    last_ = m;
+    pub_.publish(m);
+  }
+
+  // No fresh estimate for the input stamped `stamp`, because of `why`.
+  void fail(const ros::Time& stamp, const std::string& why) {
+    const ros::WallTime now = ros::WallTime::now();
+    if (why != last_warning_ || (now - last_warning_time_).toSec() >= 2.0) {
+      ROS_WARN("%s: %s; keeping the last good estimate", node_.c_str(), why.c_str());
+      last_warning_ = why;
+      last_warning_time_ = now;
+    }
+    if (!last_) return;
+    marvis_msgs::SphericalHarmonics stale = *last_;
+    stale.header.stamp = stamp;
+    stale.stale = true;
+    pub_.publish(stale);
+  }
+
+ private:
+  std::string node_;
+  double max_rate_ = 0;
+  ros::Publisher pub_;
+  marvis_msgs::SphericalHarmonicsPtr last_;
+  ros::WallTime last_processed_, last_warning_time_;
+  std::string last_warning_;
+};
+
+// A colour image (rgb8, bgr8, rgba8 or bgra8) as 8-bit RGB, shared with the message where it
+// already is; empty, with `why`, for another encoding or an unreadable image.
+inline cv::Mat rgbOf(const sensor_msgs::ImageConstPtr& msg, std::string& why) {
+  namespace enc = sensor_msgs::image_encodings;
+  if (msg->encoding != enc::RGB8 && msg->encoding != enc::BGR8 && msg->encoding != enc::RGBA8 &&
+      msg->encoding != enc::BGRA8) {
+    why = "unsupported encoding '" + msg->encoding + "' (expected rgb8, bgr8, rgba8 or bgra8)";
+    return cv::Mat();
+  }
+  try {
+    return cv_bridge::toCvShare(msg, enc::RGB8)->image;
+  } catch (const cv_bridge::Exception& e) {
+    why = std::string("cannot read the image: ") + e.what();
+    return cv::Mat();
+  }
+}
+
+}  // namespace marvis_lighting
