@@ -28,7 +28,7 @@ HEADS := headsq chris_t1
 SCRIPTS := scan live fast occlusion leave
 FULL_BAGS := $(foreach h,$(HEADS),$(foreach s,$(SCRIPTS),bags/$(h)_$(s).bag))
 
-.PHONY: all deps build test demo bench bench-ar bench-compositing bench-recordings recordings-env bench-tracking-start bench-tracking bench-tracking-peers bench-lighting bench-render bench-head-pose recordings recordings-test clean distclean
+.PHONY: all deps build test check-install check-packaging demo bench bench-ar bench-compositing bench-recordings recordings-env bench-tracking-start bench-tracking bench-tracking-peers bench-lighting bench-render bench-head-pose recordings recordings-test clean distclean
 
 all: build
 
@@ -56,21 +56,37 @@ recordings: build
 	@for h in $(HEADS); do for s in $(SCRIPTS); do \
 	  $(GEN) --out bags/$${h}_$${s}.bag --head $$h --script $$s --seed 1; done; done
 
+# Packaging checks (issue 15), counted with the tests: the package.xml files against
+# tools/debian-packages.txt, catkin_lint, catkin-tools' isolated build and the install space.
+PACKAGING_CHECKS := deps lint catkin-build install
+
 test: build recordings-test
 	@rm -rf catkin_ws/build/test_results
 	@tools/catkin.sh tests 2>&1 | tools/quiet_build.sh
 	@tools/catkin.sh run_tests -j1 2>&1 | tools/quiet_build.sh --tests
+	@/usr/bin/python3 tools/check_packaging.py --junit-dir catkin_ws/build/test_results/marvis_packaging $(PACKAGING_CHECKS) \
+	  || ls catkin_ws/build/test_results/marvis_packaging/packaging-*.xml >/dev/null 2>&1 \
+	  || { echo 'make test: the packaging checks could not run' >&2; exit 1; }
 	@tools/test_summary.sh
+
+# An install space (catkin build), a downstream package built against it alone, and
+# demo.launch run from it (tools/check_install.sh).
+check-install: build recordings-test
+	@/usr/bin/python3 tools/check_packaging.py install
+
+# catkin_lint and the package.xml files against tools/debian-packages.txt (seconds).
+check-packaging: deps
+	@/usr/bin/python3 tools/check_packaging.py deps lint
 
 demo: build
 	@mkdir -p bags/demo
 	@$(GEN) --out $(DEMO_BAG) --head headsq --script scan_live --scan-seconds 7.5 --duration 16 --seed 1
 	@rm -rf build/demo; mkdir -p build/demo
-	@$(ROS) roslaunch --skip-log-check $(ROOT)/launch/demo.launch bag:=$(ROOT)/$(DEMO_BAG) out:=$(ROOT)/build/demo volume:=$(DATA)/volumes/headsq_64x64x93_u16le.mhd clip:="$(VB_CLIP)" 2>&1 | tools/quiet_build.sh --launch
+	@$(ROS) roslaunch --skip-log-check marvis_bringup demo.launch bag:=$(ROOT)/$(DEMO_BAG) out:=$(ROOT)/build/demo volume:=$(DATA)/volumes/headsq_64x64x93_u16le.mhd clip:="$(VB_CLIP)" 2>&1 | tools/quiet_build.sh --launch
 	@# The same chain on a scan and then a hand passing in front of the face: build/demo/occlusion.
 	@$(GEN) --out $(DEMO_OCCLUSION_BAG) --head headsq --script scan_occlusion --scan-seconds 7.5 --duration 17.5 --seed 1
 	@mkdir -p build/demo/occlusion
-	@$(ROS) roslaunch --skip-log-check $(ROOT)/launch/demo.launch bag:=$(ROOT)/$(DEMO_OCCLUSION_BAG) out:=$(ROOT)/build/demo/occlusion volume:=$(DATA)/volumes/headsq_64x64x93_u16le.mhd clip:="$(VB_CLIP)" 2>&1 | tools/quiet_build.sh --launch
+	@$(ROS) roslaunch --skip-log-check marvis_bringup demo.launch bag:=$(ROOT)/$(DEMO_OCCLUSION_BAG) out:=$(ROOT)/build/demo/occlusion volume:=$(DATA)/volumes/headsq_64x64x93_u16le.mhd clip:="$(VB_CLIP)" 2>&1 | tools/quiet_build.sh --launch
 	@$(ROS) src/marvis_render/scripts/render_gallery.sh $(BIN)/marvis_render/marvis_render_volume $(DATA) build/demo/render
 	@echo "demo outputs in $(ROOT)/build/demo:"; ls -1 build/demo | sed 's/^/  /'
 
@@ -133,7 +149,7 @@ AR_chris_t1 := volume:=$(DATA)/volumes/chris_t1.nii.gz
 define bench_ar_head
 	@rm -rf build/bench/ar_$(1); mkdir -p build/bench/ar_$(1) build/logs
 	@echo "bench-ar: $(1): the scan, then live, at 30 Hz through the chain (log: build/logs/bench_ar_$(1).log)"
-	@$(ROS) roslaunch --skip-log-check $(ROOT)/launch/bench_ar.launch head:=$(1) data:=$(DATA) \
+	@$(ROS) roslaunch --skip-log-check marvis_bringup bench_ar.launch head:=$(1) data:=$(DATA) \
 	  bags:="$(ROOT)/bags/$(1)_scan.bag $(ROOT)/bags/$(1)_live.bag" out:=$(ROOT)/build/bench/ar_$(1).json \
 	  work:=$(ROOT)/build/bench/ar_$(1) $(AR_$(1)) > build/logs/bench_ar_$(1).log 2>&1 || true
 	@grep -h "ar_bench: wrote" build/logs/bench_ar_$(1).log | sed 's/.*ar_bench: /  /' || echo "  bench-ar: $(1) wrote nothing (see the log)"
@@ -157,7 +173,7 @@ VB_CLIP := 0.5 0 0 1 1 1
 define bench_compositing_run
 	@mkdir -p build/bench/compositing_$(2) build/logs
 	@echo "bench-compositing: $(2): $(1) through the chain (log: build/logs/bench_compositing_$(2).log)"
-	@$(ROS) roslaunch --skip-log-check $(ROOT)/launch/bench_ar.launch head:=$(1) data:=$(DATA) registration_study:=false \
+	@$(ROS) roslaunch --skip-log-check marvis_bringup bench_ar.launch head:=$(1) data:=$(DATA) registration_study:=false \
 	  bags:="$(ROOT)/bags/$(1)_scan.bag $(ROOT)/bags/$(1)_$(3).bag" phases:="scan $(3)" technique:=$(4) \
 	  score_occlusion:=$(if $(filter occlusion,$(3)),true,false) out:=$(ROOT)/build/bench/compositing_$(2).json \
 	  work:=$(ROOT)/build/bench/compositing_$(2) $(AR_$(1)) $(5) > build/logs/bench_compositing_$(2).log 2>&1 || true

@@ -35,7 +35,7 @@
   <arg name="probe_bracket" default="1" doc="> 1: the probe camera's exposure brackets of this many frames (probe_camera/bracket) instead of single images"/>
   <arg name="probe_response" default="$(env HOME)/.ros/marvis/probe_response.txt" doc="the probe camera's response curve; recovered from the first brackets and saved when missing"/>
 
-  <include file="$(dirname)/tracking.launch">
+  <include file="$(find marvis_bringup)/launch/tracking.launch">
     <arg name="manager" value="$(arg manager)"/>
     <arg name="camera" value="$(arg camera)"/>
     <arg name="model" value="$(arg model)"/>
@@ -45,7 +45,7 @@
     <arg name="detect_every_while_tracking" value="$(arg detect_every_while_tracking)"/>
     <arg name="clipped_cast_adaptive" value="$(arg clipped_cast_adaptive)"/>
   </include>
-  <include file="$(dirname)/registration.launch">
+  <include file="$(find marvis_bringup)/launch/registration.launch">
     <arg name="manager" value="$(arg manager)"/>
     <arg name="volume" value="$(arg volume)"/>
     <arg name="value_offset" value="$(arg value_offset)"/>
@@ -55,7 +55,7 @@
     <arg name="estimate_scale" value="$(arg estimate_scale)"/>
     <arg name="registration_file" value="$(arg registration_file)"/>
   </include>
-  <include file="$(dirname)/lighting.launch">
+  <include file="$(find marvis_bringup)/launch/lighting.launch">
     <arg name="manager" value="$(arg manager)"/>
     <arg name="max_rate" value="$(arg lighting_rate)"/>
     <arg name="source" value="$(arg lighting_source)"/>
@@ -64,7 +64,7 @@
     <arg name="bracket_size" value="$(eval int(arg('probe_bracket')) if int(arg('probe_bracket')) > 1 else 0)"/>
     <arg name="response_curve" value="$(eval arg('probe_response') if int(arg('probe_bracket')) > 1 else '')"/>
   </include>
-  <include file="$(dirname)/render.launch">
+  <include file="$(find marvis_bringup)/launch/render.launch">
     <arg name="manager" value="$(arg manager)"/>
     <arg name="camera" value="$(arg camera)"/>
     <arg name="volume" value="$(arg volume)"/>
@@ -77,7 +77,7 @@
     <arg name="clip" value="$(arg clip)"/>
     <arg name="publish_augmented" value="false"/>  <!-- the compositor does -->
   </include>
-  <include file="$(dirname)/compositing.launch">
+  <include file="$(find marvis_bringup)/launch/compositing.launch">
     <arg name="manager" value="$(arg manager)"/>
     <arg name="camera" value="$(arg camera)"/>
     <arg name="technique" value="$(arg technique)"/>

@@ -1,14 +1,14 @@
 <!-- make bench-ar: the whole chain (ar.launch) in one nodelet manager, fed by marvis_sim/ArBench
      in the same manager: the recordings replayed at 30 Hz of wall time as a sensor delivers,
      scored against their ground truth (which only ArBench reads). Ends by itself.
-     roslaunch launch/bench_ar.launch head:=headsq bags:="bags/headsq_scan.bag bags/headsq_live.bag" out:=build/bench/ar_headsq.json -->
+     roslaunch marvis_bringup bench_ar.launch head:=headsq bags:="bags/headsq_scan.bag bags/headsq_live.bag" out:=build/bench/ar_headsq.json -->
 <launch>
   <arg name="head" default="headsq"/>
   <arg name="bags" doc="recordings replayed in sequence (e.g. a scan, then live motion)"/>
   <arg name="phases" default="scan live"/>
   <arg name="out" doc="JSON written at the end"/>
   <arg name="work" doc="folder for the reconstructed model and its registration"/>
-  <arg name="data" default="$(dirname)/../../shared/data"/>
+  <arg name="data" default="$(eval optenv('MARVIS_DATA', find('marvis_bringup') + '/../../../shared/data'))"/>
   <arg name="volume"/>
   <arg name="value_offset" default="0"/>
   <arg name="anterior" default="-y"/>
@@ -25,7 +25,7 @@
     <!-- Idle OpenMP threads sleep at once instead of spinning: the stages share two cores. -->
     <env name="OMP_WAIT_POLICY" value="PASSIVE"/>
   </node>
-  <include file="$(dirname)/ar.launch">
+  <include file="$(find marvis_bringup)/launch/ar.launch">
     <arg name="manager" value="marvis_manager"/>
     <arg name="volume" value="$(arg volume)"/>
     <arg name="value_offset" value="$(arg value_offset)"/>

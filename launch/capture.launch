@@ -1,7 +1,7 @@
 <!-- RGB-D capture from a Kinect-class OpenNI2 device (or an .oni recording) as openni2_launch
      lays it out: topics under /camera (rgb/image_raw, depth_registered/image_raw and their
      camera_info), static tf camera_link -> camera_{rgb,depth}_optical_frame.
-     Example: roslaunch launch/capture.launch device_id:=#1 rviz:=true -->
+     Example: roslaunch marvis_bringup capture.launch device_id:=#1 rviz:=true -->
 <launch>
   <arg name="device_id" default="#1" doc="'#N' = N-th device, a serial number, a URI or an .oni file"/>
   <arg name="rgb_camera_info_url" default="" doc="colour calibration (file:///... or package://...); empty: from the device's field of view"/>
@@ -27,5 +27,5 @@
   </group>
 
   <node if="$(arg rviz)" pkg="rviz" type="rviz" name="rviz"
-        args="-d $(dirname)/../rviz/marvis.rviz"/>
+        args="-d $(find marvis_bringup)/rviz/marvis.rviz"/>
 </launch>

@@ -3,17 +3,17 @@
      head and finishes by itself, the registration places the CT on the model, the renderer
      draws it at the tracked pose. No node reads the recording's ground truth; only the
      exporter draws it beside the estimate, for comparison.
-     roslaunch launch/demo.launch bag:=bags/demo/headsq_scan_live.bag out:=build/demo [rviz:=true] -->
+     roslaunch marvis_bringup demo.launch bag:=bags/demo/headsq_scan_live.bag out:=build/demo [rviz:=true] -->
 <launch>
   <arg name="bag" doc="recording to replay"/>
   <arg name="out" doc="folder for the outputs"/>
-  <arg name="volume" default="$(dirname)/../../shared/data/volumes/headsq_64x64x93_u16le.mhd"/>
+  <arg name="volume" default="$(eval optenv('MARVIS_DATA', find('marvis_bringup') + '/../../../shared/data') + '/volumes/headsq_64x64x93_u16le.mhd')"/>
   <arg name="value_offset" default="-1000" doc="headsq stores HU + 1000"/>
   <arg name="superior" default="-z" doc="headsq: the crown toward low z"/>
   <arg name="rviz" default="false"/>
   <arg name="clip" default="" doc="the volume's kept box (ar.launch): the visible-background techniques show what is clipped away"/>
 
-  <include file="$(dirname)/replay.launch">
+  <include file="$(find marvis_bringup)/launch/replay.launch">
     <arg name="bag" value="$(arg bag)"/>
     <arg name="required" value="true"/>
     <arg name="start_delay" value="3.0"/>
@@ -25,7 +25,7 @@
     <!-- Idle OpenMP threads sleep at once instead of spinning: the stages share two cores. -->
     <env name="OMP_WAIT_POLICY" value="PASSIVE"/>
   </node>
-  <include file="$(dirname)/ar.launch">
+  <include file="$(find marvis_bringup)/launch/ar.launch">
     <arg name="manager" value="marvis_manager"/>
     <arg name="volume" value="$(arg volume)"/>
     <arg name="value_offset" value="$(arg value_offset)"/>

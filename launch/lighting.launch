@@ -1,7 +1,7 @@
 <!-- Lighting from a light probe: runs light_probe_sh on probe_camera/image_raw (any webcam
      driver publishing there, or a replayed recording) and publishes marvis/lighting/sh; with
      source:=face, face_lighting estimates it from the patient's face instead (no probe).
-     roslaunch launch/lighting.launch [w:=128] [smoothing:=0.5] [ball_radius:=150 ball_x:=320 ball_y:=240]
+     roslaunch marvis_bringup lighting.launch [w:=128] [smoothing:=0.5] [ball_radius:=150 ball_x:=320 ball_y:=240]
                                       [bracket:=true response_curve:=$HOME/.ros/probe_response.txt]
                                       [fx:=525 cx:=319.5 cy:=239.5]  (the probe camera's intrinsics)
      With no transform from the webcam's frame to target_frame on tf, publish one, e.g.

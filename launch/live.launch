@@ -4,8 +4,8 @@
      there and ends by itself once the head has turned far enough; the volume is then registered
      to it and follows the head. The model and its registration are saved to model_out, and
      `model:=` starts from a saved one, skipping the reconstruction.
-     roslaunch launch/live.launch volume:=/data/patient_ct/ model_out:=$HOME/marvis/patient1
-     roslaunch launch/live.launch volume:=/data/patient_ct/ model:=$HOME/marvis/patient1
+     roslaunch marvis_bringup live.launch volume:=/data/patient_ct/ model_out:=$HOME/marvis/patient1
+     roslaunch marvis_bringup live.launch volume:=/data/patient_ct/ model:=$HOME/marvis/patient1
      Arguments: camera (namespace), device_id, probe_device (webcam index, /dev/videoN or a video
      file), probe_pose (x y z yaw pitch roll of the probe camera in camera_link), volume,
      value_offset, anterior / superior (the volume's anatomy axes), estimate_scale (a generic
@@ -39,7 +39,7 @@
     <!-- Idle OpenMP threads sleep at once instead of spinning: the stages share two cores. -->
     <env name="OMP_WAIT_POLICY" value="PASSIVE"/>
   </node>
-  <include file="$(dirname)/capture.launch">
+  <include file="$(find marvis_bringup)/launch/capture.launch">
     <arg name="manager" value="/$(arg manager)"/>
     <arg name="device_id" value="$(arg device_id)"/>
     <arg name="rgb_camera_info_url" value="$(arg rgb_camera_info_url)"/>
@@ -54,7 +54,7 @@
     <param name="bracket_size" value="$(arg probe_bracket)"/>
     <param name="bracket_stops" value="$(arg probe_bracket_stops)"/>
   </node>
-  <include file="$(dirname)/ar.launch">
+  <include file="$(find marvis_bringup)/launch/ar.launch">
     <arg name="manager" value="$(arg manager)"/>
     <arg name="camera" value="$(arg camera)"/>
     <arg name="volume" value="$(arg volume)"/>
@@ -71,5 +71,5 @@
     <arg name="probe_bracket" value="$(arg probe_bracket)"/>
     <arg name="background_file" value="$(arg background_file)"/>
   </include>
-  <node if="$(arg rviz)" pkg="rviz" type="rviz" name="rviz" args="-d $(dirname)/../rviz/marvis.rviz"/>
+  <node if="$(arg rviz)" pkg="rviz" type="rviz" name="rviz" args="-d $(find marvis_bringup)/rviz/marvis.rviz"/>
 </launch>

@@ -2,7 +2,7 @@
      on tf, marvis/registration/status), automatically when the tracker's reference model is
      frozen, fine-tuned with the interactive marker marvis/registration/marker in rviz or the
      services /registration/set_registration, get_registration and register.
-     roslaunch launch/registration.launch volume:=/path/ct.nii.gz registration_file:=/path/model.registration -->
+     roslaunch marvis_bringup registration.launch volume:=/path/ct.nii.gz registration_file:=/path/model.registration -->
 <launch>
   <arg name="volume" doc="DICOM series folder, NIfTI, NRRD or MetaImage"/>
   <arg name="value_offset" default="0" doc="added to every voxel (headsq stores HU + 1000: -1000)"/>

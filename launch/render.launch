@@ -2,7 +2,7 @@
      camera's intrinsics and at the pose of `volume_frame` on tf, lit by marvis/lighting/sh,
      and publishes marvis/render/volume_image, marvis/render/volume_depth and
      marvis/augmented/image_raw (the render alpha-blended over the rectified colour image).
-     roslaunch launch/render.launch volume:=/path/ct.nii.gz [mode:=lit] [preset:=ct_skin]
+     roslaunch marvis_bringup render.launch volume:=/path/ct.nii.gz [mode:=lit] [preset:=ct_skin]
      Modes: dvr mip iso preint lit preint_lit cpvr; presets: ct_skin ct_bone ct_soft_tissue
      mr_skin mr_brain or a .tf file; run-time changes: rosrun rqt_reconfigure rqt_reconfigure -->
 <launch>
@@ -23,7 +23,7 @@
 
   <arg name="launch_mode" value="standalone marvis_render/VolumeRenderer" if="$(eval manager == '')"/>
   <arg name="launch_mode" value="load marvis_render/VolumeRenderer $(arg manager)" unless="$(eval manager == '')"/>
-  <include if="$(eval rectify and manager != '')" file="$(dirname)/rectify.launch">
+  <include if="$(eval rectify and manager != '')" file="$(find marvis_bringup)/launch/rectify.launch">
     <arg name="manager" value="$(arg manager)"/>
     <arg name="camera" value="$(arg camera)"/>
     <arg name="depth" value="false"/>

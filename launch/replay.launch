@@ -1,5 +1,5 @@
 <!-- Replays a MARVIS recording (or any bag with the depth_capture topics) on simulated time.
-     roslaunch launch/replay.launch bag:=bags/headsq_live.bag [rate:=1.0] [loop:=false] [rviz:=true] -->
+     roslaunch marvis_bringup replay.launch bag:=bags/headsq_live.bag [rate:=1.0] [loop:=false] [rviz:=true] -->
 <launch>
   <arg name="bag" doc="path of the bag to play"/>
   <arg name="rate" default="1.0"/>
@@ -14,5 +14,5 @@
   <node pkg="rosbag" type="play" name="replay" required="$(arg required)" output="screen"
         args="--clock --quiet --rate=$(arg rate) --delay=$(arg start_delay) $(arg loop_flag) $(arg bag)"/>
 
-  <node if="$(arg rviz)" pkg="rviz" type="rviz" name="rviz" args="-d $(dirname)/../rviz/marvis.rviz"/>
+  <node if="$(arg rviz)" pkg="rviz" type="rviz" name="rviz" args="-d $(find marvis_bringup)/rviz/marvis.rviz"/>
 </launch>

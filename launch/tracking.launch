@@ -1,6 +1,6 @@
 <!-- Tracking: face segmentation and the KinectFusion tracker as nodelets in `manager`
      (one process, zero-copy images), fed by depth_capture's or a recording's topics.
-     roslaunch launch/tracking.launch manager:=marvis_manager [camera:=camera] [model:=/path/prefix]
+     roslaunch marvis_bringup tracking.launch manager:=marvis_manager [camera:=camera] [model:=/path/prefix]
      Services: /kinfu_tracker/finish_reconstruction, reset, save_model, load_model. -->
 <launch>
   <arg name="manager" default="marvis_manager"/>
@@ -20,7 +20,7 @@
 
   <node if="$(arg start_manager)" pkg="nodelet" type="nodelet" name="$(arg manager)" args="manager" output="screen"/>
 
-  <include if="$(arg rectify)" file="$(dirname)/rectify.launch">
+  <include if="$(arg rectify)" file="$(find marvis_bringup)/launch/rectify.launch">
     <arg name="manager" value="$(arg manager)"/>
     <arg name="camera" value="$(arg camera)"/>
   </include>

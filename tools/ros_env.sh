@@ -1,5 +1,5 @@
 # Sourced by the Makefile and tools/catkin.sh: Debian's ROS first on PATH, the workspace's
-# devel space when built, and addresses ROS can resolve: on machines whose own host name
+# devel space when built (unless MARVIS_ENV_ONLY is set), and addresses ROS can resolve: on machines whose own host name
 # does not resolve (minimal roots, some containers, no /etc/hosts) roscore, roslaunch and
 # rostest fail with "Name or service not known". Unless the user set them, fall back to
 # localhost, or to 127.0.0.1 where even localhost does not resolve.
@@ -13,7 +13,12 @@ if [ -z "${ROS_HOSTNAME:-}" ] && [ -z "${ROS_IP:-}" ] && ! getent hosts "$(hostn
   fi
 fi
 _marvis_top=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
-if [ -f "$_marvis_top/catkin_ws/devel/setup.bash" ]; then
+# MARVIS_ENV_ONLY=1: the addresses only, no devel space (tools/check_install.sh uses the install space).
+if [ -z "${MARVIS_ENV_ONLY:-}" ] && [ -f "$_marvis_top/catkin_ws/devel/setup.bash" ]; then
   source "$_marvis_top/catkin_ws/devel/setup.bash"
 fi
-unset _marvis_top
+# The shared data for the launch files' defaults ($(optenv MARVIS_DATA ...)).
+if [ -z "${MARVIS_DATA:-}" ] && _marvis_data=$("$_marvis_top/tools/data_dir.sh" 2>/dev/null); then
+  export MARVIS_DATA=$_marvis_data
+fi
+unset _marvis_top _marvis_data

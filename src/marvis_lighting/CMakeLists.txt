@@ -19,9 +19,11 @@ if(NOT MARVIS_SHARED_DATA)
   set(MARVIS_SHARED_DATA "${MARVIS_ROOT}/../shared/data")
 endif()
 
+# The library is static: its users also link what it links (OpenCV by DEPENDS, OpenMP by the extras).
 catkin_package(INCLUDE_DIRS include ${EIGEN3_INCLUDE_DIR} LIBRARIES marvis_lighting
   CATKIN_DEPENDS roscpp nodelet sensor_msgs image_transport cv_bridge tf2_ros marvis_msgs camera_info_manager
-  DEPENDS OpenCV)
+  DEPENDS OpenCV
+  CFG_EXTRAS marvis_lighting-extras.cmake)
 
 # --- ROS-free library: SH basis, environment maps, mirror-ball probes -------------------
 add_library(marvis_lighting STATIC
@@ -37,7 +39,7 @@ add_library(marvis_lighting STATIC
   src/lib/face_lighting.cpp
 )
 set_target_properties(marvis_lighting PROPERTIES POSITION_INDEPENDENT_CODE ON)
-target_include_directories(marvis_lighting PUBLIC include ${EIGEN3_INCLUDE_DIR} ${OpenCV_INCLUDE_DIRS})
+target_include_directories(marvis_lighting PUBLIC include ${EIGEN3_INCLUDE_DIR})
 target_link_libraries(marvis_lighting ${OpenCV_LIBS} OpenMP::OpenMP_CXX)
 
 if(CATKIN_ENABLE_TESTING)
@@ -81,7 +83,8 @@ install(FILES nodelet_plugins.xml DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION
 # The independent probe renderer and reference SH: for the bench and the tests only, so that
 # the estimator's library cannot depend on them.
 add_library(marvis_lighting_probe_rt STATIC src/tools/probe_raytracer.cpp src/tools/reference_sh.cpp)
-target_include_directories(marvis_lighting_probe_rt PUBLIC src/tools ${EIGEN3_INCLUDE_DIR} ${OpenCV_INCLUDE_DIRS})
+target_include_directories(marvis_lighting_probe_rt PUBLIC src/tools ${EIGEN3_INCLUDE_DIR})
 target_link_libraries(marvis_lighting_probe_rt ${OpenCV_LIBS} OpenMP::OpenMP_CXX)
 add_executable(bench_lighting src/tools/bench_lighting.cpp)
 target_link_libraries(bench_lighting marvis_lighting marvis_lighting_probe_rt)
+install(TARGETS bench_lighting RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})

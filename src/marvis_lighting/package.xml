@@ -6,7 +6,7 @@
   <maintainer email="dev@marvis.invalid">MARVIS developers</maintainer>
   <license>BSD-3-Clause</license>
   <buildtool_depend>catkin</buildtool_depend>
-  <build_depend>eigen</build_depend>
+  <depend>eigen</depend>  <!-- in its exported include path -->
   <depend>libopencv-dev</depend>
   <depend>roscpp</depend>
   <depend>nodelet</depend>
@@ -20,6 +20,11 @@
   <test_depend>rosunit</test_depend>
   <test_depend>rostest</test_depend>
   <test_depend>rospy</test_depend>
+  <test_depend>rosbag</test_depend>  <!-- replay.launch -->
+  <test_depend>rosgraph_msgs</test_depend>
+  <test_depend>python3-numpy</test_depend>
+  <test_depend>python3-opencv</test_depend>
+  <test_depend>python3-yaml</test_depend>
   <export>
     <nodelet plugin="${prefix}/nodelet_plugins.xml"/>
   </export>

@@ -7,12 +7,15 @@ if(NOT CMAKE_BUILD_TYPE)
 endif()
 
 find_package(catkin REQUIRED COMPONENTS roscpp roslib nodelet pluginlib sensor_msgs image_transport cv_bridge
-  tf2_ros tf2_eigen marvis_msgs dynamic_reconfigure interactive_markers visualization_msgs geometry_msgs std_srvs)
+  tf2_ros tf2_eigen marvis_msgs marvis_lighting dynamic_reconfigure interactive_markers visualization_msgs geometry_msgs
+  std_srvs)
 find_package(Eigen3 REQUIRED)
 find_package(ZLIB REQUIRED)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
 find_package(VTK REQUIRED COMPONENTS CommonCore CommonDataModel RenderingCore RenderingVolume RenderingVolumeOpenGL2 RenderingOpenGL2)
 find_package(ITK REQUIRED COMPONENTS ITKIOImageBase ITKIOGDCM ITKIONIFTI ITKIONRRD ITKIOMeta)
+find_package(GDCM REQUIRED)
+find_package(OpenMP REQUIRED)
 
 get_filename_component(_pkg_real "${CMAKE_CURRENT_SOURCE_DIR}" REALPATH)
 get_filename_component(MARVIS_ROOT "${_pkg_real}/../.." ABSOLUTE)
@@ -22,9 +25,17 @@ if(NOT MARVIS_SHARED_DATA)
 endif()
 
 generate_dynamic_reconfigure_options(cfg/VolumeRenderer.cfg cfg/Compositor.cfg)
-catkin_package(INCLUDE_DIRS include ${EIGEN3_INCLUDE_DIR} LIBRARIES marvis_render marvis_volume_io marvis_raycast marvis_registration marvis_compositing
-  CATKIN_DEPENDS roscpp nodelet sensor_msgs image_transport cv_bridge tf2_ros marvis_msgs dynamic_reconfigure
-  interactive_markers visualization_msgs)
+# The libraries are static and listed users first, so that a package linking all of them
+# resolves each one's symbols (marvis_render, the volume, last); the extras add what they
+# link themselves (ITK, GDCM, zlib, OpenMP).
+catkin_package(INCLUDE_DIRS include ${EIGEN3_INCLUDE_DIR}
+  LIBRARIES marvis_volume_io marvis_raycast marvis_registration marvis_compositing marvis_render
+  CATKIN_DEPENDS roscpp nodelet sensor_msgs image_transport cv_bridge tf2_ros marvis_msgs marvis_lighting
+  dynamic_reconfigure interactive_markers visualization_msgs geometry_msgs std_srvs
+  DEPENDS OpenCV
+  CFG_EXTRAS marvis_render-extras.cmake)
+# catkin's include paths for every target (marvis_lighting's headers, which the ray caster's include).
+include_directories(include ${catkin_INCLUDE_DIRS})
 
 # --- ROS-free library: volumes and ray casting ------------------------------------------
 add_library(marvis_render STATIC
@@ -39,7 +50,7 @@ target_link_libraries(marvis_render ${ZLIB_LIBRARIES})
 # Volume loading with ITK (DICOM series, NIfTI, NRRD, MetaImage); ITK stays in one .cpp.
 add_library(marvis_volume_io STATIC src/lib/volume_itk.cpp src/lib/itk_reader.cpp)
 set_target_properties(marvis_volume_io PROPERTIES POSITION_INDEPENDENT_CODE ON)
-target_include_directories(marvis_volume_io PRIVATE ${ITK_INCLUDE_DIRS} /usr/include/gdcm-3.0)
+target_include_directories(marvis_volume_io PRIVATE ${ITK_INCLUDE_DIRS} ${GDCM_INCLUDE_DIRS})
 target_link_libraries(marvis_volume_io marvis_render ${ITK_LIBRARIES} gdcmMSFF gdcmDSED gdcmCommon ${ZLIB_LIBRARIES})
 
 # CPU ray caster: transfer functions, every rendering mode, SH lighting.
@@ -47,11 +58,10 @@ add_library(marvis_raycast STATIC src/lib/transfer_function.cpp src/lib/ray_cast
   src/lib/render_setup.cpp)
 set_target_properties(marvis_raycast PROPERTIES POSITION_INDEPENDENT_CODE ON)
 target_compile_options(marvis_raycast PRIVATE -O3 -ffp-contract=fast)
-target_include_directories(marvis_raycast PUBLIC include ${EIGEN3_INCLUDE_DIR} ${OpenCV_INCLUDE_DIRS})
-target_link_libraries(marvis_raycast marvis_render marvis_lighting ${OpenCV_LIBS} pthread)
+target_include_directories(marvis_raycast PUBLIC include ${EIGEN3_INCLUDE_DIR})
+target_link_libraries(marvis_raycast marvis_render ${marvis_lighting_LIBRARIES} ${OpenCV_LIBS} pthread)
 
 # Registration of the volume to the patient's reference model: its skin, coarse and fine.
-find_package(OpenMP REQUIRED)
 add_library(marvis_registration STATIC src/lib/skin_surface.cpp src/lib/registration.cpp src/lib/registration_file.cpp)
 set_target_properties(marvis_registration PROPERTIES POSITION_INDEPENDENT_CODE ON)
 target_include_directories(marvis_registration PUBLIC include ${EIGEN3_INCLUDE_DIR})
@@ -61,7 +71,7 @@ target_link_libraries(marvis_registration marvis_render OpenMP::OpenMP_CXX)
 add_library(marvis_compositing STATIC src/lib/compositing.cpp)
 set_target_properties(marvis_compositing PROPERTIES POSITION_INDEPENDENT_CODE ON)
 target_compile_options(marvis_compositing PRIVATE -O3)
-target_include_directories(marvis_compositing PUBLIC include ${EIGEN3_INCLUDE_DIR} ${OpenCV_INCLUDE_DIRS})
+target_include_directories(marvis_compositing PUBLIC include ${EIGEN3_INCLUDE_DIR})
 target_link_libraries(marvis_compositing ${OpenCV_LIBS})
 
 # The VTK reference (vtkFixedPointVolumeRayCastMapper) for the comparison test and the benchmark.
@@ -71,16 +81,13 @@ vtk_module_autoinit(TARGETS marvis_vtk_reference MODULES ${VTK_LIBRARIES})
 
 # --- nodelet: adapts topics, parameters and tf to the library --------------------------
 add_library(marvis_render_nodelets src/nodelets/volume_renderer_nodelet.cpp)
-target_include_directories(marvis_render_nodelets PRIVATE ${catkin_INCLUDE_DIRS})
 target_link_libraries(marvis_render_nodelets marvis_raycast marvis_volume_io ${catkin_LIBRARIES})
 add_dependencies(marvis_render_nodelets ${catkin_EXPORTED_TARGETS} ${PROJECT_NAME}_gencfg)
 add_library(marvis_compositor_nodelet src/nodelets/compositor_nodelet.cpp src/nodelets/background_capture_nodelet.cpp)
-target_include_directories(marvis_compositor_nodelet PRIVATE ${catkin_INCLUDE_DIRS})
 target_link_libraries(marvis_compositor_nodelet marvis_compositing ${catkin_LIBRARIES})
 add_dependencies(marvis_compositor_nodelet ${catkin_EXPORTED_TARGETS} ${PROJECT_NAME}_gencfg)
 install(TARGETS marvis_compositor_nodelet LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})
 add_library(marvis_registration_nodelet src/nodelets/registration_nodelet.cpp)
-target_include_directories(marvis_registration_nodelet PRIVATE ${catkin_INCLUDE_DIRS})
 target_link_libraries(marvis_registration_nodelet marvis_registration marvis_raycast marvis_volume_io ${catkin_LIBRARIES})
 add_dependencies(marvis_registration_nodelet ${catkin_EXPORTED_TARGETS})
 install(TARGETS marvis_registration_nodelet LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})
@@ -130,7 +137,9 @@ if(CATKIN_ENABLE_TESTING)
 endif()
 
 install(TARGETS marvis_render marvis_volume_io marvis_raycast marvis_registration marvis_compositing marvis_render_volume
+  bench_render
   RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION}
   ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})
 install(DIRECTORY include/ DESTINATION ${CATKIN_GLOBAL_INCLUDE_DESTINATION})
+install(PROGRAMS scripts/render_gallery.sh DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})

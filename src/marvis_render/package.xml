@@ -6,9 +6,13 @@
   <maintainer email="dev@marvis.invalid">MARVIS developers</maintainer>
   <license>BSD-3-Clause</license>
   <buildtool_depend>catkin</buildtool_depend>
-  <build_depend>eigen</build_depend>
-  <build_depend>zlib</build_depend>
+  <depend>eigen</depend>  <!-- in its exported include path -->
+  <depend>zlib</depend>
   <build_depend>nanoflann</build_depend>
+  <depend>libopencv-dev</depend>
+  <depend>libinsighttoolkit5-dev</depend>  <!-- volume reading (marvis_volume_io) -->
+  <depend>libgdcm-dev</depend>
+  <depend>libvtk9-dev</depend>  <!-- the VTK reference of bench_render and test_vtk_comparison -->
   <depend>marvis_lighting</depend>
   <depend>roscpp</depend>
   <depend>roslib</depend>
@@ -25,8 +29,14 @@
   <depend>visualization_msgs</depend>
   <depend>geometry_msgs</depend>
   <depend>std_srvs</depend>
-  <exec_depend>zlib</exec_depend>
   <test_depend>rosunit</test_depend>
+  <test_depend>rostest</test_depend>
+  <test_depend>rospy</test_depend>
+  <test_depend>rosbag</test_depend>  <!-- replay.launch -->
+  <test_depend>rosgraph_msgs</test_depend>
+  <test_depend>python3-numpy</test_depend>
+  <test_depend>python3-opencv</test_depend>
+  <test_depend>xvfb</test_depend>  <!-- test_vtk_comparison's own display -->
   <export>
     <nodelet plugin="${prefix}/nodelet_plugins.xml"/>
   </export>

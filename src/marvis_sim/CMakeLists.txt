@@ -19,7 +19,11 @@ if(NOT MARVIS_SHARED_DATA)
   set(MARVIS_SHARED_DATA "${MARVIS_ROOT}/../shared/data")
 endif()
 
-catkin_package(INCLUDE_DIRS include LIBRARIES marvis_sim marvis_sim_bag_frames)
+catkin_package(INCLUDE_DIRS include LIBRARIES marvis_sim marvis_sim_bag_frames
+  CATKIN_DEPENDS marvis_render marvis_lighting marvis_tracking roscpp rosbag rosbag_storage cv_bridge sensor_msgs
+  geometry_msgs tf2_msgs tf2_ros tf2_eigen image_transport message_filters marvis_msgs nodelet
+  DEPENDS OpenCV)
+include_directories(include ${catkin_INCLUDE_DIRS})
 
 # --- ROS-free library: head model, Kinect noise, motion scripts, scene rendering --------
 add_library(marvis_sim STATIC
@@ -32,13 +36,13 @@ add_library(marvis_sim STATIC
   src/lib/ar_metrics.cpp
 )
 set_target_properties(marvis_sim PROPERTIES POSITION_INDEPENDENT_CODE ON)
-target_include_directories(marvis_sim PUBLIC include ${catkin_INCLUDE_DIRS})
+target_include_directories(marvis_sim PUBLIC include)
 target_link_libraries(marvis_sim ${catkin_LIBRARIES} ${OpenCV_LIBS} OpenMP::OpenMP_CXX)
 
 # --- recordings as plain frames (rosbag inside, no ROS types in the header) ---------------
 add_library(marvis_sim_bag_frames STATIC src/lib/bag_frames.cpp)
 set_target_properties(marvis_sim_bag_frames PROPERTIES POSITION_INDEPENDENT_CODE ON)
-target_include_directories(marvis_sim_bag_frames PUBLIC include ${catkin_INCLUDE_DIRS})
+target_include_directories(marvis_sim_bag_frames PUBLIC include)
 target_link_libraries(marvis_sim_bag_frames ${catkin_LIBRARIES} ${OpenCV_LIBS})
 
 # --- tools (thin ROS adapters) -----------------------------------------------------------
@@ -74,7 +78,6 @@ endif()
 # The live AR benchmark (make bench-ar): a sensor replaying recordings at 30 Hz of wall time and
 # a scorer, as a nodelet in the chain's manager.
 add_library(marvis_sim_nodelets src/nodelets/ar_bench_nodelet.cpp)
-target_include_directories(marvis_sim_nodelets PRIVATE ${catkin_INCLUDE_DIRS})
 target_link_libraries(marvis_sim_nodelets marvis_sim ${catkin_LIBRARIES})
 add_dependencies(marvis_sim_nodelets ${catkin_EXPORTED_TARGETS})
 install(TARGETS marvis_sim_nodelets LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})
@@ -103,6 +106,7 @@ find_package(Open3D QUIET)
 if(Open3D_FOUND)
   add_executable(bench_tracking_peers src/tools/bench_tracking_peers.cpp)
   target_link_libraries(bench_tracking_peers marvis_sim marvis_sim_bag_frames opencv_rgbd Open3D::Open3D)
+  install(TARGETS bench_tracking_peers RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 else()
   message(WARNING "Open3D not found (Debian package libopen3d-dev): bench_tracking_peers is not built")
 endif()
@@ -119,4 +123,9 @@ if(CATKIN_ENABLE_TESTING)
   add_rostest(test/launch_files.test ARGS root:=${MARVIS_ROOT})
 endif()
 
-install(TARGETS generate_recording demo_exporter bench_recordings RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+install(TARGETS generate_recording demo_exporter bench_recordings bench_face_lighting bench_head_pose bench_tracking
+  bench_tracking_start RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+install(TARGETS marvis_sim marvis_sim_bag_frames ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})
+install(DIRECTORY include/ DESTINATION ${CATKIN_GLOBAL_INCLUDE_DESTINATION})
+catkin_install_python(PROGRAMS scripts/merge_ar_bench.py scripts/merge_compositing_bench.py
+  DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})

@@ -25,10 +25,15 @@
   <depend>tf2_eigen</depend>
   <depend>nodelet</depend>
   <depend>pluginlib</depend>
+  <build_depend>libopencv-contrib-dev</build_depend>  <!-- FastICPOdometry (opencv_rgbd), a peer in bench_tracking_peers -->
+  <build_depend>libopen3d-dev</build_depend>  <!-- Open3D, a peer in bench_tracking_peers -->
   <test_depend>rostest</test_depend>
   <test_depend>roslaunch</test_depend>
-  <test_depend>roslib</test_depend>
   <test_depend>rosunit</test_depend>
+  <test_depend>rospy</test_depend>
+  <test_depend>rosgraph</test_depend>
+  <test_depend>python3-numpy</test_depend>
+  <test_depend>python3-opencv</test_depend>
   <export>
     <nodelet plugin="${prefix}/nodelet_plugins.xml"/>
   </export>

@@ -22,12 +22,14 @@ if(NOT MARVIS_SHARED_DATA)
   set(MARVIS_SHARED_DATA "${MARVIS_ROOT}/../shared/data")
 endif()
 
+# The library is static: its users also link OpenCV (DEPENDS), OpenNI2 and OpenMP (the extras).
 catkin_package(
-  INCLUDE_DIRS include
+  INCLUDE_DIRS include ${EIGEN3_INCLUDE_DIR}
   LIBRARIES marvis_tracking
   CATKIN_DEPENDS roscpp nodelet sensor_msgs geometry_msgs image_transport camera_info_manager
-                 cv_bridge tf2 tf2_ros marvis_msgs
-  DEPENDS OpenCV)
+                 cv_bridge tf2 tf2_ros tf2_eigen message_filters marvis_msgs visualization_msgs
+  DEPENDS OpenCV
+  CFG_EXTRAS marvis_tracking-extras.cmake)
 
 # --- ROS-free algorithm library ---------------------------------------------------------
 # Static, so that a tool links only the parts it uses (the recording generator's cache key
@@ -51,7 +53,7 @@ add_library(marvis_tracking STATIC
   src/lib/frame_conversion.cpp
   src/lib/openni2_device.cpp
 )
-target_include_directories(marvis_tracking PUBLIC include ${OpenCV_INCLUDE_DIRS} ${EIGEN3_INCLUDE_DIR})
+target_include_directories(marvis_tracking PUBLIC include ${EIGEN3_INCLUDE_DIR})
 # OpenNI2 stays private: openni2_device.hpp hides it, so users need not see its headers.
 target_include_directories(marvis_tracking PRIVATE ${OPENNI2_INCLUDE_DIRS})
 set_target_properties(marvis_tracking PROPERTIES POSITION_INDEPENDENT_CODE ON)

@@ -19,14 +19,17 @@
   <depend>message_filters</depend>
   <depend>marvis_msgs</depend>
   <depend>visualization_msgs</depend>
-  <build_depend>libopenni2-dev</build_depend>
-  <build_depend>eigen</build_depend>
+  <depend>libopenni2-dev</depend>
+  <depend>eigen</depend>  <!-- in its exported include path -->
+  <exec_depend>opencv-data</exec_depend>  <!-- the face detector's Haar cascade -->
   <depend>libopencv-dev</depend>
   <test_depend>rostest</test_depend>
   <test_depend>rosunit</test_depend>
   <test_depend>rospy</test_depend>
   <test_depend>rosnode</test_depend>
   <test_depend>rosgraph_msgs</test_depend>
+  <test_depend>rosbag</test_depend>  <!-- replay.launch -->
+  <test_depend>python3-numpy</test_depend>
   <export>
     <nodelet plugin="${prefix}/nodelet_plugins.xml"/>
   </export>

@@ -50,6 +50,10 @@ struct TransferFunction {
 TransferFunction readTransferFunction(const std::string& path);
 TransferFunction parseTransferFunction(const std::string& text, const std::string& source = "<text>");
 std::string formatTransferFunction(const TransferFunction& tf);
+// The presets folder a tool uses by default: `source_dir` (the package's transfer_functions/,
+// compiled in) while it exists, else the installed one beside the running program
+// (<prefix>/lib/marvis_render/<tool> -> <prefix>/share/marvis_render/transfer_functions).
+std::string defaultPresetsDir(const std::string& source_dir);
 
 // Lookup tables for one step length. Entries are associated (premultiplied) colours and the
 // opacity of one step: alpha = 1 - (1 - opacity)^(step / unit_distance).

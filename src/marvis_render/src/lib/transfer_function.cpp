@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 
@@ -163,6 +164,16 @@ TfTables buildTfTables(const TransferFunction& tf, float domain_min, float domai
                                 t.domain_min + b / double(t.preint_scale), step_mm, substeps);
   }
   return t;
+}
+
+std::string defaultPresetsDir(const std::string& source_dir) {
+  namespace fs = std::filesystem;
+  std::error_code error;
+  if (fs::is_directory(source_dir, error)) return source_dir;
+  const fs::path program = fs::read_symlink("/proc/self/exe", error);
+  if (error) return source_dir;
+  const fs::path installed = program.parent_path().parent_path().parent_path() / "share" / "marvis_render" / "transfer_functions";
+  return fs::is_directory(installed, error) ? installed.string() : source_dir;
 }
 
 }  // namespace marvis_render

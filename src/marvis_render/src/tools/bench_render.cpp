@@ -82,7 +82,7 @@ cv::Rect coverage(const RenderResult& r) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::string data = "../shared/data", out = "build/bench/render.json", presets = MARVIS_RENDER_PRESETS, images;
+  std::string data = "../shared/data", out = "build/bench/render.json", presets = marvis_render::defaultPresetsDir(MARVIS_RENDER_PRESETS), images;
   std::string only;  // comma-separated case names (profiling); VTK is skipped then
   int frames = 9, vtk_frames = 3;
   for (int i = 1; i + 1 < argc; i += 2) {

@@ -53,7 +53,7 @@ double number(const char* text, const char* option) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::string volume_path, out, depth_out, mode = "dvr", preset, presets = MARVIS_RENDER_PRESETS, background;
+  std::string volume_path, out, depth_out, mode = "dvr", preset, presets = marvis_render::defaultPresetsDir(MARVIS_RENDER_PRESETS), background;
   double value_offset = 0;
   bool iso_given = false;
   PinholeCamera camera;

@@ -26,7 +26,9 @@
 
 #include <Eigen/Geometry>
 
+#include <filesystem>
 #include <memory>
+#include <system_error>
 
 namespace {
 
@@ -55,6 +57,9 @@ class DemoExporter {
     tracking_sub_ = nh.subscribe("marvis/tracking/status", 5, &DemoExporter::onTracking, this);
     registration_sub_ = nh.subscribe("marvis/registration/status", 1, &DemoExporter::onRegistration, this);
     sync_.registerCallback(&DemoExporter::onFrame, this);
+    std::error_code error;
+    std::filesystem::create_directories(out_, error);  // the other nodes write here too
+    if (error) ROS_ERROR("demo_exporter: cannot create %s: %s", out_.c_str(), error.message().c_str());
     ROS_INFO("demo_exporter: writing to %s", out_.c_str());
   }
 
