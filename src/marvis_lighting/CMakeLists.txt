@@ -7,7 +7,7 @@ if(NOT CMAKE_BUILD_TYPE)
 endif()
 
 find_package(catkin REQUIRED COMPONENTS roscpp nodelet pluginlib sensor_msgs image_transport cv_bridge tf2_ros marvis_msgs
-  camera_info_manager)
+  camera_info_manager diagnostic_updater)
 find_package(Eigen3 REQUIRED)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs videoio photo)
 find_package(OpenMP REQUIRED)

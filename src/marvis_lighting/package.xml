@@ -15,6 +15,7 @@
   <depend>cv_bridge</depend>
   <depend>tf2_ros</depend>
   <depend>marvis_msgs</depend>
+  <depend>diagnostic_updater</depend>  <!-- every nodelet on /diagnostics -->
   <depend>pluginlib</depend>
   <depend>camera_info_manager</depend>
   <test_depend>rosunit</test_depend>

@@ -10,5 +10,7 @@
   <depend>std_msgs</depend>
   <depend>geometry_msgs</depend>
   <depend>sensor_msgs</depend>  <!-- camera_info.h -->
+  <depend>libopencv-dev</depend>  <!-- depth_image.h -->
+  <depend>diagnostic_updater</depend>  <!-- stage_diagnostics.h -->
   <exec_depend>message_runtime</exec_depend>
 </package>

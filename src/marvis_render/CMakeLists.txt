@@ -8,7 +8,7 @@ endif()
 
 find_package(catkin REQUIRED COMPONENTS roscpp roslib nodelet pluginlib sensor_msgs image_transport cv_bridge
   tf2_ros tf2_eigen marvis_msgs marvis_lighting dynamic_reconfigure interactive_markers visualization_msgs geometry_msgs
-  std_srvs)
+  std_srvs diagnostic_updater)
 find_package(Eigen3 REQUIRED)
 find_package(ZLIB REQUIRED)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)

@@ -24,6 +24,7 @@
   <depend>tf2_ros</depend>
   <depend>tf2_eigen</depend>
   <depend>marvis_msgs</depend>
+  <depend>diagnostic_updater</depend>  <!-- every nodelet on /diagnostics -->
   <depend>dynamic_reconfigure</depend>
   <depend>interactive_markers</depend>
   <depend>visualization_msgs</depend>

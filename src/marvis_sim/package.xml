@@ -28,6 +28,7 @@
   <build_depend>libopencv-contrib-dev</build_depend>  <!-- FastICPOdometry (opencv_rgbd), a peer in bench_tracking_peers -->
   <build_depend>libopen3d-dev</build_depend>  <!-- Open3D, a peer in bench_tracking_peers -->
   <test_depend>rostest</test_depend>
+  <test_depend>diagnostic_msgs</test_depend>  <!-- the rostests read /diagnostics -->
   <test_depend>roslaunch</test_depend>
   <test_depend>rosunit</test_depend>
   <test_depend>rospy</test_depend>

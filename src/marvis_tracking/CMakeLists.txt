@@ -7,7 +7,7 @@ if(NOT CMAKE_BUILD_TYPE)
 endif()
 
 find_package(catkin REQUIRED COMPONENTS roscpp nodelet sensor_msgs geometry_msgs image_transport
-  camera_info_manager cv_bridge tf2 tf2_ros tf2_eigen message_filters marvis_msgs visualization_msgs)
+  camera_info_manager cv_bridge tf2 tf2_ros tf2_eigen message_filters marvis_msgs visualization_msgs diagnostic_updater std_srvs dynamic_reconfigure)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs objdetect calib3d)
 find_package(OpenMP REQUIRED)
 find_package(Eigen3 REQUIRED)
@@ -22,12 +22,15 @@ if(NOT MARVIS_SHARED_DATA)
   set(MARVIS_SHARED_DATA "${MARVIS_ROOT}/../shared/data")
 endif()
 
+generate_dynamic_reconfigure_options(cfg/FaceSegmentation.cfg cfg/KinfuTracker.cfg)
+
 # The library is static: its users also link OpenCV (DEPENDS), OpenNI2 and OpenMP (the extras).
 catkin_package(
   INCLUDE_DIRS include ${EIGEN3_INCLUDE_DIR}
   LIBRARIES marvis_tracking
   CATKIN_DEPENDS roscpp nodelet sensor_msgs geometry_msgs image_transport camera_info_manager
-                 cv_bridge tf2 tf2_ros tf2_eigen message_filters marvis_msgs visualization_msgs
+                 cv_bridge tf2 tf2_ros tf2_eigen message_filters marvis_msgs visualization_msgs std_srvs
+                 dynamic_reconfigure
   DEPENDS OpenCV
   CFG_EXTRAS marvis_tracking-extras.cmake)
 
@@ -70,7 +73,7 @@ add_library(marvis_tracking_nodelets
 )
 target_include_directories(marvis_tracking_nodelets SYSTEM PRIVATE ${catkin_INCLUDE_DIRS})
 target_link_libraries(marvis_tracking_nodelets marvis_tracking ${catkin_LIBRARIES})
-add_dependencies(marvis_tracking_nodelets ${catkin_EXPORTED_TARGETS})
+add_dependencies(marvis_tracking_nodelets ${catkin_EXPORTED_TARGETS} ${PROJECT_NAME}_gencfg)
 
 # --- unit tests (GoogleTest, no ROS) ----------------------------------------------------
 if(CATKIN_ENABLE_TESTING)
@@ -97,6 +100,11 @@ if(CATKIN_ENABLE_TESTING)
     test/test_frame_pairer.cpp
     test/test_frame_conversion.cpp)
   target_link_libraries(test_capture_logic marvis_tracking gtest_main)
+
+  # The depth conversions of every nodelet at the topic boundary (REP 118).
+  catkin_add_gtest(test_depth_image test/test_depth_image.cpp)
+  target_include_directories(test_depth_image SYSTEM PRIVATE ${catkin_INCLUDE_DIRS})
+  target_link_libraries(test_depth_image ${catkin_LIBRARIES} ${OpenCV_LIBS} gtest_main)
 
   # The real OpenNI2 runtime without hardware: the error paths of a machine with no camera.
   catkin_add_gtest(test_openni2_device test/test_openni2_device.cpp)

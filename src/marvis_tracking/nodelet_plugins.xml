@@ -17,7 +17,7 @@
   <class name="marvis_tracking/FaceSegmentation" type="marvis_tracking::FaceSegmentationNodelet"
          base_class_type="nodelet::Nodelet">
     <description>
-      Viola-Jones face detection on rgb/image_raw, the face mapped to depth_registered/image_raw,
+      Viola-Jones face detection on rgb/image_rect_color, the face mapped to depth_registered/image_rect,
       the depth restricted to the head while reconstructing, Z cut and bilateral filter:
       publishes marvis/segmentation/depth (32FC1), its camera_info, face_roi and cloud.
     </description>

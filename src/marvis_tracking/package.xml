@@ -18,12 +18,16 @@
   <depend>tf2_eigen</depend>
   <depend>message_filters</depend>
   <depend>marvis_msgs</depend>
+  <depend>std_srvs</depend>  <!-- ~reset, ~finish_reconstruction -->
+  <depend>dynamic_reconfigure</depend>  <!-- cfg/*.cfg -->
+  <depend>diagnostic_updater</depend>  <!-- every nodelet on /diagnostics -->
   <depend>visualization_msgs</depend>
   <depend>libopenni2-dev</depend>
   <depend>eigen</depend>  <!-- in its exported include path -->
   <exec_depend>opencv-data</exec_depend>  <!-- the face detector's Haar cascade -->
   <depend>libopencv-dev</depend>
   <test_depend>rostest</test_depend>
+  <test_depend>diagnostic_msgs</test_depend>  <!-- the rostests read /diagnostics -->
   <test_depend>rosunit</test_depend>
   <test_depend>rospy</test_depend>
   <test_depend>rosnode</test_depend>

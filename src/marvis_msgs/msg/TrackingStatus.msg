@@ -9,8 +9,11 @@ uint8 state
 float32 icp_residual
 uint32 inlier_count
 uint32 icp_iterations
+# Reconstruction's progress: frames fused into the model so far, and the yaw (deg) its views
+# span (reconstruction finishes by itself at the tracker's auto_finish_yaw_span_deg).
+uint32 frames_fused
+float32 yaw_span_deg
 # Per-stage wall time of this frame, milliseconds.
-float32 face_segmentation_ms
 float32 preprocessing_ms
 float32 icp_ms
 float32 integration_ms

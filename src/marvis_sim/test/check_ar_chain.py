@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
 """rostest of the whole chain on a replayed session: augmented images for the colour frames,
-the volume registered automatically and drawn where the head is, no node given ground truth."""
+the volume registered automatically and drawn where the head is, no node given ground truth,
+and every float depth image after REP 118 (NaN for no depth)."""
 import threading
 import time
 import unittest
@@ -10,9 +11,13 @@ import rosgraph
 import rospy
 import rostest
 import tf2_ros
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from marvis_msgs.msg import RegistrationStatus
 from sensor_msgs.msg import CameraInfo, Image
 
+# The chain's float depth images (REP 118: metres, NaN where there is no depth, never 0).
+FLOAT_DEPTH = ("/marvis/segmentation/depth", "/marvis/segmentation/depth_unfiltered", "/marvis/reference/depth",
+               "/marvis/render/volume_depth")
 CHAIN = ("/face_segmentation", "/kinfu_tracker", "/registration", "/volume_renderer", "/light_probe_sh", "/compositor",
          "/background_capture")
 
@@ -50,6 +55,36 @@ class ArChain(unittest.TestCase):
         rospy.Subscriber("/marvis/render/volume_image", Image, keep(cls.volume), queue_size=300)
         rospy.Subscriber("/camera/rgb/camera_info", CameraInfo, lambda m: cls.info.append(m), queue_size=1)
         rospy.Subscriber("/marvis/registration/status", RegistrationStatus, lambda m: cls.status.append(m), queue_size=5)
+        # A few images with depth in them from each float depth topic, then unsubscribed (these
+        # images are large; the chain's timing must not suffer from this subscriber).
+        cls.float_depth = {topic: [] for topic in FLOAT_DEPTH}
+        cls.float_subs = {}
+
+        def keep_depth(topic):
+            def f(m):
+                if m.width == 0 or m.height == 0:
+                    return  # the renderer's 0x0: no volume placed yet
+                d = np.frombuffer(m.data, np.float32).reshape(m.height, m.width) if m.encoding == "32FC1" else None
+                with cls.lock:
+                    store = cls.float_depth[topic]
+                    if len(store) < 3 and (d is None or bool(np.any(np.isfinite(d) & (d > 0)))):
+                        store.append(m)
+                    if len(store) >= 3 and topic in cls.float_subs:
+                        cls.float_subs.pop(topic).unregister()
+            return f
+
+        for topic in FLOAT_DEPTH:
+            cls.float_subs[topic] = rospy.Subscriber(topic, Image, keep_depth(topic), queue_size=1, buff_size=1 << 24)
+        # /diagnostics: each status's worst and best level, and its last message and values.
+        cls.diag_levels, cls.diag_last = {}, {}
+
+        def on_diagnostics(m):
+            with cls.lock:
+                for st in m.status:
+                    cls.diag_levels.setdefault(st.name, set()).add(st.level)
+                    cls.diag_last[st.name] = st
+
+        rospy.Subscriber("/diagnostics", DiagnosticArray, on_diagnostics, queue_size=100)
         cls.buf = tf2_ros.Buffer(rospy.Duration(120))
         cls.listener = tf2_ros.TransformListener(cls.buf)
 
@@ -118,6 +153,52 @@ class ArChain(unittest.TestCase):
             if "ground_truth" in topic:
                 self.assertEqual([n for n in nodes if n.startswith("/marvis_manager")], [], topic)
 
+
+
+    def test_float_depth_images_follow_rep_118(self):
+        deadline = time.time() + rospy.get_param("~bag_seconds") + 60
+        while time.time() < deadline:
+            with self.lock:
+                if all(len(v) >= 3 for v in self.float_depth.values()):
+                    break
+            time.sleep(0.5)
+        with self.lock:
+            got = {topic: list(v) for topic, v in self.float_depth.items()}
+        for topic, msgs in got.items():
+            self.assertTrue(msgs, "%s: no image with depth in it" % topic)
+            for m in msgs:
+                self.assertEqual(m.encoding, "32FC1", topic)
+                d = np.frombuffer(m.data, np.float32).reshape(m.height, m.width)
+                self.assertTrue(np.isnan(d).any(), "%s: no NaN, where is the background?" % topic)
+                self.assertTrue((d > 0).any(), "%s: no depth" % topic)
+                self.assertFalse((d == 0).any(), "%s: %d pixels hold 0 (REP 118: NaN for no depth)" %
+                                 (topic, int((d == 0).sum())))
+                self.assertFalse(np.isinf(d).any() or (d < 0).any(), "%s: negative or infinite depth" % topic)
+
+
+    def test_every_node_reports_on_diagnostics(self):
+        deadline = time.time() + rospy.get_param("~bag_seconds") + 60
+        def reported():  # every node's every status has been OK once (or the deadline)
+            with self.lock:
+                return all(any(n.startswith(node.lstrip("/") + ":") for n in self.diag_levels) for node in CHAIN) and \
+                    all(DiagnosticStatus.OK in levels for levels in self.diag_levels.values())
+        while time.time() < deadline and not reported():
+            time.sleep(0.5)
+        with self.lock:
+            levels, last = dict(self.diag_levels), dict(self.diag_last)
+        for node in CHAIN:
+            # diagnostic_updater names a status "<node name without the slash>: <task>".
+            names = [n for n in levels if n.startswith(node.lstrip("/") + ":")]
+            self.assertTrue(names, "%s has no status on /diagnostics (statuses: %s)" % (node, sorted(levels)))
+            for name in names:
+                # Each stage worked at some point of the session (OK), and none stayed broken.
+                self.assertIn(DiagnosticStatus.OK, levels[name], "%s never OK; last: %s" % (name, last[name].message))
+                self.assertNotEqual(last[name].level, DiagnosticStatus.ERROR, "%s: %s" % (name, last[name].message))
+                keys = {kv.key for kv in last[name].values}
+                self.assertIn("dropped in all", keys, name)
+        tracker = [last[n] for n in last if n.startswith("kinfu_tracker:")][0]
+        values = {kv.key: kv.value for kv in tracker.values}
+        self.assertGreater(int(values["frames fused"]), 30, values)
 
 if __name__ == "__main__":
     rostest.rosrun("marvis_sim", "ar_chain", ArChain)

@@ -12,6 +12,8 @@ import numpy as np
 import rospy
 import rostest
 import tf2_ros
+from dynamic_reconfigure.client import Client as ReconfigureClient
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from marvis_msgs.msg import TrackingStatus
 from rosgraph_msgs.msg import Log
 from sensor_msgs.msg import CameraInfo, Image
@@ -40,7 +42,8 @@ def info_msg(width, height, stamp):
 
 class Collector:
     def __init__(self):
-        self.status, self.logs, self.seg, self.lock = [], [], [], threading.Lock()
+        self.status, self.logs, self.seg, self.diagnostics, self.lock = [], [], [], [], threading.Lock()
+        rospy.Subscriber("/diagnostics", DiagnosticArray, lambda m: self.add(self.diagnostics)(m), queue_size=100)
         rospy.Subscriber("/marvis/tracking/status", TrackingStatus, self.add(self.status), queue_size=500)
         rospy.Subscriber("/marvis/segmentation/depth", Image, self.add(self.seg), queue_size=50)
         rospy.Subscriber("/rosout", Log, lambda m: self.add(self.logs)(m.msg), queue_size=500)
@@ -56,6 +59,13 @@ class Collector:
         while time.time() - start < timeout and not pred():
             time.sleep(0.05)
         return pred()
+
+    def diagnosed(self, node, level, text):
+        """Whether /diagnostics reported `node` at `level` or worse with `text` in its message."""
+        with self.lock:
+            # diagnostic_updater names a status "<node name without the slash>: <task>".
+            return any(s.name.startswith(node.lstrip("/") + ":") and s.level >= level and text in s.message
+                       for a in self.diagnostics for s in a.status)
 
     def logged(self, text):
         with self.lock:
@@ -101,6 +111,10 @@ class BadInput(unittest.TestCase):
         time.sleep(0.3)
         pair(grey, np.zeros((480, 640, 3), np.uint8), "rgb8")
         self.assertTrue(c.wait(lambda: c.logged("depth encoding rgb8 unsupported")), c.logs[-5:])
+        # ... and /diagnostics says so, as a warning a lab's monitoring sees.
+        self.assertTrue(c.wait(lambda: c.diagnosed("/face_segmentation", DiagnosticStatus.WARN,
+                                                   "depth encoding rgb8 unsupported"), 5),
+                        [(s.name, s.level, s.message) for a in c.diagnostics for s in a.status if s.level > 0])
         # A good pair still comes through afterwards.
         pair(grey, flat)
         self.assertTrue(c.wait(lambda: len(c.seg) > 0), "face_segmentation stopped publishing")
@@ -125,6 +139,18 @@ class BadInput(unittest.TestCase):
         seg_depth.publish(image_msg(np.zeros((480, 640), np.float32), "32FC1", stamp))
         seg_raw.publish(image_msg(np.zeros((240, 320), np.float32), "32FC1", stamp))
         self.assertTrue(c.wait(lambda: c.logged("differ in size")), c.logs[-5:])
+        self.assertTrue(c.wait(lambda: c.diagnosed("/kinfu_tracker", DiagnosticStatus.WARN, "differ in size"), 5),
+                        [(s.name, s.level, s.message) for a in c.diagnostics for s in a.status if s.level > 0])
+
+        # Parameters change while running (dynamic_reconfigure), and the nodes go on.
+        for node, key, value in (("/kinfu_tracker", "icp_max_distance", 0.02), ("/face_segmentation", "z_max", 1.1),
+                                 ("/face_segmentation", "detect_every_while_tracking", 3)):
+            config = ReconfigureClient(node, timeout=10).update_configuration({key: value})
+            self.assertAlmostEqual(config[key], value, msg="%s ~%s" % (node, key))
+            self.assertAlmostEqual(rospy.get_param(node + "/" + key), value, msg="%s ~%s" % (node, key))
+        before = len(c.seg)
+        pair(grey, flat)
+        self.assertTrue(c.wait(lambda: len(c.seg) > before), "face_segmentation stopped after reconfiguration")
 
 
 class Replay(unittest.TestCase):

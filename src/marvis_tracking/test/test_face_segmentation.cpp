@@ -176,3 +176,22 @@ TEST(FaceSegmenter, KeepsOnlyTheTrackersBoxWhileTracking) {
   const SegmentedDepth all = segmenter.process(flatColour(), s.depth_m, false, false, false);
   EXPECT_GT(countKept(all.raw_m, s.torso), 0);
 }
+
+TEST(FaceSegmenter, ParametersChangeWhileRunningAndBadOnesAreRefused) {
+  FaceSegmentationParams p;
+  FaceSegmenter segmenter(p);
+  segmenter.setFocalLength(600.f);
+  FaceSegmentationParams next = segmenter.params();
+  next.z_max = 1.0f;
+  next.detector.downscale = 7;  // the detector's are not reconfigurable: ignored
+  segmenter.setParams(next);
+  EXPECT_FLOAT_EQ(segmenter.params().z_max, 1.0f);
+  EXPECT_FLOAT_EQ(segmenter.params().focal_px, 600.f);
+  EXPECT_EQ(segmenter.params().detector.downscale, p.detector.downscale);
+  next.z_max = -1.f;
+  EXPECT_THROW(segmenter.setParams(next), std::invalid_argument);
+  next.z_max = 1.2f;
+  next.bilateral.sigma_c = 0.f;
+  EXPECT_THROW(segmenter.setParams(next), std::invalid_argument);
+  EXPECT_FLOAT_EQ(segmenter.params().z_max, 1.0f);  // the refused ones left the old ones
+}

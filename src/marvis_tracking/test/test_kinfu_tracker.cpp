@@ -192,3 +192,24 @@ TEST(KinfuTracker, AModelMostlyWithoutDepthAtItIsLost) {
   const FrameReport back = tracker.process(bilateralFilterDepth(d0), d0);
   EXPECT_TRUE(back.tracked) << back.message;
 }
+
+TEST(KinfuTracker, RuntimeParametersChangeAndBadOnesAreRefused) {
+  KinfuParams p;
+  p.tsdf.resolution = 64;  // small: this test needs no model
+  KinfuTracker tracker(p, Intrinsics{});
+  KinfuParams next = tracker.params();
+  next.icp.max_distance = 0.02f;
+  next.auto_finish_yaw_span_deg = 45.f;
+  next.tsdf.resolution = 256;  // the volume is not reconfigurable: ignored
+  tracker.setRuntimeParams(next);
+  EXPECT_FLOAT_EQ(tracker.params().icp.max_distance, 0.02f);
+  EXPECT_FLOAT_EQ(tracker.params().auto_finish_yaw_span_deg, 45.f);
+  EXPECT_EQ(tracker.params().tsdf.resolution, 64);
+  for (auto spoil : {+[](KinfuParams& q) { q.icp.max_distance = 0.f; }, +[](KinfuParams& q) { q.icp.max_angle_deg = 120.f; },
+                     +[](KinfuParams& q) { q.z_max = q.z_min; }, +[](KinfuParams& q) { q.auto_finish_min_frames = 0; }}) {
+    KinfuParams bad = tracker.params();
+    spoil(bad);
+    EXPECT_THROW(tracker.setRuntimeParams(bad), std::invalid_argument);
+  }
+  EXPECT_FLOAT_EQ(tracker.params().icp.max_distance, 0.02f);
+}

@@ -8,6 +8,7 @@
 // ~stride. All estimation is in the ROS-free library (face_lighting.hpp). Bad input (a wrong
 // encoding, sizes that differ, no colour image or camera_info yet, too few face pixels) is
 // warned about and the last good estimate re-sent with stale = true.
+#include <marvis_msgs/depth_image.h>
 #include <marvis_msgs/frame_memory.h>
 #include "marvis_lighting/face_lighting.hpp"
 #include "marvis_lighting/light_probe.hpp"
@@ -45,7 +46,7 @@ class FaceLightingNodelet : public nodelet::Nodelet {
         NODELET_ERROR("face_lighting: ~albedo must be three positive numbers [r, g, b]; keeping %.2f %.2f %.2f",
                       params_.albedo.x(), params_.albedo.y(), params_.albedo.z());
     }
-    output_.advertise(nh, "face_lighting", max_rate);
+    output_.advertise(nh, pnh, "face_lighting", getName(), max_rate);
     image_transport::ImageTransport it(nh);
     colour_sub_ = it.subscribe("camera/rgb/image_rect_color", 2, &FaceLightingNodelet::onColour, this);
     info_sub_ = nh.subscribe("camera/rgb/camera_info", 2, &FaceLightingNodelet::onInfo, this);
@@ -89,11 +90,9 @@ class FaceLightingNodelet : public nodelet::Nodelet {
     if (rgb.empty()) return output_.fail(stamp, "the colour image: " + why);
     cv::Mat depth;
     try {
-      if (msg->encoding == enc::TYPE_32FC1) depth = cv_bridge::toCvShare(msg)->image;
-      else if (msg->encoding == enc::TYPE_16UC1) cv_bridge::toCvShare(msg)->image.convertTo(depth, CV_32FC1, 0.001);
-      else return output_.fail(stamp, "unsupported reference depth encoding '" + msg->encoding + "' (expected 32FC1 or 16UC1)");
-    } catch (const cv_bridge::Exception& e) {
-      return output_.fail(stamp, std::string("cannot read the reference depth: ") + e.what());
+      depth = marvis_msgs::depthFromMsg(*msg);  // metres, 0 for none (REP 118's NaN too)
+    } catch (const std::invalid_argument& e) {
+      return output_.fail(stamp, std::string("reference depth: ") + e.what());
     }
     if (rgb.size() != depth.size())
       return output_.fail(stamp, "the colour image (" + std::to_string(rgb.cols) + "x" + std::to_string(rgb.rows) +

@@ -72,16 +72,17 @@ class LightProbeShNodelet : public nodelet::Nodelet {
     // probe camera delivers, leaving the CPU to the stages each frame waits for.
     double max_rate = 0;
     pnh.param("max_rate", max_rate, max_rate);
+    output_.advertise(nh, pnh, "light_probe_sh", getName(), max_rate);
     try {
       if (mapping == "angular_map") p.mapping = ProbeMapping::kAngularMap;
       else if (mapping != "mirror_ball") throw std::invalid_argument("mapping must be mirror_ball or angular_map");
       estimator_ = std::make_unique<ProbeEstimator>(p);
     } catch (const std::exception& e) {
       NODELET_FATAL("light_probe_sh: bad parameters: %s; not estimating", e.what());
+      output_.broken(std::string("bad parameters: ") + e.what());
       return;
     }
     tf_listener_ = std::make_unique<tf2_ros::TransformListener>(tf_buffer_);
-    output_.advertise(nh, "light_probe_sh", max_rate);
     it_ = std::make_unique<image_transport::ImageTransport>(pnh);
     debug_pub_ = it_->advertise("debug_image", 1);
     if (bracket_) {

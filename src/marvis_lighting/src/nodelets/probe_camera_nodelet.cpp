@@ -13,6 +13,7 @@
 // bracket mode. A video file is taken as recorded by such a cycling camera (frame k of each
 // cycle at exposure k).
 #include <marvis_msgs/frame_memory.h>
+#include <marvis_msgs/stage_diagnostics.h>
 #include "marvis_lighting/video_source.hpp"
 
 #include <marvis_msgs/ExposureBracket.h>
@@ -46,6 +47,8 @@ class ProbeCameraNodelet : public nodelet::Nodelet {
   void onInit() override {
     marvis_msgs::keepFreedMemoryForReuse();
     ros::NodeHandle& pnh = getPrivateNodeHandle();
+    diagnostics_ = std::make_unique<marvis_msgs::StageDiagnostics>(getNodeHandle(), pnh, getName(), "probe camera");
+    diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::WARN, "opening the camera");
     pnh.param("device", config_.device, std::string("0"));
     pnh.param("width", config_.width, 640);
     pnh.param("height", config_.height, 480);
@@ -118,11 +121,15 @@ class ProbeCameraNodelet : public nodelet::Nodelet {
       std::unique_ptr<VideoSource> source;
       try {
         source = std::make_unique<VideoSource>(config_);
+        diagnostics_->setHardwareId(source->description());
+        diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::OK, "streaming " + source->description());
         NODELET_INFO("probe_camera: %s, %dx%d at %.0f fps", source->description().c_str(), source->size().width,
                      source->size().height, source->fps());
       } catch (const std::exception& e) {
         if (failures_++ == 0) NODELET_ERROR("probe_camera: %s; trying again every %.1f s", e.what(), retry_period_);
         else NODELET_WARN_THROTTLE(5, "probe_camera: still %s (%d tries)", e.what(), failures_);
+        diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::ERROR,
+                               std::string("no camera: ") + e.what() + " (" + std::to_string(failures_) + " tries)");
         sleepFor(retry_period_);
         continue;
       }
@@ -156,6 +163,7 @@ class ProbeCameraNodelet : public nodelet::Nodelet {
           continue;
         }
         NODELET_WARN("probe_camera: %s stopped delivering frames after %d; reopening", source.description().c_str(), frames);
+        diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::WARN, source.description() + " stopped delivering frames");
         sleepFor(source.isFile() && !loop_ ? 1e9 : retry_period_);
         return;
       }
@@ -179,6 +187,7 @@ class ProbeCameraNodelet : public nodelet::Nodelet {
       info->header = header;
       const sensor_msgs::ImagePtr image = cv_bridge::CvImage(header, sensor_msgs::image_encodings::RGB8, rgb).toImageMsg();
       publisher_.publish(image, info);
+      diagnostics_->output(ros::Time());
       if (bracketing) {
         if (phase == 0) bracket = marvis_msgs::ExposureBracket();
         bracket.images.push_back(*image);
@@ -213,6 +222,7 @@ class ProbeCameraNodelet : public nodelet::Nodelet {
   std::atomic<bool> stop_{false};
   std::thread thread_;
   std::unique_ptr<camera_info_manager::CameraInfoManager> info_manager_;
+  std::unique_ptr<marvis_msgs::StageDiagnostics> diagnostics_;
   std::unique_ptr<image_transport::ImageTransport> it_;
   image_transport::CameraPublisher publisher_;
   tf2_ros::StaticTransformBroadcaster static_broadcaster_;

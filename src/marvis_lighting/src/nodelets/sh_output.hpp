@@ -1,33 +1,42 @@
 // What the lighting nodelets (LightProbeSh, FaceLighting) share: publishing marvis/lighting/sh
 // at most ~max_rate times a second, and failing alike (the reason logged, a new one at once
 // and the same one at most every 2 s; the last good estimate re-sent with stale = true), and
-// reading a colour image as 8-bit RGB.
+// reading a colour image as 8-bit RGB; and reporting on /diagnostics (stale lighting is a
+// warning).
 #pragma once
 
 #include "marvis_lighting/light_probe.hpp"
 
 #include <cv_bridge/cv_bridge.h>
 #include <marvis_msgs/SphericalHarmonics.h>
+#include <marvis_msgs/stage_diagnostics.h>
 #include <ros/ros.h>
 #include <sensor_msgs/Image.h>
 #include <sensor_msgs/image_encodings.h>
 
+#include <memory>
 #include <string>
 
 namespace marvis_lighting {
 
 class ShOutput {
  public:
-  // `node` names the nodelet in its warnings; max_rate 0: every input.
-  void advertise(ros::NodeHandle& nh, const std::string& node, double max_rate) {
+  // `node` names the nodelet in its warnings, `node_name` (its getName()) on /diagnostics;
+  // max_rate 0: every input.
+  void advertise(ros::NodeHandle& nh, ros::NodeHandle& pnh, const std::string& node, const std::string& node_name,
+                 double max_rate) {
     node_ = node;
     max_rate_ = max_rate;
     pub_ = nh.advertise<marvis_msgs::SphericalHarmonics>("marvis/lighting/sh", 5);
+    marvis_msgs::StageDiagnosticsLimits limits;
+    limits.stall_s = 5.0;  // the room's light changes slowly; ~max_rate may be 1 Hz
+    diagnostics_ = std::make_unique<marvis_msgs::StageDiagnostics>(nh, pnh, node_name, "lighting", limits);
   }
 
   // Whether an input arriving now should be processed (the room's light changes slowly: a live
   // graph may estimate it less often than its inputs arrive).
   bool due() {
+    diagnostics_->input();
     if (max_rate_ <= 0) return true;
     const ros::WallTime now = ros::WallTime::now();
     if ((now - last_processed_).toSec() < 0.95 / max_rate_) return false;
@@ -54,7 +63,12 @@ class ShOutput {
     m->stale = false;
     last_ = m;
     pub_.publish(m);
+    diagnostics_->output(stamp);
+    diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::OK, "fresh estimates");
   }
+
+  // The nodelet cannot estimate at all (e.g. bad parameters): ERROR on /diagnostics.
+  void broken(const std::string& why) { diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::ERROR, why); }
 
   // No fresh estimate for the input stamped `stamp`, because of `why`.
   void fail(const ros::Time& stamp, const std::string& why) {
@@ -64,6 +78,8 @@ class ShOutput {
       last_warning_ = why;
       last_warning_time_ = now;
     }
+    diagnostics_->dropped(why);
+    diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::WARN, "stale lighting: " + why);
     if (!last_) return;
     marvis_msgs::SphericalHarmonics stale = *last_;
     stale.header.stamp = stamp;
@@ -75,6 +91,7 @@ class ShOutput {
   std::string node_;
   double max_rate_ = 0;
   ros::Publisher pub_;
+  std::unique_ptr<marvis_msgs::StageDiagnostics> diagnostics_;
   marvis_msgs::SphericalHarmonicsPtr last_;
   ros::WallTime last_processed_, last_warning_time_;
   std::string last_warning_;

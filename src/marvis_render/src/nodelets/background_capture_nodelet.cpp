@@ -6,6 +6,7 @@
 #include "marvis_render/compositing.hpp"
 
 #include <cv_bridge/cv_bridge.h>
+#include <marvis_msgs/stage_diagnostics.h>
 #include <image_transport/image_transport.h>
 #include <nodelet/nodelet.h>
 #include <pluginlib/class_list_macros.hpp>
@@ -27,6 +28,9 @@ class BackgroundCaptureNodelet : public nodelet::Nodelet {
   void onInit() override {
     ros::NodeHandle& nh = getNodeHandle();
     ros::NodeHandle& pnh = getPrivateNodeHandle();
+    diagnostics_ = std::make_unique<marvis_msgs::StageDiagnostics>(nh, pnh, getName(), "background");
+    diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::OK,
+                           "no background of its own: call marvis/background/capture with the scene empty");
     pnh.param("frames", frames_, 30);
     pnh.param("file", file_, std::string());
     pnh.param("frame_id", frame_id_, std::string("camera_rgb_optical_frame"));
@@ -54,6 +58,7 @@ class BackgroundCaptureNodelet : public nodelet::Nodelet {
     h.frame_id = frame_id_;
     pub_.publish(cv_bridge::CvImage(h, enc::RGB8, rgb).toImageMsg());
     NODELET_INFO("background_capture: published the saved background %s (%dx%d)", file_.c_str(), rgb.cols, rgb.rows);
+    diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::OK, "the saved background " + file_);
   }
 
   bool onCapture(std_srvs::Trigger::Request&, std_srvs::Trigger::Response& res) {
@@ -64,16 +69,20 @@ class BackgroundCaptureNodelet : public nodelet::Nodelet {
     res.message = "capturing " + std::to_string(frames_) + " frames of camera/rgb/image_rect_color; keep the scene "
                   "empty; marvis/background/image follows";
     NODELET_INFO("background_capture: %s", res.message.c_str());
+    diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::OK, res.message);
     return true;
   }
 
   void onImage(const sensor_msgs::ImageConstPtr& msg) {
     std::lock_guard<std::mutex> lock(mutex_);
     if (!averager_) return;
+    diagnostics_->input();
     try {
       averager_->add(cv_bridge::toCvShare(msg, enc::RGB8)->image);
     } catch (const std::exception& e) {  // a wrong encoding or a size change: start again
       NODELET_ERROR("background_capture: %s; capture abandoned, call the service again", e.what());
+      diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::WARN,
+                             std::string("capture abandoned: ") + e.what() + "; call the service again");
       averager_.reset();
       sub_.shutdown();
       return;
@@ -84,15 +93,19 @@ class BackgroundCaptureNodelet : public nodelet::Nodelet {
     sub_.shutdown();
     std_msgs::Header h = msg->header;
     pub_.publish(cv_bridge::CvImage(h, enc::RGB8, mean).toImageMsg());
+    diagnostics_->output(ros::Time());
+    diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::OK, "background of " + std::to_string(frames_) + " frames");
     if (!file_.empty()) {
       std::error_code ignored;  // imwrite says if the folder still is not there
       std::filesystem::create_directories(std::filesystem::path(file_).parent_path(), ignored);
       cv::Mat bgr;
       cv::cvtColor(mean, bgr, cv::COLOR_RGB2BGR);
-      if (cv::imwrite(file_, bgr))
+      if (cv::imwrite(file_, bgr)) {
         NODELET_INFO("background_capture: background of %d frames published and saved to %s", frames_, file_.c_str());
-      else
+      } else {
         NODELET_ERROR("background_capture: background published but not saved: cannot write %s", file_.c_str());
+        diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::WARN, "background published but not saved: cannot write " + file_);
+      }
     } else {
       NODELET_INFO("background_capture: background of %d frames published (no ~file: not saved)", frames_);
     }
@@ -101,6 +114,7 @@ class BackgroundCaptureNodelet : public nodelet::Nodelet {
   int frames_ = 30;
   std::string file_, frame_id_;
   std::mutex mutex_;
+  std::unique_ptr<marvis_msgs::StageDiagnostics> diagnostics_;
   std::unique_ptr<BackgroundAverager> averager_;
   std::unique_ptr<image_transport::ImageTransport> it_;
   image_transport::Subscriber sub_;

@@ -24,6 +24,8 @@
 #include <geometry_msgs/PointStamped.h>
 #include <image_transport/image_transport.h>
 #include <marvis_msgs/camera_info.h>
+#include <marvis_msgs/depth_image.h>
+#include <marvis_msgs/stage_diagnostics.h>
 #include <marvis_msgs/stage_timing.h>
 #include <marvis_render/CompositorConfig.h>
 #include <nodelet/nodelet.h>
@@ -75,6 +77,10 @@ class CompositorNodelet : public nodelet::Nodelet {
   void onInit() override {
     ros::NodeHandle& nh = getNodeHandle();
     ros::NodeHandle& pnh = getPrivateNodeHandle();
+    marvis_msgs::StageDiagnosticsLimits limits;
+    limits.min_output_hz = 20;  // one augmented image per colour image of a 30 Hz camera
+    limits.max_latency_ms = 100;
+    diagnostics_ = std::make_unique<marvis_msgs::StageDiagnostics>(nh, pnh, getName(), "compositing", limits);
     pnh.param("head_frame", head_frame_, std::string("patient_head"));
     pnh.param("max_stamp_gap", max_stamp_gap_, 0.02);
     pnh.param("max_reference_age", max_reference_age_, 0.1);
@@ -192,6 +198,7 @@ class CompositorNodelet : public nodelet::Nodelet {
     arrived_.notify_one();
   }
   void onColour(const sensor_msgs::ImageConstPtr& image, const sensor_msgs::CameraInfoConstPtr& info) {
+    diagnostics_->input();
     {
       std::lock_guard<std::mutex> lock(mutex_);
       colour_.push_back({image, info});
@@ -308,13 +315,13 @@ class CompositorNodelet : public nodelet::Nodelet {
       }
       if (live) {
         frame.live_depth = cv_bridge::toCvShare(live)->image;
-        if (reference) frame.reference_depth = cv_bridge::toCvShare(reference, enc::TYPE_32FC1)->image;
+        if (reference) frame.reference_depth = marvis_msgs::depthFromMsg(*reference);  // NaN (REP 118) -> 0
         else
           NODELET_WARN_THROTTLE(5.0, "compositor: no model depth (marvis/reference/depth) within %.0f ms of the colour "
                                 "image: occluders judged against the drawn volume's depth", max_reference_age_ * 1000);
         if (live_after) {
           frame.live_depth_after = cv_bridge::toCvShare(live_after)->image;
-          if (reference_after) frame.reference_depth_after = cv_bridge::toCvShare(reference_after, enc::TYPE_32FC1)->image;
+          if (reference_after) frame.reference_depth_after = marvis_msgs::depthFromMsg(*reference_after);
           const double span = (live_after->header.stamp - live->header.stamp).toSec();
           frame.live_weight = span > 0 ? (header.stamp - live->header.stamp).toSec() / span : 0.0;
         }
@@ -323,9 +330,9 @@ class CompositorNodelet : public nodelet::Nodelet {
                               max_stamp_gap_ * 1000);
       }
       if (subtraction) frame.subtraction = cv_bridge::toCvShare(subtraction, enc::MONO8)->image;
-    } catch (const cv_bridge::Exception& e) {
+    } catch (const std::exception& e) {  // cv_bridge's, and depthFromMsg's std::invalid_argument
       NODELET_ERROR_THROTTLE(2.0, "compositor: %s; frame dropped", e.what());
-      return;
+      return void(diagnostics_->dropped(e.what()));
     }
     frame.background = background;
     const marvis_msgs::Pinhole k = marvis_msgs::rectifiedPinhole(*colour.info);
@@ -348,7 +355,7 @@ class CompositorNodelet : public nodelet::Nodelet {
         compositor_.compose(frame, camera, params, result_);
       } catch (const std::invalid_argument& e2) {
         NODELET_ERROR_THROTTLE(2.0, "compositor: %s; frame dropped", e2.what());
-        return;
+        return void(diagnostics_->dropped(e2.what()));
       }
     }
     if (cycle_every_ > 0) {  // top right: the demo's exporter writes its own lines on the left
@@ -358,6 +365,8 @@ class CompositorNodelet : public nodelet::Nodelet {
                   cv::FONT_HERSHEY_SIMPLEX, 0.8, cv::Scalar(255, 255, 255), 2, cv::LINE_AA);
     }
     augmented_pub_.publish(cv_bridge::CvImage(header, enc::RGB8, result_.image).toImageMsg());
+    diagnostics_->output(header.stamp);
+    diagnostics_->setValue("technique", techniqueName(params.technique));
     if (occlusion_pub_.getNumSubscribers() > 0)
       occlusion_pub_.publish(cv_bridge::CvImage(header, enc::MONO8, result_.occlusion).toImageMsg());
     if (beta_pub_.getNumSubscribers() > 0) {
@@ -433,6 +442,7 @@ class CompositorNodelet : public nodelet::Nodelet {
   double max_stamp_gap_ = 0.02, max_reference_age_ = 0.1;
   int snapshot_every_ = 30, frames_ = 0;
   std::mutex mutex_;  // queues, parameters, background, focus
+  std::unique_ptr<marvis_msgs::StageDiagnostics> diagnostics_;
   boost::recursive_mutex config_mutex_;
   CompositorConfig config_;
   CompositingParams params_;

@@ -15,6 +15,7 @@
 // (marvis/registration/marker: move, turn; scale, re-register and save from its menu) or with
 // the services ~set_registration / ~get_registration; ~register re-runs the automatic one.
 #include <marvis_msgs/frame_memory.h>
+#include <marvis_msgs/stage_diagnostics.h>
 #include "marvis_render/registration.hpp"
 #include "marvis_render/registration_file.hpp"
 #include "marvis_render/render_setup.hpp"
@@ -104,6 +105,8 @@ class RegistrationNodelet : public nodelet::Nodelet {
     marvis_msgs::keepFreedMemoryForReuse();
     ros::NodeHandle& nh = getNodeHandle();
     ros::NodeHandle& pnh = getPrivateNodeHandle();
+    diagnostics_ = std::make_unique<marvis_msgs::StageDiagnostics>(nh, pnh, getName(), "registration");
+    diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::WARN, "no placement yet: waiting for the reference model");
     pnh.param("volume", volume_path_, std::string());
     pnh.param("value_offset", value_offset_, 0.0);
     pnh.param("presets_dir", presets_dir_, ros::package::getPath("marvis_render") + "/transfer_functions");
@@ -127,6 +130,8 @@ class RegistrationNodelet : public nodelet::Nodelet {
     } catch (const std::exception& e) {
       NODELET_FATAL("registration: parameters ~anterior '%s' / ~superior '%s': %s; not registering", anterior.c_str(),
                     superior.c_str(), e.what());
+      diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::ERROR,
+                             std::string("bad ~anterior / ~superior: ") + e.what());
       return;
     }
     status_pub_ = nh.advertise<marvis_msgs::RegistrationStatus>("marvis/registration/status", 1, true);
@@ -184,6 +189,7 @@ class RegistrationNodelet : public nodelet::Nodelet {
         status_.message = "cannot prepare the volume's skin: " + prepare_error_;
         status_pub_.publish(status_);
       }
+      diagnostics_->setValue("automatic registration", "unavailable: " + prepare_error_);
       return false;
     }
   }
@@ -331,6 +337,19 @@ class RegistrationNodelet : public nodelet::Nodelet {
     scale.z = p.scale.z();
   }
 
+  // The placement on /diagnostics: none yet, or only the coarse one, is a warning (the volume
+  // is not shown, or shown roughly). Caller holds mutex_.
+  void reportPlacement() {
+    using marvis_msgs::RegistrationStatus;
+    diagnostics_->output(ros::Time());
+    const bool placed = status_.source == RegistrationStatus::AUTOMATIC || status_.source == RegistrationStatus::USER ||
+                        status_.source == RegistrationStatus::SAVED;
+    diagnostics_->setState(placed ? diagnostic_msgs::DiagnosticStatus::OK : diagnostic_msgs::DiagnosticStatus::WARN,
+                           status_.message.empty() ? std::string(placed ? "placed" : "no placement yet") : status_.message);
+    diagnostics_->setValue("residual (mm)", marvis_msgs::StageDiagnostics::fixed(status_.rms_mm, 2));
+    diagnostics_->setValue("inliers within 3 mm", marvis_msgs::StageDiagnostics::fixed(status_.inlier_ratio * 100) + " %");
+  }
+
   // Caller holds mutex_.
   void apply(const Placement& p, std::uint8_t source, bool converged, double rms_mm, double inlier_ratio, double ms,
              const std::string& message, bool update_marker = true) {
@@ -353,6 +372,7 @@ class RegistrationNodelet : public nodelet::Nodelet {
     t.child_frame_id = volume_frame_;
     broadcaster_.sendTransform(t);
     status_pub_.publish(status_);
+    reportPlacement();
     if (update_marker) updateMarker();  // not while the user drags it
   }
 
@@ -534,6 +554,7 @@ class RegistrationNodelet : public nodelet::Nodelet {
   bool estimate_scale_ = false, auto_register_ = true, interactive_ = true;
   VolumeAnatomy anatomy_;
 
+  std::unique_ptr<marvis_msgs::StageDiagnostics> diagnostics_;
   std::mutex mutex_;  // guards everything below up to the jobs
   std::unique_ptr<SkinRegistration> registration_;
   Eigen::Vector3d skin_centre_ = Eigen::Vector3d::Zero();

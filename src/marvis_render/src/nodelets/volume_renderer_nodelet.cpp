@@ -15,6 +15,7 @@
 // brightness where the volume is opaque, and it is gamma-encoded before blending.
 #include <marvis_msgs/camera_info.h>
 #include <marvis_msgs/frame_memory.h>
+#include <marvis_msgs/stage_diagnostics.h>
 #include "marvis_render/display.hpp"
 #include "marvis_render/render_setup.hpp"
 #include "marvis_render/sh_light.hpp"
@@ -74,6 +75,10 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
     marvis_msgs::keepFreedMemoryForReuse();
     ros::NodeHandle& nh = getNodeHandle();
     ros::NodeHandle& pnh = getPrivateNodeHandle();
+    marvis_msgs::StageDiagnosticsLimits limits;
+    limits.min_output_hz = 20;  // one augmented image per colour image of a 30 Hz camera
+    limits.max_latency_ms = 100;
+    diagnostics_ = std::make_unique<marvis_msgs::StageDiagnostics>(nh, pnh, getName(), "rendering", limits);
     std::string volume_path;
     double value_offset = 0;
     pnh.param("volume", volume_path, std::string());
@@ -98,6 +103,7 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
                    volume_.size.y(), volume_.size.z());
     } catch (const std::exception& e) {
       NODELET_FATAL("volume_renderer: cannot load the volume: %s; not rendering", e.what());
+      diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::ERROR, std::string("cannot load the volume: ") + e.what());
       return;
     }
     if (publish_placement_) {
@@ -268,7 +274,8 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
   }
 
   void onImage(const sensor_msgs::ImageConstPtr& image, const sensor_msgs::CameraInfoConstPtr& info) {
-    if (!configured_) return;
+    diagnostics_->input();
+    if (!configured_) return void(diagnostics_->dropped("no volume loaded (see the error above)"));
     {
       std::lock_guard<std::mutex> lock(queue_mutex_);
       pending_.push_back({image, info, ros::WallTime::now()});
@@ -357,13 +364,15 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
   // The colour image as it is: the user sees the patient even without a placement.
   void passOn(const Pending& p, const std::string& why) {
     NODELET_WARN_THROTTLE(5.0, "volume_renderer: augmented image without the volume: %s", why.c_str());
+    diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::WARN, "images without the volume: " + why);
     cv_bridge::CvImageConstPtr colour;
     try {
       colour = cv_bridge::toCvShare(p.image, sensor_msgs::image_encodings::RGB8);
     } catch (const cv_bridge::Exception& e) {
       NODELET_WARN_THROTTLE(2.0, "volume_renderer: colour image: %s", e.what());
-      return;
+      return void(diagnostics_->dropped(std::string("colour image: ") + e.what()));
     }
+    diagnostics_->output(p.image->header.stamp);
     if (publish_augmented_)
       augmented_pub_.publish(cv_bridge::CvImage(p.image->header, sensor_msgs::image_encodings::RGB8, colour->image).toImageMsg());
     // The compositor pairs every colour image with a volume image: a 0x0 one says "no volume".
@@ -382,7 +391,7 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
       colour = cv_bridge::toCvShare(p.image, sensor_msgs::image_encodings::RGB8);
     } catch (const cv_bridge::Exception& e) {
       NODELET_WARN_THROTTLE(2.0, "volume_renderer: colour image: %s", e.what());
-      return;
+      return void(diagnostics_->dropped(std::string("colour image: ") + e.what()));
     }
     PinholeCamera camera;
     camera.width = int(p.info->width);
@@ -429,6 +438,8 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
           cv_bridge::CvImage(image.header, sensor_msgs::image_encodings::RGBA8, toDisplayRgba8(result_.rgba, display_)).toImageMsg());
     if (depth_pub_.getNumSubscribers() > 0)
       depth_pub_.publish(cv_bridge::CvImage(image.header, sensor_msgs::image_encodings::TYPE_32FC1, result_.depth).toImageMsg());
+    diagnostics_->output(image.header.stamp);
+    diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::OK, "rendering the volume at the tracked pose");
     timing_pub_.publish(marvis_msgs::stageTiming(image.header, "rendering", started,
                                                  std::chrono::duration<double, std::milli>(t1 - t0).count()));
     if (publish_augmented_)
@@ -467,6 +478,7 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
   std::string snapshot_dir_;
   int snapshot_every_ = 30, frames_ = 0;  // frames_: rendered so far
   std::mutex render_mutex_, light_mutex_;
+  std::unique_ptr<marvis_msgs::StageDiagnostics> diagnostics_;
   boost::recursive_mutex config_mutex_;
   marvis_lighting::ShCoefficients sh_;
   marvis_lighting::DominantLight dominant_;

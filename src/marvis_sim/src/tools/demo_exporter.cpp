@@ -46,6 +46,10 @@ class DemoExporter {
     sync_.setMaxIntervalDuration(ros::Duration(0.02));
     pnh.param<std::string>("out", out_, "build/demo");
     pnh.param<int>("snapshot_every", snapshot_every_, 60);
+    if (snapshot_every_ < 1) {
+      ROS_ERROR("demo_exporter: ~snapshot_every must be at least 1 (was %d): 60 used", snapshot_every_);
+      snapshot_every_ = 60;
+    }
     pnh.param<std::string>("volume_frame", volume_frame_, "medical_volume");
     pnh.param<std::string>("volume_frame_gt", volume_frame_gt_, "medical_volume_gt");
     pnh.param<std::string>("head_frame_gt", head_frame_gt_, "patient_head_gt");

@@ -111,6 +111,10 @@ class FaceSegmenter {
 
   void reset();
   const FaceSegmentationParams& params() const { return params_; }
+  // New parameters while running (dynamic_reconfigure): all but the detector's, which the
+  // constructor loaded, and the focal length, which setFocalLength keeps. Throws
+  // std::invalid_argument (the old ones stay) for the values the constructor refuses.
+  void setParams(const FaceSegmentationParams& params);
   FaceDetector& detector() { return detector_; }
 
  private:

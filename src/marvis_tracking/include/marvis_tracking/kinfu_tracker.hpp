@@ -120,6 +120,9 @@ class KinfuTracker {
   const TriangleMesh& mesh() const { return mesh_; }       // after finishReconstruction / loadModel
   const Intrinsics& intrinsics() const { return K_; }
   int integratedFrames() const { return integrated_frames_; }
+  // The yaw (deg) between the most left- and right-turned views fused so far: reconstruction's
+  // progress towards auto_finish_yaw_span_deg.
+  float yawSpanDeg() const { return yaw_max_ >= yaw_min_ ? yaw_max_ - yaw_min_ : 0.f; }
 
   // prefix.tsdf (the field) and prefix.ply (its mesh). A loaded model is frozen and the
   // tracker starts LOST, relocalizing on the next frames. Throw std::runtime_error.
@@ -127,6 +130,13 @@ class KinfuTracker {
   // A guess of the head's pose (e.g. where it was when the model was saved): the next
   // frame tries ICP from it before the head-pose estimator.
   void setPoseGuess(const Eigen::Isometry3f& camera_from_model);
+  // New parameters while running (dynamic_reconfigure): ICP's gates, z_max, the automatic end
+  // of reconstruction and recovery; the volume, pyramid and head-pose estimator stay as
+  // constructed. Throws std::invalid_argument (the old ones stay) for gates that are not
+  // positive, an angle over 90 deg or z_max not beyond z_min.
+  void setRuntimeParams(const KinfuParams& params);
+  static void checkRuntimeParams(const KinfuParams& params);  // what setRuntimeParams refuses
+  const KinfuParams& params() const { return params_; }
   void loadModel(const std::string& prefix);
 
  private:

@@ -179,10 +179,26 @@ float medianDepth(const cv::Mat& depth, const cv::Rect& rect) {
   return d[d.size() / 2];
 }
 
-FaceSegmenter::FaceSegmenter(const FaceSegmentationParams& params) : params_(params), detector_(params.detector) {
-  if (!(params.z_max > 0) || params.head_width <= 0 || params.depth_behind <= 0 || params.depth_in_front <= 0)
+namespace {
+void validate(const FaceSegmentationParams& params) {
+  if (!(params.z_max > 0) || !(params.head_width > 0) || !(params.depth_behind > 0) || !(params.depth_in_front > 0))
     throw std::invalid_argument("face segmentation: z_max, head_width and the depth band must be positive");
   if (!(params.focal_px > 0)) throw std::invalid_argument("face segmentation: focal_px must be positive");
+  if (params.bilateral.radius < 0 || !(params.bilateral.sigma_d > 0) || !(params.bilateral.sigma_c > 0))
+    throw std::invalid_argument("face segmentation: the bilateral filter needs radius >= 0 and positive sigmas");
+}
+}  // namespace
+
+FaceSegmenter::FaceSegmenter(const FaceSegmentationParams& params) : params_(params), detector_(params.detector) {
+  validate(params);
+}
+
+void FaceSegmenter::setParams(const FaceSegmentationParams& params) {
+  FaceSegmentationParams next = params;
+  next.detector = params_.detector;
+  next.focal_px = params_.focal_px;
+  validate(next);
+  params_ = next;
 }
 
 void FaceSegmenter::reset() {

@@ -368,6 +368,25 @@ FrameReport KinfuTracker::process(const cv::Mat& depth, const cv::Mat& raw) {
   return report;
 }
 
+void KinfuTracker::checkRuntimeParams(const KinfuParams& p) {
+  if (!(p.icp.max_distance > 0) || !(p.icp.max_angle_deg > 0) || p.icp.max_angle_deg > 90)
+    throw std::invalid_argument("kinfu: ICP gates must be a positive distance and an angle in (0, 90] deg");
+  if (!(p.z_max > p.z_min)) throw std::invalid_argument("kinfu: z_max must lie beyond z_min");
+  if (p.auto_finish_min_frames < 1 || p.auto_finish_after_frames < 0 || p.auto_finish_yaw_span_deg < 0)
+    throw std::invalid_argument("kinfu: the automatic end needs min_frames >= 1, after_frames >= 0, yaw >= 0");
+}
+
+void KinfuTracker::setRuntimeParams(const KinfuParams& p) {
+  checkRuntimeParams(p);
+  params_.icp.max_distance = p.icp.max_distance;
+  params_.icp.max_angle_deg = p.icp.max_angle_deg;
+  params_.z_max = p.z_max;
+  params_.auto_finish_yaw_span_deg = p.auto_finish_yaw_span_deg;
+  params_.auto_finish_min_frames = p.auto_finish_min_frames;
+  params_.auto_finish_after_frames = p.auto_finish_after_frames;
+  params_.recovery = p.recovery;
+}
+
 bool KinfuTracker::coversEnoughViews() const { return yaw_max_ - yaw_min_ >= params_.auto_finish_yaw_span_deg; }
 
 void KinfuTracker::freeze() {

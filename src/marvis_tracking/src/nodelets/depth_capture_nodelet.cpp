@@ -3,6 +3,7 @@
 // device cannot register), under the nodelet's namespace. The device work lives in the
 // ROS-free library; this file only adapts parameters, topics and tf to it.
 #include <marvis_msgs/frame_memory.h>
+#include <marvis_msgs/stage_diagnostics.h>
 #include <camera_info_manager/camera_info_manager.h>
 #include <cv_bridge/cv_bridge.h>
 #include <geometry_msgs/TransformStamped.h>
@@ -102,6 +103,7 @@ class DepthCaptureNodelet : public nodelet::Nodelet {
 
   std::thread capture_thread_;
   std::atomic<bool> running_{false};
+  std::unique_ptr<marvis_msgs::StageDiagnostics> diagnostics_;
   std::mutex wake_mutex_;
   std::condition_variable wake_;
 };
@@ -109,12 +111,17 @@ class DepthCaptureNodelet : public nodelet::Nodelet {
 void DepthCaptureNodelet::onInit() {
     marvis_msgs::keepFreedMemoryForReuse();
   ros::NodeHandle& pnh = getPrivateNodeHandle();
+  marvis_msgs::StageDiagnosticsLimits limits;
+  limits.min_output_hz = 20;  // a 30 Hz sensor
+  diagnostics_ = std::make_unique<marvis_msgs::StageDiagnostics>(getNodeHandle(), pnh, getName(), "capture", limits);
+  diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::WARN, "opening the device");
   config_ = readConfig(pnh);
   const auto errors = config_.validate();
   advertise();
   if (!errors.empty()) {
     NODELET_FATAL("DepthCapture: invalid parameters, not capturing: %s",
                   joinErrors(errors).c_str());
+    diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::ERROR, "invalid parameters: " + joinErrors(errors));
     return;
   }
   if (publish_tf_) publishStaticTf();
@@ -195,6 +202,8 @@ bool DepthCaptureNodelet::openDevice(OpenNI2Device& device, int attempt) {
     NODELET_ERROR_THROTTLE(config_.retry_period_s,
                            "DepthCapture: %s (attempt %d, retrying every %.1f s)",
                            opened.error().c_str(), attempt, config_.retry_period_s);
+    diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::ERROR,
+                           "no device: " + opened.error() + " (attempt " + std::to_string(attempt) + ")");
     return false;
   }
   const OpenedDevice& d = opened.value();
@@ -206,6 +215,8 @@ bool DepthCaptureNodelet::openDevice(OpenNI2Device& device, int attempt) {
   depth_info_ = depth_registered_ ? rgb_info_
                                   : cameraInfoFor(*depth_info_manager_, d.depth_intrinsics,
                                                   config_.depth_frame_id, "depth");
+  diagnostics_->setHardwareId(d.device.uri + " (serial " + d.device.serial + ")");
+  diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::OK, "streaming " + d.device.name);
   NODELET_INFO(
       "DepthCapture: streaming '%s' (%s, serial '%s'): colour %dx%d@%d, depth %dx%d@%d, %s",
       d.device.uri.c_str(), d.device.name.c_str(), d.device.serial.c_str(), d.color_mode.width,
@@ -220,6 +231,7 @@ void DepthCaptureNodelet::streamUntilFailure(OpenNI2Device& device, FramePairer&
     const ReadResult read = device.readFrame(kReadTimeoutMs);
     if (read.status == ReadStatus::Failed) {
       NODELET_ERROR("DepthCapture: %s; waiting for the device again", read.error.c_str());
+      diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::ERROR, "device lost: " + read.error);
       return;
     }
     if (read.status == ReadStatus::Frame) handleFrame(read, pairer);
@@ -227,6 +239,7 @@ void DepthCaptureNodelet::streamUntilFailure(OpenNI2Device& device, FramePairer&
 }
 
 void DepthCaptureNodelet::handleFrame(const ReadResult& read, FramePairer& pairer) {
+  diagnostics_->input();
   auto pair =
       read.kind == StreamKind::Depth ? pairer.addDepth(read.frame) : pairer.addColor(read.frame);
   if (pair) publishPair(*pair);
@@ -237,6 +250,7 @@ void DepthCaptureNodelet::publishPair(const FramePair& pair) {
   // now, with its later frame; the other was captured as much earlier as the device says.
   const ros::Time now = ros::Time::now();
   const CaptureAges ages = captureAges(pair);
+  diagnostics_->output(ros::Time());  // stamped at capture: no latency of its own to report
   std_msgs::Header header;
   header.stamp = now - ros::Duration(ages.color_s);
   header.frame_id = config_.color_frame_id;

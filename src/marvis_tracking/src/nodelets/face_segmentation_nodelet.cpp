@@ -20,7 +20,11 @@
 // ~blob_after_frames frames without a face, by the nearest head-sized depth blob. Which
 // source placed the head is logged whenever it changes.
 #include <marvis_msgs/camera_info.h>
+#include <marvis_msgs/depth_image.h>
 #include <marvis_msgs/frame_memory.h>
+#include <marvis_tracking/FaceSegmentationConfig.h>
+#include <dynamic_reconfigure/server.h>
+#include <marvis_msgs/stage_diagnostics.h>
 #include <cv_bridge/cv_bridge.h>
 #include <image_transport/image_transport.h>
 #include <nodelet/nodelet.h>
@@ -58,6 +62,9 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
     marvis_msgs::keepFreedMemoryForReuse();
     ros::NodeHandle& nh = getNodeHandle();
     ros::NodeHandle& pnh = getPrivateNodeHandle();
+    marvis_msgs::StageDiagnosticsLimits limits;
+    limits.min_output_hz = 20;  // a 30 Hz sensor
+    diagnostics_ = std::make_unique<marvis_msgs::StageDiagnostics>(nh, pnh, getName(), "segmentation", limits);
     FaceSegmentationParams p;
     pnh.param("cascade_path", p.detector.cascade_path, p.detector.cascade_path);
     pnh.param("detection_downscale", p.detector.downscale, p.detector.downscale);
@@ -70,17 +77,22 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
     p.bilateral.sigma_d = float(sigma_d);
     p.bilateral.sigma_c = float(sigma_c);
     pnh.param("blob_after_frames", p.blob_after_frames, p.blob_after_frames);
-    pnh.param("restrict_during_reconstruction", restrict_during_reconstruction_, true);
-    pnh.param("cloud_every", cloud_every_, 5);
+    restrict_during_reconstruction_ = pnh.param("restrict_during_reconstruction", true);
+    cloud_every_ = pnh.param("cloud_every", 5);
     // While the tracker holds the head the face box is only a hint for relocalisation:
     // detecting it in every n-th frame saves most of the detector's time.
-    pnh.param("detect_every_while_tracking", detect_every_tracking_, 1);
+    detect_every_tracking_ = pnh.param("detect_every_while_tracking", 1);
     try {
       segmenter_ = std::make_unique<FaceSegmenter>(p);
     } catch (const std::exception& e) {
       NODELET_FATAL("face_segmentation: %s (parameter ~cascade_path)", e.what());
+      diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::ERROR, std::string(e.what()) + " (~cascade_path)");
       return;
     }
+    // The parameters that may change while running (cfg/FaceSegmentation.cfg; the values just
+    // read are on the parameter server, so the first callback applies them again).
+    reconfigure_ = std::make_unique<dynamic_reconfigure::Server<FaceSegmentationConfig>>(config_mutex_, pnh);
+    reconfigure_->setCallback([this](FaceSegmentationConfig& c, uint32_t) { onReconfigure(c); });
     NODELET_INFO("face_segmentation: cascade %s (+%zu fallback stages), Z cut %.2f m, bilateral %dx%d sigma_d %.1f px "
                  "sigma_c %.0f mm, depth blob after %d frames without a face",
                  p.detector.cascade_path.c_str(), p.detector.fallbacks.size(), p.z_max, 2 * p.bilateral.radius + 1,
@@ -125,6 +137,29 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
     rgb_sub_ = it_->subscribe("rgb/image_rect_color", 2, &FaceSegmentationNodelet::onRgb, this);
     depth_sub_ = it_->subscribe("depth_registered/image_rect", 2, &FaceSegmentationNodelet::onDepth, this);
     watchdog_ = nh.createWallTimer(ros::WallDuration(3.0), &FaceSegmentationNodelet::onWatchdog, this);
+  }
+
+  void onReconfigure(const FaceSegmentationConfig& c) {
+    std::lock_guard<std::mutex> lock(segmenter_mutex_);
+    FaceSegmentationParams p = segmenter_->params();
+    p.z_max = float(c.z_max);
+    p.bilateral.sigma_d = float(c.bilateral_sigma_d);
+    p.bilateral.sigma_c = float(c.bilateral_sigma_c);
+    p.bilateral.radius = c.bilateral_radius;
+    p.head_width = float(c.head_width);
+    p.depth_in_front = float(c.depth_in_front);
+    p.depth_behind = float(c.depth_behind);
+    p.keep_face_frames = c.keep_face_frames;
+    p.blob_after_frames = c.blob_after_frames;
+    try {
+      segmenter_->setParams(p);
+    } catch (const std::exception& e) {
+      NODELET_ERROR("face_segmentation: %s; keeping the previous parameters", e.what());
+      return;
+    }
+    restrict_during_reconstruction_ = c.restrict_during_reconstruction;
+    detect_every_tracking_ = c.detect_every_while_tracking;
+    cloud_every_ = c.cloud_every;
   }
 
   void onInfo(const sensor_msgs::CameraInfoConstPtr& info) {
@@ -259,6 +294,7 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
   // `alone`: the depth frame without its colour image (rgb only gives the colour camera's size).
   void onImages(const sensor_msgs::ImageConstPtr& rgb, const sensor_msgs::ImageConstPtr& depth, bool alone) {
     ++frames_in_;
+    diagnostics_->input();
     sensor_msgs::CameraInfoConstPtr info;
     cv::Rect head_roi;
     {
@@ -266,26 +302,16 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
       info = info_;
       head_roi = head_roi_;
     }
-    if (!info) {
-      NODELET_ERROR_THROTTLE(5, "face_segmentation: no camera_info received on %s: cannot pass on the depth",
-                             ros::names::resolve("depth_registered/camera_info").c_str());
-      return;
-    }
-    if (info->width != depth->width || info->height != depth->height) {
-      NODELET_ERROR_THROTTLE(5, "face_segmentation: depth is %ux%u but its camera_info says %ux%u: frame dropped",
-                             depth->width, depth->height, info->width, info->height);
-      return;
-    }
-    if (depth->encoding != enc::TYPE_16UC1 && depth->encoding != enc::TYPE_32FC1) {
-      NODELET_ERROR_THROTTLE(5, "face_segmentation: depth encoding %s unsupported (16UC1 mm or 32FC1 m)",
-                             depth->encoding.c_str());
-      return;
-    }
-    if (rgb->encoding != enc::RGB8 && rgb->encoding != enc::BGR8 && rgb->encoding != enc::MONO8) {
-      NODELET_ERROR_THROTTLE(5, "face_segmentation: colour encoding %s unsupported (rgb8, bgr8, mono8)",
-                             rgb->encoding.c_str());
-      return;
-    }
+    if (!info)
+      return drop("no camera_info received on " + ros::names::resolve("depth_registered/camera_info") +
+                  ": cannot pass on the depth");
+    if (info->width != depth->width || info->height != depth->height)
+      return drop("depth is " + std::to_string(depth->width) + "x" + std::to_string(depth->height) +
+                  " but its camera_info says " + std::to_string(info->width) + "x" + std::to_string(info->height));
+    if (depth->encoding != enc::TYPE_16UC1 && depth->encoding != enc::TYPE_32FC1)
+      return drop("depth encoding " + depth->encoding + " unsupported (16UC1 mm or 32FC1 m)");
+    if (rgb->encoding != enc::RGB8 && rgb->encoding != enc::BGR8 && rgb->encoding != enc::MONO8)
+      return drop("colour encoding " + rgb->encoding + " unsupported (rgb8, bgr8, mono8)");
     const auto t0 = std::chrono::steady_clock::now();
     const ros::Time started = ros::Time::now();
     SegmentedDepth seg;
@@ -294,6 +320,7 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
     const bool restrict = restrict_during_reconstruction_ && (reconstructing_ || lost_);
     const marvis_msgs::Pinhole camera = marvis_msgs::rectifiedPinhole(*info);
     try {
+      std::lock_guard<std::mutex> lock(segmenter_mutex_);  // not while reconfigured
       if (camera.valid()) segmenter_->setFocalLength(float(camera.fx));  // head sizes in depth pixels
       applyClickedPoint(depth->header, *info);
       const cv::Mat colour = cv_bridge::toCvShare(rgb)->image;
@@ -303,14 +330,15 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
       seg = segmenter_->process(colour, d, restrict, rgb->encoding == enc::BGR8, detect,
                                 tracking_ ? head_roi : cv::Rect());
     } catch (const std::exception& e) {
-      NODELET_ERROR_THROTTLE(5, "face_segmentation: frame dropped: %s", e.what());
-      return;
+      return drop(e.what());
     }
     logHeadSource(seg, restrict);
     ++frames_out_;
-    cv_bridge::CvImage out(depth->header, enc::TYPE_32FC1, seg.depth_m);
-    depth_pub_.publish(out.toImageMsg());
-    raw_pub_.publish(cv_bridge::CvImage(depth->header, enc::TYPE_32FC1, seg.raw_m).toImageMsg());
+    diagnostics_->output(depth->header.stamp);
+    diagnostics_->setValue("face", seg.face_detected ? "found" : "not found");
+    diagnostics_->setValue("head region", toString(seg.head_source));
+    depth_pub_.publish(marvis_msgs::depthToMsg(depth->header, seg.depth_m));  // REP 118: NaN for none
+    raw_pub_.publish(marvis_msgs::depthToMsg(depth->header, seg.raw_m));
     sensor_msgs::CameraInfo info_out = marvis_msgs::rectifiedCameraInfo(*info);
     info_out.header = depth->header;
     info_pub_.publish(info_out);
@@ -331,6 +359,11 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
     if (frames_out_ == 1 || frames_out_ % 300 == 0)
       NODELET_INFO("face_segmentation: %d frames, face %s, detection %.1f ms, filter %.1f ms", frames_out_,
                    seg.face_detected ? "found" : "not found", seg.detect_ms, seg.filter_ms);
+  }
+
+  // A frame that could not be segmented: the log (throttled) and the diagnostics say why.
+  void drop(const std::string& why) {
+    if (diagnostics_->dropped(why)) NODELET_ERROR("face_segmentation: %s; frame dropped", why.c_str());
   }
 
   static sensor_msgs::PointCloud2 cloudOf(const cv::Mat& depth, const sensor_msgs::CameraInfo& info,
@@ -372,11 +405,15 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
   HeadSource head_source_ = HeadSource::None;
   ros::WallTimer watchdog_;
   std::mutex mutex_;
+  std::unique_ptr<marvis_msgs::StageDiagnostics> diagnostics_;
+  std::mutex segmenter_mutex_;  // the segmenter, between frames and reconfiguration
+  boost::recursive_mutex config_mutex_;
+  std::unique_ptr<dynamic_reconfigure::Server<FaceSegmentationConfig>> reconfigure_;
   sensor_msgs::CameraInfoConstPtr info_;
-  bool restrict_during_reconstruction_ = true;
+  std::atomic<bool> restrict_during_reconstruction_{true};  // these three: also set by reconfiguration
   std::atomic<bool> reconstructing_{true}, tracking_{false}, lost_{false};
-  int detect_every_tracking_ = 1;
-  int cloud_every_ = 5;
+  std::atomic<int> detect_every_tracking_{1};
+  std::atomic<int> cloud_every_{5};
   int frames_in_ = 0, frames_out_ = 0;
 };
 

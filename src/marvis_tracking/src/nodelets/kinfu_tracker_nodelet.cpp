@@ -4,7 +4,9 @@
 // Subscribes marvis/segmentation/depth (32FC1 m or 16UC1 mm) with, paired by stamp,
 // marvis/segmentation/depth_unfiltered (~use_unfiltered, default true), and
 // marvis/segmentation/camera_info. Publishes tf ~parent_frame -> ~model_frame
-// (camera_depth_optical_frame -> patient_head by default), marvis/tracking/status,
+// (camera_depth_optical_frame -> patient_head by default) and the same pose as
+// marvis/tracking/head_pose (PoseStamped), marvis/tracking/status (with the reconstruction's
+// progress), /diagnostics (rates, latency, drops, tracking state),
 // marvis/reference/depth (the model's depth at the live pose, 32FC1, in the depth image's
 // frame: registered depth is aligned with the colour camera), marvis/reference/cloud (the
 // model surface in patient_head, throttled) and marvis/tracking/live_cloud (the live points
@@ -12,10 +14,15 @@
 // (the frozen model's mesh vertices with normals, in patient_head, for the registration; an
 // empty cloud when the model is cleared) and marvis/timing (StageTiming "tracking"). The head's
 // pose is published only for frames it was tracked in: a renderer then shows nothing rather
-// than a stale placement. Services reset, finish_reconstruction, save_model and load_model;
+// than a stale placement. Services reset and finish_reconstruction (std_srvs/Trigger), save_model and load_model;
 // with ~save_model_to the model is saved when reconstruction ends (for a restart).
+#include <marvis_msgs/depth_image.h>
 #include <marvis_msgs/frame_memory.h>
+#include <marvis_tracking/KinfuTrackerConfig.h>
+#include <dynamic_reconfigure/server.h>
+#include <marvis_msgs/stage_diagnostics.h>
 #include <cv_bridge/cv_bridge.h>
+#include <geometry_msgs/PoseStamped.h>
 #include <geometry_msgs/TransformStamped.h>
 #include <image_transport/image_transport.h>
 #include <image_transport/subscriber_filter.h>
@@ -34,9 +41,8 @@
 #include <tf2_ros/transform_listener.h>
 #include <visualization_msgs/MarkerArray.h>
 
-#include <marvis_msgs/FinishReconstruction.h>
 #include <marvis_msgs/LoadModel.h>
-#include <marvis_msgs/Reset.h>
+#include <std_srvs/Trigger.h>
 #include <marvis_msgs/SaveModel.h>
 #include <marvis_msgs/stage_timing.h>
 #include <marvis_msgs/TrackingStatus.h>
@@ -88,12 +94,16 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
     pnh.param("clipped_cast_adaptive", clipped_params_.adaptive, clipped_params_.adaptive);
     clipped_params_.step_voxels = float(clip_step);
 
+    marvis_msgs::StageDiagnosticsLimits limits;
+    limits.min_output_hz = 20;  // a 30 Hz sensor; below 20 the overlay lags visibly
+    diagnostics_ = std::make_unique<marvis_msgs::StageDiagnostics>(nh, pnh, getName(), "tracking", limits);
     it_ = std::make_unique<image_transport::ImageTransport>(nh);
     ref_depth_pub_ = it_->advertise("marvis/reference/depth", 2);
     clipped_mask_pub_ = it_->advertise("marvis/reference/clipped_mask", 2);
     clip_region_sub_ = nh.subscribe("marvis/render/clip_region", 1, &KinfuTrackerNodelet::onClipRegion, this);
     status_pub_ = nh.advertise<marvis_msgs::TrackingStatus>("marvis/tracking/status", 10);
     head_roi_pub_ = nh.advertise<sensor_msgs::RegionOfInterest>("marvis/tracking/head_roi", 2);
+    head_pose_pub_ = nh.advertise<geometry_msgs::PoseStamped>("marvis/tracking/head_pose", 10);
     ref_cloud_pub_ = nh.advertise<sensor_msgs::PointCloud2>("marvis/reference/cloud", 1, true);
     live_cloud_pub_ = nh.advertise<sensor_msgs::PointCloud2>("marvis/tracking/live_cloud", 1);
     model_pub_ = nh.advertise<sensor_msgs::PointCloud2>("marvis/reference/model", 1, true);
@@ -111,6 +121,10 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
     } else {
       depth_sub_ = it_->subscribe("marvis/segmentation/depth", 2, &KinfuTrackerNodelet::onDepth, this);
     }
+    // The parameters that may change while running (cfg/KinfuTracker.cfg; the values just read
+    // are on the parameter server, so the first callback applies them again).
+    reconfigure_ = std::make_unique<dynamic_reconfigure::Server<KinfuTrackerConfig>>(config_mutex_, pnh);
+    reconfigure_->setCallback([this](KinfuTrackerConfig& c, uint32_t) { onReconfigure(c); });
     reset_srv_ = pnh.advertiseService("reset", &KinfuTrackerNodelet::onReset, this);
     finish_srv_ = pnh.advertiseService("finish_reconstruction", &KinfuTrackerNodelet::onFinish, this);
     save_srv_ = pnh.advertiseService("save_model", &KinfuTrackerNodelet::onSave, this);
@@ -118,6 +132,27 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
     NODELET_INFO("kinfu_tracker: TSDF %.0fx%.0fx%.0f cm at %d voxels across, truncation %.1f voxels; publishing %s -> %s",
                  params_.tsdf.size_m.x() * 100, params_.tsdf.size_m.y() * 100, params_.tsdf.size_m.z() * 100,
                  params_.tsdf.resolution, params_.tsdf.truncation_voxels, parent_frame_.c_str(), model_frame_.c_str());
+  }
+
+  void onReconfigure(const KinfuTrackerConfig& c) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    KinfuParams p = params_;
+    p.icp.max_distance = float(c.icp_max_distance);
+    p.icp.max_angle_deg = float(c.icp_max_angle_deg);
+    p.z_max = float(c.z_max);
+    p.auto_finish_yaw_span_deg = float(c.auto_finish_yaw_span_deg);
+    p.auto_finish_min_frames = c.auto_finish_min_frames;
+    p.auto_finish_after_frames = c.auto_finish_after_frames;
+    p.recovery = c.recovery;
+    try {
+      if (tracker_) tracker_->setRuntimeParams(p);
+      else KinfuTracker::checkRuntimeParams(p);  // checked before the first frame too
+    } catch (const std::exception& e) {
+      NODELET_ERROR("kinfu_tracker: %s; keeping the previous parameters", e.what());
+      return;
+    }
+    params_ = p;
+    cloud_period_ = c.cloud_period;
   }
 
   void onInfo(const sensor_msgs::CameraInfoConstPtr& info) {
@@ -128,12 +163,12 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
   // The tracker, created at the first frame from its camera_info (and again if it changes).
   bool ensureTracker(const sensor_msgs::CameraInfo& info, const sensor_msgs::Image& depth) {
     if (info.width != depth.width || info.height != depth.height) {
-      NODELET_ERROR_THROTTLE(5, "kinfu_tracker: depth is %ux%u but its camera_info says %ux%u: frame dropped",
-                             depth.width, depth.height, info.width, info.height);
+      drop("depth is " + std::to_string(depth.width) + "x" + std::to_string(depth.height) +
+           " but its camera_info says " + std::to_string(info.width) + "x" + std::to_string(info.height));
       return false;
     }
     if (!(info.K[0] > 0) || !(info.K[4] > 0)) {
-      NODELET_ERROR_THROTTLE(5, "kinfu_tracker: camera_info has no focal length: frame dropped");
+      drop("camera_info has no focal length");
       return false;
     }
     Intrinsics K;
@@ -176,29 +211,20 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
 
   void onDepthPair(const sensor_msgs::ImageConstPtr& msg, const sensor_msgs::ImageConstPtr& unfiltered) {
     std::lock_guard<std::mutex> lock(mutex_);
-    if (!info_) {
-      NODELET_ERROR_THROTTLE(5, "kinfu_tracker: no camera_info received on %s: cannot track",
-                             info_sub_.getTopic().c_str());
-      return;
-    }
+    diagnostics_->input();
+    if (!info_) return drop("no camera_info received on " + info_sub_.getTopic() + ": cannot track");
     for (const auto& m : {msg, unfiltered})
-      if (m && m->encoding != enc::TYPE_32FC1 && m->encoding != enc::TYPE_16UC1) {
-        NODELET_ERROR_THROTTLE(5, "kinfu_tracker: depth encoding %s unsupported (32FC1 m or 16UC1 mm)",
-                               m->encoding.c_str());
-        return;
-      }
-    if (unfiltered && (unfiltered->width != msg->width || unfiltered->height != msg->height)) {
-      NODELET_ERROR_THROTTLE(5, "kinfu_tracker: filtered and unfiltered depth differ in size: frame dropped");
-      return;
-    }
+      if (m && m->encoding != enc::TYPE_32FC1 && m->encoding != enc::TYPE_16UC1)
+        return drop("depth encoding " + m->encoding + " unsupported (32FC1 m or 16UC1 mm)");
+    if (unfiltered && (unfiltered->width != msg->width || unfiltered->height != msg->height))
+      return drop("filtered and unfiltered depth differ in size");
     if (!ensureTracker(*info_, *msg)) return;
     cv::Mat depth, raw;
     try {
       depth = toMetres(msg);
       if (unfiltered) raw = toMetres(unfiltered);
     } catch (const std::exception& e) {
-      NODELET_ERROR_THROTTLE(5, "kinfu_tracker: frame dropped: %s", e.what());
-      return;
+      return drop(e.what());
     }
     const auto t0 = std::chrono::steady_clock::now();
     started_ = ros::Time::now();
@@ -222,6 +248,25 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
       publishViews(msg->header);
     }
     if (tracker_->frozen() && !model_published_) onFrozen(msg->header.stamp);
+    reportState(report, msg->header.stamp);
+  }
+
+  // A frame the tracker could not use: the log (throttled) and the diagnostics say why.
+  void drop(const std::string& why) {
+    if (diagnostics_->dropped(why)) NODELET_ERROR("kinfu_tracker: %s; frame dropped", why.c_str());
+  }
+
+  // Tracking state on /diagnostics: lost is a warning (the overlay is gone), the rest OK.
+  void reportState(const FrameReport& report, const ros::Time& stamp) {
+    using diagnostic_msgs::DiagnosticStatus;
+    diagnostics_->output(stamp);
+    const bool lost = report.state == TrackingState::Lost;
+    diagnostics_->setState(lost ? DiagnosticStatus::WARN : DiagnosticStatus::OK,
+                           std::string(toString(report.state)) + (lost && !report.message.empty() ? ": " + report.message : ""));
+    diagnostics_->setValue("frames fused", std::to_string(tracker_->integratedFrames()));
+    diagnostics_->setValue("yaw span (deg)", marvis_msgs::StageDiagnostics::fixed(tracker_->yawSpanDeg()));
+    diagnostics_->setValue("ICP RMS (mm)", marvis_msgs::StageDiagnostics::fixed(report.icp.rms * 1000, 2));
+    diagnostics_->setValue("model", tracker_->frozen() ? (model_loaded_ ? "loaded" : "reconstructed") : "reconstructing");
   }
 
   // Reconstruction has just ended (or a model was loaded): the registration gets the model,
@@ -252,10 +297,11 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
     mod.setPointCloud2Fields(6, "x", 1, sensor_msgs::PointField::FLOAT32, "y", 1, sensor_msgs::PointField::FLOAT32, "z", 1,
                              sensor_msgs::PointField::FLOAT32, "normal_x", 1, sensor_msgs::PointField::FLOAT32, "normal_y",
                              1, sensor_msgs::PointField::FLOAT32, "normal_z", 1, sensor_msgs::PointField::FLOAT32);
-    const TriangleMesh& mesh = tracker_->mesh();
-    const bool have = tracker_->frozen() && mesh.normals.size() == mesh.vertices.size();
-    mod.resize(have ? mesh.vertices.size() : 0);
+    // No tracker yet (a reset before the first frame) is no model either.
+    const bool have = tracker_ && tracker_->frozen() && tracker_->mesh().normals.size() == tracker_->mesh().vertices.size();
+    mod.resize(have ? tracker_->mesh().vertices.size() : 0);
     if (!have) return cloud;
+    const TriangleMesh& mesh = tracker_->mesh();
     sensor_msgs::PointCloud2Iterator<float> p(cloud, "x"), n(cloud, "normal_x");
     for (std::size_t i = 0; i < mesh.vertices.size(); ++i, ++p, ++n) {
       for (int a = 0; a < 3; ++a) p[a] = mesh.vertices[i][a], n[a] = mesh.normals[i][a];
@@ -283,6 +329,8 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
     s.icp_residual = r.icp.rms;
     s.inlier_count = uint32_t(std::max(0, r.icp.inliers));
     s.icp_iterations = uint32_t(std::max(0, r.icp.iterations));
+    s.frames_fused = uint32_t(std::max(0, tracker_->integratedFrames()));
+    s.yaw_span_deg = tracker_->yawSpanDeg();
     s.preprocessing_ms = float(r.times.maps_ms);
     s.icp_ms = float(r.times.icp_ms);
     s.integration_ms = float(r.times.integrate_ms);
@@ -311,12 +359,19 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
     t.header.frame_id = parent;
     t.child_frame_id = model_frame_;
     tf_broadcaster_.sendTransform(t);
+    // The same pose as a topic, for tools that record or plot poses rather than read tf.
+    geometry_msgs::PoseStamped pose;
+    pose.header = t.header;
+    pose.pose.position.x = t.transform.translation.x, pose.pose.position.y = t.transform.translation.y;
+    pose.pose.position.z = t.transform.translation.z;
+    pose.pose.orientation = t.transform.rotation;
+    head_pose_pub_.publish(pose);
   }
 
   void publishViews(const std_msgs::Header& header) {
     const ModelView& view = tracker_->modelView();
     if (ref_depth_pub_.getNumSubscribers() > 0)
-      ref_depth_pub_.publish(cv_bridge::CvImage(header, enc::TYPE_32FC1, view.depth).toImageMsg());
+      ref_depth_pub_.publish(marvis_msgs::depthToMsg(header, view.depth));  // REP 118: NaN for none
     if (clipped_mask_pub_.getNumSubscribers() > 0) publishClippedMask(header);
     if (live_cloud_pub_.getNumSubscribers() > 0 && !tracker_->liveFrame().vertices.empty())
       live_cloud_pub_.publish(liveCloud(header));
@@ -439,7 +494,7 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
     return cloud;
   }
 
-  bool onReset(marvis_msgs::Reset::Request&, marvis_msgs::Reset::Response& res) {
+  bool onReset(std_srvs::Trigger::Request&, std_srvs::Trigger::Response& res) {
     std::lock_guard<std::mutex> lock(mutex_);
     if (tracker_) tracker_->reset();
     model_published_ = model_loaded_ = false;
@@ -450,7 +505,7 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
     return true;
   }
 
-  bool onFinish(marvis_msgs::FinishReconstruction::Request&, marvis_msgs::FinishReconstruction::Response& res) {
+  bool onFinish(std_srvs::Trigger::Request&, std_srvs::Trigger::Response& res) {
     std::lock_guard<std::mutex> lock(mutex_);
     std::string why = "no depth frame has arrived yet";
     res.success = tracker_ && tracker_->finishReconstruction(&why);
@@ -525,7 +580,7 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
   ros::Subscriber clip_region_sub_;
   visualization_msgs::MarkerArrayConstPtr clip_region_;
   ClippedCastParams clipped_params_;
-  ros::Publisher head_roi_pub_;
+  ros::Publisher head_roi_pub_, head_pose_pub_;
   ros::Publisher status_pub_, ref_cloud_pub_, live_cloud_pub_, model_pub_, timing_pub_;
   ros::Subscriber info_sub_;
   ros::ServiceServer reset_srv_, finish_srv_, save_srv_, load_srv_;
@@ -533,6 +588,9 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
   std::unique_ptr<tf2_ros::TransformListener> tf_listener_;
   tf2_ros::TransformBroadcaster tf_broadcaster_;
   std::mutex mutex_;
+  std::unique_ptr<marvis_msgs::StageDiagnostics> diagnostics_;
+  boost::recursive_mutex config_mutex_;
+  std::unique_ptr<dynamic_reconfigure::Server<KinfuTrackerConfig>> reconfigure_;
   sensor_msgs::CameraInfoConstPtr info_;
   ros::WallTime last_cloud_;
   int frames_ = 0;

@@ -14,7 +14,9 @@
 #include <ros/ros.h>
 #include <sensor_msgs/image_encodings.h>
 
+#include <marvis_msgs/depth_image.h>
 #include <marvis_msgs/frame_memory.h>
+#include <marvis_msgs/stage_diagnostics.h>
 
 #include <memory>
 #include <mutex>
@@ -36,6 +38,10 @@ class RectifyNodelet : public nodelet::Nodelet {
       NODELET_ERROR("rectify: ~interpolation '%s' is not auto, nearest or linear: auto used", interpolation_.c_str());
       interpolation_ = "auto";
     }
+    marvis_msgs::StageDiagnosticsLimits limits;
+    limits.min_output_hz = 20;  // a 30 Hz sensor
+    diagnostics_ = std::make_unique<marvis_msgs::StageDiagnostics>(nh, getPrivateNodeHandle(), getName(), "rectification",
+                                                                   limits);
     it_ = std::make_unique<image_transport::ImageTransport>(nh);
     pub_ = it_->advertise("image_rect", 2);
     sub_ = it_->subscribe("image", 2, &RectifyNodelet::onImage, this);
@@ -72,45 +78,43 @@ class RectifyNodelet : public nodelet::Nodelet {
   }
 
   void onImage(const sensor_msgs::ImageConstPtr& image) {
+    diagnostics_->input();
+    const std::string why = rectifyAndPublish(image);
+    if (why.empty()) return diagnostics_->output(image->header.stamp);
+    if (diagnostics_->dropped(why)) NODELET_ERROR("rectify: %s: frame dropped", why.c_str());
+  }
+
+  // Publishes the image rectified; returns why not ("" once published).
+  std::string rectifyAndPublish(const sensor_msgs::ImageConstPtr& image) {
     sensor_msgs::CameraInfoConstPtr info;
     {
       std::lock_guard<std::mutex> lock(mutex_);
       info = info_;
     }
-    if (!info) {
-      NODELET_ERROR_THROTTLE(5, "rectify: no camera_info received on %s: cannot rectify %s", info_topic_.c_str(),
-                             sub_.getTopic().c_str());
-      return;
-    }
-    if (image->width != info->width || image->height != info->height) {
-      NODELET_ERROR_THROTTLE(5, "rectify: image is %ux%u but its camera_info says %ux%u: frame dropped", image->width,
-                             image->height, info->width, info->height);
-      return;
-    }
+    if (!info) return "no camera_info received on " + info_topic_ + ": cannot rectify " + sub_.getTopic();
+    if (image->width != info->width || image->height != info->height)
+      return "image is " + std::to_string(image->width) + "x" + std::to_string(image->height) +
+             " but its camera_info says " + std::to_string(info->width) + "x" + std::to_string(info->height);
     const Rectifier* rectifier = rectifierFor(*info);
-    if (!rectifier) return;
+    if (!rectifier) return "camera_info on " + info_topic_ + " is unusable";
     if (rectifier->identity()) {
       pub_.publish(image);
-      return;
+      return "";
     }
     const bool depth = image->encoding == enc::TYPE_16UC1 || image->encoding == enc::TYPE_32FC1 ||
                        image->encoding == enc::MONO16;
-    cv_bridge::CvImageConstPtr in;
     try {
-      in = cv_bridge::toCvShare(image);
-    } catch (const std::exception& e) {
-      NODELET_ERROR_THROTTLE(5, "rectify: image of encoding '%s' unreadable (%s): frame dropped", image->encoding.c_str(),
-                             e.what());
-      return;
-    }
-    try {
+      const cv_bridge::CvImageConstPtr in = cv_bridge::toCvShare(image);
       const bool nearest = interpolation_ == "nearest" || (interpolation_ == "auto" && depth);
       cv_bridge::CvImage out(image->header, image->encoding);
       out.image = depth && nearest ? rectifier->rectifyDepth(in->image) : rectifier->rectifyColour(in->image, nearest);
-      pub_.publish(out.toImageMsg());
+      // REP 118: a float depth image has NaN where there is none (the map's border fills 0).
+      if (image->encoding == enc::TYPE_32FC1) pub_.publish(marvis_msgs::depthToMsg(image->header, out.image));
+      else pub_.publish(out.toImageMsg());
     } catch (const std::exception& e) {
-      NODELET_ERROR_THROTTLE(5, "rectify: %s: frame dropped", e.what());
+      return "image of encoding '" + image->encoding + "': " + e.what();
     }
+    return "";
   }
 
   std::string interpolation_;
@@ -121,6 +125,7 @@ class RectifyNodelet : public nodelet::Nodelet {
   std::string info_topic_;
   std::mutex mutex_;
   sensor_msgs::CameraInfoConstPtr info_;
+  std::unique_ptr<marvis_msgs::StageDiagnostics> diagnostics_;
   std::optional<Rectifier> rectifier_;
   std::optional<CameraCalibration> failed_;
 };

@@ -1,0 +1,157 @@
+// What every MARVIS nodelet reports on /diagnostics (diagnostic_updater, once a second): its
+// input and output rates, the latency of its outputs (now minus the frame's sensor stamp),
+// dropped frames with the last reason, and its own state (tracking, stale lighting, ...).
+// Levels a lab's monitoring can alarm on:
+//   ERROR  inputs arrive but nothing has come out for `stall_s` (a stage that cannot work:
+//          no camera_info, a bad volume), or the stage set ERROR itself;
+//   WARN   frames dropped in the last period, an output rate below `min_output_hz` while
+//          the input keeps it, a latency above `max_latency_ms`, or the stage set WARN;
+//   OK     otherwise (also while no input arrives at all: an idle stage is not broken; its
+//          input rate of 0 says so).
+// Thread-safe: the counting calls may come from any callback thread.
+#pragma once
+
+#include <diagnostic_updater/diagnostic_updater.h>
+#include <ros/ros.h>
+
+#include <algorithm>
+#include <cstdio>
+#include <cstdint>
+#include <map>
+#include <mutex>
+#include <string>
+
+namespace marvis_msgs {
+
+struct StageDiagnosticsLimits {
+  double min_output_hz = 0;     // 0: no rate expected (outputs on demand)
+  double max_latency_ms = 0;    // 0: no latency bound
+  double stall_s = 3.0;         // inputs without any output for this long: ERROR
+};
+
+class StageDiagnostics {
+ public:
+  using Level = unsigned char;  // diagnostic_msgs::DiagnosticStatus::OK, WARN, ERROR
+
+  StageDiagnostics(ros::NodeHandle nh, ros::NodeHandle pnh, const std::string& node_name, const std::string& task,
+                   StageDiagnosticsLimits limits = {})
+      : updater_(nh, pnh, node_name), limits_(limits) {
+    updater_.setHardwareID("none");  // a software stage (the capture nodelet sets its device)
+    updater_.add(task, this, &StageDiagnostics::report);
+    timer_ = nh.createWallTimer(ros::WallDuration(1.0), [this](const ros::WallTimerEvent&) { updater_.force_update(); });
+    last_output_ = last_input_ = ros::WallTime::now();
+  }
+
+  void setHardwareId(const std::string& id) { updater_.setHardwareID(id); }
+  void setLimits(const StageDiagnosticsLimits& limits) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    limits_ = limits;
+  }
+
+  void input() {
+    std::lock_guard<std::mutex> lock(mutex_);
+    ++inputs_;
+    last_input_ = ros::WallTime::now();
+  }
+  // One output of the frame captured at `stamp` (a zero stamp: no latency).
+  void output(const ros::Time& stamp) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    ++outputs_;
+    last_output_ = ros::WallTime::now();
+    if (!stamp.isZero()) {
+      const double ms = (ros::Time::now() - stamp).toSec() * 1e3;
+      latency_max_ms_ = std::max(latency_max_ms_, ms);
+      latency_sum_ms_ += ms;
+      ++latency_count_;
+    }
+  }
+  // A frame dropped because of `why`. Returns whether to log it now: a new reason at once, the
+  // same one at most every `log_period_s` (a throttle per reason, not per call site, so
+  // that one reason does not hide another).
+  bool dropped(const std::string& why, double log_period_s = 5.0) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    ++dropped_, ++dropped_total_;
+    last_drop_ = why;
+    const ros::WallTime now = ros::WallTime::now();
+    if (logged_.size() > 64) logged_.clear();  // bounded: reasons with changing numbers in them
+    auto [it, fresh] = logged_.emplace(why, now);
+    if (!fresh && (now - it->second).toSec() < log_period_s) return false;
+    it->second = now;
+    return true;
+  }
+  // The stage's own state, reported until changed (e.g. "tracking", WARN "lost").
+  void setState(Level level, const std::string& message) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    state_level_ = level;
+    state_ = message;
+  }
+  // A value shown beside the counts (e.g. frames fused); kept until set again.
+  void setValue(const std::string& key, const std::string& value) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    values_[key] = value;
+  }
+
+  static std::string fixed(double v, int decimals = 1) {
+    char text[40];
+    std::snprintf(text, sizeof text, "%.*f", decimals, v);
+    return text;
+  }
+
+ private:
+  void report(diagnostic_updater::DiagnosticStatusWrapper& status) {
+    using diagnostic_msgs::DiagnosticStatus;
+    std::lock_guard<std::mutex> lock(mutex_);
+    const ros::WallTime now = ros::WallTime::now();
+    const double period = std::max(1e-3, (now - last_report_).toSec());
+    const bool first = last_report_.isZero();
+    last_report_ = now;
+    const double in_hz = first ? 0 : inputs_ / period, out_hz = first ? 0 : outputs_ / period;
+    const double idle_s = (now - last_output_).toSec();
+    const bool fed = (now - last_input_).toSec() < 2.0 && inputs_ > 0;
+
+    Level level = DiagnosticStatus::OK;
+    std::string message = state_.empty() ? "running" : state_;
+    auto raise = [&](Level l, const std::string& why) {
+      if (l > level) level = l, message = why;
+    };
+    raise(state_level_, state_);
+    // The most telling warning first: a dropped frame's reason, then a rate this stage (not its
+    // input) fails to keep.
+    if (dropped_ > 0) raise(DiagnosticStatus::WARN, std::to_string(dropped_) + " frames dropped: " + last_drop_);
+    if (!first && fed && limits_.min_output_hz > 0 && in_hz >= limits_.min_output_hz && out_hz < limits_.min_output_hz)
+      raise(DiagnosticStatus::WARN, "output at " + fixed(out_hz) + " Hz, below " + fixed(limits_.min_output_hz) +
+                                        " while input arrives at " + fixed(in_hz));
+    const double latency_mean = latency_count_ ? latency_sum_ms_ / latency_count_ : 0;
+    if (limits_.max_latency_ms > 0 && latency_count_ && latency_mean > limits_.max_latency_ms)
+      raise(DiagnosticStatus::WARN, "latency " + fixed(latency_mean) + " ms, above " + fixed(limits_.max_latency_ms));
+    if (fed && idle_s > limits_.stall_s)
+      raise(DiagnosticStatus::ERROR, "no output for " + fixed(idle_s) + " s while input arrives" +
+                                         (last_drop_.empty() ? std::string() : ": " + last_drop_));
+    status.summary(level, message);
+    status.add("input rate (Hz)", fixed(in_hz));
+    status.add("output rate (Hz)", fixed(out_hz));
+    status.add("latency mean (ms)", fixed(latency_mean));
+    status.add("latency max (ms)", fixed(latency_count_ ? latency_max_ms_ : 0));
+    status.add("dropped this period", dropped_);
+    status.add("dropped in all", dropped_total_);
+    status.add("last drop", last_drop_.empty() ? std::string("none") : last_drop_);
+    for (const auto& [key, value] : values_) status.add(key, value);
+    inputs_ = outputs_ = dropped_ = 0;
+    latency_max_ms_ = latency_sum_ms_ = 0;
+    latency_count_ = 0;
+  }
+
+  diagnostic_updater::Updater updater_;
+  ros::WallTimer timer_;
+  std::mutex mutex_;
+  StageDiagnosticsLimits limits_;
+  uint64_t inputs_ = 0, outputs_ = 0, dropped_ = 0, dropped_total_ = 0, latency_count_ = 0;
+  double latency_max_ms_ = 0, latency_sum_ms_ = 0;
+  ros::WallTime last_input_, last_output_, last_report_;
+  std::string last_drop_, state_;
+  Level state_level_ = diagnostic_msgs::DiagnosticStatus::OK;
+  std::map<std::string, std::string> values_;
+  std::map<std::string, ros::WallTime> logged_;  // when each drop reason was last logged
+};
+
+}  // namespace marvis_msgs
