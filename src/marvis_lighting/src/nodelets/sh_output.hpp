@@ -72,13 +72,7 @@ class ShOutput {
 
   // No fresh estimate for the input stamped `stamp`, because of `why`.
   void fail(const ros::Time& stamp, const std::string& why) {
-    const ros::WallTime now = ros::WallTime::now();
-    if (why != last_warning_ || (now - last_warning_time_).toSec() >= 2.0) {
-      ROS_WARN("%s: %s; keeping the last good estimate", node_.c_str(), why.c_str());
-      last_warning_ = why;
-      last_warning_time_ = now;
-    }
-    diagnostics_->dropped(why);
+    if (diagnostics_->dropped(why, 2.0)) ROS_WARN("%s: %s; keeping the last good estimate", node_.c_str(), why.c_str());
     diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::WARN, "stale lighting: " + why);
     if (!last_) return;
     marvis_msgs::SphericalHarmonics stale = *last_;
@@ -93,8 +87,7 @@ class ShOutput {
   ros::Publisher pub_;
   std::unique_ptr<marvis_msgs::StageDiagnostics> diagnostics_;
   marvis_msgs::SphericalHarmonicsPtr last_;
-  ros::WallTime last_processed_, last_warning_time_;
-  std::string last_warning_;
+  ros::WallTime last_processed_;
 };
 
 // A colour image (rgb8, bgr8, rgba8 or bgra8) as 8-bit RGB, shared with the message where it

@@ -27,6 +27,14 @@ struct StageDiagnosticsLimits {
   double min_output_hz = 0;     // 0: no rate expected (outputs on demand)
   double max_latency_ms = 0;    // 0: no latency bound
   double stall_s = 3.0;         // inputs without any output for this long: ERROR
+
+  // A stage fed by the 30 Hz camera: below 20 Hz the overlay lags visibly.
+  static StageDiagnosticsLimits videoStage(double max_latency_ms = 0) {
+    StageDiagnosticsLimits l;
+    l.min_output_hz = 20;
+    l.max_latency_ms = max_latency_ms;
+    return l;
+  }
 };
 
 class StageDiagnostics {
@@ -35,7 +43,7 @@ class StageDiagnostics {
 
   StageDiagnostics(ros::NodeHandle nh, ros::NodeHandle pnh, const std::string& node_name, const std::string& task,
                    StageDiagnosticsLimits limits = {})
-      : updater_(nh, pnh, node_name), limits_(limits) {
+      : updater_(nh, pnh, node_name), log_name_(node_name.substr(node_name.rfind('/') + 1)), limits_(limits) {
     updater_.setHardwareID("none");  // a software stage (the capture nodelet sets its device)
     updater_.add(task, this, &StageDiagnostics::report);
     timer_ = nh.createWallTimer(ros::WallDuration(1.0), [this](const ros::WallTimerEvent&) { updater_.force_update(); });
@@ -78,6 +86,11 @@ class StageDiagnostics {
     if (!fresh && (now - it->second).toSec() < log_period_s) return false;
     it->second = now;
     return true;
+  }
+  // A frame dropped because of `why`: counted, and logged as "<node>: <why>; frame dropped"
+  // (a new reason at once, the same one at most every 5 s).
+  void dropFrame(const std::string& why) {
+    if (dropped(why)) ROS_ERROR("%s: %s; frame dropped", log_name_.c_str(), why.c_str());
   }
   // The stage's own state, reported until changed (e.g. "tracking", WARN "lost").
   void setState(Level level, const std::string& message) {
@@ -131,7 +144,7 @@ class StageDiagnostics {
     status.add("input rate (Hz)", fixed(in_hz));
     status.add("output rate (Hz)", fixed(out_hz));
     status.add("latency mean (ms)", fixed(latency_mean));
-    status.add("latency max (ms)", fixed(latency_count_ ? latency_max_ms_ : 0));
+    status.add("latency max (ms)", fixed(latency_max_ms_));
     status.add("dropped this period", dropped_);
     status.add("dropped in all", dropped_total_);
     status.add("last drop", last_drop_.empty() ? std::string("none") : last_drop_);
@@ -142,6 +155,7 @@ class StageDiagnostics {
   }
 
   diagnostic_updater::Updater updater_;
+  std::string log_name_;  // the node's name without its namespace, as the logs name it
   ros::WallTimer timer_;
   std::mutex mutex_;
   StageDiagnosticsLimits limits_;

@@ -77,10 +77,8 @@ class CompositorNodelet : public nodelet::Nodelet {
   void onInit() override {
     ros::NodeHandle& nh = getNodeHandle();
     ros::NodeHandle& pnh = getPrivateNodeHandle();
-    marvis_msgs::StageDiagnosticsLimits limits;
-    limits.min_output_hz = 20;  // one augmented image per colour image of a 30 Hz camera
-    limits.max_latency_ms = 100;
-    diagnostics_ = std::make_unique<marvis_msgs::StageDiagnostics>(nh, pnh, getName(), "compositing", limits);
+    diagnostics_ = std::make_unique<marvis_msgs::StageDiagnostics>(nh, pnh, getName(), "compositing",
+                                                                   marvis_msgs::StageDiagnosticsLimits::videoStage(100));
     pnh.param("head_frame", head_frame_, std::string("patient_head"));
     pnh.param("max_stamp_gap", max_stamp_gap_, 0.02);
     pnh.param("max_reference_age", max_reference_age_, 0.1);
@@ -331,8 +329,7 @@ class CompositorNodelet : public nodelet::Nodelet {
       }
       if (subtraction) frame.subtraction = cv_bridge::toCvShare(subtraction, enc::MONO8)->image;
     } catch (const std::exception& e) {  // cv_bridge's, and depthFromMsg's std::invalid_argument
-      NODELET_ERROR_THROTTLE(2.0, "compositor: %s; frame dropped", e.what());
-      return void(diagnostics_->dropped(e.what()));
+      return diagnostics_->dropFrame(e.what());
     }
     frame.background = background;
     const marvis_msgs::Pinhole k = marvis_msgs::rectifiedPinhole(*colour.info);
@@ -354,8 +351,7 @@ class CompositorNodelet : public nodelet::Nodelet {
       try {
         compositor_.compose(frame, camera, params, result_);
       } catch (const std::invalid_argument& e2) {
-        NODELET_ERROR_THROTTLE(2.0, "compositor: %s; frame dropped", e2.what());
-        return void(diagnostics_->dropped(e2.what()));
+        return diagnostics_->dropFrame(e2.what());
       }
     }
     if (cycle_every_ > 0) {  // top right: the demo's exporter writes its own lines on the left

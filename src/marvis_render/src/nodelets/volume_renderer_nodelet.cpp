@@ -75,10 +75,8 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
     marvis_msgs::keepFreedMemoryForReuse();
     ros::NodeHandle& nh = getNodeHandle();
     ros::NodeHandle& pnh = getPrivateNodeHandle();
-    marvis_msgs::StageDiagnosticsLimits limits;
-    limits.min_output_hz = 20;  // one augmented image per colour image of a 30 Hz camera
-    limits.max_latency_ms = 100;
-    diagnostics_ = std::make_unique<marvis_msgs::StageDiagnostics>(nh, pnh, getName(), "rendering", limits);
+    diagnostics_ = std::make_unique<marvis_msgs::StageDiagnostics>(nh, pnh, getName(), "rendering",
+                                                                   marvis_msgs::StageDiagnosticsLimits::videoStage(100));
     std::string volume_path;
     double value_offset = 0;
     pnh.param("volume", volume_path, std::string());

@@ -111,9 +111,8 @@ class DepthCaptureNodelet : public nodelet::Nodelet {
 void DepthCaptureNodelet::onInit() {
     marvis_msgs::keepFreedMemoryForReuse();
   ros::NodeHandle& pnh = getPrivateNodeHandle();
-  marvis_msgs::StageDiagnosticsLimits limits;
-  limits.min_output_hz = 20;  // a 30 Hz sensor
-  diagnostics_ = std::make_unique<marvis_msgs::StageDiagnostics>(getNodeHandle(), pnh, getName(), "capture", limits);
+  diagnostics_ = std::make_unique<marvis_msgs::StageDiagnostics>(getNodeHandle(), pnh, getName(), "capture",
+                                                                 marvis_msgs::StageDiagnosticsLimits::videoStage());
   diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::WARN, "opening the device");
   config_ = readConfig(pnh);
   const auto errors = config_.validate();

@@ -62,9 +62,8 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
     marvis_msgs::keepFreedMemoryForReuse();
     ros::NodeHandle& nh = getNodeHandle();
     ros::NodeHandle& pnh = getPrivateNodeHandle();
-    marvis_msgs::StageDiagnosticsLimits limits;
-    limits.min_output_hz = 20;  // a 30 Hz sensor
-    diagnostics_ = std::make_unique<marvis_msgs::StageDiagnostics>(nh, pnh, getName(), "segmentation", limits);
+    diagnostics_ = std::make_unique<marvis_msgs::StageDiagnostics>(nh, pnh, getName(), "segmentation",
+                                                                   marvis_msgs::StageDiagnosticsLimits::videoStage());
     FaceSegmentationParams p;
     pnh.param("cascade_path", p.detector.cascade_path, p.detector.cascade_path);
     pnh.param("detection_downscale", p.detector.downscale, p.detector.downscale);
@@ -303,15 +302,15 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
       head_roi = head_roi_;
     }
     if (!info)
-      return drop("no camera_info received on " + ros::names::resolve("depth_registered/camera_info") +
+      return diagnostics_->dropFrame("no camera_info received on " + ros::names::resolve("depth_registered/camera_info") +
                   ": cannot pass on the depth");
     if (info->width != depth->width || info->height != depth->height)
-      return drop("depth is " + std::to_string(depth->width) + "x" + std::to_string(depth->height) +
+      return diagnostics_->dropFrame("depth is " + std::to_string(depth->width) + "x" + std::to_string(depth->height) +
                   " but its camera_info says " + std::to_string(info->width) + "x" + std::to_string(info->height));
     if (depth->encoding != enc::TYPE_16UC1 && depth->encoding != enc::TYPE_32FC1)
-      return drop("depth encoding " + depth->encoding + " unsupported (16UC1 mm or 32FC1 m)");
+      return diagnostics_->dropFrame("depth encoding " + depth->encoding + " unsupported (16UC1 mm or 32FC1 m)");
     if (rgb->encoding != enc::RGB8 && rgb->encoding != enc::BGR8 && rgb->encoding != enc::MONO8)
-      return drop("colour encoding " + rgb->encoding + " unsupported (rgb8, bgr8, mono8)");
+      return diagnostics_->dropFrame("colour encoding " + rgb->encoding + " unsupported (rgb8, bgr8, mono8)");
     const auto t0 = std::chrono::steady_clock::now();
     const ros::Time started = ros::Time::now();
     SegmentedDepth seg;
@@ -330,7 +329,7 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
       seg = segmenter_->process(colour, d, restrict, rgb->encoding == enc::BGR8, detect,
                                 tracking_ ? head_roi : cv::Rect());
     } catch (const std::exception& e) {
-      return drop(e.what());
+      return diagnostics_->dropFrame(e.what());
     }
     logHeadSource(seg, restrict);
     ++frames_out_;
@@ -359,11 +358,6 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
     if (frames_out_ == 1 || frames_out_ % 300 == 0)
       NODELET_INFO("face_segmentation: %d frames, face %s, detection %.1f ms, filter %.1f ms", frames_out_,
                    seg.face_detected ? "found" : "not found", seg.detect_ms, seg.filter_ms);
-  }
-
-  // A frame that could not be segmented: the log (throttled) and the diagnostics say why.
-  void drop(const std::string& why) {
-    if (diagnostics_->dropped(why)) NODELET_ERROR("face_segmentation: %s; frame dropped", why.c_str());
   }
 
   static sensor_msgs::PointCloud2 cloudOf(const cv::Mat& depth, const sensor_msgs::CameraInfo& info,

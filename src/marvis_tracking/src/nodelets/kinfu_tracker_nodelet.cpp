@@ -94,9 +94,8 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
     pnh.param("clipped_cast_adaptive", clipped_params_.adaptive, clipped_params_.adaptive);
     clipped_params_.step_voxels = float(clip_step);
 
-    marvis_msgs::StageDiagnosticsLimits limits;
-    limits.min_output_hz = 20;  // a 30 Hz sensor; below 20 the overlay lags visibly
-    diagnostics_ = std::make_unique<marvis_msgs::StageDiagnostics>(nh, pnh, getName(), "tracking", limits);
+    diagnostics_ = std::make_unique<marvis_msgs::StageDiagnostics>(nh, pnh, getName(), "tracking",
+                                                                   marvis_msgs::StageDiagnosticsLimits::videoStage());
     it_ = std::make_unique<image_transport::ImageTransport>(nh);
     ref_depth_pub_ = it_->advertise("marvis/reference/depth", 2);
     clipped_mask_pub_ = it_->advertise("marvis/reference/clipped_mask", 2);
@@ -163,12 +162,12 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
   // The tracker, created at the first frame from its camera_info (and again if it changes).
   bool ensureTracker(const sensor_msgs::CameraInfo& info, const sensor_msgs::Image& depth) {
     if (info.width != depth.width || info.height != depth.height) {
-      drop("depth is " + std::to_string(depth.width) + "x" + std::to_string(depth.height) +
+      diagnostics_->dropFrame("depth is " + std::to_string(depth.width) + "x" + std::to_string(depth.height) +
            " but its camera_info says " + std::to_string(info.width) + "x" + std::to_string(info.height));
       return false;
     }
     if (!(info.K[0] > 0) || !(info.K[4] > 0)) {
-      drop("camera_info has no focal length");
+      diagnostics_->dropFrame("camera_info has no focal length");
       return false;
     }
     Intrinsics K;
@@ -212,19 +211,19 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
   void onDepthPair(const sensor_msgs::ImageConstPtr& msg, const sensor_msgs::ImageConstPtr& unfiltered) {
     std::lock_guard<std::mutex> lock(mutex_);
     diagnostics_->input();
-    if (!info_) return drop("no camera_info received on " + info_sub_.getTopic() + ": cannot track");
+    if (!info_) return diagnostics_->dropFrame("no camera_info received on " + info_sub_.getTopic() + ": cannot track");
     for (const auto& m : {msg, unfiltered})
       if (m && m->encoding != enc::TYPE_32FC1 && m->encoding != enc::TYPE_16UC1)
-        return drop("depth encoding " + m->encoding + " unsupported (32FC1 m or 16UC1 mm)");
+        return diagnostics_->dropFrame("depth encoding " + m->encoding + " unsupported (32FC1 m or 16UC1 mm)");
     if (unfiltered && (unfiltered->width != msg->width || unfiltered->height != msg->height))
-      return drop("filtered and unfiltered depth differ in size");
+      return diagnostics_->dropFrame("filtered and unfiltered depth differ in size");
     if (!ensureTracker(*info_, *msg)) return;
     cv::Mat depth, raw;
     try {
       depth = toMetres(msg);
       if (unfiltered) raw = toMetres(unfiltered);
     } catch (const std::exception& e) {
-      return drop(e.what());
+      return diagnostics_->dropFrame(e.what());
     }
     const auto t0 = std::chrono::steady_clock::now();
     started_ = ros::Time::now();
@@ -249,11 +248,6 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
     }
     if (tracker_->frozen() && !model_published_) onFrozen(msg->header.stamp);
     reportState(report, msg->header.stamp);
-  }
-
-  // A frame the tracker could not use: the log (throttled) and the diagnostics say why.
-  void drop(const std::string& why) {
-    if (diagnostics_->dropped(why)) NODELET_ERROR("kinfu_tracker: %s; frame dropped", why.c_str());
   }
 
   // Tracking state on /diagnostics: lost is a warning (the overlay is gone), the rest OK.

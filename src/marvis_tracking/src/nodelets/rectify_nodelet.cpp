@@ -38,10 +38,8 @@ class RectifyNodelet : public nodelet::Nodelet {
       NODELET_ERROR("rectify: ~interpolation '%s' is not auto, nearest or linear: auto used", interpolation_.c_str());
       interpolation_ = "auto";
     }
-    marvis_msgs::StageDiagnosticsLimits limits;
-    limits.min_output_hz = 20;  // a 30 Hz sensor
     diagnostics_ = std::make_unique<marvis_msgs::StageDiagnostics>(nh, getPrivateNodeHandle(), getName(), "rectification",
-                                                                   limits);
+                                                                   marvis_msgs::StageDiagnosticsLimits::videoStage());
     it_ = std::make_unique<image_transport::ImageTransport>(nh);
     pub_ = it_->advertise("image_rect", 2);
     sub_ = it_->subscribe("image", 2, &RectifyNodelet::onImage, this);
@@ -81,7 +79,7 @@ class RectifyNodelet : public nodelet::Nodelet {
     diagnostics_->input();
     const std::string why = rectifyAndPublish(image);
     if (why.empty()) return diagnostics_->output(image->header.stamp);
-    if (diagnostics_->dropped(why)) NODELET_ERROR("rectify: %s: frame dropped", why.c_str());
+    diagnostics_->dropFrame(why);
   }
 
   // Publishes the image rectified; returns why not ("" once published).
