@@ -10,6 +10,7 @@
   <arg name="manager" default="marvis_manager"/>
   <arg name="camera" default="camera" doc="namespace of the RGB-D topics"/>
   <arg name="volume" doc="the patient's CT or MRI: DICOM series folder, NIfTI, NRRD or MetaImage"/>
+  <arg name="series_uid" default="" doc="the DICOM series to read when volume is a folder (Series Instance UID); empty: the one with most slices"/>
   <arg name="value_offset" default="0"/>
   <arg name="anterior" default="-y" doc="the volume's anterior axis (physical LPS)"/>
   <arg name="superior" default="+z" doc="the volume's superior axis"/>
@@ -48,6 +49,7 @@
   <include file="$(find marvis_bringup)/launch/registration.launch">
     <arg name="manager" value="$(arg manager)"/>
     <arg name="volume" value="$(arg volume)"/>
+    <arg name="series_uid" value="$(arg series_uid)"/>
     <arg name="value_offset" value="$(arg value_offset)"/>
     <arg name="preset" value="$(arg preset)"/>
     <arg name="anterior" value="$(arg anterior)"/>
@@ -68,6 +70,7 @@
     <arg name="manager" value="$(arg manager)"/>
     <arg name="camera" value="$(arg camera)"/>
     <arg name="volume" value="$(arg volume)"/>
+    <arg name="series_uid" value="$(arg series_uid)"/>
     <arg name="value_offset" value="$(arg value_offset)"/>
     <arg name="mode" value="$(arg mode)"/>
     <arg name="preset" value="$(arg preset)"/>

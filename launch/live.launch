@@ -21,6 +21,7 @@
   <arg name="probe_bracket" default="1" doc="> 1: cycle this many exposures from probe_exposure down (needs probe_exposure > 0) for an HDR probe"/>
   <arg name="probe_bracket_stops" default="4.5"/>
   <arg name="volume" doc="the patient's CT or MRI: DICOM series folder, NIfTI, NRRD or MetaImage"/>
+  <arg name="series_uid" default="" doc="the DICOM series to read when volume is a folder (Series Instance UID); empty: the one with most slices"/>
   <arg name="value_offset" default="0"/>
   <arg name="anterior" default="-y"/>
   <arg name="superior" default="+z"/>
@@ -58,6 +59,7 @@
     <arg name="manager" value="$(arg manager)"/>
     <arg name="camera" value="$(arg camera)"/>
     <arg name="volume" value="$(arg volume)"/>
+    <arg name="series_uid" value="$(arg series_uid)"/>
     <arg name="value_offset" value="$(arg value_offset)"/>
     <arg name="anterior" value="$(arg anterior)"/>
     <arg name="superior" value="$(arg superior)"/>

@@ -5,6 +5,7 @@
      roslaunch marvis_bringup registration.launch volume:=/path/ct.nii.gz registration_file:=/path/model.registration -->
 <launch>
   <arg name="volume" doc="DICOM series folder, NIfTI, NRRD or MetaImage"/>
+  <arg name="series_uid" default="" doc="the DICOM series to read when volume is a folder (Series Instance UID); empty: the one with most slices"/>
   <arg name="value_offset" default="0" doc="added to every voxel (headsq stores HU + 1000: -1000)"/>
   <arg name="preset" default="" doc="transfer function whose iso-value is the skin; empty: mr_skin for NIfTI, else ct_skin"/>
   <arg name="iso_value" default="nan" doc="the skin's iso-value in the volume's units (nan: the preset's)"/>
@@ -18,6 +19,7 @@
   <arg name="launch_mode" value="load marvis_render/Registration $(arg manager)" unless="$(eval manager == '')"/>
   <node pkg="nodelet" type="nodelet" name="registration" args="$(arg launch_mode)" output="screen">
     <param name="volume" value="$(arg volume)"/>
+    <param name="series_uid" value="$(arg series_uid)"/>
     <param name="value_offset" value="$(arg value_offset)"/>
     <param name="preset" value="$(arg preset)"/>
     <param name="iso_value" value="$(arg iso_value)"/>

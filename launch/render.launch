@@ -7,6 +7,7 @@
      mr_skin mr_brain or a .tf file; run-time changes: rosrun rqt_reconfigure rqt_reconfigure -->
 <launch>
   <arg name="volume" doc="DICOM series folder, NIfTI, NRRD or MetaImage"/>
+  <arg name="series_uid" default="" doc="the DICOM series to read when volume is a folder (Series Instance UID); empty: the one with most slices"/>
   <arg name="value_offset" default="0" doc="added to every voxel (headsq stores HU + 1000: -1000)"/>
   <arg name="mode" default="lit"/>
   <arg name="preset" default="" doc="empty: mr_skin for NIfTI, else ct_skin"/>
@@ -35,6 +36,7 @@
   </node>
   <node pkg="nodelet" type="nodelet" name="volume_renderer" args="$(arg launch_mode)" output="screen">
     <param name="volume" value="$(arg volume)"/>
+    <param name="series_uid" value="$(arg series_uid)"/>
     <param name="value_offset" value="$(arg value_offset)"/>
     <param name="mode" value="$(arg mode)"/>
     <param name="preset" value="$(arg preset)"/>

@@ -40,15 +40,14 @@ include_directories(include ${catkin_INCLUDE_DIRS})
 # --- ROS-free library: volumes and ray casting ------------------------------------------
 add_library(marvis_render STATIC
   src/lib/volume.cpp
-  src/lib/volume_io.cpp
   src/lib/iso_surface.cpp
 )
 set_target_properties(marvis_render PROPERTIES POSITION_INDEPENDENT_CODE ON)
 target_include_directories(marvis_render PUBLIC include ${EIGEN3_INCLUDE_DIR})
-target_link_libraries(marvis_render ${ZLIB_LIBRARIES})
 
-# Volume loading with ITK (DICOM series, NIfTI, NRRD, MetaImage); ITK stays in one .cpp.
-add_library(marvis_volume_io STATIC src/lib/volume_itk.cpp src/lib/itk_reader.cpp)
+
+# The volume reader, ITK's (DICOM series, NIfTI, NRRD, MetaImage); ITK stays in these two .cpp.
+add_library(marvis_volume_io STATIC src/lib/volume_io.cpp src/lib/itk_reader.cpp)
 set_target_properties(marvis_volume_io PROPERTIES POSITION_INDEPENDENT_CODE ON)
 target_include_directories(marvis_volume_io PRIVATE ${ITK_INCLUDE_DIRS} ${GDCM_INCLUDE_DIRS})
 target_link_libraries(marvis_volume_io marvis_render ${ITK_LIBRARIES} gdcmMSFF gdcmDSED gdcmCommon ${ZLIB_LIBRARIES})
@@ -108,12 +107,9 @@ target_link_libraries(bench_render marvis_vtk_reference marvis_volume_io)
 if(CATKIN_ENABLE_TESTING)
   catkin_add_gtest(test_volume_io test/test_volume_io.cpp)
   target_compile_definitions(test_volume_io PRIVATE MARVIS_SHARED_DATA="${MARVIS_SHARED_DATA}")
-  target_link_libraries(test_volume_io marvis_render gtest_main)
+  target_link_libraries(test_volume_io marvis_volume_io gtest_main)
   catkin_add_gtest(test_iso_surface test/test_iso_surface.cpp)
   target_link_libraries(test_iso_surface marvis_render gtest_main)
-  catkin_add_gtest(test_volume_itk test/test_volume_itk.cpp)
-  target_compile_definitions(test_volume_itk PRIVATE MARVIS_SHARED_DATA="${MARVIS_SHARED_DATA}")
-  target_link_libraries(test_volume_itk marvis_volume_io gtest_main)
   catkin_add_gtest(test_ray_caster test/test_ray_caster.cpp)
   target_compile_definitions(test_ray_caster PRIVATE MARVIS_RENDER_PRESETS="${CMAKE_CURRENT_SOURCE_DIR}/transfer_functions")
   target_link_libraries(test_ray_caster marvis_raycast gtest_main)

@@ -5,7 +5,7 @@
 #include "marvis_render/registration.hpp"
 #include "marvis_render/registration_file.hpp"
 #include "marvis_render/skin_surface.hpp"
-#include "marvis_render/volume_itk.hpp"
+#include "marvis_render/volume_io.hpp"
 
 #include <gtest/gtest.h>
 
@@ -219,7 +219,7 @@ TEST_F(SyntheticHead, ScaledPlacementIsRecoveredForAGenericVolume) {
 }
 
 TEST(RealVolume, CtHeadSkinIsRegisteredToANoisyPartialModel) {
-  Volume v = loadVolumeItk(std::string(MARVIS_SHARED_DATA) + "/volumes/headsq_64x64x93_u16le.mhd");
+  Volume v = readVolume(std::string(MARVIS_SHARED_DATA) + "/volumes/headsq_64x64x93_u16le.mhd");
   SkinSurfaceParams p;
   p.iso_value = 500;  // headsq stores HU + 1000: the skin at -500 HU
   const OrientedPoints skin = extractSkinSurface(v, p);

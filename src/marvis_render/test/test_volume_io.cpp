@@ -1,33 +1,69 @@
+// The volume reader (ITK) on every volume in ../shared/data/volumes, the DICOM series
+// included and chosen by UID, and its clear errors for bad files.
 #include "marvis_render/volume_io.hpp"
 
 #include <gtest/gtest.h>
-#include <zlib.h>
 
+#include <sys/stat.h>
+
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <iterator>
 
 using namespace marvis_render;
+using namespace std::string_literals;
 
 namespace {
 const std::string kData = std::string(MARVIS_SHARED_DATA) + "/volumes/";
 
-std::string tempPath(const std::string& name) { return ::testing::TempDir() + name; }
-
-void writeText(const std::string& path, const std::string& text) { std::ofstream(path) << text; }
+std::string tempPath(const std::string& name) { return ::testing::TempDir() + "volume_io_" + name; }
 
 std::string slurp(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
 }
 
-void expectReadError(const std::string& path, const std::string& fragment) {
+void writeFile(const std::string& path, const std::string& bytes) {
+  std::ofstream(path, std::ios::binary) << bytes;
+}
+
+VolumeReadOptions withMaxVoxels(std::size_t max_voxels) {
+  VolumeReadOptions o;
+  o.max_voxels = max_voxels;
+  return o;
+}
+
+VolumeReadOptions withSeries(const std::string& uid) {
+  VolumeReadOptions o;
+  o.series_uid = uid;
+  return o;
+}
+
+void expectLoadError(const std::string& path, const std::string& fragment, const VolumeReadOptions& options = {}) {
   try {
-    readVolume(path);
+    readVolume(path, options);
     ADD_FAILURE() << "no error for " << path;
   } catch (const VolumeReadError& e) {
-    EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
+    const std::string what = e.what();
+    EXPECT_NE(what.find(fragment), std::string::npos) << what;
+    EXPECT_NE(what.find(path), std::string::npos) << "the message names the file: " << what;
   }
+}
+
+std::string sliceName(int i) {
+  char name[32];
+  std::snprintf(name, sizeof name, "brain_%03d.dcm", i);
+  return name;
+}
+
+// The value of the Series Instance UID (0020,000E) in an explicit-VR little-endian slice, as
+// (offset, length) in its bytes.
+std::pair<std::size_t, std::size_t> seriesUidField(const std::string& bytes) {
+  const std::size_t at = bytes.find(std::string("\x20\x00\x0e\x00UI", 6));
+  if (at == std::string::npos) return {0, 0};
+  return {at + 8, std::size_t(uint8_t(bytes[at + 6])) | std::size_t(uint8_t(bytes[at + 7])) << 8};
 }
 }  // namespace
 
@@ -65,33 +101,132 @@ TEST(VolumeIo, ReadsLocalMetaImageAndColin) {
   EXPECT_EQ(colin.size, Eigen::Vector3i(181, 217, 181));
 }
 
+TEST(VolumeIo, ReadsTheDicomSeriesWithItsGeometry) {
+  const Volume v = readVolume(kData + "dicom_mr_brain");
+  EXPECT_EQ(v.size, Eigen::Vector3i(256, 256, 20));
+  EXPECT_NEAR(v.spacing.x(), 0.859, 1e-3);
+  EXPECT_NEAR(v.spacing.y(), 0.859, 1e-3);
+  // Slice distance from the positions (0020,0032): 5 mm slices with 2 mm gaps, 7.0 mm apart.
+  EXPECT_NEAR(v.spacing.z(), 7.0, 0.01);
+  EXPECT_NEAR(v.origin.x(), -110.5, 1e-3);
+  EXPECT_NEAR(v.origin.z(), -72.7575, 1e-3);
+  // Axial oblique: orthonormal direction cosines, not the identity.
+  EXPECT_NEAR((v.direction.transpose() * v.direction - Eigen::Matrix3d::Identity()).norm(), 0.0, 1e-5);
+  EXPECT_GT((v.direction - Eigen::Matrix3d::Identity()).norm(), 1e-3);
+  // Slices are ordered along the slice normal: the third axis is the cross product.
+  EXPECT_GT(v.direction.col(0).cross(v.direction.col(1)).dot(v.direction.col(2)), 0.99);
+  const auto mm = std::minmax_element(v.data.begin(), v.data.end());
+  EXPECT_GT(*mm.second, *mm.first + 100);
+  // Nothing from the DICOM header but the geometry: the description names the folder only.
+  EXPECT_NE(v.description.find("DICOM series, 20 slices"), std::string::npos) << v.description;
+}
+
+// Two series in one directory (the brain's first 8 slices given another Series Instance
+// UID): the larger one by default, either by its UID, and an unknown UID lists both.
+TEST(VolumeIo, ChoosesADicomSeriesByUid) {
+  const std::string dir = tempPath("two_series");
+  ::mkdir(dir.c_str(), 0755);
+  std::string uid_a, uid_b;
+  for (int i = 1; i <= 20; ++i) {
+    std::string bytes = slurp(kData + "dicom_mr_brain/" + sliceName(i));
+    const auto [at, length] = seriesUidField(bytes);
+    ASSERT_GT(length, 2u) << sliceName(i);
+    std::string uid = bytes.substr(at, length);
+    uid.erase(uid.find_last_not_of(std::string(" \0", 2)) + 1);
+    uid_a = uid;
+    if (i <= 8) {
+      uid.back() = uid.back() == '9' ? '8' : '9';
+      bytes.replace(at, uid.size(), uid);
+      uid_b = uid;
+    }
+    writeFile(dir + "/" + sliceName(i), bytes);
+  }
+  ASSERT_NE(uid_a, uid_b);
+
+  const Volume largest = readVolume(dir);
+  EXPECT_EQ(largest.size.z(), 12);
+  EXPECT_NE(largest.description.find("the largest of 2 series"), std::string::npos) << largest.description;
+  EXPECT_EQ(readVolume(dir, withSeries(uid_a)).size.z(), 12);
+  const Volume b = readVolume(dir, withSeries(uid_b));
+  EXPECT_EQ(b.size.z(), 8);
+  EXPECT_NE(b.description.find(uid_b), std::string::npos) << b.description;
+
+  try {
+    readVolume(dir, withSeries("1.2.3"));
+    ADD_FAILURE() << "no error for an unknown series UID";
+  } catch (const VolumeReadError& e) {
+    const std::string what = e.what();
+    for (const std::string& part : {dir, "no DICOM series with UID 1.2.3"s, uid_a + " (12 slices)", uid_b + " (8 slices)"})
+      EXPECT_NE(what.find(part), std::string::npos) << part << " in: " << what;
+  }
+  expectLoadError(dir + "/" + sliceName(1), "this is a file", withSeries(uid_a));
+}
+
+TEST(VolumeIo, ReadsNrrd) {
+  // A detached NRRD header over the CT head's raw file, with a direction and origin.
+  const std::string raw = kData + "headsq_64x64x93_u16le.raw";
+  const std::string nhdr = tempPath("headsq.nhdr");
+  writeFile(nhdr,
+            "NRRD0004\ntype: unsigned short\ndimension: 3\nspace: left-posterior-superior\n"
+            "sizes: 64 64 93\nspace directions: (0,3.2,0) (-3.2,0,0) (0,0,1.5)\nspace origin: (10,20,30)\n"
+            "endian: little\nencoding: raw\ndata file: " + raw + "\n");
+  const Volume v = readVolume(nhdr);
+  const Volume ref = readVolume(kData + "headsq_64x64x93_u16le.mhd");
+  EXPECT_EQ(v.size, ref.size);
+  EXPECT_NEAR(v.spacing.x(), 3.2, 1e-6);
+  EXPECT_NEAR(v.direction(1, 0), 1.0, 1e-9);
+  EXPECT_NEAR(v.direction(0, 1), -1.0, 1e-9);
+  EXPECT_NEAR(v.origin.z(), 30.0, 1e-9);
+  EXPECT_EQ(v.data, ref.data);
+}
+
 TEST(VolumeIo, ClearErrorsForBadFiles) {
-  expectReadError(tempPath("missing.nii.gz"), "not found");
-  expectReadError(tempPath("volume.xyz"), "unknown format");
+  expectLoadError(tempPath("missing.nii.gz"), "no such file");
+  writeFile(tempPath("empty.nii"), "");
+  expectLoadError(tempPath("empty.nii"), "empty file");
+  writeFile(tempPath("notes.txt"), "this is not a volume\n");
+  expectLoadError(tempPath("notes.txt"), "not a readable volume");
+  writeFile(tempPath("garbage.nii"), std::string(1000, '\x7f'));
+  expectLoadError(tempPath("garbage.nii"), "not a readable volume");
 
-  // A truncated raw file behind a valid header.
+  // Truncated raw behind a valid MetaImage header.
   const std::string raw = slurp(kData + "headsq_64x64x93_u16le.raw");
-  std::ofstream(tempPath("short.raw"), std::ios::binary) << raw.substr(0, raw.size() / 2);
-  writeText(tempPath("short.mhd"),
-            "NDims = 3\nDimSize = 64 64 93\nElementSpacing = 3.2 3.2 1.5\nElementType = MET_USHORT\n"
-            "ElementDataFile = short.raw\n");
-  expectReadError(tempPath("short.mhd"), "truncated");
+  writeFile(tempPath("short.raw"), raw.substr(0, raw.size() / 2));
+  writeFile(tempPath("short.mhd"),
+            "ObjectType = Image\nNDims = 3\nDimSize = 64 64 93\nElementSpacing = 3.2 3.2 1.5\n"
+            "ElementType = MET_USHORT\nElementDataFile = volume_io_short.raw\n");
+  expectLoadError(tempPath("short.mhd"), "truncated");
 
-  writeText(tempPath("huge.mhd"),
-            "NDims = 3\nDimSize = 100000 100000 100000\nElementType = MET_UCHAR\nElementDataFile = x.raw\n");
-  expectReadError(tempPath("huge.mhd"), "absurdly large");
-  writeText(tempPath("type.mhd"),
-            "NDims = 3\nDimSize = 2 2 2\nElementType = MET_LONG_LONG_COMPLEX\nElementDataFile = x.raw\n");
-  expectReadError(tempPath("type.mhd"), "unsupported");
-  writeText(tempPath("garbage.mha"), "\x01\x02 this is not a header\n");
-  expectReadError(tempPath("garbage.mha"), "not a MetaImage");
-
-  // A gzip stream cut in the middle, and a file that is not NIfTI at all.
+  // A gzip stream cut in the middle.
   const std::string gz = slurp(kData + "chris_t1.nii.gz");
-  std::ofstream(tempPath("cut.nii.gz"), std::ios::binary) << gz.substr(0, gz.size() / 3);
-  expectReadError(tempPath("cut.nii.gz"), "cannot read volume");
-  writeText(tempPath("text.nii"), std::string(400, 'x'));
-  expectReadError(tempPath("text.nii"), "not a NIfTI-1");
+  writeFile(tempPath("cut.nii.gz"), gz.substr(0, gz.size() / 3));
+  expectLoadError(tempPath("cut.nii.gz"), "truncated");
+
+  // Absurdly large: a header claiming 10^15 voxels is refused before any allocation.
+  writeFile(tempPath("huge.mhd"),
+            "ObjectType = Image\nNDims = 3\nDimSize = 100000 100000 100000\nElementType = MET_UCHAR\n"
+            "ElementDataFile = volume_io_short.raw\n");
+  expectLoadError(tempPath("huge.mhd"), "absurdly large");
+  expectLoadError(kData + "chris_t1.nii.gz", "absurdly large", withMaxVoxels(1000000));
+
+  // Not a scalar volume.
+  writeFile(tempPath("rgb.mha"),
+            "ObjectType = Image\nNDims = 3\nDimSize = 2 2 2\nElementNumberOfChannels = 3\nElementType = MET_UCHAR\n"
+            "ElementDataFile = LOCAL\n" + std::string(24, '\x01'));
+  expectLoadError(tempPath("rgb.mha"), "not a scalar volume");
+
+  // A directory: without DICOM files, and a series with a truncated slice.
+  const std::string empty_dir = tempPath("empty_dir");
+  ::mkdir(empty_dir.c_str(), 0755);
+  expectLoadError(empty_dir, "no DICOM series");
+  const std::string bad_dir = tempPath("bad_dicom");
+  ::mkdir(bad_dir.c_str(), 0755);
+  for (int i = 1; i <= 20; ++i) {
+    std::string bytes = slurp(kData + "dicom_mr_brain/" + sliceName(i));
+    if (i == 7) bytes.resize(bytes.size() / 2);
+    writeFile(bad_dir + "/" + sliceName(i), bytes);
+  }
+  expectLoadError(bad_dir, "truncated DICOM slice");
 }
 
 // The clipping box of a flipped, anisotropic grid in metres: its eight corners are the index

@@ -3,7 +3,7 @@
 // display even off-screen: without DISPLAY the test starts its own Xvfb (virtual_display.hpp),
 // and every test fails with the reason when there is none.
 #include "marvis_render/render_setup.hpp"
-#include "marvis_render/volume_itk.hpp"
+#include "marvis_render/volume_io.hpp"
 #include "marvis_render/vtk_reference.hpp"
 #include "virtual_display.hpp"
 
@@ -34,7 +34,7 @@ cv::Mat ours(RayCaster& caster, const PinholeCamera& cam, const Eigen::Isometry3
 
 void expectSimilar(const std::string& volume_file, double value_offset, const std::string& preset, const HeadView& view,
                    double step_mm, double min_ssim) {
-  Volume v = loadVolumeItk(std::string(MARVIS_SHARED_DATA) + "/volumes/" + volume_file);
+  Volume v = readVolume(std::string(MARVIS_SHARED_DATA) + "/volumes/" + volume_file);
   for (float& x : v.data) x += float(value_offset);
   const TransferFunction tf = readTransferFunction(presetFile(MARVIS_RENDER_PRESETS, preset));
   RayCaster caster(v);

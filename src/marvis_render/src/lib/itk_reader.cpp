@@ -15,6 +15,8 @@
 
 #include <gdcmImage.h>
 #include <gdcmImageReader.h>
+#include <gdcmReader.h>
+#include <gdcmStringFilter.h>
 #include <zlib.h>
 
 #include <fstream>
@@ -24,6 +26,7 @@
 #include <cmath>
 
 #include <mutex>
+#include <set>
 #include <sstream>
 
 namespace marvis_render::itk_reader {
@@ -152,6 +155,20 @@ void checkDicomSlice(const std::string& dir, const std::string& file) {
   if (at == std::string::npos || bytes.size() < at + 8 + needed) fail(dir, "truncated DICOM slice " + file);
 }
 
+// The Series Instance UID (0020,000E) of a slice. ITK's series names (with series details on)
+// append the details that split a series (echo, orientation, ...) to it; users know the UID.
+std::string seriesUidOf(const std::string& file) {
+  gdcm::Reader reader;
+  reader.SetFileName(file.c_str());
+  std::set<gdcm::Tag> tags{gdcm::Tag(0x0020, 0x000e)};
+  if (!reader.ReadSelectedTags(tags)) return {};
+  gdcm::StringFilter filter;
+  filter.SetFile(reader.GetFile());
+  std::string uid = filter.ToString(gdcm::Tag(0x0020, 0x000e));
+  while (!uid.empty() && (uid.back() == ' ' || uid.back() == '\0')) uid.pop_back();
+  return uid;
+}
+
 }  // namespace
 
 PlainVolume readFile(const std::string& path, std::size_t max_voxels) {
@@ -184,22 +201,31 @@ PlainVolume readFile(const std::string& path, std::size_t max_voxels) {
   return toPlain(reader->GetOutput(), path + " (" + io->GetNameOfClass() + ")");
 }
 
-PlainVolume readDicomSeries(const std::string& dir, std::size_t max_voxels) {
+PlainVolume readDicomSeries(const std::string& dir, const std::string& series_uid, std::size_t max_voxels) {
   registerReaders();
   auto names = itk::GDCMSeriesFileNames::New();
   names->SetUseSeriesDetails(true);
   names->SetDirectory(dir);
-  std::vector<std::string> files;
+  // Each series (split further by its details), as its Series Instance UID and slices.
+  std::vector<std::pair<std::string, std::vector<std::string>>> series;
   try {
-    std::size_t best = 0;
-    for (const std::string& uid : names->GetSeriesUIDs()) {
-      const auto f = names->GetFileNames(uid);
-      if (f.size() > best) { best = f.size(); files = f; }
+    for (const std::string& name : names->GetSeriesUIDs()) {
+      std::vector<std::string> f = names->GetFileNames(name);
+      if (!f.empty()) series.emplace_back(seriesUidOf(f.front()), std::move(f));
     }
   } catch (const itk::ExceptionObject& e) {
     fail(dir, "cannot list the DICOM series: " + itkReason(e));
   }
-  if (files.empty()) fail(dir, "directory holds no DICOM series");
+  if (series.empty()) fail(dir, "directory holds no DICOM series");
+  std::vector<std::string> files;  // the largest series with the UID asked for, or of all
+  for (const auto& [uid, f] : series)
+    if ((series_uid.empty() || uid == series_uid) && f.size() > files.size()) files = f;
+  if (files.empty()) {
+    std::string known;
+    for (const auto& [uid, f] : series)
+      known += (known.empty() ? "" : ", ") + uid + " (" + std::to_string(f.size()) + " slices)";
+    fail(dir, "no DICOM series with UID " + series_uid + "; the directory holds " + known);
+  }
   if (files.size() < 2) fail(dir, "DICOM series has a single slice, not a volume");
 
   auto io = itk::GDCMImageIO::New();
@@ -221,7 +247,10 @@ PlainVolume readDicomSeries(const std::string& dir, std::size_t max_voxels) {
     fail(dir, "cannot read the DICOM series (truncated or corrupt slice): " + itkReason(e));
   }
   // Geometry only: the reader's meta-data dictionaries (patient name, ID, ...) are dropped.
-  return toPlain(reader->GetOutput(), dir + " (DICOM series, " + std::to_string(files.size()) + " slices)");
+  std::string which = std::to_string(files.size()) + " slices";
+  if (!series_uid.empty()) which = series_uid + ", " + which;
+  else if (series.size() > 1) which += ", the largest of " + std::to_string(series.size()) + " series";
+  return toPlain(reader->GetOutput(), dir + " (DICOM series, " + which + ")");
 }
 
 }  // namespace marvis_render::itk_reader

@@ -24,6 +24,7 @@ struct PlainVolume {
 
 // Throws ItkError with a message that starts with the path.
 PlainVolume readFile(const std::string& path, std::size_t max_voxels);
-PlainVolume readDicomSeries(const std::string& dir, std::size_t max_voxels);
+// The series `series_uid`, or the one with the most slices when it is empty.
+PlainVolume readDicomSeries(const std::string& dir, const std::string& series_uid, std::size_t max_voxels);
 
 }  // namespace marvis_render::itk_reader

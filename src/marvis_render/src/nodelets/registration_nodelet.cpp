@@ -19,7 +19,7 @@
 #include "marvis_render/registration.hpp"
 #include "marvis_render/registration_file.hpp"
 #include "marvis_render/render_setup.hpp"
-#include "marvis_render/volume_itk.hpp"
+#include "marvis_render/volume_io.hpp"
 
 #include <geometry_msgs/TransformStamped.h>
 #include <interactive_markers/interactive_marker_server.h>
@@ -108,6 +108,7 @@ class RegistrationNodelet : public nodelet::Nodelet {
     diagnostics_ = std::make_unique<marvis_msgs::StageDiagnostics>(nh, pnh, getName(), "registration");
     diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::WARN, "no placement yet: waiting for the reference model");
     pnh.param("volume", volume_path_, std::string());
+    pnh.param("series_uid", volume_options_.series_uid, std::string());  // a DICOM folder's series; empty: the largest
     pnh.param("value_offset", value_offset_, 0.0);
     pnh.param("presets_dir", presets_dir_, ros::package::getPath("marvis_render") + "/transfer_functions");
     pnh.param("preset", preset_, std::string());
@@ -151,7 +152,7 @@ class RegistrationNodelet : public nodelet::Nodelet {
     const auto t0 = std::chrono::steady_clock::now();
     try {
       if (volume_path_.empty()) throw VolumeReadError("parameter ~volume is empty");
-      Volume volume = loadVolumeItk(volume_path_);
+      Volume volume = readVolume(volume_path_, volume_options_);
       if (value_offset_ != 0)
         for (float& v : volume.data) v += float(value_offset_);
       float iso = float(iso_param_);
@@ -548,6 +549,7 @@ class RegistrationNodelet : public nodelet::Nodelet {
     marker_server_->applyChanges();
   }
 
+  VolumeReadOptions volume_options_;
   std::string volume_path_, presets_dir_, preset_, head_frame_, volume_frame_, registration_file_;
   double value_offset_ = 0, iso_param_ = 0, skin_spacing_mm_ = 1.0;
   int closing_voxels_ = 2;

@@ -19,7 +19,7 @@
 #include "marvis_render/display.hpp"
 #include "marvis_render/render_setup.hpp"
 #include "marvis_render/sh_light.hpp"
-#include "marvis_render/volume_itk.hpp"
+#include "marvis_render/volume_io.hpp"
 
 #include <cv_bridge/cv_bridge.h>
 #include <dynamic_reconfigure/server.h>
@@ -79,7 +79,9 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
                                                                    marvis_msgs::StageDiagnosticsLimits::videoStage(100));
     std::string volume_path;
     double value_offset = 0;
+    VolumeReadOptions volume_options;
     pnh.param("volume", volume_path, std::string());
+    pnh.param("series_uid", volume_options.series_uid, std::string());  // a DICOM folder's series; empty: the largest
     pnh.param("value_offset", value_offset, 0.0);
     pnh.param("presets_dir", presets_dir_, ros::package::getPath("marvis_render") + "/transfer_functions");
     pnh.param("volume_frame", volume_frame_, std::string("medical_volume"));
@@ -93,7 +95,7 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
     pnh.param("snapshot_every", snapshot_every_, 30);
     try {
       if (volume_path.empty()) throw VolumeReadError("parameter ~volume is empty");
-      volume_ = loadVolumeItk(volume_path);
+      volume_ = readVolume(volume_path, volume_options);
       if (value_offset != 0)
         for (float& v : volume_.data) v += float(value_offset);
       caster_ = std::make_unique<RayCaster>(volume_);

@@ -3,7 +3,7 @@
 // ray caster on the same volume, camera, transfer function and sample distance in the same
 // run. Writes JSON (--out) and prints a table. Needs an X display for VTK (xvfb-run).
 #include "marvis_render/render_setup.hpp"
-#include "marvis_render/volume_itk.hpp"
+#include "marvis_render/volume_io.hpp"
 #include "marvis_render/vtk_reference.hpp"
 
 #include <opencv2/imgcodecs.hpp>
@@ -96,7 +96,7 @@ int main(int argc, char** argv) {
     else { std::cerr << "usage: bench_render [--data DIR] [--out FILE] [--frames N] [--vtk-frames N] [--images DIR] [--only CASE,...]\n"; return 2; }
   }
   try {
-    const Volume chris = loadVolumeItk(data + "/volumes/chris_t1.nii.gz");
+    const Volume chris = readVolume(data + "/volumes/chris_t1.nii.gz");
     const Volume chris256 = resampled(chris, Eigen::Vector3i(256, 256, 256));
     const TransferFunction tf = readTransferFunction(presetFile(presets, "mr_skin"));
     PinholeCamera cam;  // 640x480, fx = fy = 525

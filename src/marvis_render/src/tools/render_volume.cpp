@@ -1,6 +1,6 @@
 // marvis_render_volume: volume + mode + preset + pose + size -> PNG (see --help).
 #include "marvis_render/render_setup.hpp"
-#include "marvis_render/volume_itk.hpp"
+#include "marvis_render/volume_io.hpp"
 
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -18,6 +18,7 @@ namespace {
 
 const char* kUsage = R"(usage: marvis_render_volume --volume PATH --out FILE.png [options]
   --volume PATH        DICOM series folder, .nii/.nii.gz, .nrrd/.nhdr, .mha/.mhd
+  --series-uid UID     the DICOM folder's series to read (default: the one with most slices)
   --value-offset V     added to every voxel (headsq stores HU + 1000: use -1000)
   --mode NAME          dvr | mip | iso | preint | lit | preint_lit | cpvr   (default dvr)
   --preset NAME|FILE   transfer function: ct_skin, ct_bone, ct_soft_tissue, mr_skin, mr_brain or a .tf file
@@ -54,6 +55,7 @@ double number(const char* text, const char* option) {
 
 int main(int argc, char** argv) {
   std::string volume_path, out, depth_out, mode = "dvr", preset, presets = marvis_render::defaultPresetsDir(MARVIS_RENDER_PRESETS), background;
+  marvis_render::VolumeReadOptions read_options;
   double value_offset = 0;
   bool iso_given = false;
   PinholeCamera camera;
@@ -68,6 +70,7 @@ int main(int argc, char** argv) {
     };
     if (a == "--help" || a == "-h") { std::cout << kUsage; return 0; }
     else if (a == "--volume") volume_path = next();
+    else if (a == "--series-uid") read_options.series_uid = next();
     else if (a == "--out") out = next();
     else if (a == "--depth") depth_out = next();
     else if (a == "--value-offset") value_offset = number(next(), "--value-offset");
@@ -114,7 +117,7 @@ int main(int argc, char** argv) {
   camera.cy = (camera.height - 1) / 2.0;
   try {
     applyModeName(mode, options);
-    Volume volume = loadVolumeItk(volume_path);
+    Volume volume = readVolume(volume_path, read_options);
     if (value_offset != 0) for (float& v : volume.data) v += float(value_offset);
     if (preset.empty()) preset = defaultPreset(volume);
     const TransferFunction tf = readTransferFunction(presetFile(presets, preset));

@@ -20,7 +20,7 @@
 // on marvis/background/image, as BackgroundCapture would. Writes JSON and shuts down.
 #include "marvis_render/registration.hpp"
 #include "marvis_render/render_setup.hpp"
-#include "marvis_render/volume_itk.hpp"
+#include "marvis_render/volume_io.hpp"
 #include "marvis_sim/ar_metrics.hpp"
 #include "marvis_sim/head_model.hpp"
 #include "marvis_sim/recording.hpp"
@@ -513,7 +513,7 @@ class ArBenchNodelet : public nodelet::Nodelet {
     std::lock_guard<std::mutex> lock(mutex_);
     const HeadPreset* preset = findHeadPreset(head_);
     if (!preset) throw std::runtime_error("unknown head " + head_);
-    marvis_render::Volume volume = marvis_render::loadVolumeItk(data_ + "/volumes/" + preset->file);
+    marvis_render::Volume volume = marvis_render::readVolume(data_ + "/volumes/" + preset->file);
     HeadModel head(volume, preset->iso, preset->anatomy);
     // The scorer's own skin: forward-facing first hits of the true iso-surface, volume frame.
     std::vector<Eigen::Vector3d> skin;

@@ -2,7 +2,7 @@
 // marvis_msgs/SphericalHarmonics with a light from above: what a lab's own node would do.
 // Prints one line; exits 1 with the reader's error.
 #include <marvis_msgs/SphericalHarmonics.h>
-#include <marvis_render/volume_itk.hpp>
+#include <marvis_render/volume_io.hpp>
 
 #include <exception>
 #include <iostream>
@@ -13,7 +13,7 @@ int main(int argc, char** argv) {
     return 2;
   }
   try {
-    const marvis_render::Volume volume = marvis_render::loadVolumeItk(argv[1]);
+    const marvis_render::Volume volume = marvis_render::readVolume(argv[1]);
     marvis_msgs::SphericalHarmonics sh;
     sh.red[0] = sh.green[0] = sh.blue[0] = 1.0f;
     sh.dominant_direction.z = 1.0;
