@@ -25,6 +25,10 @@ catkin_package(INCLUDE_DIRS include ${EIGEN3_INCLUDE_DIR} LIBRARIES marvis_light
   DEPENDS OpenCV
   CFG_EXTRAS marvis_lighting-extras.cmake)
 
+# catkin's include paths for every target: the library's headers use marvis_msgs' ROS-free
+# camera model (marvis_msgs/pinhole_camera.h); the nodelets use ROS.
+include_directories(${catkin_INCLUDE_DIRS})
+
 # --- ROS-free library: SH basis, environment maps, mirror-ball probes -------------------
 add_library(marvis_lighting STATIC
   src/lib/spherical_harmonics.cpp
@@ -73,7 +77,6 @@ install(DIRECTORY include/ DESTINATION ${CATKIN_GLOBAL_INCLUDE_DESTINATION})
 # --- nodelet: adapts topics, parameters and tf to the library --------------------------
 add_library(marvis_lighting_nodelets src/nodelets/light_probe_sh_nodelet.cpp src/nodelets/probe_camera_nodelet.cpp
   src/nodelets/face_lighting_nodelet.cpp)
-target_include_directories(marvis_lighting_nodelets PRIVATE ${catkin_INCLUDE_DIRS})
 target_link_libraries(marvis_lighting_nodelets marvis_lighting ${catkin_LIBRARIES})
 add_dependencies(marvis_lighting_nodelets ${catkin_EXPORTED_TARGETS})
 install(TARGETS marvis_lighting_nodelets LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})

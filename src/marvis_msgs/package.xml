@@ -12,5 +12,7 @@
   <depend>sensor_msgs</depend>  <!-- camera_info.h -->
   <depend>libopencv-dev</depend>  <!-- depth_image.h -->
   <depend>diagnostic_updater</depend>  <!-- stage_diagnostics.h -->
+  <depend>image_transport</depend>  <!-- lazy_inputs.h -->
+  <depend>roscpp</depend>  <!-- node_params.h, lazy_inputs.h -->
   <exec_depend>message_runtime</exec_depend>
 </package>

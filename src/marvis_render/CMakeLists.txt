@@ -130,6 +130,7 @@ if(CATKIN_ENABLE_TESTING)
   find_package(rostest REQUIRED)
   add_rostest(test/volume_renderer_replay.test ARGS root:=${MARVIS_ROOT} data:=${MARVIS_SHARED_DATA})
   add_rostest(test/registration_bad_input.test ARGS root:=${MARVIS_ROOT} data:=${MARVIS_SHARED_DATA})
+  add_rostest(test/distorted_overlay.test)
 endif()
 
 install(TARGETS marvis_render marvis_volume_io marvis_raycast marvis_registration marvis_compositing marvis_render_volume

@@ -113,7 +113,7 @@ endif()
 
 if(CATKIN_ENABLE_TESTING)
   find_package(rostest REQUIRED)
-  catkin_install_python(PROGRAMS test/check_recording.py test/check_ar_chain.py test/check_occlusion_chain.py test/check_launch_files.py DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+  catkin_install_python(PROGRAMS test/check_recording.py test/check_ar_chain.py test/check_occlusion_chain.py test/check_launch_files.py test/check_bad_parameters.py DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
   add_rostest(test/replay_headsq.test ARGS root:=${MARVIS_ROOT})
   add_rostest(test/replay_chris_t1.test ARGS root:=${MARVIS_ROOT})
   add_rostest(test/ar_chain.test ARGS root:=${MARVIS_ROOT} data:=${MARVIS_SHARED_DATA})
@@ -121,6 +121,7 @@ if(CATKIN_ENABLE_TESTING)
   add_rostest(test/occlusion_chain.test ARGS root:=${MARVIS_ROOT} data:=${MARVIS_SHARED_DATA})
   # Every launch file a user runs loads with its required arguments and names programs that exist.
   add_rostest(test/launch_files.test ARGS root:=${MARVIS_ROOT})
+  add_rostest(test/bad_parameters.test)
 endif()
 
 install(TARGETS generate_recording demo_exporter bench_recordings bench_face_lighting bench_head_pose bench_tracking

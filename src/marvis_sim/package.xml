@@ -29,6 +29,7 @@
   <build_depend>libopen3d-dev</build_depend>  <!-- Open3D, a peer in bench_tracking_peers -->
   <test_depend>rostest</test_depend>
   <test_depend>diagnostic_msgs</test_depend>  <!-- the rostests read /diagnostics -->
+  <test_depend>rosgraph_msgs</test_depend>  <!-- bad_parameters reads /rosout -->
   <test_depend>roslaunch</test_depend>
   <test_depend>rosunit</test_depend>
   <test_depend>rospy</test_depend>

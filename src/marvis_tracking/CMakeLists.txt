@@ -37,6 +37,10 @@ catkin_package(
 # --- ROS-free algorithm library ---------------------------------------------------------
 # Static, so that a tool links only the parts it uses (the recording generator's cache key
 # hashes its binary: unrelated tracking code must not invalidate the recordings).
+# catkin's include paths for every target: the library's headers use marvis_msgs' ROS-free
+# camera model (marvis_msgs/pinhole_camera.h); the nodelets and message tests use ROS.
+include_directories(SYSTEM ${catkin_INCLUDE_DIRS})
+
 add_library(marvis_tracking STATIC
   src/lib/face_detector.cpp
   src/lib/depth_preprocessing.cpp
@@ -71,7 +75,6 @@ add_library(marvis_tracking_nodelets
   src/nodelets/kinfu_tracker_nodelet.cpp
   src/nodelets/rectify_nodelet.cpp
 )
-target_include_directories(marvis_tracking_nodelets SYSTEM PRIVATE ${catkin_INCLUDE_DIRS})
 target_link_libraries(marvis_tracking_nodelets marvis_tracking ${catkin_LIBRARIES})
 add_dependencies(marvis_tracking_nodelets ${catkin_EXPORTED_TARGETS} ${PROJECT_NAME}_gencfg)
 
@@ -103,8 +106,10 @@ if(CATKIN_ENABLE_TESTING)
 
   # The depth conversions of every nodelet at the topic boundary (REP 118).
   catkin_add_gtest(test_depth_image test/test_depth_image.cpp)
-  target_include_directories(test_depth_image SYSTEM PRIVATE ${catkin_INCLUDE_DIRS})
   target_link_libraries(test_depth_image ${catkin_LIBRARIES} ${OpenCV_LIBS} gtest_main)
+  # camera_info -> the one camera model (marvis_msgs/camera_info.h, pinhole_camera.h).
+  catkin_add_gtest(test_camera_info test/test_camera_info.cpp)
+  target_link_libraries(test_camera_info ${catkin_LIBRARIES} gtest_main)
 
   # The real OpenNI2 runtime without hardware: the error paths of a machine with no camera.
   catkin_add_gtest(test_openni2_device test/test_openni2_device.cpp)

@@ -158,7 +158,7 @@ TEST(BallDetector, CropFeedsTheTablesTheRightPixels) {
 #include "marvis_lighting/perspective_probe.hpp"
 
 TEST(PerspectiveProbe, ConeRoundTripsAndTableCoversTheSphere) {
-  const PinholeIntrinsics K{500, 500, 319.5, 239.5};
+  const PinholeCamera K{640, 480, 500, 500, 319.5, 239.5};
   const BallCone cone{Eigen::Vector3d(0.05, -0.03, 1).normalized(), 0.11};
   const Circle seen = circleOfCone(K, cone);
   const BallCone back = coneOfCircle(K, seen);

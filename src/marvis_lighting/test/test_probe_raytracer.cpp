@@ -18,7 +18,7 @@ const Eigen::Vector3d kWhite(1, 1, 1);
 // A 640x480 camera (f = 500 px) 0.45 m from a 5 cm ball a little off its axis: r = 56 px.
 probe_rt::ProbeScene smallScene() {
   probe_rt::ProbeScene scene;
-  scene.camera = probe_rt::PinholeCamera{640, 480, 500, 500, 319.5, 239.5};
+  scene.camera = marvis::PinholeCamera{640, 480, 500, 500, 319.5, 239.5};
   scene.ball_centre = Eigen::Vector3d(0.02, -0.01, 0.45);
   scene.samples = 3;
   scene.wall = Eigen::Vector3d::Constant(0.05);
@@ -49,7 +49,7 @@ Scored scoreOnRayTracedProbe(const std::function<Eigen::Vector3d(const Eigen::Ve
   const cv::Mat linear = probe_rt::renderProbe(env, scene);
   ProbeEstimatorParams params;
   params.w = w;
-  params.camera = PinholeIntrinsics{scene.camera.fx, scene.camera.fy, scene.camera.cx, scene.camera.cy};
+  params.camera = scene.camera;
   ProbeEstimator estimator(params);
   std::string why;
   const auto est = estimator.update(probe_rt::toWebcam8(linear, 0.5), why);

@@ -13,7 +13,7 @@ namespace marvis_render {
 namespace {
 
 constexpr int W = 160, H = 120;
-const CompositingCamera kCamera{200, 200, 79.5, 59.5};
+const PinholeCamera kCamera{160, 120, 200, 200, 79.5, 59.5};
 
 cv::Mat solid(int type, const cv::Scalar& value) { return cv::Mat(H, W, type, value); }
 

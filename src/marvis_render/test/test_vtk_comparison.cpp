@@ -39,7 +39,7 @@ void expectSimilar(const std::string& volume_file, double value_offset, const st
   const TransferFunction tf = readTransferFunction(presetFile(MARVIS_RENDER_PRESETS, preset));
   RayCaster caster(v);
   caster.setTransferFunction(tf);
-  PinholeCamera cam;
+  const PinholeCamera cam{640, 480, 525, 525, 319.5, 239.5};
   const Eigen::Isometry3d pose = cameraFromVolume(v, view);
   RenderOptions o;
   o.step_mm = step_mm;

@@ -40,7 +40,7 @@ TEST(HeadSurface, RayCastDepthOfASphereMatchesTheAnalyticValue) {
   EXPECT_NEAR(sphere.headFromVolume().translation().norm(), 0.095 * std::sqrt(3.0), 1e-9);
   const SceneLighting light = uniformLighting();
   const FaceTexture skin;
-  PinholeCamera cam;
+  LensCamera cam;
   SceneRenderer renderer(cam, sphere, skin, light);
   const Eigen::Isometry3d pose = neutralPose(0.6);  // sphere centre 0.6 m ahead
   const RenderedFrame f = renderer.render(pose, nullptr, 1);

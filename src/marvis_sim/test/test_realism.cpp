@@ -43,7 +43,7 @@ marvis_render::Volume sphereVolume(double R, double spacing, int n) {
 
 const std::array<double, 5> kKinectRgbLens{{0.26451622, -0.83990749, -0.0019922302, 0.0014371996, 0.91192465}};
 
-cv::Point2d projectWithOpenCv(const PinholeCamera& cam, const Eigen::Vector3d& p) {
+cv::Point2d projectWithOpenCv(const LensCamera& cam, const Eigen::Vector3d& p) {
   const cv::Matx33d K(cam.fx, 0, cam.cx, 0, cam.fy, cam.cy, 0, 0, 1);
   std::vector<cv::Point2d> out;
   cv::projectPoints(std::vector<cv::Point3d>{{p.x(), p.y(), p.z()}}, cv::Vec3d(0, 0, 0), cv::Vec3d(0, 0, 0), K,
@@ -80,7 +80,7 @@ TEST(Realism, PresetsSetEverythingOrNothing) {
 }
 
 TEST(Realism, PixelRaysProjectBackWhereOpenCvSays) {
-  PinholeCamera cam;
+  LensCamera cam;
   cam.D = kKinectRgbLens;
   double worst = 0;
   for (int v = 0; v < cam.height; v += 16)
@@ -93,7 +93,7 @@ TEST(Realism, PixelRaysProjectBackWhereOpenCvSays) {
     }
   EXPECT_LT(worst, 1e-6);
   // The lens moves an off-axis point by pixels, not by nothing.
-  PinholeCamera ideal;
+  LensCamera ideal;
   const Eigen::Vector3d corner_ray = ideal.ray(600, 450);
   EXPECT_GT((cam.project(corner_ray) - Eigen::Vector2d(600, 450)).norm(), 5.0);
 }
@@ -106,7 +106,7 @@ TEST(Realism, DistortionMovesARenderedPointAsPlumbBobSays) {
   light.sh_world = marvis_lighting::projectToSh(light.environment);
   light.colour_noise = 0;
   const FaceTexture skin;
-  PinholeCamera ideal, lens;
+  LensCamera ideal, lens;
   lens.D = kKinectRgbLens;
   Eigen::Isometry3d pose = neutralPose(0.6);
   pose.translation() = Eigen::Vector3d(0.2, 0.14, 0.6);

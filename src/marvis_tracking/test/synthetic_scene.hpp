@@ -33,7 +33,7 @@ inline Sdf headLike() {
 }
 
 // Depth z (metres, 0 = miss) of the scene seen at camera_from_model.
-inline cv::Mat renderDepth(const Sdf& sdf, const Intrinsics& K, const Eigen::Isometry3f& camera_from_model,
+inline cv::Mat renderDepth(const Sdf& sdf, const PinholeCameraf& K, const Eigen::Isometry3f& camera_from_model,
                            float z_max = 1.5f) {
   cv::Mat depth(K.height, K.width, CV_32FC1, cv::Scalar(0));
   const Eigen::Isometry3f model_from_camera = camera_from_model.inverse();

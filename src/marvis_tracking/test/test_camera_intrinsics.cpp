@@ -31,18 +31,17 @@ TEST(IntrinsicsFromFov, Ps1080ColourFieldOfView) {
 
 TEST(IntrinsicsFromFov, MatricesAreRowMajor) {
   auto k = intrinsicsFromFov(320, 240, 1.0, 0.8).value();
-  const auto K = k.K();
+  const auto K = marvis_tracking::cameraMatrix(k);
   EXPECT_DOUBLE_EQ(K[0], k.fx);
   EXPECT_DOUBLE_EQ(K[2], k.cx);
   EXPECT_DOUBLE_EQ(K[4], k.fy);
   EXPECT_DOUBLE_EQ(K[5], k.cy);
   EXPECT_DOUBLE_EQ(K[8], 1.0);
-  const auto P = k.P();
+  const auto P = marvis_tracking::projectionMatrix(k);
   EXPECT_DOUBLE_EQ(P[2], k.cx);
   EXPECT_DOUBLE_EQ(P[3], 0.0);
   EXPECT_DOUBLE_EQ(P[6], k.cy);
   EXPECT_DOUBLE_EQ(P[10], 1.0);
-  for (double d : k.D()) EXPECT_EQ(d, 0.0);
 }
 
 TEST(IntrinsicsFromFov, RejectsUnusableInput) {

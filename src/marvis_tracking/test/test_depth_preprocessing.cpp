@@ -62,7 +62,7 @@ TEST(DepthPreprocessing, CutRemovesTheBackground) {
 
 TEST(DepthPreprocessing, VerticesAndNormalsOfATiltedPlane) {
   // Plane n . p = d with n = (0, sin 30, -cos 30) (facing the camera), through (0, 0, 0.8).
-  const Intrinsics K;
+  const PinholeCameraf K{640, 480, 525, 525, 320, 240};
   const Eigen::Vector3f n(0, std::sin(0.5236f), -std::cos(0.5236f));
   const float d = n.dot(Eigen::Vector3f(0, 0, 0.8f));
   cv::Mat depth(K.height, K.width, CV_32FC1);
@@ -97,7 +97,7 @@ TEST(DepthPreprocessing, PyramidHalvesWithoutBlurringEdges) {
   EXPECT_EQ(pyr[2].size(), cv::Size(2, 2));
   EXPECT_FLOAT_EQ(pyr[1].at<float>(0, 2), 1.0f);
   EXPECT_FLOAT_EQ(pyr[1].at<float>(1, 1), 0.5f);  // the outlier is not averaged in
-  const Intrinsics K1 = Intrinsics().level(1);
+  const PinholeCameraf K1 = PinholeCameraf{640, 480, 525, 525, 320, 240}.level(1);
   EXPECT_FLOAT_EQ(K1.fx, 262.5f);
   EXPECT_FLOAT_EQ(K1.cx, 159.75f);
   EXPECT_EQ(K1.width, 320);
@@ -127,7 +127,7 @@ TEST(DepthPreprocessing, BilateralMatchesOpenCvOnFloatDepth) {
 
 // Normals of a sphere seen from the camera point from its centre to the vertex.
 TEST(DepthPreprocessing, NormalsOfASphere) {
-  const Intrinsics K;
+  const PinholeCameraf K{640, 480, 525, 525, 320, 240};
   const Eigen::Vector3f c(0.02f, -0.01f, 0.8f);
   const float r = 0.12f;
   cv::Mat depth(K.height, K.width, CV_32FC1, cv::Scalar(0));

@@ -27,7 +27,7 @@ Eigen::Isometry3f facing(const Eigen::Vector3f& t = Eigen::Vector3f(0, 0, 0.6f))
   return T;
 }
 
-TsdfVolume fuseViews(const Sdf& sdf, const Intrinsics& K, const std::vector<Eigen::Isometry3f>& views) {
+TsdfVolume fuseViews(const Sdf& sdf, const PinholeCameraf& K, const std::vector<Eigen::Isometry3f>& views) {
   TsdfVolume volume;
   for (const auto& T : views) volume.integrate(renderDepth(sdf, K, T), K, T);
   return volume;
@@ -45,7 +45,7 @@ TEST(Tsdf, GeometryOfTheDefaultVolume) {
 
 // A fronto-parallel plane: near the optical axis the projective distance is the true one.
 TEST(Tsdf, PlaneMatchesTheSignedDistance) {
-  const Intrinsics K;
+  const PinholeCameraf K{640, 480, 525, 525, 320, 240};
   cv::Mat depth(K.height, K.width, CV_32FC1, cv::Scalar(0.6f));
   const Eigen::Isometry3f T(Eigen::Translation3f(0, 0, 0.6f));  // plane through the model origin
   TsdfVolume volume;
@@ -70,7 +70,7 @@ TEST(Tsdf, PlaneMatchesTheSignedDistance) {
 // A sphere from one view: near the view axis the field is the distance to the sphere, and the
 // ray cast depth is the analytic depth.
 TEST(Tsdf, SphereFieldAndRayCastDepth) {
-  const Intrinsics K;
+  const PinholeCameraf K{640, 480, 525, 525, 320, 240};
   const Sdf ball = sphere(Eigen::Vector3f::Zero(), 0.1f);
   const Eigen::Isometry3f T(Eigen::Translation3f(0, 0, 0.6f));
   TsdfVolume volume = fuseViews(ball, K, {T});
@@ -104,7 +104,7 @@ TEST(Tsdf, SphereFieldAndRayCastDepth) {
 }
 
 TEST(Tsdf, SaveAndLoadKeepEveryVoxel) {
-  const Intrinsics K;
+  const PinholeCameraf K{640, 480, 525, 525, 320, 240};
   const Eigen::Isometry3f T(Eigen::Translation3f(0, 0, 0.6f));
   const TsdfVolume volume = fuseViews(sphere(Eigen::Vector3f::Zero(), 0.1f), K, {T});
   const std::string path = ::testing::TempDir() + "/marvis_sphere.tsdf";
@@ -158,7 +158,7 @@ TEST(Tsdf, LoadsTheFloatVoxelFormat) {
 // Casting only a window, within per-pixel depth ranges that hold the surface, finds exactly
 // what the whole cast finds there, and nothing outside the window.
 TEST(Tsdf, RayRangesInAWindowKeepTheSurface) {
-  const Intrinsics K;
+  const PinholeCameraf K{640, 480, 525, 525, 320, 240};
   const Eigen::Isometry3f T(Eigen::Translation3f(0, 0, 0.6f));
   const TsdfVolume volume = fuseViews(sphere(Eigen::Vector3f::Zero(), 0.1f), K, {T});
   const ModelView full = volume.rayCast(K, T, 0.2f, 1.3f);
@@ -192,7 +192,7 @@ TEST(Tsdf, RayRangesInAWindowKeepTheSurface) {
 // uniformly fine one, and marched only around the pose's ray-cast surface; nothing when nothing
 // is clipped; bad cameras, steps and model depths refused.
 TEST(Tsdf, ClippedRegionCastMarksTheClippedHalf) {
-  const Intrinsics K;
+  const PinholeCameraf K{640, 480, 525, 525, 320, 240};
   const Eigen::Isometry3f T(Eigen::Translation3f(0, 0, 0.6f));
   const float r = 0.1f;
   const TsdfVolume volume = fuseViews(sphere(Eigen::Vector3f::Zero(), r), K, {T});
@@ -236,7 +236,7 @@ TEST(Tsdf, ClippedRegionCastMarksTheClippedHalf) {
   // Nothing clipped: the kept box holds the volume's.
   region.kept = region.volume;
   EXPECT_EQ(cv::countNonZero(volume.castClippedRegion(K, T, region)), 0);
-  Intrinsics bad = K;
+  PinholeCameraf bad = K;
   bad.fx = 0;
   EXPECT_THROW(volume.castClippedRegion(bad, T, region), std::invalid_argument);
   ClippedCastParams bad_step;
@@ -264,7 +264,7 @@ TEST(MarchingCubes, TableUsesExactlyTheCutEdges) {
 }
 
 TEST(MarchingCubes, SphereMeshLiesOnTheSphereAndFacesOut) {
-  const Intrinsics K;
+  const PinholeCameraf K{640, 480, 525, 525, 320, 240};
   const Sdf ball = sphere(Eigen::Vector3f::Zero(), 0.1f);
   std::vector<Eigen::Isometry3f> views;
   for (float yaw : {-60.f, -30.f, 0.f, 30.f, 60.f})
@@ -298,7 +298,7 @@ TEST(MarchingCubes, SphereMeshLiesOnTheSphereAndFacesOut) {
 // same pixels, points on the sphere, and normals no worse than the ray cast's (against the
 // true ones), from a view between the fused ones.
 TEST(SurfaceSplatting, AgreesWithTheRayCast) {
-  const Intrinsics K;
+  const PinholeCameraf K{640, 480, 525, 525, 320, 240};
   const Sdf ball = sphere(Eigen::Vector3f::Zero(), 0.1f);
   std::vector<Eigen::Isometry3f> views;
   for (float yaw : {-60.f, -30.f, 0.f, 30.f, 60.f})
@@ -343,7 +343,7 @@ TEST(SurfaceSplatting, AgreesWithTheRayCast) {
 }
 
 TEST(Icp, RecoversAKnownMotion) {
-  const Intrinsics K;
+  const PinholeCameraf K{640, 480, 525, 525, 320, 240};
   const Sdf head = headLike();
   const Eigen::Isometry3f T0 = facing();
   const TsdfVolume volume = fuseViews(head, K, {T0, T0 * pose(0, 0, 20, Eigen::Vector3f::Zero()),
@@ -360,7 +360,7 @@ TEST(Icp, RecoversAKnownMotion) {
 }
 
 TEST(Icp, DetectsDegenerateAndNonOverlappingScenes) {
-  const Intrinsics K;
+  const PinholeCameraf K{640, 480, 525, 525, 320, 240};
   // A plane determines only three of the six degrees of freedom.
   cv::Mat plane(K.height, K.width, CV_32FC1, cv::Scalar(0.6f));
   const Eigen::Isometry3f T(Eigen::Translation3f(0, 0, 0.6f));

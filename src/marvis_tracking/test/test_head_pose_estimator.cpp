@@ -49,7 +49,7 @@ float headEntry(const Vector3f& o, const Vector3f& d) {
 
 // Depth (m) of the head seen at camera_from_head, 0 where it is missed; optional extra
 // sphere (camera frame) for scenes without a head.
-cv::Mat renderDepth(const Intrinsics& K, const Eigen::Isometry3f* camera_from_head, float noise_m,
+cv::Mat renderDepth(const PinholeCameraf& K, const Eigen::Isometry3f* camera_from_head, float noise_m,
                     const Vector3f* ball = nullptr, float ball_radius = 0, float plane_z = 0) {
   cv::Mat depth(K.height, K.width, CV_32FC1, cv::Scalar(0));
   std::mt19937 rng(3);
@@ -73,7 +73,7 @@ cv::Mat renderDepth(const Intrinsics& K, const Eigen::Isometry3f* camera_from_he
 struct Maps {
   cv::Mat vertices, normals;
 };
-Maps toMaps(const cv::Mat& depth, const Intrinsics& K) {
+Maps toMaps(const cv::Mat& depth, const PinholeCameraf& K) {
   Maps m;
   m.vertices = vertexMap(depth, K);
   m.normals = normalMap(m.vertices);
@@ -130,7 +130,7 @@ class HeadPoseEstimatorTest : public ::testing::Test {
   }
   static void TearDownTestSuite() { delete estimator_; }
   static HeadPoseEstimator* estimator_;
-  Intrinsics K_;
+  PinholeCameraf K_{640, 480, 525, 525, 320, 240};
 };
 HeadPoseEstimator* HeadPoseEstimatorTest::estimator_ = nullptr;
 

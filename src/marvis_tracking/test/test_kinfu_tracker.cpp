@@ -23,7 +23,7 @@ Eigen::Isometry3f facingAtYaw(float yaw_deg) {
 }  // namespace
 
 TEST(KinfuTracker, ReconstructsTracksSavesAndResumes) {
-  const Intrinsics K;
+  const PinholeCameraf K{640, 480, 525, 525, 320, 240};
   const Sdf head = headLike();
   KinfuParams params;
   params.recovery = false;  // the head-pose estimator has its own tests
@@ -89,7 +89,7 @@ TEST(KinfuTracker, ReconstructsTracksSavesAndResumes) {
 }
 
 TEST(KinfuTracker, BadInputIsRefusedClearly) {
-  const Intrinsics K;
+  const PinholeCameraf K{640, 480, 525, 525, 320, 240};
   KinfuTracker tracker(KinfuParams{}, K);
   EXPECT_THROW(tracker.process(cv::Mat(K.height, K.width, CV_16UC1, cv::Scalar(700))), std::invalid_argument);
   EXPECT_THROW(tracker.process(cv::Mat(240, 320, CV_32FC1, cv::Scalar(0.7f))), std::invalid_argument);
@@ -100,14 +100,14 @@ TEST(KinfuTracker, BadInputIsRefusedClearly) {
   EXPECT_FALSE(empty.tracked);
   EXPECT_FALSE(tracker.hasModel());
   EXPECT_NE(empty.message.find("waiting"), std::string::npos);
-  Intrinsics bad = K;
+  PinholeCameraf bad = K;
   bad.fx = 0;
   EXPECT_THROW(KinfuTracker(KinfuParams{}, bad), std::invalid_argument);
 }
 
 namespace {
 // A tracker with the head's model reconstructed from a few views and frozen.
-void reconstructAndFreeze(KinfuTracker& tracker, const Sdf& head, const Intrinsics& K) {
+void reconstructAndFreeze(KinfuTracker& tracker, const Sdf& head, const PinholeCameraf& K) {
   for (int k = 0; k < 6; ++k) {
     const cv::Mat depth = renderDepth(head, K, facingAtYaw(0.3f * k));
     ASSERT_TRUE(tracker.process(bilateralFilterDepth(depth), depth).tracked) << k;
@@ -117,7 +117,7 @@ void reconstructAndFreeze(KinfuTracker& tracker, const Sdf& head, const Intrinsi
 }  // namespace
 
 TEST(KinfuTracker, AHandInFrontOfTheFaceDoesNotLoseTheHead) {
-  const Intrinsics K;
+  const PinholeCameraf K{640, 480, 525, 525, 320, 240};
   const Sdf head = headLike();
   KinfuParams params;
   params.recovery = false;
@@ -135,7 +135,7 @@ TEST(KinfuTracker, AHandInFrontOfTheFaceDoesNotLoseTheHead) {
 }
 
 TEST(KinfuTracker, AHeadHalfOutOfViewIsDeclaredLostUntilItIsBack) {
-  const Intrinsics K;
+  const PinholeCameraf K{640, 480, 525, 525, 320, 240};
   const Sdf head = headLike();
   KinfuParams params;
   params.recovery = false;
@@ -166,7 +166,7 @@ TEST(KinfuTracker, AHeadHalfOutOfViewIsDeclaredLostUntilItIsBack) {
 // With clutter in view (a body, a chair) ICP can fit the model where few of its live points
 // lie; a pose is published only while the model's visible surface mostly has depth at it.
 TEST(KinfuTracker, AModelMostlyWithoutDepthAtItIsLost) {
-  const Intrinsics K;
+  const PinholeCameraf K{640, 480, 525, 525, 320, 240};
   const Sdf head = headLike();
   KinfuParams params;
   params.recovery = false;
@@ -196,7 +196,7 @@ TEST(KinfuTracker, AModelMostlyWithoutDepthAtItIsLost) {
 TEST(KinfuTracker, RuntimeParametersChangeAndBadOnesAreRefused) {
   KinfuParams p;
   p.tsdf.resolution = 64;  // small: this test needs no model
-  KinfuTracker tracker(p, Intrinsics{});
+  KinfuTracker tracker(p, PinholeCameraf{640, 480, 525, 525, 320, 240});
   KinfuParams next = tracker.params();
   next.icp.max_distance = 0.02f;
   next.auto_finish_yaw_span_deg = 45.f;

@@ -5,6 +5,7 @@
 // the rim (orthographic: uniform, 4 dA). With D / R = 9 (5 cm at 0.45 m) the orthographic
 // tables are wrong by several per cent in every coefficient; these follow the camera's rays.
 #pragma once
+#include "marvis_msgs/pinhole_camera.h"
 #include "marvis_lighting/ball_detector.hpp"
 #include "marvis_lighting/light_probe.hpp"
 
@@ -12,9 +13,7 @@
 
 namespace marvis_lighting {
 
-struct PinholeIntrinsics {
-  double fx = 0, fy = 0, cx = 0, cy = 0;  // pixels; pixel (0, 0) centred at (0, 0)
-};
+using marvis::PinholeCamera;  // the one camera model (marvis_msgs/pinhole_camera.h)
 
 // The ball's cone (unit axis towards its centre, camera frame, and sin(alpha)) whose image,
 // fitted with a circle as the detector does, is `ball`.
@@ -22,9 +21,9 @@ struct BallCone {
   Eigen::Vector3d axis = Eigen::Vector3d::UnitZ();
   double sin_alpha = 0;
 };
-BallCone coneOfCircle(const PinholeIntrinsics& K, const Circle& ball);
+BallCone coneOfCircle(const PinholeCamera& K, const Circle& ball);
 // The circle a least-squares fit to the cone's image outline gives.
-Circle circleOfCone(const PinholeIntrinsics& K, const BallCone& cone);
+Circle circleOfCone(const PinholeCamera& K, const BallCone& cone);
 
 // Direction (camera frame) the camera ray `ray` (unit) sees on the ball, and whether the ray
 // hits it; a ray that misses gets the rim's direction nearest to it.
@@ -34,6 +33,6 @@ bool reflectedOnCone(const BallCone& cone, const Eigen::Vector3d& ray, Eigen::Ve
 // camera with intrinsics K: every crop sub-cell's solid angle is that of the spherical
 // quadrilateral its corners reflect; the blind cone behind the ball is given the radiance
 // of the rim next to it.
-ProbeTable makePerspectiveProbeTable(int w, const PinholeIntrinsics& K, const Circle& ball);
+ProbeTable makePerspectiveProbeTable(int w, const PinholeCamera& K, const Circle& ball);
 
 }  // namespace marvis_lighting

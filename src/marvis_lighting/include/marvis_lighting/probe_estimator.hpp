@@ -24,7 +24,7 @@ struct ProbeEstimatorParams {
   // without them the ball is taken as seen from afar (orthographic), which a ball at a few
   // times its radius is not. The table is rebuilt when the ball moves by more than
   // `retable_px` (centre or radius).
-  std::optional<PinholeIntrinsics> camera;
+  std::optional<PinholeCamera> camera;
   double retable_px = 0.25;
   double smoothing = 0.0;            // 0 = none; else weight of the previous estimate (0..1)
   double max_saturated = 0.9;        // refuse a probe with more than this share at 255

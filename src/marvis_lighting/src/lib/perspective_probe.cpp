@@ -12,11 +12,11 @@ namespace {
 
 constexpr int kSub = 8;  // sub-cells per crop pixel side
 
-Eigen::Vector3d rayThrough(const PinholeIntrinsics& K, double px, double py) {
+Eigen::Vector3d rayThrough(const PinholeCamera& K, double px, double py) {
   return Eigen::Vector3d((px - K.cx) / K.fx, (py - K.cy) / K.fy, 1.0).normalized();
 }
 
-Eigen::Vector2d project(const PinholeIntrinsics& K, const Eigen::Vector3d& d) {
+Eigen::Vector2d project(const PinholeCamera& K, const Eigen::Vector3d& d) {
   return {K.fx * d.x() / d.z() + K.cx, K.fy * d.y() / d.z() + K.cy};
 }
 
@@ -93,7 +93,7 @@ void addRimGradient(int w, const std::vector<double>& inside, const std::vector<
 
 }  // namespace
 
-Circle circleOfCone(const PinholeIntrinsics& K, const BallCone& cone) {
+Circle circleOfCone(const PinholeCamera& K, const BallCone& cone) {
   // As the detector sees it: the outline's points on rays uniform in image angle from the
   // outline's centre, fitted with a circle (the outline is an ellipse off the axis).
   const double cos_alpha = std::sqrt(1 - cone.sin_alpha * cone.sin_alpha);
@@ -118,7 +118,7 @@ Circle circleOfCone(const PinholeIntrinsics& K, const BallCone& cone) {
   return fit;
 }
 
-BallCone coneOfCircle(const PinholeIntrinsics& K, const Circle& ball) {
+BallCone coneOfCircle(const PinholeCamera& K, const Circle& ball) {
   if (!(K.fx > 0 && K.fy > 0) || !(ball.radius > 0)) throw std::invalid_argument("coneOfCircle: bad intrinsics or circle");
   // First guess: the rays through the circle's ends along the line from the principal point.
   Eigen::Vector2d radial(ball.x - K.cx, ball.y - K.cy);
@@ -152,7 +152,7 @@ bool reflectedOnCone(const BallCone& cone, const Eigen::Vector3d& ray, Eigen::Ve
   return true;
 }
 
-ProbeTable makePerspectiveProbeTable(int w, const PinholeIntrinsics& K, const Circle& ball) {
+ProbeTable makePerspectiveProbeTable(int w, const PinholeCamera& K, const Circle& ball) {
   if (w < 2) throw std::invalid_argument("probe table: w must be at least 2");
   const BallCone cone = coneOfCircle(K, ball);
   const int n = w * kSub;

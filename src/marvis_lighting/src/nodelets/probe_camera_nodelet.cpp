@@ -13,6 +13,7 @@
 // bracket mode. A video file is taken as recorded by such a cycling camera (frame k of each
 // cycle at exposure k).
 #include <marvis_msgs/frame_memory.h>
+#include <marvis_msgs/node_params.h>
 #include <marvis_msgs/stage_diagnostics.h>
 #include "marvis_lighting/video_source.hpp"
 
@@ -49,29 +50,33 @@ class ProbeCameraNodelet : public nodelet::Nodelet {
     ros::NodeHandle& pnh = getPrivateNodeHandle();
     diagnostics_ = std::make_unique<marvis_msgs::StageDiagnostics>(getNodeHandle(), pnh, getName(), "probe camera");
     diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::WARN, "opening the camera");
-    pnh.param("device", config_.device, std::string("0"));
-    pnh.param("width", config_.width, 640);
-    pnh.param("height", config_.height, 480);
-    pnh.param("fps", config_.fps, 30.0);
-    pnh.param("exposure", config_.exposure, -1.0);
-    pnh.param("frame_id", frame_id_, std::string("probe_camera_optical_frame"));
-    pnh.param("retry_period", retry_period_, 3.0);
-    pnh.param("loop", loop_, true);
-    pnh.param("bracket_size", bracket_size_, 1);
-    pnh.param("bracket_stops", bracket_stops_, 4.5);
-    pnh.param("bracket_settle_frames", settle_frames_, 1);
-    if (bracket_size_ > 1 && !(config_.exposure > 0)) {
-      NODELET_ERROR("probe_camera: bracketing needs a manual ~exposure (> 0, the bracket's longest); publishing single "
-                    "frames at the camera's automatic exposure");
-      bracket_size_ = 1;
+    marvis_msgs::NodeParams params(pnh);
+    params.read("device", config_.device, std::string("0"));
+    params.read("width", config_.width, 640);
+    params.read("height", config_.height, 480);
+    params.read("fps", config_.fps, 30.0);
+    params.read("exposure", config_.exposure, -1.0);
+    params.read("frame_id", frame_id_, std::string("probe_camera_optical_frame"));
+    params.read("retry_period", retry_period_, 3.0);
+    params.read("loop", loop_, true);
+    params.read("bracket_size", bracket_size_, 1);
+    params.read("bracket_stops", bracket_stops_, 4.5);
+    params.read("bracket_settle_frames", settle_frames_, 1);
+    const std::string camera_name = params.get("camera_name", "probe_camera");
+    const std::string url = params.get("camera_info_url", "");
+    params.notEmpty("device", config_.device);
+    params.atLeast("width", config_.width, 1);
+    params.atLeast("height", config_.height, 1);
+    params.positive("fps", config_.fps);
+    params.positive("retry_period", retry_period_);
+    params.atLeast("bracket_size", bracket_size_, 1);
+    params.atLeast("bracket_settle_frames", settle_frames_, 0);
+    if (bracket_size_ > 1) {
+      params.require(config_.exposure > 0, "bracketing (~bracket_size > 1) needs a manual ~exposure > 0, the bracket's longest");
+      params.positive("bracket_stops", bracket_stops_);
     }
-    if (bracket_size_ > 1 && !(bracket_stops_ > 0)) {
-      NODELET_ERROR("probe_camera: ~bracket_stops must be > 0 (it is %.2f); no brackets", bracket_stops_);
-      bracket_size_ = 1;
-    }
-    std::string camera_name, url;
-    pnh.param("camera_name", camera_name, std::string("probe_camera"));
-    pnh.param("camera_info_url", url, std::string());
+    readPlacement(params);
+    if (!params.accept(getName(), diagnostics_.get())) return;
     ros::NodeHandle camera_nh(getNodeHandle(), "probe_camera");
     info_manager_ = std::make_unique<camera_info_manager::CameraInfoManager>(camera_nh, camera_name, url);
     it_ = std::make_unique<image_transport::ImageTransport>(camera_nh);
@@ -81,23 +86,28 @@ class ProbeCameraNodelet : public nodelet::Nodelet {
       NODELET_INFO("probe_camera: bracketing %d exposures %.1f stops apart from %g", bracket_size_, bracket_stops_,
                    config_.exposure);
     }
-    publishPlacement(pnh);
+    publishPlacement();
     thread_ = std::thread([this] { run(); });
   }
 
-  void publishPlacement(ros::NodeHandle& pnh) {
-    std::string parent, link, pose;
-    pnh.param("parent_frame", parent, std::string());
-    pnh.param("link_frame", link, std::string("probe_camera_link"));
-    pnh.param("pose", pose, std::string("0 0 0 0 0 0"));
-    if (parent.empty()) return;
+  // ~parent_frame, ~link_frame and ~pose (x y z yaw pitch roll): where the probe camera sits.
+  void readPlacement(marvis_msgs::NodeParams& params) {
+    params.read("parent_frame", placement_parent_, std::string());
+    params.read("link_frame", placement_link_, std::string("probe_camera_link"));
+    const std::string pose = params.get("pose", "0 0 0 0 0 0");
     std::istringstream in(pose);
-    double v[6];
-    for (double& x : v)
+    for (double& x : placement_)
       if (!(in >> x)) {
-        NODELET_ERROR("probe_camera: ~pose '%s' is not six numbers (x y z yaw pitch roll): no tf published", pose.c_str());
-        return;
+        params.problem("~pose must be six numbers (x y z yaw pitch roll), not '" + pose + "'");
+        break;
       }
+  }
+
+  void publishPlacement() {
+    const std::string& parent = placement_parent_;
+    const std::string& link = placement_link_;
+    const double* v = placement_;
+    if (parent.empty()) return;
     auto transform = [&](const std::string& from, const std::string& to, const double* p, double yaw, double pitch,
                          double roll) {
       geometry_msgs::TransformStamped t;
@@ -213,6 +223,8 @@ class ProbeCameraNodelet : public nodelet::Nodelet {
 
   VideoSourceConfig config_;
   std::string frame_id_;
+  std::string placement_parent_, placement_link_;  // empty parent: no placement published
+  double placement_[6] = {};                      // x y z (m), yaw pitch roll (rad)
   double retry_period_ = 3.0;
   bool loop_ = true;
   int bracket_size_ = 1, settle_frames_ = 1;

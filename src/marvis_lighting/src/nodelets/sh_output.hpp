@@ -33,9 +33,11 @@ class ShOutput {
     diagnostics_ = std::make_unique<marvis_msgs::StageDiagnostics>(nh, pnh, node_name, "lighting", limits);
   }
 
-  // Whether an input arriving now should be processed (the room's light changes slowly: a live
-  // graph may estimate it less often than its inputs arrive).
+  // Whether an input arriving now should be processed: not while nobody subscribes to the SH,
+  // and (the room's light changes slowly) a live graph may estimate it less often than its
+  // inputs arrive.
   bool due() {
+    if (pub_.getNumSubscribers() == 0) return false;  // nobody takes the SH: no work
     diagnostics_->input();
     if (max_rate_ <= 0) return true;
     const ros::WallTime now = ros::WallTime::now();
@@ -66,6 +68,8 @@ class ShOutput {
     diagnostics_->output(stamp);
     diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::OK, "fresh estimates");
   }
+
+  marvis_msgs::StageDiagnostics* diagnostics() { return diagnostics_.get(); }
 
   // The nodelet cannot estimate at all (e.g. bad parameters): ERROR on /diagnostics.
   void broken(const std::string& why) { diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::ERROR, why); }

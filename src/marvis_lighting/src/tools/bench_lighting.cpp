@@ -109,11 +109,11 @@ double circleError(const Circle& found, const Eigen::Vector3d& truth) {
 // clipping"); exposure brings the environment's mean to 18 % grey.
 IndependentRow scoreProbe(const std::string& name, const cv::Mat& linear, double exposure, int w,
                           const probe_rt::ProbeScene& scene, const probe_rt::Sh9& truth) {
-  const probe_rt::PinholeCamera& camera = scene.camera;
+  const PinholeCamera& camera = scene.camera;
   const cv::Mat ldr = probe_rt::toWebcam8(linear, exposure);
   ProbeEstimatorParams params;
   params.w = w;
-  params.camera = PinholeIntrinsics{camera.fx, camera.fy, camera.cx, camera.cy};
+  params.camera = camera;
   ProbeEstimator estimator(params);
   std::string why;
   const auto est = estimator.update(ldr, why);
@@ -321,11 +321,11 @@ std::vector<BracketRow> bracketStudy(const std::string& data, const Eigen::Matri
       const Eigen::Vector3d o = probe_rt::silhouette(moved);
       outlines.push_back(Circle{o.x(), o.y(), o.z()});
     }
-    const probe_rt::PinholeCamera& camera = scene.camera;
+    const PinholeCamera& camera = scene.camera;
     for (int n : {1, 3, 5}) {
       ProbeEstimatorParams params;
       params.w = 128;
-      params.camera = PinholeIntrinsics{camera.fx, camera.fy, camera.cx, camera.cy};
+      params.camera = camera;
       params.bracket_size = n > 1 ? n : 0;
       ProbeEstimator estimator(params);
       estimator.setResponse(response);
@@ -452,9 +452,9 @@ int main(int argc, char** argv) {
     const std::vector<IndependentRow> hdr_rows = independentHdrs(data, R);
     const std::vector<IndependentRow> analytic_rows = independentAnalytic(R);
     const Eigen::Vector3d expected_ball = probe_rt::silhouette(independentScene(R));
-    const probe_rt::PinholeCamera cam = independentScene(R).camera;
+    const PinholeCamera cam = independentScene(R).camera;
     const auto t_table = std::chrono::steady_clock::now();
-    makePerspectiveProbeTable(128, PinholeIntrinsics{cam.fx, cam.fy, cam.cx, cam.cy},
+    makePerspectiveProbeTable(128, cam,
                               Circle{expected_ball.x(), expected_ball.y(), expected_ball.z()});
     const double table_ms =
         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t_table).count();

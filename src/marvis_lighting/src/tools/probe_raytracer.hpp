@@ -11,6 +11,7 @@
 // [0, 1] top to bottom has polar angle theta = pi v from +z (v = 0 straight up).
 // Direction = (sin theta cos phi, sin theta sin phi, cos theta).
 #pragma once
+#include "marvis_msgs/pinhole_camera.h"
 #include <Eigen/Core>
 #include <opencv2/core.hpp>
 
@@ -34,13 +35,11 @@ Eigen::Vector3d lookup(const LatLongMap& map, const Eigen::Vector3d& dir);
 // A map of `width` x width/2 pixels holding the mean of f over s x s samples per pixel.
 LatLongMap tabulate(int width, const std::function<Eigen::Vector3d(const Eigen::Vector3d&)>& f, int s = 4);
 
-struct PinholeCamera {
-  int width = 1280, height = 720;
-  double fx = 1000, fy = 1000, cx = 639.5, cy = 359.5;  // pixel (0, 0) centred at (0, 0)
-};
+using marvis::PinholeCamera;
+
 
 struct ProbeScene {
-  PinholeCamera camera;
+  PinholeCamera camera{1280, 720, 1000, 1000, 639.5, 359.5};
   Eigen::Vector3d ball_centre{0.03, -0.02, 0.45};  // camera optical frame (x right, y down, z ahead), m
   double ball_radius = 0.05;                       // m
   // Rotation taking camera-frame directions into the environment's frame.

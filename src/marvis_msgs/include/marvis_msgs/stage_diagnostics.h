@@ -43,7 +43,7 @@ class StageDiagnostics {
 
   StageDiagnostics(ros::NodeHandle nh, ros::NodeHandle pnh, const std::string& node_name, const std::string& task,
                    StageDiagnosticsLimits limits = {})
-      : updater_(nh, pnh, node_name), log_name_(node_name.substr(node_name.rfind('/') + 1)), limits_(limits) {
+      : updater_(nh, pnh, absoluteName(node_name)), log_name_(node_name.substr(node_name.rfind('/') + 1)), limits_(limits) {
     updater_.setHardwareID("none");  // a software stage (the capture nodelet sets its device)
     updater_.add(task, this, &StageDiagnostics::report);
     timer_ = nh.createWallTimer(ros::WallDuration(1.0), [this](const ros::WallTimerEvent&) { updater_.force_update(); });
@@ -111,6 +111,12 @@ class StageDiagnostics {
   }
 
  private:
+  // diagnostic_updater drops the first character of the name it is given (the leading '/' of a
+  // node's name); a nodelet loaded by the manager's load_nodelet service may have none.
+  static std::string absoluteName(const std::string& name) {
+    return !name.empty() && name[0] == '/' ? name : "/" + name;
+  }
+
   void report(diagnostic_updater::DiagnosticStatusWrapper& status) {
     using diagnostic_msgs::DiagnosticStatus;
     std::lock_guard<std::mutex> lock(mutex_);

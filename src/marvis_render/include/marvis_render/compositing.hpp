@@ -10,6 +10,8 @@
 // the patient sat down.
 #pragma once
 
+#include "marvis_msgs/pinhole_camera.h"
+
 #include <Eigen/Core>
 #include <opencv2/core.hpp>
 
@@ -24,10 +26,9 @@ enum class Technique { Blend, Cam, SmoothContours, VisibleBackgroundCt, VisibleB
 Technique techniqueFromName(const std::string& name);
 const char* techniqueName(Technique t);
 
-// The pinhole camera of the rectified images (back-projection for CAM).
-struct CompositingCamera {
-  double fx = 525, fy = 525, cx = 319.5, cy = 239.5;
-};
+// The rectified images' camera (back-projection for CAM) is the one model,
+// marvis::PinholeCamera (marvis_msgs/pinhole_camera.h).
+using marvis::PinholeCamera;
 
 // Contextual Anatomic Mimesis (Bichlmeier 2007): the real image's weight grows with the skin's
 // curvature (wrinkles and the nose stay real), with a grazing angle of incidence, and with the
@@ -109,7 +110,7 @@ struct CompositingResult {
 // Smooth contours of a CV_8UC4 volume image.
 cv::Mat smoothContourAlpha(const cv::Mat& volume_rgba8, const SmoothContourParams& p);
 // Curvature (1/m) of the surface a CV_32FC1 depth image shows (0 where it cannot be told).
-cv::Mat surfaceCurvature(const cv::Mat& depth_m, const CompositingCamera& camera, int step_px);
+cv::Mat surfaceCurvature(const cv::Mat& depth_m, const PinholeCamera& camera, int step_px);
 // The live depth's occluders in front of the reference depth, cleaned (CV_8UC1 0 / 255).
 cv::Mat occluderMask(const cv::Mat& reference_depth_m, const cv::Mat& live_depth, const OcclusionParams& p);
 // The occluder mask at an instant between two masks (of the depth frames before and after the
@@ -127,12 +128,12 @@ cv::Mat dilateOnContours(const cv::Mat& depth_m, int dilate_px);
 // or without its subtraction mask).
 class Compositor {
  public:
-  void compose(const CompositingFrame& frame, const CompositingCamera& camera, const CompositingParams& params,
+  void compose(const CompositingFrame& frame, const PinholeCamera& camera, const CompositingParams& params,
                CompositingResult& out);
 
  private:
   // The work on the part of the image that can change (cropped inputs, shifted camera).
-  void composeRegion(const CompositingFrame& frame, const CompositingCamera& camera, const CompositingParams& params,
+  void composeRegion(const CompositingFrame& frame, const PinholeCamera& camera, const CompositingParams& params,
                      CompositingResult& out);
   cv::Mat grey_;  // scratch, kept between frames
   CompositingResult region_;

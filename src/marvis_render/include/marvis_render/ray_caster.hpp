@@ -11,6 +11,7 @@
 // back end can reuse them; the CPU front end runs them over 32x32 tiles on a few threads.
 #pragma once
 
+#include "marvis_msgs/pinhole_camera.h"
 #include "marvis_render/transfer_function.hpp"
 #include "marvis_render/volume.hpp"
 
@@ -28,10 +29,7 @@ namespace marvis_render {
 enum class RenderMode { Dvr, Mip, IsoSurface, ContextPreserving };
 
 // Pinhole camera, pixel centres at integer coordinates (OpenCV's convention).
-struct PinholeCamera {
-  int width = 640, height = 480;
-  double fx = 525, fy = 525, cx = 319.5, cy = 239.5;
-};
+using marvis::PinholeCamera;  // the one camera model (marvis_msgs/pinhole_camera.h)
 
 // Plane n . x + offset >= 0 is kept; x in the volume's physical frame (LPS, mm).
 struct ClipPlane {

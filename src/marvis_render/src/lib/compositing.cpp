@@ -67,7 +67,7 @@ cv::Mat toMetres(const cv::Mat& depth) {
   return m;
 }
 
-Eigen::Vector3d backProject(const CompositingCamera& c, double u, double v, double z) {
+Eigen::Vector3d backProject(const PinholeCamera& c, double u, double v, double z) {
   return Eigen::Vector3d((u - c.cx) / c.fx * z, (v - c.cy) / c.fy * z, z);
 }
 
@@ -88,7 +88,7 @@ cv::Mat skinDepth(const cv::Mat& reference_depth, const cv::Mat& volume_depth) {
 }
 
 // The skin point on the principal point's ray, or the one nearest to it in the image.
-std::optional<Eigen::Vector3d> lineOfSightFocus(const cv::Mat& surface, const CompositingCamera& c) {
+std::optional<Eigen::Vector3d> lineOfSightFocus(const cv::Mat& surface, const PinholeCamera& c) {
   const int u0 = std::clamp(int(std::lround(c.cx)), 0, surface.cols - 1);
   const int v0 = std::clamp(int(std::lround(c.cy)), 0, surface.rows - 1);
   if (valid(surface.at<float>(v0, u0))) return backProject(c, u0, v0, surface.at<float>(v0, u0));
@@ -108,7 +108,7 @@ std::optional<Eigen::Vector3d> lineOfSightFocus(const cv::Mat& surface, const Co
 
 // Unit normals (towards the camera) of a depth image from central differences over `step`
 // pixels; NaN where a difference leaves the surface (a neighbour without depth or > 5 % away).
-cv::Mat surfaceNormals(const cv::Mat& depth, const CompositingCamera& c, int step) {
+cv::Mat surfaceNormals(const cv::Mat& depth, const PinholeCamera& c, int step) {
   cv::Mat normals(depth.size(), CV_32FC3, cv::Scalar::all(std::nanf("")));
   auto smooth = [](float a, float b) { return valid(a) && valid(b) && std::abs(a - b) < 0.05f * std::min(a, b); };
   for (int v = step; v < depth.rows - step; ++v)
@@ -251,7 +251,7 @@ cv::Mat smoothContourAlpha(const cv::Mat& volume_rgba8, const SmoothContourParam
 namespace {
 
 // Curvature of a depth image's surface from its normals (surfaceNormals with the same step).
-cv::Mat curvatureFromNormals(const cv::Mat& depth_m, const cv::Mat& normals, const CompositingCamera& c, int step) {
+cv::Mat curvatureFromNormals(const cv::Mat& depth_m, const cv::Mat& normals, const PinholeCamera& c, int step) {
   cv::Mat curvature(depth_m.size(), CV_32FC1, cv::Scalar(0));
   for (int v = 2 * step; v < depth_m.rows - 2 * step; ++v)
     for (int u = 2 * step; u < depth_m.cols - 2 * step; ++u) {
@@ -272,7 +272,7 @@ cv::Mat curvatureFromNormals(const cv::Mat& depth_m, const cv::Mat& normals, con
 
 }  // namespace
 
-cv::Mat surfaceCurvature(const cv::Mat& depth_m, const CompositingCamera& c, int step) {
+cv::Mat surfaceCurvature(const cv::Mat& depth_m, const PinholeCamera& c, int step) {
   if (depth_m.type() != CV_32FC1) throw std::invalid_argument("surfaceCurvature: needs CV_32FC1 depth (m)");
   step = std::max(1, step);
   return curvatureFromNormals(depth_m, surfaceNormals(depth_m, c, step), c, step);
@@ -382,7 +382,7 @@ CompositingFrame cropFrame(const CompositingFrame& f, const cv::Rect& r) {
 
 }  // namespace
 
-void Compositor::compose(const CompositingFrame& f, const CompositingCamera& camera, const CompositingParams& p,
+void Compositor::compose(const CompositingFrame& f, const PinholeCamera& camera, const CompositingParams& p,
                          CompositingResult& out) {
   validate(f, p);
   out.focus.reset();
@@ -392,7 +392,7 @@ void Compositor::compose(const CompositingFrame& f, const CompositingCamera& cam
   if (f.volume.empty()) return;  // nothing rendered this frame: the camera image
   const cv::Rect roi = workRegion(f, 8 + p.occlusion.close_px + p.occlusion.grow_px);
   if (roi.empty()) return;
-  CompositingCamera shifted = camera;
+  PinholeCamera shifted = camera;
   shifted.cx -= roi.x, shifted.cy -= roi.y;
   composeRegion(cropFrame(f, roi), shifted, p, region_);
   region_.image.copyTo(out.image(roi));
@@ -401,7 +401,7 @@ void Compositor::compose(const CompositingFrame& f, const CompositingCamera& cam
   out.focus = region_.focus;
 }
 
-void Compositor::composeRegion(const CompositingFrame& f, const CompositingCamera& camera, const CompositingParams& p,
+void Compositor::composeRegion(const CompositingFrame& f, const PinholeCamera& camera, const CompositingParams& p,
                                CompositingResult& out) {
   const cv::Size size = f.colour.size();
   out.focus.reset();

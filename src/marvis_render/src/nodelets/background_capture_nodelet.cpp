@@ -6,6 +6,7 @@
 #include "marvis_render/compositing.hpp"
 
 #include <cv_bridge/cv_bridge.h>
+#include <marvis_msgs/node_params.h>
 #include <marvis_msgs/stage_diagnostics.h>
 #include <image_transport/image_transport.h>
 #include <nodelet/nodelet.h>
@@ -31,13 +32,12 @@ class BackgroundCaptureNodelet : public nodelet::Nodelet {
     diagnostics_ = std::make_unique<marvis_msgs::StageDiagnostics>(nh, pnh, getName(), "background");
     diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::OK,
                            "no background of its own: call marvis/background/capture with the scene empty");
-    pnh.param("frames", frames_, 30);
-    pnh.param("file", file_, std::string());
-    pnh.param("frame_id", frame_id_, std::string("camera_rgb_optical_frame"));
-    if (frames_ < 1) {
-      NODELET_WARN("background_capture: ~frames must be at least 1 (was %d); using 30", frames_);
-      frames_ = 30;
-    }
+    marvis_msgs::NodeParams params(pnh);
+    params.read("frames", frames_, 30);
+    params.read("file", file_, std::string());
+    params.read("frame_id", frame_id_, std::string("camera_rgb_optical_frame"));
+    params.atLeast("frames", frames_, 1);
+    if (!params.accept(getName(), diagnostics_.get())) return;
     it_ = std::make_unique<image_transport::ImageTransport>(nh);
     pub_ = nh.advertise<sensor_msgs::Image>("marvis/background/image", 1, true);
     service_ = nh.advertiseService("marvis/background/capture", &BackgroundCaptureNodelet::onCapture, this);

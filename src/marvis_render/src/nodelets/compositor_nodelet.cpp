@@ -23,6 +23,8 @@
 #include <dynamic_reconfigure/server.h>
 #include <geometry_msgs/PointStamped.h>
 #include <image_transport/image_transport.h>
+#include <marvis_msgs/lazy_inputs.h>
+#include <marvis_msgs/node_params.h>
 #include <marvis_msgs/camera_info.h>
 #include <marvis_msgs/depth_image.h>
 #include <marvis_msgs/stage_diagnostics.h>
@@ -79,32 +81,56 @@ class CompositorNodelet : public nodelet::Nodelet {
     ros::NodeHandle& pnh = getPrivateNodeHandle();
     diagnostics_ = std::make_unique<marvis_msgs::StageDiagnostics>(nh, pnh, getName(), "compositing",
                                                                    marvis_msgs::StageDiagnosticsLimits::videoStage(100));
-    pnh.param("head_frame", head_frame_, std::string("patient_head"));
-    pnh.param("max_stamp_gap", max_stamp_gap_, 0.02);
-    pnh.param("max_reference_age", max_reference_age_, 0.1);
-    pnh.param("snapshot_dir", snapshot_dir_, std::string());
-    pnh.param("snapshot_every", snapshot_every_, 30);
-    pnh.param("snapshot_techniques", snapshot_techniques_, false);
+    marvis_msgs::NodeParams params(pnh);
+    params.read("head_frame", head_frame_, std::string("patient_head"));
+    params.read("max_stamp_gap", max_stamp_gap_, 0.02);
+    params.read("max_reference_age", max_reference_age_, 0.1);
+    params.read("snapshot_dir", snapshot_dir_, std::string());
+    params.read("snapshot_every", snapshot_every_, 30);
+    params.read("snapshot_techniques", snapshot_techniques_, false);
     // make demo: the technique changes every ~cycle_every frames, named in the image, so that
     // one video shows them all (0: the configured technique, unlabelled).
-    pnh.param("cycle_every", cycle_every_, 0);
-    std::string clicked_topic;
-    pnh.param<std::string>("clicked_point_topic", clicked_topic, "/clicked_point");
+    params.read("cycle_every", cycle_every_, 0);
+    const std::string clicked_topic = params.get("clicked_point_topic", "/clicked_point");
+    params.notEmpty("head_frame", head_frame_);
+    params.atLeast("max_stamp_gap", max_stamp_gap_, 0);
+    params.positive("max_reference_age", max_reference_age_);
+    params.atLeast("snapshot_every", snapshot_every_, 0);
+    params.atLeast("cycle_every", cycle_every_, 0);
+    if (!params.accept(getName(), diagnostics_.get())) return;
     tf_listener_ = std::make_unique<tf2_ros::TransformListener>(tf_buffer_);
     it_ = std::make_unique<image_transport::ImageTransport>(nh);
-    // A slow subscriber (a remote rviz, a recorder, a test in Python) gets a few frames of slack.
-    augmented_pub_ = it_->advertise("marvis/augmented/image_raw", 10);
-    occlusion_pub_ = it_->advertise("marvis/augmented/occlusion_mask", 2);
-    beta_pub_ = it_->advertise("marvis/augmented/beta", 2);
+    // The images only while someone takes the augmented image, its mask or beta, or while
+    // snapshots are written.
+    lazy_ = std::make_unique<marvis_msgs::LazyInputs>(
+        getName(),
+        [this] {
+          return !snapshot_dir_.empty() ||
+                 augmented_pub_.getNumSubscribers() + occlusion_pub_.getNumSubscribers() + beta_pub_.getNumSubscribers() > 0;
+        },
+        [this] {
+          colour_sub_ = it_->subscribeCamera("camera/rgb/image_rect_color", 8, &CompositorNodelet::onColour, this);
+          volume_sub_ = it_->subscribe("marvis/render/volume_image", 8, &CompositorNodelet::onVolume, this);
+          volume_depth_sub_ = it_->subscribe("marvis/render/volume_depth", 8, &CompositorNodelet::onVolumeDepth, this);
+          reference_sub_ = it_->subscribe("marvis/reference/depth", 8, &CompositorNodelet::onReference, this);
+          live_sub_ = it_->subscribe("camera/depth_registered/image_rect", 8, &CompositorNodelet::onLive, this);
+        },
+        [this] {
+          for (image_transport::Subscriber* s : {&volume_sub_, &volume_depth_sub_, &reference_sub_, &live_sub_}) s->shutdown();
+          colour_sub_.shutdown();
+        });
+    {
+      auto hold = lazy_->hold();
+      // A slow subscriber (a remote rviz, a recorder, a test in Python) gets a few frames of slack.
+      augmented_pub_ = it_->advertise("marvis/augmented/image_raw", 10, lazy_->imageCallback(), lazy_->imageCallback());
+      occlusion_pub_ = it_->advertise("marvis/augmented/occlusion_mask", 2, lazy_->imageCallback(), lazy_->imageCallback());
+      beta_pub_ = it_->advertise("marvis/augmented/beta", 2, lazy_->imageCallback(), lazy_->imageCallback());
+    }
     timing_pub_ = nh.advertise<marvis_msgs::StageTiming>("marvis/timing", 10);
     reconfigure_ = std::make_unique<dynamic_reconfigure::Server<CompositorConfig>>(config_mutex_, pnh);
     reconfigure_->setCallback([this](CompositorConfig& c, uint32_t) { onReconfigure(c); });
     worker_ = std::thread([this] { composeLoop(); });
-    colour_sub_ = it_->subscribeCamera("camera/rgb/image_rect_color", 8, &CompositorNodelet::onColour, this);
-    volume_sub_ = it_->subscribe("marvis/render/volume_image", 8, &CompositorNodelet::onVolume, this);
-    volume_depth_sub_ = it_->subscribe("marvis/render/volume_depth", 8, &CompositorNodelet::onVolumeDepth, this);
-    reference_sub_ = it_->subscribe("marvis/reference/depth", 8, &CompositorNodelet::onReference, this);
-    live_sub_ = it_->subscribe("camera/depth_registered/image_rect", 8, &CompositorNodelet::onLive, this);
+    lazy_->update();
     background_sub_ = it_->subscribe("marvis/background/image", 1, &CompositorNodelet::onBackground, this);
     updateSubtractionSubscription();
     clicked_sub_ = nh.subscribe(clicked_topic, 1, &CompositorNodelet::onClickedPoint, this);
@@ -332,8 +358,7 @@ class CompositorNodelet : public nodelet::Nodelet {
       return diagnostics_->dropFrame(e.what());
     }
     frame.background = background;
-    const marvis_msgs::Pinhole k = marvis_msgs::rectifiedPinhole(*colour.info);
-    const CompositingCamera camera{k.fx, k.fy, k.cx, k.cy};
+    const PinholeCamera camera = marvis_msgs::rectifiedCamera(*colour.info);
     if (focus_in_head) {
       try {
         const Eigen::Isometry3d camera_from_head =
@@ -388,7 +413,7 @@ class CompositorNodelet : public nodelet::Nodelet {
 
   // The same frame composited with every technique, side by side with the camera image
   // (make demo's stills): snapshot_dir/techniques_NNNN.png.
-  void snapshotTechniques(const CompositingFrame& frame, const CompositingCamera& camera, CompositingParams params) {
+  void snapshotTechniques(const CompositingFrame& frame, const PinholeCamera& camera, CompositingParams params) {
     std::vector<cv::Mat> tiles;
     auto label = [](cv::Mat tile, const std::string& text) {
       cv::putText(tile, text, cv::Point(12, 30), cv::FONT_HERSHEY_SIMPLEX, 0.8, cv::Scalar(0, 0, 0), 4, cv::LINE_AA);
@@ -457,6 +482,7 @@ class CompositorNodelet : public nodelet::Nodelet {
   image_transport::Publisher augmented_pub_, occlusion_pub_, beta_pub_;
   image_transport::CameraSubscriber colour_sub_;
   image_transport::Subscriber volume_sub_, volume_depth_sub_, reference_sub_, live_sub_, background_sub_, subtraction_sub_;
+  std::unique_ptr<marvis_msgs::LazyInputs> lazy_;  // uses the subscribers and publishers above
   ros::Subscriber clicked_sub_;
   ros::Publisher timing_pub_;
   std::unique_ptr<dynamic_reconfigure::Server<CompositorConfig>> reconfigure_;

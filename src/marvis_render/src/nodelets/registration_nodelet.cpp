@@ -14,6 +14,7 @@
 // The user fine-tunes the placement with an interactive marker in rviz
 // (marvis/registration/marker: move, turn; scale, re-register and save from its menu) or with
 // the services ~set_registration / ~get_registration; ~register re-runs the automatic one.
+#include <marvis_msgs/node_params.h>
 #include <marvis_msgs/frame_memory.h>
 #include <marvis_msgs/stage_diagnostics.h>
 #include "marvis_render/registration.hpp"
@@ -107,34 +108,33 @@ class RegistrationNodelet : public nodelet::Nodelet {
     ros::NodeHandle& pnh = getPrivateNodeHandle();
     diagnostics_ = std::make_unique<marvis_msgs::StageDiagnostics>(nh, pnh, getName(), "registration");
     diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::WARN, "no placement yet: waiting for the reference model");
-    pnh.param("volume", volume_path_, std::string());
-    pnh.param("series_uid", volume_options_.series_uid, std::string());  // a DICOM folder's series; empty: the largest
-    pnh.param("value_offset", value_offset_, 0.0);
-    pnh.param("presets_dir", presets_dir_, ros::package::getPath("marvis_render") + "/transfer_functions");
-    pnh.param("preset", preset_, std::string());
-    pnh.param("iso_value", iso_param_, std::nan(""));
-    std::string anterior, superior;
-    pnh.param("anterior", anterior, std::string("-y"));
-    pnh.param("superior", superior, std::string("+z"));
-    pnh.param("estimate_scale", estimate_scale_, false);
-    pnh.param("head_frame", head_frame_, std::string("patient_head"));
-    pnh.param("volume_frame", volume_frame_, std::string("medical_volume"));
-    pnh.param("registration_file", registration_file_, std::string());
-    pnh.param("auto_register", auto_register_, true);
-    pnh.param("closing_voxels", closing_voxels_, 2);
-    pnh.param("skin_spacing_mm", skin_spacing_mm_, 1.0);
-    pnh.param("interactive_marker", interactive_, true);
-    try {
-      anatomy_.anterior = axisFromName(anterior);
-      anatomy_.superior = axisFromName(superior);
-      presetRotation(anatomy_);
-    } catch (const std::exception& e) {
-      NODELET_FATAL("registration: parameters ~anterior '%s' / ~superior '%s': %s; not registering", anterior.c_str(),
-                    superior.c_str(), e.what());
-      diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::ERROR,
-                             std::string("bad ~anterior / ~superior: ") + e.what());
-      return;
-    }
+    marvis_msgs::NodeParams params(pnh);
+    params.read("volume", volume_path_, std::string());
+    params.read("series_uid", volume_options_.series_uid, std::string());  // a DICOM folder's series; empty: the largest
+    params.read("value_offset", value_offset_, 0.0);
+    params.read("presets_dir", presets_dir_, ros::package::getPath("marvis_render") + "/transfer_functions");
+    params.read("preset", preset_, std::string());
+    params.read("iso_value", iso_param_, std::nan(""));
+    const std::string anterior = params.get("anterior", "-y"), superior = params.get("superior", "+z");
+    params.read("estimate_scale", estimate_scale_, false);
+    params.read("head_frame", head_frame_, std::string("patient_head"));
+    params.read("volume_frame", volume_frame_, std::string("medical_volume"));
+    params.read("registration_file", registration_file_, std::string());
+    params.read("auto_register", auto_register_, true);
+    params.read("closing_voxels", closing_voxels_, 2);
+    params.read("skin_spacing_mm", skin_spacing_mm_, 1.0);
+    params.read("interactive_marker", interactive_, true);
+    params.require(std::isfinite(value_offset_), "~value_offset must be finite");
+    params.finiteOrNan("iso_value", iso_param_);
+    params.notEmpty("head_frame", head_frame_);
+    params.notEmpty("volume_frame", volume_frame_);
+    params.require(head_frame_ != volume_frame_, "~head_frame and ~volume_frame must differ (both are '" + head_frame_ + "')");
+    params.atLeast("closing_voxels", closing_voxels_, 0);
+    params.positive("skin_spacing_mm", skin_spacing_mm_);
+    params.check("~anterior", [&] { anatomy_.anterior = axisFromName(anterior); });
+    params.check("~superior", [&] { anatomy_.superior = axisFromName(superior); });
+    if (params.ok()) params.check("~anterior and ~superior", [&] { presetRotation(anatomy_); });
+    if (!params.accept(getName(), diagnostics_.get())) return;
     status_pub_ = nh.advertise<marvis_msgs::RegistrationStatus>("marvis/registration/status", 1, true);
     timing_pub_ = nh.advertise<marvis_msgs::StageTiming>("marvis/timing", 10);
     register_srv_ = pnh.advertiseService("register", &RegistrationNodelet::onRegister, this);

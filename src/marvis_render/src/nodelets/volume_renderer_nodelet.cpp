@@ -13,6 +13,8 @@
 // A scale in marvis/registration/status (a generic volume) is applied to the volume's axes.
 // The render is exposed like the camera (display.hpp): its gain follows the camera image's
 // brightness where the volume is opaque, and it is gamma-encoded before blending.
+#include <marvis_msgs/lazy_inputs.h>
+#include <marvis_msgs/node_params.h>
 #include <marvis_msgs/camera_info.h>
 #include <marvis_msgs/frame_memory.h>
 #include <marvis_msgs/stage_diagnostics.h>
@@ -77,24 +79,31 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
     ros::NodeHandle& pnh = getPrivateNodeHandle();
     diagnostics_ = std::make_unique<marvis_msgs::StageDiagnostics>(nh, pnh, getName(), "rendering",
                                                                    marvis_msgs::StageDiagnosticsLimits::videoStage(100));
-    std::string volume_path;
-    double value_offset = 0;
+    marvis_msgs::NodeParams params(pnh);
     VolumeReadOptions volume_options;
-    pnh.param("volume", volume_path, std::string());
-    pnh.param("series_uid", volume_options.series_uid, std::string());  // a DICOM folder's series; empty: the largest
-    pnh.param("value_offset", value_offset, 0.0);
-    pnh.param("presets_dir", presets_dir_, ros::package::getPath("marvis_render") + "/transfer_functions");
-    pnh.param("volume_frame", volume_frame_, std::string("medical_volume"));
-    pnh.param("head_frame", head_frame_, std::string("patient_head"));
-    pnh.param("publish_placement", publish_placement_, false);
-    pnh.param("publish_augmented", publish_augmented_, true);
-    pnh.param("pose_timeout", pose_timeout_, 0.15);
-    pnh.param("max_pose_lag", max_pose_lag_, 0.02);
-    pnh.param("queue_size", queue_size_, 8);
-    pnh.param("snapshot_dir", snapshot_dir_, std::string());  // write every snapshot_every-th augmented frame
-    pnh.param("snapshot_every", snapshot_every_, 30);
+    const std::string volume_path = params.get("volume", "");
+    params.read("series_uid", volume_options.series_uid, std::string());  // a DICOM folder's series; empty: the largest
+    const double value_offset = params.get("value_offset", 0.0);
+    params.read("presets_dir", presets_dir_, ros::package::getPath("marvis_render") + "/transfer_functions");
+    params.read("volume_frame", volume_frame_, std::string("medical_volume"));
+    params.read("head_frame", head_frame_, std::string("patient_head"));
+    params.read("publish_placement", publish_placement_, false);
+    params.read("publish_augmented", publish_augmented_, true);
+    params.read("pose_timeout", pose_timeout_, 0.15);
+    params.read("max_pose_lag", max_pose_lag_, 0.02);
+    params.read("queue_size", queue_size_, 8);
+    params.read("snapshot_dir", snapshot_dir_, std::string());  // write every snapshot_every-th augmented frame
+    params.read("snapshot_every", snapshot_every_, 30);
+    params.notEmpty("volume", volume_path);
+    params.require(std::isfinite(value_offset), "~value_offset must be finite");
+    params.notEmpty("volume_frame", volume_frame_);
+    params.notEmpty("head_frame", head_frame_);
+    params.atLeast("pose_timeout", pose_timeout_, 0);
+    params.atLeast("max_pose_lag", max_pose_lag_, 0);
+    params.atLeast("queue_size", queue_size_, 1);
+    params.atLeast("snapshot_every", snapshot_every_, 0);
+    if (!params.accept(getName(), diagnostics_.get())) return;
     try {
-      if (volume_path.empty()) throw VolumeReadError("parameter ~volume is empty");
       volume_ = readVolume(volume_path, volume_options);
       if (value_offset != 0)
         for (float& v : volume_.data) v += float(value_offset);
@@ -120,9 +129,24 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
     tf_changed_ = tf_buffer_._addTransformsChangedListener([this] { queue_cv_.notify_all(); });
     tf_listener_connected_ = true;
     it_ = std::make_unique<image_transport::ImageTransport>(nh);
-    image_pub_ = it_->advertise("marvis/render/volume_image", 1);
-    depth_pub_ = it_->advertise("marvis/render/volume_depth", 1);
-    augmented_pub_ = it_->advertise("marvis/augmented/image_raw", 2);
+    // The colour camera only while someone (the compositor, rviz, a recorder) takes a render,
+    // or while snapshots are written.
+    lazy_ = std::make_unique<marvis_msgs::LazyInputs>(
+        getName(),
+        [this] {
+          return !snapshot_dir_.empty() || image_pub_.getNumSubscribers() + depth_pub_.getNumSubscribers() +
+                     (publish_augmented_ ? augmented_pub_.getNumSubscribers() : 0) > 0;
+        },
+        [this] {
+          camera_sub_ = it_->subscribeCamera("camera/rgb/image_rect_color", 2, &VolumeRendererNodelet::onImage, this);
+        },
+        [this] { camera_sub_.shutdown(); });
+    {
+      auto hold = lazy_->hold();
+      image_pub_ = it_->advertise("marvis/render/volume_image", 1, lazy_->imageCallback(), lazy_->imageCallback());
+      depth_pub_ = it_->advertise("marvis/render/volume_depth", 1, lazy_->imageCallback(), lazy_->imageCallback());
+      augmented_pub_ = it_->advertise("marvis/augmented/image_raw", 2, lazy_->imageCallback(), lazy_->imageCallback());
+    }
     timing_pub_ = nh.advertise<marvis_msgs::StageTiming>("marvis/timing", 10);
     clip_region_pub_ = nh.advertise<visualization_msgs::MarkerArray>("marvis/render/clip_region", 1, true);
     sh_sub_ = nh.subscribe("marvis/lighting/sh", 2, &VolumeRendererNodelet::onSh, this);
@@ -131,7 +155,7 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
     reconfigure_ = std::make_unique<dynamic_reconfigure::Server<VolumeRendererConfig>>(config_mutex_, pnh);
     reconfigure_->setCallback([this](VolumeRendererConfig& c, uint32_t) { onReconfigure(c); });
     render_thread_ = std::thread([this] { renderLoop(); });
-    camera_sub_ = it_->subscribeCamera("camera/rgb/image_rect_color", 2, &VolumeRendererNodelet::onImage, this);
+    lazy_->update();
   }
 
   void onReconfigure(VolumeRendererConfig& c) {
@@ -393,14 +417,7 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
       NODELET_WARN_THROTTLE(2.0, "volume_renderer: colour image: %s", e.what());
       return void(diagnostics_->dropped(std::string("colour image: ") + e.what()));
     }
-    PinholeCamera camera;
-    camera.width = int(p.info->width);
-    camera.height = int(p.info->height);
-    const marvis_msgs::Pinhole k = marvis_msgs::rectifiedPinhole(*p.info);  // the rectified image's camera
-    camera.fx = k.fx;
-    camera.fy = k.fy;
-    camera.cx = k.cx;
-    camera.cy = k.cy;
+    const PinholeCamera camera = marvis_msgs::rectifiedCamera(*p.info);  // the rectified image's camera
     if (camera.width != colour->image.cols || camera.height != colour->image.rows || !(camera.fx > 0) || !(camera.fy > 0)) {
       NODELET_WARN_THROTTLE(2.0, "volume_renderer: camera_info (%dx%d, fx %.1f) does not match the image (%dx%d): "
                             "passed on without the volume", camera.width, camera.height, camera.fx,
@@ -500,6 +517,7 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
   std::unique_ptr<image_transport::ImageTransport> it_;
   image_transport::CameraSubscriber camera_sub_;
   image_transport::Publisher image_pub_, depth_pub_, augmented_pub_;
+  std::unique_ptr<marvis_msgs::LazyInputs> lazy_;  // uses camera_sub_ and the publishers
   ros::Publisher timing_pub_, clip_region_pub_;
   ros::Subscriber sh_sub_, status_sub_, registration_sub_;
   std::unique_ptr<dynamic_reconfigure::Server<VolumeRendererConfig>> reconfigure_;

@@ -99,7 +99,7 @@ int main(int argc, char** argv) {
     const Volume chris = readVolume(data + "/volumes/chris_t1.nii.gz");
     const Volume chris256 = resampled(chris, Eigen::Vector3i(256, 256, 256));
     const TransferFunction tf = readTransferFunction(presetFile(presets, "mr_skin"));
-    PinholeCamera cam;  // 640x480, fx = fy = 525
+    const PinholeCamera cam{640, 480, 525, 525, 319.5, 239.5};
     HeadView view;
     view.distance_m = 0.40;
     const cv::Vec3b bg(0, 0, 0);

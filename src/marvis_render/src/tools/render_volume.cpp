@@ -58,7 +58,7 @@ int main(int argc, char** argv) {
   marvis_render::VolumeReadOptions read_options;
   double value_offset = 0;
   bool iso_given = false;
-  PinholeCamera camera;
+  PinholeCamera camera{640, 480, 525, 525, 319.5, 239.5};  // --size scales it
   HeadView view;
   RenderOptions options;
   std::vector<ClipPlane> planes;

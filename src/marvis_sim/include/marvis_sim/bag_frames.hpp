@@ -46,8 +46,8 @@ constexpr double kMaxColourDepthGap = 0.017;
 // pinhole camera of the camera_info's P, as the graph's Rectify nodelets do, and the frame's
 // intrinsics are P's (rectify false: the raw images, and K, as a node that ignored the lens).
 // The depth camera's intrinsics of a frame, as the tracking library takes them.
-inline marvis_tracking::Intrinsics intrinsicsOf(const RgbdFrame& f) {
-  marvis_tracking::Intrinsics K;
+inline marvis::PinholeCameraf intrinsicsOf(const RgbdFrame& f) {
+  marvis::PinholeCameraf K;
   K.fx = float(f.fx), K.fy = float(f.fy), K.cx = float(f.cx), K.cy = float(f.cy);
   K.width = f.width, K.height = f.height;
   return K;

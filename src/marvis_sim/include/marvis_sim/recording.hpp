@@ -26,7 +26,7 @@ const HeadPreset* findHeadPreset(const std::string& name);
 
 // What makes a recording harder and closer to a real scene than the clean default: the
 // patient's body and chair, a fixed-pattern part of the depth noise (KinectNoiseParams),
-// lens distortion (PinholeCamera::D), colour captured at another instant than depth, and
+// lens distortion (LensCamera::D), colour captured at another instant than depth, and
 // auto-exposure. applyRealism sets all of them from a preset; each can be changed after.
 struct RealismParams {
   bool body = false;             // neck, shoulders, torso and a chair back
@@ -63,7 +63,7 @@ struct RecordingConfig {
   std::string face_photo_path;    // empty: plain skin
   MotionParams motion;
   std::string trajectory_path;    // TUM file; overrides the motion script when set
-  PinholeCamera camera;
+  LensCamera camera;
   KinectNoiseParams noise;
   double exposure = 0;            // 0: automatic (frontal skin at about 35 % linear)
   // Light-probe camera: a mirror ball seen by a telecentric webcam.

@@ -4,6 +4,7 @@
 #pragma once
 
 #include "marvis_lighting/environment_map.hpp"
+#include "marvis_msgs/pinhole_camera.h"
 #include "marvis_sim/head_model.hpp"
 
 #include <opencv2/core.hpp>
@@ -17,9 +18,10 @@
 
 namespace marvis_sim {
 
-struct PinholeCamera {
-  int width = 640, height = 480;
-  double fx = 525.0, fy = 525.0, cx = 320.0, cy = 240.0;
+// The simulated raw camera: the one pinhole model (marvis_msgs/pinhole_camera.h; a Kinect's
+// 640x480 at 525 px by default) behind a lens.
+struct LensCamera : marvis::PinholeCamera {
+  LensCamera() : marvis::PinholeCamera{640, 480, 525.0, 525.0, 320.0, 240.0} {}
   // Lens distortion, plumb_bob as in OpenCV and camera_info: k1, k2, p1, p2, k3 (all 0: none).
   std::array<double, 5> D{{0, 0, 0, 0, 0}};
   bool distorted() const { return D != std::array<double, 5>{{0, 0, 0, 0, 0}}; }
@@ -105,7 +107,7 @@ BodyPart intersectBody(const PosedBody& body, const BodyParams& params, const Ei
 
 class SceneRenderer {
  public:
-  SceneRenderer(const PinholeCamera& camera, const HeadModel& head, const FaceTexture& texture,
+  SceneRenderer(const LensCamera& camera, const HeadModel& head, const FaceTexture& texture,
                 const SceneLighting& lighting, double wall_distance_m = 2.2);
 
   // Renders one frame with the head at camera_from_head and, if given, the hand occluder;
@@ -119,12 +121,12 @@ class SceneRenderer {
   // The static background alone (no head, no hand), noise-free: for compositing.
   cv::Mat background() const;
 
-  const PinholeCamera& camera() const { return camera_; }
+  const LensCamera& camera() const { return camera_; }
 
  private:
   Eigen::Vector3d shade(const Eigen::Vector3d& albedo, const Eigen::Vector3d& normal_camera) const;
 
-  PinholeCamera camera_;
+  LensCamera camera_;
   const HeadModel& head_;
   const FaceTexture& texture_;
   const SceneLighting& lighting_;

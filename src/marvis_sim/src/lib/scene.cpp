@@ -11,14 +11,14 @@ namespace marvis_sim {
 
 // ---- camera lens (plumb_bob) -------------------------------------------------------------
 
-Eigen::Vector2d PinholeCamera::distort(const Eigen::Vector2d& m) const {
+Eigen::Vector2d LensCamera::distort(const Eigen::Vector2d& m) const {
   const double x = m.x(), y = m.y(), r2 = x * x + y * y;
   const double radial = 1 + r2 * (D[0] + r2 * (D[1] + r2 * D[4]));
   return {x * radial + 2 * D[2] * x * y + D[3] * (r2 + 2 * x * x),
           y * radial + D[2] * (r2 + 2 * y * y) + 2 * D[3] * x * y};
 }
 
-Eigen::Vector3d PinholeCamera::undistortedRay(double u, double v) const {
+Eigen::Vector3d LensCamera::undistortedRay(double u, double v) const {
   const Eigen::Vector2d target((u - cx) / fx, (v - cy) / fy);
   Eigen::Vector2d m = target;
   for (int i = 0; i < 30; ++i) {
@@ -37,7 +37,7 @@ Eigen::Vector3d PinholeCamera::undistortedRay(double u, double v) const {
   return {m.x(), m.y(), 1.0};
 }
 
-Eigen::Vector2d PinholeCamera::project(const Eigen::Vector3d& p) const {
+Eigen::Vector2d LensCamera::project(const Eigen::Vector3d& p) const {
   const Eigen::Vector2d m = distort(Eigen::Vector2d(p.x() / p.z(), p.y() / p.z()));
   return {fx * m.x() + cx, fy * m.y() + cy};
 }
@@ -235,7 +235,7 @@ std::uint8_t encodeGamma(double linear) {
   return std::uint8_t(std::lround(255.0 * std::pow(std::clamp(linear, 0.0, 1.0), 1.0 / 2.2)));
 }
 
-SceneRenderer::SceneRenderer(const PinholeCamera& camera, const HeadModel& head, const FaceTexture& texture,
+SceneRenderer::SceneRenderer(const LensCamera& camera, const HeadModel& head, const FaceTexture& texture,
                              const SceneLighting& lighting, double wall_distance_m)
     : camera_(camera), head_(head), texture_(texture), lighting_(lighting) {
   // Background: the real environment seen through the camera, on a wall whose depth the

@@ -30,6 +30,7 @@
 #include <geometry_msgs/PoseStamped.h>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <marvis_msgs/node_params.h>
 #include <marvis_msgs/RegistrationStatus.h>
 #include <marvis_msgs/StageTiming.h>
 #include <marvis_msgs/TrackingStatus.h>
@@ -133,32 +134,33 @@ class ArBenchNodelet : public nodelet::Nodelet {
   void onInit() override {
     ros::NodeHandle& nh = getNodeHandle();
     ros::NodeHandle& pnh = getPrivateNodeHandle();
-    std::string bags, phases;
-    pnh.param("bags", bags, std::string());
-    pnh.param("phases", phases, std::string());
+    marvis_msgs::NodeParams params(pnh);
+    const std::string bags = params.get("bags", ""), phases = params.get("phases", "");
     std::istringstream b(bags), p(phases);
     for (std::string x; b >> x;) bags_.push_back(x);
     for (std::string x; p >> x;) phase_names_.push_back(x);
     phase_names_.resize(bags_.size(), "phase");
-    pnh.param("head", head_, std::string("headsq"));
-    pnh.param("data", data_, std::string("../shared/data"));
-    pnh.param("out", out_, std::string("build/bench/ar_headsq.json"));
-    pnh.param("rate", rate_, 30.0);
-    pnh.param("start_delay", start_delay_, 3.0);
-    pnh.param("end_wait", end_wait_, 2.0);
-    pnh.param("model_ply", model_ply_, std::string());
-    pnh.param("camera_frame", camera_frame_, std::string("camera_rgb_optical_frame"));
-    pnh.param("volume_frame", volume_frame_, std::string("medical_volume"));
-    pnh.param("perturbed_starts", perturbed_starts_, 20);
-    pnh.param("value_offset", value_offset_, 0.0);
-    pnh.param("presets_dir", presets_dir_, ros::package::getPath("marvis_render") + "/transfer_functions");
-    pnh.param("registration_study", registration_study_, true);
-    pnh.param("score_occlusion", score_occlusion_, false);
-    pnh.param("occlusion_dump_dir", occlusion_dump_dir_, std::string());  // every 5th scored frame as PNG
-    if (bags_.empty()) {
-      NODELET_FATAL("ar_bench: parameter ~bags is empty");
-      return;
-    }
+    params.read("head", head_, std::string("headsq"));
+    params.read("data", data_, std::string("../shared/data"));
+    params.read("out", out_, std::string("build/bench/ar_headsq.json"));
+    params.read("rate", rate_, 30.0);
+    params.read("start_delay", start_delay_, 3.0);
+    params.read("end_wait", end_wait_, 2.0);
+    params.read("model_ply", model_ply_, std::string());
+    params.read("camera_frame", camera_frame_, std::string("camera_rgb_optical_frame"));
+    params.read("volume_frame", volume_frame_, std::string("medical_volume"));
+    params.read("perturbed_starts", perturbed_starts_, 20);
+    params.read("value_offset", value_offset_, 0.0);
+    params.read("presets_dir", presets_dir_, ros::package::getPath("marvis_render") + "/transfer_functions");
+    params.read("registration_study", registration_study_, true);
+    params.read("score_occlusion", score_occlusion_, false);
+    params.read("occlusion_dump_dir", occlusion_dump_dir_, std::string());  // every 5th scored frame as PNG
+    params.require(!bags_.empty(), "~bags is required (the recordings to play, one phase each)");
+    params.positive("rate", rate_);
+    params.atLeast("start_delay", start_delay_, 0);
+    params.atLeast("end_wait", end_wait_, 0);
+    params.atLeast("perturbed_starts", perturbed_starts_, 0);
+    if (!params.accept(getName(), nullptr)) return;
     rgb_pub_ = nh.advertise<sensor_msgs::Image>("camera/rgb/image_raw", 5);
     rgb_info_pub_ = nh.advertise<sensor_msgs::CameraInfo>("camera/rgb/camera_info", 5);
     depth_pub_ = nh.advertise<sensor_msgs::Image>("camera/depth_registered/image_raw", 5);

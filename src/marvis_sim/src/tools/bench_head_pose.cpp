@@ -235,10 +235,8 @@ int main(int argc, char** argv) {
         f.train_ms = train_ms;
         f.model_points = model_points;
         f.model_samples = estimator.modelSampleCount();
-        const PinholeCamera& cam = gen.config().camera;
-        mt::Intrinsics K;
-        K.fx = float(cam.fx), K.fy = float(cam.fy), K.cx = float(cam.cx), K.cy = float(cam.cy);
-        K.width = cam.width, K.height = cam.height;
+        const LensCamera& cam = gen.config().camera;
+        const marvis::PinholeCameraf K = cam.cast<float>();
         mt::FaceDetector faces;
         for (std::size_t i = 0; i < gen.frameCount(); i += std::size_t(o.every)) {
           const GeneratedFrame frame = gen.frame(i);

@@ -124,7 +124,7 @@ Sequence run(KinfuTracker& tracker, FaceSegmenter& segmenter, const std::string&
 
 // First frame at which the head is wholly back in view after having been mostly out of it,
 // by the ground truth: every front skin point projects into the image.
-int headBackFrame(const Sequence& s, const std::vector<Eigen::Vector3d>& skin, const Intrinsics& K) {
+int headBackFrame(const Sequence& s, const std::vector<Eigen::Vector3d>& skin, const PinholeCameraf& K) {
   bool was_out = false;
   for (std::size_t i = 0; i < s.gt.size(); ++i) {
     int inside = 0;
@@ -166,7 +166,7 @@ HeadResult benchHead(const std::string& head_name, const std::string& data, cons
   marvis_sim::BagFrameReader probe(bags + "/" + head_name + "_scan.bag");
   marvis_sim::RgbdFrame first;
   if (!probe.next(first)) throw std::runtime_error("empty scan recording for " + head_name);
-  const Intrinsics K = marvis_sim::intrinsicsOf(first);
+  const PinholeCameraf K = marvis_sim::intrinsicsOf(first);
 
   // --- reconstruction on `scan`
   KinfuParams params;
@@ -287,7 +287,7 @@ void icpCheck(const std::string& bag, int frames) {
   FaceSegmenter seg;
   std::unique_ptr<TsdfVolume> volume;
   Eigen::Isometry3f prev;
-  Intrinsics K;
+  PinholeCameraf K;
   for (int n = 0; n < frames && reader.next(f); ++n) {
     K = marvis_sim::intrinsicsOf(f);
     const SegmentedDepth s = seg.process(f.rgb, f.depth_mm, true);

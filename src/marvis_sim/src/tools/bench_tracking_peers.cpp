@@ -141,7 +141,7 @@ struct DepthFrames {
   std::vector<cv::Mat> depth_mm;
   std::vector<Eigen::Isometry3d> camera_from_head;
   Eigen::Matrix3d K = Eigen::Matrix3d::Identity();
-  marvis_tracking::Intrinsics intrinsics;  // the same, as our library takes it
+  marvis::PinholeCameraf intrinsics;  // the same, as our library takes it
   int width = 0, height = 0;
 };
 
@@ -397,7 +397,7 @@ InterleavedFigures runInterleaved(const BagInfo& bag, const DepthFrames& frames,
                                         float(kVoxelM), block_resolution, 40000, cpu);
   marvis_tracking::TsdfVolume ours(kOurTsdf);
   const Eigen::Matrix3d& k = frames.K;
-  const marvis_tracking::Intrinsics& K = frames.intrinsics;
+  const marvis::PinholeCameraf& K = frames.intrinsics;
   auto o3dK = [&](double x0, double y0) {
     return o3d::core::Tensor(std::vector<double>{k(0, 0), 0, k(0, 2) - x0, 0, k(1, 1), k(1, 2) - y0, 0, 0, 1}, {3, 3},
                              o3d::core::Float64);

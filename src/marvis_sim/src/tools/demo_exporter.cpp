@@ -184,7 +184,7 @@ class DemoExporter {
   // ground truth has it (thin), and how far apart the two put the true head's centre.
   void drawVolumeAxes(cv::Mat& bgr, const std_msgs::Header& header) {
     if (!K_) return;
-    const marvis_msgs::Pinhole k = marvis_msgs::rectifiedPinhole(*K_);  // the augmented image is rectified
+    const marvis::PinholeCamera k = marvis_msgs::rectifiedCamera(*K_);  // the augmented image is rectified
     auto project = [&](const Eigen::Vector3d& x) {
       return cv::Point(int(k.fx * x.x() / x.z() + k.cx), int(k.fy * x.y() / x.z() + k.cy));
     };

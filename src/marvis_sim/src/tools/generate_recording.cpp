@@ -362,7 +362,7 @@ void writeStatic(rosbag::Bag& bag, const RecordingGenerator& gen, const ros::Tim
 
 // The colour camera's rectifier: the background and the occluder masks are given in the
 // rectified image, as the compositor sees the colour image.
-marvis_tracking::Rectifier colourRectifier(const PinholeCamera& cam) {
+marvis_tracking::Rectifier colourRectifier(const LensCamera& cam) {
   auto r = marvis_tracking::Rectifier::create(marvis_tracking::calibrationOf(
       cameraInfo(cam.width, cam.height, cam.fx, cam.fy, cam.cx, cam.cy, "camera_rgb_optical_frame", ros::Time(), cam.D)));
   if (!r) throw std::runtime_error("the colour camera cannot be rectified: " + r.error());
@@ -433,7 +433,7 @@ int main(int argc, char** argv) {
     const cv::Mat background_rect = rectifier.rectifyColour(gen.background());
     writeBackground(bag, background_rect, t0);
 
-    const PinholeCamera& cam = o.config.camera;
+    const LensCamera& cam = o.config.camera;
     const std::string rgb_frame = "camera_rgb_optical_frame";
     const auto& pv = gen.probeView();
     // Telecentric probe camera: the focal length maps the 5 cm ball to its pixel radius at 1 m.

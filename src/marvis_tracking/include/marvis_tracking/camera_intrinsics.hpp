@@ -4,30 +4,24 @@
 
 #include <array>
 
+#include "marvis_msgs/pinhole_camera.h"
 #include "marvis_tracking/result.hpp"
 
 namespace marvis_tracking {
 
-struct CameraIntrinsics {
-  int width = 0;
-  int height = 0;
-  double fx = 0.0;
-  double fy = 0.0;
-  double cx = 0.0;
-  double cy = 0.0;
+using marvis::PinholeCamera;  // the one camera model (marvis_msgs/pinhole_camera.h)
 
-  std::array<double, 9> K() const;                // row-major 3x3
-  std::array<double, 5> D() const { return {}; }  // plumb_bob, no distortion modelled
-  std::array<double, 12> P() const;               // row-major 3x4, no stereo baseline
-};
+// camera_info's K (row-major 3x3) and P (row-major 3x4, no stereo baseline) of the camera.
+std::array<double, 9> cameraMatrix(const PinholeCamera& k);
+std::array<double, 12> projectionMatrix(const PinholeCamera& k);
 
 // fx = width / (2 tan(hfov / 2)), fy = height / (2 tan(vfov / 2)); the principal point is
 // cx = width / 2, cy = height / 2, as SPEC section 1 states the defaults (320, 240 at 640x480).
 // Fails when the size or a field of view (radians, in (0, pi)) is unusable.
-Result<CameraIntrinsics> intrinsicsFromFov(int width, int height, double hfov_rad, double vfov_rad);
+Result<PinholeCamera> intrinsicsFromFov(int width, int height, double hfov_rad, double vfov_rad);
 
 // SPEC section 1 defaults for a Kinect-class sensor, fx = fy = 525 at 640x480, scaled to the
 // size: used when a device reports no field of view (some .oni recordings).
-CameraIntrinsics nominalKinectIntrinsics(int width, int height);
+PinholeCamera nominalKinectIntrinsics(int width, int height);
 
 }  // namespace marvis_tracking

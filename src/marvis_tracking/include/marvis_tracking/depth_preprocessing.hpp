@@ -6,18 +6,17 @@
 // kernels over raw rows so that a CUDA back end can reuse them.
 #pragma once
 
+#include "marvis_msgs/pinhole_camera.h"
+
 #include <opencv2/core.hpp>
 
 #include <vector>
 
 namespace marvis_tracking {
 
-struct Intrinsics {
-  float fx = 525.f, fy = 525.f, cx = 320.f, cy = 240.f;
-  int width = 640, height = 480;
-  // Intrinsics of pyramid level `level` (each level halves the resolution).
-  Intrinsics level(int level) const;
-};
+// The depth camera, in the per-pixel kernels' precision: the one camera model
+// (marvis_msgs/pinhole_camera.h) in float.
+using marvis::PinholeCameraf;
 
 struct BilateralParams {
   int radius = 3;          // window (2 radius + 1)^2: 7x7 as in the seed (m = n = 3)
@@ -36,7 +35,7 @@ cv::Mat bilateralFilterDepth(const cv::Mat& depth_m, const BilateralParams& para
 void cutBeyond(cv::Mat& depth_m, float z_max);
 
 // V(u, v) = D(u, v) K^-1 [u v 1]^T.
-cv::Mat vertexMap(const cv::Mat& depth_m, const Intrinsics& K);
+cv::Mat vertexMap(const cv::Mat& depth_m, const PinholeCameraf& K);
 
 // Unit normals facing the camera, from the covariance of the valid vertices within
 // `radius` pixels and `max_distance` metres of each vertex (at least 5 of them).

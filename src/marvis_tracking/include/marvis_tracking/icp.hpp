@@ -42,7 +42,7 @@ struct LiveFrame {
 
 // Builds the live pyramid from a filtered depth map (CV_32FC1 metres): depth pyramid,
 // vertex maps, covariance normals.
-LiveFrame makeLiveFrame(const cv::Mat& depth_m, const Intrinsics& K, int levels = 3);
+LiveFrame makeLiveFrame(const cv::Mat& depth_m, const PinholeCameraf& K, int levels = 3);
 
 struct IcpResult {
   bool ok = false;
@@ -59,7 +59,7 @@ struct IcpResult {
 // Aligns the live frame to `reference`, the model seen at camera_from_model_ref (its
 // vertices and normals in the camera frame, full resolution, intrinsics K of level 0),
 // starting from the guess camera_from_model_guess.
-IcpResult alignToModel(const LiveFrame& live, const ModelView& reference, const Intrinsics& K,
+IcpResult alignToModel(const LiveFrame& live, const ModelView& reference, const PinholeCameraf& K,
                        const Eigen::Isometry3f& camera_from_model_ref,
                        const Eigen::Isometry3f& camera_from_model_guess, const IcpParams& params = {});
 

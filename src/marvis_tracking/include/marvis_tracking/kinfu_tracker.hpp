@@ -91,7 +91,7 @@ cv::Mat rayRanges(const cv::Mat& live, const cv::Mat& last_view, int reach, floa
 
 class KinfuTracker {
  public:
-  KinfuTracker(const KinfuParams& params, const Intrinsics& K);
+  KinfuTracker(const KinfuParams& params, const PinholeCameraf& K);
 
   // One filtered depth frame (CV_32FC1 metres, 0 = none, background cut; during
   // reconstruction restricted to the head) and, when available, the same before the
@@ -118,7 +118,7 @@ class KinfuTracker {
   const LiveFrame& liveFrame() const { return live_; }     // the last frame's live maps
   const TsdfVolume& volume() const { return volume_; }
   const TriangleMesh& mesh() const { return mesh_; }       // after finishReconstruction / loadModel
-  const Intrinsics& intrinsics() const { return K_; }
+  const PinholeCameraf& intrinsics() const { return K_; }
   int integratedFrames() const { return integrated_frames_; }
   // The yaw (deg) between the most left- and right-turned views fused so far: reconstruction's
   // progress towards auto_finish_yaw_span_deg.
@@ -158,7 +158,7 @@ class KinfuTracker {
   bool coversEnoughViews() const;
 
   KinfuParams params_;
-  Intrinsics K_;
+  PinholeCameraf K_;
   TsdfVolume volume_;
   HeadPoseEstimator head_pose_;
   TrackingState state_ = TrackingState::Reconstructing;

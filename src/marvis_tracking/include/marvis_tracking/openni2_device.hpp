@@ -22,8 +22,8 @@ struct OpenedDevice {
   bool depth_registered = false;  // depth is in the colour camera's frame and intrinsics
   StreamMode color_mode;          // the modes really running (a recording has its own)
   StreamMode depth_mode;
-  CameraIntrinsics color_intrinsics;  // from the driver's field of view
-  CameraIntrinsics depth_intrinsics;
+  PinholeCamera color_intrinsics;  // from the driver's field of view
+  PinholeCamera depth_intrinsics;
   std::vector<std::string> warnings;  // settings the device could not honour
 };
 

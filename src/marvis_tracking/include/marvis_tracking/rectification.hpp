@@ -29,7 +29,7 @@ struct CameraCalibration {
 
 // The pinhole camera that rectified images are in: P's focal lengths and principal point
 // (K's when P is empty).
-Intrinsics rectifiedIntrinsics(const CameraCalibration& camera);
+PinholeCameraf rectifiedIntrinsics(const CameraCalibration& camera);
 
 // True when the images need no remap: no distortion, and P's camera is K's.
 bool isRectified(const CameraCalibration& camera);
@@ -49,14 +49,14 @@ class Rectifier {
   cv::Mat rectifyColour(const cv::Mat& image, bool nearest = false) const;
 
   bool identity() const { return identity_; }  // images pass unchanged (no copy)
-  const Intrinsics& intrinsics() const { return intrinsics_; }
+  const PinholeCameraf& intrinsics() const { return intrinsics_; }
   const CameraCalibration& camera() const { return camera_; }
 
  private:
   cv::Mat remap(const cv::Mat& image, int interpolation, const cv::Scalar& outside) const;
 
   CameraCalibration camera_;
-  Intrinsics intrinsics_;
+  PinholeCameraf intrinsics_;
   bool identity_ = true;
   cv::Mat map_x_, map_y_;  // CV_32FC1: raw pixel of each rectified pixel
 };

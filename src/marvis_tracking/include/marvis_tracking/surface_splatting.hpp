@@ -20,7 +20,7 @@ namespace marvis_tracking {
 // TsdfVolume::rayCast: NaN vertices and normals and 0 depth where no point lands. Only
 // pixels inside `window` are written when it is not empty.
 ModelView splatSurface(const std::vector<Eigen::Vector3f>& points, const std::vector<Eigen::Vector3f>& normals,
-                       const Intrinsics& K, const Eigen::Isometry3f& camera_from_model, float z_min, float z_max,
+                       const PinholeCameraf& K, const Eigen::Isometry3f& camera_from_model, float z_min, float z_max,
                        const cv::Rect& window = cv::Rect());
 
 }  // namespace marvis_tracking

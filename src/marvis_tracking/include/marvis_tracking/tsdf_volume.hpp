@@ -99,7 +99,7 @@ class TsdfVolume {
 
   // Fuses one depth map (CV_32FC1 metres, 0 = none) seen at camera_from_model.
   // Returns the number of blocks updated.
-  std::size_t integrate(const cv::Mat& depth_m, const Intrinsics& K, const Eigen::Isometry3f& camera_from_model);
+  std::size_t integrate(const cv::Mat& depth_m, const PinholeCameraf& K, const Eigen::Isometry3f& camera_from_model);
 
   // Ray casts the zero crossing (first crossing from outside to inside, interpolated)
   // into a view with intrinsics K, for depths in [z_min, z_max].
@@ -107,12 +107,12 @@ class TsdfVolume {
   // live head: nothing else can pair with it). `ray_range` (CV_32FC2 of the window's size, or
   // the image's without a window; optional) gives each pixel the depths to march between
   // (near, far), near 0 to skip the pixel: what the last frame saw.
-  ModelView rayCast(const Intrinsics& K, const Eigen::Isometry3f& camera_from_model, float z_min = 0.2f,
+  ModelView rayCast(const PinholeCameraf& K, const Eigen::Isometry3f& camera_from_model, float z_min = 0.2f,
                     float z_max = 3.0f, const cv::Rect& window = cv::Rect(),
                     const cv::Mat& ray_range = cv::Mat()) const;
   // The same into `view`, reusing its images where nobody else holds them (a frame's
   // 8.6 MB, allocated afresh, costs page faults).
-  void rayCastInto(ModelView& view, const Intrinsics& K, const Eigen::Isometry3f& camera_from_model, float z_min,
+  void rayCastInto(ModelView& view, const PinholeCameraf& K, const Eigen::Isometry3f& camera_from_model, float z_min,
                    float z_max, const cv::Rect& window, const cv::Mat& ray_range) const;
 
   // Algorithm 4: CV_8UC1 (K's size), 255 where the ray's first zero crossing (outside to
@@ -120,7 +120,7 @@ class TsdfVolume {
   // given `model_depth` (CV_32FC1 of K's size: this pose's rayCast depth), only where it has a
   // surface and from a truncation distance before it to half of one behind it: the tracker
   // has just cast this pose, and whole rays through the volume's box cost several times as much.
-  cv::Mat castClippedRegion(const Intrinsics& K, const Eigen::Isometry3f& camera_from_model, const ClippedRegion& region,
+  cv::Mat castClippedRegion(const PinholeCameraf& K, const Eigen::Isometry3f& camera_from_model, const ClippedRegion& region,
                             const ClippedCastParams& params = {}, const cv::Mat& model_depth = cv::Mat()) const;
 
   // Trilinear signed distance in metres at a model point; false where any of the eight
@@ -146,12 +146,12 @@ class TsdfVolume {
  private:
   int blockSlot(int bx, int by, int bz) const { return (bz * block_dims_.y() + by) * block_dims_.x() + bx; }
   int32_t allocate(int bx, int by, int bz);
-  void allocateAlongRays(const cv::Mat& depth_m, const Intrinsics& K, const Eigen::Isometry3f& camera_from_model);
+  void allocateAlongRays(const cv::Mat& depth_m, const PinholeCameraf& K, const Eigen::Isometry3f& camera_from_model);
   void integrateBlock(int32_t block, const cv::Mat& depth_m, const IntegrationFrame& frame);
   float sampleNormalised(const Eigen::Vector3f& grid, bool& valid) const;  // grid = voxel coords
   bool normalAtGrid(const Eigen::Vector3f& grid, Eigen::Vector3f& normal) const;
   struct RayCastFrame {  // per-frame constants of rayCast
-    const Intrinsics& K;
+    const PinholeCameraf& K;
     Eigen::Isometry3f camera_from_model, model_from_camera;
     Eigen::Matrix3f R_cm, R_mc;
     Eigen::Vector3f origin_g, box_lo, box_hi;  // camera centre and allocated box, grid units

@@ -17,20 +17,6 @@ void requireDepth(const cv::Mat& depth, const char* what) {
 
 }  // namespace
 
-Intrinsics Intrinsics::level(int l) const {
-  Intrinsics k = *this;
-  for (int i = 0; i < l; ++i) {
-    // Pixel centres: x_next = (x + 0.5) / 2 - 0.5.
-    k.fx /= 2;
-    k.fy /= 2;
-    k.cx = (k.cx + 0.5f) / 2 - 0.5f;
-    k.cy = (k.cy + 0.5f) / 2 - 0.5f;
-    k.width /= 2;
-    k.height /= 2;
-  }
-  return k;
-}
-
 cv::Mat depthToMetres(const cv::Mat& mm) {
   if (mm.type() != CV_16UC1) throw std::invalid_argument("depthToMetres: expected 16UC1 millimetres");
   cv::Mat m;
@@ -85,7 +71,7 @@ void cutBeyond(cv::Mat& depth, float z_max) {
   }
 }
 
-cv::Mat vertexMap(const cv::Mat& depth, const Intrinsics& K) {
+cv::Mat vertexMap(const cv::Mat& depth, const PinholeCameraf& K) {
   requireDepth(depth, "vertexMap");
   cv::Mat out(depth.size(), CV_32FC3);
   for (int v = 0; v < depth.rows; ++v) {

@@ -50,7 +50,7 @@ struct NormalEquations {
 
 // One association and linearisation pass of the live level against the reference view,
 // with the live points moved by A (live camera frame -> reference camera frame).
-NormalEquations accumulate(const cv::Mat& verts, const cv::Mat& norms, const ModelView& ref, const Intrinsics& K,
+NormalEquations accumulate(const cv::Mat& verts, const cv::Mat& norms, const ModelView& ref, const PinholeCameraf& K,
                            const Eigen::Isometry3f& A, const Eigen::Vector3f& centre, const IcpParams& p) {
   const Eigen::Matrix3f R = A.linear();
   const Eigen::Vector3f t = A.translation();
@@ -142,7 +142,7 @@ int LiveFrame::validFinest() const {
   return n;
 }
 
-LiveFrame makeLiveFrame(const cv::Mat& depth, const Intrinsics& K, int levels) {
+LiveFrame makeLiveFrame(const cv::Mat& depth, const PinholeCameraf& K, int levels) {
   LiveFrame f;
   const std::vector<cv::Mat> pyramid = depthPyramid(depth, levels);
   for (int l = 0; l < levels; ++l) {
@@ -152,7 +152,7 @@ LiveFrame makeLiveFrame(const cv::Mat& depth, const Intrinsics& K, int levels) {
   return f;
 }
 
-IcpResult alignToModel(const LiveFrame& live, const ModelView& ref, const Intrinsics& K,
+IcpResult alignToModel(const LiveFrame& live, const ModelView& ref, const PinholeCameraf& K,
                        const Eigen::Isometry3f& T_ref, const Eigen::Isometry3f& T_guess, const IcpParams& p) {
   IcpResult result;
   if (live.vertices.empty() || ref.vertices.empty() || ref.vertices.size() != cv::Size(K.width, K.height)) {

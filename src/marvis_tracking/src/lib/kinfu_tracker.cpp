@@ -37,7 +37,7 @@ const char* toString(TrackingState s) {
   return "?";
 }
 
-KinfuTracker::KinfuTracker(const KinfuParams& params, const Intrinsics& K)
+KinfuTracker::KinfuTracker(const KinfuParams& params, const PinholeCameraf& K)
     : params_(params), K_(K), volume_(params.tsdf), head_pose_(params.head_pose) {
   if (K.width <= 0 || K.height <= 0 || !(K.fx > 0) || !(K.fy > 0))
     throw std::invalid_argument("KinfuTracker: intrinsics need a positive size and focal length");

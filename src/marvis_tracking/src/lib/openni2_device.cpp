@@ -93,7 +93,7 @@ Result<openni::VideoMode> findVideoMode(const openni::VideoStream& stream, const
   return Result<openni::VideoMode>::failure(error.str());
 }
 
-CameraIntrinsics intrinsicsOf(const openni::VideoStream& stream, const StreamMode& mode,
+PinholeCamera intrinsicsOf(const openni::VideoStream& stream, const StreamMode& mode,
                               const char* what, std::vector<std::string>& warnings) {
   auto k = intrinsicsFromFov(mode.width, mode.height, stream.getHorizontalFieldOfView(),
                              stream.getVerticalFieldOfView());

@@ -21,8 +21,8 @@ bool emptyP(const std::array<double, 12>& P) {
 
 }  // namespace
 
-Intrinsics rectifiedIntrinsics(const CameraCalibration& c) {
-  Intrinsics k;
+PinholeCameraf rectifiedIntrinsics(const CameraCalibration& c) {
+  PinholeCameraf k{};
   k.width = c.width, k.height = c.height;
   if (emptyP(c.P)) {
     k.fx = float(c.K[0]), k.fy = float(c.K[4]), k.cx = float(c.K[2]), k.cy = float(c.K[5]);
@@ -57,7 +57,7 @@ Result<Rectifier> Rectifier::create(const CameraCalibration& c) {
   r.identity_ = isRectified(c);
   if (r.identity_) return r;
   const cv::Matx33d K(c.K.data());
-  const Intrinsics& p = r.intrinsics_;
+  const PinholeCameraf& p = r.intrinsics_;
   const cv::Matx33d P(p.fx, 0, p.cx, 0, p.fy, p.cy, 0, 0, 1);
   // No R: images are rectified, not stereo-aligned (a monocular camera's R is the identity).
   cv::initUndistortRectifyMap(K, c.D.empty() ? cv::Mat() : cv::Mat(c.D), cv::noArray(), P,

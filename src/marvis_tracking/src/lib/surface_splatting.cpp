@@ -7,7 +7,7 @@
 namespace marvis_tracking {
 
 ModelView splatSurface(const std::vector<Eigen::Vector3f>& points, const std::vector<Eigen::Vector3f>& normals,
-                       const Intrinsics& K, const Eigen::Isometry3f& T, float z_min, float z_max,
+                       const PinholeCameraf& K, const Eigen::Isometry3f& T, float z_min, float z_max,
                        const cv::Rect& window) {
   if (points.size() != normals.size()) throw std::invalid_argument("splatSurface: points and normals differ in number");
   constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();

@@ -114,7 +114,7 @@ const TsdfVoxel* TsdfVolume::voxel(const Eigen::Vector3i& i) const {
 // the measurement updates (KinectFusion does not carve free space beyond the band). The rays
 // are marched in parallel, each thread over its own rows, collecting block slots; the
 // allocation then takes them in row order, as one thread would.
-void TsdfVolume::allocateAlongRays(const cv::Mat& depth, const Intrinsics& K, const Eigen::Isometry3f& T) {
+void TsdfVolume::allocateAlongRays(const cv::Mat& depth, const PinholeCameraf& K, const Eigen::Isometry3f& T) {
   const Eigen::Isometry3f model_from_camera = T.inverse();
   const float mu = truncation(), block_m = voxel_size_ * kBlockSide;
   const float inv_block = 1.0f / block_m;
@@ -280,7 +280,7 @@ void TsdfVolume::integrateBlock(int32_t b, const cv::Mat& depth, const Integrati
   integrateBlockKernel(frame, base_xyz, blocks_[std::size_t(b)].voxels, depth);
 }
 
-std::size_t TsdfVolume::integrate(const cv::Mat& depth, const Intrinsics& K, const Eigen::Isometry3f& T) {
+std::size_t TsdfVolume::integrate(const cv::Mat& depth, const PinholeCameraf& K, const Eigen::Isometry3f& T) {
   if (depth.type() != CV_32FC1) throw std::invalid_argument("TsdfVolume::integrate: expected CV_32FC1 depth in metres");
   if (depth.cols != K.width || depth.rows != K.height)
     throw std::invalid_argument("TsdfVolume::integrate: depth size differs from the intrinsics");
@@ -372,7 +372,7 @@ MARVIS_ALWAYS_INLINE bool TsdfVolume::normalAtGrid(const Eigen::Vector3f& g, Eig
   return true;
 }
 
-ModelView TsdfVolume::rayCast(const Intrinsics& K, const Eigen::Isometry3f& T, float z_min, float z_max,
+ModelView TsdfVolume::rayCast(const PinholeCameraf& K, const Eigen::Isometry3f& T, float z_min, float z_max,
                               const cv::Rect& window, const cv::Mat& ray_range) const {
   ModelView view;
   rayCastInto(view, K, T, z_min, z_max, window, ray_range);
@@ -385,7 +385,7 @@ namespace {
 struct PixelBounds {
   int u_lo, u_hi, v_lo, v_hi;
 };
-PixelBounds projectedBounds(const Eigen::Vector3f (&corners_camera)[8], const Intrinsics& K) {
+PixelBounds projectedBounds(const Eigen::Vector3f (&corners_camera)[8], const PinholeCameraf& K) {
   PixelBounds b{K.width, -1, K.height, -1};
   for (const Eigen::Vector3f& pc : corners_camera) {
     if (pc.z() <= 1e-3f) return {0, K.width - 1, 0, K.height - 1};
@@ -404,7 +404,7 @@ void reuseOrCreate(cv::Mat& m, int rows, int cols, int type) {
 }
 }  // namespace
 
-void TsdfVolume::rayCastInto(ModelView& view, const Intrinsics& K, const Eigen::Isometry3f& T, float z_min,
+void TsdfVolume::rayCastInto(ModelView& view, const PinholeCameraf& K, const Eigen::Isometry3f& T, float z_min,
                              float z_max, const cv::Rect& window, const cv::Mat& ray_range) const {
   const cv::Rect image(0, 0, K.width, K.height);
   const cv::Rect range_area = window.empty() ? image : window;
@@ -473,7 +473,7 @@ void TsdfVolume::rayCastInto(ModelView& view, const Intrinsics& K, const Eigen::
 __attribute__((target_clones("arch=x86-64-v3", "default"), flatten))
 #endif
 void TsdfVolume::castSpan(const RayCastFrame& fr, int v, int u_lo, int u_hi, ModelView& view) const {
-  const Intrinsics& K = fr.K;
+  const PinholeCameraf& K = fr.K;
   const Eigen::Matrix3f& R_cm = fr.R_cm;
   const Eigen::Matrix3f& R_mc = fr.R_mc;
   const Eigen::Vector3f& origin_g = fr.origin_g;
@@ -585,7 +585,7 @@ void clipToBox(const Eigen::Vector3f& o, const Eigen::Vector3f& d, const Eigen::
 }
 }  // namespace
 
-cv::Mat TsdfVolume::castClippedRegion(const Intrinsics& K, const Eigen::Isometry3f& T, const ClippedRegion& region,
+cv::Mat TsdfVolume::castClippedRegion(const PinholeCameraf& K, const Eigen::Isometry3f& T, const ClippedRegion& region,
                                       const ClippedCastParams& p, const cv::Mat& model_depth) const {
   if (K.width <= 0 || K.height <= 0 || !(K.fx > 0) || !(K.fy > 0))
     throw std::invalid_argument("TsdfVolume::castClippedRegion: the camera has no size or focal length");

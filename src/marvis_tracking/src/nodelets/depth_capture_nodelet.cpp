@@ -2,6 +2,7 @@
 // rgb/image_raw + camera_info and depth_registered/image_raw + camera_info (depth/ when the
 // device cannot register), under the nodelet's namespace. The device work lives in the
 // ROS-free library; this file only adapts parameters, topics and tf to it.
+#include <marvis_msgs/node_params.h>
 #include <marvis_msgs/frame_memory.h>
 #include <marvis_msgs/stage_diagnostics.h>
 #include <camera_info_manager/camera_info_manager.h>
@@ -30,16 +31,15 @@
 namespace marvis_tracking {
 namespace {
 
-sensor_msgs::CameraInfo toCameraInfo(const CameraIntrinsics& k, const std::string& frame_id) {
+sensor_msgs::CameraInfo toCameraInfo(const PinholeCamera& k, const std::string& frame_id) {
   sensor_msgs::CameraInfo info;
   info.header.frame_id = frame_id;
   info.width = k.width;
   info.height = k.height;
   info.distortion_model = "plumb_bob";
-  const auto K = k.K();
-  const auto D = k.D();
-  const auto P = k.P();
-  info.D.assign(D.begin(), D.end());
+  const auto K = cameraMatrix(k);
+  const auto P = projectionMatrix(k);
+  info.D.assign(5, 0.0);  // none modelled: the driver reports a field of view only
   std::copy(K.begin(), K.end(), info.K.begin());
   std::copy(P.begin(), P.end(), info.P.begin());
   info.R = {1, 0, 0, 0, 1, 0, 0, 0, 1};
@@ -69,7 +69,7 @@ class DepthCaptureNodelet : public nodelet::Nodelet {
 
  private:
   void onInit() override;
-  CaptureConfig readConfig(ros::NodeHandle& pnh);
+  CaptureConfig readConfig(marvis_msgs::NodeParams& params);
   void advertise();
   void publishStaticTf();
   void stopCapture();
@@ -80,7 +80,7 @@ class DepthCaptureNodelet : public nodelet::Nodelet {
   void handleFrame(const ReadResult& read, FramePairer& pairer);
   void publishPair(const FramePair& pair);
   sensor_msgs::CameraInfo cameraInfoFor(camera_info_manager::CameraInfoManager& manager,
-                                        const CameraIntrinsics& fov_intrinsics,
+                                        const PinholeCamera& fov_intrinsics,
                                         const std::string& frame_id, const char* what);
   void waitForRetry();
 
@@ -114,39 +114,35 @@ void DepthCaptureNodelet::onInit() {
   diagnostics_ = std::make_unique<marvis_msgs::StageDiagnostics>(getNodeHandle(), pnh, getName(), "capture",
                                                                  marvis_msgs::StageDiagnosticsLimits::videoStage());
   diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::WARN, "opening the device");
-  config_ = readConfig(pnh);
-  const auto errors = config_.validate();
+  marvis_msgs::NodeParams params(pnh);
+  config_ = readConfig(params);
+  params.add(config_.validate());
   advertise();
-  if (!errors.empty()) {
-    NODELET_FATAL("DepthCapture: invalid parameters, not capturing: %s",
-                  joinErrors(errors).c_str());
-    diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::ERROR, "invalid parameters: " + joinErrors(errors));
-    return;
-  }
+  if (!params.accept(getName(), diagnostics_.get())) return;
   if (publish_tf_) publishStaticTf();
   running_ = true;
   capture_thread_ = std::thread(&DepthCaptureNodelet::captureLoop, this);
 }
 
-CaptureConfig DepthCaptureNodelet::readConfig(ros::NodeHandle& pnh) {
+CaptureConfig DepthCaptureNodelet::readConfig(marvis_msgs::NodeParams& params) {
   CaptureConfig c;
-  pnh.param("camera", camera_, std::string("camera"));
-  pnh.param("publish_tf", publish_tf_, true);
-  pnh.param("device_id", c.device_id, c.device_id);
-  pnh.param("rgb_width", c.color.width, c.color.width);
-  pnh.param("rgb_height", c.color.height, c.color.height);
-  pnh.param("rgb_fps", c.color.fps, c.color.fps);
-  pnh.param("depth_width", c.depth.width, c.depth.width);
-  pnh.param("depth_height", c.depth.height, c.depth.height);
-  pnh.param("depth_fps", c.depth.fps, c.depth.fps);
-  pnh.param("depth_registration", c.depth_registration, c.depth_registration);
-  pnh.param("rgb_frame_id", c.color_frame_id, camera_ + "_rgb_optical_frame");
-  pnh.param("depth_frame_id", c.depth_frame_id, camera_ + "_depth_optical_frame");
-  pnh.param("rgb_camera_info_url", c.color_camera_info_url, c.color_camera_info_url);
-  pnh.param("depth_camera_info_url", c.depth_camera_info_url, c.depth_camera_info_url);
-  pnh.param("retry_period", c.retry_period_s, c.retry_period_s);
-  pnh.param("sync_tolerance", c.sync_tolerance_s, c.sync_tolerance_s);
-  pnh.param("frame_timeout", c.frame_timeout_s, c.frame_timeout_s);
+  params.read("camera", camera_, std::string("camera"));
+  params.read("publish_tf", publish_tf_, true);
+  params.read("device_id", c.device_id, c.device_id);
+  params.read("rgb_width", c.color.width, c.color.width);
+  params.read("rgb_height", c.color.height, c.color.height);
+  params.read("rgb_fps", c.color.fps, c.color.fps);
+  params.read("depth_width", c.depth.width, c.depth.width);
+  params.read("depth_height", c.depth.height, c.depth.height);
+  params.read("depth_fps", c.depth.fps, c.depth.fps);
+  params.read("depth_registration", c.depth_registration, c.depth_registration);
+  params.read("rgb_frame_id", c.color_frame_id, camera_ + "_rgb_optical_frame");
+  params.read("depth_frame_id", c.depth_frame_id, camera_ + "_depth_optical_frame");
+  params.read("rgb_camera_info_url", c.color_camera_info_url, c.color_camera_info_url);
+  params.read("depth_camera_info_url", c.depth_camera_info_url, c.depth_camera_info_url);
+  params.read("retry_period", c.retry_period_s, c.retry_period_s);
+  params.read("sync_tolerance", c.sync_tolerance_s, c.sync_tolerance_s);
+  params.read("frame_timeout", c.frame_timeout_s, c.frame_timeout_s);
   return c;
 }
 
@@ -275,7 +271,7 @@ void DepthCaptureNodelet::publishPair(const FramePair& pair) {
 
 // A calibration of another size than the stream would be wrong, so the FOV model is used then.
 sensor_msgs::CameraInfo DepthCaptureNodelet::cameraInfoFor(
-    camera_info_manager::CameraInfoManager& manager, const CameraIntrinsics& fov_intrinsics,
+    camera_info_manager::CameraInfoManager& manager, const PinholeCamera& fov_intrinsics,
     const std::string& frame_id, const char* what) {
   if (!manager.isCalibrated()) return toCameraInfo(fov_intrinsics, frame_id);
   sensor_msgs::CameraInfo info = manager.getCameraInfo();

@@ -19,6 +19,8 @@
 // gives as ~roi [x, y, width, height] in depth pixels (its centre), or, after
 // ~blob_after_frames frames without a face, by the nearest head-sized depth blob. Which
 // source placed the head is logged whenever it changes.
+#include <marvis_msgs/lazy_inputs.h>
+#include <marvis_msgs/node_params.h>
 #include <marvis_msgs/camera_info.h>
 #include <marvis_msgs/depth_image.h>
 #include <marvis_msgs/frame_memory.h>
@@ -65,29 +67,39 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
     diagnostics_ = std::make_unique<marvis_msgs::StageDiagnostics>(nh, pnh, getName(), "segmentation",
                                                                    marvis_msgs::StageDiagnosticsLimits::videoStage());
     FaceSegmentationParams p;
-    pnh.param("cascade_path", p.detector.cascade_path, p.detector.cascade_path);
-    pnh.param("detection_downscale", p.detector.downscale, p.detector.downscale);
-    double z_max = p.z_max, sigma_d = p.bilateral.sigma_d, sigma_c = p.bilateral.sigma_c;
-    pnh.param("z_max", z_max, z_max);
-    pnh.param("bilateral_sigma_d", sigma_d, sigma_d);
-    pnh.param("bilateral_sigma_c", sigma_c, sigma_c);
-    pnh.param("bilateral_radius", p.bilateral.radius, p.bilateral.radius);
-    p.z_max = float(z_max);
-    p.bilateral.sigma_d = float(sigma_d);
-    p.bilateral.sigma_c = float(sigma_c);
-    pnh.param("blob_after_frames", p.blob_after_frames, p.blob_after_frames);
-    restrict_during_reconstruction_ = pnh.param("restrict_during_reconstruction", true);
-    cloud_every_ = pnh.param("cloud_every", 5);
+    marvis_msgs::NodeParams params(pnh);
+    params.read("cascade_path", p.detector.cascade_path, p.detector.cascade_path);
+    params.read("detection_downscale", p.detector.downscale, p.detector.downscale);
+    p.z_max = float(params.get("z_max", double(p.z_max)));
+    p.bilateral.sigma_d = float(params.get("bilateral_sigma_d", double(p.bilateral.sigma_d)));
+    p.bilateral.sigma_c = float(params.get("bilateral_sigma_c", double(p.bilateral.sigma_c)));
+    params.read("bilateral_radius", p.bilateral.radius, p.bilateral.radius);
+    params.read("blob_after_frames", p.blob_after_frames, p.blob_after_frames);
+    restrict_during_reconstruction_ = params.get("restrict_during_reconstruction", true);
+    cloud_every_ = params.get("cloud_every", 5);
     // While the tracker holds the head the face box is only a hint for relocalisation:
     // detecting it in every n-th frame saves most of the detector's time.
-    detect_every_tracking_ = pnh.param("detect_every_while_tracking", 1);
-    try {
-      segmenter_ = std::make_unique<FaceSegmenter>(p);
-    } catch (const std::exception& e) {
-      NODELET_FATAL("face_segmentation: %s (parameter ~cascade_path)", e.what());
-      diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::ERROR, std::string(e.what()) + " (~cascade_path)");
-      return;
-    }
+    detect_every_tracking_ = params.get("detect_every_while_tracking", 1);
+    const std::vector<int> roi = params.get("roi", std::vector<int>());
+    const std::string clicked_topic = params.get("clicked_point_topic", "/clicked_point");
+    // A Kinect (and the realistic recordings) captures colour up to 16 ms after depth: exact
+    // pairing would drop every frame, and message_filters' approximate policy waits for the
+    // next frame to be sure of a match (33 ms more latency). The pairer hands a pair on as soon
+    // as its second image is in.
+    const double gap_s = params.get("max_stamp_gap", 0.017);
+    params.positive("detection_downscale", p.detector.downscale);
+    params.positive("z_max", p.z_max);
+    params.positive("bilateral_sigma_d", p.bilateral.sigma_d);
+    params.positive("bilateral_sigma_c", p.bilateral.sigma_c);
+    params.atLeast("bilateral_radius", p.bilateral.radius, 0);
+    params.atLeast("blob_after_frames", p.blob_after_frames, 0);
+    params.atLeast("cloud_every", cloud_every_.load(), 0);
+    params.atLeast("detect_every_while_tracking", detect_every_tracking_.load(), 1);
+    params.require(gap_s >= 0 && gap_s < 1, "~max_stamp_gap must lie in [0, 1) s, not " + marvis_msgs::NodeParams::number(gap_s));
+    params.require(roi.empty() || (roi.size() == 4 && roi[2] > 0 && roi[3] > 0),
+                   "~roi must be [x, y, width, height] in depth pixels");
+    if (params.ok()) params.check([&] { segmenter_ = std::make_unique<FaceSegmenter>(p); });  // e.g. no cascade file
+    if (!params.accept(getName(), diagnostics_.get())) return;
     // The parameters that may change while running (cfg/FaceSegmentation.cfg; the values just
     // read are on the parameter server, so the first callback applies them again).
     reconfigure_ = std::make_unique<dynamic_reconfigure::Server<FaceSegmentationConfig>>(config_mutex_, pnh);
@@ -96,45 +108,45 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
                  "sigma_c %.0f mm, depth blob after %d frames without a face",
                  p.detector.cascade_path.c_str(), p.detector.fallbacks.size(), p.z_max, 2 * p.bilateral.radius + 1,
                  2 * p.bilateral.radius + 1, p.bilateral.sigma_d, p.bilateral.sigma_c * 1000, p.blob_after_frames);
-    std::vector<int> roi;
-    if (pnh.getParam("roi", roi)) {
-      if (roi.size() != 4 || roi[2] <= 0 || roi[3] <= 0) {
-        NODELET_ERROR("face_segmentation: ~roi must be [x, y, width, height] in depth pixels: ignored");
-      } else {
-        segmenter_->setUserPoint(cv::Point2f(roi[0] + roi[2] / 2.f, roi[1] + roi[3] / 2.f));
-        NODELET_INFO("face_segmentation: head seeded by the user point at the centre of ~roi (%.0f, %.0f)",
-                     roi[0] + roi[2] / 2.f, roi[1] + roi[3] / 2.f);
-      }
+    if (!roi.empty()) {
+      segmenter_->setUserPoint(cv::Point2f(roi[0] + roi[2] / 2.f, roi[1] + roi[3] / 2.f));
+      NODELET_INFO("face_segmentation: head seeded by the user point at the centre of ~roi (%.0f, %.0f)",
+                   roi[0] + roi[2] / 2.f, roi[1] + roi[3] / 2.f);
     }
     tf_buffer_ = std::make_unique<tf2_ros::Buffer>();
     tf_listener_ = std::make_unique<tf2_ros::TransformListener>(*tf_buffer_);
-    std::string clicked_topic;
-    pnh.param<std::string>("clicked_point_topic", clicked_topic, "/clicked_point");
     clicked_sub_ = nh.subscribe(clicked_topic, 2, &FaceSegmentationNodelet::onClickedPoint, this);
 
     it_ = std::make_unique<image_transport::ImageTransport>(nh);
-    depth_pub_ = it_->advertise("marvis/segmentation/depth", 2);
-    raw_pub_ = it_->advertise("marvis/segmentation/depth_unfiltered", 2);
-    info_pub_ = nh.advertise<sensor_msgs::CameraInfo>("marvis/segmentation/camera_info", 2);
-    roi_pub_ = nh.advertise<sensor_msgs::RegionOfInterest>("marvis/segmentation/face_roi", 2);
-    cloud_pub_ = nh.advertise<sensor_msgs::PointCloud2>("marvis/segmentation/cloud", 1);
+    // The colour and depth streams only while someone (the tracker, rviz) listens.
+    lazy_ = std::make_unique<marvis_msgs::LazyInputs>(
+        getName(),
+        [this] {
+          return depth_pub_.getNumSubscribers() + raw_pub_.getNumSubscribers() + info_pub_.getNumSubscribers() +
+                     roi_pub_.getNumSubscribers() + cloud_pub_.getNumSubscribers() > 0;
+        },
+        [this] {
+          rgb_sub_ = it_->subscribe("rgb/image_rect_color", 2, &FaceSegmentationNodelet::onRgb, this);
+          depth_sub_ = it_->subscribe("depth_registered/image_rect", 2, &FaceSegmentationNodelet::onDepth, this);
+        },
+        [this] {
+          rgb_sub_.shutdown();
+          depth_sub_.shutdown();
+        });
+    {
+      auto hold = lazy_->hold();
+      depth_pub_ = it_->advertise("marvis/segmentation/depth", 2, lazy_->imageCallback(), lazy_->imageCallback());
+      raw_pub_ = it_->advertise("marvis/segmentation/depth_unfiltered", 2, lazy_->imageCallback(), lazy_->imageCallback());
+      info_pub_ = nh.advertise<sensor_msgs::CameraInfo>("marvis/segmentation/camera_info", 2, lazy_->callback(), lazy_->callback());
+      roi_pub_ = nh.advertise<sensor_msgs::RegionOfInterest>("marvis/segmentation/face_roi", 2, lazy_->callback(), lazy_->callback());
+      cloud_pub_ = nh.advertise<sensor_msgs::PointCloud2>("marvis/segmentation/cloud", 1, lazy_->callback(), lazy_->callback());
+    }
     timing_pub_ = nh.advertise<marvis_msgs::StageTiming>("marvis/timing", 10);
     info_sub_ = nh.subscribe("depth_registered/camera_info", 2, &FaceSegmentationNodelet::onInfo, this);
     status_sub_ = nh.subscribe("marvis/tracking/status", 2, &FaceSegmentationNodelet::onStatus, this);
     head_roi_sub_ = nh.subscribe("marvis/tracking/head_roi", 2, &FaceSegmentationNodelet::onHeadRoi, this);
-    // A Kinect (and the realistic recordings) captures colour up to 16 ms after depth: exact
-    // pairing would drop every frame, and message_filters' approximate policy waits for the
-    // next frame to be sure of a match (33 ms more latency). The pairer hands a pair on as soon
-    // as its second image is in.
-    double gap_s = 0.017;
-    pnh.param("max_stamp_gap", gap_s, gap_s);
-    if (!(gap_s >= 0 && gap_s < 1)) {
-      NODELET_ERROR("face_segmentation: ~max_stamp_gap %.3f s is not within [0, 1): 0.017 used", gap_s);
-      gap_s = 0.017;
-    }
     pairer_ = std::make_unique<FramePairer>(std::uint64_t(gap_s * 1e6));
-    rgb_sub_ = it_->subscribe("rgb/image_rect_color", 2, &FaceSegmentationNodelet::onRgb, this);
-    depth_sub_ = it_->subscribe("depth_registered/image_rect", 2, &FaceSegmentationNodelet::onDepth, this);
+    lazy_->update();
     watchdog_ = nh.createWallTimer(ros::WallDuration(3.0), &FaceSegmentationNodelet::onWatchdog, this);
   }
 
@@ -188,7 +200,7 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
       why = "the point lies behind the camera";
       return false;
     }
-    const marvis_msgs::Pinhole k = marvis_msgs::rectifiedPinhole(info);
+    const marvis::PinholeCamera k = marvis_msgs::rectifiedCamera(info);
     pixel = cv::Point2f(float(k.fx * p.x() / p.z() + k.cx), float(k.fy * p.y() / p.z() + k.cy));
     if (pixel.x < 0 || pixel.y < 0 || pixel.x >= info.width || pixel.y >= info.height) {
       why = "the point projects outside the depth image";
@@ -238,7 +250,7 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
   void onWatchdog(const ros::WallTimerEvent&) {
     if (frames_in_ > 0 && frames_out_ == 0)
       NODELET_ERROR("face_segmentation: %d image pairs arrived but none was usable (see the warnings above)", frames_in_);
-    else if (frames_in_ == 0 && (rgb_sub_.getNumPublishers() > 0 || depth_sub_.getNumPublishers() > 0))
+    else if (frames_in_ == 0 && lazy_->active() && (rgb_sub_.getNumPublishers() > 0 || depth_sub_.getNumPublishers() > 0))
       NODELET_WARN_THROTTLE(10, "face_segmentation: no paired colour and depth images yet on %s and %s",
                             rgb_sub_.getTopic().c_str(), depth_sub_.getTopic().c_str());
   }
@@ -317,7 +329,7 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
     // The head alone while the model is built, and while the tracker has lost it: relocalising
     // on the whole depth would meet the body and the chair first.
     const bool restrict = restrict_during_reconstruction_ && (reconstructing_ || lost_);
-    const marvis_msgs::Pinhole camera = marvis_msgs::rectifiedPinhole(*info);
+    const marvis::PinholeCamera camera = marvis_msgs::rectifiedCamera(*info);
     try {
       std::lock_guard<std::mutex> lock(segmenter_mutex_);  // not while reconfigured
       if (camera.valid()) segmenter_->setFocalLength(float(camera.fx));  // head sizes in depth pixels
@@ -362,7 +374,7 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
 
   static sensor_msgs::PointCloud2 cloudOf(const cv::Mat& depth, const sensor_msgs::CameraInfo& info,
                                           const std_msgs::Header& header) {
-    const marvis_msgs::Pinhole k = marvis_msgs::rectifiedPinhole(info);
+    const marvis::PinholeCamera k = marvis_msgs::rectifiedCamera(info);
     const double fx = k.fx, fy = k.fy, cx = k.cx, cy = k.cy;
     sensor_msgs::PointCloud2 cloud;
     cloud.header = header;
@@ -409,6 +421,7 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
   std::atomic<int> detect_every_tracking_{1};
   std::atomic<int> cloud_every_{5};
   int frames_in_ = 0, frames_out_ = 0;
+  std::unique_ptr<marvis_msgs::LazyInputs> lazy_;  // uses the publishers and subscribers above
 };
 
 }  // namespace marvis_tracking

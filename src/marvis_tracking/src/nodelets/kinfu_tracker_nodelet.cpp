@@ -16,6 +16,8 @@
 // pose is published only for frames it was tracked in: a renderer then shows nothing rather
 // than a stale placement. Services reset and finish_reconstruction (std_srvs/Trigger), save_model and load_model;
 // with ~save_model_to the model is saved when reconstruction ends (for a restart).
+#include <marvis_msgs/camera_info.h>
+#include <marvis_msgs/node_params.h>
 #include <marvis_msgs/depth_image.h>
 #include <marvis_msgs/frame_memory.h>
 #include <marvis_tracking/KinfuTrackerConfig.h>
@@ -67,35 +69,37 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
     marvis_msgs::keepFreedMemoryForReuse();
     ros::NodeHandle& nh = getNodeHandle();
     ros::NodeHandle& pnh = getPrivateNodeHandle();
-    pnh.param<std::string>("parent_frame", parent_frame_, "camera_depth_optical_frame");
-    pnh.param<std::string>("model_frame", model_frame_, "patient_head");
-    pnh.param("resolution", params_.tsdf.resolution, params_.tsdf.resolution);
-    double trunc = params_.tsdf.truncation_voxels, z_max = params_.z_max, yaw = params_.auto_finish_yaw_span_deg;
-    pnh.param("truncation_voxels", trunc, trunc);
-    pnh.param("z_max", z_max, z_max);
-    pnh.param("auto_finish_yaw_span_deg", yaw, yaw);
-    pnh.param("auto_finish_min_frames", params_.auto_finish_min_frames, params_.auto_finish_min_frames);
-    pnh.param("auto_finish_after_frames", params_.auto_finish_after_frames, params_.auto_finish_after_frames);
-    pnh.param("recovery", params_.recovery, params_.recovery);
-    pnh.param("splat_frozen_model", params_.splat_frozen_model, params_.splat_frozen_model);
-    double max_d = params_.icp.max_distance, max_a = params_.icp.max_angle_deg;
-    pnh.param("icp_max_distance", max_d, max_d);
-    pnh.param("icp_max_angle_deg", max_a, max_a);
-    params_.tsdf.truncation_voxels = float(trunc);
-    params_.z_max = float(z_max);
-    params_.auto_finish_yaw_span_deg = float(yaw);
-    params_.icp.max_distance = float(max_d);
-    params_.icp.max_angle_deg = float(max_a);
-    pnh.param("cloud_period", cloud_period_, 2.0);
-    pnh.param<std::string>("model_path", initial_model_, "");
-    pnh.param<std::string>("save_model_to", save_model_to_, "");
-    double clip_step = clipped_params_.step_voxels;
-    pnh.param("clipped_cast_step_voxels", clip_step, clip_step);
-    pnh.param("clipped_cast_adaptive", clipped_params_.adaptive, clipped_params_.adaptive);
-    clipped_params_.step_voxels = float(clip_step);
-
     diagnostics_ = std::make_unique<marvis_msgs::StageDiagnostics>(nh, pnh, getName(), "tracking",
                                                                    marvis_msgs::StageDiagnosticsLimits::videoStage());
+    marvis_msgs::NodeParams params(pnh);
+    params.read("parent_frame", parent_frame_, std::string("camera_depth_optical_frame"));
+    params.read("model_frame", model_frame_, std::string("patient_head"));
+    params.read("resolution", params_.tsdf.resolution, params_.tsdf.resolution);
+    params_.tsdf.truncation_voxels = float(params.get("truncation_voxels", double(params_.tsdf.truncation_voxels)));
+    params_.z_max = float(params.get("z_max", double(params_.z_max)));
+    params_.auto_finish_yaw_span_deg = float(params.get("auto_finish_yaw_span_deg", double(params_.auto_finish_yaw_span_deg)));
+    params.read("auto_finish_min_frames", params_.auto_finish_min_frames, params_.auto_finish_min_frames);
+    params.read("auto_finish_after_frames", params_.auto_finish_after_frames, params_.auto_finish_after_frames);
+    params.read("recovery", params_.recovery, params_.recovery);
+    params.read("splat_frozen_model", params_.splat_frozen_model, params_.splat_frozen_model);
+    params_.icp.max_distance = float(params.get("icp_max_distance", double(params_.icp.max_distance)));
+    params_.icp.max_angle_deg = float(params.get("icp_max_angle_deg", double(params_.icp.max_angle_deg)));
+    params.read("cloud_period", cloud_period_, 2.0);
+    params.read("model_path", initial_model_, std::string());
+    params.read("save_model_to", save_model_to_, std::string());
+    clipped_params_.step_voxels = float(params.get("clipped_cast_step_voxels", double(clipped_params_.step_voxels)));
+    params.read("clipped_cast_adaptive", clipped_params_.adaptive, clipped_params_.adaptive);
+    params.read("use_unfiltered", use_unfiltered_, true);
+    params.notEmpty("parent_frame", parent_frame_);
+    params.notEmpty("model_frame", model_frame_);
+    params.require(parent_frame_ != model_frame_, "~parent_frame and ~model_frame must differ (both are '" + parent_frame_ + "')");
+    params.atLeast("resolution", params_.tsdf.resolution, 8);
+    params.positive("truncation_voxels", params_.tsdf.truncation_voxels);
+    params.atLeast("cloud_period", cloud_period_, 0);
+    params.positive("clipped_cast_step_voxels", clipped_params_.step_voxels);
+    params.check([&] { KinfuTracker::checkRuntimeParams(params_); });  // the ICP gates, z_max, the automatic end
+    if (!params.accept(getName(), diagnostics_.get())) return;
+
     it_ = std::make_unique<image_transport::ImageTransport>(nh);
     ref_depth_pub_ = it_->advertise("marvis/reference/depth", 2);
     clipped_mask_pub_ = it_->advertise("marvis/reference/clipped_mask", 2);
@@ -110,7 +114,6 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
     tf_buffer_ = std::make_unique<tf2_ros::Buffer>();
     tf_listener_ = std::make_unique<tf2_ros::TransformListener>(*tf_buffer_);
     info_sub_ = nh.subscribe("marvis/segmentation/camera_info", 2, &KinfuTrackerNodelet::onInfo, this);
-    pnh.param("use_unfiltered", use_unfiltered_, true);
     if (use_unfiltered_) {
       // Fuse the unfiltered depth, track with both (see KinfuTracker::process).
       filtered_sub_.subscribe(*it_, "marvis/segmentation/depth", 2);
@@ -170,18 +173,10 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
       diagnostics_->dropFrame("camera_info has no focal length");
       return false;
     }
-    Intrinsics K;
-    K.fx = float(info.K[0]);
-    K.fy = float(info.K[4]);
-    K.cx = float(info.K[2]);
-    K.cy = float(info.K[5]);
-    K.width = int(info.width);
-    K.height = int(info.height);
+    // Segmentation's camera_info is the rectified one (K = P).
+    const PinholeCameraf K = marvis_msgs::rectifiedCamera(info).cast<float>();
     if (tracker_) {
-      const Intrinsics& old = tracker_->intrinsics();
-      if (old.width == K.width && old.height == K.height && old.fx == K.fx && old.fy == K.fy && old.cx == K.cx &&
-          old.cy == K.cy)
-        return true;
+      if (tracker_->intrinsics() == K) return true;
       NODELET_WARN("kinfu_tracker: camera intrinsics changed: the model starts again");
     }
     tracker_ = std::make_unique<KinfuTracker>(params_, K);

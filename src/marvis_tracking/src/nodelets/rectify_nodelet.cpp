@@ -16,6 +16,8 @@
 
 #include <marvis_msgs/depth_image.h>
 #include <marvis_msgs/frame_memory.h>
+#include <marvis_msgs/lazy_inputs.h>
+#include <marvis_msgs/node_params.h>
 #include <marvis_msgs/stage_diagnostics.h>
 
 #include <memory>
@@ -33,20 +35,32 @@ class RectifyNodelet : public nodelet::Nodelet {
   void onInit() override {
     marvis_msgs::keepFreedMemoryForReuse();
     ros::NodeHandle& nh = getNodeHandle();
-    getPrivateNodeHandle().param<std::string>("interpolation", interpolation_, "auto");
-    if (interpolation_ != "auto" && interpolation_ != "nearest" && interpolation_ != "linear") {
-      NODELET_ERROR("rectify: ~interpolation '%s' is not auto, nearest or linear: auto used", interpolation_.c_str());
-      interpolation_ = "auto";
-    }
     diagnostics_ = std::make_unique<marvis_msgs::StageDiagnostics>(nh, getPrivateNodeHandle(), getName(), "rectification",
                                                                    marvis_msgs::StageDiagnosticsLimits::videoStage());
+    marvis_msgs::NodeParams params(getPrivateNodeHandle());
+    params.read("interpolation", interpolation_, std::string("auto"));
+    params.oneOf("interpolation", interpolation_, {"auto", "nearest", "linear"});
+    if (!params.accept(getName(), diagnostics_.get())) return;
     it_ = std::make_unique<image_transport::ImageTransport>(nh);
-    pub_ = it_->advertise("image_rect", 2);
-    sub_ = it_->subscribe("image", 2, &RectifyNodelet::onImage, this);
-    info_topic_ = image_transport::getCameraInfoTopic(sub_.getTopic());
-    info_sub_ = nh.subscribe(info_topic_, 2, &RectifyNodelet::onInfo, this);
-    NODELET_INFO("rectify: %s (+ %s) -> %s, interpolation %s", sub_.getTopic().c_str(), info_topic_.c_str(),
-                 pub_.getTopic().c_str(), interpolation_.c_str());
+    image_topic_ = nh.resolveName("image");
+    info_topic_ = image_transport::getCameraInfoTopic(image_topic_);
+    lazy_ = std::make_unique<marvis_msgs::LazyInputs>(
+        getName(), [this] { return pub_.getNumSubscribers() > 0; },
+        [this] {
+          sub_ = it_->subscribe("image", 2, &RectifyNodelet::onImage, this);
+          info_sub_ = getNodeHandle().subscribe(info_topic_, 2, &RectifyNodelet::onInfo, this);
+        },
+        [this] {
+          sub_.shutdown();
+          info_sub_.shutdown();
+        });
+    {
+      auto hold = lazy_->hold();
+      pub_ = it_->advertise("image_rect", 2, lazy_->imageCallback(), lazy_->imageCallback());
+    }
+    lazy_->update();
+    NODELET_INFO("rectify: %s (+ %s) -> %s, interpolation %s; inputs subscribed while image_rect has a subscriber",
+                 image_topic_.c_str(), info_topic_.c_str(), pub_.getTopic().c_str(), interpolation_.c_str());
   }
 
   void onInfo(const sensor_msgs::CameraInfoConstPtr& info) {
@@ -89,7 +103,7 @@ class RectifyNodelet : public nodelet::Nodelet {
       std::lock_guard<std::mutex> lock(mutex_);
       info = info_;
     }
-    if (!info) return "no camera_info received on " + info_topic_ + ": cannot rectify " + sub_.getTopic();
+    if (!info) return "no camera_info received on " + info_topic_ + ": cannot rectify " + image_topic_;
     if (image->width != info->width || image->height != info->height)
       return "image is " + std::to_string(image->width) + "x" + std::to_string(image->height) +
              " but its camera_info says " + std::to_string(info->width) + "x" + std::to_string(info->height);
@@ -120,7 +134,8 @@ class RectifyNodelet : public nodelet::Nodelet {
   image_transport::Subscriber sub_;
   image_transport::Publisher pub_;
   ros::Subscriber info_sub_;
-  std::string info_topic_;
+  std::string image_topic_, info_topic_;
+  std::unique_ptr<marvis_msgs::LazyInputs> lazy_;  // uses the members above
   std::mutex mutex_;
   sensor_msgs::CameraInfoConstPtr info_;
   std::unique_ptr<marvis_msgs::StageDiagnostics> diagnostics_;
