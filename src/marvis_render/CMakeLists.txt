@@ -53,12 +53,14 @@ target_include_directories(marvis_volume_io PRIVATE ${ITK_INCLUDE_DIRS} ${GDCM_I
 target_link_libraries(marvis_volume_io marvis_render ${ITK_LIBRARIES} gdcmMSFF gdcmDSED gdcmCommon ${ZLIB_LIBRARIES})
 
 # CPU ray caster: transfer functions, every rendering mode, SH lighting.
-add_library(marvis_raycast STATIC src/lib/transfer_function.cpp src/lib/ray_caster.cpp src/lib/sh_light.cpp src/lib/display.cpp
-  src/lib/render_setup.cpp)
+add_library(marvis_raycast STATIC src/lib/transfer_function.cpp
+  src/lib/ray_caster/scene_setup.cpp src/lib/ray_caster/visibility.cpp src/lib/ray_caster/lighting.cpp
+  src/lib/ray_caster/render_cpu.cpp src/lib/ray_caster/output.cpp
+  src/lib/sh_light.cpp src/lib/display.cpp src/lib/render_setup.cpp)
 set_target_properties(marvis_raycast PROPERTIES POSITION_INDEPENDENT_CODE ON)
 target_compile_options(marvis_raycast PRIVATE -O3 -ffp-contract=fast)
 target_include_directories(marvis_raycast PUBLIC include ${EIGEN3_INCLUDE_DIR})
-target_link_libraries(marvis_raycast marvis_render ${marvis_lighting_LIBRARIES} ${OpenCV_LIBS} pthread)
+target_link_libraries(marvis_raycast marvis_render ${marvis_lighting_LIBRARIES} ${OpenCV_LIBS} OpenMP::OpenMP_CXX)
 
 # Registration of the volume to the patient's reference model: its skin, coarse and fine.
 add_library(marvis_registration STATIC src/lib/skin_surface.cpp src/lib/registration.cpp src/lib/registration_file.cpp)

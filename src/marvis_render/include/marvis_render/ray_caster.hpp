@@ -8,7 +8,11 @@
 // arbitrary clipping planes, and the occlusion of the clipped interior (Algorithm 5).
 //
 // The per-ray kernels are plain functions over plain structs (RayCastScene) so that a CUDA
-// back end can reuse them; the CPU front end runs them over 32x32 tiles on a few threads.
+// back end can reuse them; the CPU front end runs them over 32x32 tiles on OpenMP threads.
+// Its parts, in src/lib/ray_caster/ (as InfiniTAM's visualisation engine): scene.hpp (the
+// scene), *_shared.hpp (per-sample, lighting and per-ray kernels), scene_setup.cpp and
+// visibility.cpp (the scene built per volume, per transfer function or mode), lighting.cpp
+// (SceneLight), render_cpu.cpp (tiling and dispatch), output.cpp (blending, 8-bit RGBA).
 #pragma once
 
 #include "marvis_msgs/pinhole_camera.h"
@@ -22,6 +26,7 @@
 #include <array>
 #include <cstdint>
 #include <cmath>
+#include <memory>
 #include <vector>
 
 namespace marvis_render {
@@ -106,7 +111,9 @@ struct RenderResult {
 
 // Everything a ray kernel reads: a padded float copy of the volume, its block ranges, the
 // precomputed gradients, tables and the camera-to-index mapping. Built by RayCaster.
+namespace ray_cast {
 struct RayCastScene;
+}
 
 class RayCaster {
  public:
@@ -142,7 +149,7 @@ class RayCaster {
 
   Volume volume_;  // geometry only (data released after the padded copy)
   float min_value_ = 0, max_value_ = 0;
-  RayCastScene* scene_;
+  std::unique_ptr<ray_cast::RayCastScene> scene_;
   TransferFunction tf_;
   bool tf_set_ = false;
   double tables_step_ = -1;
