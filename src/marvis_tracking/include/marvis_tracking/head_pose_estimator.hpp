@@ -70,6 +70,10 @@ struct HeadPoseEstimate {
   double ms = 0;                        // time the estimate took
 };
 
+namespace head_pose {
+struct Model;  // the trained model (head_pose_estimator.cpp)
+}
+
 class HeadPoseEstimator {
  public:
   // Throws std::invalid_argument when a parameter is out of range.
@@ -99,10 +103,9 @@ class HeadPoseEstimator {
   Eigen::Vector3f modelCentre() const;
 
  private:
-  struct Model;
   std::optional<HeadPoseEstimate> estimateIn(const cv::Mat& vertices, const cv::Mat& normals, const cv::Rect& roi) const;
   HeadPoseEstimatorParams params_;
-  std::unique_ptr<Model> model_;
+  std::unique_ptr<head_pose::Model> model_;
 };
 
 }  // namespace marvis_tracking

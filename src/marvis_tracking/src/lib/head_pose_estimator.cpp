@@ -1,7 +1,9 @@
 #include "marvis_tracking/head_pose_estimator.hpp"
+
+#include "normal_equations.hpp"
+#include "marvis_msgs/pinhole_camera.h"
 #include "marvis_tracking/model_support.hpp"
 
-#include <Eigen/Cholesky>
 
 #include <omp.h>
 
@@ -18,6 +20,7 @@ namespace marvis_tracking {
 namespace {
 
 using Vec3 = Eigen::Vector3f;
+using marvis::PinholeCameraf;
 constexpr float kPi = 3.14159265358979f;
 
 bool finite(const Vec3& v) { return std::isfinite(v.x()) && std::isfinite(v.y()) && std::isfinite(v.z()); }
@@ -179,7 +182,9 @@ void require(bool ok, const std::string& what) {
 
 }  // namespace
 
-struct HeadPoseEstimator::Model {
+namespace head_pose {
+
+struct Model {
   // Voting samples and their local frames.
   OrientedCloud samples;
   std::vector<Eigen::Matrix3f> sample_frames;
@@ -193,6 +198,8 @@ struct HeadPoseEstimator::Model {
   NearestGrid grid;
   Vec3 centre = Vec3::Zero();
 };
+
+}  // namespace head_pose
 
 HeadPoseEstimator::HeadPoseEstimator(const HeadPoseEstimatorParams& p) : params_(p) {
   require(p.sample_step > 0.001f && p.sample_step < 0.1f, "sample_step must be in (1 mm, 10 cm)");
@@ -244,7 +251,7 @@ void HeadPoseEstimator::train(const std::vector<Eigen::Vector3f>& points,
     in.normals[i] /= len;
   }
   const HeadPoseEstimatorParams& p = params_;
-  auto m = std::make_unique<Model>();
+  auto m = std::make_unique<head_pose::Model>();
   m->dense = voxelSample(in, p.grid_cell);
   m->samples = voxelSample(in, p.sample_step);
   require(m->samples.size() >= 20, "train: the model is too small: " + std::to_string(m->samples.size()) +
@@ -350,8 +357,9 @@ int countInliers(const OrientedCloud& live, const OrientedCloud& dense, const Ne
   return inliers;
 }
 
-// Point-to-plane ICP of the live points onto the model, the correspondence gate shrinking
-// geometrically from start_gate to end_gate.
+// Point-to-plane ICP of the live points onto the model (the tracker's normal equations,
+// normal_equations.hpp), the correspondence gate shrinking geometrically from start_gate to
+// end_gate.
 Eigen::Isometry3f refineIcp(const OrientedCloud& live, const OrientedCloud& dense, const NearestGrid& grid,
                             Eigen::Isometry3f model_from_camera, int iterations, float start_gate, float end_gate,
                             float cell) {
@@ -359,9 +367,7 @@ Eigen::Isometry3f refineIcp(const OrientedCloud& live, const OrientedCloud& dens
   for (int it = 0; it < iterations; ++it) {
     const float gate =
         iterations > 1 ? start_gate * std::pow(end_gate / start_gate, float(it) / float(iterations - 1)) : end_gate;
-    Eigen::Matrix<double, 6, 6> H = Eigen::Matrix<double, 6, 6>::Zero();
-    Eigen::Matrix<double, 6, 1> g = Eigen::Matrix<double, 6, 1>::Zero();
-    int used = 0;
+    NormalEquations eq;
     for (std::size_t i = 0; i < live.size(); ++i) {
       const Vec3 x = model_from_camera * live.points[i];
       const int s = grid.at(x);
@@ -372,36 +378,27 @@ Eigen::Isometry3f refineIcp(const OrientedCloud& live, const OrientedCloud& dens
       if (std::abs(r) > gate || d.norm() > gate + cell ||
           nq.dot(model_from_camera.linear() * live.normals[i]) < cos_gate)
         continue;
-      Eigen::Matrix<double, 6, 1> J;
-      J.head<3>() = x.cross(nq).cast<double>();
-      J.tail<3>() = nq.cast<double>();
-      H.selfadjointView<Eigen::Lower>().rankUpdate(J);
-      g += J * double(r);
-      ++used;
+      const Vec3 lever = x.cross(nq);  // rotation about the model's origin
+      const float J[6] = {lever.x(), lever.y(), lever.z(), nq.x(), nq.y(), nq.z()};
+      eq.add(J, r);
     }
-    if (used < 12) break;
-    const Eigen::Matrix<double, 6, 6> Hf = H.selfadjointView<Eigen::Lower>();
-    const Eigen::Matrix<double, 6, 1> delta = -Hf.ldlt().solve(g);
-    if (!delta.allFinite()) break;
-    const Eigen::Vector3f w = delta.head<3>().cast<float>();
+    if (eq.count < 12) break;
+    const std::optional<Eigen::Matrix<double, 6, 1>> delta = eq.step();
+    if (!delta) break;
+    const Eigen::Vector3f w = delta->head<3>().cast<float>();
     Eigen::Isometry3f step = Eigen::Isometry3f::Identity();
     if (w.norm() > 0) step.linear() = Eigen::AngleAxisf(w.norm(), w.normalized()).toRotationMatrix();
-    step.translation() = delta.tail<3>().cast<float>();
+    step.translation() = delta->tail<3>().cast<float>();
     model_from_camera = orthonormalised(step * model_from_camera);
-    if (w.norm() < 1e-4f && delta.tail<3>().norm() < 1e-5) break;
+    if (w.norm() < 1e-4f && delta->tail<3>().norm() < 1e-5) break;
   }
   return model_from_camera;
 }
 
 // The pinhole that made a vertex map (u = fx x / z + cx, v = fy y / z + cy), fitted by least
-// squares to a grid of its valid pixels: the estimator needs no intrinsics of its own.
-struct Projection {
-  float fx = 0, fy = 0, cx = 0, cy = 0;
-  bool valid = false;
-  Eigen::Vector2f pixel(const Vec3& p) const { return {fx * p.x() / p.z() + cx, fy * p.y() / p.z() + cy}; }
-};
-
-Projection fitProjection(const cv::Mat& vertices) {
+// squares to a grid of its valid pixels: the estimator needs no intrinsics of its own. Not
+// valid() when the map has too few points.
+PinholeCameraf fitProjection(const cv::Mat& vertices) {
   double n = 0, sa = 0, saa = 0, su = 0, sau = 0, sb = 0, sbb = 0, sv = 0, sbv = 0;
   for (int y = 0; y < vertices.rows; y += 4) {
     const cv::Vec3f* row = vertices.ptr<cv::Vec3f>(y);
@@ -412,14 +409,14 @@ Projection fitProjection(const cv::Mat& vertices) {
       n += 1, sa += a, saa += a * a, su += x, sau += a * x, sb += b, sbb += b * b, sv += y, sbv += b * y;
     }
   }
-  Projection P;
+  PinholeCameraf P{vertices.cols, vertices.rows};
   const double va = saa - sa * sa / std::max(n, 1.0), vb = sbb - sb * sb / std::max(n, 1.0);
   if (n < 10 || va < 1e-6 || vb < 1e-6) return P;
   P.fx = float((sau - sa * su / n) / va);
   P.cx = float((su - P.fx * sa) / n);
   P.fy = float((sbv - sb * sv / n) / vb);
   P.cy = float((sv - P.fy * sb) / n);
-  P.valid = P.fx > 0 && P.fy > 0 && std::isfinite(P.cx) && std::isfinite(P.cy);
+  if (!std::isfinite(P.cx) || !std::isfinite(P.cy)) P.fx = P.fy = 0;  // not valid()
   return P;
 }
 
@@ -427,8 +424,8 @@ Projection fitProjection(const cv::Mat& vertices) {
 // hidden behind something nearer) which the live map does show at their depth: a ball matched
 // to the crown, a wall matched to the forehead score low.
 float modelSupport(const OrientedCloud& samples, const Eigen::Isometry3f& camera_from_model, const cv::Mat& vertices,
-                   const cv::Rect& roi, const Projection& P, float tolerance) {
-  if (!P.valid) return 1.0f;
+                   const cv::Rect& roi, const PinholeCameraf& P, float tolerance) {
+  if (!P.valid()) return 1.0f;
   ModelSupportParams params;
   params.tolerance = tolerance;
   params.min_z = 0.05f;
@@ -436,8 +433,7 @@ float modelSupport(const OrientedCloud& samples, const Eigen::Isometry3f& camera
   const ModelSupport s = countModelSupport(
       samples.points, samples.normals, camera_from_model, roi, params,
       [&](const Vec3& p) {
-        const Eigen::Vector2f uv = P.pixel(p);
-        return cv::Point(int(std::lround(uv.x())), int(std::lround(uv.y())));
+        return cv::Point(int(std::lround(P.fx * p.x() / p.z() + P.cx)), int(std::lround(P.fy * p.y() / p.z() + P.cy)));
       },
       [&](int u, int v) { return vertices.ptr<cv::Vec3f>(v)[u][2]; });
   return s.ratio(false, 20);
@@ -475,24 +471,12 @@ std::optional<HeadPoseEstimate> HeadPoseEstimator::estimate(const cv::Mat& verti
   return e;
 }
 
-std::optional<HeadPoseEstimate> HeadPoseEstimator::estimateIn(const cv::Mat& vertices, const cv::Mat& normals,
-                                                              const cv::Rect& roi) const {
-  // roi: the pixels whose points vote.
-  const cv::Rect image(0, 0, vertices.cols, vertices.rows);
-  const Model& m = *model_;
-  const HeadPoseEstimatorParams& p = params_;
+namespace head_pose {
 
-  // The roi only chooses the points that vote; refinement and verification see the whole map,
-  // so that a patch of smooth skin in a wrong box cannot pass for the head.
-  const OrientedCloud all = voxelSample(gatherLive(vertices, normals, image), p.verify_step);
-  const OrientedCloud live = evenSubset(all, p.max_live_points);
-  if (int(live.size()) < p.min_inliers) return std::nullopt;
-  const OrientedCloud scene = evenSubset(
-      voxelSample(roi == image ? all : voxelSample(gatherLive(vertices, normals, roi), p.verify_step), p.sample_step),
-      p.max_scene_samples);
-  if (scene.size() < 10) return std::nullopt;
-
-  // --- voting: one accumulator of (model sample, alpha bin) per reference point -----------
+// Voting: every reference point of the scene votes, over the point-pair table, for (model
+// sample, rotation about its normal) cells of its own accumulator; its best cells become pose
+// hypotheses.
+std::vector<Hypothesis> vote(const Model& m, const HeadPoseEstimatorParams& p, const OrientedCloud& scene) {
   const FeatureQuantiser& q = m.quantiser;
   const int alpha_bins = m.alpha_bins, peaks = p.peaks_per_reference;
   const std::size_t n_model = m.samples.size();
@@ -562,13 +546,19 @@ std::optional<HeadPoseEstimate> HeadPoseEstimator::estimateIn(const cv::Mat& ver
     }
   }
 
-  // --- clustering: greedy, strongest first ---------------------------------------------
+  return hypotheses;
+}
+
+// A group of hypotheses within cluster_distance and cluster_angle of its strongest one.
+struct Cluster {
+  Hypothesis best;
+  Vec3 centre;
+  int votes = 0;
+};
+
+// Clustering: greedy, strongest hypothesis first; the clusters_verified strongest clusters.
+std::vector<Cluster> cluster(const Model& m, const HeadPoseEstimatorParams& p, std::vector<Hypothesis> hypotheses) {
   std::sort(hypotheses.begin(), hypotheses.end(), [](const Hypothesis& a, const Hypothesis& b) { return a.votes > b.votes; });
-  struct Cluster {
-    Hypothesis best;
-    Vec3 centre;
-    int votes = 0;
-  };
   std::vector<Cluster> clusters;
   const float cluster_angle = p.cluster_angle_deg * kPi / 180.0f;
   for (const Hypothesis& h : hypotheses) {
@@ -586,13 +576,20 @@ std::optional<HeadPoseEstimate> HeadPoseEstimator::estimateIn(const cv::Mat& ver
   }
   std::sort(clusters.begin(), clusters.end(), [](const Cluster& a, const Cluster& b) { return a.votes > b.votes; });
   if (int(clusters.size()) > p.clusters_verified) clusters.resize(std::size_t(p.clusters_verified));
+  return clusters;
+}
 
-  // --- refinement and verification: every cluster coarsely on a subset of the live points,
-  // the winner finely on all of them -------------------------------------------------------
+// Refinement and verification: every cluster coarsely on a subset of the live points, the
+// winner finely on all of them; it must explain enough of the live points and be seen where the
+// camera should see the model.
+std::optional<HeadPoseEstimate> refineAndVerify(const Model& m, const HeadPoseEstimatorParams& p,
+                                                const std::vector<Cluster>& clusters, const OrientedCloud& live,
+                                                const cv::Mat& vertices) {
+  const cv::Rect image(0, 0, vertices.cols, vertices.rows);
   const float cos_inlier = std::cos(p.inlier_normal_deg * kPi / 180.0f);
   const float point_gate = p.inlier_distance + p.grid_cell;
   const float end_gate = 2 * p.inlier_distance;
-  const Projection projection = fitProjection(vertices);
+  const PinholeCameraf projection = fitProjection(vertices);
   const OrientedCloud coarse = evenSubset(live, p.coarse_points);
   float best_score = -1;
   Eigen::Isometry3f best_model_from_camera = Eigen::Isometry3f::Identity();
@@ -624,6 +621,27 @@ std::optional<HeadPoseEstimate> HeadPoseEstimator::estimateIn(const cv::Mat& ver
   e.inlier_ratio = ratio;
   e.model_support = best_support;
   return e;
+}
+
+}  // namespace head_pose
+
+std::optional<HeadPoseEstimate> HeadPoseEstimator::estimateIn(const cv::Mat& vertices, const cv::Mat& normals,
+                                                              const cv::Rect& roi) const {
+  // roi: the pixels whose points vote.
+  const cv::Rect image(0, 0, vertices.cols, vertices.rows);
+  const head_pose::Model& m = *model_;
+  const HeadPoseEstimatorParams& p = params_;
+
+  // The roi only chooses the points that vote; refinement and verification see the whole map,
+  // so that a patch of smooth skin in a wrong box cannot pass for the head.
+  const OrientedCloud all = voxelSample(gatherLive(vertices, normals, image), p.verify_step);
+  const OrientedCloud live = evenSubset(all, p.max_live_points);
+  if (int(live.size()) < p.min_inliers) return std::nullopt;
+  const OrientedCloud scene = evenSubset(
+      voxelSample(roi == image ? all : voxelSample(gatherLive(vertices, normals, roi), p.verify_step), p.sample_step),
+      p.max_scene_samples);
+  if (scene.size() < 10) return std::nullopt;
+  return refineAndVerify(m, p, cluster(m, p, vote(m, p, scene)), live, vertices);
 }
 
 }  // namespace marvis_tracking

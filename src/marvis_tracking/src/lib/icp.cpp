@@ -1,6 +1,7 @@
 #include "marvis_tracking/icp.hpp"
 
-#include <Eigen/Cholesky>
+#include "normal_equations.hpp"
+
 #include <Eigen/Eigenvalues>
 
 #include <cmath>
@@ -13,54 +14,31 @@ namespace {
 
 constexpr float kLever = 0.10f;  // metres: rotations expressed as displacement at 10 cm
 
-// The 6x6 normal equations, upper triangle and right-hand side, summed over pairs.
-struct NormalEquations {
-  double H[6][6] = {};
-  double g[6] = {};
-  double sum_r2 = 0;
-  int count = 0;
+// The normal equations (normal_equations.hpp) with what the tracker also counts.
+struct IcpEquations : NormalEquations {
   int on_model = 0;  // live points that land on the model's view
   int in_front = 0;  // ... nearer than its surface by more than the gate: occluders
 
-  void add(const float J[6], float r) {
-    for (int i = 0; i < 6; ++i) {
-      for (int j = i; j < 6; ++j) H[i][j] += double(J[i]) * J[j];
-      g[i] += double(J[i]) * r;
-    }
-    sum_r2 += double(r) * r;
-    ++count;
-  }
-  void merge(const NormalEquations& o) {
-    for (int i = 0; i < 6; ++i) {
-      for (int j = i; j < 6; ++j) H[i][j] += o.H[i][j];
-      g[i] += o.g[i];
-    }
-    sum_r2 += o.sum_r2;
-    count += o.count;
+  void merge(const IcpEquations& o) {
+    NormalEquations::merge(o);
     on_model += o.on_model;
     in_front += o.in_front;
-  }
-  Eigen::Matrix<double, 6, 6> matrix() const {
-    Eigen::Matrix<double, 6, 6> m;
-    for (int i = 0; i < 6; ++i)
-      for (int j = i; j < 6; ++j) m(i, j) = m(j, i) = H[i][j];
-    return m;
   }
 };
 
 // One association and linearisation pass of the live level against the reference view,
 // with the live points moved by A (live camera frame -> reference camera frame).
-NormalEquations accumulate(const cv::Mat& verts, const cv::Mat& norms, const ModelView& ref, const PinholeCameraf& K,
+IcpEquations accumulate(const cv::Mat& verts, const cv::Mat& norms, const ModelView& ref, const PinholeCameraf& K,
                            const Eigen::Isometry3f& A, const Eigen::Vector3f& centre, const IcpParams& p) {
   const Eigen::Matrix3f R = A.linear();
   const Eigen::Vector3f t = A.translation();
   const float max_d2 = p.max_distance * p.max_distance;
   const float min_cos = std::cos(p.max_angle_deg * float(M_PI) / 180.f);
   const int rows = verts.rows, cols = verts.cols;
-  NormalEquations total;
+  IcpEquations total;
 #pragma omp parallel
   {
-    NormalEquations local;
+    IcpEquations local;
 #pragma omp for schedule(static) nowait
     for (int v = 0; v < rows; ++v) {
       const cv::Vec3f* vr = verts.ptr<cv::Vec3f>(v);
@@ -176,11 +154,11 @@ IcpResult alignToModel(const LiveFrame& live, const ModelView& ref, const Pinhol
   }
   const Eigen::Vector3f centre = A * (sum / n).cast<float>();
 
-  NormalEquations last;
+  IcpEquations last;
   const int levels = std::min(int(live.vertices.size()), int(p.iterations.size()));
   for (int level = levels - 1; level >= 0; --level) {
     for (int it = 0; it < p.iterations[std::size_t(level)]; ++it) {
-      const NormalEquations eq = accumulate(live.vertices[std::size_t(level)], live.normals[std::size_t(level)], ref,
+      const IcpEquations eq = accumulate(live.vertices[std::size_t(level)], live.normals[std::size_t(level)], ref,
                                             K, A, centre, p);
       last = eq;
       ++result.iterations;
@@ -198,20 +176,13 @@ IcpResult alignToModel(const LiveFrame& live, const ModelView& ref, const Pinhol
                          std::to_string(result.min_eigenvalue) + ")";
         return result;
       }
-      const Eigen::LLT<Eigen::Matrix<double, 6, 6>> llt(H);
-      if (llt.info() != Eigen::Success) {
-        result.failure = "normal equations not solvable (Cholesky failed)";
+      const std::optional<Eigen::Matrix<double, 6, 1>> x = eq.step();
+      if (!x) {
+        result.failure = "normal equations not solvable (not positive definite, or an infinite step)";
         return result;
       }
-      Eigen::Matrix<double, 6, 1> g;
-      for (int i = 0; i < 6; ++i) g[i] = eq.g[i];
-      const Eigen::Matrix<double, 6, 1> x = llt.solve(-g);
-      if (!x.allFinite()) {
-        result.failure = "normal equations not solvable";
-        return result;
-      }
-      A = orthonormalized(increment(x, centre) * A);
-      if (x.norm() < p.convergence) break;
+      A = orthonormalized(increment(*x, centre) * A);
+      if (x->norm() < p.convergence) break;
     }
   }
   result.camera_from_model = orthonormalized(A.inverse() * T_ref);
