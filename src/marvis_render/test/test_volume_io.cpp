@@ -1,4 +1,4 @@
-// The volume reader (ITK) on every volume in ../shared/data/volumes, the DICOM series
+// The volume reader (ITK) on every volume of the shared data ($MARVIS_DATA/volumes), the DICOM series
 // included and chosen by UID, and its clear errors for bad files.
 #include "marvis_render/volume_io.hpp"
 

@@ -8,6 +8,7 @@
 #include "marvis_lighting/light_probe.hpp"
 
 #include <cv_bridge/cv_bridge.h>
+#include "marvis_lighting/sh_conversions.h"
 #include <marvis_msgs/SphericalHarmonics.h>
 #include <marvis_msgs/stage_diagnostics.h>
 #include <ros/ros.h>
@@ -47,22 +48,10 @@ class ShOutput {
   }
 
   void publish(const ShCoefficients& sh, const DominantLight& light, const ros::Time& stamp, const std::string& frame) {
-    auto m = boost::make_shared<marvis_msgs::SphericalHarmonics>();
-    m->header.stamp = stamp;
-    m->header.frame_id = frame;
-    for (int i = 0; i < kShCount; ++i) {
-      m->red[i] = float(sh.rgb[i].x());
-      m->green[i] = float(sh.rgb[i].y());
-      m->blue[i] = float(sh.rgb[i].z());
-    }
-    m->dominant_direction.x = light.direction.x();
-    m->dominant_direction.y = light.direction.y();
-    m->dominant_direction.z = light.direction.z();
-    m->dominant_color.r = float(light.colour.x());
-    m->dominant_color.g = float(light.colour.y());
-    m->dominant_color.b = float(light.colour.z());
-    m->dominant_color.a = 1.0f;
-    m->stale = false;
+    std_msgs::Header header;
+    header.stamp = stamp;
+    header.frame_id = frame;
+    auto m = boost::make_shared<marvis_msgs::SphericalHarmonics>(shToMsg(sh, light, header));
     last_ = m;
     pub_.publish(m);
     diagnostics_->output(stamp);

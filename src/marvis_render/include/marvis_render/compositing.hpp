@@ -1,5 +1,5 @@
 // Focus + context compositing of the volume render over the camera image (the seed's
-// section 4.3-4.4, SPEC.md section 6): the default blend of Eq. 4.8-4.9 with Contextual
+// section 4.3-4.4): the default blend of Eq. 4.8-4.9 with Contextual
 // Anatomic Mimesis and smooth contours, the two visible-background techniques of Algorithm 3,
 // and occlusion by whatever the live depth shows in front of the reference model (a hand, an
 // instrument). ROS-free; the Compositor nodelet adapts topics and parameters.

@@ -1,4 +1,4 @@
-// CPU volume ray caster (SPEC section 4): single-pass, front-to-back, associated colours,
+// CPU volume ray caster (the dissertation's chapter 4): single-pass, front-to-back, associated colours,
 // pinhole camera with a sensor's intrinsics, the volume placed by a rigid transform. Modes:
 // DVR, MIP, iso-surface (first hit, refined, Blinn-Phong), DVR with a pre-integrated transfer
 // function, DVR with local illumination, context-preserving volume rendering (Bruckner

@@ -1,5 +1,5 @@
-// Registration of a medical volume to the patient's reference model (SPEC section 5 and
-// beyond it), ROS-free. The result is the placement T_med = patient_head_from_volume =
+// Registration of a medical volume to the patient's reference model (the
+// dissertation's Algorithm 2 and beyond it), ROS-free. The result is the placement T_med = patient_head_from_volume =
 // [R diag(s) | t]: the volume's physical frame (LPS, metres) in the model frame of the tracker
 // (patient_head: x anterior, y to the patient's left, z superior, as the head faced the
 // camera when reconstruction began), so that T_live * T_med places the volume in the camera.

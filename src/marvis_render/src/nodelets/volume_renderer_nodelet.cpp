@@ -13,6 +13,7 @@
 // A scale in marvis/registration/status (a generic volume) is applied to the volume's axes.
 // The render is exposed like the camera (display.hpp): its gain follows the camera image's
 // brightness where the volume is opaque, and it is gamma-encoded before blending.
+#include <marvis_lighting/sh_conversions.h>
 #include <marvis_msgs/lazy_inputs.h>
 #include <marvis_msgs/node_params.h>
 #include <marvis_msgs/camera_info.h>
@@ -232,15 +233,10 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
   }
 
   void onSh(const marvis_msgs::SphericalHarmonics::ConstPtr& msg) {
-    marvis_lighting::ShCoefficients sh;
-    for (int i = 0; i < marvis_lighting::kShCount; ++i) sh.rgb[i] = Eigen::Vector3d(msg->red[i], msg->green[i], msg->blue[i]);
-    marvis_lighting::DominantLight dominant;
-    dominant.direction = Eigen::Vector3d(msg->dominant_direction.x, msg->dominant_direction.y, msg->dominant_direction.z);
-    dominant.colour = Eigen::Vector3d(msg->dominant_color.r, msg->dominant_color.g, msg->dominant_color.b);
-    if (!(dominant.direction.norm() > 0)) dominant.direction = Eigen::Vector3d::UnitZ();
+    const marvis_lighting::ShEstimate e = marvis_lighting::shFromMsg(*msg);
     std::lock_guard<std::mutex> lock(light_mutex_);
-    sh_ = sh;
-    dominant_ = dominant;
+    sh_ = e.sh;
+    dominant_ = e.dominant;
     sh_frame_ = msg->header.frame_id;
     have_sh_ = true;
   }

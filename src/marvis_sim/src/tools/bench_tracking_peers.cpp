@@ -249,7 +249,7 @@ double trackedRatio(const std::vector<bool>& tracked) {
 
 // FastICPOdometry's parameters. OpenCV's defaults (70 mm, 30 deg, its own iteration counts)
 // are run as OpenCV ships them; ours tighten the correspondence gates for a head at 0.7 m
-// moving a few mm per frame (the gates our ICP uses, SPEC section 3).
+// moving a few mm per frame (the gates our ICP uses: 10 mm, 20 deg).
 struct IcpParams {
   std::string name = "ours";
   bool opencv_defaults = false;  // construct with the camera matrix alone

@@ -16,11 +16,11 @@ std::array<double, 9> cameraMatrix(const PinholeCamera& k);
 std::array<double, 12> projectionMatrix(const PinholeCamera& k);
 
 // fx = width / (2 tan(hfov / 2)), fy = height / (2 tan(vfov / 2)); the principal point is
-// cx = width / 2, cy = height / 2, as SPEC section 1 states the defaults (320, 240 at 640x480).
+// cx = width / 2, cy = height / 2, the Kinect defaults the dissertation assumes (320, 240 at 640x480).
 // Fails when the size or a field of view (radians, in (0, pi)) is unusable.
 Result<PinholeCamera> intrinsicsFromFov(int width, int height, double hfov_rad, double vfov_rad);
 
-// SPEC section 1 defaults for a Kinect-class sensor, fx = fy = 525 at 640x480, scaled to the
+// The dissertation's defaults for a Kinect-class sensor, fx = fy = 525 at 640x480, scaled to the
 // size: used when a device reports no field of view (some .oni recordings).
 PinholeCamera nominalKinectIntrinsics(int width, int height);
 

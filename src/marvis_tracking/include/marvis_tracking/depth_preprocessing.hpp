@@ -1,4 +1,4 @@
-// Depth pre-processing of every frame (SPEC section 2): millimetres to metres, the
+// Depth pre-processing of every frame (the dissertation's section 3.1): millimetres to metres, the
 // bilateral filter of Eq. 3.2-3.3, the background Z cut, vertex maps, normal maps from the
 // eigenvector of the smallest eigenvalue of each vertex's local covariance, and image
 // pyramids for coarse-to-fine ICP. Depth maps are CV_32FC1 metres, 0 = no measurement;

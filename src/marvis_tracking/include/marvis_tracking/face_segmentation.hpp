@@ -1,4 +1,4 @@
-// Face segmentation and pre-processing of every frame (SPEC section 2): Viola-Jones on the
+// Face segmentation and pre-processing of every frame (the dissertation's section 3.1): Viola-Jones on the
 // colour image, the face rectangle mapped to the registered depth, the depth restricted to
 // the head while the reference model is built, the background cut and the bilateral filter.
 // The filter runs only over the rectangle that still holds depth after the cut, which is

@@ -1,4 +1,4 @@
-// Projective point-to-plane ICP of KinectFusion (SPEC section 3, Eq. 3.5): the live
+// Projective point-to-plane ICP of KinectFusion (the dissertation's Eq. 3.5): the live
 // vertices, coarse to fine, are associated by projection with the model's ray-cast view
 // (rendered at a reference pose), pairs farther than 10 mm or with normals more than 20 deg
 // apart are rejected, and the 6x6 normal equations are solved by Cholesky. Failure is

@@ -1,4 +1,4 @@
-// The tracker of SPEC section 3, ROS-free: KinectFusion reconstruction of the patient's head
+// The tracker of the dissertation's chapter 3, ROS-free: KinectFusion reconstruction of the patient's head
 // (ICP against the model's ray-cast view, then integration), a frozen model during live
 // tracking, and Algorithm 1's recovery generalised: when ICP fails, the head-pose estimator
 // registers the live frame to the model globally and ICP restarts from there; when the head

@@ -1,4 +1,4 @@
-// The reference model of KinectFusion (SPEC section 3): a truncated signed distance field
+// The reference model of KinectFusion (the dissertation's chapter 3): a truncated signed distance field
 // over a 70 x 70 x 140 cm box at 512 voxels across (1.37 mm voxels), stored sparsely in
 // 8^3-voxel blocks that are allocated only where a depth measurement falls (a head fills a
 // few thousand of the 64 x 64 x 128 block slots). Blocks are found through a dense index
@@ -76,7 +76,7 @@ struct ClippedRegion {
   bool empty() const;
 };
 
-// Algorithm 4 (SPEC section 6): the ray's step, and the finer one near the surface that puts
+// Algorithm 4 of the dissertation (VB-MRI's clipped model): the ray's step, and the finer one near the surface that puts
 // the zero crossing precisely where the surface meets a clipping plane.
 struct ClippedCastParams {
   float step_voxels = 4.f;        // away from the surface (half the truncation distance)
