@@ -25,11 +25,11 @@ namespace {
 
 TEST(CaptureConfig, DefaultsAreTheSpecsKinectSetupAndValid) {
   const CaptureConfig config;
-  EXPECT_EQ(config.color.width, 640);
-  EXPECT_EQ(config.color.height, 480);
+  EXPECT_EQ(config.colour.width, 640);
+  EXPECT_EQ(config.colour.height, 480);
   EXPECT_EQ(config.depth.fps, 30);
   EXPECT_TRUE(config.depth_registration);
-  EXPECT_EQ(config.color_frame_id, "camera_rgb_optical_frame");
+  EXPECT_EQ(config.colour_frame_id, "camera_rgb_optical_frame");
   EXPECT_EQ(config.depth_frame_id, "camera_depth_optical_frame");
   EXPECT_TRUE(config.validate().empty()) << marvis_tracking::joinErrors(config.validate());
 }
@@ -40,14 +40,14 @@ TEST(CaptureConfig, RejectsSizesNoSensorOffers) {
   config.depth.width = 641;
   EXPECT_TRUE(onlyErrorMentions(config, "depth size 641x480"));
   config = CaptureConfig{};
-  config.color.height = 0;
+  config.colour.height = 0;
   config.depth_registration = false;
   EXPECT_TRUE(onlyErrorMentions(config, "colour size 640x0"));
 }
 
 TEST(CaptureConfig, RejectsUnsupportedFrameRates) {
   CaptureConfig config;
-  config.color.fps = 29;
+  config.colour.fps = 29;
   EXPECT_TRUE(onlyErrorMentions(config, "colour frame rate 29 fps"));
 }
 
@@ -81,18 +81,18 @@ TEST(CaptureConfig, AcceptsAnExistingPlaybackFile) {
 
 TEST(CaptureConfig, ChecksCameraInfoUrls) {
   CaptureConfig config;
-  config.color_camera_info_url = "/home/me/rgb.yaml";
+  config.colour_camera_info_url = "/home/me/rgb.yaml";
   EXPECT_TRUE(onlyErrorMentions(config, "not a camera_info_manager URL"));
-  config.color_camera_info_url = "file:///nonexistent/rgb.yaml";
+  config.colour_camera_info_url = "file:///nonexistent/rgb.yaml";
   EXPECT_TRUE(onlyErrorMentions(config, "calibration file '/nonexistent/rgb.yaml' does not exist"));
-  config.color_camera_info_url = "package://marvis_tracking/config/rgb.yaml";
+  config.colour_camera_info_url = "package://marvis_tracking/config/rgb.yaml";
   config.depth_camera_info_url = "file://${ROS_HOME}/camera_info/${NAME}.yaml";
   EXPECT_TRUE(config.validate().empty());
 }
 
 TEST(CaptureConfig, ChecksFrameIdsAndTiming) {
   CaptureConfig config;
-  config.color_frame_id = "/camera_rgb_optical_frame";
+  config.colour_frame_id = "/camera_rgb_optical_frame";
   EXPECT_TRUE(onlyErrorMentions(config, "starts with '/'"));
   config = CaptureConfig{};
   config.retry_period_s = 0.0;
@@ -104,7 +104,7 @@ TEST(CaptureConfig, ChecksFrameIdsAndTiming) {
 
 TEST(CaptureConfig, ReportsEveryProblemAtOnce) {
   CaptureConfig config;
-  config.color.fps = 7;
+  config.colour.fps = 7;
   config.depth.fps = 8;
   config.depth_frame_id.clear();
   EXPECT_EQ(config.validate().size(), 3u);

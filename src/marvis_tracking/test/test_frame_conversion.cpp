@@ -52,12 +52,12 @@ TEST(DepthBufferToMat, RejectsBuffersThatDoNotFit) {
 
 TEST(RgbBufferToMat, KeepsRgbOrder) {
   const std::vector<std::uint8_t> rgb = {255, 0, 0, 0, 255, 0, 0, 0, 255, 10, 20, 30};
-  auto color = rgbBufferToMat(rgb.data(), rgb.size(), 2, 2);
-  ASSERT_TRUE(color.ok()) << color.error();
-  EXPECT_EQ(color.value().type(), CV_8UC3);
-  EXPECT_EQ(color.value().at<cv::Vec3b>(0, 0), cv::Vec3b(255, 0, 0));
-  EXPECT_EQ(color.value().at<cv::Vec3b>(1, 0), cv::Vec3b(0, 0, 255));
-  EXPECT_EQ(color.value().at<cv::Vec3b>(1, 1), cv::Vec3b(10, 20, 30));
+  auto colour = rgbBufferToMat(rgb.data(), rgb.size(), 2, 2);
+  ASSERT_TRUE(colour.ok()) << colour.error();
+  EXPECT_EQ(colour.value().type(), CV_8UC3);
+  EXPECT_EQ(colour.value().at<cv::Vec3b>(0, 0), cv::Vec3b(255, 0, 0));
+  EXPECT_EQ(colour.value().at<cv::Vec3b>(1, 0), cv::Vec3b(0, 0, 255));
+  EXPECT_EQ(colour.value().at<cv::Vec3b>(1, 1), cv::Vec3b(10, 20, 30));
 }
 
 TEST(RgbBufferToMat, RejectsAShortBuffer) {

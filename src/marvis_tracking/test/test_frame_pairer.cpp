@@ -23,69 +23,69 @@ constexpr std::uint64_t kTolerance = 5000;  // 5 ms
 TEST(FramePairer, PairsFramesWithinTheTolerance) {
   FramePairer pairer(kTolerance);
   EXPECT_FALSE(pairer.addDepth(frame(100000, 1)));
-  auto pair = pairer.addColor(frame(103000, 2));
+  auto pair = pairer.addColour(frame(103000, 2));
   ASSERT_TRUE(pair);
   EXPECT_EQ(tagOf(pair->depth), 1);
-  EXPECT_EQ(tagOf(pair->color), 2);
+  EXPECT_EQ(tagOf(pair->colour), 2);
   EXPECT_EQ(pairer.droppedCount(), 0u);
 }
 
 TEST(FramePairer, ColourFirstWorksToo) {
   FramePairer pairer(kTolerance);
-  EXPECT_FALSE(pairer.addColor(frame(100000, 2)));
+  EXPECT_FALSE(pairer.addColour(frame(100000, 2)));
   auto pair = pairer.addDepth(frame(99000, 1));
   ASSERT_TRUE(pair);
   EXPECT_EQ(tagOf(pair->depth), 1);
-  EXPECT_EQ(tagOf(pair->color), 2);
+  EXPECT_EQ(tagOf(pair->colour), 2);
 }
 
 TEST(FramePairer, DropsFramesWithoutPartner) {
   FramePairer pairer(kTolerance);
   EXPECT_FALSE(pairer.addDepth(frame(100000, 1)));
   // 33 ms later: too far from depth 1, which can never pair now.
-  EXPECT_FALSE(pairer.addColor(frame(133000, 2)));
+  EXPECT_FALSE(pairer.addColour(frame(133000, 2)));
   EXPECT_EQ(pairer.droppedCount(), 1u);
   auto pair = pairer.addDepth(frame(133500, 3));
   ASSERT_TRUE(pair);
   EXPECT_EQ(tagOf(pair->depth), 3);
-  EXPECT_EQ(tagOf(pair->color), 2);
+  EXPECT_EQ(tagOf(pair->colour), 2);
 }
 
 TEST(FramePairer, ChoosesTheClosestPartner) {
   FramePairer pairer(20000);
-  EXPECT_FALSE(pairer.addColor(frame(100000, 10)));
-  EXPECT_FALSE(pairer.addColor(frame(110000, 11)));
+  EXPECT_FALSE(pairer.addColour(frame(100000, 10)));
+  EXPECT_FALSE(pairer.addColour(frame(110000, 11)));
   auto pair = pairer.addDepth(frame(109000, 1));
   ASSERT_TRUE(pair);
-  EXPECT_EQ(tagOf(pair->color), 11);
+  EXPECT_EQ(tagOf(pair->colour), 11);
   EXPECT_EQ(pairer.droppedCount(), 1u);  // colour 10 came before the pair
 }
 
 TEST(FramePairer, ExactlyAtTheToleranceStillPairs) {
   FramePairer pairer(kTolerance);
   EXPECT_FALSE(pairer.addDepth(frame(100000, 1)));
-  EXPECT_TRUE(pairer.addColor(frame(105000, 2)));
+  EXPECT_TRUE(pairer.addColour(frame(105000, 2)));
   EXPECT_FALSE(pairer.addDepth(frame(200000, 3)));
-  EXPECT_FALSE(pairer.addColor(frame(205001, 4)));
+  EXPECT_FALSE(pairer.addColour(frame(205001, 4)));
 }
 
 TEST(FramePairer, BoundsTheFramesWaitingForASilentStream) {
   FramePairer pairer(kTolerance, 3);
   for (int i = 0; i < 10; ++i) EXPECT_FALSE(pairer.addDepth(frame(100000 + 33000 * i, i)));
   EXPECT_EQ(pairer.droppedCount(), 7u);
-  auto pair = pairer.addColor(frame(100000 + 33000 * 9, 99));
+  auto pair = pairer.addColour(frame(100000 + 33000 * 9, 99));
   ASSERT_TRUE(pair);
   EXPECT_EQ(tagOf(pair->depth), 9);
 }
 
 TEST(FramePairer, ARestartedClockForgetsStaleFrames) {
   FramePairer pairer(kTolerance);
-  EXPECT_FALSE(pairer.addColor(frame(9000000, 1)));
-  EXPECT_FALSE(pairer.addColor(frame(1000, 2)));  // a looping recording started over
+  EXPECT_FALSE(pairer.addColour(frame(9000000, 1)));
+  EXPECT_FALSE(pairer.addColour(frame(1000, 2)));  // a looping recording started over
   EXPECT_EQ(pairer.droppedCount(), 1u);
   auto pair = pairer.addDepth(frame(0, 3));
   ASSERT_TRUE(pair);
-  EXPECT_EQ(tagOf(pair->color), 2);
+  EXPECT_EQ(tagOf(pair->colour), 2);
 }
 
 TEST(FramePairer, PairsAStreamOfSlightlyOffsetFrames) {
@@ -94,10 +94,10 @@ TEST(FramePairer, PairsAStreamOfSlightlyOffsetFrames) {
   for (int i = 0; i < 30; ++i) {
     const std::uint64_t t = 1000000 + 33333 * i;
     if (pairer.addDepth(frame(t, i))) ++pairs;
-    auto pair = pairer.addColor(frame(t + 1200, 100 + i));
+    auto pair = pairer.addColour(frame(t + 1200, 100 + i));
     if (pair) {
       ++pairs;
-      EXPECT_EQ(tagOf(pair->depth) + 100, tagOf(pair->color));
+      EXPECT_EQ(tagOf(pair->depth) + 100, tagOf(pair->colour));
     }
   }
   EXPECT_EQ(pairs, 30);
@@ -108,12 +108,12 @@ TEST(FramePairer, PairsAStreamOfSlightlyOffsetFrames) {
 TEST(FramePairer, CaptureAgesKeepTheStreamsOffset) {
   FramePair pair;
   pair.depth.device_time_us = 1'000'000;
-  pair.color.device_time_us = 1'012'000;
+  pair.colour.device_time_us = 1'012'000;
   CaptureAges ages = captureAges(pair);
   EXPECT_DOUBLE_EQ(ages.depth_s, 0.012);
-  EXPECT_DOUBLE_EQ(ages.color_s, 0.0);
-  std::swap(pair.depth.device_time_us, pair.color.device_time_us);  // colour first
+  EXPECT_DOUBLE_EQ(ages.colour_s, 0.0);
+  std::swap(pair.depth.device_time_us, pair.colour.device_time_us);  // colour first
   ages = captureAges(pair);
   EXPECT_DOUBLE_EQ(ages.depth_s, 0.0);
-  EXPECT_DOUBLE_EQ(ages.color_s, 0.012);
+  EXPECT_DOUBLE_EQ(ages.colour_s, 0.012);
 }

@@ -113,21 +113,21 @@ class DummyDevice : public ::testing::Test {
       GTEST_SKIP() << "OpenNI2's DummyDevice driver is not installed";
     probe.close();
     config.device_id = "#1";
-    config.color = {320, 240, 30};
+    config.colour = {320, 240, 30};
     config.depth = {320, 240, 30};
   }
 
   // The driver cannot stop a frame thread that has not started yet, and such a thread would
   // outlive OpenNI2's shutdown: see a frame of each stream before closing.
   void waitForBothStreams() {
-    bool depth_seen = false, color_seen = false;
-    for (int i = 0; i < 100 && !(depth_seen && color_seen); ++i) {
+    bool depth_seen = false, colour_seen = false;
+    for (int i = 0; i < 100 && !(depth_seen && colour_seen); ++i) {
       const auto read = device.readFrame(100);
       ASSERT_NE(read.status, ReadStatus::Failed) << read.error;
       if (read.status != ReadStatus::Frame) continue;
-      (read.kind == marvis_tracking::StreamKind::Depth ? depth_seen : color_seen) = true;
+      (read.kind == marvis_tracking::StreamKind::Depth ? depth_seen : colour_seen) = true;
     }
-    ASSERT_TRUE(depth_seen && color_seen);
+    ASSERT_TRUE(depth_seen && colour_seen);
   }
 
   OpenNI2Device device;
@@ -148,9 +148,9 @@ TEST_F(DummyDevice, OpensListsAndReportsWhatItCouldNotHonour) {
   EXPECT_FALSE(d.is_playback);
   EXPECT_FALSE(d.depth_registered);  // the driver cannot register
   EXPECT_EQ(d.depth_mode.width, 320);
-  EXPECT_EQ(d.color_mode.height, 240);
+  EXPECT_EQ(d.colour_mode.height, 240);
   // No field of view from this driver: the nominal intrinsics, scaled to 320x240.
-  EXPECT_DOUBLE_EQ(d.color_intrinsics.fx, 262.5);
+  EXPECT_DOUBLE_EQ(d.colour_intrinsics.fx, 262.5);
   EXPECT_DOUBLE_EQ(d.depth_intrinsics.cx, 160.0);
   std::string warnings;
   for (const auto& w : d.warnings) warnings += w + "\n";
@@ -162,7 +162,7 @@ TEST_F(DummyDevice, OpensListsAndReportsWhatItCouldNotHonour) {
 }
 
 TEST_F(DummyDevice, RefusesAModeTheDeviceLacksAndNamesWhatItHas) {
-  config.color = {640, 480, 30};
+  config.colour = {640, 480, 30};
   config.depth = {640, 480, 30};
   auto opened = device.open(config);
   ASSERT_FALSE(opened.ok());
@@ -174,7 +174,7 @@ TEST_F(DummyDevice, RefusesAModeTheDeviceLacksAndNamesWhatItHas) {
 TEST_F(DummyDevice, StreamsFramesThatPairByTimestamp) {
   ASSERT_TRUE(device.open(config).ok());
   marvis_tracking::FramePairer pairer(15000);
-  int depth_frames = 0, color_frames = 0, pairs = 0;
+  int depth_frames = 0, colour_frames = 0, pairs = 0;
   for (int i = 0; i < 200 && pairs < 5; ++i) {
     const auto read = device.readFrame(200);
     ASSERT_NE(read.status, ReadStatus::Failed) << read.error;
@@ -185,13 +185,13 @@ TEST_F(DummyDevice, StreamsFramesThatPairByTimestamp) {
       EXPECT_EQ(read.frame.image.at<std::uint16_t>(0, 5), 2000);  // the driver's top row, in mm
       if (pairer.addDepth(read.frame)) ++pairs;
     } else {
-      ++color_frames;
+      ++colour_frames;
       EXPECT_EQ(read.frame.image.type(), CV_8UC3);
       EXPECT_EQ(read.frame.image.cols, 320);
-      if (pairer.addColor(read.frame)) ++pairs;
+      if (pairer.addColour(read.frame)) ++pairs;
     }
   }
   EXPECT_GE(depth_frames, 5);
-  EXPECT_GE(color_frames, 5);
+  EXPECT_GE(colour_frames, 5);
   EXPECT_GE(pairs, 5);
 }

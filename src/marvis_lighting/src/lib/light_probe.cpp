@@ -16,7 +16,7 @@ constexpr int kSubPixels = 8;  // per side, for exact coverage of boundary pixel
 double sinc(double x) { return x == 0 ? 1.0 : std::sin(M_PI * x) / (M_PI * x); }
 
 // Normalised crop coordinate of a sub-pixel sample.
-double normalised(int w, int pixel, int sub) { return 2.0 * (pixel + (sub + 0.5) / kSubPixels) / w - 1.0; }
+double normalized(int w, int pixel, int sub) { return 2.0 * (pixel + (sub + 0.5) / kSubPixels) / w - 1.0; }
 
 }  // namespace
 
@@ -52,7 +52,7 @@ double pixelSolidAngle(ProbeMapping mapping, int w, int x, int y) {
   double omega = 0;
   for (int sy = 0; sy < kSubPixels; ++sy)
     for (int sx = 0; sx < kSubPixels; ++sx) {
-      const double a = normalised(w, x, sx), b = normalised(w, y, sy), rho2 = a * a + b * b;
+      const double a = normalized(w, x, sx), b = normalized(w, y, sy), rho2 = a * a + b * b;
       if (rho2 > 1.0) continue;
       omega += (mapping == ProbeMapping::kMirrorBall ? 4.0 : M_PI * M_PI * sinc(std::sqrt(rho2))) * dA;
     }
@@ -79,7 +79,7 @@ ProbeTable makeProbeTable(int w, ProbeMapping mapping) {
       const double dA = (2.0 / w) * (2.0 / w) / (kSubPixels * kSubPixels);
       for (int sy = 0; sy < kSubPixels; ++sy)
         for (int sx = 0; sx < kSubPixels; ++sx) {
-          const double a = normalised(w, x, sx), b = normalised(w, y, sy);
+          const double a = normalized(w, x, sx), b = normalized(w, y, sy);
           Eigen::Vector3d d;
           if (!probeDirection(mapping, a, b, d)) continue;
           ++inside;

@@ -11,6 +11,8 @@
 #include <marvis_msgs/depth_image.h>
 #include <marvis_msgs/frame_memory.h>
 #include <marvis_msgs/node_params.h>
+
+#include "ros_params.h"
 #include "marvis_lighting/face_lighting.hpp"
 #include "marvis_lighting/light_probe.hpp"
 #include "sh_output.hpp"
@@ -34,21 +36,11 @@ class FaceLightingNodelet : public nodelet::Nodelet {
     ros::NodeHandle& nh = getNodeHandle();
     ros::NodeHandle& pnh = getPrivateNodeHandle();
     marvis_msgs::NodeParams params(pnh);
-    params.read("gamma", params_.gamma, params_.gamma);
-    params.read("exposure", params_.exposure, params_.exposure);
-    params.read("stride", params_.stride, params_.stride);
+    params_ = readFaceLightingParams(params);
     const double max_rate = params.get("max_rate", 5.0);
     params.read("max_pair_gap", max_pair_gap_, 0.04);
-    const std::vector<double> albedo = params.get("albedo", std::vector<double>{params_.albedo.x(), params_.albedo.y(), params_.albedo.z()});
-    params.positive("gamma", params_.gamma);
-    params.positive("exposure", params_.exposure);
-    params.atLeast("stride", params_.stride, 1);
     params.atLeast("max_rate", max_rate, 0);
     params.positive("max_pair_gap", max_pair_gap_);
-    if (albedo.size() == 3 && albedo[0] > 0 && albedo[1] > 0 && albedo[2] > 0)
-      params_.albedo = Eigen::Vector3d(albedo[0], albedo[1], albedo[2]);
-    else
-      params.problem("~albedo must be three positive numbers [r, g, b]");
     output_.advertise(nh, pnh, "face_lighting", getName(), max_rate);
     if (!params.accept(getName(), output_.diagnostics())) return;
     image_transport::ImageTransport it(nh);

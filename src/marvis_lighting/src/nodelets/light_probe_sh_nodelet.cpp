@@ -6,6 +6,8 @@
 // response recovered from the first ~calibration_brackets brackets and saved there.
 #include <marvis_msgs/frame_memory.h>
 #include <marvis_msgs/node_params.h>
+
+#include "ros_params.h"
 #include "marvis_lighting/probe_estimator.hpp"
 #include "sh_output.hpp"
 
@@ -41,46 +43,23 @@ class LightProbeShNodelet : public nodelet::Nodelet {
     marvis_msgs::keepFreedMemoryForReuse();
     ros::NodeHandle& nh = getNodeHandle();
     ros::NodeHandle& pnh = getPrivateNodeHandle();
-    ProbeEstimatorParams p;
     marvis_msgs::NodeParams params(pnh);
-    params.read("w", p.w, p.w);
-    params.read("gamma", p.gamma, p.gamma);
-    params.read("response_curve", p.response_curve, p.response_curve);
+    ProbeEstimatorParams p = readProbeEstimatorParams(params);
     params.read("bracket", bracket_, false);
-    params.read("bracket_size", p.bracket_size, 0);
     params.read("calibration_brackets", calibration_brackets_, 3);
     if (bracket_ && !p.response_curve.empty() && !std::ifstream(p.response_curve)) {
       calibration_path_ = p.response_curve;  // recovered from the first brackets, then saved there
       p.response_curve.clear();
     }
-    params.read("smoothing", p.smoothing, p.smoothing);
-    const std::string mapping = params.get("mapping", "mirror_ball");
-    const double bx = params.get("ball_x", 0.0), by = params.get("ball_y", 0.0), br = params.get("ball_radius", 0.0);
-    if (br > 0) p.fixed_ball = Circle{bx, by, br};
-    // The probe camera's intrinsics (pixels): a ball a few radii away is seen in perspective.
-    PinholeCamera K;
-    params.read("fx", K.fx, 0.0);
-    params.read("fy", K.fy, K.fx);
-    params.read("cx", K.cx, 0.0);
-    params.read("cy", K.cy, 0.0);
-    if (K.fx > 0 && K.fy > 0) p.camera = K;
     params.read("target_frame", target_frame_, std::string("camera_rgb_optical_frame"));
     params.read("debug_exposure", debug_exposure_, 1.0);
     // The room's light changes slowly: a live graph may estimate it less often than the
     // probe camera delivers, leaving the CPU to the stages each frame waits for.
     const double max_rate = params.get("max_rate", 0.0);
-    params.oneOf("mapping", mapping, {"mirror_ball", "angular_map"});
-    if (mapping == "angular_map") p.mapping = ProbeMapping::kAngularMap;
-    params.atLeast("ball_radius", br, 0);
-    params.require((K.fx > 0) == (K.fy > 0) && K.fx >= 0 && K.fy >= 0,
-                   "~fx and ~fy must both be positive (a perspective probe camera) or both 0 (orthographic)");
     params.atLeast("calibration_brackets", calibration_brackets_, 1);
     params.positive("debug_exposure", debug_exposure_);
     params.atLeast("max_rate", max_rate, 0);
     output_.advertise(nh, pnh, "light_probe_sh", getName(), max_rate);
-    params.positive("w", p.w);
-    params.positive("gamma", p.gamma);
-    params.require(p.smoothing >= 0 && p.smoothing < 1, "~smoothing must lie in [0, 1), not " + marvis_msgs::NodeParams::number(p.smoothing));
     if (params.ok()) params.check([&] { estimator_ = std::make_unique<ProbeEstimator>(p); });  // e.g. a bad response file
     if (!params.accept(getName(), output_.diagnostics())) return;
     tf_listener_ = std::make_unique<tf2_ros::TransformListener>(tf_buffer_);
@@ -97,7 +76,8 @@ class LightProbeShNodelet : public nodelet::Nodelet {
       image_sub_ = it.subscribe("probe_camera/image_raw", 2, &LightProbeShNodelet::onImage, this);
     }
     NODELET_INFO("light_probe_sh: w = %d, %s (%s), gamma %.2f, %s ball, smoothing %.2f, SH in '%s'", p.w,
-                 mapping.c_str(), p.camera ? "perspective, from fx/fy/cx/cy" : "orthographic", p.gamma,
+                 p.mapping == ProbeMapping::kAngularMap ? "angular_map" : "mirror_ball",
+                 p.camera ? "perspective, from fx/fy/cx/cy" : "orthographic", p.gamma,
                  p.fixed_ball ? "fixed" : "detected", p.smoothing,
                  target_frame_.empty() ? "the probe camera's frame" : target_frame_.c_str());
   }

@@ -15,12 +15,12 @@ struct StreamMode {
 
 struct CaptureConfig {
   std::string device_id;  // "" or "#N", serial number, URI or .oni file: see device_id.hpp
-  StreamMode color;
+  StreamMode colour;
   StreamMode depth;
   bool depth_registration = true;  // the device maps depth into the colour camera
-  std::string color_frame_id = "camera_rgb_optical_frame";
+  std::string colour_frame_id = "camera_rgb_optical_frame";
   std::string depth_frame_id = "camera_depth_optical_frame";
-  std::string color_camera_info_url;  // camera_info_manager URL; empty: intrinsics from FOV
+  std::string colour_camera_info_url;  // camera_info_manager URL; empty: intrinsics from FOV
   std::string depth_camera_info_url;
   double retry_period_s = 3.0;      // wait between attempts to open a missing device
   double sync_tolerance_s = 0.015;  // largest depth/colour timestamp gap within a pair

@@ -17,14 +17,14 @@ struct TimedFrame {
 
 struct FramePair {
   TimedFrame depth;
-  TimedFrame color;
+  TimedFrame colour;
 };
 
 // How long before the pair's later frame each was captured (seconds, >= 0): a driver stamps
 // each image with its own capture time (the colour camera exposes ~12 ms after the depth
 // camera), so that what comes after can place a moving hand, or the head, at that instant.
 struct CaptureAges {
-  double depth_s = 0, color_s = 0;
+  double depth_s = 0, colour_s = 0;
 };
 CaptureAges captureAges(const FramePair& pair);
 
@@ -35,7 +35,7 @@ class FramePairer {
 
   // Each returns the pair this frame completes, if any.
   std::optional<FramePair> addDepth(TimedFrame frame);
-  std::optional<FramePair> addColor(TimedFrame frame);
+  std::optional<FramePair> addColour(TimedFrame frame);
 
   std::size_t droppedCount() const { return dropped_; }
   void reset();
@@ -49,9 +49,9 @@ class FramePairer {
   std::int64_t tolerance_us_;
   std::size_t max_waiting_;
   std::deque<TimedFrame> waiting_depth_;
-  std::deque<TimedFrame> waiting_color_;
+  std::deque<TimedFrame> waiting_colour_;
   std::int64_t last_depth_us_ = -1;  // newest timestamp seen per stream, to notice restarts
-  std::int64_t last_color_us_ = -1;
+  std::int64_t last_colour_us_ = -1;
   std::size_t dropped_ = 0;
 };
 

@@ -20,14 +20,14 @@ struct OpenedDevice {
   DeviceEntry device;
   bool is_playback = false;
   bool depth_registered = false;  // depth is in the colour camera's frame and intrinsics
-  StreamMode color_mode;          // the modes really running (a recording has its own)
+  StreamMode colour_mode;          // the modes really running (a recording has its own)
   StreamMode depth_mode;
-  PinholeCamera color_intrinsics;  // from the driver's field of view
+  PinholeCamera colour_intrinsics;  // from the driver's field of view
   PinholeCamera depth_intrinsics;
   std::vector<std::string> warnings;  // settings the device could not honour
 };
 
-enum class StreamKind { Depth, Color };
+enum class StreamKind { Depth, Colour };
 enum class ReadStatus { Frame, Timeout, Failed };
 
 struct ReadResult {

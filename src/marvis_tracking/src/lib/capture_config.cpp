@@ -17,7 +17,7 @@ struct Size {
 
 // Sizes that OpenNI2 Kinect-class sensors (PS1080, Kinect via libfreenect) offer; the device
 // itself decides at open() which of them it really supports.
-constexpr Size kColorSizes[] = {{160, 120}, {320, 240}, {640, 480}, {1280, 960}, {1280, 1024}};
+constexpr Size kColourSizes[] = {{160, 120}, {320, 240}, {640, 480}, {1280, 960}, {1280, 1024}};
 constexpr Size kDepthSizes[] = {{160, 120}, {320, 240}, {640, 480}};
 constexpr int kFrameRates[] = {15, 25, 30, 60};
 
@@ -94,7 +94,7 @@ void checkTiming(const CaptureConfig& c, std::vector<std::string>& errors) {
     errors.push_back("frame_timeout " + std::to_string(c.frame_timeout_s) +
                      " s must be a positive number of seconds");
   // A tolerance of a whole frame period could pair a frame with its partner's neighbour.
-  const double frame_period_s = 1.0 / std::max({c.color.fps, c.depth.fps, 1});
+  const double frame_period_s = 1.0 / std::max({c.colour.fps, c.depth.fps, 1});
   if (!(c.sync_tolerance_s >= 0.0) || c.sync_tolerance_s >= frame_period_s)
     errors.push_back("sync_tolerance " + std::to_string(c.sync_tolerance_s) +
                      " s must be at least 0 and below one frame period (" +
@@ -106,17 +106,17 @@ void checkTiming(const CaptureConfig& c, std::vector<std::string>& errors) {
 std::vector<std::string> CaptureConfig::validate() const {
   std::vector<std::string> errors;
   checkDeviceId(device_id, errors);
-  checkMode("colour", color, kColorSizes, errors);
+  checkMode("colour", colour, kColourSizes, errors);
   checkMode("depth", depth, kDepthSizes, errors);
   // Registered depth is published with the colour camera's intrinsics, so sizes must match.
-  if (depth_registration && (color.width != depth.width || color.height != depth.height))
+  if (depth_registration && (colour.width != depth.width || colour.height != depth.height))
     errors.push_back("depth_registration needs depth and colour of the same size (depth " +
                      std::to_string(depth.width) + 'x' + std::to_string(depth.height) +
-                     ", colour " + std::to_string(color.width) + 'x' +
-                     std::to_string(color.height) + ")");
-  checkFrameId("colour frame id", color_frame_id, errors);
+                     ", colour " + std::to_string(colour.width) + 'x' +
+                     std::to_string(colour.height) + ")");
+  checkFrameId("colour frame id", colour_frame_id, errors);
   checkFrameId("depth frame id", depth_frame_id, errors);
-  checkCameraInfoUrl("rgb_camera_info_url", color_camera_info_url, errors);
+  checkCameraInfoUrl("rgb_camera_info_url", colour_camera_info_url, errors);
   checkCameraInfoUrl("depth_camera_info_url", depth_camera_info_url, errors);
   checkTiming(*this, errors);
   return errors;

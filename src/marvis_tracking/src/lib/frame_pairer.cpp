@@ -19,24 +19,24 @@ FramePairer::FramePairer(std::uint64_t tolerance_us, std::size_t max_waiting)
 
 void FramePairer::reset() {
   waiting_depth_.clear();
-  waiting_color_.clear();
+  waiting_colour_.clear();
   last_depth_us_ = -1;
-  last_color_us_ = -1;
+  last_colour_us_ = -1;
 }
 
 CaptureAges captureAges(const FramePair& pair) {
-  const std::uint64_t newest = std::max(pair.depth.device_time_us, pair.color.device_time_us);
-  return {double(newest - pair.depth.device_time_us) * 1e-6, double(newest - pair.color.device_time_us) * 1e-6};
+  const std::uint64_t newest = std::max(pair.depth.device_time_us, pair.colour.device_time_us);
+  return {double(newest - pair.depth.device_time_us) * 1e-6, double(newest - pair.colour.device_time_us) * 1e-6};
 }
 
 std::optional<FramePair> FramePairer::addDepth(TimedFrame frame) {
-  auto color = takePartner(frame, waiting_depth_, last_depth_us_, waiting_color_);
-  if (!color) return std::nullopt;
-  return FramePair{std::move(frame), std::move(*color)};
+  auto colour = takePartner(frame, waiting_depth_, last_depth_us_, waiting_colour_);
+  if (!colour) return std::nullopt;
+  return FramePair{std::move(frame), std::move(*colour)};
 }
 
-std::optional<FramePair> FramePairer::addColor(TimedFrame frame) {
-  auto depth = takePartner(frame, waiting_color_, last_color_us_, waiting_depth_);
+std::optional<FramePair> FramePairer::addColour(TimedFrame frame) {
+  auto depth = takePartner(frame, waiting_colour_, last_colour_us_, waiting_depth_);
   if (!depth) return std::nullopt;
   return FramePair{std::move(*depth), std::move(frame)};
 }

@@ -170,7 +170,7 @@ float rotationAngle(const Eigen::Matrix3f& a, const Eigen::Matrix3f& b) {
   return std::acos(std::clamp(c, -1.0f, 1.0f));
 }
 
-Eigen::Isometry3f orthonormalised(const Eigen::Isometry3f& T) {
+Eigen::Isometry3f orthonormalized(const Eigen::Isometry3f& T) {
   Eigen::Isometry3f out = T;
   out.linear() = Eigen::Quaternionf(T.linear()).normalized().toRotationMatrix();
   return out;
@@ -389,7 +389,7 @@ Eigen::Isometry3f refineIcp(const OrientedCloud& live, const OrientedCloud& dens
     Eigen::Isometry3f step = Eigen::Isometry3f::Identity();
     if (w.norm() > 0) step.linear() = Eigen::AngleAxisf(w.norm(), w.normalized()).toRotationMatrix();
     step.translation() = delta->tail<3>().cast<float>();
-    model_from_camera = orthonormalised(step * model_from_camera);
+    model_from_camera = orthonormalized(step * model_from_camera);
     if (w.norm() < 1e-4f && delta->tail<3>().norm() < 1e-5) break;
   }
   return model_from_camera;

@@ -109,7 +109,7 @@ struct OpenNI2Device::Impl : openni::OpenNI::DeviceDisconnectedListener {
   std::string init_error;
   openni::Device device;
   openni::VideoStream depth;
-  openni::VideoStream color;
+  openni::VideoStream colour;
   std::string uri;
   bool listening = false;
   std::atomic<bool> disconnected{false};
@@ -179,16 +179,16 @@ struct OpenNI2Device::Impl : openni::OpenNI::DeviceDisconnectedListener {
   // Creates both streams and sets their modes; returns an error, empty when all went well.
   std::string prepareStreams(const CaptureConfig& config, OpenedDevice& opened) {
     std::string error = createStream(depth, openni::SENSOR_DEPTH, "depth");
-    if (error.empty()) error = createStream(color, openni::SENSOR_COLOR, "colour");
+    if (error.empty()) error = createStream(colour, openni::SENSOR_COLOR, "colour");
     if (!error.empty()) return error;
     auto depth_mode =
         setMode(depth, "depth", config.depth, openni::PIXEL_FORMAT_DEPTH_1_MM, opened.warnings);
     if (!depth_mode) return depth_mode.error();
-    auto color_mode =
-        setMode(color, "colour", config.color, openni::PIXEL_FORMAT_RGB888, opened.warnings);
-    if (!color_mode) return color_mode.error();
+    auto colour_mode =
+        setMode(colour, "colour", config.colour, openni::PIXEL_FORMAT_RGB888, opened.warnings);
+    if (!colour_mode) return colour_mode.error();
     opened.depth_mode = depth_mode.value();
-    opened.color_mode = color_mode.value();
+    opened.colour_mode = colour_mode.value();
     return {};
   }
 
@@ -210,10 +210,10 @@ struct OpenNI2Device::Impl : openni::OpenNI::DeviceDisconnectedListener {
     setSync(opened);
     if (depth.start() != openni::STATUS_OK)
       return Result<OpenedDevice>::failure("cannot start the depth stream: " + openniError());
-    if (color.start() != openni::STATUS_OK)
+    if (colour.start() != openni::STATUS_OK)
       return Result<OpenedDevice>::failure("cannot start the colour stream: " + openniError());
     opened.depth_intrinsics = intrinsicsOf(depth, opened.depth_mode, "depth", opened.warnings);
-    opened.color_intrinsics = intrinsicsOf(color, opened.color_mode, "colour", opened.warnings);
+    opened.colour_intrinsics = intrinsicsOf(colour, opened.colour_mode, "colour", opened.warnings);
     return opened;
   }
 
@@ -246,13 +246,13 @@ struct OpenNI2Device::Impl : openni::OpenNI::DeviceDisconnectedListener {
   }
 
   void closeAll() {
-    const bool had_streams = depth.isValid() || color.isValid();
-    for (openni::VideoStream* stream : {&depth, &color})
+    const bool had_streams = depth.isValid() || colour.isValid();
+    for (openni::VideoStream* stream : {&depth, &colour})
       if (stream->isValid()) stream->stop();
     // Some drivers (OpenNI2's DummyDevice) end their frame thread only after its next frame;
     // destroying the stream before that frees memory the thread still uses.
     if (had_streams) std::this_thread::sleep_for(std::chrono::milliseconds(100));
-    for (openni::VideoStream* stream : {&depth, &color})
+    for (openni::VideoStream* stream : {&depth, &colour})
       if (stream->isValid()) stream->destroy();
     if (listening) openni::OpenNI::removeDeviceDisconnectedListener(this);
     listening = false;
@@ -343,13 +343,13 @@ bool OpenNI2Device::isOpen() const { return impl_->device.isValid(); }
 ReadResult OpenNI2Device::readFrame(int timeout_ms) {
   if (!isOpen()) return failedRead("no device is open");
   if (impl_->disconnected) return failedRead("device '" + impl_->uri + "' was disconnected");
-  openni::VideoStream* streams[] = {&impl_->depth, &impl_->color};
+  openni::VideoStream* streams[] = {&impl_->depth, &impl_->colour};
   int ready = -1;
   const openni::Status waited = openni::OpenNI::waitForAnyStream(streams, 2, &ready, timeout_ms);
   if (waited == openni::STATUS_TIME_OUT) return impl_->noFrameYet();
   if (waited != openni::STATUS_OK || ready < 0 || ready > 1)
     return failedRead("waiting for frames from '" + impl_->uri + "' failed: " + openniError());
-  return impl_->read(*streams[ready], ready == 0 ? StreamKind::Depth : StreamKind::Color);
+  return impl_->read(*streams[ready], ready == 0 ? StreamKind::Depth : StreamKind::Colour);
 }
 
 }  // namespace marvis_tracking

@@ -3,6 +3,8 @@
 // device cannot register), under the nodelet's namespace. The device work lives in the
 // ROS-free library; this file only adapts parameters, topics and tf to it.
 #include <marvis_msgs/node_params.h>
+
+#include "ros_params.h"
 #include <marvis_msgs/frame_memory.h>
 #include <marvis_msgs/stage_diagnostics.h>
 #include <camera_info_manager/camera_info_manager.h>
@@ -69,7 +71,6 @@ class DepthCaptureNodelet : public nodelet::Nodelet {
 
  private:
   void onInit() override;
-  CaptureConfig readConfig(marvis_msgs::NodeParams& params);
   void advertise();
   void publishStaticTf();
   void stopCapture();
@@ -115,35 +116,14 @@ void DepthCaptureNodelet::onInit() {
                                                                  marvis_msgs::StageDiagnosticsLimits::videoStage());
   diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::WARN, "opening the device");
   marvis_msgs::NodeParams params(pnh);
-  config_ = readConfig(params);
-  params.add(config_.validate());
+  params.read("camera", camera_, std::string("camera"));
+  params.read("publish_tf", publish_tf_, true);
+  config_ = readCaptureConfig(params, camera_);
   advertise();
   if (!params.accept(getName(), diagnostics_.get())) return;
   if (publish_tf_) publishStaticTf();
   running_ = true;
   capture_thread_ = std::thread(&DepthCaptureNodelet::captureLoop, this);
-}
-
-CaptureConfig DepthCaptureNodelet::readConfig(marvis_msgs::NodeParams& params) {
-  CaptureConfig c;
-  params.read("camera", camera_, std::string("camera"));
-  params.read("publish_tf", publish_tf_, true);
-  params.read("device_id", c.device_id, c.device_id);
-  params.read("rgb_width", c.color.width, c.color.width);
-  params.read("rgb_height", c.color.height, c.color.height);
-  params.read("rgb_fps", c.color.fps, c.color.fps);
-  params.read("depth_width", c.depth.width, c.depth.width);
-  params.read("depth_height", c.depth.height, c.depth.height);
-  params.read("depth_fps", c.depth.fps, c.depth.fps);
-  params.read("depth_registration", c.depth_registration, c.depth_registration);
-  params.read("rgb_frame_id", c.color_frame_id, camera_ + "_rgb_optical_frame");
-  params.read("depth_frame_id", c.depth_frame_id, camera_ + "_depth_optical_frame");
-  params.read("rgb_camera_info_url", c.color_camera_info_url, c.color_camera_info_url);
-  params.read("depth_camera_info_url", c.depth_camera_info_url, c.depth_camera_info_url);
-  params.read("retry_period", c.retry_period_s, c.retry_period_s);
-  params.read("sync_tolerance", c.sync_tolerance_s, c.sync_tolerance_s);
-  params.read("frame_timeout", c.frame_timeout_s, c.frame_timeout_s);
-  return c;
 }
 
 void DepthCaptureNodelet::advertise() {
@@ -154,7 +134,7 @@ void DepthCaptureNodelet::advertise() {
   depth_pub_ = image_transport_->advertiseCamera("depth/image_raw", 1);
   // The managers also offer rgb/set_camera_info and depth/set_camera_info for calibration.
   rgb_info_manager_ = std::make_unique<camera_info_manager::CameraInfoManager>(
-      ros::NodeHandle(nh, "rgb"), "rgb_camera", config_.color_camera_info_url);
+      ros::NodeHandle(nh, "rgb"), "rgb_camera", config_.colour_camera_info_url);
   depth_info_manager_ = std::make_unique<camera_info_manager::CameraInfoManager>(
       ros::NodeHandle(nh, "depth"), "depth_camera", config_.depth_camera_info_url);
 }
@@ -205,7 +185,7 @@ bool DepthCaptureNodelet::openDevice(OpenNI2Device& device, int attempt) {
   for (const auto& warning : d.warnings) NODELET_WARN("DepthCapture: %s", warning.c_str());
   depth_registered_ = d.depth_registered;
   rgb_info_ =
-      cameraInfoFor(*rgb_info_manager_, d.color_intrinsics, config_.color_frame_id, "colour");
+      cameraInfoFor(*rgb_info_manager_, d.colour_intrinsics, config_.colour_frame_id, "colour");
   // Registered depth lies in the colour camera, so it shares the colour camera's info.
   depth_info_ = depth_registered_ ? rgb_info_
                                   : cameraInfoFor(*depth_info_manager_, d.depth_intrinsics,
@@ -214,8 +194,8 @@ bool DepthCaptureNodelet::openDevice(OpenNI2Device& device, int attempt) {
   diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::OK, "streaming " + d.device.name);
   NODELET_INFO(
       "DepthCapture: streaming '%s' (%s, serial '%s'): colour %dx%d@%d, depth %dx%d@%d, %s",
-      d.device.uri.c_str(), d.device.name.c_str(), d.device.serial.c_str(), d.color_mode.width,
-      d.color_mode.height, d.color_mode.fps, d.depth_mode.width, d.depth_mode.height,
+      d.device.uri.c_str(), d.device.name.c_str(), d.device.serial.c_str(), d.colour_mode.width,
+      d.colour_mode.height, d.colour_mode.fps, d.depth_mode.width, d.depth_mode.height,
       d.depth_mode.fps, depth_registered_ ? "depth registered to colour" : "depth unregistered");
   return true;
 }
@@ -236,7 +216,7 @@ void DepthCaptureNodelet::streamUntilFailure(OpenNI2Device& device, FramePairer&
 void DepthCaptureNodelet::handleFrame(const ReadResult& read, FramePairer& pairer) {
   diagnostics_->input();
   auto pair =
-      read.kind == StreamKind::Depth ? pairer.addDepth(read.frame) : pairer.addColor(read.frame);
+      read.kind == StreamKind::Depth ? pairer.addDepth(read.frame) : pairer.addColour(read.frame);
   if (pair) publishPair(*pair);
 }
 
@@ -247,20 +227,20 @@ void DepthCaptureNodelet::publishPair(const FramePair& pair) {
   const CaptureAges ages = captureAges(pair);
   diagnostics_->output(ros::Time());  // stamped at capture: no latency of its own to report
   std_msgs::Header header;
-  header.stamp = now - ros::Duration(ages.color_s);
-  header.frame_id = config_.color_frame_id;
+  header.stamp = now - ros::Duration(ages.colour_s);
+  header.frame_id = config_.colour_frame_id;
   if (rgb_pub_.getNumSubscribers() > 0) {
     auto info = boost::make_shared<sensor_msgs::CameraInfo>(rgb_info_);
     info->header = header;
     rgb_pub_.publish(
-        cv_bridge::CvImage(header, sensor_msgs::image_encodings::RGB8, pair.color.image)
+        cv_bridge::CvImage(header, sensor_msgs::image_encodings::RGB8, pair.colour.image)
             .toImageMsg(),
         info);
   }
   auto& depth_pub = depth_registered_ ? depth_registered_pub_ : depth_pub_;
   if (depth_pub.getNumSubscribers() == 0) return;
   header.stamp = now - ros::Duration(ages.depth_s);
-  header.frame_id = depth_registered_ ? config_.color_frame_id : config_.depth_frame_id;
+  header.frame_id = depth_registered_ ? config_.colour_frame_id : config_.depth_frame_id;
   auto info = boost::make_shared<sensor_msgs::CameraInfo>(depth_info_);
   info->header = header;
   depth_pub.publish(

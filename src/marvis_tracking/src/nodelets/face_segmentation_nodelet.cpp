@@ -21,6 +21,8 @@
 // source placed the head is logged whenever it changes.
 #include <marvis_msgs/lazy_inputs.h>
 #include <marvis_msgs/node_params.h>
+
+#include "ros_params.h"
 #include <marvis_msgs/camera_info.h>
 #include <marvis_msgs/depth_image.h>
 #include <marvis_msgs/frame_memory.h>
@@ -66,15 +68,8 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
     ros::NodeHandle& pnh = getPrivateNodeHandle();
     diagnostics_ = std::make_unique<marvis_msgs::StageDiagnostics>(nh, pnh, getName(), "segmentation",
                                                                    marvis_msgs::StageDiagnosticsLimits::videoStage());
-    FaceSegmentationParams p;
     marvis_msgs::NodeParams params(pnh);
-    params.read("cascade_path", p.detector.cascade_path, p.detector.cascade_path);
-    params.read("detection_downscale", p.detector.downscale, p.detector.downscale);
-    p.z_max = float(params.get("z_max", double(p.z_max)));
-    p.bilateral.sigma_d = float(params.get("bilateral_sigma_d", double(p.bilateral.sigma_d)));
-    p.bilateral.sigma_c = float(params.get("bilateral_sigma_c", double(p.bilateral.sigma_c)));
-    params.read("bilateral_radius", p.bilateral.radius, p.bilateral.radius);
-    params.read("blob_after_frames", p.blob_after_frames, p.blob_after_frames);
+    const FaceSegmentationParams p = readFaceSegmentationParams(params);
     restrict_during_reconstruction_ = params.get("restrict_during_reconstruction", true);
     cloud_every_ = params.get("cloud_every", 5);
     // While the tracker holds the head the face box is only a hint for relocalisation:
@@ -87,12 +82,6 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
     // next frame to be sure of a match (33 ms more latency). The pairer hands a pair on as soon
     // as its second image is in.
     const double gap_s = params.get("max_stamp_gap", 0.017);
-    params.positive("detection_downscale", p.detector.downscale);
-    params.positive("z_max", p.z_max);
-    params.positive("bilateral_sigma_d", p.bilateral.sigma_d);
-    params.positive("bilateral_sigma_c", p.bilateral.sigma_c);
-    params.atLeast("bilateral_radius", p.bilateral.radius, 0);
-    params.atLeast("blob_after_frames", p.blob_after_frames, 0);
     params.atLeast("cloud_every", cloud_every_.load(), 0);
     params.atLeast("detect_every_while_tracking", detect_every_tracking_.load(), 1);
     params.require(gap_s >= 0 && gap_s < 1, "~max_stamp_gap must lie in [0, 1) s, not " + marvis_msgs::NodeParams::number(gap_s));
@@ -280,10 +269,10 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
       }
       TimedFrame frame;
       frame.device_time_us = us;
-      const auto pair = is_depth ? pairer_->addDepth(frame) : pairer_->addColor(frame);
+      const auto pair = is_depth ? pairer_->addDepth(frame) : pairer_->addColour(frame);
       if (pair) {
         const auto paired_depth = takeUpTo(waiting_depth_, pair->depth.device_time_us);
-        const auto paired_rgb = takeUpTo(waiting_rgb_, pair->color.device_time_us);
+        const auto paired_rgb = takeUpTo(waiting_rgb_, pair->colour.device_time_us);
         if (!segmented_alone_.erase(pair->depth.device_time_us) && !alone) depth = paired_depth, rgb = paired_rgb;
       }
     }

@@ -18,6 +18,8 @@
 // with ~save_model_to the model is saved when reconstruction ends (for a restart).
 #include <marvis_msgs/camera_info.h>
 #include <marvis_msgs/node_params.h>
+
+#include "ros_params.h"
 #include <marvis_msgs/depth_image.h>
 #include <marvis_msgs/frame_memory.h>
 #include <marvis_tracking/KinfuTrackerConfig.h>
@@ -74,30 +76,16 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
     marvis_msgs::NodeParams params(pnh);
     params.read("parent_frame", parent_frame_, std::string("camera_depth_optical_frame"));
     params.read("model_frame", model_frame_, std::string("patient_head"));
-    params.read("resolution", params_.tsdf.resolution, params_.tsdf.resolution);
-    params_.tsdf.truncation_voxels = float(params.get("truncation_voxels", double(params_.tsdf.truncation_voxels)));
-    params_.z_max = float(params.get("z_max", double(params_.z_max)));
-    params_.auto_finish_yaw_span_deg = float(params.get("auto_finish_yaw_span_deg", double(params_.auto_finish_yaw_span_deg)));
-    params.read("auto_finish_min_frames", params_.auto_finish_min_frames, params_.auto_finish_min_frames);
-    params.read("auto_finish_after_frames", params_.auto_finish_after_frames, params_.auto_finish_after_frames);
-    params.read("recovery", params_.recovery, params_.recovery);
-    params.read("splat_frozen_model", params_.splat_frozen_model, params_.splat_frozen_model);
-    params_.icp.max_distance = float(params.get("icp_max_distance", double(params_.icp.max_distance)));
-    params_.icp.max_angle_deg = float(params.get("icp_max_angle_deg", double(params_.icp.max_angle_deg)));
+    params_ = readKinfuParams(params);
+    clipped_params_ = readClippedCastParams(params);
     params.read("cloud_period", cloud_period_, 2.0);
     params.read("model_path", initial_model_, std::string());
     params.read("save_model_to", save_model_to_, std::string());
-    clipped_params_.step_voxels = float(params.get("clipped_cast_step_voxels", double(clipped_params_.step_voxels)));
-    params.read("clipped_cast_adaptive", clipped_params_.adaptive, clipped_params_.adaptive);
     params.read("use_unfiltered", use_unfiltered_, true);
     params.notEmpty("parent_frame", parent_frame_);
     params.notEmpty("model_frame", model_frame_);
     params.require(parent_frame_ != model_frame_, "~parent_frame and ~model_frame must differ (both are '" + parent_frame_ + "')");
-    params.atLeast("resolution", params_.tsdf.resolution, 8);
-    params.positive("truncation_voxels", params_.tsdf.truncation_voxels);
     params.atLeast("cloud_period", cloud_period_, 0);
-    params.positive("clipped_cast_step_voxels", clipped_params_.step_voxels);
-    params.check([&] { KinfuTracker::checkRuntimeParams(params_); });  // the ICP gates, z_max, the automatic end
     if (!params.accept(getName(), diagnostics_.get())) return;
 
     it_ = std::make_unique<image_transport::ImageTransport>(nh);

@@ -17,7 +17,7 @@ struct Vec3 {
 inline Vec3 operator+(Vec3 a, Vec3 b) { return {a.x + b.x, a.y + b.y, a.z + b.z}; }
 inline Vec3 operator*(float s, Vec3 a) { return {s * a.x, s * a.y, s * a.z}; }
 inline float dot(Vec3 a, Vec3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
-inline Vec3 normalised(Vec3 a) {
+inline Vec3 normalized(Vec3 a) {
   const float n = std::sqrt(dot(a, a));
   return n > 0 ? (1.0f / n) * a : a;
 }
