@@ -28,7 +28,7 @@ HEADS := headsq chris_t1
 SCRIPTS := scan live fast occlusion leave
 FULL_BAGS := $(foreach h,$(HEADS),$(foreach s,$(SCRIPTS),bags/$(h)_$(s).bag))
 
-.PHONY: all deps build test check-install check-packaging demo bench bench-ar bench-compositing bench-recordings recordings-env bench-tracking-start bench-tracking bench-tracking-peers bench-lighting bench-render bench-head-pose recordings recordings-test clean distclean
+.PHONY: all deps build test check-install check-packaging format demo bench bench-ar bench-compositing bench-recordings recordings-env bench-tracking-start bench-tracking bench-tracking-peers bench-lighting bench-render bench-head-pose recordings recordings-test clean distclean
 
 all: build
 
@@ -195,6 +195,12 @@ bench-head-pose: build
 	@mkdir -p build/bench
 	@$(ROS) $(BIN)/marvis_sim/bench_head_pose --data $(DATA) --out build/bench/head_pose.json
 	@../shared/tools/goals . 2>/dev/null || true
+
+# The C++ style (.clang-format: Google's, 120 columns) applied to every source file. A developer's
+# tool, not part of the set-up: apt-get install clang-format.
+format:
+	@command -v clang-format >/dev/null || { echo "make format: clang-format is not installed (apt-get install clang-format)"; exit 1; }
+	@git ls-files 'src/*.cpp' 'src/*.hpp' 'src/*.h' 'src/*.tpp' 'tests/*.cpp' 'tests/*.hpp' | xargs clang-format -i
 
 clean:
 	rm -rf catkin_ws/build catkin_ws/devel build

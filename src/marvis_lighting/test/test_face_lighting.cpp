@@ -44,7 +44,8 @@ cv::Mat shadeSphere(const cv::Mat& normals, const ShCoefficients& sh, const Eige
       const Eigen::Vector3d v =
           k * albedo.cwiseProduct(irradiance(sh, Eigen::Vector3d(n[0], n[1], n[2])).cwiseMax(0.0)) / M_PI;
       for (int c = 0; c < 3; ++c)
-        rgb.at<cv::Vec3b>(y, x)[c] = cv::saturate_cast<uchar>(std::lround(255 * std::pow(std::min(1.0, v[c]), 1 / 2.2)));
+        rgb.at<cv::Vec3b>(y, x)[c] =
+            cv::saturate_cast<uchar>(std::lround(255 * std::pow(std::min(1.0, v[c]), 1 / 2.2)));
     }
   return rgb;
 }
@@ -138,7 +139,8 @@ TEST(FaceLighting, TheDefaultRidgeKeepsTheLightsDirection) {
   for (int i = 4; i < kShCount; ++i) truth.rgb[i] *= 0.3;
   std::string why;
   const auto sh = estimateShFromFace(
-      faceSamples(shadeSphere(normals, truth, params.albedo), normals, cv::Mat(), kF, kF, kCx, kCy, params), params, why);
+      faceSamples(shadeSphere(normals, truth, params.albedo), normals, cv::Mat(), kF, kF, kCx, kCy, params), params,
+      why);
   ASSERT_TRUE(sh) << why;
   EXPECT_GT(dominantLight(*sh).direction.dot(dominantLight(truth).direction), std::cos(10 * M_PI / 180));
   EXPECT_LT(visibleIrradianceError(*sh, truth, normals), 0.1);

@@ -79,7 +79,8 @@ TEST(HdrBracket, MergingAKnownBracketRecoversItsRadiance) {
         const double truth = radiance.at<cv::Vec3f>(y, x)[c];
         // Well exposed by some frame: 8-bit value 20..235 at one of the exposures.
         bool exposed = false;
-        for (double e : exposures) exposed |= truth * e > std::pow(20 / 255.0, 2.2) && truth * e < std::pow(235 / 255.0, 2.2);
+        for (double e : exposures)
+          exposed |= truth * e > std::pow(20 / 255.0, 2.2) && truth * e < std::pow(235 / 255.0, 2.2);
         if (!exposed) continue;
         ++checked;
         const double error = std::abs(merged.at<cv::Vec3f>(y, x)[c] / truth - 1);
@@ -95,7 +96,7 @@ TEST(HdrBracket, MergingAKnownBracketRecoversItsRadiance) {
       }
   EXPECT_GT(checked, 0.6 * radiance.total() * 3);
   EXPECT_LT(mean_error / checked, 0.01);
-  EXPECT_LT(worst, 0.10);         // 8-bit rounding where the best frame is dark
+  EXPECT_LT(worst, 0.10);  // 8-bit rounding where the best frame is dark
   // What MergeDebevec gives with the same response: it averages logs, with one hat weight per
   // pixel (the mean of its channels'), so it leans on mid-tones where this leans on the longest
   // exposure; both are within 8-bit rounding of each other.
@@ -113,7 +114,7 @@ TEST(HdrBracket, PixelsNoFrameExposesKeepTheNearestBound) {
   const std::vector<double> exposures{1.0, 0.1};
   const cv::Mat merged = mergeBracket(bracketOf(radiance, exposures), exposures, ResponseCurve::fromGamma(2.2));
   EXPECT_NEAR(merged.at<cv::Vec3f>(0, 0)[1], 10.0, 1e-3);  // saturation at exposure 0.1
-  EXPECT_NEAR(merged.at<cv::Vec3f>(0, 1)[1], 0.0, 1e-6);  // the long exposure's reading of 0
+  EXPECT_NEAR(merged.at<cv::Vec3f>(0, 1)[1], 0.0, 1e-6);   // the long exposure's reading of 0
 }
 
 TEST(HdrBracket, RecoversAGammaCamerasResponse) {
@@ -123,7 +124,8 @@ TEST(HdrBracket, RecoversAGammaCamerasResponse) {
   for (int y = 0; y < radiance.rows; ++y)
     for (int x = 0; x < radiance.cols; ++x)
       for (int c = 0; c < 3; ++c)
-        radiance.at<cv::Vec3f>(y, x)[c] = float(0.002 * std::pow(10.0, 3.5 * (x + 160.0 * (y % 7)) / (160.0 * 7) + 0.03 * c));
+        radiance.at<cv::Vec3f>(y, x)[c] =
+            float(0.002 * std::pow(10.0, 3.5 * (x + 160.0 * (y % 7)) / (160.0 * 7) + 0.03 * c));
   const std::vector<double> exposures{4.0, 1.0, 0.25, 1.0 / 16, 1.0 / 64};
   std::vector<cv::Mat> frames = bracketOf(radiance, exposures);
   std::mt19937 rng(3);
@@ -147,7 +149,10 @@ TEST(HdrBracket, ResponseFileRoundTripsAndBadFilesAreRefused) {
   for (int v = 0; v < 256; ++v) EXPECT_FLOAT_EQ(back.inverse[v][2], g.inverse[v][2]);
   { std::ofstream(path) << "0\n0.5\n0.25\n"; }
   EXPECT_THROW(ResponseCurve::load(path), std::runtime_error);  // short and decreasing
-  { std::ofstream out(path); for (int v = 0; v < 256; ++v) out << v / 255.0 << "\n"; }
+  {
+    std::ofstream out(path);
+    for (int v = 0; v < 256; ++v) out << v / 255.0 << "\n";
+  }
   EXPECT_NEAR(ResponseCurve::load(path).inverse[128][0], 128 / 255.0, 1e-6);  // one column: all channels
   EXPECT_THROW(ResponseCurve::load(path + ".missing"), std::runtime_error);
 }
@@ -178,7 +183,8 @@ TEST(HdrBracket, ABallThatMovesBetweenFramesMergesToItsRadiance) {
   still.R_env_camera << 1, 0, 0, 0, 0, -1, 0, 1, 0;
   const ProbeTable table = makeProbeTable(64);
   const ShCoefficients truth = estimateShLinear(cropBall(renderMirrorBall(env, still), balls[0], 64), table);
-  const ShCoefficients merged = estimateShLinear(mergeBracketCrop(frames, exposures, balls, ResponseCurve::fromGamma(), 64), table);
+  const ShCoefficients merged =
+      estimateShLinear(mergeBracketCrop(frames, exposures, balls, ResponseCurve::fromGamma(), 64), table);
   EXPECT_LT(worstCoefficientError(merged, truth), 0.02);
   // The brightest frame alone clips the cap.
   ShCoefficients single = estimateSh(cropBall(frames[0], balls[0], 64), table, Linearisation::inverseGamma());
@@ -198,8 +204,8 @@ TEST(HdrBracket, FindsHowFarTheSceneMovedBetweenExposures) {
       second.at<cv::Vec3f>(y, x) = cv::Vec3f::all(scene(x - moved.x, y - moved.y));
     }
   int shared = 0;
-  const cv::Point2d found = bracketShift(expose(first, 1.0), 1.0, expose(second, 0.25), 0.25, ResponseCurve::fromGamma(),
-                                         cv::Rect(20, 20, 160, 120), &shared);
+  const cv::Point2d found = bracketShift(expose(first, 1.0), 1.0, expose(second, 0.25), 0.25,
+                                         ResponseCurve::fromGamma(), cv::Rect(20, 20, 160, 120), &shared);
   EXPECT_GT(shared, 1000);
   EXPECT_NEAR(found.x, moved.x, 0.15);
   EXPECT_NEAR(found.y, moved.y, 0.15);

@@ -30,7 +30,8 @@ TEST(LightProbe, SolidAnglesCoverTheSphere) {
   EXPECT_NEAR(seedSincSolidAngle(128, 80, 70) / pixelSolidAngle(ProbeMapping::kAngularMap, 128, 80, 70), 1.0, 1e-3);
   // ... but not a mirror ball's, which is 16 / w^2 for every interior pixel.
   EXPECT_NEAR(pixelSolidAngle(ProbeMapping::kMirrorBall, 128, 80, 70), 16.0 / (128 * 128), 1e-12);
-  EXPECT_GT(std::abs(seedSincSolidAngle(128, 120, 64) / pixelSolidAngle(ProbeMapping::kMirrorBall, 128, 120, 64) - 1), 0.5);
+  EXPECT_GT(std::abs(seedSincSolidAngle(128, 120, 64) / pixelSolidAngle(ProbeMapping::kMirrorBall, 128, 120, 64) - 1),
+            0.5);
 }
 
 TEST(LightProbe, MappingsAgreeAtTheCentreAndDifferElsewhere) {

@@ -79,7 +79,8 @@ TEST(ProbeRaytracer, LatLongConventionIsTheEnvironmentMaps) {
 
 TEST(ProbeRaytracer, ConstantEnvironmentGivesAUniformBall) {
   probe_rt::ProbeScene scene = smallScene();
-  const probe_rt::LatLongMap env = probe_rt::tabulate(64, [](const Eigen::Vector3d&) { return Eigen::Vector3d(0.7, 0.5, 0.3); });
+  const probe_rt::LatLongMap env =
+      probe_rt::tabulate(64, [](const Eigen::Vector3d&) { return Eigen::Vector3d(0.7, 0.5, 0.3); });
   const cv::Mat image = probe_rt::renderProbe(env, scene);
   const Eigen::Vector3d s = probe_rt::silhouette(scene);
   int on_ball = 0;
@@ -135,7 +136,8 @@ TEST(ProbeRaytracer, EstimatorRecoversADirectionalLight) {
   probe_rt::Sh9 truth = probe_rt::capSh(s, radius, power * kWhite);
   truth[0] += probe_rt::constantSh(ambient * kWhite)[0];
   const Scored score = scoreOnRayTracedProbe(
-      [&](const Eigen::Vector3d& d) { return (ambient + (d.dot(s) > std::cos(radius) ? power : 0.0)) * kWhite; }, truth);
+      [&](const Eigen::Vector3d& d) { return (ambient + (d.dot(s) > std::cos(radius) ? power : 0.0)) * kWhite; },
+      truth);
   EXPECT_GT(score.perspective, 0.98);
   EXPECT_LT(score.orthographic, 0.95);
 }

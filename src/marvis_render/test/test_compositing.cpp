@@ -108,7 +108,7 @@ TEST(Compositing, WcChoosesBetweenTheContourRenderedAndSmoothedAway) {
   p.contours.w_c = 20;
   compositor.compose(f, kCamera, p, smoothed);
   const cv::Point edge(W / 2 + 39, H / 2), centre(W / 2, H / 2);
-  EXPECT_EQ(smoothed.image.at<cv::Vec3b>(edge), cv::Vec3b(0, 0, 255));     // the real image at the contour
+  EXPECT_EQ(smoothed.image.at<cv::Vec3b>(edge), cv::Vec3b(0, 0, 255));        // the real image at the contour
   EXPECT_EQ(smoothed.image.at<cv::Vec3b>(centre), cv::Vec3b(200, 200, 200));  // the volume inside
   EXPECT_GT(smoothed.beta.at<float>(edge), 0.99);
 }
@@ -159,7 +159,8 @@ TEST(Compositing, CamShowsTheVolumeAtTheFocusAndTheRealImageBeyondItsRadius) {
   const Eigen::Vector3d target = *out.focus + Eigen::Vector3d(0.025, 0, 0);
   const int u_half = int(std::lround(kCamera.cx + target.x() / target.z() * kCamera.fx));
   const float z = f.reference_depth.at<float>(H / 2, u_half);
-  const double dist = (Eigen::Vector3d((u_half - kCamera.cx) / kCamera.fx * z, 0.5 / kCamera.fy * z, z) - *out.focus).norm();
+  const double dist =
+      (Eigen::Vector3d((u_half - kCamera.cx) / kCamera.fx * z, 0.5 / kCamera.fy * z, z) - *out.focus).norm();
   EXPECT_NEAR(out.beta.at<float>(H / 2, u_half), std::pow(dist / 0.05, 2), 0.02);
 
   // Curvature: 1 / R = 12.5 per metre times 0.04 m = 0.5 at the focus.
@@ -233,7 +234,7 @@ TEST(Compositing, OccludersInFrontOfTheModelAreFoundWithoutSpeckleOrHoles) {
 TEST(Compositing, AMovingOccluderIsPlacedBetweenTheDepthFramesAroundTheColourImage) {
   cv::Mat before = solid(CV_8UC1, cv::Scalar(0)), after = before.clone(), between = before.clone();
   cv::rectangle(before, cv::Rect(40, 40, 30, 24), 255, cv::FILLED);
-  cv::rectangle(after, cv::Rect(52, 40, 30, 24), 255, cv::FILLED);   // 12 px to the right
+  cv::rectangle(after, cv::Rect(52, 40, 30, 24), 255, cv::FILLED);    // 12 px to the right
   cv::rectangle(between, cv::Rect(44, 40, 30, 24), 255, cv::FILLED);  // a third of the way
   const cv::Mat m = interpolateMasks(before, after, 1.0 / 3.0);
   EXPECT_GT(iou(m, between), 0.9);
@@ -290,7 +291,7 @@ TEST(Compositing, EveryTechniqueShowsTheRealImageOnTheOccluder) {
                       Technique::VisibleBackgroundMri}) {
     CompositingParams p;
     p.technique = t;
-    p.cam.radius_m = 10;  // CAM's window over the whole plane
+    p.cam.radius_m = 10;      // CAM's window over the whole plane
     p.occlusion.grow_px = 1;  // gives back the box's corners that the opening rounds
     CompositingResult out;
     compositor.compose(f, kCamera, p, out);
@@ -314,7 +315,7 @@ TEST(Compositing, WhereTheModelHasNoDepthTheOccluderIsInFrontOfTheDrawnVolume) {
   f.live_depth = s.live;
   f.reference_depth = s.reference.clone();
   f.reference_depth(cv::Rect(60, 40, 15, 24)).setTo(0);  // a hole in the model behind half the hand
-  f.volume_depth = s.reference.clone();  // the drawn skin, where the model would be
+  f.volume_depth = s.reference.clone();                  // the drawn skin, where the model would be
   Compositor compositor;
   CompositingResult out;
   CompositingParams p;
@@ -350,7 +351,7 @@ TEST(Compositing, VisibleBackgroundOnCtBlendsSoftTissueWithTheBackground) {
   EXPECT_EQ(out.image.at<cv::Vec3b>(30, 70), cv::Vec3b(230, 230, 230));  // bone above w_grayLevel: the volume
   EXPECT_EQ(out.image.at<cv::Vec3b>(80, 30), cv::Vec3b(90, 90, 90));     // outside the mask: real
   EXPECT_EQ(out.image.at<cv::Vec3b>(30, 120), cv::Vec3b(90, 90, 90));    // no model: real
-  p.background.w_gray_level = 0;  // nothing blended: the volume
+  p.background.w_gray_level = 0;                                         // nothing blended: the volume
   compositor.compose(f, kCamera, p, out);
   EXPECT_EQ(out.image.at<cv::Vec3b>(30, 30), cv::Vec3b(102, 102, 102));
 }

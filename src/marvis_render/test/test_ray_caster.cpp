@@ -27,11 +27,12 @@ Volume field(int n, const std::function<float(double, double, double)>& f, doubl
 
 constexpr int kN = 64;
 const Eigen::Vector3d kCentre(31.5, 31.5, 31.5);  // mm
-constexpr double kRadius = 20;                     // mm
+constexpr double kRadius = 20;                    // mm
 
 // Signed distance to the sphere, positive inside: its 0-level is the sphere.
 Volume sphere() {
-  return field(kN, [](double x, double y, double z) { return float(kRadius - (Eigen::Vector3d(x, y, z) - kCentre).norm()); });
+  return field(
+      kN, [](double x, double y, double z) { return float(kRadius - (Eigen::Vector3d(x, y, z) - kCentre).norm()); });
 }
 
 // Opacity `a` per mm inside (value >= 0), white.
@@ -156,12 +157,13 @@ TEST(RayCaster, MipFindsTheKnownMaximumAtItsDepth) {
   // The pixel that sees the peak.
   const Eigen::Vector3d p = peak - kCentre + Eigen::Vector3d(0, 0, 200);
   cam.cx = 39.5 - (cam.fx * p.x() / p.z() - std::round(cam.fx * p.x() / p.z()));
-  const int u = int(std::lround(cam.fx * p.x() / p.z() + cam.cx)), v = int(std::lround(cam.fy * p.y() / p.z() + cam.cy));
+  const int u = int(std::lround(cam.fx * p.x() / p.z() + cam.cx)),
+            v = int(std::lround(cam.fy * p.y() / p.z() + cam.cy));
   const RenderResult r = renderWith(rc, o, cam);
   const cv::Vec4f c = r.rgba.at<cv::Vec4f>(v, u);
   const Eigen::Vector3d ray = pixelRay(cam, u, v);
   const double closest = (p - ray * ray.dot(p)).squaredNorm();  // the ray passes this close to the peak
-  EXPECT_NEAR(c[0], std::exp(-closest / 50.0), 0.012);  // trilinear error at the peak: h^2 f'' / 8
+  EXPECT_NEAR(c[0], std::exp(-closest / 50.0), 0.012);          // trilinear error at the peak: h^2 f'' / 8
   EXPECT_NEAR(r.depth.at<float>(v, u), p.z() * 1e-3, 0.2e-3);
   double max_grey;
   cv::minMaxLoc(r.rgba.reshape(1, cam.height * cam.width).col(0), nullptr, &max_grey);
@@ -188,7 +190,8 @@ TEST(RayCaster, IsoSurfaceDepthOfAnAnalyticSphere) {
         ++hits;
         // The sampled distance field is the sphere to within its curvature error; the B-spline
         // smooths it (shifting the level by about -Laplacian/6 = 1/(3 r)).
-        EXPECT_NEAR(r.depth.at<float>(v, u), t_in * ray.z() * 1e-3, tricubic ? 0.1e-3 : 0.05e-3) << u << "," << v << " tricubic " << tricubic;
+        EXPECT_NEAR(r.depth.at<float>(v, u), t_in * ray.z() * 1e-3, tricubic ? 0.1e-3 : 0.05e-3)
+            << u << "," << v << " tricubic " << tricubic;
         EXPECT_EQ(r.rgba.at<cv::Vec4f>(v, u)[3], 1.0f);
       }
     EXPECT_GT(hits, 300);
@@ -200,8 +203,9 @@ TEST(RayCaster, IsoSurfaceIsBlinnPhongShadedByTheLight) {
   rc.setTransferFunction(insideOpaque(1));
   // One white light from the camera: the sphere's centre pixel faces it and the eye.
   const Eigen::Vector3f to_light(0, 0, -1);
-  rc.setLight(SceneLight::fromFunction([&](const Eigen::Vector3f& n) { return Eigen::Vector3f::Constant(std::max(0.0f, n.dot(to_light))); },
-                                       to_light, Eigen::Vector3f::Ones()));
+  rc.setLight(SceneLight::fromFunction(
+      [&](const Eigen::Vector3f& n) { return Eigen::Vector3f::Constant(std::max(0.0f, n.dot(to_light))); }, to_light,
+      Eigen::Vector3f::Ones()));
   RenderOptions o;
   o.mode = RenderMode::IsoSurface;
   o.iso_value = 0;
@@ -227,7 +231,8 @@ TEST(RayCaster, ShLightMatchesTheLightingLibrary) {
   const marvis_lighting::DominantLight dominant = marvis_lighting::dominantLight(sh);
   const SceneLight light = sceneLightFromSh(sh, dominant);
   EXPECT_EQ(light.quadratic.size(), 9u);  // order-2 SH irradiance is a quadratic of the normal
-  for (const Eigen::Vector3d n : {Eigen::Vector3d(0, 0, 1), Eigen::Vector3d(0.6, -0.48, 0.64), Eigen::Vector3d(-0.36, 0.48, -0.8)}) {
+  for (const Eigen::Vector3d n :
+       {Eigen::Vector3d(0, 0, 1), Eigen::Vector3d(0.6, -0.48, 0.64), Eigen::Vector3d(-0.36, 0.48, -0.8)}) {
     const Eigen::Vector3d truth = marvis_lighting::irradiance(sh, n) / M_PI;
     EXPECT_LT((light.diffuseAt(n.cast<float>()).cast<double>() - truth).norm(), 1e-3 * truth.norm()) << n.transpose();
   }
@@ -239,11 +244,15 @@ TEST(RayCaster, ShLightMatchesTheLightingLibrary) {
 TEST(SceneLight, ClampedQuadraticsAreDetectedAndExact) {
   const Eigen::Vector3f l = Eigen::Vector3f(0.3f, -0.5f, -0.8f).normalized();
   const SceneLight directional = SceneLight::fromFunction(
-      [&](const Eigen::Vector3f& n) { return Eigen::Vector3f(std::max(0.0f, n.dot(l)), 0.5f * std::max(0.0f, n.dot(l)), 0.0f); },
+      [&](const Eigen::Vector3f& n) {
+        return Eigen::Vector3f(std::max(0.0f, n.dot(l)), 0.5f * std::max(0.0f, n.dot(l)), 0.0f);
+      },
       l, Eigen::Vector3f::Ones());
   ASSERT_EQ(directional.quadratic.size(), 9u);
   const SceneLight quadratic = SceneLight::fromFunction(
-      [](const Eigen::Vector3f& n) { return Eigen::Vector3f::Constant(0.4f + 0.3f * n.x() * n.z() + 0.2f * n.y() * n.y()); },
+      [](const Eigen::Vector3f& n) {
+        return Eigen::Vector3f::Constant(0.4f + 0.3f * n.x() * n.z() + 0.2f * n.y() * n.y());
+      },
       l, Eigen::Vector3f::Ones());
   ASSERT_EQ(quadratic.quadratic.size(), 9u);
   const SceneLight cubic = SceneLight::fromFunction(
@@ -251,7 +260,8 @@ TEST(SceneLight, ClampedQuadraticsAreDetectedAndExact) {
       Eigen::Vector3f::Ones());
   EXPECT_TRUE(cubic.quadratic.empty());
   for (int i = 0; i < 200; ++i) {
-    const Eigen::Vector3f n = Eigen::Vector3f(std::sin(0.7f * i), std::cos(1.3f * i), std::sin(2.1f * i + 1)).normalized();
+    const Eigen::Vector3f n =
+        Eigen::Vector3f(std::sin(0.7f * i), std::cos(1.3f * i), std::sin(2.1f * i + 1)).normalized();
     const float d = std::max(0.0f, n.dot(l));
     EXPECT_LT((directional.diffuseAt(n) - Eigen::Vector3f(d, 0.5f * d, 0)).norm(), 1e-4f) << n.transpose();
     EXPECT_NEAR(quadratic.diffuseAt(n).x(), 0.4f + 0.3f * n.x() * n.z() + 0.2f * n.y() * n.y(), 1e-4f);
@@ -319,7 +329,8 @@ TEST(RayCaster, PreIntegratedDvrOfTheSphereAgreesWithFineSampling) {
 TEST(RayCaster, GradientsMatchAnAnalyticField) {
   auto f = [](double x, double y, double z) { return float(0.5 * x * x + 2 * y - 0.25 * z * z + 0.1 * x * z); };
   RayCaster rc(field(24, f));
-  for (const Eigen::Vector3f p : {Eigen::Vector3f(5.3f, 7.7f, 9.1f), Eigen::Vector3f(12, 3.5f, 18.25f), Eigen::Vector3f(20.9f, 11.1f, 2.6f)}) {
+  for (const Eigen::Vector3f p :
+       {Eigen::Vector3f(5.3f, 7.7f, 9.1f), Eigen::Vector3f(12, 3.5f, 18.25f), Eigen::Vector3f(20.9f, 11.1f, 2.6f)}) {
     const Eigen::Vector3f truth(p.x() + 0.1f * p.z(), 2.0f, -0.5f * p.z() + 0.1f * p.x());
     EXPECT_LT((rc.centralDifferenceGradient(p) - truth).norm(), 1e-4) << p.transpose();
     EXPECT_LT((rc.precomputedGradient(p) - truth).norm(), 2e-3) << p.transpose();  // int16 storage
@@ -331,7 +342,8 @@ TEST(RayCaster, TricubicBSplineReproducesLinearAndQuadraticExactlyInside) {
   // wherever its 4^3 taps lie inside the grid.
   RayCaster linear(field(16, [](double x, double y, double z) { return float(2 * x - y + 0.5 * z); }));
   RayCaster quadratic(field(16, [](double x, double y, double z) { return float(x * x + 0.5 * y * y - z * z); }));
-  for (const Eigen::Vector3f p : {Eigen::Vector3f(1.0f, 1.0f, 1.0f), Eigen::Vector3f(3.3f, 7.9f, 12.5f), Eigen::Vector3f(13.99f, 2.01f, 6.5f)}) {
+  for (const Eigen::Vector3f p :
+       {Eigen::Vector3f(1.0f, 1.0f, 1.0f), Eigen::Vector3f(3.3f, 7.9f, 12.5f), Eigen::Vector3f(13.99f, 2.01f, 6.5f)}) {
     EXPECT_NEAR(linear.sampleTricubic(p), 2 * p.x() - p.y() + 0.5f * p.z(), 1e-4);
     const float q = p.x() * p.x() + 0.5f * p.y() * p.y() - p.z() * p.z();
     EXPECT_NEAR(quadratic.sampleTricubic(p), q + (1 + 0.5f - 1) / 3.0f, 2e-4) << p.transpose();
@@ -339,7 +351,8 @@ TEST(RayCaster, TricubicBSplineReproducesLinearAndQuadraticExactlyInside) {
     if (p.y() != std::floor(p.y())) EXPECT_GT(std::abs(quadratic.sampleTrilinear(p) - q), 1e-3);
   }
   // At the border the replicated voxels break the reproduction: "inside" is a real condition.
-  EXPECT_GT(std::abs(quadratic.sampleTricubic(Eigen::Vector3f(0, 5, 5)) - (0 + 12.5f - 25 + 0.5f / 3 - 1 / 3.0f)), 0.05);
+  EXPECT_GT(std::abs(quadratic.sampleTricubic(Eigen::Vector3f(0, 5, 5)) - (0 + 12.5f - 25 + 0.5f / 3 - 1 / 3.0f)),
+            0.05);
 }
 
 TEST(RayCaster, ClippingRemovesExactlyTheClippedHalf) {
@@ -387,7 +400,7 @@ TEST(RayCaster, OcclusionOfTheClippedInteriorDiscardsRaysWhoseFirstHitWasClipped
   o.occlude_clipped_interior = true;
   const RenderResult occluded = renderWith(rc, o);
   const cv::Vec4f centre_open = open.rgba.at<cv::Vec4f>(30, 40), centre_occluded = occluded.rgba.at<cv::Vec4f>(30, 40);
-  EXPECT_GT(centre_open[3], 0.99f);   // the cut face is opaque
+  EXPECT_GT(centre_open[3], 0.99f);     // the cut face is opaque
   EXPECT_EQ(centre_occluded[3], 0.0f);  // its first hit (the front skin) was clipped away
   // The cut at the centre's depth; accumulated opacity reaches 0.5 at the fourth 0.25 mm sample.
   EXPECT_NEAR(open.depth.at<float>(30, 40), 0.2 + 0.75e-3, 0.05e-3);
@@ -409,7 +422,8 @@ TEST(RayCaster, ContextPreservingWithKappaTZeroIsLitDvr) {
   // With kappa_t > 0 the well-lit, low-gradient front fades: less opacity at the centre.
   context.kappa_t = 20;
   context.kappa_s = 0.5f;
-  EXPECT_LT(renderWith(rc, context).rgba.at<cv::Vec4f>(30, 40)[3], renderWith(rc, lit).rgba.at<cv::Vec4f>(30, 40)[3] - 0.05f);
+  EXPECT_LT(renderWith(rc, context).rgba.at<cv::Vec4f>(30, 40)[3],
+            renderWith(rc, lit).rgba.at<cv::Vec4f>(30, 40)[3] - 0.05f);
 }
 
 TEST(RayCaster, BadInputGivesClearErrors) {
@@ -455,9 +469,9 @@ TEST(RayCaster, SkippingDoesNotChangeAnyModeOnALumpyField) {
     return float(100 * std::sin(0.35 * x) * std::cos(0.27 * y) + 60 * std::sin(0.41 * z + 0.3 * x) + 400 - 12 * r);
   }));
   // Two thin visible bands, as a skin and a bone preset make.
-  rc.setTransferFunction(parseTransferFunction(
-      "point -1000 1 1 1 0\npoint 150 1 1 1 0\npoint 170 1 0.8 0.6 0.6\npoint 190 1 1 1 0\n"
-      "point 260 1 1 1 0\npoint 280 0.9 0.9 1 0.9\npoint 1000 1 1 1 0.9\n"));
+  rc.setTransferFunction(
+      parseTransferFunction("point -1000 1 1 1 0\npoint 150 1 1 1 0\npoint 170 1 0.8 0.6 0.6\npoint 190 1 1 1 0\n"
+                            "point 260 1 1 1 0\npoint 280 0.9 0.9 1 0.9\npoint 1000 1 1 1 0.9\n"));
   PinholeCamera cam = smallCamera();
   Eigen::Isometry3d pose = poseInFront();
   pose.linear() = (Eigen::AngleAxisd(0.5, Eigen::Vector3d::UnitY()) * Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitX()))
@@ -475,12 +489,31 @@ TEST(RayCaster, SkippingDoesNotChangeAnyModeOnALumpyField) {
       {"preint", [](RenderOptions& o) { o.pre_integrated = true; }, 2e-3},
       // Samples 2.5 voxels apart: a segment may cross a visible band between two transparent
       // samples' voxels.
-      {"preint_long_steps", [](RenderOptions& o) { o.pre_integrated = true; o.step_mm = 2.5; }, 2e-3},
-      {"preint_tricubic", [](RenderOptions& o) { o.pre_integrated = o.tricubic = true; o.step_mm = 1.5; }, 2e-3},
+      {"preint_long_steps",
+       [](RenderOptions& o) {
+         o.pre_integrated = true;
+         o.step_mm = 2.5;
+       },
+       2e-3},
+      {"preint_tricubic",
+       [](RenderOptions& o) {
+         o.pre_integrated = o.tricubic = true;
+         o.step_mm = 1.5;
+       },
+       2e-3},
       {"preint_lit_no_termination",
-       [](RenderOptions& o) { o.pre_integrated = o.lighting = true; o.early_termination = false; }, 2e-3},
+       [](RenderOptions& o) {
+         o.pre_integrated = o.lighting = true;
+         o.early_termination = false;
+       },
+       2e-3},
       {"cpvr", [](RenderOptions& o) { o.mode = RenderMode::ContextPreserving; }, 0.0},
-      {"iso", [](RenderOptions& o) { o.mode = RenderMode::IsoSurface; o.iso_value = 170; }, 0.0},
+      {"iso",
+       [](RenderOptions& o) {
+         o.mode = RenderMode::IsoSurface;
+         o.iso_value = 170;
+       },
+       0.0},
   };
   for (const Case& c : cases) {
     RenderOptions o;
@@ -499,8 +532,9 @@ TEST(RayCaster, SkippingDoesNotChangeAnyModeOnALumpyField) {
     EXPECT_LE(maxAbsDiff(a, b), c.tolerance > 0 ? 0.01 : 0.0) << c.name;
   }
   // One transparent interval (below 150): long pre-integrated steps need no wider ranges.
-  rc.setTransferFunction(parseTransferFunction("point -1000 1 1 1 0\npoint 150 1 1 1 0\npoint 170 1 0.8 0.6 0.3\n"
-                                               "point 1000 1 1 1 0.9\n"));
+  rc.setTransferFunction(
+      parseTransferFunction("point -1000 1 1 1 0\npoint 150 1 1 1 0\npoint 170 1 0.8 0.6 0.3\n"
+                            "point 1000 1 1 1 0.9\n"));
   RenderOptions o;
   o.pre_integrated = true;
   o.step_mm = 2.5;
@@ -530,7 +564,8 @@ TEST(RenderSetup, PresetsLoadAndTheHeadViewLooksAtTheFaceUpright) {
   EXPECT_LT((pose * (centre_mm * 1e-3) - Eigen::Vector3d(0, 0, 0.3)).norm(), 1e-9);
   EXPECT_LT((pose.linear() * Eigen::Vector3d(0, -1, 0) - Eigen::Vector3d(0, 0, -1)).norm(), 1e-9);  // face to camera
   EXPECT_LT((pose.linear() * Eigen::Vector3d(0, 0, 1) - Eigen::Vector3d(0, -1, 0)).norm(), 1e-9);   // crown up
-  EXPECT_LT((pose.linear() * Eigen::Vector3d(1, 0, 0) - Eigen::Vector3d(1, 0, 0)).norm(), 1e-9);    // patient's left on the right
+  EXPECT_LT((pose.linear() * Eigen::Vector3d(1, 0, 0) - Eigen::Vector3d(1, 0, 0)).norm(),
+            1e-9);  // patient's left on the right
   RenderOptions o;
   EXPECT_THROW(applyModeName("volume", o), std::invalid_argument);
   applyModeName("preint_lit", o);

@@ -15,8 +15,10 @@ void withoutDisplay(F f) {
   const std::string saved = old ? old : "";
   unsetenv("DISPLAY");
   f();
-  if (old) setenv("DISPLAY", saved.c_str(), 1);
-  else unsetenv("DISPLAY");
+  if (old)
+    setenv("DISPLAY", saved.c_str(), 1);
+  else
+    unsetenv("DISPLAY");
 }
 
 TEST(VirtualDisplay, MissingServerIsNamedInTheError) {
@@ -47,8 +49,10 @@ TEST(VirtualDisplay, ExistingDisplayIsUsedAsItIs) {
     EXPECT_FALSE(d.started());
     EXPECT_EQ(d.display(), ":4242");
   }
-  if (old) setenv("DISPLAY", old, 1);
-  else unsetenv("DISPLAY");
+  if (old)
+    setenv("DISPLAY", old, 1);
+  else
+    unsetenv("DISPLAY");
 }
 
 TEST(VirtualDisplay, XvfbGivesADisplay) {

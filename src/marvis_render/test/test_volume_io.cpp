@@ -25,9 +25,7 @@ std::string slurp(const std::string& path) {
   return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
 }
 
-void writeFile(const std::string& path, const std::string& bytes) {
-  std::ofstream(path, std::ios::binary) << bytes;
-}
+void writeFile(const std::string& path, const std::string& bytes) { std::ofstream(path, std::ios::binary) << bytes; }
 
 VolumeReadOptions withMaxVoxels(std::size_t max_voxels) {
   VolumeReadOptions o;
@@ -156,7 +154,8 @@ TEST(VolumeIo, ChoosesADicomSeriesByUid) {
     ADD_FAILURE() << "no error for an unknown series UID";
   } catch (const VolumeReadError& e) {
     const std::string what = e.what();
-    for (const std::string& part : {dir, "no DICOM series with UID 1.2.3"s, uid_a + " (12 slices)", uid_b + " (8 slices)"})
+    for (const std::string& part :
+         {dir, "no DICOM series with UID 1.2.3"s, uid_a + " (12 slices)", uid_b + " (8 slices)"})
       EXPECT_NE(what.find(part), std::string::npos) << part << " in: " << what;
   }
   expectLoadError(dir + "/" + sliceName(1), "this is a file", withSeries(uid_a));
@@ -169,7 +168,8 @@ TEST(VolumeIo, ReadsNrrd) {
   writeFile(nhdr,
             "NRRD0004\ntype: unsigned short\ndimension: 3\nspace: left-posterior-superior\n"
             "sizes: 64 64 93\nspace directions: (0,3.2,0) (-3.2,0,0) (0,0,1.5)\nspace origin: (10,20,30)\n"
-            "endian: little\nencoding: raw\ndata file: " + raw + "\n");
+            "endian: little\nencoding: raw\ndata file: " +
+                raw + "\n");
   const Volume v = readVolume(nhdr);
   const Volume ref = readVolume(kData + "headsq_64x64x93_u16le.mhd");
   EXPECT_EQ(v.size, ref.size);
@@ -212,7 +212,8 @@ TEST(VolumeIo, ClearErrorsForBadFiles) {
   // Not a scalar volume.
   writeFile(tempPath("rgb.mha"),
             "ObjectType = Image\nNDims = 3\nDimSize = 2 2 2\nElementNumberOfChannels = 3\nElementType = MET_UCHAR\n"
-            "ElementDataFile = LOCAL\n" + std::string(24, '\x01'));
+            "ElementDataFile = LOCAL\n" +
+                std::string(24, '\x01'));
   expectLoadError(tempPath("rgb.mha"), "not a scalar volume");
 
   // A directory: without DICOM files, and a series with a truncated slice.

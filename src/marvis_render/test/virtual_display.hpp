@@ -85,8 +85,8 @@ class VirtualDisplay {
       dup2(log_fd, 2);
       close(fds[0]);
       const std::string fd = std::to_string(fds[1]);
-      std::vector<const char*> args{path.c_str(), "-displayfd", fd.c_str(), "-screen", "0", "1280x1024x24",
-                                    "-nolisten", "tcp", nullptr};
+      std::vector<const char*> args{path.c_str(),   "-displayfd", fd.c_str(), "-screen", "0",
+                                    "1280x1024x24", "-nolisten",  "tcp",      nullptr};
       execv(path.c_str(), const_cast<char* const*>(args.data()));
       std::perror(path.c_str());
       _exit(127);

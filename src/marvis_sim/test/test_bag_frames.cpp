@@ -60,7 +60,8 @@ TEST(BagFrameReader, StreamsEveryFrameWithItsGroundTruth) {
     EXPECT_NEAR(f.stamp, truth[n].stamp, 1e-6);
     ASSERT_TRUE(f.has_ground_truth);
     EXPECT_LT((f.camera_from_head_gt.translation() - truth[n].t).norm(), 1e-6);
-    EXPECT_LT(Eigen::AngleAxisd(f.camera_from_head_gt.linear().transpose() * truth[n].q.toRotationMatrix()).angle(), 1e-5);
+    EXPECT_LT(Eigen::AngleAxisd(f.camera_from_head_gt.linear().transpose() * truth[n].q.toRotationMatrix()).angle(),
+              1e-5);
     EXPECT_EQ(f.rgb.type(), CV_8UC3);
     EXPECT_EQ(f.depth_mm.type(), CV_16UC1);
     EXPECT_EQ(f.rgb.size(), f.depth_mm.size());
@@ -125,7 +126,7 @@ TEST(BagFrameReader, PairsByStampAndConvertsEncodings) {
     for (int i = 0; i < 4; ++i) {
       const ros::Time t = t0 + ros::Duration(0.1 * i);
       sensor_msgs::Image rgb = makeImage(sensor_msgs::image_encodings::BGR8, w, h, 3, t);
-      rgb.data[0] = 10;  // blue of pixel (0, 0)
+      rgb.data[0] = 10;   // blue of pixel (0, 0)
       rgb.data[2] = 200;  // red
       bag.write("/camera/rgb/image_raw", t, rgb);
       if (i != 1) {

@@ -19,8 +19,7 @@ marvis_render::Volume sphereVolume(double R, double spacing, int n) {
   const Eigen::Vector3d c = Eigen::Vector3d::Constant((n - 1) * spacing / 2);
   for (int k = 0; k < n; ++k)
     for (int j = 0; j < n; ++j)
-      for (int i = 0; i < n; ++i)
-        v.at(i, j, k) = float(R * R - (Eigen::Vector3d(i, j, k) * spacing - c).squaredNorm());
+      for (int i = 0; i < n; ++i) v.at(i, j, k) = float(R * R - (Eigen::Vector3d(i, j, k) * spacing - c).squaredNorm());
   return v;
 }
 

@@ -6,7 +6,6 @@
 
 using namespace marvis_sim;
 
-
 TEST(KinectNoise, ModelIsNguyen2012) {
   EXPECT_NEAR(modelAxialSigma(0.4), 0.0012, 1e-12);
   EXPECT_NEAR(modelAxialSigma(0.7), 0.0012 + 0.0019 * 0.09, 1e-12);
@@ -38,8 +37,8 @@ TEST(KinectNoise, DropsGrazingSilhouetteAndOutOfRangePixels) {
   p.lateral_sigma_px = 0;  // keep pixels in place for this test
   cv::Mat depth(40, 40, CV_32FC1, cv::Scalar(0.8f));
   cv::Mat cosine(40, 40, CV_32FC1, cv::Scalar(1.0f));
-  depth(cv::Rect(0, 0, 10, 40)).setTo(0.2f);                // too near
-  depth(cv::Rect(30, 0, 10, 40)).setTo(std::nanf(""));      // no surface
+  depth(cv::Rect(0, 0, 10, 40)).setTo(0.2f);                               // too near
+  depth(cv::Rect(30, 0, 10, 40)).setTo(std::nanf(""));                     // no surface
   cosine(cv::Rect(10, 0, 5, 40)).setTo(float(std::cos(85 * M_PI / 180)));  // grazing
   KinectNoiseModel model(p, 3);
   const cv::Mat mm = model.apply(depth, cosine);

@@ -174,7 +174,8 @@ TEST(Realism, TheColourIsCapturedAtItsOwnInstant) {
   EXPECT_LT(to_next, to_same / 20) << to_next << " vs " << to_same;
   // Between samples the pose is interpolated as tf does.
   const Eigen::Isometry3d mid = interpolatePose(sync.trajectory(), sync.trajectory()[i].time + 0.5 / 30.0);
-  const Eigen::Vector3d a = sync.trajectory()[i].camera_from_head.translation(), b = next.camera_from_head.translation();
+  const Eigen::Vector3d a = sync.trajectory()[i].camera_from_head.translation(),
+                        b = next.camera_from_head.translation();
   EXPECT_LT((mid.translation() - 0.5 * (a + b)).norm(), 1e-12);
 }
 
@@ -205,7 +206,9 @@ TEST(Realism, TheDistanceScriptGoesFromHalfAMetreToOnePointTwo) {
     const double z = t[i].camera_from_head.translation().z();
     near = std::min(near, z);
     far = std::max(far, z);
-    if (i) max_step = std::max(max_step, (t[i].camera_from_head.translation() - t[i - 1].camera_from_head.translation()).norm());
+    if (i)
+      max_step =
+          std::max(max_step, (t[i].camera_from_head.translation() - t[i - 1].camera_from_head.translation()).norm());
   }
   EXPECT_NEAR(near, 0.5, 0.02);
   EXPECT_NEAR(far, 1.2, 0.02);

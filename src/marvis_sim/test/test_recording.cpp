@@ -71,7 +71,7 @@ TEST(Recording, ScriptsDoWhatTheySay) {
 TEST(Recording, TheHeadLeavesAndReturnsAndTheHandOccludes) {
   const RecordingGenerator leave(headsqConfig("leave"));
   EXPECT_GT(headPixels(leave.frame(0)), 5000);
-  EXPECT_EQ(headPixels(leave.frame(165)), 0);  // t = 5.5 s: out of view
+  EXPECT_EQ(headPixels(leave.frame(165)), 0);     // t = 5.5 s: out of view
   EXPECT_GT(headPixels(leave.frame(300)), 5000);  // t = 10 s: back
   const RecordingGenerator occlusion(headsqConfig("occlusion"));
   const GeneratedFrame before = occlusion.frame(60), during = occlusion.frame(127);  // 2 s, 4.2 s

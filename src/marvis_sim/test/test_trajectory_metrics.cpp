@@ -136,7 +136,8 @@ TEST(TrajectoryMetrics, PoseAlignmentFindsTheOffsetWhenTheHeadBarelyMoves) {
   EXPECT_LT(rotationRmseDeg(est, gt, by_poses), 1e-6);
   // Where the positions spread, both alignments find the same offset.
   const Poses scan_gt = groundTruth(50), scan_est = perfectEstimate(scan_gt);
-  EXPECT_LT((alignHeadFramesByPoses(scan_est, scan_gt).matrix() - alignHeadFrames(scan_est, scan_gt).matrix()).norm(), 1e-9);
+  EXPECT_LT((alignHeadFramesByPoses(scan_est, scan_gt).matrix() - alignHeadFrames(scan_est, scan_gt).matrix()).norm(),
+            1e-9);
   EXPECT_GT(positionSpreadMm(scan_est)(1), 20.0);
 }
 

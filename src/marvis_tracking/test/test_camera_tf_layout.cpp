@@ -17,8 +17,7 @@ std::array<double, 3> rotate(const std::array<double, 4>& q, const std::array<do
   const double R[3][3] = {{1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)},
                           {2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)},
                           {2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)}};
-  return {R[0][0] * v[0] + R[0][1] * v[1] + R[0][2] * v[2],
-          R[1][0] * v[0] + R[1][1] * v[1] + R[1][2] * v[2],
+  return {R[0][0] * v[0] + R[0][1] * v[1] + R[0][2] * v[2], R[1][0] * v[0] + R[1][1] * v[1] + R[1][2] * v[2],
           R[2][0] * v[0] + R[2][1] * v[1] + R[2][2] * v[2]};
 }
 
@@ -67,6 +66,5 @@ TEST(QuaternionFromRpy, MatchesTheKnownOpticalQuaternion) {
 }
 
 TEST(CameraTfLayout, UsesTheCameraNameAsPrefix) {
-  for (const auto& t : cameraTfLayout("kinect"))
-    EXPECT_EQ(t.child.rfind("kinect_", 0), 0u) << t.child;
+  for (const auto& t : cameraTfLayout("kinect")) EXPECT_EQ(t.child.rfind("kinect_", 0), 0u) << t.child;
 }

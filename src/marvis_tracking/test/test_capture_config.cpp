@@ -10,12 +10,10 @@ using marvis_tracking::CaptureConfig;
 namespace {
 
 // True when exactly one error was found and it mentions `fragment`.
-::testing::AssertionResult onlyErrorMentions(const CaptureConfig& config,
-                                             const std::string& fragment) {
+::testing::AssertionResult onlyErrorMentions(const CaptureConfig& config, const std::string& fragment) {
   const auto errors = config.validate();
   if (errors.size() != 1)
-    return ::testing::AssertionFailure()
-           << errors.size() << " errors: " << marvis_tracking::joinErrors(errors);
+    return ::testing::AssertionFailure() << errors.size() << " errors: " << marvis_tracking::joinErrors(errors);
   if (errors.front().find(fragment) == std::string::npos)
     return ::testing::AssertionFailure() << "'" << errors.front() << "' lacks '" << fragment << "'";
   return ::testing::AssertionSuccess();
@@ -55,8 +53,7 @@ TEST(CaptureConfig, RegistrationNeedsEqualSizes) {
   CaptureConfig config;
   config.depth.width = 320;
   config.depth.height = 240;
-  EXPECT_TRUE(
-      onlyErrorMentions(config, "depth_registration needs depth and colour of the same size"));
+  EXPECT_TRUE(onlyErrorMentions(config, "depth_registration needs depth and colour of the same size"));
   config.depth_registration = false;
   EXPECT_TRUE(config.validate().empty());
 }
@@ -64,8 +61,7 @@ TEST(CaptureConfig, RegistrationNeedsEqualSizes) {
 TEST(CaptureConfig, RejectsAMissingPlaybackFileAndBadDeviceIds) {
   CaptureConfig config;
   config.device_id = "/nonexistent/recording.oni";
-  EXPECT_TRUE(
-      onlyErrorMentions(config, "playback file '/nonexistent/recording.oni' does not exist"));
+  EXPECT_TRUE(onlyErrorMentions(config, "playback file '/nonexistent/recording.oni' does not exist"));
   config.device_id = "#0";
   EXPECT_TRUE(onlyErrorMentions(config, "device number from 1"));
 }

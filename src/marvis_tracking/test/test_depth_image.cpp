@@ -21,8 +21,8 @@ sensor_msgs::Image floatImage(const std::vector<float>& values, int width, int h
 }
 
 TEST(DepthImage, NoDepthLeavesAsNaN) {
-  cv::Mat metres = (cv::Mat_<float>(2, 3) << 0.5f, 0.f, -1.f, std::numeric_limits<float>::infinity(), 1.25f,
-                    std::nanf(""));
+  cv::Mat metres =
+      (cv::Mat_<float>(2, 3) << 0.5f, 0.f, -1.f, std::numeric_limits<float>::infinity(), 1.25f, std::nanf(""));
   std_msgs::Header header;
   header.frame_id = "camera_rgb_optical_frame";
   const sensor_msgs::ImagePtr msg = marvis_msgs::depthToMsg(header, metres);

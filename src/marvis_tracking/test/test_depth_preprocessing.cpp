@@ -89,7 +89,7 @@ TEST(DepthPreprocessing, VerticesAndNormalsOfATiltedPlane) {
 TEST(DepthPreprocessing, PyramidHalvesWithoutBlurringEdges) {
   cv::Mat depth(8, 8, CV_32FC1, cv::Scalar(1.0f));
   depth(cv::Rect(0, 0, 4, 8)).setTo(0.5f);
-  depth.at<float>(0, 5) = 0;  // a hole in a 2x2 block
+  depth.at<float>(0, 5) = 0;     // a hole in a 2x2 block
   depth.at<float>(2, 3) = 1.0f;  // an outlier in a block of 0.5
   const auto pyr = depthPyramid(depth, 3);
   ASSERT_EQ(pyr.size(), 3u);
@@ -149,7 +149,8 @@ TEST(DepthPreprocessing, NormalsOfASphere) {
       if (std::isnan(nv[2])) continue;
       const Eigen::Vector3f truth = (Eigen::Vector3f(p[0], p[1], p[2]) - c).normalized();
       if (truth.z() > -0.5f) continue;  // grazing rims: the window straddles the silhouette
-      worst_deg = std::max(worst_deg, std::acos(std::min(1.f, truth.dot(Eigen::Vector3f(nv[0], nv[1], nv[2])))) * 180 / M_PI);
+      worst_deg =
+          std::max(worst_deg, std::acos(std::min(1.f, truth.dot(Eigen::Vector3f(nv[0], nv[1], nv[2])))) * 180 / M_PI);
       ++checked;
     }
   EXPECT_GT(checked, 250);  // every 7th pixel of the cap facing the camera

@@ -78,8 +78,7 @@ TEST(SelectDevice, BySerial) {
   auto missing = selectDevice(parsed("B00000"), kTwoDevices);
   ASSERT_FALSE(missing.ok());
   EXPECT_NE(missing.error().find("serial number 'B00000'"), std::string::npos) << missing.error();
-  EXPECT_NE(missing.error().find("'A00365A10630110A', '1208180087'"), std::string::npos)
-      << missing.error();
+  EXPECT_NE(missing.error().find("'A00365A10630110A', '1208180087'"), std::string::npos) << missing.error();
 }
 
 TEST(SelectDevice, ByWholeUriOrUniqueSuffix) {

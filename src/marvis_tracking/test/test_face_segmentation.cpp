@@ -65,7 +65,7 @@ TEST(HeadBlob, FindsTheHeadInFrontOfATorsoAndAWall) {
 }
 
 TEST(HeadBlob, FindsNothingWithoutAHeadSizedBlob) {
-  EXPECT_FALSE(findHeadBlob(headTorsoWall(false).depth_m, kFx).has_value());       // torso and wall
+  EXPECT_FALSE(findHeadBlob(headTorsoWall(false).depth_m, kFx).has_value());        // torso and wall
   EXPECT_FALSE(findHeadBlob(headTorsoWall(true, 0.40f).depth_m, kFx).has_value());  // too wide
   EXPECT_FALSE(findHeadBlob(cv::Mat(480, 640, CV_32FC1, cv::Scalar(0)), kFx).has_value());
 }

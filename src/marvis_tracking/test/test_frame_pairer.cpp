@@ -2,10 +2,10 @@
 
 #include "marvis_tracking/frame_pairer.hpp"
 
-using marvis_tracking::FramePairer;
-using marvis_tracking::TimedFrame;
 using marvis_tracking::CaptureAges;
 using marvis_tracking::FramePair;
+using marvis_tracking::FramePairer;
+using marvis_tracking::TimedFrame;
 
 namespace {
 

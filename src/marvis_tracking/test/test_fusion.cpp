@@ -149,8 +149,8 @@ TEST(Tsdf, LoadsTheFloatVoxelFormat) {
   EXPECT_NEAR(v->sdf(), -3.5f / 8.f, 1e-4f);
   // Between voxels 259 and 260 along x (centres at -0.5 and +0.5 / 8 of mu) the distance is 0.
   float d = 1;
-  ASSERT_TRUE(loaded.distanceAt(loaded.voxelCentre(Eigen::Vector3i(259, 257, 513)) +
-                                    Eigen::Vector3f(0.5f * loaded.voxelSize(), 0, 0), d));
+  ASSERT_TRUE(loaded.distanceAt(
+      loaded.voxelCentre(Eigen::Vector3i(259, 257, 513)) + Eigen::Vector3f(0.5f * loaded.voxelSize(), 0, 0), d));
   EXPECT_NEAR(d, 0.f, 1e-6f);
   std::remove(path.c_str());
 }
@@ -164,7 +164,7 @@ TEST(Tsdf, RayRangesInAWindowKeepTheSurface) {
   const ModelView full = volume.rayCast(K, T, 0.2f, 1.3f);
   const cv::Rect window(200, 150, 240, 180);
   cv::Mat range(window.size(), CV_32FC2, cv::Scalar(0.45f, 0.65f));  // the sphere's front: 0.5 m
-  range(cv::Rect(0, 0, 10, 10)).setTo(cv::Scalar(0, 0));               // skipped pixels
+  range(cv::Rect(0, 0, 10, 10)).setTo(cv::Scalar(0, 0));             // skipped pixels
   ModelView view;
   volume.rayCastInto(view, K, T, 0.2f, 1.3f, window, range);
   int hits = 0;
@@ -202,7 +202,8 @@ TEST(Tsdf, ClippedRegionCastMarksTheClippedHalf) {
   region.kept.half = Eigen::Vector3f(0.075f, 0.15f, 0.15f);
   ClippedCastParams uniform;
   uniform.adaptive = false;
-  const cv::Mat adaptive_mask = volume.castClippedRegion(K, T, region), uniform_mask = volume.castClippedRegion(K, T, region, uniform);
+  const cv::Mat adaptive_mask = volume.castClippedRegion(K, T, region),
+                uniform_mask = volume.castClippedRegion(K, T, region, uniform);
   // Marched only around the surface that the pose's ray cast found (it has no depth where
   // it found no normal, at the rim).
   const cv::Mat seeded = volume.castClippedRegion(K, T, region, {}, volume.rayCast(K, T).depth);
@@ -331,8 +332,8 @@ TEST(SurfaceSplatting, AgreesWithTheRayCast) {
       splat_deg.push_back(angleDeg(splat.normals.at<cv::Vec3f>(v, u), (pb - centre).normalized()));
     }
   ASSERT_GT(both, 20000);
-  EXPECT_LT(cast_only, 0.01 * both);   // no holes
-  EXPECT_LT(splat_only, 0.03 * both);  // a pixel's rim at the silhouette
+  EXPECT_LT(cast_only, 0.01 * both);            // no holes
+  EXPECT_LT(splat_only, 0.03 * both);           // a pixel's rim at the silhouette
   EXPECT_LT(std::sqrt(splat_d2 / both), 5e-4);  // on the sphere (the ray cast's for reference)
   EXPECT_LT(std::sqrt(splat_d2 / both), 1.5 * std::sqrt(cast_d2 / both) + 1e-4);
   auto median = [](std::vector<float> x) {
@@ -346,8 +347,8 @@ TEST(Icp, RecoversAKnownMotion) {
   const PinholeCameraf K{640, 480, 525, 525, 320, 240};
   const Sdf head = headLike();
   const Eigen::Isometry3f T0 = facing();
-  const TsdfVolume volume = fuseViews(head, K, {T0, T0 * pose(0, 0, 20, Eigen::Vector3f::Zero()),
-                                                 T0 * pose(0, 0, -20, Eigen::Vector3f::Zero())});
+  const TsdfVolume volume = fuseViews(
+      head, K, {T0, T0 * pose(0, 0, 20, Eigen::Vector3f::Zero()), T0 * pose(0, 0, -20, Eigen::Vector3f::Zero())});
   const ModelView ref = volume.rayCast(K, T0);
   const Eigen::Isometry3f motion = pose(2.f, -3.f, 1.5f, Eigen::Vector3f(0.008f, -0.005f, 0.006f));
   const Eigen::Isometry3f T1 = motion * T0;

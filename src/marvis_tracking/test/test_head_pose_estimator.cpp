@@ -140,9 +140,12 @@ TEST_F(HeadPoseEstimatorTest, RecoversKnownPoses) {
   ASSERT_TRUE(estimator_->trained());
   EXPECT_GT(estimator_->modelSampleCount(), 300u);
   const Eigen::Isometry3f poses[] = {
-      headPose(0, 0, 0, {0, 0, 0.75f}),          headPose(35, 0, 0, {0.05f, -0.03f, 0.7f}),
-      headPose(-40, 15, 0, {-0.08f, 0.02f, 0.8f}), headPose(10, -20, 12, {0.02f, 0.05f, 0.65f}),
-      headPose(-15, 10, -20, {0.0f, -0.05f, 0.9f}), headPose(60, 0, 5, {0.0f, 0.0f, 0.75f}),
+      headPose(0, 0, 0, {0, 0, 0.75f}),
+      headPose(35, 0, 0, {0.05f, -0.03f, 0.7f}),
+      headPose(-40, 15, 0, {-0.08f, 0.02f, 0.8f}),
+      headPose(10, -20, 12, {0.02f, 0.05f, 0.65f}),
+      headPose(-15, 10, -20, {0.0f, -0.05f, 0.9f}),
+      headPose(60, 0, 5, {0.0f, 0.0f, 0.75f}),
   };
   for (const Eigen::Isometry3f& truth : poses) {
     const Maps maps = toMaps(renderDepth(K_, &truth, 0.0015f), K_);

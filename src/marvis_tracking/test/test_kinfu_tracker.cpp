@@ -205,8 +205,9 @@ TEST(KinfuTracker, RuntimeParametersChangeAndBadOnesAreRefused) {
   EXPECT_FLOAT_EQ(tracker.params().icp.max_distance, 0.02f);
   EXPECT_FLOAT_EQ(tracker.params().auto_finish_yaw_span_deg, 45.f);
   EXPECT_EQ(tracker.params().tsdf.resolution, 64);
-  for (auto spoil : {+[](KinfuParams& q) { q.icp.max_distance = 0.f; }, +[](KinfuParams& q) { q.icp.max_angle_deg = 120.f; },
-                     +[](KinfuParams& q) { q.z_max = q.z_min; }, +[](KinfuParams& q) { q.auto_finish_min_frames = 0; }}) {
+  for (auto spoil :
+       {+[](KinfuParams& q) { q.icp.max_distance = 0.f; }, +[](KinfuParams& q) { q.icp.max_angle_deg = 120.f; },
+        +[](KinfuParams& q) { q.z_max = q.z_min; }, +[](KinfuParams& q) { q.auto_finish_min_frames = 0; }}) {
     KinfuParams bad = tracker.params();
     spoil(bad);
     EXPECT_THROW(tracker.setRuntimeParams(bad), std::invalid_argument);

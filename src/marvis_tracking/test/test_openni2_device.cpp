@@ -109,8 +109,7 @@ class DummyDevice : public ::testing::Test {
     SKIP_IF_A_DEVICE_IS_ATTACHED();  // "#1" below must be the dummy
     // OpenNI2 is initialised by `device`; opening "Dummy" once makes the driver list it.
     openni::Device probe;
-    if (probe.open("Dummy") != openni::STATUS_OK)
-      GTEST_SKIP() << "OpenNI2's DummyDevice driver is not installed";
+    if (probe.open("Dummy") != openni::STATUS_OK) GTEST_SKIP() << "OpenNI2's DummyDevice driver is not installed";
     probe.close();
     config.device_id = "#1";
     config.colour = {320, 240, 30};

@@ -109,8 +109,10 @@ TEST(Rectification, DepthTakesTheNearestRawPixelAndInventsNone) {
   for (int y = 0; y < c.height; ++y)
     for (int x = 0; x < c.width; ++x) {
       const float d = rect_m.at<float>(y, x);
-      if (std::isnan(d)) ++outside_nan;
-      else if (d != 0.6f && d != 1.5f) ++invented;
+      if (std::isnan(d))
+        ++outside_nan;
+      else if (d != 0.6f && d != 1.5f)
+        ++invented;
     }
   EXPECT_EQ(invented, 0);
   EXPECT_GT(outside_nan, 0);  // the hole, and float depth outside the raw image is NaN (REP 118)

@@ -16,10 +16,10 @@ struct Circle {
 struct BallDetectorParams {
   double min_radius_frac = 0.08;  // of the image's smaller side
   double max_radius_frac = 0.48;
-  double canny_high = 100;        // Hough's internal Canny threshold
-  double accumulator = 30;        // Hough accumulator threshold (lower finds more circles)
-  double track_margin = 0.25;     // search window around the last ball, fraction of its radius
-  double gamma = 2.2;             // the image's encoding, to place the outline at half coverage
+  double canny_high = 100;     // Hough's internal Canny threshold
+  double accumulator = 30;     // Hough accumulator threshold (lower finds more circles)
+  double track_margin = 0.25;  // search window around the last ball, fraction of its radius
+  double gamma = 2.2;          // the image's encoding, to place the outline at half coverage
 };
 
 class BallDetector {

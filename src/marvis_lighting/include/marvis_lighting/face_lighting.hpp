@@ -24,14 +24,14 @@
 namespace marvis_lighting {
 
 struct FaceLightingParams {
-  double gamma = 2.2;                              // the colour image's encoding
-  Eigen::Vector3d albedo{0.45, 0.30, 0.24};        // skin reflectance prior, linear RGB
-  double exposure = 1.0;                           // linear value = exposure x radiance
-  int stride = 2;                                  // every n-th pixel in x and y
-  double min_facing = 0.25;                        // cos of the angle between normal and view ray
-  int min_value = 6, max_value = 245;              // 8-bit: too dark or clipped pixels are left out
+  double gamma = 2.2;                        // the colour image's encoding
+  Eigen::Vector3d albedo{0.45, 0.30, 0.24};  // skin reflectance prior, linear RGB
+  double exposure = 1.0;                     // linear value = exposure x radiance
+  int stride = 2;                            // every n-th pixel in x and y
+  double min_facing = 0.25;                  // cos of the angle between normal and view ray
+  int min_value = 6, max_value = 245;        // 8-bit: too dark or clipped pixels are left out
   int min_samples = 200;
-  int iterations = 6;                              // reweighting rounds
+  int iterations = 6;  // reweighting rounds
   // Tikhonov weights, relative to the normal matrix' mean diagonal. Over normals that face the
   // camera, band 2 (z^2, xz, ...) and bands 0-1 (1, z, ...) are nearly collinear: fitted
   // freely, band 2 soaks up the light and turns band 1 (the dominant direction) by 100 deg on
@@ -45,9 +45,9 @@ struct FaceSample {
 };
 
 struct FaceLightingFit {
-  int samples = 0;     // used in the fit
-  int inliers = 0;     // with a final weight above one half
-  double rms = 0;      // of the inliers' grey residual, in value / albedo
+  int samples = 0;  // used in the fit
+  int inliers = 0;  // with a final weight above one half
+  double rms = 0;   // of the inliers' grey residual, in value / albedo
 };
 
 // Unit normals (CV_32FC3, camera frame, facing the camera) of a depth image (metres, CV_32FC1,
@@ -63,7 +63,8 @@ std::vector<FaceSample> faceSamples(const cv::Mat& rgb8, const cv::Mat& normals,
 
 // The 9 x RGB radiance SH (camera frame) the samples were lit by; nothing, with `why`, when
 // there are too few samples or the fit is degenerate.
-std::optional<ShCoefficients> estimateShFromFace(const std::vector<FaceSample>& samples, const FaceLightingParams& params,
-                                                 std::string& why, FaceLightingFit* fit = nullptr);
+std::optional<ShCoefficients> estimateShFromFace(const std::vector<FaceSample>& samples,
+                                                 const FaceLightingParams& params, std::string& why,
+                                                 FaceLightingFit* fit = nullptr);
 
 }  // namespace marvis_lighting

@@ -49,12 +49,11 @@ inline float bracketWeight(int value) { return std::clamp((254 - value) / 24.0f,
 // What is wrong with a bracket ("" when usable): no frames, a frame that is not 8-bit RGB,
 // sizes that differ, an exposure that is not finite and positive, fewer than two distinct
 // exposures, or a frame count other than `expected` (when > 0: a missing exposure).
-std::string checkBracket(const std::vector<cv::Mat>& frames, const std::vector<double>& exposures,
-                         int expected = 0);
+std::string checkBracket(const std::vector<cv::Mat>& frames, const std::vector<double>& exposures, int expected = 0);
 
 // The radiance (CV_32FC3, w x w, cropBall's pixel convention) of the ball in a bracket whose
-// frame k shows it at balls[k], cropped at the balls' mean. A pixel clipped in every frame keeps the shortest exposure's
-// (lower-bound) value, one black in every frame the longest exposure's.
+// frame k shows it at balls[k], cropped at the balls' mean. A pixel clipped in every frame keeps the shortest
+// exposure's (lower-bound) value, one black in every frame the longest exposure's.
 cv::Mat mergeBracketCrop(const std::vector<cv::Mat>& frames, const std::vector<double>& exposures,
                          const std::vector<Circle>& balls, const ResponseCurve& response, int w);
 

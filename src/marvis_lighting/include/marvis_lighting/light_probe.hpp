@@ -44,10 +44,10 @@ double seedSincSolidAngle(int w, int x, int y);
 struct ProbeTable {
   int w = 0;
   ProbeMapping mapping = ProbeMapping::kMirrorBall;
-  std::vector<int> pixels;                       // crop pixel index y * w + x, inside the disc
+  std::vector<int> pixels;                          // crop pixel index y * w + x, inside the disc
   std::vector<std::array<float, kShCount>> weight;  // Y_i(omega) d_omega / coverage per listed pixel
-  std::vector<float> coverage;                   // share of each listed pixel on the ball
-  std::vector<int> background;                   // crop pixels clear of the ball (its corners)
+  std::vector<float> coverage;                      // share of each listed pixel on the ball
+  std::vector<int> background;                      // crop pixels clear of the ball (its corners)
   std::array<float, kShCount> background_weight{};  // sum of weight * (1 - coverage)
 };
 ProbeTable makeProbeTable(int w, ProbeMapping mapping = ProbeMapping::kMirrorBall);

@@ -19,7 +19,7 @@ struct MirrorBallView {
   // Rotation taking directions in the camera's optical frame (x right, y down, z forward)
   // into the environment's frame.
   Eigen::Matrix3d R_env_camera = Eigen::Matrix3d::Identity();
-  int supersample = 4;               // samples per pixel side (anti-aliasing)
+  int supersample = 4;  // samples per pixel side (anti-aliasing)
   double reflectance = 1.0;
 };
 
@@ -36,7 +36,7 @@ cv::Mat renderMirrorBall(const EnvironmentMap& env, const MirrorBallView& view);
 
 // Webcam model: linear value * exposure (+ Gaussian noise of sigma, in linear units),
 // clipped to [0, 1], gamma-encoded (1/gamma), quantised to 8 bits. Deterministic per seed.
-cv::Mat toLdr8(const cv::Mat& linear_rgb, double exposure, double gamma = 2.2,
-               double noise_sigma = 0.0, std::uint64_t seed = 0);
+cv::Mat toLdr8(const cv::Mat& linear_rgb, double exposure, double gamma = 2.2, double noise_sigma = 0.0,
+               std::uint64_t seed = 0);
 
 }  // namespace marvis_lighting

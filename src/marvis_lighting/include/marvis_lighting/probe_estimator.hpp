@@ -14,7 +14,7 @@
 namespace marvis_lighting {
 
 struct ProbeEstimatorParams {
-  int w = 128;                       // crop size
+  int w = 128;  // crop size
   ProbeMapping mapping = ProbeMapping::kMirrorBall;
   double gamma = 2.2;                // inverse gamma, unless a response curve is given
   std::string response_curve;        // file of 256 values (or R G B triples), 8-bit -> linear
@@ -26,13 +26,13 @@ struct ProbeEstimatorParams {
   // `retable_px` (centre or radius).
   std::optional<PinholeCamera> camera;
   double retable_px = 0.25;
-  double smoothing = 0.0;            // 0 = none; else weight of the previous estimate (0..1)
-  double max_saturated = 0.9;        // refuse a probe with more than this share at 255
-  double min_mean = 2.0 / 255.0;     // refuse a probe darker than this (linear mean)
+  double smoothing = 0.0;         // 0 = none; else weight of the previous estimate (0..1)
+  double max_saturated = 0.9;     // refuse a probe with more than this share at 255
+  double min_mean = 2.0 / 255.0;  // refuse a probe darker than this (linear mean)
 };
 
 struct ProbeEstimate {
-  ShCoefficients sh;                 // in the probe camera's optical frame
+  ShCoefficients sh;  // in the probe camera's optical frame
   DominantLight light;
   Circle ball;
 };

@@ -13,11 +13,11 @@ constexpr int kShCount = 9;
 
 // Normalisation constants (the seed's 0.282095, 0.488603, 1.092548, 0.315392, 0.546274 are
 // these rounded); exact values keep each band closed under rotation.
-const double kSh0 = 0.5 / std::sqrt(M_PI);               // Y00
-const double kSh1 = std::sqrt(3.0 / (4.0 * M_PI));       // Y1m
-const double kSh2 = std::sqrt(15.0 / (4.0 * M_PI));      // Y2-2, Y2-1, Y21
-const double kSh20 = std::sqrt(5.0 / (16.0 * M_PI));     // Y20
-const double kSh22 = std::sqrt(15.0 / (16.0 * M_PI));    // Y22
+const double kSh0 = 0.5 / std::sqrt(M_PI);             // Y00
+const double kSh1 = std::sqrt(3.0 / (4.0 * M_PI));     // Y1m
+const double kSh2 = std::sqrt(15.0 / (4.0 * M_PI));    // Y2-2, Y2-1, Y21
+const double kSh20 = std::sqrt(5.0 / (16.0 * M_PI));   // Y20
+const double kSh22 = std::sqrt(15.0 / (16.0 * M_PI));  // Y22
 
 // 9 coefficients of linear RGB radiance.
 struct ShCoefficients {

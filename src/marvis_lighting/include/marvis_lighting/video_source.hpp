@@ -18,7 +18,7 @@ struct VideoSourceConfig {
   std::string device = "0";  // index, device path or video file
   int width = 640, height = 480;
   double fps = 30;
-  double exposure = -1;      // < 0: the camera's automatic exposure; else CAP_PROP_EXPOSURE's value
+  double exposure = -1;  // < 0: the camera's automatic exposure; else CAP_PROP_EXPOSURE's value
 };
 
 class VideoSource {

@@ -16,9 +16,12 @@ namespace {
 cv::Mat toGrey(const cv::Mat& image) {
   if (image.depth() != CV_8U) throw std::invalid_argument("ball detector: expected an 8-bit image");
   cv::Mat grey;
-  if (image.channels() == 3) cv::cvtColor(image, grey, cv::COLOR_RGB2GRAY);
-  else if (image.channels() == 1) grey = image;
-  else throw std::invalid_argument("ball detector: expected 1 or 3 channels");
+  if (image.channels() == 3)
+    cv::cvtColor(image, grey, cv::COLOR_RGB2GRAY);
+  else if (image.channels() == 1)
+    grey = image;
+  else
+    throw std::invalid_argument("ball detector: expected 1 or 3 channels");
   return grey;
 }
 
@@ -43,13 +46,15 @@ std::optional<Circle> BallDetector::detect(const cv::Mat& image) {
   std::optional<Circle> found;
   if (last_) {
     const double m = last_->radius * (1 + params_.track_margin);
-    const cv::Rect window = cv::Rect(int(last_->x - m), int(last_->y - m), int(2 * m), int(2 * m)) &
-                            cv::Rect(0, 0, grey.cols, grey.rows);
+    const cv::Rect window =
+        cv::Rect(int(last_->x - m), int(last_->y - m), int(2 * m), int(2 * m)) & cv::Rect(0, 0, grey.cols, grey.rows);
     if (window.area() > 0)
-      found = houghIn(grey, window, last_->radius * (1 - params_.track_margin), last_->radius * (1 + params_.track_margin));
+      found =
+          houghIn(grey, window, last_->radius * (1 - params_.track_margin), last_->radius * (1 + params_.track_margin));
   }
-  if (!found) found = houghIn(grey, cv::Rect(0, 0, grey.cols, grey.rows), params_.min_radius_frac * side,
-                              params_.max_radius_frac * side);
+  if (!found)
+    found = houghIn(grey, cv::Rect(0, 0, grey.cols, grey.rows), params_.min_radius_frac * side,
+                    params_.max_radius_frac * side);
   // Twice: the second pass casts its rays from the corrected centre, over a narrower band.
   if (found) found = fitOutline(image, fitOutline(image, *found, params_.gamma), params_.gamma, 0.9, 1.12);
   last_ = found;
@@ -65,7 +70,8 @@ cv::Vec3d bilinear(const cv::Mat& image, double x, double y, const std::array<do
   cv::Vec3d out(0, 0, 0);
   for (int c = 0; c < cn; ++c) {
     auto at = [&](int xi, int yi) { return lut[image.ptr<uchar>(yi)[xi * cn + c]]; };
-    out[c] = (1 - fy) * ((1 - fx) * at(x0, y0) + fx * at(x0 + 1, y0)) + fy * ((1 - fx) * at(x0, y0 + 1) + fx * at(x0 + 1, y0 + 1));
+    out[c] = (1 - fy) * ((1 - fx) * at(x0, y0) + fx * at(x0 + 1, y0)) +
+             fy * ((1 - fx) * at(x0, y0 + 1) + fx * at(x0 + 1, y0 + 1));
   }
   return out;
 }
@@ -109,7 +115,7 @@ std::optional<double> outermostStep(const cv::Mat& image, const Eigen::Vector2d&
   double spread = 0;
   for (int i = outer; i < n; ++i) spread = std::max(spread, cv::norm(profile[i] - bg, cv::NORM_INF));
   const double tolerance = std::max(2.0, 1.5 * spread);  // levels
-  int first = -1;  // outermost sample that is not background
+  int first = -1;                                        // outermost sample that is not background
   for (int i = outer - 1; i >= 0 && first < 0; --i)
     if (cv::norm(profile[i] - bg, cv::NORM_INF) > tolerance) first = i;
   if (first < 2 * kPixel) return std::nullopt;
@@ -148,7 +154,8 @@ Circle kasaFit(const std::vector<Eigen::Vector2d>& pts) {
 }  // namespace
 
 Circle fitOutline(const cv::Mat& image, const Circle& guess, double gamma, double inner, double outer) {
-  if (image.depth() != CV_8U || image.channels() > 3) throw std::invalid_argument("fitOutline: expected 8-bit, 1-3 channels");
+  if (image.depth() != CV_8U || image.channels() > 3)
+    throw std::invalid_argument("fitOutline: expected 8-bit, 1-3 channels");
   std::array<double, 256> to_linear;
   for (int v = 0; v < 256; ++v) to_linear[v] = std::pow(v / 255.0, gamma);
   // Hough may lock onto a circle inside the ball (a window's arc in the reflection); beyond
@@ -199,8 +206,10 @@ Circle refineCircle(const cv::Mat& grey, const Circle& guess, double band) {
   Eigen::Matrix3d A = Eigen::Matrix3d::Zero();
   Eigen::Vector3d b = Eigen::Vector3d::Zero();
   int used = 0;
-  const int x0 = std::max(0, int(guess.x - guess.radius - band)), x1 = std::min(grey.cols - 1, int(guess.x + guess.radius + band));
-  const int y0 = std::max(0, int(guess.y - guess.radius - band)), y1 = std::min(grey.rows - 1, int(guess.y + guess.radius + band));
+  const int x0 = std::max(0, int(guess.x - guess.radius - band)),
+            x1 = std::min(grey.cols - 1, int(guess.x + guess.radius + band));
+  const int y0 = std::max(0, int(guess.y - guess.radius - band)),
+            y1 = std::min(grey.rows - 1, int(guess.y + guess.radius + band));
   for (int y = y0; y <= y1; ++y)
     for (int x = x0; x <= x1; ++x) {
       const double r = std::hypot(x - guess.x, y - guess.y);
@@ -245,8 +254,8 @@ std::vector<std::vector<Tap>> boxTaps(double centre, double s, int w, int size) 
 }
 
 template <typename T>
-void boxResample(const cv::Mat& image, const std::vector<std::vector<Tap>>& tx,
-                 const std::vector<std::vector<Tap>>& ty, cv::Mat& out) {
+void boxResample(const cv::Mat& image, const std::vector<std::vector<Tap>>& tx, const std::vector<std::vector<Tap>>& ty,
+                 cv::Mat& out) {
   const int cn = image.channels(), w = out.cols;
   std::vector<float> acc(std::size_t(w) * cn);
   for (int y = 0; y < w; ++y) {
@@ -266,15 +275,18 @@ void boxResample(const cv::Mat& image, const std::vector<std::vector<Tap>>& tx,
 
 cv::Mat cropBall(const cv::Mat& image, const Circle& ball, int w) {
   if (w < 2 || ball.radius <= 0) throw std::invalid_argument("cropBall: bad size or circle");
-  if (image.depth() != CV_8U && image.depth() != CV_32F) throw std::invalid_argument("cropBall: expected 8-bit or float");
+  if (image.depth() != CV_8U && image.depth() != CV_32F)
+    throw std::invalid_argument("cropBall: expected 8-bit or float");
   // Each crop pixel is the exact area average of the image over its footprint (image pixels
   // taken as constant squares): no second interpolation blurs the rim, whose pixels carry
   // much of the sphere (the tables assume a crop pixel averages its own footprint only).
   const double s = 2.0 * ball.radius / w;  // image pixels per crop pixel
   const auto tx = boxTaps(ball.x, s, w, image.cols), ty = boxTaps(ball.y, s, w, image.rows);
   cv::Mat out(w, w, image.type());
-  if (image.depth() == CV_8U) boxResample<unsigned char>(image, tx, ty, out);
-  else boxResample<float>(image, tx, ty, out);
+  if (image.depth() == CV_8U)
+    boxResample<unsigned char>(image, tx, ty, out);
+  else
+    boxResample<float>(image, tx, ty, out);
   return out;
 }
 

@@ -76,10 +76,9 @@ std::array<double, kShCount> basisIntegrals(double p0, double p1, double c1, dou
   const double i3cc = (c0 * c0 * c0 - c0) - (c1 * c1 * c1 - c1);
   const double f1 = p1 - p0, fcos = std::sin(p1) - std::sin(p0), fsin = std::cos(p0) - std::cos(p1);
   const double fsin2 = 0.5 * (std::cos(2 * p0) - std::cos(2 * p1)) * 0.5;  // int sin cos
-  const double fcos2 = 0.5 * (std::sin(2 * p1) - std::sin(2 * p0));       // int cos 2phi
-  return {kSh0 * i1 * f1,     kSh1 * is * fsin,     kSh1 * ic * f1,
-          kSh1 * is * fcos,   kSh2 * iss * fsin2,   kSh2 * isc * fsin,
-          kSh20 * i3cc * f1,  kSh2 * isc * fcos,    kSh22 * iss * fcos2};
+  const double fcos2 = 0.5 * (std::sin(2 * p1) - std::sin(2 * p0));        // int cos 2phi
+  return {kSh0 * i1 * f1,    kSh1 * is * fsin,  kSh1 * ic * f1,    kSh1 * is * fcos,   kSh2 * iss * fsin2,
+          kSh2 * isc * fsin, kSh20 * i3cc * f1, kSh2 * isc * fcos, kSh22 * iss * fcos2};
 }
 
 }  // namespace

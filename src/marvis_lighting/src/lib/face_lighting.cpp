@@ -10,8 +10,8 @@ namespace marvis_lighting {
 namespace {
 
 // Cosine-lobe convolution per band (Ramamoorthi & Hanrahan): E_lm = A_l L_lm.
-constexpr double kLobe[kShCount] = {M_PI, 2 * M_PI / 3, 2 * M_PI / 3, 2 * M_PI / 3, M_PI / 4,
-                                    M_PI / 4, M_PI / 4, M_PI / 4, M_PI / 4};
+constexpr double kLobe[kShCount] = {M_PI,     2 * M_PI / 3, 2 * M_PI / 3, 2 * M_PI / 3, M_PI / 4,
+                                    M_PI / 4, M_PI / 4,     M_PI / 4,     M_PI / 4};
 
 double median(std::vector<double> v) {
   if (v.empty()) return 0;

@@ -54,7 +54,8 @@ void ResponseCurve::save(const std::string& path) const {
 ResponseCurve ResponseCurve::load(const std::string& path) {
   std::ifstream in(path);
   if (!in) throw std::runtime_error("cannot open camera response file '" + path + "'");
-  const std::string bad = "camera response file '" + path + "' needs 256 lines of one or three numbers (8-bit value -> linear)";
+  const std::string bad =
+      "camera response file '" + path + "' needs 256 lines of one or three numbers (8-bit value -> linear)";
   ResponseCurve r;
   std::string line;
   for (int v = 0; v < 256; ++v) {
@@ -63,11 +64,13 @@ ResponseCurve ResponseCurve::load(const std::string& path) {
     std::vector<float> x;
     for (float f; fields >> f;) x.push_back(f);
     if (x.size() == 1) x.assign(3, x[0]);
-    if (x.size() != 3 || !fields.eof()) throw std::runtime_error(bad + "; line " + std::to_string(v + 1) + " is '" + line + "'");
+    if (x.size() != 3 || !fields.eof())
+      throw std::runtime_error(bad + "; line " + std::to_string(v + 1) + " is '" + line + "'");
     for (int c = 0; c < 3; ++c) {
       if (!std::isfinite(x[c])) throw std::runtime_error(bad + "; line " + std::to_string(v + 1) + " is not finite");
       if (v > 0 && x[c] < r.inverse[v - 1][c])
-        throw std::runtime_error("camera response file '" + path + "' must not decrease (line " + std::to_string(v + 1) + ")");
+        throw std::runtime_error("camera response file '" + path + "' must not decrease (line " +
+                                 std::to_string(v + 1) + ")");
       r.inverse[v][c] = x[c];
     }
   }
@@ -84,7 +87,8 @@ std::string checkBracket(const std::vector<cv::Mat>& frames, const std::vector<d
            " frames";
   std::set<double> distinct;
   for (std::size_t k = 0; k < frames.size(); ++k) {
-    if (frames[k].empty() || frames[k].type() != CV_8UC3) return "bracket frame " + std::to_string(k) + " is not 8-bit RGB";
+    if (frames[k].empty() || frames[k].type() != CV_8UC3)
+      return "bracket frame " + std::to_string(k) + " is not 8-bit RGB";
     if (frames[k].size() != frames[0].size()) return "the bracket's frames differ in size";
     if (!std::isfinite(exposures[k]) || exposures[k] <= 0)
       return "bracket frame " + std::to_string(k) + " has exposure " + std::to_string(exposures[k]) + " (must be > 0)";
@@ -170,7 +174,8 @@ cv::Mat mergeBracketCrop(const std::vector<cv::Mat>& frames, const std::vector<d
   // another does not), in the geometry of the bracket's mean ball: each frame's weights and
   // weighted radiance are moved there (bilinear; exact for a ball that did not move).
   Circle ref{0, 0, 0};
-  for (const Circle& b : balls) ref.x += b.x / balls.size(), ref.y += b.y / balls.size(), ref.radius += b.radius / balls.size();
+  for (const Circle& b : balls)
+    ref.x += b.x / balls.size(), ref.y += b.y / balls.size(), ref.radius += b.radius / balls.size();
   const cv::Rect ref_roi = squareAround(ref, 2, frames[0].size());
   if (ref_roi.empty()) throw std::invalid_argument("mergeBracketCrop: the ball is outside the frames");
   cv::Mat num = cv::Mat::zeros(ref_roi.size(), CV_32FC3), den = cv::Mat::zeros(ref_roi.size(), CV_32FC3);
@@ -178,12 +183,14 @@ cv::Mat mergeBracketCrop(const std::vector<cv::Mat>& frames, const std::vector<d
   for (std::size_t k = 0; k < frames.size(); ++k) {
     const Circle& b = balls[k];
     const cv::Rect roi = squareAround(b, 4, frames[k].size());
-    if (roi.empty()) throw std::invalid_argument("mergeBracketCrop: ball " + std::to_string(k) + " is outside its frame");
+    if (roi.empty())
+      throw std::invalid_argument("mergeBracketCrop: ball " + std::to_string(k) + " is outside its frame");
     weightedRadiance(frames[k], roi, exposures[k], exposures[longest], response, k == shortest, k == longest, weighted,
                      weight);
     // Reference-ROI pixel p -> frame-k-ROI pixel: b + (r_k / r_ref) (p + ref_roi.tl - ref) - roi.tl.
     const double s = b.radius / ref.radius;
-    const cv::Matx23d to_frame(s, 0, b.x - roi.x + s * (ref_roi.x - ref.x), 0, s, b.y - roi.y + s * (ref_roi.y - ref.y));
+    const cv::Matx23d to_frame(s, 0, b.x - roi.x + s * (ref_roi.x - ref.x), 0, s,
+                               b.y - roi.y + s * (ref_roi.y - ref.y));
     cv::warpAffine(weighted, moved, to_frame, ref_roi.size(), cv::INTER_NEAREST | cv::WARP_INVERSE_MAP);
     num += moved;
     cv::warpAffine(weight, moved, to_frame, ref_roi.size(), cv::INTER_NEAREST | cv::WARP_INVERSE_MAP);

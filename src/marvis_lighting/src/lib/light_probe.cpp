@@ -197,8 +197,7 @@ DominantLight dominantLight(const ShCoefficients& sh) {
 }
 
 Eigen::Vector3d shade(const ShCoefficients& sh, const DominantLight& light, const Eigen::Vector3d& albedo,
-                      const Eigen::Vector3d& normal, const Eigen::Vector3d& to_eye, double specular,
-                      double shininess) {
+                      const Eigen::Vector3d& normal, const Eigen::Vector3d& to_eye, double specular, double shininess) {
   const Eigen::Vector3d n = normal.normalized();
   const Eigen::Vector3d diffuse = albedo.cwiseProduct(irradiance(sh, n).cwiseMax(0.0)) / M_PI;
   const Eigen::Vector3d h = (light.direction + to_eye.normalized()).normalized();

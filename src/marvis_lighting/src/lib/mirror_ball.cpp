@@ -48,8 +48,7 @@ cv::Mat renderMirrorBall(const EnvironmentMap& env, const MirrorBallView& view) 
   return out;
 }
 
-cv::Mat toLdr8(const cv::Mat& linear, double exposure, double gamma, double noise_sigma,
-               std::uint64_t seed) {
+cv::Mat toLdr8(const cv::Mat& linear, double exposure, double gamma, double noise_sigma, std::uint64_t seed) {
   CV_Assert(linear.type() == CV_32FC3);
   cv::Mat out(linear.size(), CV_8UC3);
   std::mt19937_64 rng(seed);

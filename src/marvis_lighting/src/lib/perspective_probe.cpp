@@ -119,7 +119,8 @@ Circle circleOfCone(const PinholeCamera& K, const BallCone& cone) {
 }
 
 BallCone coneOfCircle(const PinholeCamera& K, const Circle& ball) {
-  if (!(K.fx > 0 && K.fy > 0) || !(ball.radius > 0)) throw std::invalid_argument("coneOfCircle: bad intrinsics or circle");
+  if (!(K.fx > 0 && K.fy > 0) || !(ball.radius > 0))
+    throw std::invalid_argument("coneOfCircle: bad intrinsics or circle");
   // First guess: the rays through the circle's ends along the line from the principal point.
   Eigen::Vector2d radial(ball.x - K.cx, ball.y - K.cy);
   radial = radial.norm() > 1e-9 ? radial.normalized() : Eigen::Vector2d(1, 0);
@@ -164,7 +165,8 @@ ProbeTable makePerspectiveProbeTable(int w, const PinholeCamera& K, const Circle
   std::vector<char> hit((n + 1) * (n + 1));
 #pragma omp parallel for
   for (int j = 0; j <= n; ++j)
-    for (int i = 0; i <= n; ++i) hit[j * (n + 1) + i] = reflectedOnCone(cone, imagePoint(i, j), corner[j * (n + 1) + i]);
+    for (int i = 0; i <= n; ++i)
+      hit[j * (n + 1) + i] = reflectedOnCone(cone, imagePoint(i, j), corner[j * (n + 1) + i]);
   ProbeTable t;
   t.w = w;
   t.mapping = ProbeMapping::kMirrorBall;
@@ -173,7 +175,9 @@ ProbeTable makePerspectiveProbeTable(int w, const PinholeCamera& K, const Circle
   std::vector<std::array<double, kShCount>> sum(w * w), sum_delta(w * w);
   std::vector<double> inside(w * w, 0.0), area_delta(w * w, 0.0), rim_omega(w * w, 0.0);
   const double alpha = std::asin(cone.sin_alpha);
-  auto deltaOf = [&](const Eigen::Vector3d& dir) { return std::acos(std::clamp(dir.dot(cone.axis), -1.0, 1.0)) - alpha; };
+  auto deltaOf = [&](const Eigen::Vector3d& dir) {
+    return std::acos(std::clamp(dir.dot(cone.axis), -1.0, 1.0)) - alpha;
+  };
 #pragma omp parallel for
   for (int y = 0; y < w; ++y)
     for (int x = 0; x < w; ++x) {

@@ -34,8 +34,9 @@ VideoSource::VideoSource(const VideoSourceConfig& c) : capture_(std::make_unique
     description_ = (is_file_ ? "video file " : "camera ") + c.device;
   }
   if (!opened || !capture_->isOpened())
-    throw std::runtime_error("video source: cannot open " + description_ +
-                             (is_file_ ? " (not a video OpenCV can read?)" : " (not connected, busy, or no permission?)"));
+    throw std::runtime_error(
+        "video source: cannot open " + description_ +
+        (is_file_ ? " (not a video OpenCV can read?)" : " (not connected, busy, or no permission?)"));
   if (!is_file_) {
     capture_->set(cv::CAP_PROP_FRAME_WIDTH, c.width);
     capture_->set(cv::CAP_PROP_FRAME_HEIGHT, c.height);
@@ -55,10 +56,14 @@ VideoSource::~VideoSource() = default;
 bool VideoSource::read(cv::Mat& rgb) {
   cv::Mat frame;
   if (!capture_->read(frame) || frame.empty()) return false;
-  if (frame.type() == CV_8UC3) cv::cvtColor(frame, rgb, cv::COLOR_BGR2RGB);
-  else if (frame.type() == CV_8UC1) cv::cvtColor(frame, rgb, cv::COLOR_GRAY2RGB);
-  else if (frame.type() == CV_8UC4) cv::cvtColor(frame, rgb, cv::COLOR_BGRA2RGB);
-  else return false;
+  if (frame.type() == CV_8UC3)
+    cv::cvtColor(frame, rgb, cv::COLOR_BGR2RGB);
+  else if (frame.type() == CV_8UC1)
+    cv::cvtColor(frame, rgb, cv::COLOR_GRAY2RGB);
+  else if (frame.type() == CV_8UC4)
+    cv::cvtColor(frame, rgb, cv::COLOR_BGRA2RGB);
+  else
+    return false;
   size_ = rgb.size();
   return true;
 }

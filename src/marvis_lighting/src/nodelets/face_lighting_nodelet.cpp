@@ -47,9 +47,10 @@ class FaceLightingNodelet : public nodelet::Nodelet {
     colour_sub_ = it.subscribe("camera/rgb/image_rect_color", 2, &FaceLightingNodelet::onColour, this);
     info_sub_ = nh.subscribe("camera/rgb/camera_info", 2, &FaceLightingNodelet::onInfo, this);
     reference_sub_ = it.subscribe("marvis/reference/depth", 2, &FaceLightingNodelet::onReference, this);
-    NODELET_INFO("face_lighting: SH from the face (reference depth + rectified colour), at most %.1f Hz, skin albedo "
-                 "%.2f %.2f %.2f, exposure %g, gamma %.2f",
-                 max_rate, params_.albedo.x(), params_.albedo.y(), params_.albedo.z(), params_.exposure, params_.gamma);
+    NODELET_INFO(
+        "face_lighting: SH from the face (reference depth + rectified colour), at most %.1f Hz, skin albedo "
+        "%.2f %.2f %.2f, exposure %g, gamma %.2f",
+        max_rate, params_.albedo.x(), params_.albedo.y(), params_.albedo.z(), params_.exposure, params_.gamma);
   }
 
   void onColour(const sensor_msgs::ImageConstPtr& msg) {
@@ -77,10 +78,12 @@ class FaceLightingNodelet : public nodelet::Nodelet {
       info = info_;
     }
     const ros::Time& stamp = msg->header.stamp;
-    if (!info || info->P[0] <= 0) return output_.fail(stamp, "no camera/rgb/camera_info yet (its P gives the intrinsics)");
+    if (!info || info->P[0] <= 0)
+      return output_.fail(stamp, "no camera/rgb/camera_info yet (its P gives the intrinsics)");
     if (!colour) return output_.fail(stamp, "no camera/rgb/image_rect_color yet");
     if (std::abs((colour->header.stamp - stamp).toSec()) > max_pair_gap_)
-      return output_.fail(stamp, "no colour image within " + std::to_string(max_pair_gap_) + " s of the reference depth");
+      return output_.fail(stamp,
+                          "no colour image within " + std::to_string(max_pair_gap_) + " s of the reference depth");
     std::string why;
     const cv::Mat rgb = rgbOf(colour, why);
     if (rgb.empty()) return output_.fail(stamp, "the colour image: " + why);
@@ -92,8 +95,8 @@ class FaceLightingNodelet : public nodelet::Nodelet {
     }
     if (rgb.size() != depth.size())
       return output_.fail(stamp, "the colour image (" + std::to_string(rgb.cols) + "x" + std::to_string(rgb.rows) +
-                                   ") and the reference depth (" + std::to_string(depth.cols) + "x" +
-                                   std::to_string(depth.rows) + ") differ in size");
+                                     ") and the reference depth (" + std::to_string(depth.cols) + "x" +
+                                     std::to_string(depth.rows) + ") differ in size");
     const double fx = info->P[0], fy = info->P[5], cx = info->P[2], cy = info->P[6];
     const cv::Mat normals = normalsFromDepth(depth, fx, fy, cx, cy);
     const auto sh = estimateShFromFace(faceSamples(rgb, normals, cv::Mat(), fx, fy, cx, cy, params_), params_, why);

@@ -60,7 +60,8 @@ class LightProbeShNodelet : public nodelet::Nodelet {
     params.positive("debug_exposure", debug_exposure_);
     params.atLeast("max_rate", max_rate, 0);
     output_.advertise(nh, pnh, "light_probe_sh", getName(), max_rate);
-    if (params.ok()) params.check([&] { estimator_ = std::make_unique<ProbeEstimator>(p); });  // e.g. a bad response file
+    if (params.ok())
+      params.check([&] { estimator_ = std::make_unique<ProbeEstimator>(p); });  // e.g. a bad response file
     if (!params.accept(getName(), output_.diagnostics())) return;
     tf_listener_ = std::make_unique<tf2_ros::TransformListener>(tf_buffer_);
     it_ = std::make_unique<image_transport::ImageTransport>(pnh);
@@ -68,7 +69,8 @@ class LightProbeShNodelet : public nodelet::Nodelet {
     if (bracket_) {
       bracket_sub_ = nh.subscribe("probe_camera/bracket", 2, &LightProbeShNodelet::onBracket, this);
       NODELET_INFO("light_probe_sh: exposure brackets from probe_camera/bracket, response %s",
-                   !calibration_path_.empty() ? ("recovered from the first brackets, saved to " + calibration_path_).c_str()
+                   !calibration_path_.empty()
+                       ? ("recovered from the first brackets, saved to " + calibration_path_).c_str()
                    : !p.response_curve.empty() ? ("from " + p.response_curve).c_str()
                                                : "inverse gamma (give ~response_curve a path to recover and save it)");
     } else {
@@ -142,8 +144,10 @@ class LightProbeShNodelet : public nodelet::Nodelet {
           NODELET_INFO("light_probe_sh: camera response recovered from %zu frames and saved to %s", frames.size(),
                        path.c_str());
         } catch (const std::exception& e) {
-          NODELET_ERROR("light_probe_sh: camera response recovered from %zu frames but not saved (%s): used in this "
-                        "run only", frames.size(), e.what());
+          NODELET_ERROR(
+              "light_probe_sh: camera response recovered from %zu frames but not saved (%s): used in this "
+              "run only",
+              frames.size(), e.what());
         }
       } catch (const std::exception& e) {
         NODELET_ERROR("light_probe_sh: cannot recover the camera response: %s; merging with inverse gamma", e.what());
@@ -166,7 +170,8 @@ class LightProbeShNodelet : public nodelet::Nodelet {
         e.light = dominantLight(e.sh);
         frame = target_frame_;
       } catch (const tf2::TransformException& ex) {
-        return output_.fail(header.stamp, "no transform " + header.frame_id + " -> " + target_frame_ + ": " + ex.what());
+        return output_.fail(header.stamp,
+                            "no transform " + header.frame_id + " -> " + target_frame_ + ": " + ex.what());
       }
     }
     output_.publish(e.sh, e.light, header.stamp, frame);

@@ -72,7 +72,8 @@ class ProbeCameraNodelet : public nodelet::Nodelet {
     params.atLeast("bracket_size", bracket_size_, 1);
     params.atLeast("bracket_settle_frames", settle_frames_, 0);
     if (bracket_size_ > 1) {
-      params.require(config_.exposure > 0, "bracketing (~bracket_size > 1) needs a manual ~exposure > 0, the bracket's longest");
+      params.require(config_.exposure > 0,
+                     "bracketing (~bracket_size > 1) needs a manual ~exposure > 0, the bracket's longest");
       params.positive("bracket_stops", bracket_stops_);
     }
     readPlacement(params);
@@ -122,8 +123,8 @@ class ProbeCameraNodelet : public nodelet::Nodelet {
       return t;
     };
     const double zero[3] = {0, 0, 0};
-    static_broadcaster_.sendTransform({transform(parent, link, v, v[3], v[4], v[5]),
-                                       transform(link, frame_id_, zero, -M_PI / 2, 0, -M_PI / 2)});
+    static_broadcaster_.sendTransform(
+        {transform(parent, link, v, v[3], v[4], v[5]), transform(link, frame_id_, zero, -M_PI / 2, 0, -M_PI / 2)});
   }
 
   void run() {
@@ -136,8 +137,10 @@ class ProbeCameraNodelet : public nodelet::Nodelet {
         NODELET_INFO("probe_camera: %s, %dx%d at %.0f fps", source->description().c_str(), source->size().width,
                      source->size().height, source->fps());
       } catch (const std::exception& e) {
-        if (failures_++ == 0) NODELET_ERROR("probe_camera: %s; trying again every %.1f s", e.what(), retry_period_);
-        else NODELET_WARN_THROTTLE(5, "probe_camera: still %s (%d tries)", e.what(), failures_);
+        if (failures_++ == 0)
+          NODELET_ERROR("probe_camera: %s; trying again every %.1f s", e.what(), retry_period_);
+        else
+          NODELET_WARN_THROTTLE(5, "probe_camera: still %s (%d tries)", e.what(), failures_);
         diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::ERROR,
                                std::string("no camera: ") + e.what() + " (" + std::to_string(failures_) + " tries)");
         sleepFor(retry_period_);
@@ -169,11 +172,14 @@ class ProbeCameraNodelet : public nodelet::Nodelet {
       }
       if (!source.read(rgb)) {
         if (source.isFile() && loop_ && frames > 0 && source.rewind()) {
-          if (bracketing) frames = (frames + bracket_size_ - 1) / bracket_size_ * bracket_size_;  // a cycle starts again
+          if (bracketing)
+            frames = (frames + bracket_size_ - 1) / bracket_size_ * bracket_size_;  // a cycle starts again
           continue;
         }
-        NODELET_WARN("probe_camera: %s stopped delivering frames after %d; reopening", source.description().c_str(), frames);
-        diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::WARN, source.description() + " stopped delivering frames");
+        NODELET_WARN("probe_camera: %s stopped delivering frames after %d; reopening", source.description().c_str(),
+                     frames);
+        diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::WARN,
+                               source.description() + " stopped delivering frames");
         sleepFor(source.isFile() && !loop_ ? 1e9 : retry_period_);
         return;
       }
@@ -195,7 +201,8 @@ class ProbeCameraNodelet : public nodelet::Nodelet {
         info->D.assign(5, 0.0);
       }
       info->header = header;
-      const sensor_msgs::ImagePtr image = cv_bridge::CvImage(header, sensor_msgs::image_encodings::RGB8, rgb).toImageMsg();
+      const sensor_msgs::ImagePtr image =
+          cv_bridge::CvImage(header, sensor_msgs::image_encodings::RGB8, rgb).toImageMsg();
       publisher_.publish(image, info);
       diagnostics_->output(ros::Time());
       if (bracketing) {
@@ -210,8 +217,10 @@ class ProbeCameraNodelet : public nodelet::Nodelet {
       if (source.isFile()) {  // a file is paced; a camera paces itself
         next += ros::WallDuration(period);
         const ros::WallDuration wait = next - ros::WallTime::now();
-        if (wait.toSec() > 0) wait.sleep();
-        else next = ros::WallTime::now();
+        if (wait.toSec() > 0)
+          wait.sleep();
+        else
+          next = ros::WallTime::now();
       }
     }
   }
@@ -224,7 +233,7 @@ class ProbeCameraNodelet : public nodelet::Nodelet {
   VideoSourceConfig config_;
   std::string frame_id_;
   std::string placement_parent_, placement_link_;  // empty parent: no placement published
-  double placement_[6] = {};                      // x y z (m), yaw pitch roll (rad)
+  double placement_[6] = {};                       // x y z (m), yaw pitch roll (rad)
   double retry_period_ = 3.0;
   bool loop_ = true;
   int bracket_size_ = 1, settle_frames_ = 1;

@@ -55,7 +55,6 @@ double irradianceError(const ShCoefficients& est, const ShCoefficients& truth) {
   return std::sqrt(sum / ref);
 }
 
-
 // --- independent study -------------------------------------------------------------------
 
 // The seed's ARA on grey coefficients; a coefficient whose truth is exactly 0 (analytic
@@ -93,11 +92,11 @@ double meanLuminance(const probe_rt::LatLongMap& map) {
 struct IndependentRow {
   std::string env;
   int w;
-  double ara_linear, ara_ldr;  // the estimator told the camera's intrinsics (perspective tables)
-  double ara_linear_ortho;     // the estimator without them (orthographic tables)
-  double ara_linear_true_ball; // perspective tables, cropped at the true outline (no detector error)
-  Circle ball;                 // as detected
-  double ball_error_px = 0;    // largest of the centre's and the radius' errors
+  double ara_linear, ara_ldr;   // the estimator told the camera's intrinsics (perspective tables)
+  double ara_linear_ortho;      // the estimator without them (orthographic tables)
+  double ara_linear_true_ball;  // perspective tables, cropped at the true outline (no detector error)
+  Circle ball;                  // as detected
+  double ball_error_px = 0;     // largest of the centre's and the radius' errors
 };
 
 double circleError(const Circle& found, const Eigen::Vector3d& truth) {
@@ -131,8 +130,8 @@ IndependentRow scoreProbe(const std::string& name, const cv::Mat& linear, double
   row.ara_linear_ortho = independentAra(toSh9(estimateShLinear(crop, makeProbeTable(w))), truth);
   const Eigen::Vector3d outline = probe_rt::silhouette(scene);
   const Circle true_ball{outline.x(), outline.y(), outline.z()};
-  row.ara_linear_true_ball = independentAra(
-      toSh9(estimateShLinear(cropBall(linear, true_ball, w), estimator.tableFor(true_ball))), truth);
+  row.ara_linear_true_ball =
+      independentAra(toSh9(estimateShLinear(cropBall(linear, true_ball, w), estimator.tableFor(true_ball))), truth);
   row.ball_error_px = circleError(row.ball, outline);
   return row;
 }
@@ -163,14 +162,16 @@ std::vector<AnalyticCase> analyticCases() {
   // Small lights (10 deg caps) over a dim ambient: one towards the camera's upper left, one
   // behind the ball, seen near the rim.
   const double cap_radius = 10 * M_PI / 180, ambient = 0.2, power = 50;
-  for (const auto& [name, dir] : {std::pair<std::string, Eigen::Vector3d>{"cap front", Eigen::Vector3d(-0.5, -0.6, -0.62)},
-                                  {"cap behind", Eigen::Vector3d(0.3, -0.35, 0.89)}}) {
+  for (const auto& [name, dir] :
+       {std::pair<std::string, Eigen::Vector3d>{"cap front", Eigen::Vector3d(-0.5, -0.6, -0.62)},
+        {"cap behind", Eigen::Vector3d(0.3, -0.35, 0.89)}}) {
     const Eigen::Vector3d s = dir.normalized();
     Sh9 truth = probe_rt::capSh(s, cap_radius, power * white);
     truth[0] += probe_rt::constantSh(ambient * white)[0];
-    cases.push_back({name, [=](const Eigen::Vector3d& d) {
-                       return (ambient + (d.dot(s) > std::cos(cap_radius) ? power : 0.0)) * white;
-                     }, truth});
+    cases.push_back(
+        {name,
+         [=](const Eigen::Vector3d& d) { return (ambient + (d.dot(s) > std::cos(cap_radius) ? power : 0.0)) * white; },
+         truth});
   }
   return cases;
 }
@@ -238,8 +239,8 @@ void writeIndependent(std::ostream& json, const char* key, const std::vector<Ind
     json << (i ? ",\n" : "\n") << "    {\"env\": \"" << rows[i].env << "\", \"w\": " << rows[i].w
          << ", \"ara_linear\": " << rows[i].ara_linear << ", \"ara_ldr\": " << rows[i].ara_ldr
          << ", \"ara_linear_orthographic\": " << rows[i].ara_linear_ortho
-         << ", \"ara_linear_true_ball\": " << rows[i].ara_linear_true_ball << ", \"ball\": [" << rows[i].ball.x << ", " << rows[i].ball.y << ", " << rows[i].ball.radius
-         << "], \"ball_error_px\": " << rows[i].ball_error_px << "}";
+         << ", \"ara_linear_true_ball\": " << rows[i].ara_linear_true_ball << ", \"ball\": [" << rows[i].ball.x << ", "
+         << rows[i].ball.y << ", " << rows[i].ball.radius << "], \"ball_error_px\": " << rows[i].ball_error_px << "}";
   json << "\n  ]";
 }
 
@@ -286,13 +287,14 @@ ResponseCurve calibrateOnce(const std::string& data, double& max_rel_error) {
   const ResponseCurve r = ResponseCurve::calibrate(frames, exposures);
   max_rel_error = 0;
   for (int v = 20; v <= 250; ++v)
-    for (int c = 0; c < 3; ++c) max_rel_error = std::max(max_rel_error, std::abs(r.inverse[v][c] / std::pow(v / 255.0, 2.2) - 1));
+    for (int c = 0; c < 3; ++c)
+      max_rel_error = std::max(max_rel_error, std::abs(r.inverse[v][c] / std::pow(v / 255.0, 2.2) - 1));
   return r;
 }
 
 struct BracketRow {
   std::string env;
-  int frames;                 // 1: the metered frame alone (8-bit, noise)
+  int frames;  // 1: the metered frame alone (8-bit, noise)
   bool ok = false;
   double ara = 0, dir_err_deg = 0;  // as the nodelet estimates: detected ball, recovered response
   // Where the rest is lost: merged at the true outlines, and also with the true response.
@@ -317,7 +319,8 @@ std::vector<BracketRow> bracketStudy(const std::string& data, const Eigen::Matri
       probe_rt::ProbeScene moved = scene;
       moved.ball_centre += k * Eigen::Vector3d(0.0006, -0.0004, 0.0003);
       exposures.push_back(metered * std::pow(2.0, -kBracketStops * k));
-      frames.push_back(probe_rt::toWebcam8(probe_rt::renderProbe(env, moved), exposures.back(), 2.2, kProbeNoise, 7 + k));
+      frames.push_back(
+          probe_rt::toWebcam8(probe_rt::renderProbe(env, moved), exposures.back(), 2.2, kProbeNoise, 7 + k));
       const Eigen::Vector3d o = probe_rt::silhouette(moved);
       outlines.push_back(Circle{o.x(), o.y(), o.z()});
     }
@@ -333,7 +336,8 @@ std::vector<BracketRow> bracketStudy(const std::string& data, const Eigen::Matri
       std::string why;
       const std::vector<cv::Mat> bracket(frames.begin(), frames.begin() + n);
       const std::vector<double> times(exposures.begin(), exposures.begin() + n);
-      std::optional<ProbeEstimate> est = n == 1 ? estimator.update(frames[0], why) : estimator.updateBracket(bracket, times, why);
+      std::optional<ProbeEstimate> est =
+          n == 1 ? estimator.update(frames[0], why) : estimator.updateBracket(bracket, times, why);
       if (!est) {
         std::fprintf(stderr, "%s, %d exposures: %s\n", probe.c_str(), n, why.c_str());
         rows.push_back(row);
@@ -351,13 +355,15 @@ std::vector<BracketRow> bracketStudy(const std::string& data, const Eigen::Matri
       }
       const std::vector<Circle> true_balls(outlines.begin(), outlines.begin() + n);
       Circle mean_ball{0, 0, 0};
-      for (const Circle& b : true_balls) mean_ball.x += b.x / n, mean_ball.y += b.y / n, mean_ball.radius += b.radius / n;
+      for (const Circle& b : true_balls)
+        mean_ball.x += b.x / n, mean_ball.y += b.y / n, mean_ball.radius += b.radius / n;
       const ProbeTable& table = estimator.tableFor(mean_ball);
-      row.ara_true_outline =
-          independentAra(toSh9(estimateShLinear(mergeBracketCrop(bracket, times, true_balls, response, 128), table)), truth);
-      row.ara_true_outline_response = independentAra(
-          toSh9(estimateShLinear(mergeBracketCrop(bracket, times, true_balls, ResponseCurve::fromGamma(2.2), 128), table)),
-          truth);
+      row.ara_true_outline = independentAra(
+          toSh9(estimateShLinear(mergeBracketCrop(bracket, times, true_balls, response, 128), table)), truth);
+      row.ara_true_outline_response =
+          independentAra(toSh9(estimateShLinear(
+                             mergeBracketCrop(bracket, times, true_balls, ResponseCurve::fromGamma(2.2), 128), table)),
+                         truth);
       std::vector<double> merge_ms, estimate_ms;  // the merge and the projection, timed apart
       for (int rep = 0; rep < 20; ++rep) {
         auto t0 = std::chrono::steady_clock::now();
@@ -382,9 +388,14 @@ int main(int argc, char** argv) {
   std::string data = "../shared/data", out = "build/bench/lighting.json";
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string a = argv[i];
-    if (a == "--data") data = argv[i + 1];
-    else if (a == "--out") out = argv[i + 1];
-    else { std::cerr << "usage: bench_lighting [--data DIR] [--out JSON]\n"; return 2; }
+    if (a == "--data")
+      data = argv[i + 1];
+    else if (a == "--out")
+      out = argv[i + 1];
+    else {
+      std::cerr << "usage: bench_lighting [--data DIR] [--out JSON]\n";
+      return 2;
+    }
   }
   try {
     // The probe camera looks along the world's +x, turned 35 deg left (as in the recordings).
@@ -447,29 +458,31 @@ int main(int argc, char** argv) {
     }
     std::nth_element(detect_ms.begin(), detect_ms.begin() + detect_ms.size() / 2, detect_ms.end());
     const double detect_median = detect_ms[detect_ms.size() / 2];
-    std::printf("\nball detection + crop (640x480, tracked): %.2f ms median, found in %d of 60 frames\n",
-                detect_median, found);
+    std::printf("\nball detection + crop (640x480, tracked): %.2f ms median, found in %d of 60 frames\n", detect_median,
+                found);
     const std::vector<IndependentRow> hdr_rows = independentHdrs(data, R);
     const std::vector<IndependentRow> analytic_rows = independentAnalytic(R);
     const Eigen::Vector3d expected_ball = probe_rt::silhouette(independentScene(R));
     const PinholeCamera cam = independentScene(R).camera;
     const auto t_table = std::chrono::steady_clock::now();
-    makePerspectiveProbeTable(128, cam,
-                              Circle{expected_ball.x(), expected_ball.y(), expected_ball.z()});
+    makePerspectiveProbeTable(128, cam, Circle{expected_ball.x(), expected_ball.y(), expected_ball.z()});
     const double table_ms =
         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t_table).count();
     double response_error = 0;
     const ResponseCurve response = calibrateOnce(data, response_error);
     const std::vector<BracketRow> bracket_rows = bracketStudy(data, R, response);
-    printIndependent("independent: ray-traced probes (pinhole, ball 5 cm at 0.45 m), detector crop, HDR truth by "
-                     "direct projection", hdr_rows);
+    printIndependent(
+        "independent: ray-traced probes (pinhole, ball 5 cm at 0.45 m), detector crop, HDR truth by "
+        "direct projection",
+        hdr_rows);
     printIndependent("independent: analytic environments against closed-form SH", analytic_rows);
     std::printf("true ball outline (%.2f, %.2f, %.2f); perspective table for w = 128 built in %.0f ms\n",
                 expected_ball.x(), expected_ball.y(), expected_ball.z(), table_ms);
-    std::printf("\nexposure brackets (8-bit, noise %.3f, %.1f stops apart, ball moving ~1 px per frame; response "
-                "recovered once, max error %.1f %% over 20..250)\n%-8s %9s %10s %14s %14s %16s %10s %12s\n",
-                kProbeNoise, kBracketStops, 100 * response_error, "probe", "exposures", "ARA", "light dir err",
-                "true outline", "+true response", "merge ms", "estimate ms");
+    std::printf(
+        "\nexposure brackets (8-bit, noise %.3f, %.1f stops apart, ball moving ~1 px per frame; response "
+        "recovered once, max error %.1f %% over 20..250)\n%-8s %9s %10s %14s %14s %16s %10s %12s\n",
+        kProbeNoise, kBracketStops, 100 * response_error, "probe", "exposures", "ARA", "light dir err", "true outline",
+        "+true response", "merge ms", "estimate ms");
     double ara_b3 = 1, ara_b5 = 1, dir_b3 = 0;
     std::vector<double> b3_estimate_ms, b3_merge_ms;
     for (const BracketRow& r : bracket_rows) {
@@ -492,17 +505,14 @@ int main(int argc, char** argv) {
          << ",\n    \"ara_w128_independent_min\": " << minAt128(hdr_rows, &IndependentRow::ara_linear)
          << ",\n    \"ara_w128_independent_ldr_min\": " << minAt128(hdr_rows, &IndependentRow::ara_ldr)
          << ",\n    \"ara_w128_independent_orthographic_min\": "
-         << minAt128(hdr_rows, &IndependentRow::ara_linear_ortho)
-         << ",\n    \"ara_w128_independent_true_ball_min\": "
+         << minAt128(hdr_rows, &IndependentRow::ara_linear_ortho) << ",\n    \"ara_w128_independent_true_ball_min\": "
          << minAt128(hdr_rows, &IndependentRow::ara_linear_true_ball)
          << ",\n    \"ara_analytic_min\": " << minAt128(analytic_rows, &IndependentRow::ara_linear)
-         << ",\n    \"perspective_table_ms_w128\": " << table_ms
-         << ",\n    \"ara_w128_bracket3_min\": " << ara_b3 << ",\n    \"ara_w128_bracket5_min\": " << ara_b5
-         << ",\n    \"dominant_dir_err_deg_bracket3_max\": " << dir_b3
+         << ",\n    \"perspective_table_ms_w128\": " << table_ms << ",\n    \"ara_w128_bracket3_min\": " << ara_b3
+         << ",\n    \"ara_w128_bracket5_min\": " << ara_b5 << ",\n    \"dominant_dir_err_deg_bracket3_max\": " << dir_b3
          << ",\n    \"bracket3_estimate_ms_median\": " << median(b3_estimate_ms)
          << ",\n    \"bracket3_merge_ms_median\": " << median(b3_merge_ms)
-         << ",\n    \"bracket_response_max_rel_error\": " << response_error
-         << "\n  },\n  \"rows\": [";
+         << ",\n    \"bracket_response_max_rel_error\": " << response_error << "\n  },\n  \"rows\": [";
     for (std::size_t i = 0; i < rows.size(); ++i)
       json << (i ? ",\n" : "\n") << "    {\"probe\": \"" << rows[i].probe << "\", \"w\": " << rows[i].w
            << ", \"ara_linear\": " << rows[i].ara_linear << ", \"ara_ldr\": " << rows[i].ara_ldr
@@ -517,8 +527,8 @@ int main(int argc, char** argv) {
       json << (i ? ",\n" : "\n") << "    {\"env\": \"" << r.env << "\", \"exposures\": " << r.frames
            << ", \"estimated\": " << (r.ok ? "true" : "false") << ", \"ara\": " << r.ara
            << ", \"dominant_dir_err_deg\": " << r.dir_err_deg << ", \"ara_true_outline\": " << r.ara_true_outline
-           << ", \"ara_true_outline_true_response\": " << r.ara_true_outline_response << ", \"merge_ms\": " << r.merge_ms
-           << ", \"estimate_ms\": " << r.estimate_ms << "}";
+           << ", \"ara_true_outline_true_response\": " << r.ara_true_outline_response
+           << ", \"merge_ms\": " << r.merge_ms << ", \"estimate_ms\": " << r.estimate_ms << "}";
     }
     json << "\n  ]";
     json << "\n}\n";

@@ -37,15 +37,14 @@ LatLongMap tabulate(int width, const std::function<Eigen::Vector3d(const Eigen::
 
 using marvis::PinholeCamera;
 
-
 struct ProbeScene {
   PinholeCamera camera{1280, 720, 1000, 1000, 639.5, 359.5};
   Eigen::Vector3d ball_centre{0.03, -0.02, 0.45};  // camera optical frame (x right, y down, z ahead), m
   double ball_radius = 0.05;                       // m
   // Rotation taking camera-frame directions into the environment's frame.
   Eigen::Matrix3d R_env_camera = Eigen::Matrix3d::Identity();
-  int samples = 4;                                 // per pixel side, stratified
-  Eigen::Vector3d wall{0.05, 0.05, 0.05};          // radiance of the wall behind the ball
+  int samples = 4;                         // per pixel side, stratified
+  Eigen::Vector3d wall{0.05, 0.05, 0.05};  // radiance of the wall behind the ball
 };
 
 // Direction (camera frame) of the radiance a camera ray `ray` (unit) sees on the ball; false
@@ -58,7 +57,6 @@ cv::Mat renderProbe(const LatLongMap& env, const ProbeScene& scene);
 Eigen::Vector3d silhouette(const ProbeScene& scene);
 // Webcam: linear * exposure (+ Gaussian noise of `noise` in linear units, fixed by `seed`),
 // clipped to [0, 1], gamma 1/2.2, rounded to 8 bits (CV_8UC3, RGB).
-cv::Mat toWebcam8(const cv::Mat& linear_rgb, double exposure, double gamma = 2.2, double noise = 0,
-                  unsigned seed = 0);
+cv::Mat toWebcam8(const cv::Mat& linear_rgb, double exposure, double gamma = 2.2, double noise = 0, unsigned seed = 0);
 
 }  // namespace probe_rt

@@ -9,8 +9,7 @@ std::array<double, 9> basis(const Eigen::Vector3d& d) {
   const double s0 = 0.5 * std::sqrt(1.0 / M_PI), s1 = std::sqrt(3.0 / (4.0 * M_PI));
   const double s2 = 0.5 * std::sqrt(15.0 / M_PI), s20 = 0.25 * std::sqrt(5.0 / M_PI);
   const double s22 = 0.25 * std::sqrt(15.0 / M_PI);
-  return {s0, s1 * y, s1 * z, s1 * x, s2 * x * y, s2 * y * z, s20 * (3 * z * z - 1), s2 * x * z,
-          s22 * (x * x - y * y)};
+  return {s0, s1 * y, s1 * z, s1 * x, s2 * x * y, s2 * y * z, s20 * (3 * z * z - 1), s2 * x * z, s22 * (x * x - y * y)};
 }
 
 Sh9 project(const LatLongMap& map, const Eigen::Matrix3d& R_env_camera, int s) {

@@ -15,8 +15,12 @@ namespace marvis_msgs {
 // size. The one conversion from camera_info to the camera model every package uses.
 inline marvis::PinholeCamera rectifiedCamera(const sensor_msgs::CameraInfo& info) {
   const bool has_p = info.P[0] > 0 && info.P[5] > 0;
-  return {int(info.width), int(info.height), has_p ? info.P[0] : info.K[0], has_p ? info.P[5] : info.K[4],
-          has_p ? info.P[2] : info.K[2], has_p ? info.P[6] : info.K[5]};
+  return {int(info.width),
+          int(info.height),
+          has_p ? info.P[0] : info.K[0],
+          has_p ? info.P[5] : info.K[4],
+          has_p ? info.P[2] : info.K[2],
+          has_p ? info.P[6] : info.K[5]};
 }
 
 // The camera_info of the rectified images: K is P's pinhole, no distortion, R the identity.

@@ -20,8 +20,7 @@ namespace marvis_msgs {
 
 // Metres (CV_32FC1, 0 or less for no depth) -> a 32FC1 message with NaN where there is none.
 inline sensor_msgs::ImagePtr depthToMsg(const std_msgs::Header& header, const cv::Mat& metres) {
-  if (!metres.empty() && metres.type() != CV_32FC1)
-    throw std::invalid_argument("depthToMsg: expected CV_32FC1 metres");
+  if (!metres.empty() && metres.type() != CV_32FC1) throw std::invalid_argument("depthToMsg: expected CV_32FC1 metres");
   auto msg = boost::make_shared<sensor_msgs::Image>();
   msg->header = header;
   msg->height = metres.rows;

@@ -133,22 +133,33 @@ class NodeParams {
   static const char* typeName(double) { return "a number"; }
   static const char* typeName(float) { return "a number"; }
   template <class T>
-  static const char* typeName(const std::vector<T>&) { return "a list"; }
+  static const char* typeName(const std::vector<T>&) {
+    return "a list";
+  }
   template <class T>
-  static const char* typeName(const T&) { return "of another type"; }
+  static const char* typeName(const T&) {
+    return "of another type";
+  }
 
   // The value as the launch file gave it, for the message.
   std::string shown(const std::string& name) const {
     XmlRpc::XmlRpcValue v;
     if (!pnh_.getParam(name, v)) return "unreadable";
     switch (v.getType()) {
-      case XmlRpc::XmlRpcValue::TypeString: return "'" + static_cast<std::string>(v) + "'";
-      case XmlRpc::XmlRpcValue::TypeInt: return std::to_string(static_cast<int>(v));
-      case XmlRpc::XmlRpcValue::TypeDouble: return number(static_cast<double>(v));
-      case XmlRpc::XmlRpcValue::TypeBoolean: return static_cast<bool>(v) ? "true" : "false";
-      case XmlRpc::XmlRpcValue::TypeArray: return "a list";
-      case XmlRpc::XmlRpcValue::TypeStruct: return "a dictionary";
-      default: return "a value of another type";
+      case XmlRpc::XmlRpcValue::TypeString:
+        return "'" + static_cast<std::string>(v) + "'";
+      case XmlRpc::XmlRpcValue::TypeInt:
+        return std::to_string(static_cast<int>(v));
+      case XmlRpc::XmlRpcValue::TypeDouble:
+        return number(static_cast<double>(v));
+      case XmlRpc::XmlRpcValue::TypeBoolean:
+        return static_cast<bool>(v) ? "true" : "false";
+      case XmlRpc::XmlRpcValue::TypeArray:
+        return "a list";
+      case XmlRpc::XmlRpcValue::TypeStruct:
+        return "a dictionary";
+      default:
+        return "a value of another type";
     }
   }
 

@@ -24,9 +24,9 @@
 namespace marvis_msgs {
 
 struct StageDiagnosticsLimits {
-  double min_output_hz = 0;     // 0: no rate expected (outputs on demand)
-  double max_latency_ms = 0;    // 0: no latency bound
-  double stall_s = 3.0;         // inputs without any output for this long: ERROR
+  double min_output_hz = 0;   // 0: no rate expected (outputs on demand)
+  double max_latency_ms = 0;  // 0: no latency bound
+  double stall_s = 3.0;       // inputs without any output for this long: ERROR
 
   // A stage fed by the 30 Hz camera: below 20 Hz the overlay lags visibly.
   static StageDiagnosticsLimits videoStage(double max_latency_ms = 0) {
@@ -43,10 +43,13 @@ class StageDiagnostics {
 
   StageDiagnostics(ros::NodeHandle nh, ros::NodeHandle pnh, const std::string& node_name, const std::string& task,
                    StageDiagnosticsLimits limits = {})
-      : updater_(nh, pnh, absoluteName(node_name)), log_name_(node_name.substr(node_name.rfind('/') + 1)), limits_(limits) {
+      : updater_(nh, pnh, absoluteName(node_name)),
+        log_name_(node_name.substr(node_name.rfind('/') + 1)),
+        limits_(limits) {
     updater_.setHardwareID("none");  // a software stage (the capture nodelet sets its device)
     updater_.add(task, this, &StageDiagnostics::report);
-    timer_ = nh.createWallTimer(ros::WallDuration(1.0), [this](const ros::WallTimerEvent&) { updater_.force_update(); });
+    timer_ =
+        nh.createWallTimer(ros::WallDuration(1.0), [this](const ros::WallTimerEvent&) { updater_.force_update(); });
     last_output_ = last_input_ = ros::WallTime::now();
   }
 

@@ -37,11 +37,11 @@ struct CamParams {
   // The focus point in the camera frame (m); without one, the skin point on the line of sight
   // (the principal point's ray).
   std::optional<Eigen::Vector3d> focus;
-  double radius_m = 0.08;         // beyond it the real image alone
-  double falloff_exponent = 2.0;  // alpha_distFalloff = (distance / radius)^exponent
+  double radius_m = 0.08;            // beyond it the real image alone
+  double falloff_exponent = 2.0;     // alpha_distFalloff = (distance / radius)^exponent
   double curvature_scale_m = 0.005;  // alpha from curvature = curvature (1/m) * scale: a 5 mm radius is opaque
-  double incidence_weight = 0.4;    // plus weight * (1 - |cos(angle of incidence)|)
-  int normal_step_px = 2;           // normals and curvature from differences over this many pixels
+  double incidence_weight = 0.4;     // plus weight * (1 - |cos(angle of incidence)|)
+  int normal_step_px = 2;            // normals and curvature from differences over this many pixels
 };
 
 // Smooth contours (section 4.3.2): the volume image's grey binarized at `threshold`, its Sobel
@@ -51,8 +51,8 @@ struct SmoothContourParams {
   double threshold = 0.1;  // t_b
   int order = 3;           // n
   double sigma_px = 3.0;
-  double w_c = 2.0;               // 0: the contours rendered; large: smoothed away
-  bool with_falloff = false;      // add CAM's distance falloff (the seed's Figure 4.6)
+  double w_c = 2.0;           // 0: the contours rendered; large: smoothed away
+  bool with_falloff = false;  // add CAM's distance falloff (the seed's Figure 4.6)
 };
 
 // Visible background (Algorithm 3): inside the subtraction mask the background shows through.
@@ -95,14 +95,14 @@ struct CompositingFrame {
   // the occluder is then placed at live_weight between the two (interpolateMasks).
   cv::Mat live_depth_after, reference_depth_after;
   double live_weight = 0;
-  cv::Mat background;       // CV_8UC3 RGB; the visible-background techniques need it
-  cv::Mat subtraction;      // CV_8UC1 (non-zero: set): VB-MRI's clipped-model mask
+  cv::Mat background;   // CV_8UC3 RGB; the visible-background techniques need it
+  cv::Mat subtraction;  // CV_8UC1 (non-zero: set): VB-MRI's clipped-model mask
 };
 
 struct CompositingResult {
-  cv::Mat image;      // CV_8UC3 RGB
-  cv::Mat occlusion;  // CV_8UC1, 255 where an occluder in front of the model shows the real image
-  cv::Mat beta;       // CV_32FC1, the real image's weight of Eq. 4.8 (blend, CAM, smooth contours)
+  cv::Mat image;                         // CV_8UC3 RGB
+  cv::Mat occlusion;                     // CV_8UC1, 255 where an occluder in front of the model shows the real image
+  cv::Mat beta;                          // CV_32FC1, the real image's weight of Eq. 4.8 (blend, CAM, smooth contours)
   std::optional<Eigen::Vector3d> focus;  // CAM's focus point used (camera frame, m)
 };
 

@@ -18,8 +18,8 @@ class IsoSurface {
 
   // First crossing of the iso-value along p(t) = origin + t * dir (continuous index
   // coordinates) with t in [t_min, t_max]. Returns false when there is none.
-  bool intersect(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir, double t_min,
-                 double t_max, double& t_hit) const;
+  bool intersect(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir, double t_min, double t_max,
+                 double& t_hit) const;
 
   // Gradient of the trilinear interpolant (per index unit) at a continuous index position.
   Eigen::Vector3d gradient(const Eigen::Vector3d& index) const;
@@ -28,11 +28,13 @@ class IsoSurface {
   const Volume& volume() const { return volume_; }
 
  private:
-  struct Range { float min, max; };
-  bool intersectCells(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir, double t0,
-                      double t1, double& t_hit) const;
-  bool intersectCell(const Eigen::Vector3i& cell, const Eigen::Vector3d& origin,
-                     const Eigen::Vector3d& dir, double t0, double t1, double& t_hit) const;
+  struct Range {
+    float min, max;
+  };
+  bool intersectCells(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir, double t0, double t1,
+                      double& t_hit) const;
+  bool intersectCell(const Eigen::Vector3i& cell, const Eigen::Vector3d& origin, const Eigen::Vector3d& dir, double t0,
+                     double t1, double& t_hit) const;
 
   const Volume& volume_;
   float iso_;

@@ -48,28 +48,28 @@ struct Material {
 
 struct RenderOptions {
   RenderMode mode = RenderMode::Dvr;
-  bool pre_integrated = false;     // DVR / context-preserving: 2-D pre-integrated table
-  bool lighting = false;           // DVR: Blinn-Phong local illumination
-  bool central_differences = false;// gradients by six extra fetches instead of the precomputed volume
-  bool tricubic = false;           // fast tri-cubic B-spline filtering instead of trilinear
-  bool jitter = false;             // stochastic jittering of the ray start
-  std::uint32_t jitter_seed = 0;   // per frame, so that successive frames average out
+  bool pre_integrated = false;       // DVR / context-preserving: 2-D pre-integrated table
+  bool lighting = false;             // DVR: Blinn-Phong local illumination
+  bool central_differences = false;  // gradients by six extra fetches instead of the precomputed volume
+  bool tricubic = false;             // fast tri-cubic B-spline filtering instead of trilinear
+  bool jitter = false;               // stochastic jittering of the ray start
+  std::uint32_t jitter_seed = 0;     // per frame, so that successive frames average out
   bool empty_space_skipping = true;
   bool early_termination = true;
   float termination_opacity = 0.99f;
-  bool adaptive = false;           // longer steps through transparent samples (without empty-space
-                                   // skipping, whose occupancy cells skip them exactly)
-  float adaptive_max_factor = 4;   // the longest step, in base steps
-  double step_mm = 1.0;            // sample distance along the ray
+  bool adaptive = false;          // longer steps through transparent samples (without empty-space
+                                  // skipping, whose occupancy cells skip them exactly)
+  float adaptive_max_factor = 4;  // the longest step, in base steps
+  double step_mm = 1.0;           // sample distance along the ray
   float iso_value = 500;
   Eigen::Vector3f iso_colour{0.95f, 0.8f, 0.7f};
   float kappa_t = 1.5f, kappa_s = 0.6f;  // context-preserving parameters
   Material material;
-  bool clip_box = false;           // keep [clip_min, clip_max] (fractions 0..1 of each index axis)
+  bool clip_box = false;  // keep [clip_min, clip_max] (fractions 0..1 of each index axis)
   Eigen::Vector3d clip_min = Eigen::Vector3d::Zero(), clip_max = Eigen::Vector3d::Ones();
   std::vector<ClipPlane> clip_planes;
   bool occlude_clipped_interior = false;  // Algorithm 5
-  float depth_opacity = 0.5f;      // depth = where the accumulated opacity first reaches this
+  float depth_opacity = 0.5f;             // depth = where the accumulated opacity first reaches this
   int threads = 2;
 };
 
@@ -91,7 +91,7 @@ struct SceneLight {
   // From a function n -> E(n)/pi (e.g. the SH irradiance) and the dominant light.
   template <class IrradianceOverPi>
   static SceneLight fromFunction(IrradianceOverPi f, const Eigen::Vector3f& dir, const Eigen::Vector3f& colour);
-  static Eigen::Vector3f octDecode(float u, float v);  // texel coordinates in [0, 1]^2 -> unit normal
+  static Eigen::Vector3f octDecode(float u, float v);         // texel coordinates in [0, 1]^2 -> unit normal
   Eigen::Vector3f diffuseAt(const Eigen::Vector3f& n) const;  // the quadratic, else a bilinear lookup
   // Scales the diffuse part (table and quadratic) by s.
   void scaleDiffuse(float s);
@@ -130,8 +130,8 @@ class RayCaster {
 
   // camera_from_volume maps the volume's physical frame (LPS, metres) into the camera's
   // optical frame (metres).
-  void render(const PinholeCamera& camera, const Eigen::Isometry3d& camera_from_volume,
-              const RenderOptions& options, RenderResult& out);
+  void render(const PinholeCamera& camera, const Eigen::Isometry3d& camera_from_volume, const RenderOptions& options,
+              RenderResult& out);
 
   const Volume& volume() const { return volume_; }
   float minValue() const { return min_value_; }

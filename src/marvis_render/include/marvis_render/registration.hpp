@@ -55,7 +55,7 @@ struct Placement {
 
 struct CoarseParams {
   VolumeAnatomy anatomy;
-  bool estimate_scale = false;   // a generic volume: scale it to the model's extents
+  bool estimate_scale = false;  // a generic volume: scale it to the model's extents
   // The volume's skin compared with the model is what faces forward as far as the model's
   // surface does (normal . anterior above the model's 5 % quantile); -1: all of it.
   float front_min_cos = 0.f;
@@ -72,40 +72,40 @@ struct CoarseParams {
 Placement coarseRegistration(const OrientedPoints& model, const OrientedPoints& skin, const CoarseParams& params);
 
 struct FineParams {
-  bool estimate_scale = false;       // also a scale per volume axis (generic volumes)
-  float max_scale_change = 0.25f;    // ... within this fraction of the start's
-  float trim = 0.9f;                 // share of the correspondences kept (the closest)
-  float start_gate = 0.04f;          // correspondence distance (m) at the first iteration ...
-  float final_gate = 0.006f;         // ... shrinking to this
-  float max_normal_angle_deg = 60.f; // between a model normal and its skin point's
-  float inlier_distance = 0.003f;    // the score: model points within this of the skin
+  bool estimate_scale = false;        // also a scale per volume axis (generic volumes)
+  float max_scale_change = 0.25f;     // ... within this fraction of the start's
+  float trim = 0.9f;                  // share of the correspondences kept (the closest)
+  float start_gate = 0.04f;           // correspondence distance (m) at the first iteration ...
+  float final_gate = 0.006f;          // ... shrinking to this
+  float max_normal_angle_deg = 60.f;  // between a model normal and its skin point's
+  float inlier_distance = 0.003f;     // the score: model points within this of the skin
   // Starts: the coarse placement turned about the model's centre by every combination of these
   // (degrees about the head's z, y, x axes).
   std::vector<float> start_yaw_deg{0.f, -25.f, 25.f};
   std::vector<float> start_pitch_deg{0.f, -20.f, 20.f};
   std::vector<float> start_roll_deg{0.f};
-  float sample_step = 0.004f;        // model points for the starts: one per cube of this (m) ...
-  int max_start_points = 1500;       // ... at most this many
+  float sample_step = 0.004f;   // model points for the starts: one per cube of this (m) ...
+  int max_start_points = 1500;  // ... at most this many
   int start_iterations = 25;
-  int refined_starts = 3;            // the best starts refined with ...
-  float refine_step = 0.002f;        // ... one model point per cube of this (m)
+  int refined_starts = 3;      // the best starts refined with ...
+  float refine_step = 0.002f;  // ... one model point per cube of this (m)
   int max_refine_points = 12000;
   int refine_iterations = 20;
   // Converged when at least this share of the model lies within inlier_distance of the skin
   // and the trimmed residual is at most max_rms (m).
   float min_inlier_ratio = 0.5f;
   float max_rms = 0.0025f;
-  int threads = 0;                   // OpenMP threads over the starts; 0: OpenMP's default
+  int threads = 0;  // OpenMP threads over the starts; 0: OpenMP's default
 };
 
 struct RegistrationResult {
   Placement placement;
   bool converged = false;
-  double rms_mm = 0;          // trimmed point-to-plane residual of the final iteration
-  double inlier_ratio = 0;    // share of the model within inlier_distance of the skin
-  int start = -1, starts = 0; // which start won, of how many
+  double rms_mm = 0;           // trimmed point-to-plane residual of the final iteration
+  double inlier_ratio = 0;     // share of the model within inlier_distance of the skin
+  int start = -1, starts = 0;  // which start won, of how many
   double ms = 0;
-  std::string message;        // what happened, with the figures
+  std::string message;  // what happened, with the figures
 };
 
 // The volume's skin, indexed once (a k-d tree) for any number of registrations.

@@ -24,7 +24,7 @@ struct SavedRegistration {
   std::string source = "automatic";  // automatic, coarse or user
   double rms_mm = 0, inlier_ratio = 0;
   ModelFingerprint model;
-  std::string volume;                // the volume's file (a reminder, not checked)
+  std::string volume;  // the volume's file (a reminder, not checked)
 };
 
 // Throw std::runtime_error naming the file (and the line) on any problem; loading also

@@ -24,9 +24,9 @@ struct OrientedPoints {
 };
 
 struct SkinSurfaceParams {
-  float iso_value = 0;      // volume units; air below, tissue above
-  int closing_voxels = 2;   // narrowest passage (in voxels, each side) through which the outside air flows
-  float min_spacing_mm = 0; // > 0: at most one point per cube of this size (the first found)
+  float iso_value = 0;       // volume units; air below, tissue above
+  int closing_voxels = 2;    // narrowest passage (in voxels, each side) through which the outside air flows
+  float min_spacing_mm = 0;  // > 0: at most one point per cube of this size (the first found)
 };
 
 // The skin in the volume's physical frame (LPS) in metres. Throws std::invalid_argument for a

@@ -34,8 +34,8 @@ struct TfPoint {
 
 struct TransferFunction {
   std::string name;
-  bool relative = false;   // values are fractions of the volume's range
-  double iso = 0;          // suggested iso-value (in the file's units)
+  bool relative = false;  // values are fractions of the volume's range
+  double iso = 0;         // suggested iso-value (in the file's units)
   bool has_iso = false;
   double unit_distance_mm = 1.0;
   std::vector<TfPoint> points;  // sorted by value, at least one
@@ -82,12 +82,12 @@ struct TfTables {
 // to the volume's) and, when preint_size > 0, the pre-integrated table for the same step:
 // for a segment whose value runs linearly from s_f to s_b, the exact front-to-back integral
 // of colour and extinction, computed numerically with `substeps` sub-samples per segment.
-TfTables buildTfTables(const TransferFunction& absolute_tf, float domain_min, float domain_max,
-                       double step_mm, int entries = 4096, int preint_size = 0, int substeps = 64);
+TfTables buildTfTables(const TransferFunction& absolute_tf, float domain_min, float domain_max, double step_mm,
+                       int entries = 4096, int preint_size = 0, int substeps = 64);
 
 // Pre-integrated colour and opacity of one segment [s_f, s_b] of length step_mm, by the
 // same numerical front-to-back integral (reference for the table and for tests).
-Eigen::Vector4f preintegrateSegment(const TransferFunction& absolute_tf, double s_front, double s_back,
-                                    double step_mm, int substeps);
+Eigen::Vector4f preintegrateSegment(const TransferFunction& absolute_tf, double s_front, double s_back, double step_mm,
+                                    int substeps);
 
 }  // namespace marvis_render

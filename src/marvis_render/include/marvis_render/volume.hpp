@@ -13,22 +13,18 @@
 namespace marvis_render {
 
 struct Volume {
-  Eigen::Vector3i size = Eigen::Vector3i::Zero();      // voxels along i, j, k
-  Eigen::Vector3d spacing = Eigen::Vector3d::Ones();   // mm between voxel centres
-  Eigen::Vector3d origin = Eigen::Vector3d::Zero();    // physical position of voxel (0,0,0), mm
+  Eigen::Vector3i size = Eigen::Vector3i::Zero();           // voxels along i, j, k
+  Eigen::Vector3d spacing = Eigen::Vector3d::Ones();        // mm between voxel centres
+  Eigen::Vector3d origin = Eigen::Vector3d::Zero();         // physical position of voxel (0,0,0), mm
   Eigen::Matrix3d direction = Eigen::Matrix3d::Identity();  // columns: index axes in physical space
-  std::vector<float> data;                             // size.prod() samples
-  std::string description;                             // file name and format, never patient data
+  std::vector<float> data;                                  // size.prod() samples
+  std::string description;                                  // file name and format, never patient data
 
   std::size_t voxelCount() const { return static_cast<std::size_t>(size.x()) * size.y() * size.z(); }
   bool empty() const { return data.empty(); }
 
-  float at(int i, int j, int k) const {
-    return data[(static_cast<std::size_t>(k) * size.y() + j) * size.x() + i];
-  }
-  float& at(int i, int j, int k) {
-    return data[(static_cast<std::size_t>(k) * size.y() + j) * size.x() + i];
-  }
+  float at(int i, int j, int k) const { return data[(static_cast<std::size_t>(k) * size.y() + j) * size.x() + i]; }
+  float& at(int i, int j, int k) { return data[(static_cast<std::size_t>(k) * size.y() + j) * size.x() + i]; }
 
   // 4x4 affine map from continuous index coordinates to physical mm.
   Eigen::Affine3d indexToPhysical() const;

@@ -9,8 +9,8 @@
 namespace marvis_render {
 
 struct VtkReferenceResult {
-  cv::Mat rgb;             // CV_8UC3, top row first, over `background`
-  double ms_per_frame = 0; // mean over `frames` renders after one warm-up render
+  cv::Mat rgb;              // CV_8UC3, top row first, over `background`
+  double ms_per_frame = 0;  // mean over `frames` renders after one warm-up render
 };
 
 VtkReferenceResult renderWithVtk(const Volume& volume, const TransferFunction& absolute_tf, const PinholeCamera& camera,

@@ -164,7 +164,8 @@ cv::Point matchShift(const cv::Mat& b, const cv::Mat& a, const cv::Mat& valid, c
       if (count == 0) continue;
       const double cost = double(diff) / double(count);
       const bool nearer = std::abs(dx) + std::abs(dy) < std::abs(best.x) + std::abs(best.y);
-      if (best_cost < 0 || cost < best_cost || (cost == best_cost && nearer)) best_cost = cost, best = cv::Point(dx, dy);
+      if (best_cost < 0 || cost < best_cost || (cost == best_cost && nearer))
+        best_cost = cost, best = cv::Point(dx, dy);
     }
   return best;
 }
@@ -200,11 +201,16 @@ Technique techniqueFromName(const std::string& name) {
 
 const char* techniqueName(Technique t) {
   switch (t) {
-    case Technique::Blend: return "blend";
-    case Technique::Cam: return "cam";
-    case Technique::SmoothContours: return "smooth_contours";
-    case Technique::VisibleBackgroundCt: return "visible_background_ct";
-    case Technique::VisibleBackgroundMri: return "visible_background_mri";
+    case Technique::Blend:
+      return "blend";
+    case Technique::Cam:
+      return "cam";
+    case Technique::SmoothContours:
+      return "smooth_contours";
+    case Technique::VisibleBackgroundCt:
+      return "visible_background_ct";
+    case Technique::VisibleBackgroundMri:
+      return "visible_background_mri";
   }
   return "?";
 }
@@ -231,7 +237,8 @@ cv::Mat smoothContourAlphaOfGrey(const cv::Mat& grey, const SmoothContourParams&
   cv::Mat edges = cv::abs(gx) + cv::abs(gy);
   cv::threshold(edges, edges, 1e-6, 1.0, cv::THRESH_BINARY);  // the contour: 1, two pixels wide
   const int k = 2 * int(std::ceil(3 * p.sigma_px)) + 1;
-  for (int i = 0; i < p.order; ++i) cv::GaussianBlur(edges, edges, cv::Size(k, k), p.sigma_px, p.sigma_px, cv::BORDER_REPLICATE);
+  for (int i = 0; i < p.order; ++i)
+    cv::GaussianBlur(edges, edges, cv::Size(k, k), p.sigma_px, p.sigma_px, cv::BORDER_REPLICATE);
   // A straight two-pixel contour blurred to sigma_eff peaks at 2 / (sqrt(2 pi) sigma_eff).
   edges *= std::sqrt(2 * M_PI) * sigma_eff / 2.0;
   cv::min(edges, 1.0, edges);
@@ -279,7 +286,8 @@ cv::Mat surfaceCurvature(const cv::Mat& depth_m, const PinholeCamera& c, int ste
 }
 
 cv::Mat occluderMask(const cv::Mat& reference_depth_m, const cv::Mat& live_depth, const OcclusionParams& p) {
-  if (reference_depth_m.type() != CV_32FC1) throw std::invalid_argument("occluderMask: reference depth must be CV_32FC1");
+  if (reference_depth_m.type() != CV_32FC1)
+    throw std::invalid_argument("occluderMask: reference depth must be CV_32FC1");
   const cv::Mat live = toMetres(live_depth);
   if (live.size() != reference_depth_m.size()) throw std::invalid_argument("occluderMask: depth images of two sizes");
   cv::Mat mask(live.size(), CV_8UC1, cv::Scalar(0));
@@ -362,7 +370,8 @@ cv::Rect workRegion(const CompositingFrame& f, int margin) {
     const cv::Vec4b* row = f.volume.ptr<cv::Vec4b>(v);
     const uchar* sub = f.subtraction.empty() ? nullptr : f.subtraction.ptr<uchar>(v);
     for (int u = 0; u < f.volume.cols; ++u)
-      if (row[u][3] || (sub && sub[u])) u0 = std::min(u0, u), u1 = std::max(u1, u), v0 = std::min(v0, v), v1 = std::max(v1, v);
+      if (row[u][3] || (sub && sub[u]))
+        u0 = std::min(u0, u), u1 = std::max(u1, u), v0 = std::min(v0, v), v1 = std::max(v1, v);
   }
   if (u1 < 0) return cv::Rect();
   return cv::Rect(cv::Point(u0 - margin, v0 - margin), cv::Point(u1 + margin + 1, v1 + margin + 1)) &
@@ -415,7 +424,8 @@ void Compositor::composeRegion(const CompositingFrame& f, const PinholeCamera& c
     // Nothing in front in the nearer frame: nothing to place (interpolateMasks keeps the
     // nearer mask for an occluder appearing), so the other frame's mask is not needed.
     const bool nearer_is_before = f.live_weight < 0.5;
-    if (!f.live_depth_after.empty() && f.live_weight > 0 && (!nearer_is_before || cv::countNonZero(out.occlusion) > 0)) {
+    if (!f.live_depth_after.empty() && f.live_weight > 0 &&
+        (!nearer_is_before || cv::countNonZero(out.occlusion) > 0)) {
       const cv::Mat skin_after =
           f.reference_depth_after.empty() ? skin : skinDepth(f.reference_depth_after, f.volume_depth);
       out.occlusion = interpolateMasks(out.occlusion, occluderMask(skin_after, f.live_depth_after, p.occlusion),
@@ -453,8 +463,10 @@ void Compositor::composeRegion(const CompositingFrame& f, const PinholeCamera& c
         cv::Vec3f medical;  // the volume over the background
         for (int c = 0; c < 3; ++c) medical[c] = a * vol[u][c] + (1 - a) * bg[u][c];
         float beta = 0;
-        if (ct) beta = g[u] < w_gray ? g[u] : 0.0f;       // soft tissue blended with the background
-        else if (vol[u][3] == 0) beta = 1;                 // MRI: no data, the background
+        if (ct)
+          beta = g[u] < w_gray ? g[u] : 0.0f;  // soft tissue blended with the background
+        else if (vol[u][3] == 0)
+          beta = 1;  // MRI: no data, the background
         for (int c = 0; c < 3; ++c) o[u][c] = cv::saturate_cast<uchar>(beta * bg[u][c] + (1 - beta) * medical[c]);
       }
     }
@@ -480,7 +492,8 @@ void Compositor::composeRegion(const CompositingFrame& f, const PinholeCamera& c
     const float half_exponent = float(0.5 * p.cam.falloff_exponent);
     const bool squared = half_exponent == 1.f;
     const float curvature_scale = float(p.cam.curvature_scale_m), incidence_weight = float(p.cam.incidence_weight);
-    const Eigen::Vector3f focus = out.focus ? Eigen::Vector3f(out.focus->cast<float>()) : Eigen::Vector3f(Eigen::Vector3f::Zero());
+    const Eigen::Vector3f focus =
+        out.focus ? Eigen::Vector3f(out.focus->cast<float>()) : Eigen::Vector3f(Eigen::Vector3f::Zero());
     const float fx = float(camera.fx), fy = float(camera.fy), cx = float(camera.cx), cy = float(camera.cy);
     for (int v = 0; v < size.height; ++v) {
       const cv::Vec4b* vol = f.volume.ptr<cv::Vec4b>(v);
@@ -500,7 +513,8 @@ void Compositor::composeRegion(const CompositingFrame& f, const PinholeCamera& c
         if (cam) {
           const cv::Vec3f& n = nrow[u];
           const float cos_incidence =
-              std::isfinite(n[0]) ? std::abs(n[0] * point.x() + n[1] * point.y() + n[2] * point.z()) / point.norm() : 1.f;
+              std::isfinite(n[0]) ? std::abs(n[0] * point.x() + n[1] * point.y() + n[2] * point.z()) / point.norm()
+                                  : 1.f;
           alpha = std::max(alpha, krow[u] * curvature_scale + incidence_weight * (1 - cos_incidence));
         }
         b[u] = std::max(b[u], alpha);

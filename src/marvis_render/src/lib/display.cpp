@@ -21,9 +21,7 @@ struct Encoder {
     for (int i = 0; i <= kLut; ++i) lut[std::size_t(i)] = 255.0f * std::pow(float(i) / kLut, 1.0f / g);
     for (int i = 0; i < 256; ++i) decode[std::size_t(i)] = std::pow(i / 255.0f, g);
   }
-  float operator()(float linear) const {
-    return lut[std::size_t(std::clamp(linear, 0.0f, 1.0f) * kLut + 0.5f)];
-  }
+  float operator()(float linear) const { return lut[std::size_t(std::clamp(linear, 0.0f, 1.0f) * kLut + 0.5f)]; }
 };
 
 // The tables for `gamma`, made again only when the gamma changes (every frame uses them).

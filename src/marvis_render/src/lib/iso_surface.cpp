@@ -15,8 +15,7 @@ struct GridWalk {
   Eigen::Vector3i pos, step, count;
   Eigen::Vector3d t_next, t_delta;
 
-  GridWalk(const Eigen::Vector3d& o, const Eigen::Vector3d& d, double t, double cell,
-           const Eigen::Vector3i& cells)
+  GridWalk(const Eigen::Vector3d& o, const Eigen::Vector3d& d, double t, double cell, const Eigen::Vector3i& cells)
       : count(cells) {
     const Eigen::Vector3d p = o + t * d;
     for (int a = 0; a < 3; ++a) {
@@ -48,8 +47,7 @@ struct GridWalk {
   }
 };
 
-bool clipToBox(const Eigen::Vector3d& o, const Eigen::Vector3d& d, const Eigen::Vector3d& hi,
-               double& t0, double& t1) {
+bool clipToBox(const Eigen::Vector3d& o, const Eigen::Vector3d& d, const Eigen::Vector3d& hi, double& t0, double& t1) {
   for (int a = 0; a < 3; ++a) {
     if (d(a) == 0) {
       if (o(a) < 0 || o(a) > hi(a)) return false;
@@ -68,7 +66,10 @@ double cubic(double a, double b, double c, double d, double t) { return ((a * t 
 bool bisect(double a, double b, double c, double d, double lo, double hi, double& root) {
   double flo = cubic(a, b, c, d, lo);
   const double fhi = cubic(a, b, c, d, hi);
-  if (flo == 0) { root = lo; return true; }
+  if (flo == 0) {
+    root = lo;
+    return true;
+  }
   if ((flo < 0) == (fhi < 0) && fhi != 0) return false;
   for (int i = 0; i < 60 && hi - lo > 0; ++i) {
     const double mid = 0.5 * (lo + hi);
@@ -133,8 +134,8 @@ IsoSurface::IsoSurface(const Volume& volume, float iso_value, int block_cells)
       }
 }
 
-bool IsoSurface::intersect(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir, double t_min,
-                           double t_max, double& t_hit) const {
+bool IsoSurface::intersect(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir, double t_min, double t_max,
+                           double& t_hit) const {
   const Eigen::Vector3d hi = (volume_.size.array() - 1).cast<double>();
   double t0 = t_min, t1 = t_max;
   if (!clipToBox(origin, dir, hi, t0, t1)) return false;
@@ -142,8 +143,8 @@ bool IsoSurface::intersect(const Eigen::Vector3d& origin, const Eigen::Vector3d&
   double t = t0;
   while (t <= t1) {
     const double t_exit = std::min(walk.exitT(), t1);
-    const Range& r = block_range_[(std::size_t(walk.pos.z()) * blocks_.y() + walk.pos.y()) *
-                                      blocks_.x() + walk.pos.x()];
+    const Range& r =
+        block_range_[(std::size_t(walk.pos.z()) * blocks_.y() + walk.pos.y()) * blocks_.x() + walk.pos.x()];
     if (r.min <= iso_ && r.max >= iso_ && intersectCells(origin, dir, t, t_exit, t_hit)) return true;
     if (!walk.advance()) break;
     t = t_exit;
@@ -151,8 +152,8 @@ bool IsoSurface::intersect(const Eigen::Vector3d& origin, const Eigen::Vector3d&
   return false;
 }
 
-bool IsoSurface::intersectCells(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir, double t0,
-                                double t1, double& t_hit) const {
+bool IsoSurface::intersectCells(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir, double t0, double t1,
+                                double& t_hit) const {
   const Eigen::Vector3i cells = volume_.size.array() - 1;
   // Start just inside the segment so that the walk begins in the block's first cell.
   GridWalk walk(origin, dir, t0 + 1e-12 * std::max(1.0, std::abs(t0)), 1.0, cells);
@@ -166,8 +167,8 @@ bool IsoSurface::intersectCells(const Eigen::Vector3d& origin, const Eigen::Vect
   return false;
 }
 
-bool IsoSurface::intersectCell(const Eigen::Vector3i& cell, const Eigen::Vector3d& origin,
-                               const Eigen::Vector3d& dir, double t0, double t1, double& t_hit) const {
+bool IsoSurface::intersectCell(const Eigen::Vector3i& cell, const Eigen::Vector3d& origin, const Eigen::Vector3d& dir,
+                               double t0, double t1, double& t_hit) const {
   double c[8];
   float lo = std::numeric_limits<float>::max(), hi = std::numeric_limits<float>::lowest();
   for (int n = 0; n < 8; ++n) {

@@ -45,9 +45,7 @@ void registerReaders() {
   });
 }
 
-[[noreturn]] void fail(const std::string& path, const std::string& what) {
-  throw ItkError(path + ": " + what);
-}
+[[noreturn]] void fail(const std::string& path, const std::string& what) { throw ItkError(path + ": " + what); }
 
 // ITK's messages name the source file and line first; the last line says what went wrong.
 std::string itkReason(const itk::ExceptionObject& e) {
@@ -64,8 +62,8 @@ void checkSize(const std::string& path, const std::array<std::size_t, 3>& dims, 
   }
   if (voxels > double(max_voxels)) {
     std::ostringstream s;
-    s << "absurdly large volume (" << dims[0] << " x " << dims[1] << " x " << dims[2] << " voxels, limit "
-      << max_voxels << ")";
+    s << "absurdly large volume (" << dims[0] << " x " << dims[1] << " x " << dims[2] << " voxels, limit " << max_voxels
+      << ")";
     fail(path, s.str());
   }
 }
@@ -184,7 +182,8 @@ PlainVolume readFile(const std::string& path, std::size_t max_voxels) {
   }
   if (io->GetNumberOfDimensions() < 2 || io->GetNumberOfDimensions() > 3)
     fail(path, "not a 3-D volume (" + std::to_string(io->GetNumberOfDimensions()) + " dimensions)");
-  if (io->GetNumberOfComponents() != 1) fail(path, "not a scalar volume (" + std::to_string(io->GetNumberOfComponents()) + " components)");
+  if (io->GetNumberOfComponents() != 1)
+    fail(path, "not a scalar volume (" + std::to_string(io->GetNumberOfComponents()) + " components)");
   std::array<std::size_t, 3> dims{1, 1, 1};
   for (unsigned a = 0; a < io->GetNumberOfDimensions(); ++a) dims[a] = io->GetDimensions(a);
   checkSize(path, dims, max_voxels);
@@ -248,8 +247,10 @@ PlainVolume readDicomSeries(const std::string& dir, const std::string& series_ui
   }
   // Geometry only: the reader's meta-data dictionaries (patient name, ID, ...) are dropped.
   std::string which = std::to_string(files.size()) + " slices";
-  if (!series_uid.empty()) which = series_uid + ", " + which;
-  else if (series.size() > 1) which += ", the largest of " + std::to_string(series.size()) + " series";
+  if (!series_uid.empty())
+    which = series_uid + ", " + which;
+  else if (series.size() > 1)
+    which += ", the largest of " + std::to_string(series.size()) + " series";
   return toPlain(reader->GetOutput(), dir + " (DICOM series, " + which + ")");
 }
 

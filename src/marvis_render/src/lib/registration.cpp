@@ -72,7 +72,8 @@ Profile profileOf(const std::vector<Eigen::Vector3d>& p, float half_width, float
 // tried; the anterior offset is the median difference where both have a profile, and the
 // offset whose differences deviate least from it wins (at least `min_overlap` of height).
 // False when no offset overlaps enough.
-bool matchProfiles(const Profile& model, const Profile& skin, float max_shift, float min_overlap, Eigen::Vector2d& shift) {
+bool matchProfiles(const Profile& model, const Profile& skin, float max_shift, float min_overlap,
+                   Eigen::Vector2d& shift) {
   const float bin = model.bin;
   const int need = int(min_overlap / bin);
   // Skin bin k lies on model bin k + o when the skin moves up by dz = model.z0 - skin.z0 + o bin.
@@ -168,7 +169,8 @@ Eigen::Matrix3d presetRotation(const VolumeAnatomy& anatomy) {
   if (!(a.norm() > 0) || !(s.norm() > 0) || !a.allFinite() || !s.allFinite())
     throw std::invalid_argument("volume anatomy: anterior and superior must be non-zero directions");
   const Eigen::Vector3d an = a.normalized(), sn = s.normalized();
-  if (std::abs(an.dot(sn)) > 1e-6) throw std::invalid_argument("volume anatomy: anterior and superior are not orthogonal");
+  if (std::abs(an.dot(sn)) > 1e-6)
+    throw std::invalid_argument("volume anatomy: anterior and superior are not orthogonal");
   Eigen::Matrix3d R;
   R.row(0) = an.transpose();
   R.row(1) = sn.cross(an).transpose();  // the patient's left
@@ -211,11 +213,13 @@ Placement coarseRegistration(const OrientedPoints& model, const OrientedPoints& 
   // the front and the sides), in head axes.
   std::vector<float> facing;
   for (const auto& n : model.normals) facing.push_back(n.x());
-  const float front_cos = params.front_min_cos > -1.f ? std::clamp(quantile(facing, 0.05f), -0.5f, 0.8f) : params.front_min_cos;
+  const float front_cos =
+      params.front_min_cos > -1.f ? std::clamp(quantile(facing, 0.05f), -0.5f, 0.8f) : params.front_min_cos;
   std::vector<Eigen::Vector3d> front, head;
   for (std::size_t i = 0; i < skin.size(); ++i)
     if ((R0 * skin.normals[i].cast<double>()).x() > front_cos) front.push_back(R0 * skin.points[i].cast<double>());
-  if (front.empty()) throw std::invalid_argument("coarse registration: no skin faces forward (check the volume's anatomy axes)");
+  if (front.empty())
+    throw std::invalid_argument("coarse registration: no skin faces forward (check the volume's anatomy axes)");
   for (const auto& x : model.points) head.push_back(x.cast<double>());
   Placement p;
   p.rotation = R0;
@@ -247,7 +251,9 @@ struct SkinRegistration::Index {
     std::size_t kdtree_get_point_count() const { return p->size(); }
     float kdtree_get_pt(std::size_t i, std::size_t d) const { return (*p)[i][int(d)]; }
     template <class Box>
-    bool kdtree_get_bbox(Box&) const { return false; }
+    bool kdtree_get_bbox(Box&) const {
+      return false;
+    }
   } adaptor;
   using Tree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<float, Adaptor>, Adaptor, 3>;
   std::unique_ptr<Tree> tree;
@@ -350,7 +356,8 @@ Score runIcp(const SkinRegistration::Index& index, const Source& src, Mapping& m
 Source sourceFrom(const OrientedPoints& model, float step, int max_points, const Eigen::Vector3d& c) {
   OrientedPoints sub = voxelSubsample(model, step);
   Source s;
-  const std::size_t stride = std::max<std::size_t>(1, (sub.size() + std::size_t(max_points) - 1) / std::size_t(max_points));
+  const std::size_t stride =
+      std::max<std::size_t>(1, (sub.size() + std::size_t(max_points) - 1) / std::size_t(max_points));
   for (std::size_t i = 0; i < sub.size(); i += stride) {
     s.x.push_back(sub.points[i].cast<double>() - c);
     s.m.push_back(sub.normals[i].cast<double>().normalized());
@@ -433,7 +440,8 @@ RegistrationResult SkinRegistration::refine(const OrientedPoints& model, const P
   r.converged = w.score.ok && w.score.inlier_ratio >= fp.min_inlier_ratio && w.score.rms <= fp.max_rms;
   r.ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   char text[256];
-  std::snprintf(text, sizeof text, "%s: %.0f %% of the model within %.1f mm of the skin, residual %.2f mm RMS (start %d of %d, %.0f ms)",
+  std::snprintf(text, sizeof text,
+                "%s: %.0f %% of the model within %.1f mm of the skin, residual %.2f mm RMS (start %d of %d, %.0f ms)",
                 r.converged ? "converged" : "did not converge", 100 * r.inlier_ratio, fp.inlier_distance * 1e3,
                 r.rms_mm, r.start + 1, r.starts, r.ms);
   r.message = text;

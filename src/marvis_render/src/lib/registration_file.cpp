@@ -82,7 +82,8 @@ SavedRegistration loadRegistration(const std::string& path) {
   for (int n = 1; std::getline(f, line); ++n) {
     if (line.empty() || line[0] == '#') continue;
     const auto colon = line.find(':');
-    if (colon == std::string::npos) throw std::runtime_error(path + ":" + std::to_string(n) + ": expected 'key: value'");
+    if (colon == std::string::npos)
+      throw std::runtime_error(path + ":" + std::to_string(n) + ": expected 'key: value'");
     std::string value = line.substr(colon + 1);
     value.erase(0, value.find_first_not_of(' '));
     kv[line.substr(0, colon)] = value;

@@ -14,11 +14,16 @@ const std::vector<std::string>& modeNames() {
 void applyModeName(const std::string& name, RenderOptions& o) {
   o.pre_integrated = name == "preint" || name == "preint_lit";
   o.lighting = name == "lit" || name == "preint_lit";
-  if (name == "dvr" || name == "preint" || name == "lit" || name == "preint_lit") o.mode = RenderMode::Dvr;
-  else if (name == "mip") o.mode = RenderMode::Mip;
-  else if (name == "iso") o.mode = RenderMode::IsoSurface;
-  else if (name == "cpvr") o.mode = RenderMode::ContextPreserving;
-  else throw std::invalid_argument("unknown mode '" + name + "' (dvr, mip, iso, preint, lit, preint_lit, cpvr)");
+  if (name == "dvr" || name == "preint" || name == "lit" || name == "preint_lit")
+    o.mode = RenderMode::Dvr;
+  else if (name == "mip")
+    o.mode = RenderMode::Mip;
+  else if (name == "iso")
+    o.mode = RenderMode::IsoSurface;
+  else if (name == "cpvr")
+    o.mode = RenderMode::ContextPreserving;
+  else
+    throw std::invalid_argument("unknown mode '" + name + "' (dvr, mip, iso, preint, lit, preint_lit, cpvr)");
 }
 
 Eigen::Vector3d axisFromName(const std::string& name) {

@@ -30,8 +30,8 @@ Eigen::Vector4f TransferFunction::evaluate(double value) const {
   if (points.empty()) return Eigen::Vector4f::Zero();
   if (value <= points.front().value) return rgba(points.front());
   if (value >= points.back().value) return rgba(points.back());
-  const auto hi = std::upper_bound(points.begin(), points.end(), value,
-                                   [](double v, const TfPoint& p) { return v < p.value; });
+  const auto hi =
+      std::upper_bound(points.begin(), points.end(), value, [](double v, const TfPoint& p) { return v < p.value; });
   const auto lo = hi - 1;
   const double w = (value - lo->value) / std::max(hi->value - lo->value, 1e-12);
   return rgba(*lo) * float(1 - w) + rgba(*hi) * float(w);
@@ -58,7 +58,9 @@ TransferFunction parseTransferFunction(const std::string& text, const std::strin
     std::istringstream words(line);
     std::string key;
     if (!(words >> key)) continue;
-    auto need = [&](bool ok, const char* what) { if (!ok) fail(source, number, what); };
+    auto need = [&](bool ok, const char* what) {
+      if (!ok) fail(source, number, what);
+    };
     if (key == "name") {
       need(bool(words >> tf.name), "name needs a word");
     } else if (key == "units") {
@@ -124,8 +126,8 @@ Eigen::Vector4f preintegrateSegment(const TransferFunction& tf, double s_front, 
   return acc;
 }
 
-TfTables buildTfTables(const TransferFunction& tf, float domain_min, float domain_max, double step_mm,
-                       int entries, int preint_size, int substeps) {
+TfTables buildTfTables(const TransferFunction& tf, float domain_min, float domain_max, double step_mm, int entries,
+                       int preint_size, int substeps) {
   TfTables t;
   t.domain_min = std::min<float>(domain_min, float(tf.points.front().value));
   t.domain_max = std::max<float>(domain_max, float(tf.points.back().value));
@@ -172,7 +174,8 @@ std::string defaultPresetsDir(const std::string& source_dir) {
   if (fs::is_directory(source_dir, error)) return source_dir;
   const fs::path program = fs::read_symlink("/proc/self/exe", error);
   if (error) return source_dir;
-  const fs::path installed = program.parent_path().parent_path().parent_path() / "share" / "marvis_render" / "transfer_functions";
+  const fs::path installed =
+      program.parent_path().parent_path().parent_path() / "share" / "marvis_render" / "transfer_functions";
   return fs::is_directory(installed, error) ? installed.string() : source_dir;
 }
 

@@ -22,8 +22,7 @@ float Volume::sample(const Eigen::Vector3d& index) const {
   const int j = std::min(int(y), size.y() - 2 < 0 ? 0 : size.y() - 2);
   const int k = std::min(int(z), size.z() - 2 < 0 ? 0 : size.z() - 2);
   const double fx = x - i, fy = y - j, fz = z - k;
-  const int i1 = std::min(i + 1, size.x() - 1), j1 = std::min(j + 1, size.y() - 1),
-            k1 = std::min(k + 1, size.z() - 1);
+  const int i1 = std::min(i + 1, size.x() - 1), j1 = std::min(j + 1, size.y() - 1), k1 = std::min(k + 1, size.z() - 1);
   const double c00 = at(i, j, k) * (1 - fx) + at(i1, j, k) * fx;
   const double c10 = at(i, j1, k) * (1 - fx) + at(i1, j1, k) * fx;
   const double c01 = at(i, j, k1) * (1 - fx) + at(i1, j, k1) * fx;

@@ -9,9 +9,7 @@
 namespace marvis_render {
 namespace {
 
-[[noreturn]] void fail(const std::string& path, const std::string& what) {
-  throw VolumeReadError(path + ": " + what);
-}
+[[noreturn]] void fail(const std::string& path, const std::string& what) { throw VolumeReadError(path + ": " + what); }
 
 Volume toVolume(itk_reader::PlainVolume&& p, const std::string& path) {
   Volume v;

@@ -47,8 +47,10 @@ class BackgroundCaptureNodelet : public nodelet::Nodelet {
   void loadSaved() {
     const cv::Mat bgr = cv::imread(file_, cv::IMREAD_COLOR);
     if (bgr.empty()) {
-      NODELET_INFO("background_capture: no saved background at %s yet; call marvis/background/capture with the "
-                   "scene empty", file_.c_str());
+      NODELET_INFO(
+          "background_capture: no saved background at %s yet; call marvis/background/capture with the "
+          "scene empty",
+          file_.c_str());
       return;
     }
     cv::Mat rgb;
@@ -66,7 +68,8 @@ class BackgroundCaptureNodelet : public nodelet::Nodelet {
     averager_ = std::make_unique<BackgroundAverager>(frames_);
     sub_ = it_->subscribe("camera/rgb/image_rect_color", 2, &BackgroundCaptureNodelet::onImage, this);
     res.success = true;
-    res.message = "capturing " + std::to_string(frames_) + " frames of camera/rgb/image_rect_color; keep the scene "
+    res.message = "capturing " + std::to_string(frames_) +
+                  " frames of camera/rgb/image_rect_color; keep the scene "
                   "empty; marvis/background/image follows";
     NODELET_INFO("background_capture: %s", res.message.c_str());
     diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::OK, res.message);
@@ -94,7 +97,8 @@ class BackgroundCaptureNodelet : public nodelet::Nodelet {
     std_msgs::Header h = msg->header;
     pub_.publish(cv_bridge::CvImage(h, enc::RGB8, mean).toImageMsg());
     diagnostics_->output(ros::Time());
-    diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::OK, "background of " + std::to_string(frames_) + " frames");
+    diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::OK,
+                           "background of " + std::to_string(frames_) + " frames");
     if (!file_.empty()) {
       std::error_code ignored;  // imwrite says if the folder still is not there
       std::filesystem::create_directories(std::filesystem::path(file_).parent_path(), ignored);
@@ -104,7 +108,8 @@ class BackgroundCaptureNodelet : public nodelet::Nodelet {
         NODELET_INFO("background_capture: background of %d frames published and saved to %s", frames_, file_.c_str());
       } else {
         NODELET_ERROR("background_capture: background published but not saved: cannot write %s", file_.c_str());
-        diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::WARN, "background published but not saved: cannot write " + file_);
+        diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::WARN,
+                               "background published but not saved: cannot write " + file_);
       }
     } else {
       NODELET_INFO("background_capture: background of %d frames published (no ~file: not saved)", frames_);

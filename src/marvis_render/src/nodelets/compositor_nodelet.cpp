@@ -79,8 +79,8 @@ class CompositorNodelet : public nodelet::Nodelet {
   void onInit() override {
     ros::NodeHandle& nh = getNodeHandle();
     ros::NodeHandle& pnh = getPrivateNodeHandle();
-    diagnostics_ = std::make_unique<marvis_msgs::StageDiagnostics>(nh, pnh, getName(), "compositing",
-                                                                   marvis_msgs::StageDiagnosticsLimits::videoStage(100));
+    diagnostics_ = std::make_unique<marvis_msgs::StageDiagnostics>(
+        nh, pnh, getName(), "compositing", marvis_msgs::StageDiagnosticsLimits::videoStage(100));
     marvis_msgs::NodeParams params(pnh);
     params.read("head_frame", head_frame_, std::string("patient_head"));
     params.read("max_stamp_gap", max_stamp_gap_, 0.02);
@@ -105,8 +105,9 @@ class CompositorNodelet : public nodelet::Nodelet {
     lazy_ = std::make_unique<marvis_msgs::LazyInputs>(
         getName(),
         [this] {
-          return !snapshot_dir_.empty() ||
-                 augmented_pub_.getNumSubscribers() + occlusion_pub_.getNumSubscribers() + beta_pub_.getNumSubscribers() > 0;
+          return !snapshot_dir_.empty() || augmented_pub_.getNumSubscribers() + occlusion_pub_.getNumSubscribers() +
+                                                   beta_pub_.getNumSubscribers() >
+                                               0;
         },
         [this] {
           colour_sub_ = it_->subscribeCamera("camera/rgb/image_rect_color", 8, &CompositorNodelet::onColour, this);
@@ -116,14 +117,16 @@ class CompositorNodelet : public nodelet::Nodelet {
           live_sub_ = it_->subscribe("camera/depth_registered/image_rect", 8, &CompositorNodelet::onLive, this);
         },
         [this] {
-          for (image_transport::Subscriber* s : {&volume_sub_, &volume_depth_sub_, &reference_sub_, &live_sub_}) s->shutdown();
+          for (image_transport::Subscriber* s : {&volume_sub_, &volume_depth_sub_, &reference_sub_, &live_sub_})
+            s->shutdown();
           colour_sub_.shutdown();
         });
     {
       auto hold = lazy_->hold();
       // A slow subscriber (a remote rviz, a recorder, a test in Python) gets a few frames of slack.
       augmented_pub_ = it_->advertise("marvis/augmented/image_raw", 10, lazy_->imageCallback(), lazy_->imageCallback());
-      occlusion_pub_ = it_->advertise("marvis/augmented/occlusion_mask", 2, lazy_->imageCallback(), lazy_->imageCallback());
+      occlusion_pub_ =
+          it_->advertise("marvis/augmented/occlusion_mask", 2, lazy_->imageCallback(), lazy_->imageCallback());
       beta_pub_ = it_->advertise("marvis/augmented/beta", 2, lazy_->imageCallback(), lazy_->imageCallback());
     }
     timing_pub_ = nh.advertise<marvis_msgs::StageTiming>("marvis/timing", 10);
@@ -134,7 +137,8 @@ class CompositorNodelet : public nodelet::Nodelet {
     background_sub_ = it_->subscribe("marvis/background/image", 1, &CompositorNodelet::onBackground, this);
     updateSubtractionSubscription();
     clicked_sub_ = nh.subscribe(clicked_topic, 1, &CompositorNodelet::onClickedPoint, this);
-    NODELET_INFO("compositor: technique %s; waiting for the renderer's volume images", techniqueName(params_.technique));
+    NODELET_INFO("compositor: technique %s; waiting for the renderer's volume images",
+                 techniqueName(params_.technique));
   }
 
   void onReconfigure(CompositorConfig& c) {
@@ -174,7 +178,8 @@ class CompositorNodelet : public nodelet::Nodelet {
   // The tracker casts the clipped model only while someone listens: only VB-MRI (also when
   // cycling through the techniques or drawing them all) needs it.
   void updateSubtractionSubscription() {
-    const bool needed = params_.technique == Technique::VisibleBackgroundMri || cycle_every_ > 0 || snapshot_techniques_;
+    const bool needed =
+        params_.technique == Technique::VisibleBackgroundMri || cycle_every_ > 0 || snapshot_techniques_;
     if (needed && !subtraction_sub_)
       subtraction_sub_ = it_->subscribe("marvis/reference/clipped_mask", 4, &CompositorNodelet::onSubtraction, this);
     else if (!needed && subtraction_sub_)
@@ -251,7 +256,8 @@ class CompositorNodelet : public nodelet::Nodelet {
                                                double max_gap) {
     sensor_msgs::ImageConstPtr best;
     for (const auto& m : q)
-      if (m->header.stamp <= t && (t - m->header.stamp).toSec() <= max_gap && (!best || m->header.stamp > best->header.stamp))
+      if (m->header.stamp <= t && (t - m->header.stamp).toSec() <= max_gap &&
+          (!best || m->header.stamp > best->header.stamp))
         best = m;
     return best;
   }
@@ -259,7 +265,8 @@ class CompositorNodelet : public nodelet::Nodelet {
                                                   double max_gap) {
     sensor_msgs::ImageConstPtr best;
     for (const auto& m : q)
-      if (m->header.stamp > t && (m->header.stamp - t).toSec() <= max_gap && (!best || m->header.stamp < best->header.stamp))
+      if (m->header.stamp > t && (m->header.stamp - t).toSec() <= max_gap &&
+          (!best || m->header.stamp < best->header.stamp))
         best = m;
     return best;
   }
@@ -305,13 +312,15 @@ class CompositorNodelet : public nodelet::Nodelet {
         with.volume_depth = takeExact(volume_depth_, t);
         // The depth frames around the colour image's instant, when both are here: a moving
         // occluder is placed between them. Else the live depth nearest that instant.
-        const auto before = latestUpTo(live_, t, 2 * max_stamp_gap_), after = earliestAfter(live_, t, 2 * max_stamp_gap_);
+        const auto before = latestUpTo(live_, t, 2 * max_stamp_gap_),
+                   after = earliestAfter(live_, t, 2 * max_stamp_gap_);
         with.live = before && after ? before : nearest(live_, t, max_stamp_gap_);
         if (before && after) with.live_after = after;
         // Each with the model's depth of its frame, or of one a frame or two before when the
         // tracker skipped it (the head moves little).
         if (with.live) with.reference = nearest(reference_, with.live->header.stamp, max_reference_age_);
-        if (with.live_after) with.reference_after = nearest(reference_, with.live_after->header.stamp, max_reference_age_);
+        if (with.live_after)
+          with.reference_after = nearest(reference_, with.live_after->header.stamp, max_reference_age_);
         with.subtraction = nearest(subtraction_, with.live ? with.live->header.stamp : t, max_reference_age_);
         params = params_;
         if (cycle_every_ > 0) params.technique = kCycle[std::size_t(frames_ / cycle_every_) % kCycle.size()];
@@ -339,10 +348,13 @@ class CompositorNodelet : public nodelet::Nodelet {
       }
       if (live) {
         frame.live_depth = cv_bridge::toCvShare(live)->image;
-        if (reference) frame.reference_depth = marvis_msgs::depthFromMsg(*reference);  // NaN (REP 118) -> 0
+        if (reference)
+          frame.reference_depth = marvis_msgs::depthFromMsg(*reference);  // NaN (REP 118) -> 0
         else
-          NODELET_WARN_THROTTLE(5.0, "compositor: no model depth (marvis/reference/depth) within %.0f ms of the colour "
-                                "image: occluders judged against the drawn volume's depth", max_reference_age_ * 1000);
+          NODELET_WARN_THROTTLE(5.0,
+                                "compositor: no model depth (marvis/reference/depth) within %.0f ms of the colour "
+                                "image: occluders judged against the drawn volume's depth",
+                                max_reference_age_ * 1000);
         if (live_after) {
           frame.live_depth_after = cv_bridge::toCvShare(live_after)->image;
           if (reference_after) frame.reference_depth_after = marvis_msgs::depthFromMsg(*reference_after);
@@ -350,7 +362,8 @@ class CompositorNodelet : public nodelet::Nodelet {
           frame.live_weight = span > 0 ? (header.stamp - live->header.stamp).toSec() / span : 0.0;
         }
       } else {
-        NODELET_WARN_THROTTLE(5.0, "compositor: no live depth within %.0f ms of the colour image: no occlusion this frame",
+        NODELET_WARN_THROTTLE(5.0,
+                              "compositor: no live depth within %.0f ms of the colour image: no occlusion this frame",
                               max_stamp_gap_ * 1000);
       }
       if (subtraction) frame.subtraction = cv_bridge::toCvShare(subtraction, enc::MONO8)->image;
@@ -381,7 +394,8 @@ class CompositorNodelet : public nodelet::Nodelet {
     }
     if (cycle_every_ > 0) {  // top right: the demo's exporter writes its own lines on the left
       int baseline = 0;
-      const cv::Size text = cv::getTextSize(techniqueName(params.technique), cv::FONT_HERSHEY_SIMPLEX, 0.8, 2, &baseline);
+      const cv::Size text =
+          cv::getTextSize(techniqueName(params.technique), cv::FONT_HERSHEY_SIMPLEX, 0.8, 2, &baseline);
       cv::putText(result_.image, techniqueName(params.technique), cv::Point(result_.image.cols - text.width - 12, 60),
                   cv::FONT_HERSHEY_SIMPLEX, 0.8, cv::Scalar(255, 255, 255), 2, cv::LINE_AA);
     }
@@ -405,10 +419,12 @@ class CompositorNodelet : public nodelet::Nodelet {
       cv::cvtColor(result_.image, bgr, cv::COLOR_RGB2BGR);
       char name[96];
       std::snprintf(name, sizeof name, "/augmented_%s_%04d.png", techniqueName(params.technique), frames_);
-      if (!cv::imwrite(snapshot_dir_ + name, bgr)) NODELET_WARN_ONCE("compositor: cannot write %s", (snapshot_dir_ + name).c_str());
+      if (!cv::imwrite(snapshot_dir_ + name, bgr))
+        NODELET_WARN_ONCE("compositor: cannot write %s", (snapshot_dir_ + name).c_str());
     }
     if (++frames_ % 300 == 0)
-      NODELET_INFO("compositor: %d frames composited (%s), %.1f ms this frame", frames_, techniqueName(params.technique), ms);
+      NODELET_INFO("compositor: %d frames composited (%s), %.1f ms this frame", frames_,
+                   techniqueName(params.technique), ms);
   }
 
   // The same frame composited with every technique, side by side with the camera image
@@ -417,7 +433,8 @@ class CompositorNodelet : public nodelet::Nodelet {
     std::vector<cv::Mat> tiles;
     auto label = [](cv::Mat tile, const std::string& text) {
       cv::putText(tile, text, cv::Point(12, 30), cv::FONT_HERSHEY_SIMPLEX, 0.8, cv::Scalar(0, 0, 0), 4, cv::LINE_AA);
-      cv::putText(tile, text, cv::Point(12, 30), cv::FONT_HERSHEY_SIMPLEX, 0.8, cv::Scalar(255, 255, 255), 2, cv::LINE_AA);
+      cv::putText(tile, text, cv::Point(12, 30), cv::FONT_HERSHEY_SIMPLEX, 0.8, cv::Scalar(255, 255, 255), 2,
+                  cv::LINE_AA);
       return tile;
     };
     tiles.push_back(label(frame.colour.clone(), "camera"));
@@ -433,8 +450,9 @@ class CompositorNodelet : public nodelet::Nodelet {
         if (t == Technique::Cam) cam_beta = betaImage(r.beta);
       } catch (const std::invalid_argument& e) {
         // In its place CAM's weight of the real image (white: the camera, black: the volume).
-        tiles.push_back(label(cam_beta.empty() ? cv::Mat(frame.colour.size(), CV_8UC3, cv::Scalar(40, 40, 40)) : cam_beta,
-                              std::string(techniqueName(t)) + ": n/a; cam beta"));
+        tiles.push_back(
+            label(cam_beta.empty() ? cv::Mat(frame.colour.size(), CV_8UC3, cv::Scalar(40, 40, 40)) : cam_beta,
+                  std::string(techniqueName(t)) + ": n/a; cam beta"));
         NODELET_INFO_ONCE("compositor: still without %s: %s", techniqueName(t), e.what());
       }
     }
@@ -445,7 +463,8 @@ class CompositorNodelet : public nodelet::Nodelet {
     cv::cvtColor(grid, bgr, cv::COLOR_RGB2BGR);
     char name[64];
     std::snprintf(name, sizeof name, "/techniques_%04d.png", frames_);
-    if (!cv::imwrite(snapshot_dir_ + name, bgr)) NODELET_WARN_ONCE("compositor: cannot write %s", (snapshot_dir_ + name).c_str());
+    if (!cv::imwrite(snapshot_dir_ + name, bgr))
+      NODELET_WARN_ONCE("compositor: cannot write %s", (snapshot_dir_ + name).c_str());
   }
 
   static cv::Mat betaImage(const cv::Mat& beta) {
@@ -481,7 +500,8 @@ class CompositorNodelet : public nodelet::Nodelet {
   std::unique_ptr<image_transport::ImageTransport> it_;
   image_transport::Publisher augmented_pub_, occlusion_pub_, beta_pub_;
   image_transport::CameraSubscriber colour_sub_;
-  image_transport::Subscriber volume_sub_, volume_depth_sub_, reference_sub_, live_sub_, background_sub_, subtraction_sub_;
+  image_transport::Subscriber volume_sub_, volume_depth_sub_, reference_sub_, live_sub_, background_sub_,
+      subtraction_sub_;
   std::unique_ptr<marvis_msgs::LazyInputs> lazy_;  // uses the subscribers and publishers above
   ros::Subscriber clicked_sub_;
   ros::Publisher timing_pub_;

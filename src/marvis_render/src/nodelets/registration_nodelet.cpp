@@ -75,10 +75,14 @@ OrientedPoints orientedPointsOf(const sensor_msgs::PointCloud2& cloud) {
 
 const char* sourceName(std::uint8_t s) {
   switch (s) {
-    case marvis_msgs::RegistrationStatus::COARSE: return "coarse";
-    case marvis_msgs::RegistrationStatus::AUTOMATIC: return "automatic";
-    case marvis_msgs::RegistrationStatus::USER: return "user";
-    case marvis_msgs::RegistrationStatus::SAVED: return "saved";
+    case marvis_msgs::RegistrationStatus::COARSE:
+      return "coarse";
+    case marvis_msgs::RegistrationStatus::AUTOMATIC:
+      return "automatic";
+    case marvis_msgs::RegistrationStatus::USER:
+      return "user";
+    case marvis_msgs::RegistrationStatus::SAVED:
+      return "saved";
   }
   return "none";
 }
@@ -107,10 +111,12 @@ class RegistrationNodelet : public nodelet::Nodelet {
     ros::NodeHandle& nh = getNodeHandle();
     ros::NodeHandle& pnh = getPrivateNodeHandle();
     diagnostics_ = std::make_unique<marvis_msgs::StageDiagnostics>(nh, pnh, getName(), "registration");
-    diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::WARN, "no placement yet: waiting for the reference model");
+    diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::WARN,
+                           "no placement yet: waiting for the reference model");
     marvis_msgs::NodeParams params(pnh);
     params.read("volume", volume_path_, std::string());
-    params.read("series_uid", volume_options_.series_uid, std::string());  // a DICOM folder's series; empty: the largest
+    params.read("series_uid", volume_options_.series_uid,
+                std::string());  // a DICOM folder's series; empty: the largest
     params.read("value_offset", value_offset_, 0.0);
     params.read("presets_dir", presets_dir_, ros::package::getPath("marvis_render") + "/transfer_functions");
     params.read("preset", preset_, std::string());
@@ -128,7 +134,8 @@ class RegistrationNodelet : public nodelet::Nodelet {
     params.finiteOrNan("iso_value", iso_param_);
     params.notEmpty("head_frame", head_frame_);
     params.notEmpty("volume_frame", volume_frame_);
-    params.require(head_frame_ != volume_frame_, "~head_frame and ~volume_frame must differ (both are '" + head_frame_ + "')");
+    params.require(head_frame_ != volume_frame_,
+                   "~head_frame and ~volume_frame must differ (both are '" + head_frame_ + "')");
     params.atLeast("closing_voxels", closing_voxels_, 0);
     params.positive("skin_spacing_mm", skin_spacing_mm_);
     params.check("~anterior", [&] { anatomy_.anterior = axisFromName(anterior); });
@@ -176,13 +183,15 @@ class RegistrationNodelet : public nodelet::Nodelet {
       std::lock_guard<std::mutex> lock(mutex_);
       skin_centre_ = box.center().cast<double>();
       registration_ = std::move(reg);
-      NODELET_INFO("registration: %s, skin at %.1f (%s): %zu points, prepared in %.2f s", volume.description.c_str(), iso,
-                   iso_from.c_str(), registration_->skin().size(),
+      NODELET_INFO("registration: %s, skin at %.1f (%s): %zu points, prepared in %.2f s", volume.description.c_str(),
+                   iso, iso_from.c_str(), registration_->skin().size(),
                    std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
       return true;
     } catch (const std::exception& e) {
-      NODELET_ERROR("registration: cannot prepare the volume's skin: %s; no automatic registration "
-                    "(a placement set by service or loaded from a file still works)", e.what());
+      NODELET_ERROR(
+          "registration: cannot prepare the volume's skin: %s; no automatic registration "
+          "(a placement set by service or loaded from a file still works)",
+          e.what());
       std::lock_guard<std::mutex> lock(mutex_);
       prepare_error_ = e.what();
       if (status_.source == marvis_msgs::RegistrationStatus::NONE) {  // tell late subscribers too
@@ -260,7 +269,8 @@ class RegistrationNodelet : public nodelet::Nodelet {
       const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
       std_msgs::Header frame;
       frame.stamp = model_stamp;
-      timing_pub_.publish(marvis_msgs::stageTiming(frame, "registration", ros::Time::now() - ros::Duration(ms / 1000), ms));
+      timing_pub_.publish(
+          marvis_msgs::stageTiming(frame, "registration", ros::Time::now() - ros::Duration(ms / 1000), ms));
       std::lock_guard<std::mutex> lock(mutex_);
       if (coarse_only || r.converged) {
         apply(coarse_only ? coarse : r.placement,
@@ -278,8 +288,8 @@ class RegistrationNodelet : public nodelet::Nodelet {
         NODELET_WARN("registration: %s: check the volume's ~iso_value, ~anterior and ~superior, or place it by hand",
                      status_.message.c_str());
       } else {
-        reply.message = "fine registration " + r.message + "; keeping the last good placement (" +
-                        sourceName(status_.source) + ")";
+        reply.message =
+            "fine registration " + r.message + "; keeping the last good placement (" + sourceName(status_.source) + ")";
         NODELET_WARN("registration: %s", reply.message.c_str());
       }
       reply.rms_mm = float(r.rms_mm);
@@ -319,8 +329,10 @@ class RegistrationNodelet : public nodelet::Nodelet {
       return;
     }
     if (saved_)
-      NODELET_WARN("registration: the saved registration in %s belongs to another model (%zu points, this one %zu): "
-                   "registering again", registration_file_.c_str(), saved_->model.points, fingerprint_.points);
+      NODELET_WARN(
+          "registration: the saved registration in %s belongs to another model (%zu points, this one %zu): "
+          "registering again",
+          registration_file_.c_str(), saved_->model.points, fingerprint_.points);
     saved_.reset();
     if (auto_register_) enqueue(Job{});
   }
@@ -345,10 +357,12 @@ class RegistrationNodelet : public nodelet::Nodelet {
     diagnostics_->output(ros::Time());
     const bool placed = status_.source == RegistrationStatus::AUTOMATIC || status_.source == RegistrationStatus::USER ||
                         status_.source == RegistrationStatus::SAVED;
-    diagnostics_->setState(placed ? diagnostic_msgs::DiagnosticStatus::OK : diagnostic_msgs::DiagnosticStatus::WARN,
-                           status_.message.empty() ? std::string(placed ? "placed" : "no placement yet") : status_.message);
+    diagnostics_->setState(
+        placed ? diagnostic_msgs::DiagnosticStatus::OK : diagnostic_msgs::DiagnosticStatus::WARN,
+        status_.message.empty() ? std::string(placed ? "placed" : "no placement yet") : status_.message);
     diagnostics_->setValue("residual (mm)", marvis_msgs::StageDiagnostics::fixed(status_.rms_mm, 2));
-    diagnostics_->setValue("inliers within 3 mm", marvis_msgs::StageDiagnostics::fixed(status_.inlier_ratio * 100) + " %");
+    diagnostics_->setValue("inliers within 3 mm",
+                           marvis_msgs::StageDiagnostics::fixed(status_.inlier_ratio * 100) + " %");
   }
 
   // Caller holds mutex_.
@@ -385,8 +399,9 @@ class RegistrationNodelet : public nodelet::Nodelet {
     }
     SavedRegistration s;
     s.placement = placement_;
-    s.source = status_.source == marvis_msgs::RegistrationStatus::USER ? "user"
-               : status_.source == marvis_msgs::RegistrationStatus::COARSE ? "coarse" : "automatic";
+    s.source = status_.source == marvis_msgs::RegistrationStatus::USER     ? "user"
+               : status_.source == marvis_msgs::RegistrationStatus::COARSE ? "coarse"
+                                                                           : "automatic";
     s.rms_mm = status_.rms_mm;
     s.inlier_ratio = status_.inlier_ratio;
     s.model = fingerprint_;
@@ -439,7 +454,8 @@ class RegistrationNodelet : public nodelet::Nodelet {
     if (s.isZero()) s = placement_.scale;
     try {
       if (!rotation.coeffs().allFinite() || std::abs(rotation.norm() - 1) > 1e-3)
-        throw std::invalid_argument("the rotation is not a unit quaternion (norm " + std::to_string(rotation.norm()) + ")");
+        throw std::invalid_argument("the rotation is not a unit quaternion (norm " + std::to_string(rotation.norm()) +
+                                    ")");
       if (!(s.minCoeff() > 0) || !s.allFinite())
         throw std::invalid_argument("the scale must be positive along every axis");
       Eigen::Matrix4d m = Eigen::Matrix4d::Identity();
@@ -468,7 +484,8 @@ class RegistrationNodelet : public nodelet::Nodelet {
   // --- the interactive marker ------------------------------------------------------------------------
 
   void setUpMarker() {
-    marker_server_ = std::make_unique<interactive_markers::InteractiveMarkerServer>("marvis/registration/marker", "", true);
+    marker_server_ =
+        std::make_unique<interactive_markers::InteractiveMarkerServer>("marvis/registration/marker", "", true);
     menu_.insert("Register automatically", [this](const auto&) { enqueue(Job{}); });
     menu_.insert("Scale +2 %", [this](const auto&) { scaleBy(1.02); });
     menu_.insert("Scale -2 %", [this](const auto&) { scaleBy(1 / 1.02); });

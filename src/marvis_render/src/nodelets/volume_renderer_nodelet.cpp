@@ -3,16 +3,16 @@
 // marvis/render/volume_depth 32FC1), and that render composited over the colour image
 // (marvis/augmented/image_raw; ~publish_augmented false leaves that to the Compositor, which
 // then gets an empty, 0x0, volume image for a colour image without the volume), and latched
-// marvis/render/clip_region (the volume's box and the clipping box it keeps). Lighting from marvis/lighting/sh (a headlight until one
-// arrives). All rendering lives in the ROS-free library; this adapts topics, tf, parameters.
+// marvis/render/clip_region (the volume's box and the clipping box it keeps). Lighting from marvis/lighting/sh (a
+// headlight until one arrives). All rendering lives in the ROS-free library; this adapts topics, tf, parameters.
 //
 // Every colour image becomes one augmented image. An image waits (in arrival order) until tf
 // can place the volume at its stamp, i.e. until the tracker has published the head's pose for
-// that frame, or for the depth frame up to ~max_pose_lag (20 ms) before it; when the tracker reports the frame lost, when the volume has no placement yet
-// (before registration) or after ~pose_timeout, the colour image is passed on as it is.
-// A scale in marvis/registration/status (a generic volume) is applied to the volume's axes.
-// The render is exposed like the camera (display.hpp): its gain follows the camera image's
-// brightness where the volume is opaque, and it is gamma-encoded before blending.
+// that frame, or for the depth frame up to ~max_pose_lag (20 ms) before it; when the tracker reports the frame lost,
+// when the volume has no placement yet (before registration) or after ~pose_timeout, the colour image is passed on as
+// it is. A scale in marvis/registration/status (a generic volume) is applied to the volume's axes. The render is
+// exposed like the camera (display.hpp): its gain follows the camera image's brightness where the volume is opaque, and
+// it is gamma-encoded before blending.
 #include <marvis_lighting/sh_conversions.h>
 #include <marvis_msgs/lazy_inputs.h>
 #include <marvis_msgs/node_params.h>
@@ -78,8 +78,8 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
     marvis_msgs::keepFreedMemoryForReuse();
     ros::NodeHandle& nh = getNodeHandle();
     ros::NodeHandle& pnh = getPrivateNodeHandle();
-    diagnostics_ = std::make_unique<marvis_msgs::StageDiagnostics>(nh, pnh, getName(), "rendering",
-                                                                   marvis_msgs::StageDiagnosticsLimits::videoStage(100));
+    diagnostics_ = std::make_unique<marvis_msgs::StageDiagnostics>(
+        nh, pnh, getName(), "rendering", marvis_msgs::StageDiagnosticsLimits::videoStage(100));
     marvis_msgs::NodeParams params(pnh);
     VolumeReadOptions volume_options;
     const std::string volume_path = params.get("volume", "");
@@ -113,7 +113,8 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
                    volume_.size.y(), volume_.size.z());
     } catch (const std::exception& e) {
       NODELET_FATAL("volume_renderer: cannot load the volume: %s; not rendering", e.what());
-      diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::ERROR, std::string("cannot load the volume: ") + e.what());
+      diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::ERROR,
+                             std::string("cannot load the volume: ") + e.what());
       return;
     }
     if (publish_placement_) {
@@ -136,7 +137,8 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
         getName(),
         [this] {
           return !snapshot_dir_.empty() || image_pub_.getNumSubscribers() + depth_pub_.getNumSubscribers() +
-                     (publish_augmented_ ? augmented_pub_.getNumSubscribers() : 0) > 0;
+                                                   (publish_augmented_ ? augmented_pub_.getNumSubscribers() : 0) >
+                                               0;
         },
         [this] {
           camera_sub_ = it_->subscribeCamera("camera/rgb/image_rect_color", 2, &VolumeRendererNodelet::onImage, this);
@@ -206,7 +208,7 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
   // latched, in volume_frame_ (markers ns "volume_box" and "kept_box"): the tracker casts the
   // model's clipped region from them for VB-MRI (Algorithm 4), rviz shows them.
   void publishClipRegion() {  // render_mutex_ held
-    Volume grid;  // the geometry of the caster's (scaled) volume, without its samples
+    Volume grid;              // the geometry of the caster's (scaled) volume, without its samples
     grid.size = volume_.size;
     grid.spacing = volume_.spacing;
     scaleAxes(grid, scale_);
@@ -220,14 +222,16 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
       m.action = visualization_msgs::Marker::ADD;
       m.pose.position.x = box.centre_m.x(), m.pose.position.y = box.centre_m.y(), m.pose.position.z = box.centre_m.z();
       const Eigen::Quaterniond q(box.axes);
-      m.pose.orientation.w = q.w(), m.pose.orientation.x = q.x(), m.pose.orientation.y = q.y(), m.pose.orientation.z = q.z();
+      m.pose.orientation.w = q.w(), m.pose.orientation.x = q.x(), m.pose.orientation.y = q.y(),
+      m.pose.orientation.z = q.z();
       m.scale.x = 2 * box.half_m.x(), m.scale.y = 2 * box.half_m.y(), m.scale.z = 2 * box.half_m.z();
       m.color.r = r, m.color.g = g, m.color.b = b, m.color.a = a;
       markers.markers.push_back(m);
     };
     add("volume_box", physicalBox(grid, Eigen::Vector3d::Zero(), Eigen::Vector3d::Ones()), 0.6f, 0.6f, 0.6f, 0.1f);
-    add("kept_box", options_.clip_box ? physicalBox(grid, options_.clip_min, options_.clip_max)
-                                      : physicalBox(grid, Eigen::Vector3d::Zero(), Eigen::Vector3d::Ones()),
+    add("kept_box",
+        options_.clip_box ? physicalBox(grid, options_.clip_min, options_.clip_max)
+                          : physicalBox(grid, Eigen::Vector3d::Zero(), Eigen::Vector3d::Ones()),
         0.2f, 0.8f, 0.3f, 0.2f);
     clip_region_pub_.publish(markers);
   }
@@ -269,7 +273,8 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
     if (!preset_text_.empty()) caster_->setTransferFunction(tf_);
     scale_ = scale;
     publishClipRegion();
-    NODELET_INFO("volume_renderer: the volume is scaled by %.3f %.3f %.3f along its axes", scale.x(), scale.y(), scale.z());
+    NODELET_INFO("volume_renderer: the volume is scaled by %.3f %.3f %.3f along its axes", scale.x(), scale.y(),
+                 scale.z());
   }
 
   // The SH light in the camera's frame (rotated with tf when the estimate is in another).
@@ -281,7 +286,8 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
     if (!sh_frame_.empty() && sh_frame_ != camera_frame) {
       try {
         const Eigen::Matrix3d R_sh_camera =
-            tf2::transformToEigen(tf_buffer_.lookupTransform(sh_frame_, camera_frame, stamp, ros::Duration(0))).linear();
+            tf2::transformToEigen(tf_buffer_.lookupTransform(sh_frame_, camera_frame, stamp, ros::Duration(0)))
+                .linear();
         sh = marvis_lighting::rotated(sh, R_sh_camera);
         dominant.direction = R_sh_camera.transpose() * dominant.direction;
       } catch (const tf2::TransformException& e) {
@@ -313,11 +319,13 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
   bool placementFor(const std_msgs::Header& image, Eigen::Isometry3d& camera_from_volume) {
     try {
       if (tf_buffer_.canTransform(image.frame_id, volume_frame_, image.stamp)) {
-        camera_from_volume = tf2::transformToEigen(tf_buffer_.lookupTransform(image.frame_id, volume_frame_, image.stamp));
+        camera_from_volume =
+            tf2::transformToEigen(tf_buffer_.lookupTransform(image.frame_id, volume_frame_, image.stamp));
         return true;
       }
       if (!(max_pose_lag_ > 0) || !tf_buffer_.canTransform(image.frame_id, volume_frame_, ros::Time(0))) return false;
-      const geometry_msgs::TransformStamped latest = tf_buffer_.lookupTransform(image.frame_id, volume_frame_, ros::Time(0));
+      const geometry_msgs::TransformStamped latest =
+          tf_buffer_.lookupTransform(image.frame_id, volume_frame_, ros::Time(0));
       const double lag = (image.stamp - latest.header.stamp).toSec();
       if (lag < 0 || lag > max_pose_lag_) return false;
       camera_from_volume = tf2::transformToEigen(latest);
@@ -375,8 +383,10 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
       const Pending p = pending_.front();
       pending_.pop_front();
       lock.unlock();
-      if (r == Readiness::Render) render(p);
-      else passOn(p, why);
+      if (r == Readiness::Render)
+        render(p);
+      else
+        passOn(p, why);
       lock.lock();
     }
   }
@@ -394,12 +404,15 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
     }
     diagnostics_->output(p.image->header.stamp);
     if (publish_augmented_)
-      augmented_pub_.publish(cv_bridge::CvImage(p.image->header, sensor_msgs::image_encodings::RGB8, colour->image).toImageMsg());
+      augmented_pub_.publish(
+          cv_bridge::CvImage(p.image->header, sensor_msgs::image_encodings::RGB8, colour->image).toImageMsg());
     // The compositor pairs every colour image with a volume image: a 0x0 one says "no volume".
     if (image_pub_.getNumSubscribers() > 0)
-      image_pub_.publish(cv_bridge::CvImage(p.image->header, sensor_msgs::image_encodings::RGBA8, cv::Mat()).toImageMsg());
+      image_pub_.publish(
+          cv_bridge::CvImage(p.image->header, sensor_msgs::image_encodings::RGBA8, cv::Mat()).toImageMsg());
     if (depth_pub_.getNumSubscribers() > 0)
-      depth_pub_.publish(cv_bridge::CvImage(p.image->header, sensor_msgs::image_encodings::TYPE_32FC1, cv::Mat()).toImageMsg());
+      depth_pub_.publish(
+          cv_bridge::CvImage(p.image->header, sensor_msgs::image_encodings::TYPE_32FC1, cv::Mat()).toImageMsg());
   }
 
   void render(const Pending& p) {
@@ -414,10 +427,12 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
       return void(diagnostics_->dropped(std::string("colour image: ") + e.what()));
     }
     const PinholeCamera camera = marvis_msgs::rectifiedCamera(*p.info);  // the rectified image's camera
-    if (camera.width != colour->image.cols || camera.height != colour->image.rows || !(camera.fx > 0) || !(camera.fy > 0)) {
-      NODELET_WARN_THROTTLE(2.0, "volume_renderer: camera_info (%dx%d, fx %.1f) does not match the image (%dx%d): "
-                            "passed on without the volume", camera.width, camera.height, camera.fx,
-                            colour->image.cols, colour->image.rows);
+    if (camera.width != colour->image.cols || camera.height != colour->image.rows || !(camera.fx > 0) ||
+        !(camera.fy > 0)) {
+      NODELET_WARN_THROTTLE(2.0,
+                            "volume_renderer: camera_info (%dx%d, fx %.1f) does not match the image (%dx%d): "
+                            "passed on without the volume",
+                            camera.width, camera.height, camera.fx, colour->image.cols, colour->image.rows);
       passOn(p, "camera_info does not match the image");
       return;
     }
@@ -439,32 +454,37 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
       return;
     }
     const auto t1 = std::chrono::steady_clock::now();
-    if (match_exposure_) display_.gain = exposure_.update(exposureMatchingGain(result_.rgba, colour->image, display_.gamma));
+    if (match_exposure_)
+      display_.gain = exposure_.update(exposureMatchingGain(result_.rgba, colour->image, display_.gamma));
     cv::Mat augmented;
     if (publish_augmented_) {
       compositeOver(result_.rgba, colour->image, display_, augmented);
-      augmented_pub_.publish(cv_bridge::CvImage(image.header, sensor_msgs::image_encodings::RGB8, augmented).toImageMsg());
+      augmented_pub_.publish(
+          cv_bridge::CvImage(image.header, sensor_msgs::image_encodings::RGB8, augmented).toImageMsg());
     }
     const auto t2 = std::chrono::steady_clock::now();
     if (image_pub_.getNumSubscribers() > 0)
       image_pub_.publish(
-          cv_bridge::CvImage(image.header, sensor_msgs::image_encodings::RGBA8, toDisplayRgba8(result_.rgba, display_)).toImageMsg());
+          cv_bridge::CvImage(image.header, sensor_msgs::image_encodings::RGBA8, toDisplayRgba8(result_.rgba, display_))
+              .toImageMsg());
     if (depth_pub_.getNumSubscribers() > 0)
-      depth_pub_.publish(cv_bridge::CvImage(image.header, sensor_msgs::image_encodings::TYPE_32FC1, result_.depth).toImageMsg());
+      depth_pub_.publish(
+          cv_bridge::CvImage(image.header, sensor_msgs::image_encodings::TYPE_32FC1, result_.depth).toImageMsg());
     diagnostics_->output(image.header.stamp);
     diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::OK, "rendering the volume at the tracked pose");
     timing_pub_.publish(marvis_msgs::stageTiming(image.header, "rendering", started,
                                                  std::chrono::duration<double, std::milli>(t1 - t0).count()));
     if (publish_augmented_)
-      timing_pub_.publish(marvis_msgs::stageTiming(image.header, "blending",
-                                                   started + ros::Duration(std::chrono::duration<double>(t1 - t0).count()),
-                                                   std::chrono::duration<double, std::milli>(t2 - t1).count()));
+      timing_pub_.publish(marvis_msgs::stageTiming(
+          image.header, "blending", started + ros::Duration(std::chrono::duration<double>(t1 - t0).count()),
+          std::chrono::duration<double, std::milli>(t2 - t1).count()));
     if (publish_augmented_ && !snapshot_dir_.empty() && snapshot_every_ > 0 && frames_ % snapshot_every_ == 0) {
       cv::Mat bgr;
       cv::cvtColor(augmented, bgr, cv::COLOR_RGB2BGR);
       char name[64];
       std::snprintf(name, sizeof name, "/augmented_%04d.png", frames_);
-      if (!cv::imwrite(snapshot_dir_ + name, bgr)) NODELET_WARN_ONCE("volume_renderer: cannot write %s", (snapshot_dir_ + name).c_str());
+      if (!cv::imwrite(snapshot_dir_ + name, bgr))
+        NODELET_WARN_ONCE("volume_renderer: cannot write %s", (snapshot_dir_ + name).c_str());
     }
     if (++frames_ % 300 == 0)
       NODELET_INFO("volume_renderer: %d frames rendered, %.1f ms render + %.1f ms blend, exposure gain %.2f", frames_,

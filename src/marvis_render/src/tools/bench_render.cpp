@@ -42,7 +42,11 @@ const std::vector<Case>& cases() {
       {"dvr_no_ess_no_ert", "dvr", [](RenderOptions& o) { o.empty_space_skipping = o.early_termination = false; }},
       {"lit_central_differences", "lit", [](RenderOptions& o) { o.central_differences = true; }},
       {"lit_tricubic", "lit", [](RenderOptions& o) { o.tricubic = true; }},
-      {"dvr_clip_box", "dvr", [](RenderOptions& o) { o.clip_box = true; o.clip_min = Eigen::Vector3d(0.5, 0, 0); }},
+      {"dvr_clip_box", "dvr",
+       [](RenderOptions& o) {
+         o.clip_box = true;
+         o.clip_min = Eigen::Vector3d(0.5, 0, 0);
+       }},
       {"dvr_clip_plane_occlusion", "dvr",
        [](RenderOptions& o) {
          o.clip_planes.push_back({Eigen::Vector3d(0, 1, 0), 0.0});  // keep posterior of y = 0 (LPS mm)
@@ -82,18 +86,29 @@ cv::Rect coverage(const RenderResult& r) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::string data = "../shared/data", out = "build/bench/render.json", presets = marvis_render::defaultPresetsDir(MARVIS_RENDER_PRESETS), images;
+  std::string data = "../shared/data", out = "build/bench/render.json",
+              presets = marvis_render::defaultPresetsDir(MARVIS_RENDER_PRESETS), images;
   std::string only;  // comma-separated case names (profiling); VTK is skipped then
   int frames = 9, vtk_frames = 3;
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string a = argv[i];
-    if (a == "--data") data = argv[i + 1];
-    else if (a == "--out") out = argv[i + 1];
-    else if (a == "--frames") frames = std::atoi(argv[i + 1]);
-    else if (a == "--vtk-frames") vtk_frames = std::atoi(argv[i + 1]);
-    else if (a == "--images") images = argv[i + 1];
-    else if (a == "--only") only = argv[i + 1];
-    else { std::cerr << "usage: bench_render [--data DIR] [--out FILE] [--frames N] [--vtk-frames N] [--images DIR] [--only CASE,...]\n"; return 2; }
+    if (a == "--data")
+      data = argv[i + 1];
+    else if (a == "--out")
+      out = argv[i + 1];
+    else if (a == "--frames")
+      frames = std::atoi(argv[i + 1]);
+    else if (a == "--vtk-frames")
+      vtk_frames = std::atoi(argv[i + 1]);
+    else if (a == "--images")
+      images = argv[i + 1];
+    else if (a == "--only")
+      only = argv[i + 1];
+    else {
+      std::cerr << "usage: bench_render [--data DIR] [--out FILE] [--frames N] [--vtk-frames N] [--images DIR] [--only "
+                   "CASE,...]\n";
+      return 2;
+    }
   }
   try {
     const Volume chris = readVolume(data + "/volumes/chris_t1.nii.gz");
@@ -115,8 +130,8 @@ int main(int argc, char** argv) {
       caster.setTransferFunction(tf);
       const TransferFunction abs_tf = tf.absolute(caster.minValue(), caster.maxValue());
       std::printf("%s (%dx%dx%d):\n", volumes[vi].first.c_str(), vol.size.x(), vol.size.y(), vol.size.z());
-      json << "    \"" << volumes[vi].first << "\": {\n      \"size\": [" << vol.size.x() << ", " << vol.size.y() << ", "
-           << vol.size.z() << "],\n      \"ms\": {\n";
+      json << "    \"" << volumes[vi].first << "\": {\n      \"size\": [" << vol.size.x() << ", " << vol.size.y()
+           << ", " << vol.size.z() << "],\n      \"ms\": {\n";
       RenderResult result, dvr, lit;
       for (std::size_t ci = 0; ci < cases().size(); ++ci) {
         const Case& c = cases()[ci];
@@ -128,11 +143,12 @@ int main(int argc, char** argv) {
         const double ms = medianMs(caster, cam, pose, o, frames, result);
         if (c.name == "dvr") dvr = {result.rgba.clone(), result.depth.clone()};  // result's buffers are reused
         if (c.name == "lit") lit = {result.rgba.clone(), result.depth.clone()};
-        if (!images.empty()) cv::imwrite(images + "/" + volumes[vi].first + "_" + c.name + ".png", [&] {
-          cv::Mat bgr;
-          cv::cvtColor(over(result, cv::Vec3b(40, 40, 60)), bgr, cv::COLOR_RGB2BGR);
-          return bgr;
-        }());
+        if (!images.empty())
+          cv::imwrite(images + "/" + volumes[vi].first + "_" + c.name + ".png", [&] {
+            cv::Mat bgr;
+            cv::cvtColor(over(result, cv::Vec3b(40, 40, 60)), bgr, cv::COLOR_RGB2BGR);
+            return bgr;
+          }());
         std::printf("  %-26s %8.2f ms\n", c.name.c_str(), ms);
         json << "        \"" << c.name << "\": " << ms << (ci + 1 < cases().size() ? ",\n" : "\n");
         if (vi == 1 && c.name == "dvr") summary_dvr = ms;
@@ -154,22 +170,24 @@ int main(int argc, char** argv) {
         cv::cvtColor(vtk_lit.rgb, bgr, cv::COLOR_RGB2BGR);
         cv::imwrite(images + "/" + volumes[vi].first + "_vtk_shaded_dvr.png", bgr);
       }
-      std::printf("  head covers %d x %d pixels\n  VTK vtkFixedPointVolumeRayCastMapper: DVR %.1f ms, shaded DVR %.1f ms;"
-                  " SSIM ours vs VTK: DVR %.4f, shaded %.4f\n",
-                  covered.width, covered.height, vtk_plain.ms_per_frame, vtk_lit.ms_per_frame, s_plain, s_lit);
+      std::printf(
+          "  head covers %d x %d pixels\n  VTK vtkFixedPointVolumeRayCastMapper: DVR %.1f ms, shaded DVR %.1f ms;"
+          " SSIM ours vs VTK: DVR %.4f, shaded %.4f\n",
+          covered.width, covered.height, vtk_plain.ms_per_frame, vtk_lit.ms_per_frame, s_plain, s_lit);
       json << "      },\n      \"head_pixels\": [" << covered.width << ", " << covered.height << "],\n"
-           << "      \"vtk_dvr_ms\": " << vtk_plain.ms_per_frame << ",\n      \"vtk_shaded_dvr_ms\": " << vtk_lit.ms_per_frame
-           << ",\n      \"ssim_dvr_vs_vtk\": " << s_plain << ",\n      \"ssim_shaded_dvr_vs_vtk\": " << s_lit << "\n    }"
-           << (vi + 1 < volumes.size() ? ",\n" : "\n");
+           << "      \"vtk_dvr_ms\": " << vtk_plain.ms_per_frame
+           << ",\n      \"vtk_shaded_dvr_ms\": " << vtk_lit.ms_per_frame << ",\n      \"ssim_dvr_vs_vtk\": " << s_plain
+           << ",\n      \"ssim_shaded_dvr_vs_vtk\": " << s_lit << "\n    }" << (vi + 1 < volumes.size() ? ",\n" : "\n");
       if (vi == 1) {
         vtk_shaded = vtk_lit.ms_per_frame;
         vtk_ssim = s_plain;
       }
     }
     const double speedup = summary_lit > 0 ? vtk_shaded / summary_lit : 0;
-    std::printf("256^3 head: DVR %.2f ms, DVR + pre-integrated TF + lighting %.2f ms, tri-cubic %.2f ms;\n"
-                "shaded DVR ours %.2f ms vs VTK %.2f ms: %.1fx faster; SSIM vs VTK (DVR) %.4f\n",
-                summary_dvr, summary_preint_lit, summary_tricubic, summary_lit, vtk_shaded, speedup, vtk_ssim);
+    std::printf(
+        "256^3 head: DVR %.2f ms, DVR + pre-integrated TF + lighting %.2f ms, tri-cubic %.2f ms;\n"
+        "shaded DVR ours %.2f ms vs VTK %.2f ms: %.1fx faster; SSIM vs VTK (DVR) %.4f\n",
+        summary_dvr, summary_preint_lit, summary_tricubic, summary_lit, vtk_shaded, speedup, vtk_ssim);
     json << "  },\n  \"summary\": {\"dvr_ms\": " << summary_dvr << ", \"dvr_tf_li_ms\": " << summary_preint_lit
          << ", \"tricubic_ms\": " << summary_tricubic << ", \"shaded_dvr_ms\": " << summary_lit
          << ", \"vtk_shaded_dvr_ms\": " << vtk_shaded << ", \"speedup_vs_vtk\": " << speedup

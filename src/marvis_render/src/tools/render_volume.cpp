@@ -54,7 +54,8 @@ double number(const char* text, const char* option) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::string volume_path, out, depth_out, mode = "dvr", preset, presets = marvis_render::defaultPresetsDir(MARVIS_RENDER_PRESETS), background;
+  std::string volume_path, out, depth_out,
+      mode = "dvr", preset, presets = marvis_render::defaultPresetsDir(MARVIS_RENDER_PRESETS), background;
   marvis_render::VolumeReadOptions read_options;
   double value_offset = 0;
   bool iso_given = false;
@@ -68,38 +69,74 @@ int main(int argc, char** argv) {
       if (i + 1 >= argc) usageError(a + " needs a value");
       return argv[++i];
     };
-    if (a == "--help" || a == "-h") { std::cout << kUsage; return 0; }
-    else if (a == "--volume") volume_path = next();
-    else if (a == "--series-uid") read_options.series_uid = next();
-    else if (a == "--out") out = next();
-    else if (a == "--depth") depth_out = next();
-    else if (a == "--value-offset") value_offset = number(next(), "--value-offset");
-    else if (a == "--mode") mode = next();
-    else if (a == "--preset") preset = next();
-    else if (a == "--presets") presets = next();
+    if (a == "--help" || a == "-h") {
+      std::cout << kUsage;
+      return 0;
+    } else if (a == "--volume")
+      volume_path = next();
+    else if (a == "--series-uid")
+      read_options.series_uid = next();
+    else if (a == "--out")
+      out = next();
+    else if (a == "--depth")
+      depth_out = next();
+    else if (a == "--value-offset")
+      value_offset = number(next(), "--value-offset");
+    else if (a == "--mode")
+      mode = next();
+    else if (a == "--preset")
+      preset = next();
+    else if (a == "--presets")
+      presets = next();
     else if (a == "--size") {
       const std::string s = next();
       if (std::sscanf(s.c_str(), "%dx%d", &camera.width, &camera.height) != 2 || camera.width < 1 || camera.height < 1)
         usageError("--size needs WxH");
-    }
-    else if (a == "--distance") view.distance_m = number(next(), "--distance");
-    else if (a == "--yaw") view.yaw_deg = number(next(), "--yaw");
-    else if (a == "--pitch") view.pitch_deg = number(next(), "--pitch");
-    else if (a == "--anterior") { try { view.anterior = axisFromName(next()); } catch (const std::exception& e) { usageError(e.what()); } }
-    else if (a == "--superior") { try { view.superior = axisFromName(next()); } catch (const std::exception& e) { usageError(e.what()); } }
-    else if (a == "--step") options.step_mm = number(next(), "--step");
-    else if (a == "--iso") { options.iso_value = float(number(next(), "--iso")); iso_given = true; }
-    else if (a == "--kappa-t") options.kappa_t = float(number(next(), "--kappa-t"));
-    else if (a == "--kappa-s") options.kappa_s = float(number(next(), "--kappa-s"));
-    else if (a == "--tricubic") options.tricubic = true;
-    else if (a == "--jitter") options.jitter = true;
-    else if (a == "--adaptive") options.adaptive = true;
-    else if (a == "--no-ess") options.empty_space_skipping = false;
-    else if (a == "--no-ert") options.early_termination = false;
-    else if (a == "--central-differences") options.central_differences = true;
-    else if (a == "--occlude") options.occlude_clipped_interior = true;
-    else if (a == "--threads") options.threads = int(number(next(), "--threads"));
-    else if (a == "--background") background = next();
+    } else if (a == "--distance")
+      view.distance_m = number(next(), "--distance");
+    else if (a == "--yaw")
+      view.yaw_deg = number(next(), "--yaw");
+    else if (a == "--pitch")
+      view.pitch_deg = number(next(), "--pitch");
+    else if (a == "--anterior") {
+      try {
+        view.anterior = axisFromName(next());
+      } catch (const std::exception& e) {
+        usageError(e.what());
+      }
+    } else if (a == "--superior") {
+      try {
+        view.superior = axisFromName(next());
+      } catch (const std::exception& e) {
+        usageError(e.what());
+      }
+    } else if (a == "--step")
+      options.step_mm = number(next(), "--step");
+    else if (a == "--iso") {
+      options.iso_value = float(number(next(), "--iso"));
+      iso_given = true;
+    } else if (a == "--kappa-t")
+      options.kappa_t = float(number(next(), "--kappa-t"));
+    else if (a == "--kappa-s")
+      options.kappa_s = float(number(next(), "--kappa-s"));
+    else if (a == "--tricubic")
+      options.tricubic = true;
+    else if (a == "--jitter")
+      options.jitter = true;
+    else if (a == "--adaptive")
+      options.adaptive = true;
+    else if (a == "--no-ess")
+      options.empty_space_skipping = false;
+    else if (a == "--no-ert")
+      options.early_termination = false;
+    else if (a == "--central-differences")
+      options.central_differences = true;
+    else if (a == "--occlude")
+      options.occlude_clipped_interior = true;
+    else if (a == "--threads")
+      options.threads = int(number(next(), "--threads"));
+    else if (a == "--background")
+      background = next();
     else if (a == "--clip-box") {
       options.clip_box = true;
       for (int c = 0; c < 3; ++c) options.clip_min[c] = number(next(), "--clip-box");
@@ -109,7 +146,8 @@ int main(int argc, char** argv) {
       for (int c = 0; c < 3; ++c) p.normal[c] = number(next(), "--clip-plane");
       p.offset = number(next(), "--clip-plane");
       options.clip_planes.push_back(p);
-    } else usageError("unknown option " + a);
+    } else
+      usageError("unknown option " + a);
   }
   if (volume_path.empty() || out.empty()) usageError("--volume and --out are required");
   camera.fx = camera.fy = 525.0 * camera.width / 640.0;
@@ -118,7 +156,8 @@ int main(int argc, char** argv) {
   try {
     applyModeName(mode, options);
     Volume volume = readVolume(volume_path, read_options);
-    if (value_offset != 0) for (float& v : volume.data) v += float(value_offset);
+    if (value_offset != 0)
+      for (float& v : volume.data) v += float(value_offset);
     if (preset.empty()) preset = defaultPreset(volume);
     const TransferFunction tf = readTransferFunction(presetFile(presets, preset));
     RayCaster caster(volume);

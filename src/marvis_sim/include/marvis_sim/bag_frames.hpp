@@ -15,10 +15,10 @@
 namespace marvis_sim {
 
 struct RgbdFrame {
-  double stamp = 0;                 // seconds: the depth image's (and the ground truth's)
-  double rgb_stamp = 0;             // the colour image's: equal, or up to kMaxColourDepthGap off
-  cv::Mat rgb;                      // CV_8UC3, RGB order
-  cv::Mat depth_mm;                 // CV_16UC1, registered to rgb, 0 = no reading
+  double stamp = 0;                       // seconds: the depth image's (and the ground truth's)
+  double rgb_stamp = 0;                   // the colour image's: equal, or up to kMaxColourDepthGap off
+  cv::Mat rgb;                            // CV_8UC3, RGB order
+  cv::Mat depth_mm;                       // CV_16UC1, registered to rgb, 0 = no reading
   double fx = 0, fy = 0, cx = 0, cy = 0;  // the rectified camera's, from the depth camera_info
   int width = 0, height = 0;
   bool has_ground_truth = false;
@@ -40,8 +40,8 @@ constexpr double kMaxColourDepthGap = 0.017;
 
 // Streams the complete frames (depth and depth camera_info with one stamp, the colour with
 // that stamp or the nearest within kMaxColourDepthGap) of a bag in stamp order; at most a
-// few frames are held in memory. A frame gets its ground truth from the pose with the depth's stamp; frames without one have has_ground_truth false.
-// Incomplete stamps (a lost image) are skipped. Colour may be rgb8/bgr8/rgba8/bgra8/mono8,
+// few frames are held in memory. A frame gets its ground truth from the pose with the depth's stamp; frames without one
+// have has_ground_truth false. Incomplete stamps (a lost image) are skipped. Colour may be rgb8/bgr8/rgba8/bgra8/mono8,
 // depth 16UC1 (mm) or 32FC1 (m). Images of a lens with distortion are rectified into the
 // pinhole camera of the camera_info's P, as the graph's Rectify nodelets do, and the frame's
 // intrinsics are P's (rectify false: the raw images, and K, as a node that ignored the lens).
@@ -69,8 +69,8 @@ class BagFrameReader {
   BagFrameReader(const BagFrameReader&) = delete;
   BagFrameReader& operator=(const BagFrameReader&) = delete;
 
-  std::size_t size() const;         // number of complete frames (counted when opened)
-  bool next(RgbdFrame& frame);      // the next complete frame in stamp order; false at the end
+  std::size_t size() const;     // number of complete frames (counted when opened)
+  bool next(RgbdFrame& frame);  // the next complete frame in stamp order; false at the end
   const std::string& path() const;
 
  private:

@@ -53,8 +53,8 @@ class HeadModel {
 
   // First skin point along origin + t * dir (head frame); t in [t_min, t_max] measures in
   // units of |dir|. Outward unit normal in the head frame.
-  bool intersect(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir, double t_min,
-                 double t_max, double& t, Eigen::Vector3d& normal) const;
+  bool intersect(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir, double t_min, double t_max, double& t,
+                 Eigen::Vector3d& normal) const;
 
   // Tip of the nose (the most anterior skin point near the mid-sagittal plane), head frame.
   Eigen::Vector3d noseTip() const;

@@ -32,12 +32,12 @@ struct KinectNoiseParams {
   double disparity_step_px = 1.0 / 8.0;
   double min_range_m = 0.4;
   double max_range_m = 4.0;
-  double max_incidence_deg = 78.0;   // no return beyond this angle to the surface normal
-  double edge_jump_m = 0.03;         // a neighbour this much farther marks a silhouette
-  double edge_dropout = 0.7;         // probability of losing a silhouette pixel
-  double fixed_pattern_share = 0;    // of the variance: low-pass pattern, fixed per pattern_seed
-  double banding_share = 0;          // of the variance: one offset per row, fixed per pattern_seed
-  double pattern_scale_px = 6.0;     // correlation length of the fixed pattern
+  double max_incidence_deg = 78.0;  // no return beyond this angle to the surface normal
+  double edge_jump_m = 0.03;        // a neighbour this much farther marks a silhouette
+  double edge_dropout = 0.7;        // probability of losing a silhouette pixel
+  double fixed_pattern_share = 0;   // of the variance: low-pass pattern, fixed per pattern_seed
+  double banding_share = 0;         // of the variance: one offset per row, fixed per pattern_seed
+  double pattern_scale_px = 6.0;    // correlation length of the fixed pattern
   std::uint64_t pattern_seed = 1;
   bool hasFixedPattern() const { return fixed_pattern_share > 0 || banding_share > 0; }
 };
@@ -78,7 +78,7 @@ class KinectNoiseModel {
 // Measured standard deviation (metres) of the model's output on a fronto-parallel wall at
 // range z, over `frames` frames of width x height pixels; the wall steps through one
 // disparity quantum over the frames, as a real surface spans every quantisation phase.
-double measureWallNoise(double z, const KinectNoiseParams& params, int frames = 8, int width = 640,
-                        int height = 480, std::uint64_t seed = 2012);
+double measureWallNoise(double z, const KinectNoiseParams& params, int frames = 8, int width = 640, int height = 480,
+                        std::uint64_t seed = 2012);
 
 }  // namespace marvis_sim

@@ -11,7 +11,7 @@
 namespace marvis_sim {
 
 struct PoseSample {
-  double time = 0;                                          // seconds from the start
+  double time = 0;  // seconds from the start
   Eigen::Isometry3d camera_from_head = Eigen::Isometry3d::Identity();
 };
 using Trajectory = std::vector<PoseSample>;
@@ -30,11 +30,11 @@ using Trajectory = std::vector<PoseSample>;
 //            distance_m does not apply)
 struct MotionParams {
   std::string script = "live";
-  double duration_s = 0;        // 0: the script's own length
+  double duration_s = 0;  // 0: the script's own length
   double fps = 30.0;
   std::uint64_t seed = 1;
-  double distance_m = 0.75;     // head centre in front of the camera at the neutral pose
-  double scan_s = 7.5;          // scan_live: length of the scan (one full turn left and right)
+  double distance_m = 0.75;  // head centre in front of the camera at the neutral pose
+  double scan_s = 7.5;       // scan_live: length of the scan (one full turn left and right)
 };
 
 double defaultDuration(const std::string& script);  // throws on an unknown script

@@ -29,10 +29,10 @@ const HeadPreset* findHeadPreset(const std::string& name);
 // lens distortion (LensCamera::D), colour captured at another instant than depth, and
 // auto-exposure. applyRealism sets all of them from a preset; each can be changed after.
 struct RealismParams {
-  bool body = false;             // neck, shoulders, torso and a chair back
+  bool body = false;  // neck, shoulders, torso and a chair back
   BodyParams body_params;
   double colour_time_offset_s = 0;  // colour captured (and stamped) this long after depth
-  bool auto_exposure = false;    // exposure gain drifting slowly and stepping (ExposureDrift)
+  bool auto_exposure = false;       // exposure gain drifting slowly and stepping (ExposureDrift)
 };
 
 // Auto-exposure over a recording: a slow drift of +-6 % and a step of up to +-15 % every
@@ -59,23 +59,23 @@ struct RecordingConfig {
   std::string volume_path;
   float iso_value = 500.0f;
   HeadAnatomy anatomy;
-  std::string environment_path;   // HDR lat-long map
-  std::string face_photo_path;    // empty: plain skin
+  std::string environment_path;  // HDR lat-long map
+  std::string face_photo_path;   // empty: plain skin
   MotionParams motion;
-  std::string trajectory_path;    // TUM file; overrides the motion script when set
+  std::string trajectory_path;  // TUM file; overrides the motion script when set
   LensCamera camera;
   KinectNoiseParams noise;
-  double exposure = 0;            // 0: automatic (frontal skin at about 35 % linear)
+  double exposure = 0;  // 0: automatic (frontal skin at about 35 % linear)
   // Light-probe camera: a mirror ball seen by a telecentric webcam.
   cv::Size probe_size{640, 480};
   double probe_radius_px = 150;
-  double probe_exposure = 0;      // 0: automatic (mean radiance to 18 % grey)
+  double probe_exposure = 0;  // 0: automatic (mean radiance to 18 % grey)
   double probe_noise = 0.004;
   // Exposure bracketing (issue 17): frame i's probe exposure is probe_exposure /
   // 2^(stops (i mod n)); n = 1: every frame at probe_exposure.
   int probe_bracket = 1;
   double probe_bracket_stops = 4.5;
-  RealismParams realism;          // all off: the clean recordings
+  RealismParams realism;  // all off: the clean recordings
 };
 
 // The fixed rig, in the world frame (x forward, y left, z up; REP 103).
@@ -91,17 +91,17 @@ Eigen::Isometry3d toIsometry(const marvis_tracking::StaticTransform& t);
 Eigen::Matrix3d bodyFromOptical();
 
 struct GeneratedFrame {
-  double time = 0;                     // of the depth image (and the ground truth)
-  Eigen::Isometry3d camera_from_head;  // ground truth, colour optical frame
-  double rgb_time = 0;                 // when the colour image was captured
+  double time = 0;                         // of the depth image (and the ground truth)
+  Eigen::Isometry3d camera_from_head;      // ground truth, colour optical frame
+  double rgb_time = 0;                     // when the colour image was captured
   Eigen::Isometry3d camera_from_head_rgb;  // the head's pose in the colour image
-  double exposure_gain = 1;            // auto-exposure's gain on the colour image
-  cv::Mat rgb;                         // CV_8UC3 RGB
-  cv::Mat depth_mm;                    // CV_16UC1, registered to colour
-  cv::Mat probe_rgb;                   // CV_8UC3 RGB
-  double probe_exposure = 1;           // its exposure (a bracket cycles it)
-  cv::Mat label;                       // CV_8UC1 of depth: 0 background, 1 head, 2 hand, 3 body, 4 chair
-  cv::Mat occluder_rgb;                // CV_8UC1 of colour: 255 where the hand is seen
+  double exposure_gain = 1;                // auto-exposure's gain on the colour image
+  cv::Mat rgb;                             // CV_8UC3 RGB
+  cv::Mat depth_mm;                        // CV_16UC1, registered to colour
+  cv::Mat probe_rgb;                       // CV_8UC3 RGB
+  double probe_exposure = 1;               // its exposure (a bracket cycles it)
+  cv::Mat label;                           // CV_8UC1 of depth: 0 background, 1 head, 2 hand, 3 body, 4 chair
+  cv::Mat occluder_rgb;                    // CV_8UC1 of colour: 255 where the hand is seen
   bool occluder_present = false;
 };
 

@@ -63,11 +63,11 @@ class FaceTexture {
 };
 
 struct SceneLighting {
-  marvis_lighting::EnvironmentMap environment;  // radiance in the world frame (z up)
-  marvis_lighting::ShCoefficients sh_world;     // its exact SH projection
+  marvis_lighting::EnvironmentMap environment;                   // radiance in the world frame (z up)
+  marvis_lighting::ShCoefficients sh_world;                      // its exact SH projection
   Eigen::Matrix3d R_world_camera = Eigen::Matrix3d::Identity();  // camera optical -> world
-  double exposure = 1.0;                        // linear radiance -> sensor value
-  double colour_noise = 0.004;                  // sensor noise, linear units
+  double exposure = 1.0;                                         // linear radiance -> sensor value
+  double colour_noise = 0.004;                                   // sensor noise, linear units
 };
 
 struct RenderedFrame {
@@ -83,10 +83,10 @@ struct RenderedFrame {
 // a share of the head's rotation and follows its translation, the chair is fixed to the torso.
 struct BodyParams {
   double neck_radius = 0.055, shoulder_radius = 0.055, shoulder_half_width = 0.12;
-  double shoulder_drop = 0.12;                        // shoulder line below the skin box
-  Eigen::Vector3d torso_semi_axes{0.11, 0.2, 0.3};    // forward, left, up (metres)
-  double torso_turn_share = 0.3;                      // of the head's rotation from facing the camera
-  Eigen::Vector3d clothing_albedo{0.16, 0.2, 0.32};   // plain shirt, linear RGB
+  double shoulder_drop = 0.12;                       // shoulder line below the skin box
+  Eigen::Vector3d torso_semi_axes{0.11, 0.2, 0.3};   // forward, left, up (metres)
+  double torso_turn_share = 0.3;                     // of the head's rotation from facing the camera
+  Eigen::Vector3d clothing_albedo{0.16, 0.2, 0.32};  // plain shirt, linear RGB
   Eigen::Vector3d chair_albedo{0.05, 0.05, 0.06};
 };
 
@@ -103,7 +103,7 @@ PosedBody poseBody(const BodyParams& body, const Eigen::AlignedBox3d& skin_bound
 enum class BodyPart { None, Neck, Torso, Chair };
 // Nearest hit along origin + t dir (camera frame, t in units of |dir|), outward unit normal.
 BodyPart intersectBody(const PosedBody& body, const BodyParams& params, const Eigen::Vector3d& origin,
-                  const Eigen::Vector3d& dir, double& t, Eigen::Vector3d& normal);
+                       const Eigen::Vector3d& dir, double& t, Eigen::Vector3d& normal);
 
 class SceneRenderer {
  public:
@@ -116,7 +116,10 @@ class SceneRenderer {
                        std::uint64_t noise_seed, double exposure_gain = 1.0) const;
 
   // Adds the patient's body and chair (posed from the head each frame) to every frame.
-  void setBody(const BodyParams& body) { body_ = body; has_body_ = true; }
+  void setBody(const BodyParams& body) {
+    body_ = body;
+    has_body_ = true;
+  }
 
   // The static background alone (no head, no hand), noise-free: for compositing.
   cv::Mat background() const;
@@ -140,7 +143,6 @@ class SceneRenderer {
 std::uint8_t encodeGamma(double linear);
 
 // Hand-like occluder: a palm and five fingers (capsules), in its own frame (metres).
-bool intersectHand(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir, double& t,
-                   Eigen::Vector3d& normal);
+bool intersectHand(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir, double& t, Eigen::Vector3d& normal);
 
 }  // namespace marvis_sim

@@ -13,7 +13,9 @@ Quantiles quantilesOf(std::vector<double> v) {
   Quantiles q;
   if (v.empty()) return q;
   std::sort(v.begin(), v.end());
-  auto rank = [&](double p) { return v[std::min(v.size() - 1, std::size_t(std::ceil(p * double(v.size()))) - (p > 0))]; };
+  auto rank = [&](double p) {
+    return v[std::min(v.size() - 1, std::size_t(std::ceil(p * double(v.size()))) - (p > 0))];
+  };
   q.p50 = rank(0.5);
   q.p95 = rank(0.95);
   q.max = v.back();

@@ -64,7 +64,8 @@ cv::Mat depthToMm(const sensor_msgs::Image& msg) {
   for (int y = 0; y < metres.rows; ++y)
     for (int x = 0; x < metres.cols; ++x) {
       const float z = metres.at<float>(y, x);
-      mm.at<std::uint16_t>(y, x) = std::isfinite(z) && z > 0 && z < 65.535f ? std::uint16_t(std::lround(z * 1000.0f)) : 0;
+      mm.at<std::uint16_t>(y, x) =
+          std::isfinite(z) && z > 0 && z < 65.535f ? std::uint16_t(std::lround(z * 1000.0f)) : 0;
     }
   return mm;
 }
@@ -86,7 +87,7 @@ struct BagFrameReader::Impl {
   std::size_t next_frame = 0;
   std::unique_ptr<rosbag::View> view;
   rosbag::View::iterator it;
-  std::map<StampNs, Parts> pending;     // messages read ahead of the frame being assembled
+  std::map<StampNs, Parts> pending;  // messages read ahead of the frame being assembled
 
   std::map<StampNs, StampNs> frame_of_colour;  // colour stamps paired with another depth stamp
   bool rectify = true;
@@ -111,7 +112,11 @@ struct BagFrameReader::Impl {
     for (const rosbag::MessageInstance& m : all) {
       const std::string& t = m.getTopic();
       const StampNs s = headerStamp(m);
-      (t == topics.rgb ? colour : t == topics.depth ? depth : t == topics.depth_info ? info : with_ground_truth).insert(s);
+      (t == topics.rgb          ? colour
+       : t == topics.depth      ? depth
+       : t == topics.depth_info ? info
+                                : with_ground_truth)
+          .insert(s);
     }
     const char* names[3] = {"colour", "depth", "depth camera_info"};
     const std::string* topic_names[3] = {&topics.rgb, &topics.depth, &topics.depth_info};

@@ -62,8 +62,8 @@ marvis_render::Volume padWithAir(const marvis_render::Volume& v) {
 // Continues the volume below its inferior end: each new slice is the last one, blurred in
 // plane (so that the cut nose does not continue as a ridge) and sampled about its centre
 // of mass with a growing scale, so that the cross-section narrows towards the chin.
-marvis_render::Volume extendInferior(const marvis_render::Volume& v, const Eigen::Vector3d& superior,
-                                     float iso, double length_mm, double taper = 0.3) {
+marvis_render::Volume extendInferior(const marvis_render::Volume& v, const Eigen::Vector3d& superior, float iso,
+                                     double length_mm, double taper = 0.3) {
   // The index axis that runs along the superior direction, and its sign.
   const Eigen::Vector3d along = v.direction.transpose() * superior;
   int axis = 0;
@@ -82,7 +82,10 @@ marvis_render::Volume extendInferior(const marvis_render::Volume& v, const Eigen
   for (int j = 0; j < v.size.y(); ++j)
     for (int i = 0; i < v.size.x(); ++i) {
       last.at<float>(j, i) = v.at(i, j, k_src);
-      if (v.at(i, j, k_src) > iso) { centre += Eigen::Vector2d(i, j); mass += 1; }
+      if (v.at(i, j, k_src) > iso) {
+        centre += Eigen::Vector2d(i, j);
+        mass += 1;
+      }
     }
   if (mass > 0) centre /= mass;
   const double mm_per_voxel = v.spacing.x();
@@ -113,10 +116,9 @@ marvis_render::Volume extendInferior(const marvis_render::Volume& v, const Eigen
 }  // namespace
 
 HeadModel::HeadModel(marvis_render::Volume volume, float iso_value, const HeadAnatomy& anatomy)
-    : volume_(padWithAir(anatomy.inferior_extension_mm > 0
-                             ? extendInferior(volume, parseAxis(anatomy.superior), iso_value,
-                                              anatomy.inferior_extension_mm)
-                             : volume)) {
+    : volume_(padWithAir(anatomy.inferior_extension_mm > 0 ? extendInferior(volume, parseAxis(anatomy.superior),
+                                                                            iso_value, anatomy.inferior_extension_mm)
+                                                           : volume)) {
   iso_ = std::make_unique<marvis_render::IsoSurface>(volume_, iso_value);
   const Eigen::Vector3d anterior = parseAxis(anatomy.anterior);
   const Eigen::Vector3d superior = parseAxis(anatomy.superior);
@@ -142,8 +144,8 @@ HeadModel::HeadModel(marvis_render::Volume volume, float iso_value, const HeadAn
   skin_bounds_ = Eigen::AlignedBox3d(c - half, c + half);
 }
 
-bool HeadModel::intersect(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir, double t_min,
-                          double t_max, double& t, Eigen::Vector3d& normal) const {
+bool HeadModel::intersect(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir, double t_min, double t_max,
+                          double& t, Eigen::Vector3d& normal) const {
   const Eigen::Vector3d o = index_from_head_ * origin;
   const Eigen::Vector3d d = index_from_head_.linear() * dir;
   if (!iso_->intersect(o, d, t_min, t_max, t)) return false;

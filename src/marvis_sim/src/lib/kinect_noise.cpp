@@ -97,7 +97,8 @@ cv::Mat unitLowPass(cv::Size size, double scale_px, std::mt19937_64& rng) {
 cv::Mat fixedNoisePattern(cv::Size size, const KinectNoiseParams& p) {
   cv::Mat pattern(size, CV_32FC1, cv::Scalar(0));
   std::mt19937_64 rng(p.pattern_seed * 0x9E3779B97F4A7C15ULL + 12);
-  if (p.fixed_pattern_share > 0) pattern += std::sqrt(p.fixed_pattern_share) * unitLowPass(size, p.pattern_scale_px, rng);
+  if (p.fixed_pattern_share > 0)
+    pattern += std::sqrt(p.fixed_pattern_share) * unitLowPass(size, p.pattern_scale_px, rng);
   if (p.banding_share > 0) {
     // Rows of the IR sensor read out with their own disparity offset: unit variance over rows.
     cv::Mat rows = unitLowPass(cv::Size(1, size.height), 0.7, rng);
@@ -107,8 +108,7 @@ cv::Mat fixedNoisePattern(cv::Size size, const KinectNoiseParams& p) {
 }
 
 cv::Mat KinectNoiseModel::apply(const cv::Mat& clean, const cv::Mat& cos_incidence) {
-  CV_Assert(clean.type() == CV_32FC1 && cos_incidence.type() == CV_32FC1 &&
-            clean.size() == cos_incidence.size());
+  CV_Assert(clean.type() == CV_32FC1 && cos_incidence.type() == CV_32FC1 && clean.size() == cos_incidence.size());
   cv::Mat out(clean.size(), CV_16UC1, cv::Scalar(0));
   const bool fixed = params_.enabled && params_.hasFixedPattern();
   if (fixed && pattern_.size() != clean.size()) pattern_ = fixedNoisePattern(clean.size(), params_);

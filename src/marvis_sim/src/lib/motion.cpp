@@ -48,8 +48,12 @@ struct Wobble {
 struct SmallMotion {
   Wobble yaw, pitch, roll, x, y, z;
   SmallMotion(std::mt19937_64& rng, double scale)
-      : yaw(rng, 10 * kDeg * scale), pitch(rng, 6 * kDeg * scale), roll(rng, 3 * kDeg * scale),
-        x(rng, 0.015 * scale), y(rng, 0.012 * scale), z(rng, 0.010 * scale) {}
+      : yaw(rng, 10 * kDeg * scale),
+        pitch(rng, 6 * kDeg * scale),
+        roll(rng, 3 * kDeg * scale),
+        x(rng, 0.015 * scale),
+        y(rng, 0.012 * scale),
+        z(rng, 0.010 * scale) {}
   HeadMotion at(double t) const {
     HeadMotion m;
     m.yaw = yaw(t);
@@ -111,8 +115,9 @@ double defaultDuration(const std::string& s) {
   if (s == "scan_live") return 27.5;
   if (s == "scan_occlusion") return 7.5 + 12;
   if (s == "distance") return 20;
-  throw std::invalid_argument("unknown motion script '" + s +
-                              "' (expected scan, live, fast, occlusion, leave, still, scan_live scan_occlusion or distance)");
+  throw std::invalid_argument(
+      "unknown motion script '" + s +
+      "' (expected scan, live, fast, occlusion, leave, still, scan_live scan_occlusion or distance)");
 }
 
 Eigen::Isometry3d neutralPose(double distance_m) {
@@ -198,8 +203,7 @@ Trajectory loadTrajectory(const std::string& path, double fps) {
     std::istringstream s(line);
     double t, x, y, z, qx, qy, qz, qw;
     if (!(s >> t >> x >> y >> z >> qx >> qy >> qz >> qw))
-      throw std::runtime_error(path + ":" + std::to_string(line_no) +
-                               ": expected 'time tx ty tz qx qy qz qw'");
+      throw std::runtime_error(path + ":" + std::to_string(line_no) + ": expected 'time tx ty tz qx qy qz qw'");
     const Eigen::Quaterniond q(qw, qx, qy, qz);
     if (q.norm() < 1e-6) throw std::runtime_error(path + ":" + std::to_string(line_no) + ": zero quaternion");
     PoseSample ps;
@@ -239,8 +243,8 @@ void saveTrajectory(const Trajectory& trajectory, const std::string& path, doubl
   for (const PoseSample& p : trajectory) {
     const Eigen::Quaterniond q(p.camera_from_head.linear());
     const Eigen::Vector3d t = p.camera_from_head.translation();
-    out << std::fixed << p.time + time_offset << ' ' << t.x() << ' ' << t.y() << ' ' << t.z() << ' '
-        << q.x() << ' ' << q.y() << ' ' << q.z() << ' ' << q.w() << '\n';
+    out << std::fixed << p.time + time_offset << ' ' << t.x() << ' ' << t.y() << ' ' << t.z() << ' ' << q.x() << ' '
+        << q.y() << ' ' << q.z() << ' ' << q.w() << '\n';
   }
 }
 
@@ -251,8 +255,10 @@ double faceAngleToCamera(const Eigen::Isometry3d& camera_from_head) {
 }
 
 bool occluderPose(const std::string& script, double t, Eigen::Isometry3d& camera_from_hand, double scan_s) {
-  if (script == "scan_occlusion") t -= scan_s;
-  else if (script != "occlusion") return false;
+  if (script == "scan_occlusion")
+    t -= scan_s;
+  else if (script != "occlusion")
+    return false;
   // Two passes, left to right then right to left, 2.5 s each, 0.45 m from the camera.
   const double passes[][2] = {{3.0, 1.0}, {7.0, -1.0}};
   for (const auto& pass : passes) {
@@ -260,7 +266,8 @@ bool occluderPose(const std::string& script, double t, Eigen::Isometry3d& camera
     if (s < 0 || s > 1) continue;
     camera_from_hand = Eigen::Isometry3d::Identity();
     camera_from_hand.translation() = Eigen::Vector3d(pass[1] * (-0.35 + 0.7 * s), 0.02, 0.45);
-    camera_from_hand.linear() = Eigen::AngleAxisd(0.3 * std::sin(M_PI * s), Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    camera_from_hand.linear() =
+        Eigen::AngleAxisd(0.3 * std::sin(M_PI * s), Eigen::Vector3d::UnitZ()).toRotationMatrix();
     return true;
   }
   return false;

@@ -101,10 +101,10 @@ Rig defaultRig() {
   // The probe webcam stands to the left, turned 35 deg towards the mirror ball and 10 deg down.
   rig.world_from_probe_optical = Eigen::Isometry3d::Identity();
   rig.world_from_probe_optical.translation() = Eigen::Vector3d(0.2, 0.5, 1.1);
-  rig.world_from_probe_optical.linear() = (Eigen::AngleAxisd(0.61, Eigen::Vector3d::UnitZ()) *
-                                           Eigen::AngleAxisd(0.17, Eigen::Vector3d::UnitY()))
-                                              .toRotationMatrix() *
-                                          bodyFromOptical();
+  rig.world_from_probe_optical.linear() =
+      (Eigen::AngleAxisd(0.61, Eigen::Vector3d::UnitZ()) * Eigen::AngleAxisd(0.17, Eigen::Vector3d::UnitY()))
+          .toRotationMatrix() *
+      bodyFromOptical();
   return rig;
 }
 
@@ -121,8 +121,7 @@ cv::Mat loadPhotoRgb(const std::string& path) {
 }  // namespace
 
 RecordingGenerator::RecordingGenerator(const RecordingConfig& config) : config_(config), rig_(defaultRig()) {
-  head_ = std::make_unique<HeadModel>(marvis_render::readVolume(config.volume_path), config.iso_value,
-                                      config.anatomy);
+  head_ = std::make_unique<HeadModel>(marvis_render::readVolume(config.volume_path), config.iso_value, config.anatomy);
   // A face photo pasted on a scalp without a face would make a recording no camera could see.
   if (const FaceCheck face = head_->checkFace(); !face.ok)
     throw std::runtime_error("no face in front of '" + config.volume_path + "' (anterior " + config.anatomy.anterior +
@@ -148,7 +147,8 @@ RecordingGenerator::RecordingGenerator(const RecordingConfig& config) : config_(
   } else {
     // Expose for skin facing the camera: albedo 0.3 (luminance) to about 35 % linear, which
     // leaves headroom for the brighter skin facing the light.
-    const Eigen::Vector3d E = marvis_lighting::irradiance(lighting_.sh_world, lighting_.R_world_camera * Eigen::Vector3d(0, 0, -1));
+    const Eigen::Vector3d E =
+        marvis_lighting::irradiance(lighting_.sh_world, lighting_.R_world_camera * Eigen::Vector3d(0, 0, -1));
     const double lum = 0.2126 * E.x() + 0.7152 * E.y() + 0.0722 * E.z();
     lighting_.exposure = 0.35 / std::max(1e-6, 0.3 * lum / M_PI);
   }
@@ -163,13 +163,13 @@ RecordingGenerator::RecordingGenerator(const RecordingConfig& config) : config_(
   probe_view_.radius_px = config.probe_radius_px;
   probe_view_.R_env_camera = rig_.world_from_probe_optical.linear();
   probe_linear_ = marvis_lighting::renderMirrorBall(lighting_.environment, probe_view_);
-  probe_exposure_ = config.probe_exposure > 0 ? config.probe_exposure
-                                               : 0.18 / std::max(1e-9, lighting_.environment.meanLuminance());
+  probe_exposure_ =
+      config.probe_exposure > 0 ? config.probe_exposure : 0.18 / std::max(1e-9, lighting_.environment.meanLuminance());
   if (config.noise.enabled && config.noise.hasFixedPattern())
     depth_pattern_ = fixedNoisePattern(cv::Size(config.camera.width, config.camera.height), config.noise);
   if (config.realism.auto_exposure)
-    exposure_drift_ = std::make_unique<ExposureDrift>(config.motion.seed,
-                                                      trajectory_.empty() ? 0.0 : trajectory_.back().time + 1.0);
+    exposure_drift_ =
+        std::make_unique<ExposureDrift>(config.motion.seed, trajectory_.empty() ? 0.0 : trajectory_.back().time + 1.0);
 }
 
 RecordingGenerator::~RecordingGenerator() = default;
@@ -186,8 +186,8 @@ GeneratedFrame RecordingGenerator::frame(std::size_t index) const {
   out.exposure_gain = exposure_drift_ ? exposure_drift_->gain(out.rgb_time) : 1.0;
   Eigen::Isometry3d hand;
   out.occluder_present = occluderPose(config_.motion.script, pose.time, hand, config_.motion.scan_s);
-  RenderedFrame r = renderer_->render(pose.camera_from_head, out.occluder_present ? &hand : nullptr, seed,
-                                      out.exposure_gain);
+  RenderedFrame r =
+      renderer_->render(pose.camera_from_head, out.occluder_present ? &hand : nullptr, seed, out.exposure_gain);
   KinectNoiseModel noise(config_.noise, seed + 1, depth_pattern_);
   out.depth_mm = noise.apply(r.depth_m, r.cos_incidence);
   out.rgb = r.rgb;
@@ -198,7 +198,8 @@ GeneratedFrame RecordingGenerator::frame(std::size_t index) const {
     out.camera_from_head_rgb = interpolatePose(trajectory_, out.rgb_time);
     Eigen::Isometry3d hand_rgb;
     const bool hand_in_rgb = occluderPose(config_.motion.script, out.rgb_time, hand_rgb, config_.motion.scan_s);
-    RenderedFrame r_rgb = renderer_->render(out.camera_from_head_rgb, hand_in_rgb ? &hand_rgb : nullptr, seed, out.exposure_gain);
+    RenderedFrame r_rgb =
+        renderer_->render(out.camera_from_head_rgb, hand_in_rgb ? &hand_rgb : nullptr, seed, out.exposure_gain);
     out.rgb = r_rgb.rgb;
     out.occluder_rgb = r_rgb.occluder;
   }

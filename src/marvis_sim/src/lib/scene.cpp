@@ -79,8 +79,9 @@ Eigen::Vector3d FaceTexture::albedo(const Eigen::Vector3d& p, const Eigen::Vecto
   // Bilinear lookup (u, v lie inside the photo, checked above).
   const int x0 = std::min(int(u), photo_linear_.cols - 2), y0 = std::min(int(v), photo_linear_.rows - 2);
   const float fx = float(u - x0), fy = float(v - y0);
-  const cv::Vec3f c = (1 - fy) * ((1 - fx) * photo_linear_.at<cv::Vec3f>(y0, x0) + fx * photo_linear_.at<cv::Vec3f>(y0, x0 + 1)) +
-                      fy * ((1 - fx) * photo_linear_.at<cv::Vec3f>(y0 + 1, x0) + fx * photo_linear_.at<cv::Vec3f>(y0 + 1, x0 + 1));
+  const cv::Vec3f c =
+      (1 - fy) * ((1 - fx) * photo_linear_.at<cv::Vec3f>(y0, x0) + fx * photo_linear_.at<cv::Vec3f>(y0, x0 + 1)) +
+      fy * ((1 - fx) * photo_linear_.at<cv::Vec3f>(y0 + 1, x0) + fx * photo_linear_.at<cv::Vec3f>(y0 + 1, x0 + 1));
   return w * Eigen::Vector3d(c[0], c[1], c[2]) + (1 - w) * skin_;
 }
 
@@ -89,8 +90,8 @@ Eigen::Vector3d FaceTexture::albedo(const Eigen::Vector3d& p, const Eigen::Vecto
 namespace {
 
 // Ray (unit dir) against a capsule a-b of radius r (closed form).
-bool capsule(const Eigen::Vector3d& ro, const Eigen::Vector3d& rd, const Eigen::Vector3d& a,
-             const Eigen::Vector3d& b, double r, double& t, Eigen::Vector3d& n) {
+bool capsule(const Eigen::Vector3d& ro, const Eigen::Vector3d& rd, const Eigen::Vector3d& a, const Eigen::Vector3d& b,
+             double r, double& t, Eigen::Vector3d& n) {
   const Eigen::Vector3d ba = b - a, oa = ro - a;
   const double baba = ba.dot(ba), bard = ba.dot(rd), baoa = ba.dot(oa), rdoa = rd.dot(oa), oaoa = oa.dot(oa);
   const double A = baba - bard * bard, B = baba * rdoa - baoa * bard, C = baba * oaoa - baoa * baoa - r * r * baba;
@@ -116,13 +117,16 @@ bool capsule(const Eigen::Vector3d& ro, const Eigen::Vector3d& rd, const Eigen::
 }  // namespace
 
 bool intersectHand(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir, double& t, Eigen::Vector3d& normal) {
-  struct Bone { Eigen::Vector3d a, b; double r; };
+  struct Bone {
+    Eigen::Vector3d a, b;
+    double r;
+  };
   // Palm as a flat cluster of thick capsules, fingers pointing up (-y in the camera frame).
   static const Bone bones[] = {
-      {{-0.03, 0.0, 0}, {0.03, 0.0, 0}, 0.022},   {{-0.03, 0.04, 0}, {0.03, 0.04, 0}, 0.022},
+      {{-0.03, 0.0, 0}, {0.03, 0.0, 0}, 0.022},        {{-0.03, 0.04, 0}, {0.03, 0.04, 0}, 0.022},
       {{-0.03, -0.035, 0}, {-0.035, -0.10, 0}, 0.009}, {{-0.01, -0.04, 0}, {-0.01, -0.115, 0}, 0.009},
-      {{0.01, -0.04, 0}, {0.012, -0.11, 0}, 0.009},   {{0.03, -0.035, 0}, {0.036, -0.09, 0}, 0.008},
-      {{0.045, 0.03, 0}, {0.09, -0.02, 0}, 0.010},   {{0.0, 0.06, 0}, {0.0, 0.14, 0}, 0.025}};
+      {{0.01, -0.04, 0}, {0.012, -0.11, 0}, 0.009},    {{0.03, -0.035, 0}, {0.036, -0.09, 0}, 0.008},
+      {{0.045, 0.03, 0}, {0.09, -0.02, 0}, 0.010},     {{0.0, 0.06, 0}, {0.0, 0.14, 0}, 0.025}};
   const double len = dir.norm();
   const Eigen::Vector3d rd = dir / len;
   bool hit = false;
@@ -168,7 +172,10 @@ bool box(const Eigen::Vector3d& ro, const Eigen::Vector3d& rd, const Eigen::Vect
     }
     double t0 = (-half[k] - ro[k]) / rd[k], t1 = (half[k] - ro[k]) / rd[k];
     if (t0 > t1) std::swap(t0, t1);
-    if (t0 > t_near) { t_near = t0; axis = k; }
+    if (t0 > t_near) {
+      t_near = t0;
+      axis = k;
+    }
     t_far = std::min(t_far, t1);
   }
   if (t_near > t_far || t_near <= 0 || axis < 0) return false;
@@ -194,7 +201,8 @@ PosedBody poseBody(const BodyParams& body, const Eigen::AlignedBox3d& skin, cons
   p.camera_from_torso.linear() = torso_axes;
   const double shoulder_z = 0.21;  // above the torso's centre
   p.camera_from_torso.translation() =
-      camera_from_head.translation() + torso_axes * Eigen::Vector3d(x0 - 0.03, 0, z_bottom - body.shoulder_drop - shoulder_z);
+      camera_from_head.translation() +
+      torso_axes * Eigen::Vector3d(x0 - 0.03, 0, z_bottom - body.shoulder_drop - shoulder_z);
   p.shoulder_left = p.camera_from_torso * Eigen::Vector3d(0, body.shoulder_half_width, shoulder_z);
   p.shoulder_right = p.camera_from_torso * Eigen::Vector3d(0, -body.shoulder_half_width, shoulder_z);
   // The neck starts inside the head (above the skin's bottom) and ends inside the torso.
@@ -215,7 +223,11 @@ BodyPart intersectBody(const PosedBody& b, const BodyParams& params, const Eigen
   double best = 1e30, hit;
   Eigen::Vector3d n;
   auto keep = [&](BodyPart what, const Eigen::Vector3d& n_camera) {
-    if (hit < best) { best = hit; normal = n_camera; part = what; }
+    if (hit < best) {
+      best = hit;
+      normal = n_camera;
+      part = what;
+    }
   };
   if (capsule(origin, rd, b.neck_top, b.neck_bottom, params.neck_radius, hit, n)) keep(BodyPart::Neck, n);
   if (capsule(origin, rd, b.shoulder_left, b.shoulder_right, params.shoulder_radius, hit, n)) keep(BodyPart::Torso, n);
@@ -280,7 +292,8 @@ RenderedFrame SceneRenderer::render(const Eigen::Isometry3d& camera_from_head,
   f.occluder = cv::Mat(camera_.height, camera_.width, CV_8UC1, cv::Scalar(0));
   cv::Mat linear = background_linear_.clone();
   const Eigen::Isometry3d head_from_camera = camera_from_head.inverse();
-  const Eigen::Isometry3d hand_from_camera = camera_from_hand ? camera_from_hand->inverse() : Eigen::Isometry3d::Identity();
+  const Eigen::Isometry3d hand_from_camera =
+      camera_from_hand ? camera_from_hand->inverse() : Eigen::Isometry3d::Identity();
   const double max_depth = camera_from_head.translation().norm() + 0.5;
   const PosedBody body = has_body_ ? poseBody(body_, head_.skinBounds(), camera_from_head) : PosedBody{};
 
@@ -295,7 +308,8 @@ RenderedFrame SceneRenderer::render(const Eigen::Isometry3d& camera_from_head,
       double t;
       Eigen::Vector3d n;
       if (head_.intersect(head_from_camera.translation(), head_from_camera.linear() * d, 0.05,
-                          std::min(t_best, max_depth), t, n) && t < t_best) {
+                          std::min(t_best, max_depth), t, n) &&
+          t < t_best) {
         t_best = t;
         n_cam = camera_from_head.linear() * n;
         const Eigen::Vector3d p_head = head_from_camera * Eigen::Vector3d(t * d);

@@ -42,7 +42,8 @@ Eigen::Isometry3d alignHeadFrames(const Poses& camera_from_est, const Poses& cam
   for (std::size_t i = 0; i < camera_from_est.size(); ++i)
     if (isValid(valid, i)) used.push_back(i);
   if (used.size() < 3)
-    throw std::invalid_argument("trajectory alignment needs at least 3 valid frames, got " + std::to_string(used.size()));
+    throw std::invalid_argument("trajectory alignment needs at least 3 valid frames, got " +
+                                std::to_string(used.size()));
   Eigen::Matrix3Xd est(3, used.size()), gt(3, used.size());
   for (std::size_t c = 0; c < used.size(); ++c) {
     est.col(Eigen::Index(c)) = cameraInHead(camera_from_est[used[c]]);
@@ -64,7 +65,8 @@ Eigen::Isometry3d alignHeadFramesByPoses(const Poses& camera_from_est, const Pos
     sum += camera_from_gt[i].linear().transpose() * camera_from_est[i].linear();
     ++n;
   }
-  if (n < 3) throw std::invalid_argument("trajectory alignment needs at least 3 valid frames, got " + std::to_string(n));
+  if (n < 3)
+    throw std::invalid_argument("trajectory alignment needs at least 3 valid frames, got " + std::to_string(n));
   Eigen::Isometry3d gt_from_est = Eigen::Isometry3d::Identity();
   gt_from_est.linear() = marvis_render::nearestRotation(sum);
   Eigen::Vector3d t = Eigen::Vector3d::Zero();
@@ -143,7 +145,10 @@ double rmsOf(const std::vector<double>& values) {
   double sum = 0;
   std::size_t n = 0;
   for (double v : values)
-    if (std::isfinite(v)) { sum += v * v; ++n; }
+    if (std::isfinite(v)) {
+      sum += v * v;
+      ++n;
+    }
   return n ? std::sqrt(sum / n) : 0.0;
 }
 
@@ -162,7 +167,8 @@ std::vector<Eigen::Vector3d> frontSkinPoints(const HeadModel& head, const marvis
   // head frame (m) -> physical (mm) -> index of the scanned volume
   Eigen::Affine3d m_to_mm = Eigen::Affine3d::Identity();
   m_to_mm.linear() *= 1000.0;
-  const Eigen::Affine3d index_from_head = scanned.indexToPhysical().inverse() * m_to_mm * head.headFromVolume().inverse();
+  const Eigen::Affine3d index_from_head =
+      scanned.indexToPhysical().inverse() * m_to_mm * head.headFromVolume().inverse();
   const Eigen::Vector3d last_index = (scanned.size.cast<double>().array() - 1.0).matrix();
 
   const Eigen::AlignedBox3d& box = head.skinBounds();
@@ -199,14 +205,19 @@ SurfaceError surfaceErrorMm(const HeadModel& head, const std::vector<Eigen::Vect
   for (std::size_t i = 0; i < points_head_gt.size(); ++i) {
     const Eigen::Vector3d& p = points_head_gt[i];
     const double len = normals_head_gt[i].norm();
-    if (!(len > 0) || !p.allFinite()) { ++out.missed; continue; }
+    if (!(len > 0) || !p.allFinite()) {
+      ++out.missed;
+      continue;
+    }
     const Eigen::Vector3d n = normals_head_gt[i] / len;
     double best = std::numeric_limits<double>::infinity(), t;
     Eigen::Vector3d hit_normal;
     if (head.intersect(p, n, 0.0, max_m, t, hit_normal)) best = t;
     if (head.intersect(p, -n, 0.0, std::min(best, max_m), t, hit_normal)) best = std::min(best, t);
-    if (std::isfinite(best)) distances.push_back(1000.0 * best);
-    else ++out.missed;
+    if (std::isfinite(best))
+      distances.push_back(1000.0 * best);
+    else
+      ++out.missed;
   }
   out.measured = distances.size();
   out.rms_mm = rmsOf(distances);

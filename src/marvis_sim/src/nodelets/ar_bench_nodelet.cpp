@@ -66,7 +66,9 @@ namespace marvis_sim {
 
 namespace {
 
-bool isGroundTruth(const std::string& frame) { return frame.size() > 3 && frame.compare(frame.size() - 3, 3, "_gt") == 0; }
+bool isGroundTruth(const std::string& frame) {
+  return frame.size() > 3 && frame.compare(frame.size() - 3, 3, "_gt") == 0;
+}
 
 // User + system CPU seconds of this process, and its resident memory now and at its peak (MB).
 double processCpuSeconds() {
@@ -125,8 +127,8 @@ class ArBenchNodelet : public nodelet::Nodelet {
   // One frame as the graph received it.
   struct InputFrame {
     int phase = 0;
-    ros::Time stamp;                    // the colour image's new stamp (its publish time)
-    ros::Time depth_stamp;              // the depth frame's (published first, as a Kinect delivers)
+    ros::Time stamp;        // the colour image's new stamp (its publish time)
+    ros::Time depth_stamp;  // the depth frame's (published first, as a Kinect delivers)
     Eigen::Isometry3d camera_from_head_gt = Eigen::Isometry3d::Identity();
     bool has_gt = false;
   };
@@ -218,9 +220,9 @@ class ArBenchNodelet : public nodelet::Nodelet {
     OcclusionScore& score = occlusion_[t->second.phase];
     const std::size_t n = std::size_t(truth.width) * truth.height;
     if (vol.width == 0) {  // no volume drawn in this frame: nothing to hide
-    } else if (truth.encoding == "mono8" && mask.encoding == "mono8" && rect.encoding == "rgb8" && aug.encoding == "rgb8" &&
-               vol.encoding == "rgba8" && truth.data.size() == n && mask.data.size() == n && rect.data.size() == 3 * n &&
-               aug.data.size() == 3 * n && vol.data.size() == 4 * n) {
+    } else if (truth.encoding == "mono8" && mask.encoding == "mono8" && rect.encoding == "rgb8" &&
+               aug.encoding == "rgb8" && vol.encoding == "rgba8" && truth.data.size() == n && mask.data.size() == n &&
+               rect.data.size() == 3 * n && aug.data.size() == 3 * n && vol.data.size() == 4 * n) {
       long hidden = 0, real = 0, inter = 0, uni = 0;
       // With a dump: the camera image; red: the true occluder only, green: the mask only, yellow: both.
       const bool dump = !occlusion_dump_dir_.empty() && score.frames % 5 == 0;
@@ -317,7 +319,8 @@ class ArBenchNodelet : public nodelet::Nodelet {
     try {
       for (std::size_t i = 0; i < bags_.size() && !stop_; ++i) play(int(i));
       const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(end_wait_);
-      while (!stop_ && std::chrono::steady_clock::now() < until) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+      while (!stop_ && std::chrono::steady_clock::now() < until)
+        std::this_thread::sleep_for(std::chrono::milliseconds(20));
       if (!stop_) score();
     } catch (const std::exception& e) {
       NODELET_FATAL("ar_bench: %s", e.what());
@@ -367,9 +370,12 @@ class ArBenchNodelet : public nodelet::Nodelet {
       for (const auto& m : masks)
         if (auto mask = m.instantiate<sensor_msgs::Image>()) occluders[mask->header.stamp] = mask;
     }
-    const std::vector<std::string> topics{"/camera/rgb/image_raw", "/camera/rgb/camera_info",
-                                          "/camera/depth_registered/image_raw", "/camera/depth_registered/camera_info",
-                                          "/probe_camera/image_raw", "/probe_camera/camera_info"};
+    const std::vector<std::string> topics{"/camera/rgb/image_raw",
+                                          "/camera/rgb/camera_info",
+                                          "/camera/depth_registered/image_raw",
+                                          "/camera/depth_registered/camera_info",
+                                          "/probe_camera/image_raw",
+                                          "/probe_camera/camera_info"};
     // A reader thread decodes the bag ahead, at the lowest CPU priority: decompressing three
     // images per frame is the benchmark's work, not the sensor's, and must not delay the chain.
     struct Message {
@@ -431,7 +437,8 @@ class ArBenchNodelet : public nodelet::Nodelet {
       std::unique_lock<std::mutex> lock(ready_mutex);
       ready_cv.wait(lock, [&] { return ready.size() >= 15 || done; });
     }
-    ros::Publisher* publishers[6] = {&rgb_pub_, &rgb_info_pub_, &depth_pub_, &depth_info_pub_, &probe_pub_, &probe_info_pub_};
+    ros::Publisher* publishers[6] = {&rgb_pub_,        &rgb_info_pub_, &depth_pub_,
+                                     &depth_info_pub_, &probe_pub_,    &probe_info_pub_};
     // The measured phase: no extra image (unless occlusion is scored: where the volume is drawn).
     if (phase + 1 == int(bags_.size()) && !score_occlusion_) volume_sub_.shutdown();
     const auto start = std::chrono::steady_clock::now();
@@ -460,7 +467,8 @@ class ArBenchNodelet : public nodelet::Nodelet {
       // it was exposed, as long after the depth as in the recording (12 ms), with that stamp.
       double colour_offset = 0;
       for (const Message& m : f.messages)
-        if (m.topic == 0 && m.image) colour_offset = std::clamp((m.image->header.stamp - f.recorded).toSec(), 0.0, 0.5 / rate_);
+        if (m.topic == 0 && m.image)
+          colour_offset = std::clamp((m.image->header.stamp - f.recorded).toSec(), 0.0, 0.5 / rate_);
       bool colour = false;
       for (int pass = 0; pass < 2; ++pass) {
         const bool colour_pass = pass == 1;
@@ -532,23 +540,27 @@ class ArBenchNodelet : public nodelet::Nodelet {
     js << "  },\n";
     const double wall = (live_end_wall_ - live_start_wall_).toSec();
     js << "  \"process\": {\"cpu_cores_live\": " << json(wall > 0 ? (live_end_cpu_ - live_start_cpu_) / wall : NAN)
-       << ", \"reader_fell_behind\": " << late_frames_ << ", \"rss_includes\": \"the benchmark's bag reader, up to 20 decoded frames ahead (about 50 MB)\"" << ", \"rss_mb\": " << json(statusMb("VmRSS")) << ", \"rss_peak_mb\": " << json(statusMb("VmHWM")) << "},\n";
+       << ", \"reader_fell_behind\": " << late_frames_
+       << ", \"rss_includes\": \"the benchmark's bag reader, up to 20 decoded frames ahead (about 50 MB)\""
+       << ", \"rss_mb\": " << json(statusMb("VmRSS")) << ", \"rss_peak_mb\": " << json(statusMb("VmHWM")) << "},\n";
     const RegistrationStudy reg = registration_study_ ? registrationStudy(volume, *preset, skin) : RegistrationStudy{};
     js << "  \"registration\": " << reg.json << ",\n";
     const Quantiles ex = quantilesOf(exposure_ratios_);
-    js << "  \"exposure\": {\"augmented_over_camera_luminance\": {\"median\": " << json(ex.p50) << ", \"frames\": " << ex.count
+    js << "  \"exposure\": {\"augmented_over_camera_luminance\": {\"median\": " << json(ex.p50)
+       << ", \"frames\": " << ex.count
        << "}, \"where\": \"pixels where the volume is opaque, scan phase after registration\"},\n";
     js << "  \"summary\": {\"ar_fps\": " << json(live.fps) << ", \"latency_ms_p95\": " << json(live.latency_p95)
        << ", \"dropped_ratio\": " << json(live.dropped) << ", \"overlay_rms_mm\": " << json(live.overlay_rms)
        << ", \"overlay_coarse_rms_mm\": " << json(live.overlay_coarse_rms)
-       << ", \"registration_success_ratio\": " << json(reg.success_ratio) << ", \"registration_s\": "
-       << json(reg.max_s) << ", \"compositing_ms_median\": " << json(live.compositing_ms)
+       << ", \"registration_success_ratio\": " << json(reg.success_ratio) << ", \"registration_s\": " << json(reg.max_s)
+       << ", \"compositing_ms_median\": " << json(live.compositing_ms)
        << ", \"occlusion_iou\": " << json(live.occlusion_iou) << "}\n}\n";
     std::ofstream(out_) << js.str();
-    NODELET_INFO("ar_bench: wrote %s: %.1f augmented images/s, latency p95 %.1f ms, %.2f %% dropped, overlay %.2f mm "
-                 "(coarse %.2f mm), registration %.0f %% from perturbed starts, %.2f s",
-                 out_.c_str(), live.fps, live.latency_p95, 100 * live.dropped, live.overlay_rms, live.overlay_coarse_rms,
-                 100 * reg.success_ratio, reg.max_s);
+    NODELET_INFO(
+        "ar_bench: wrote %s: %.1f augmented images/s, latency p95 %.1f ms, %.2f %% dropped, overlay %.2f mm "
+        "(coarse %.2f mm), registration %.0f %% from perturbed starts, %.2f s",
+        out_.c_str(), live.fps, live.latency_p95, 100 * live.dropped, live.overlay_rms, live.overlay_coarse_rms,
+        100 * reg.success_ratio, reg.max_s);
   }
 
   struct OcclusionScore {
@@ -596,7 +608,8 @@ class ArBenchNodelet : public nodelet::Nodelet {
     }
     Eigen::Affine3d fine_scale = Eigen::Affine3d::Identity();  // a generic volume's scale (not on tf)
     if (have_reg)
-      fine_scale.linear() = Eigen::Vector3d(registration_->scale.x, registration_->scale.y, registration_->scale.z).asDiagonal();
+      fine_scale.linear() =
+          Eigen::Vector3d(registration_->scale.x, registration_->scale.y, registration_->scale.z).asDiagonal();
     views_.clear();
     for (const InputFrame& f : in) {
       const auto a = arrivals_.find(f.stamp);
@@ -609,7 +622,8 @@ class ArBenchNodelet : public nodelet::Nodelet {
       Eigen::Isometry3d camera_from_volume_tf;
       try {
         // The chain's placement for the depth frame, against the truth at its instant.
-        camera_from_volume_tf = tf2::transformToEigen(tf_buffer_->lookupTransform(camera_frame_, volume_frame_, f.depth_stamp));
+        camera_from_volume_tf =
+            tf2::transformToEigen(tf_buffer_->lookupTransform(camera_frame_, volume_frame_, f.depth_stamp));
       } catch (const tf2::TransformException&) {
         continue;
       }
@@ -628,10 +642,11 @@ class ArBenchNodelet : public nodelet::Nodelet {
     s.latency_p95 = lq.p95;
     if (!overlay.empty()) s.overlay_rms = rmsOf(overlay), s.overlay_coarse_rms = rmsOf(overlay_coarse);
     std::ostringstream j;
-    j << "{\"frames_in\": " << in.size() << ", \"frames_out\": " << delivered << ", \"frames_with_volume\": " << augmented
-      << ", \"fps\": " << json(s.fps) << ", \"volume_fps\": " << json(augmented / seconds)
-      << ", \"dropped_ratio\": " << json(s.dropped) << ", \"latency_ms\": {\"p50\": " << json(lq.p50)
-      << ", \"p95\": " << json(lq.p95) << ", \"max\": " << json(lq.max) << "}, \"stage_ms\": {";
+    j << "{\"frames_in\": " << in.size() << ", \"frames_out\": " << delivered
+      << ", \"frames_with_volume\": " << augmented << ", \"fps\": " << json(s.fps)
+      << ", \"volume_fps\": " << json(augmented / seconds) << ", \"dropped_ratio\": " << json(s.dropped)
+      << ", \"latency_ms\": {\"p50\": " << json(lq.p50) << ", \"p95\": " << json(lq.p95)
+      << ", \"max\": " << json(lq.max) << "}, \"stage_ms\": {";
     bool first = true;
     for (const auto& [stage, per_frame] : timings_) {
       std::vector<double> v;
@@ -686,8 +701,8 @@ class ArBenchNodelet : public nodelet::Nodelet {
         v.push_back(1e3 * (begin - ready));
       }
       const Quantiles q = quantilesOf(v);
-      j << (k ? ", " : "") << "\"" << (k < 4 ? std::string("before_") + chain[k] : std::string("after_compositing")) << "\": {\"median\": "
-        << json(q.p50) << ", \"p95\": " << json(q.p95) << "}";
+      j << (k ? ", " : "") << "\"" << (k < 4 ? std::string("before_") + chain[k] : std::string("after_compositing"))
+        << "\": {\"median\": " << json(q.p50) << ", \"p95\": " << json(q.p95) << "}";
     }
     j << "}";
     if (occlusion_.count(phase)) {
@@ -696,13 +711,17 @@ class ArBenchNodelet : public nodelet::Nodelet {
       j << ", \"occlusion\": {\"frames\": " << o.frames << ", \"iou\": " << json(s.occlusion_iou)
         << ", \"real_share\": " << json(o.hidden_px > 0 ? double(o.real_px) / o.hidden_px : NAN)
         << ", \"volume_share\": " << json(o.hidden_px > 0 ? 1.0 - double(o.real_px) / o.hidden_px : NAN)
-        << ", \"real_share_worst_frame\": " << json(o.frame_real_share.empty() ? NAN : *std::min_element(o.frame_real_share.begin(), o.frame_real_share.end()))
+        << ", \"real_share_worst_frame\": "
+        << json(o.frame_real_share.empty() ? NAN
+                                           : *std::min_element(o.frame_real_share.begin(), o.frame_real_share.end()))
         << ", \"skipped\": " << o.skipped
-        << ", \"where\": \"where the volume is drawn: the true occluder's pixels (real_share: shown as the camera image) and the IoU of the compositor's occlusion mask with them\"}";
+        << ", \"where\": \"where the volume is drawn: the true occluder's pixels (real_share: shown as the camera "
+           "image) and the IoU of the compositor's occlusion mask with them\"}";
     }
     if (!overlay.empty())
-      j << ", \"overlay_rms_mm\": " << json(s.overlay_rms) << ", \"overlay_frame_mm\": {\"median\": "
-        << json(quantilesOf(overlay).p50) << ", \"max\": " << json(quantilesOf(overlay).max)
+      j << ", \"overlay_rms_mm\": " << json(s.overlay_rms)
+        << ", \"overlay_frame_mm\": {\"median\": " << json(quantilesOf(overlay).p50)
+        << ", \"max\": " << json(quantilesOf(overlay).max)
         << "}, \"overlay_coarse_rms_mm\": " << json(s.overlay_coarse_rms) << ", \"overlay_frames\": " << overlay.size();
     j << "}";
     s.json = j.str();
@@ -745,7 +764,8 @@ class ArBenchNodelet : public nodelet::Nodelet {
     const marvis_render::RegistrationResult fine = reg.refine(model, coarse, marvis_render::FineParams());
     const double auto_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
     const Eigen::Affine3d ref(reference.matrix());
-    const double coarse_mm = placementRmsMm(skin, coarse.matrix(), ref), fine_mm = placementRmsMm(skin, fine.placement.matrix(), ref);
+    const double coarse_mm = placementRmsMm(skin, coarse.matrix(), ref),
+                 fine_mm = placementRmsMm(skin, fine.placement.matrix(), ref);
     // From perturbed starts: the coarse placement turned 30 deg about a random axis through the
     // model's centre and moved 30 mm in a random direction.
     Eigen::Vector3d centre = Eigen::Vector3d::Zero();
@@ -777,9 +797,11 @@ class ArBenchNodelet : public nodelet::Nodelet {
       << ", \"fine_rms_mm\": " << json(fine.rms_mm) << ", \"fine_inlier_ratio\": " << json(fine.inlier_ratio)
       << ", \"in_graph_ms\": " << json(registration_->registration_ms) << ", \"automatic_s\": " << json(auto_s)
       << ", \"perturbed_starts\": " << perturbed_starts_ << ", \"perturbation\": \"30 deg, 30 mm\""
-      << ", \"perturbed_success_ratio\": " << json(r.success_ratio) << ", \"perturbed_error_mm\": {\"median\": "
-      << json(quantilesOf(errors).p50) << ", \"max\": " << json(quantilesOf(errors).max)
-      << "}, \"seconds\": {\"median\": " << json(quantilesOf(seconds).p50) << ", \"max\": " << json(quantilesOf(seconds).max)
+      << ", \"perturbed_success_ratio\": " << json(r.success_ratio)
+      << ", \"perturbed_error_mm\": {\"median\": " << json(quantilesOf(errors).p50)
+      << ", \"max\": " << json(quantilesOf(errors).max)
+      << "}, \"seconds\": {\"median\": " << json(quantilesOf(seconds).p50)
+      << ", \"max\": " << json(quantilesOf(seconds).max)
       << "}, \"reference\": \"the mean over live frames of the tracked model frame against the true volume pose\"}";
     r.json = j.str();
     return r;

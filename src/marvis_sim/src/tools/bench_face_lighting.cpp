@@ -36,9 +36,14 @@ using Sh9 = std::array<double, 9>;  // grey coefficients
 // marvis_msgs carries them (written out again here, not taken from the estimator's library).
 Sh9 basis(const Eigen::Vector3d& d) {
   const double x = d.x(), y = d.y(), z = d.z(), pi = M_PI;
-  return {0.5 / std::sqrt(pi),          std::sqrt(3 / (4 * pi)) * y,  std::sqrt(3 / (4 * pi)) * z,
-          std::sqrt(3 / (4 * pi)) * x,  std::sqrt(15 / (4 * pi)) * x * y, std::sqrt(15 / (4 * pi)) * y * z,
-          std::sqrt(5 / (16 * pi)) * (3 * z * z - 1), std::sqrt(15 / (4 * pi)) * x * z,
+  return {0.5 / std::sqrt(pi),
+          std::sqrt(3 / (4 * pi)) * y,
+          std::sqrt(3 / (4 * pi)) * z,
+          std::sqrt(3 / (4 * pi)) * x,
+          std::sqrt(15 / (4 * pi)) * x * y,
+          std::sqrt(15 / (4 * pi)) * y * z,
+          std::sqrt(5 / (16 * pi)) * (3 * z * z - 1),
+          std::sqrt(15 / (4 * pi)) * x * z,
           std::sqrt(15 / (16 * pi)) * (x * x - y * y)};
 }
 
@@ -126,7 +131,8 @@ Result run(const std::string& bag, int finish_after, int every, double band2_rid
   int tracked_since_finish = 0;
   for (int i = 0; reader.next(f); ++i) {
     if (!tracker) {
-      tracker = std::make_unique<marvis_tracking::KinfuTracker>(marvis_tracking::KinfuParams{}, marvis_sim::intrinsicsOf(f));
+      tracker =
+          std::make_unique<marvis_tracking::KinfuTracker>(marvis_tracking::KinfuParams{}, marvis_sim::intrinsicsOf(f));
       segmenter.setFocalLength(float(f.fx));
     }
     const bool reconstructing = !tracker->frozen();
@@ -166,7 +172,8 @@ void mergeSummary(const std::string& path, const std::string& keys) {
   const std::size_t at = s.find("\"summary\": {");
   if (at == std::string::npos) return;
   // Drop the keys of an earlier merge, then add these after the brace.
-  for (const char* key : {"ara_w128_face_min", "dominant_dir_err_deg_face_max", "face_ms_median", "face_estimates_min"}) {
+  for (const char* key :
+       {"ara_w128_face_min", "dominant_dir_err_deg_face_max", "face_ms_median", "face_estimates_min"}) {
     const std::size_t k = s.find(std::string("\"") + key + "\"");
     if (k == std::string::npos) continue;
     const std::size_t end = s.find_first_of(",}", k);
@@ -185,15 +192,21 @@ int main(int argc, char** argv) {
   std::vector<std::string> bags;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
-    if (a == "--out" && i + 1 < argc) out = argv[++i];
-    else if (a == "--merge" && i + 1 < argc) merge = argv[++i];
-    else if (a == "--finish-after" && i + 1 < argc) finish_after = std::stoi(argv[++i]);
-    else if (a == "--every" && i + 1 < argc) every = std::max(1, std::stoi(argv[++i]));
-    else if (a == "--band2-ridge" && i + 1 < argc) band2_ridge = std::stod(argv[++i]);
+    if (a == "--out" && i + 1 < argc)
+      out = argv[++i];
+    else if (a == "--merge" && i + 1 < argc)
+      merge = argv[++i];
+    else if (a == "--finish-after" && i + 1 < argc)
+      finish_after = std::stoi(argv[++i]);
+    else if (a == "--every" && i + 1 < argc)
+      every = std::max(1, std::stoi(argv[++i]));
+    else if (a == "--band2-ridge" && i + 1 < argc)
+      band2_ridge = std::stod(argv[++i]);
     else if (!a.empty() && a[0] == '-') {
       std::cerr << "bench_face_lighting: unknown option " << a << "\n";
       return 2;
-    } else bags.push_back(a);
+    } else
+      bags.push_back(a);
   }
   if (bags.empty()) {
     std::cerr << "usage: bench_face_lighting [--out JSON] [--merge JSON] [--finish-after N] [--every N] SCAN_BAG...\n";
@@ -225,8 +238,9 @@ int main(int argc, char** argv) {
     for (std::size_t i = 0; i < results.size(); ++i)
       json << (i ? ",\n" : "\n") << "    {\"bag\": \"" << results[i].bag << "\", \"head\": \"" << results[i].head
            << "\", \"environment\": \"" << results[i].environment << "\", \"estimates\": " << results[i].estimates
-           << ", \"ara_median\": " << num(results[i].ara_median) << ", \"dominant_dir_err_deg_median\": "
-           << num(results[i].dir_err_median) << ", \"ms_median\": " << num(results[i].ms_median) << "}";
+           << ", \"ara_median\": " << num(results[i].ara_median)
+           << ", \"dominant_dir_err_deg_median\": " << num(results[i].dir_err_median)
+           << ", \"ms_median\": " << num(results[i].ms_median) << "}";
     json << "\n  ]\n}\n";
     json.close();
     mergeSummary(merge, keys.str());

@@ -61,16 +61,26 @@ Options parse(int argc, char** argv) {
       if (i + 1 >= argc) throw std::invalid_argument(a + " needs a value");
       return argv[++i];
     };
-    if (a == "--data") o.data = value();
-    else if (a == "--out") o.out = value();
-    else if (a == "--every") o.every = std::max(1, std::stoi(value()));
-    else if (a == "--min-head-px") o.min_head_px = std::stoi(value());
-    else if (a == "--threads") o.threads = std::stoi(value());
-    else if (a == "--heads") o.heads = split(value());
-    else if (a == "--scripts") o.scripts = split(value());
-    else if (a == "--face-roi") o.face_roi = true;
-    else if (a == "--model-error-mm") o.model_error_mm = std::stod(value());
-    else throw std::invalid_argument("unknown argument '" + a + "'");
+    if (a == "--data")
+      o.data = value();
+    else if (a == "--out")
+      o.out = value();
+    else if (a == "--every")
+      o.every = std::max(1, std::stoi(value()));
+    else if (a == "--min-head-px")
+      o.min_head_px = std::stoi(value());
+    else if (a == "--threads")
+      o.threads = std::stoi(value());
+    else if (a == "--heads")
+      o.heads = split(value());
+    else if (a == "--scripts")
+      o.scripts = split(value());
+    else if (a == "--face-roi")
+      o.face_roi = true;
+    else if (a == "--model-error-mm")
+      o.model_error_mm = std::stod(value());
+    else
+      throw std::invalid_argument("unknown argument '" + a + "'");
   }
   return o;
 }
@@ -107,12 +117,13 @@ void referenceModel(const HeadModel& head, double spacing, std::vector<Eigen::Ve
 #pragma omp parallel for schedule(dynamic)
   for (int v = 0; v < int(views.size()); ++v) {
     const Eigen::Vector3d w = views[v];
-    const Eigen::Vector3d a = w.cross(std::abs(w.z()) < 0.9 ? Eigen::Vector3d::UnitZ() : Eigen::Vector3d::UnitY()).normalized();
+    const Eigen::Vector3d a =
+        w.cross(std::abs(w.z()) < 0.9 ? Eigen::Vector3d::UnitZ() : Eigen::Vector3d::UnitY()).normalized();
     const Eigen::Vector3d b = w.cross(a);
     for (int i = 0; i < n; ++i)
       for (int j = 0; j < n; ++j) {
-        const Eigen::Vector3d origin = centre + radius * w + (-radius + (i + 0.5) * spacing) * a +
-                                       (-radius + (j + 0.5) * spacing) * b;
+        const Eigen::Vector3d origin =
+            centre + radius * w + (-radius + (i + 0.5) * spacing) * a + (-radius + (j + 0.5) * spacing) * b;
         double t;
         Eigen::Vector3d normal;
         if (!head.intersect(origin, -w, 0.0, 2 * radius, t, normal)) continue;
@@ -133,7 +144,10 @@ void distortModel(std::vector<Eigen::Vector3f>& points, const std::vector<Eigen:
   std::mt19937 rng(11);
   std::normal_distribution<double> gauss;
   std::uniform_real_distribution<double> uniform(0, 1);
-  struct Wave { Eigen::Vector3d k; double phase; };
+  struct Wave {
+    Eigen::Vector3d k;
+    double phase;
+  };
   std::vector<Wave> waves;
   for (int i = 0; i < 3; ++i) {
     const Eigen::Vector3d dir = Eigen::Vector3d(gauss(rng), gauss(rng), gauss(rng)).normalized();
@@ -190,14 +204,16 @@ std::string json(const Figures& f) {
     << ", \"skipped_out_of_view\": " << f.out_of_view << ", \"no_answer\": " << f.no_answer
     << ", \"failures\": " << f.failures
     << ", \"success_ratio\": " << num(f.evaluated ? 1.0 - double(f.failures) / f.evaluated : NAN)
-    << ", \"rot_err_deg_median\": " << num(median(f.rot_deg)) << ", \"rot_err_deg_p90\": " << num(percentile(f.rot_deg, 0.9))
+    << ", \"rot_err_deg_median\": " << num(median(f.rot_deg))
+    << ", \"rot_err_deg_p90\": " << num(percentile(f.rot_deg, 0.9))
     << ", \"centre_err_mm_median\": " << num(median(f.centre_mm))
     << ", \"centre_err_mm_p90\": " << num(percentile(f.centre_mm, 0.9)) << ", \"ms_median\": " << num(median(f.ms))
     << ", \"ms_max\": " << num(percentile(f.ms, 1.0)) << ", \"cpu_ms_median\": " << num(median(f.cpu_ms))
-    << ", \"cpu_ms_max\": " << num(percentile(f.cpu_ms, 1.0)) << ", \"inlier_ratio_median\": " << num(median(f.inlier_ratio))
-    << ", \"head_absent_frames\": " << f.absent << ", \"false_answers_head_absent\": " << f.false_answers
-    << ", \"train_ms\": " << num(f.train_ms) << ", \"model_points\": " << f.model_points
-    << ", \"model_samples\": " << f.model_samples << ", \"wrong_answers\": [";
+    << ", \"cpu_ms_max\": " << num(percentile(f.cpu_ms, 1.0))
+    << ", \"inlier_ratio_median\": " << num(median(f.inlier_ratio)) << ", \"head_absent_frames\": " << f.absent
+    << ", \"false_answers_head_absent\": " << f.false_answers << ", \"train_ms\": " << num(f.train_ms)
+    << ", \"model_points\": " << f.model_points << ", \"model_samples\": " << f.model_samples
+    << ", \"wrong_answers\": [";
   for (std::size_t i = 0; i < f.failed.size(); ++i) s << (i ? ", " : "") << "\"" << f.failed[i] << "\"";
   s << "]}";
   return s.str();
@@ -256,10 +272,20 @@ int main(int argc, char** argv) {
             if (estimate) ++f.false_answers;
             continue;
           }
-          if (faceAngleToCamera(frame.camera_from_head) > 60) { ++f.turned_away; continue; }
-          if (head_px < o.min_head_px) { ++f.out_of_view; continue; }
+          if (faceAngleToCamera(frame.camera_from_head) > 60) {
+            ++f.turned_away;
+            continue;
+          }
+          if (head_px < o.min_head_px) {
+            ++f.out_of_view;
+            continue;
+          }
           ++f.evaluated;
-          if (!estimate) { ++f.no_answer; ++f.failures; continue; }
+          if (!estimate) {
+            ++f.no_answer;
+            ++f.failures;
+            continue;
+          }
           const Eigen::Matrix3d R = estimate->camera_from_model.linear().cast<double>();
           const double rot = Eigen::AngleAxisd(R.transpose() * frame.camera_from_head.linear()).angle() * 180 / M_PI;
           const double centre =
@@ -277,12 +303,13 @@ int main(int argc, char** argv) {
             f.failed.push_back(line);
           }
         }
-        std::printf("bench_head_pose: %-8s %-6s evaluated %3d  success %5.1f %%  rot %5.2f deg  centre %5.2f mm  "
-                    "(p90 %5.2f deg %5.2f mm)  %5.1f ms (cpu %5.1f ms)  false answers %d/%d\n",
-                    head.c_str(), script.c_str(), f.evaluated,
-                    f.evaluated ? 100.0 * (1.0 - double(f.failures) / f.evaluated) : NAN, median(f.rot_deg),
-                    median(f.centre_mm), percentile(f.rot_deg, 0.9), percentile(f.centre_mm, 0.9), median(f.ms),
-                    median(f.cpu_ms), f.false_answers, f.absent);
+        std::printf(
+            "bench_head_pose: %-8s %-6s evaluated %3d  success %5.1f %%  rot %5.2f deg  centre %5.2f mm  "
+            "(p90 %5.2f deg %5.2f mm)  %5.1f ms (cpu %5.1f ms)  false answers %d/%d\n",
+            head.c_str(), script.c_str(), f.evaluated,
+            f.evaluated ? 100.0 * (1.0 - double(f.failures) / f.evaluated) : NAN, median(f.rot_deg),
+            median(f.centre_mm), percentile(f.rot_deg, 0.9), percentile(f.centre_mm, 0.9), median(f.ms),
+            median(f.cpu_ms), f.false_answers, f.absent);
         std::fflush(stdout);
         all.push_back(f);
       }
@@ -301,24 +328,27 @@ int main(int argc, char** argv) {
     if (!out) throw std::runtime_error("cannot write " + o.out);
     out << "{\n  \"summary\": {\n    \"head_pose_rot_err_deg_median\": " << num(median(rot))
         << ",\n    \"head_pose_centre_err_mm_median\": " << num(median(centre))
-        << ",\n    \"head_pose_success_ratio\": " << num(success) << ",\n    \"head_pose_ms_median\": " << num(median(ms))
-        << "\n  },\n  \"settings\": {\"every\": " << o.every << ", \"min_head_px\": " << o.min_head_px
-        << ", \"face_roi\": " << (o.face_roi ? "true" : "false") << ", \"threads\": " << o.threads
-        << ", \"model_error_mm\": " << o.model_error_mm
+        << ",\n    \"head_pose_success_ratio\": " << num(success)
+        << ",\n    \"head_pose_ms_median\": " << num(median(ms)) << "\n  },\n  \"settings\": {\"every\": " << o.every
+        << ", \"min_head_px\": " << o.min_head_px << ", \"face_roi\": " << (o.face_roi ? "true" : "false")
+        << ", \"threads\": " << o.threads << ", \"model_error_mm\": " << o.model_error_mm
         << ", \"max_face_angle_deg\": 60, \"failure_rot_deg\": 15, \"failure_centre_mm\": 20}"
         << ",\n  \"head_pose_rot_err_deg_p90\": " << num(percentile(rot, 0.9))
         << ",\n  \"head_pose_centre_err_mm_p90\": " << num(percentile(centre, 0.9))
         << ",\n  \"head_pose_ms_max\": " << num(percentile(ms, 1.0))
-        << ",\n  \"head_pose_cpu_ms_median\": " << num(median(cpu_ms)) << ",\n  \"head_pose_cpu_ms_max\": " << num(percentile(cpu_ms, 1.0)) << ",\n  \"evaluated_frames\": " << evaluated
-        << ",\n  \"failures\": " << failures << ",\n  \"head_absent_frames\": " << absent
-        << ",\n  \"false_answers_head_absent\": " << false_answers << ",\n  \"runs\": [";
+        << ",\n  \"head_pose_cpu_ms_median\": " << num(median(cpu_ms))
+        << ",\n  \"head_pose_cpu_ms_max\": " << num(percentile(cpu_ms, 1.0))
+        << ",\n  \"evaluated_frames\": " << evaluated << ",\n  \"failures\": " << failures
+        << ",\n  \"head_absent_frames\": " << absent << ",\n  \"false_answers_head_absent\": " << false_answers
+        << ",\n  \"runs\": [";
     for (std::size_t i = 0; i < all.size(); ++i) out << (i ? ",\n    " : "\n    ") << json(all[i]);
     out << "\n  ]\n}\n";
-    std::printf("bench_head_pose: all: %d frames, success %.1f %%, rotation %.2f deg, centre %.2f mm (medians), "
-                "%.1f ms median (cpu %.1f ms), %.1f ms max (cpu %.1f ms), %d false answers in %d frames without the head -> %s\n",
-                evaluated, 100 * success, median(rot), median(centre), median(ms), median(cpu_ms), percentile(ms, 1.0),
-                percentile(cpu_ms, 1.0), false_answers,
-                absent, o.out.c_str());
+    std::printf(
+        "bench_head_pose: all: %d frames, success %.1f %%, rotation %.2f deg, centre %.2f mm (medians), "
+        "%.1f ms median (cpu %.1f ms), %.1f ms max (cpu %.1f ms), %d false answers in %d frames without the head -> "
+        "%s\n",
+        evaluated, 100 * success, median(rot), median(centre), median(ms), median(cpu_ms), percentile(ms, 1.0),
+        percentile(cpu_ms, 1.0), false_answers, absent, o.out.c_str());
   } catch (const std::exception& e) {
     std::cerr << "bench_head_pose: " << e.what() << "\n";
     return 2;

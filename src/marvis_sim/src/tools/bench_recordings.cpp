@@ -17,7 +17,6 @@
 #include "marvis_tracking/face_detector.hpp"
 #include "marvis_tracking/face_segmentation.hpp"
 
-
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -90,7 +89,6 @@ std::vector<Candidate> candidates() {
 }
 constexpr std::size_t kDefaultFull = 0, kDefault = 1, kDefaultInSegmenter = 2, kSeed = 3;
 
-
 // A detection counts when it lies on the head: the registered depth at the box centre
 // (median of its middle ninth) is within 20 cm in front of / 5 cm behind the head centre.
 bool onTheHead(const cv::Rect& box, const cv::Mat& depth_mm, const Eigen::Isometry3d& camera_from_head) {
@@ -114,7 +112,8 @@ FaceFigures faceRate(const std::string& path, const std::vector<Candidate>& cand
   fig.bag = path;
   fig.head = sidecarValue(path, "head");
   fig.environment = sidecarEnvironment(path);
-  if (fig.head.empty() || fig.environment.empty()) throw std::runtime_error("no head or environment in the yaml of " + path);
+  if (fig.head.empty() || fig.environment.empty())
+    throw std::runtime_error("no head or environment in the yaml of " + path);
   fig.candidates.resize(cands.size());
   std::vector<std::unique_ptr<marvis_tracking::FaceSegmenter>> detectors;
   for (const Candidate& c : cands) {
@@ -150,8 +149,10 @@ FaceFigures faceRate(const std::string& path, const std::vector<Candidate>& cand
         face = detectors[c]->detector().detect(rgb);
       }
       fig.candidates[c].ms_sum += msSince(t0);
-      if (face && onTheHead(*face, depth, head)) ++fig.candidates[c].found;
-      else if (face) ++fig.candidates[c].off_head;
+      if (face && onTheHead(*face, depth, head))
+        ++fig.candidates[c].found;
+      else if (face)
+        ++fig.candidates[c].off_head;
     }
   }
   return fig;
@@ -176,8 +177,10 @@ int main(int argc, char** argv) {
   std::vector<std::string> bags;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
-    if (a == "--out" && i + 1 < argc) out = argv[++i];
-    else bags.push_back(a);
+    if (a == "--out" && i + 1 < argc)
+      out = argv[++i];
+    else
+      bags.push_back(a);
   }
   if (bags.empty()) {
     std::cerr << "usage: bench_recordings [--out JSON] SCAN_BAG...\n";
@@ -209,7 +212,8 @@ int main(int argc, char** argv) {
 
     std::printf("\nfrontal face detection rate (whole-image search each frame), off-head detections in ()\n");
     std::printf("%-44s", "detector");
-    for (const FaceFigures& f : faces) std::printf(" %14s", (f.head.substr(0, 6) + "/" + f.environment.substr(0, 6)).c_str());
+    for (const FaceFigures& f : faces)
+      std::printf(" %14s", (f.head.substr(0, 6) + "/" + f.environment.substr(0, 6)).c_str());
     std::printf(" %8s\n", "ms/det");
     for (std::size_t c = 0; c < cands.size(); ++c) {
       std::printf("%-44s", cands[c].name.c_str());
@@ -221,9 +225,10 @@ int main(int argc, char** argv) {
       }
       std::printf(" %8.1f\n", n ? ms / n : 0.0);
     }
-    std::printf("\ndetection in the live path (FaceSegmenter, every frame): %.2f ms mean, %.2f ms p95 per frame"
-                " (the seed's detector in the same run: %.2f / %.2f ms)\n",
-                meanOf(live_all), percentile(live_all, 0.95), meanOf(live_all_seed), percentile(live_all_seed, 0.95));
+    std::printf(
+        "\ndetection in the live path (FaceSegmenter, every frame): %.2f ms mean, %.2f ms p95 per frame"
+        " (the seed's detector in the same run: %.2f / %.2f ms)\n",
+        meanOf(live_all), percentile(live_all, 0.95), meanOf(live_all_seed), percentile(live_all_seed, 0.95));
     std::printf("\n%-40s %10s %10s\n", "depth noise on a plane at 0.7 m", "measured", "model");
     std::printf("%-40s %10.3f %10.3f  (ratio %.3f)\n", "sigma (mm)", sigma, model, sigma / model);
     for (double z : {0.5, 1.0, 1.3, 2.0})
@@ -246,10 +251,10 @@ int main(int argc, char** argv) {
       json << (i ? ",\n" : "\n") << "    {\"bag\": \"" << f.bag << "\", \"head\": \"" << f.head
            << "\", \"environment\": \"" << f.environment << "\", \"frontal_frames\": " << f.frontal
            << ", \"found\": " << f.candidates[kDefaultFull].found << ", \"rate\": " << f.rate(kDefaultFull)
-           << ", \"rate_half_resolution\": " << f.rate(kDefault) << ", \"rate_in_segmenter\": " << f.rate(kDefaultInSegmenter)
-           << ", \"live_ms_mean\": " << meanOf(f.live_ms) << ", \"live_ms_p95\": " << percentile(f.live_ms, 0.95)
-           << ", \"live_ms_mean_seed_detector\": " << meanOf(f.live_ms_seed)
-           << ",\n     \"detectors\": {";
+           << ", \"rate_half_resolution\": " << f.rate(kDefault)
+           << ", \"rate_in_segmenter\": " << f.rate(kDefaultInSegmenter) << ", \"live_ms_mean\": " << meanOf(f.live_ms)
+           << ", \"live_ms_p95\": " << percentile(f.live_ms, 0.95)
+           << ", \"live_ms_mean_seed_detector\": " << meanOf(f.live_ms_seed) << ",\n     \"detectors\": {";
       for (std::size_t c = 0; c < cands.size(); ++c)
         json << (c ? ", " : "") << "\"" << cands[c].name << "\": {\"rate\": " << f.rate(c)
              << ", \"off_head\": " << f.candidates[c].off_head

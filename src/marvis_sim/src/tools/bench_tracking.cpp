@@ -95,10 +95,12 @@ Sequence run(KinfuTracker& tracker, FaceSegmenter& segmenter, const std::string&
                 << " deg " << ((dg * c) - c).norm() * 1000 << " mm\n";
     }
     if (n <= g_verbose_frames || (g_verbose_frames < 0 && !r.tracked))
-      std::cout << "    " << name << " " << n << " " << toString(r.state) << (r.tracked ? " tracked" : " LOST") << " rms "
-                << r.icp.rms * 1000 << " mm inliers " << r.icp.inliers << "/" << r.icp.live_points << " eig "
+      std::cout << "    " << name << " " << n << " " << toString(r.state) << (r.tracked ? " tracked" : " LOST")
+                << " rms " << r.icp.rms * 1000 << " mm inliers " << r.icp.inliers << "/" << r.icp.live_points << " eig "
                 << r.icp.min_eigenvalue << " face " << seg.face_detected << " box "
-                << (seg.face ? std::to_string(seg.face->x) + "," + std::to_string(seg.face->y) + " " + std::to_string(seg.face->width) : "-")
+                << (seg.face ? std::to_string(seg.face->x) + "," + std::to_string(seg.face->y) + " " +
+                                   std::to_string(seg.face->width)
+                             : "-")
                 << " kept " << cv::countNonZero(seg.depth_m) << " support " << r.model_support << " visible "
                 << r.visible_model_share << " " << r.message << "\n";
     s.recovered += r.recovered;
@@ -183,11 +185,11 @@ HeadResult benchHead(const std::string& head_name, const std::string& data, cons
   F["scan_ate_rmse_mm"] = marvis_sim::ateRmseMm(scan.est, scan.gt, scan_offset, scan.tracked);
   F["scan_rot_rmse_deg"] = marvis_sim::rotationRmseDeg(scan.est, scan.gt, scan_offset, scan.tracked);
   F["scan_untracked_frames"] = scan.lost_frames;
-  for (const char* stage : kScanStages)
-    F[std::string("scan_") + stage + "_ms_median"] = median(scan.ms.at(stage));
+  for (const char* stage : kScanStages) F[std::string("scan_") + stage + "_ms_median"] = median(scan.ms.at(stage));
   const auto& ir = scan.ms.at("integrate_raycast");
   F["integrate_raycast_ms_median"] = median(ir);
-  F["integrate_raycast_ms_median_first60"] = median(std::vector<double>(ir.begin(), ir.begin() + std::min<std::size_t>(60, ir.size())));
+  F["integrate_raycast_ms_median_first60"] =
+      median(std::vector<double>(ir.begin(), ir.begin() + std::min<std::size_t>(60, ir.size())));
   F["model_blocks"] = double(tracker.volume().allocatedBlocks());
   F["model_memory_mb"] = tracker.volume().memoryBytes() / 1e6;
 
@@ -273,7 +275,10 @@ HeadResult benchHead(const std::string& head_name, const std::string& data, cons
   const std::vector<bool>& good = within3mm.at("leave");
   int relocalized_at = -1;
   for (int i = std::max(0, back); back >= 0 && i < int(good.size()); ++i)
-    if (good[std::size_t(i)]) { relocalized_at = i; break; }
+    if (good[std::size_t(i)]) {
+      relocalized_at = i;
+      break;
+    }
   F["leave_head_back_frame"] = back;
   F["leave_relocalize_frames"] = back >= 0 && relocalized_at >= 0 ? relocalized_at - back : NAN;
   for (const auto& [k, v] : F) std::cout << "  " << head_name << " " << k << " = " << v << "\n";
@@ -299,8 +304,9 @@ void icpCheck(const std::string& bag, int frames) {
       const LiveFrame live = makeLiveFrame(s.depth_m, K);
       const IcpResult r = alignToModel(live, ref, K, prev, prev);
       const Eigen::Isometry3f err = r.camera_from_model * gt.inverse();
-      std::cout << "icp " << n << " ok " << r.ok << " rms " << r.rms * 1000 << " err " << err.translation().norm() * 1000
-                << " mm (at the head origin " << ((err * gt.translation()) - gt.translation()).norm() * 1000 << ") "
+      std::cout << "icp " << n << " ok " << r.ok << " rms " << r.rms * 1000 << " err "
+                << err.translation().norm() * 1000 << " mm (at the head origin "
+                << ((err * gt.translation()) - gt.translation()).norm() * 1000 << ") "
                 << Eigen::AngleAxisf(err.linear()).angle() * 180 / M_PI << " deg; ref px "
                 << cv::countNonZero(ref.depth) << " live " << live.validFinest() << "\n";
     }
@@ -360,8 +366,7 @@ int scanOnly(const std::string& head_name, const std::string& bags) {
   FaceSegmenter segmenter;
   KinfuTracker tracker(KinfuParams{}, marvis_sim::intrinsicsOf(first));
   const Sequence scan = run(tracker, segmenter, bag, "scan");
-  for (const char* stage : kScanStages)
-    std::cout << "  " << stage << " " << median(scan.ms.at(stage)) << " ms\n";
+  for (const char* stage : kScanStages) std::cout << "  " << stage << " " << median(scan.ms.at(stage)) << " ms\n";
   const auto& ir = scan.ms.at("integrate_raycast");
   std::cout << "  integrate_raycast_first60 "
             << median(std::vector<double>(ir.begin(), ir.begin() + std::min<std::size_t>(60, ir.size()))) << " ms\n";
@@ -383,7 +388,8 @@ void writeJson(const std::string& out, const Summary& summary, const std::vector
   for (std::size_t h = 0; h < heads.size(); ++h) {
     json << (h ? ",\n" : "\n") << "    \"" << heads[h].head << "\": {";
     std::size_t i = 0;
-    for (const auto& [k, v] : heads[h].figures) json << (i++ ? ",\n" : "\n") << "      \"" << k << "\": " << jsonNumber(v);
+    for (const auto& [k, v] : heads[h].figures)
+      json << (i++ ? ",\n" : "\n") << "      \"" << k << "\": " << jsonNumber(v);
     json << "\n    }";
   }
   json << "\n  }\n}\n";
@@ -393,8 +399,7 @@ void writeJson(const std::string& out, const Summary& summary, const std::vector
 // were measured on (the sidecar's realism).
 Summary scriptSummary(const std::vector<HeadResult>& heads, const std::string& bags) {
   Summary summary;
-  const std::string realism =
-      marvis_sim::sidecarValue(bags + "/" + heads.front().head + "_scan.bag", "realism");
+  const std::string realism = marvis_sim::sidecarValue(bags + "/" + heads.front().head + "_scan.bag", "realism");
   summary.push_back({"recordings", jsonText(realism.empty() ? "clean" : realism)});
   summary.push_back({"alignment", jsonText("scan")});
   summary.push_back({"model_rms_mm_max", jsonNumber(worst(heads, "model_rms_mm", true))});
@@ -411,7 +416,8 @@ Summary scriptSummary(const std::vector<HeadResult>& heads, const std::string& b
 
 int main(int argc, char** argv) {
   std::string data = "../shared/data", bags = "bags", out = "build/bench/tracking.json",
-              peers = "build/bench/tracking_peers.json", start = "build/bench/tracking_start.json", heads_arg = "headsq,chris_t1", scan_only;
+              peers = "build/bench/tracking_peers.json", start = "build/bench/tracking_start.json",
+              heads_arg = "headsq,chris_t1", scan_only;
   bool out_given = false;
   if (argc % 2 == 0) {
     std::cerr << "usage: bench_tracking [--data DIR] [--bags DIR] [--out JSON] [--peers JSON] [--start JSON]\n"
@@ -421,16 +427,27 @@ int main(int argc, char** argv) {
   }
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string a = argv[i];
-    if (a == "--data") data = argv[i + 1];
-    else if (a == "--bags") bags = argv[i + 1];
-    else if (a == "--out") out = argv[i + 1], out_given = true;
-    else if (a == "--peers") peers = argv[i + 1];
-    else if (a == "--start") start = argv[i + 1];
-    else if (a == "--heads") heads_arg = argv[i + 1];
-    else if (a == "--verbose-frames") g_verbose_frames = std::stoi(argv[i + 1]);
-    else if (a == "--scripts") g_scripts = argv[i + 1];
-    else if (a == "--icp-check") { icpCheck(argv[i + 1], 40); return 0; }
-    else if (a == "--scan-only") scan_only = argv[i + 1];
+    if (a == "--data")
+      data = argv[i + 1];
+    else if (a == "--bags")
+      bags = argv[i + 1];
+    else if (a == "--out")
+      out = argv[i + 1], out_given = true;
+    else if (a == "--peers")
+      peers = argv[i + 1];
+    else if (a == "--start")
+      start = argv[i + 1];
+    else if (a == "--heads")
+      heads_arg = argv[i + 1];
+    else if (a == "--verbose-frames")
+      g_verbose_frames = std::stoi(argv[i + 1]);
+    else if (a == "--scripts")
+      g_scripts = argv[i + 1];
+    else if (a == "--icp-check") {
+      icpCheck(argv[i + 1], 40);
+      return 0;
+    } else if (a == "--scan-only")
+      scan_only = argv[i + 1];
     else {
       std::cerr << "bench_tracking: unknown option " << a << "\n";
       return 2;
@@ -469,7 +486,8 @@ int main(int argc, char** argv) {
         {"live_ms_with_segmentation_median", jsonNumber(worst(heads, "live_live_path_ms_median", true))},
         {"reconstruction_ms_median", jsonNumber(worst(heads, "scan_reconstruction_ms_median", true))},
         {"integrate_raycast_ms_median", integrate_raycast},
-        {"integrate_raycast_ms_median_in_tracker", jsonNumber(worst(heads, "integrate_raycast_ms_median_first60", true))},
+        {"integrate_raycast_ms_median_in_tracker",
+         jsonNumber(worst(heads, "integrate_raycast_ms_median_first60", true))},
     };
     // The peers' figures (same frames, bench_tracking_peers) and the start under every
     // environment (bench_tracking_start), as they wrote them.

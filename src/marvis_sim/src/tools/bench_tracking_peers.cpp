@@ -159,7 +159,8 @@ DepthFrames readDepthFrames(const std::string& bag, int count) {
     f.width = frame.width;
     f.height = frame.height;
   }
-  if (int(f.depth.size()) < count) throw std::runtime_error(bag + " has fewer than " + std::to_string(count) + " frames");
+  if (int(f.depth.size()) < count)
+    throw std::runtime_error(bag + " has fewer than " + std::to_string(count) + " frames");
   return f;
 }
 
@@ -176,7 +177,10 @@ void checkRaycast(const open3d::core::Tensor& depth_o3d, const cv::Mat& input_mm
       if (z == 0 || z > kDepthMaxM * 1000) continue;
       ++head;
       const float r = ray[y * input_mm.cols + x];
-      if (r > 0) { ++hit; diff.push_back(std::abs(r * 1000.0 / kDepthScale - z)); }
+      if (r > 0) {
+        ++hit;
+        diff.push_back(std::abs(r * 1000.0 / kDepthScale - z));
+      }
     }
   fig.raycast_valid_share = head ? double(hit) / head : 0;
   fig.raycast_depth_diff_mm = medianOf(diff);
@@ -347,8 +351,12 @@ IcpFigures runFastIcp(const BagInfo& bag, const TrueHead& truth, const IcpParams
       // Rt maps the previous frame's points onto the current one's, p_cur = Rt p_prev (as
       // checked against the truth): with the camera fixed that is the head's motion in the
       // camera frame, camera_from_head[i] = Rt * camera_from_head[i-1].
-      if (ok) est.push_back(toIsometry(Rt) * est.back());
-      else { ++fig.failed; est.push_back(est.back()); }
+      if (ok)
+        est.push_back(toIsometry(Rt) * est.back());
+      else {
+        ++fig.failed;
+        est.push_back(est.back());
+      }
       fig.tracked.push_back(ok);
     }
     previous = current;
@@ -418,8 +426,8 @@ InterleavedFigures runInterleaved(const BagInfo& bag, const DepthFrames& frames,
       ours_integrate = msSince(t0);
       t0 = Clock::now();
       const bool have_view = view.depth.size() == depth_m.size();
-      const cv::Mat ranges = marvis_tracking::rayRanges(depth_m(window), have_view ? view.depth(window) : cv::Mat(), 8,
-                                                        0.05f, 0.006f);
+      const cv::Mat ranges =
+          marvis_tracking::rayRanges(depth_m(window), have_view ? view.depth(window) : cv::Mat(), 8, 0.05f, 0.006f);
       ours.rayCastInto(view, K, T, 0.2f, float(kDepthMaxM), window, ranges);
       ours_window = msSince(t0);
       t0 = Clock::now();
@@ -428,8 +436,8 @@ InterleavedFigures runInterleaved(const BagInfo& bag, const DepthFrames& frames,
     };
     auto runOpen3d = [&]() {
       auto t0 = Clock::now();
-      const o3d::core::Tensor blocks =
-          grid.GetUniqueBlockCoordinates(frames.depth[std::size_t(i)], K_full, T_o3d, kDepthScale, kDepthMaxM, kTruncVoxels);
+      const o3d::core::Tensor blocks = grid.GetUniqueBlockCoordinates(frames.depth[std::size_t(i)], K_full, T_o3d,
+                                                                      kDepthScale, kDepthMaxM, kTruncVoxels);
       grid.Integrate(blocks, frames.depth[std::size_t(i)], K_full, T_o3d, kDepthScale, kDepthMaxM, kTruncVoxels);
       o3d_integrate = msSince(t0);
       const float weight = std::min(float(i), 3.0f);
@@ -442,7 +450,13 @@ InterleavedFigures runInterleaved(const BagInfo& bag, const DepthFrames& frames,
                    kDepthMaxM, weight, kTruncVoxels);
       o3d_full = msSince(t0);
     };
-    if (i % 2 == 0) { runOurs(); runOpen3d(); } else { runOpen3d(); runOurs(); }
+    if (i % 2 == 0) {
+      runOurs();
+      runOpen3d();
+    } else {
+      runOpen3d();
+      runOurs();
+    }
     if (i < warmup) continue;
     fig.ours_window_ms.push_back(ours_integrate + ours_window);
     fig.ours_full_ms.push_back(ours_integrate + ours_full);
@@ -508,8 +522,8 @@ open3d::t::geometry::Image smoothDepthForNormals(const open3d::t::geometry::Imag
 }
 
 open3d::t::pipelines::odometry::OdometryResult trackFrameToModel(const open3d::t::pipelines::slam::Frame& input,
-                                                                   const open3d::t::pipelines::slam::Frame& raycast,
-                                                                   float depth_diff) {
+                                                                 const open3d::t::pipelines::slam::Frame& raycast,
+                                                                 float depth_diff) {
   namespace o3d = open3d;
   namespace odo = o3d::t::pipelines::odometry;
   const std::vector<int> iterations = {6, 3, 1};  // coarse to fine, Open3D's defaults
@@ -535,10 +549,9 @@ open3d::t::pipelines::odometry::OdometryResult trackFrameToModel(const open3d::t
   odo::OdometryResult result(o3d::core::Tensor::Eye(4, o3d::core::Float64, o3d::core::Device("CPU:0")), 0.0, 1.0);
   for (int i = 0; i < levels; ++i)
     for (int iter = 0; iter < iterations[std::size_t(i)]; ++iter) {
-      const odo::OdometryResult delta =
-          odo::ComputeOdometryResultPointToPlane(source_vertices[i], target_vertices[i], target_normals[i], Ks[i],
-                                                 result.transformation_, loss.depth_outlier_trunc_,
-                                                 loss.depth_huber_delta_);
+      const odo::OdometryResult delta = odo::ComputeOdometryResultPointToPlane(
+          source_vertices[i], target_vertices[i], target_normals[i], Ks[i], result.transformation_,
+          loss.depth_outlier_trunc_, loss.depth_huber_delta_);
       result.transformation_ = delta.transformation_.Matmul(result.transformation_);
       const bool converged = std::abs(result.fitness_ - delta.fitness_) / result.fitness_ < 1e-6 &&
                              std::abs(result.inlier_rmse_ - delta.inlier_rmse_) / result.inlier_rmse_ < 1e-6;
@@ -549,14 +562,12 @@ open3d::t::pipelines::odometry::OdometryResult trackFrameToModel(const open3d::t
   return result;
 }
 
-int headPixels(const cv::Mat& depth_mm) {
-  return cv::countNonZero((depth_mm > 0) & (depth_mm <= kDepthMaxM * 1000));
-}
+int headPixels(const cv::Mat& depth_mm) { return cv::countNonZero((depth_mm > 0) & (depth_mm <= kDepthMaxM * 1000)); }
 
 // One Open3D dense-SLAM pass over a recording; fuse = false keeps the model as it is.
-void runSlamPass(open3d::t::pipelines::slam::Model& model, const std::string& bag, bool fuse, int& frame_id,
-                 Poses& est, Poses& gt, std::vector<bool>& tracked, std::vector<double>* track_ms,
-                 std::vector<double>* raycast_ms, std::vector<double>* step_ms, int max_frames, float depth_diff) {
+void runSlamPass(open3d::t::pipelines::slam::Model& model, const std::string& bag, bool fuse, int& frame_id, Poses& est,
+                 Poses& gt, std::vector<bool>& tracked, std::vector<double>* track_ms, std::vector<double>* raycast_ms,
+                 std::vector<double>* step_ms, int max_frames, float depth_diff) {
   namespace o3d = open3d;
   HeadFrames reader(bag);
   RgbdFrame f;
@@ -580,8 +591,8 @@ void runSlamPass(open3d::t::pipelines::slam::Model& model, const std::string& ba
     auto castModelFrame = [&]() {
       if (!fuse)
         model.frustum_block_coords_ = model.voxel_grid_.GetUniqueBlockCoordinates(
-            input->GetDataAsImage("depth"), input->GetIntrinsics(), model.GetCurrentFramePose().Inverse().Contiguous(), kDepthScale,
-            kDepthMaxM, kTruncVoxels);
+            input->GetDataAsImage("depth"), input->GetIntrinsics(), model.GetCurrentFramePose().Inverse().Contiguous(),
+            kDepthScale, kDepthMaxM, kTruncVoxels);
       model.SynthesizeModelFrame(*raycast, kDepthScale, 0.1f, kDepthMaxM, kTruncVoxels, false);
     };
     if (!have_model_frame && !fuse) castModelFrame();  // from the caller's start pose
@@ -655,7 +666,8 @@ SlamFigures runOpen3dSlam(const BagInfo& scan, const BagInfo& live, const TrueHe
     std::vector<double> centre;
     for (std::size_t i = 0; i < live_est.size(); ++i)
       if (fig.tracked[i])
-        centre.push_back(1000.0 * ((live_est[i] * gt_from_est.inverse()).translation() - live_gt[i].translation()).norm());
+        centre.push_back(1000.0 *
+                         ((live_est[i] * gt_from_est.inverse()).translation() - live_gt[i].translation()).norm());
     fig.head_centre_rmse_mm = rmsOf(centre);
   } catch (const std::exception& e) {
     fig.error = e.what();
@@ -675,9 +687,9 @@ std::string jsonList(const std::vector<std::string>& items, const std::string& i
 std::string json(const Open3dFigures& f) {
   std::ostringstream s;
   s << "{\"bag\": \"" << f.bag << "\", \"head\": \"" << f.head << "\", \"block_resolution\": " << f.block_resolution
-    << ", \"threads\": " << f.threads
-    << ", \"frames\": " << f.frames << ", \"timed_frames\": " << f.total_ms.size()
-    << ", \"integrate_ms_median\": " << medianOf(f.integrate_ms) << ", \"raycast_ms_median\": " << medianOf(f.raycast_ms)
+    << ", \"threads\": " << f.threads << ", \"frames\": " << f.frames << ", \"timed_frames\": " << f.total_ms.size()
+    << ", \"integrate_ms_median\": " << medianOf(f.integrate_ms)
+    << ", \"raycast_ms_median\": " << medianOf(f.raycast_ms)
     << ", \"integrate_raycast_ms_median\": " << medianOf(f.total_ms)
     << ", \"integrate_raycast_cpu_ms_median\": " << medianOf(f.total_cpu_ms) << ", \"blocks\": " << f.blocks
     << ", \"raycast_hit_share\": " << f.raycast_valid_share
@@ -695,10 +707,11 @@ std::string json(const Accuracy& a) {
 std::string json(const IcpFigures& f) {
   std::ostringstream s;
   s << "{\"bag\": \"" << f.bag << "\", \"head\": \"" << f.head << "\", \"parameters\": \"" << f.params
-    << "\", \"frames\": " << f.frames << ", \"failed\": " << f.failed << ", \"tracked_ratio\": " << trackedRatio(f.tracked)
-    << ", \"ms_median\": " << medianOf(f.ms) << ", \"cpu_ms_median\": " << medianOf(f.cpu_ms)
-    << ", \"ate_rmse_mm\": " << f.from_truth.ate_rmse_mm << ", \"rot_rmse_deg\": " << f.from_truth.rot_rmse_deg
-    << ", \"overlay_rms_mm\": " << f.from_truth.overlay_rms_mm << ", \"overlay_max_mm\": " << f.from_truth.overlay_max_mm
+    << "\", \"frames\": " << f.frames << ", \"failed\": " << f.failed
+    << ", \"tracked_ratio\": " << trackedRatio(f.tracked) << ", \"ms_median\": " << medianOf(f.ms)
+    << ", \"cpu_ms_median\": " << medianOf(f.cpu_ms) << ", \"ate_rmse_mm\": " << f.from_truth.ate_rmse_mm
+    << ", \"rot_rmse_deg\": " << f.from_truth.rot_rmse_deg << ", \"overlay_rms_mm\": " << f.from_truth.overlay_rms_mm
+    << ", \"overlay_max_mm\": " << f.from_truth.overlay_max_mm
     << ",\n      \"diagnostic_self_aligned_tum\": " << json(f.tum)
     << ",\n      \"diagnostic_self_aligned_by_poses\": " << json(f.by_poses) << ",\n      \"position_spread_mm\": ["
     << f.position_spread_mm(0) << ", " << f.position_spread_mm(1) << ", " << f.position_spread_mm(2)
@@ -711,10 +724,10 @@ std::string json(const SlamFigures& f) {
   std::ostringstream s;
   s << "{\"scan_bag\": \"" << f.scan_bag << "\", \"live_bag\": \"" << f.live_bag << "\", \"head\": \"" << f.head
     << "\", \"error\": \"" << f.error << "\", \"scan_frames\": " << f.scan_frames
-    << ", \"scan_tracked_ratio\": " << trackedRatio(f.scan_tracked) << ", \"scan_step_ms_median\": "
-    << medianOf(f.scan_step_ms) << ", \"scan_accuracy\": " << json(f.scan_accuracy) << ",\n      \"live_frames\": "
-    << f.live_frames << ", \"live_tracked_ratio\": " << trackedRatio(f.tracked) << ", \"track_ms_median\": "
-    << medianOf(f.track_ms) << ", \"raycast_ms_median\": " << medianOf(f.raycast_ms)
+    << ", \"scan_tracked_ratio\": " << trackedRatio(f.scan_tracked)
+    << ", \"scan_step_ms_median\": " << medianOf(f.scan_step_ms) << ", \"scan_accuracy\": " << json(f.scan_accuracy)
+    << ",\n      \"live_frames\": " << f.live_frames << ", \"live_tracked_ratio\": " << trackedRatio(f.tracked)
+    << ", \"track_ms_median\": " << medianOf(f.track_ms) << ", \"raycast_ms_median\": " << medianOf(f.raycast_ms)
     << ", \"track_raycast_ms_median\": " << medianOf(f.total_ms) << ", \"live\": " << json(f.live)
     << ", \"head_centre_rmse_mm\": " << f.head_centre_rmse_mm << "}";
   return s.str();
@@ -751,25 +764,41 @@ int main(int argc, char** argv) {
   std::vector<std::string> bags;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
-    if (a == "--out" && i + 1 < argc) out = argv[++i];
-    else if (a == "--data" && i + 1 < argc) data = argv[++i];
-    else if (a == "--o3d-frames" && i + 1 < argc) o3d_frames = std::stoi(argv[++i]);
-    else if (a == "--icp-frames" && i + 1 < argc) icp_frames = std::stoi(argv[++i]);
-    else if (a == "--icp-scan-frames" && i + 1 < argc) icp_scan_frames = std::stoi(argv[++i]);
-    else if (a == "--icp-max-dist-mm" && i + 1 < argc) icp_params.max_dist_diff_m = std::stod(argv[++i]) / 1000.0;
-    else if (a == "--icp-angle-deg" && i + 1 < argc) icp_params.angle_threshold_deg = std::stod(argv[++i]);
+    if (a == "--out" && i + 1 < argc)
+      out = argv[++i];
+    else if (a == "--data" && i + 1 < argc)
+      data = argv[++i];
+    else if (a == "--o3d-frames" && i + 1 < argc)
+      o3d_frames = std::stoi(argv[++i]);
+    else if (a == "--icp-frames" && i + 1 < argc)
+      icp_frames = std::stoi(argv[++i]);
+    else if (a == "--icp-scan-frames" && i + 1 < argc)
+      icp_scan_frames = std::stoi(argv[++i]);
+    else if (a == "--icp-max-dist-mm" && i + 1 < argc)
+      icp_params.max_dist_diff_m = std::stod(argv[++i]) / 1000.0;
+    else if (a == "--icp-angle-deg" && i + 1 < argc)
+      icp_params.angle_threshold_deg = std::stod(argv[++i]);
     else if (a == "--icp-iterations" && i + 1 < argc) {  // fine,middle,coarse
       icp_params.iterations.clear();
       std::istringstream list(argv[++i]);
       for (std::string n; std::getline(list, n, ',');) icp_params.iterations.push_back(std::stoi(n));
-      if (icp_params.iterations.size() != 3) { bags.clear(); break; }
-    }
-    else if (a == "--warmup" && i + 1 < argc) warmup = std::stoi(argv[++i]);
-    else if (a == "--slam-frames" && i + 1 < argc) slam_frames = std::stoi(argv[++i]);
-    else if (a == "--no-slam") slam = false;
-    else if (a == "--interleaved") interleave = true;
-    else if (!a.empty() && a[0] == '-') { bags.clear(); break; }
-    else bags.push_back(a);
+      if (icp_params.iterations.size() != 3) {
+        bags.clear();
+        break;
+      }
+    } else if (a == "--warmup" && i + 1 < argc)
+      warmup = std::stoi(argv[++i]);
+    else if (a == "--slam-frames" && i + 1 < argc)
+      slam_frames = std::stoi(argv[++i]);
+    else if (a == "--no-slam")
+      slam = false;
+    else if (a == "--interleaved")
+      interleave = true;
+    else if (!a.empty() && a[0] == '-') {
+      bags.clear();
+      break;
+    } else
+      bags.push_back(a);
   }
   if (bags.empty() || o3d_frames <= warmup) {
     std::cerr << "usage: bench_tracking_peers [--data DIR] [--out JSON] [--o3d-frames N (60)] [--warmup N (5)]\n"
@@ -782,8 +811,8 @@ int main(int argc, char** argv) {
   }
   try {
     open3d::utility::SetVerbosityLevel(open3d::utility::VerbosityLevel::Warning);
-    const double load_start = loadAverage();  // timings are only as good as the machine is quiet
-    std::vector<Open3dFigures> o3d[2];  // block resolution 8, 16
+    const double load_start = loadAverage();    // timings are only as good as the machine is quiet
+    std::vector<Open3dFigures> o3d[2];          // block resolution 8, 16
     std::vector<Open3dFigures> o3d_one_thread;  // block resolution 8 on one OpenMP thread
     std::vector<IcpFigures> icp, icp_default, icp_scan;
     std::vector<SlamFigures> slams;
@@ -805,7 +834,8 @@ int main(int argc, char** argv) {
         o3d_one_thread.push_back(runOpen3d(bag, frames, 8, warmup));
         omp_set_num_threads(threads);
         // The setting of the issue's earlier measurement: FastICPOdometry on the first frames of a scan.
-        if (icp_scan_frames > 0) icp_scan.push_back(runFastIcp(bag, loadTrueHead(data, bag.head), icp_params, icp_scan_frames));
+        if (icp_scan_frames > 0)
+          icp_scan.push_back(runFastIcp(bag, loadTrueHead(data, bag.head), icp_params, icp_scan_frames));
       } else if (bag.script == "live") {
         const TrueHead truth = loadTrueHead(data, bag.head);
         // Both parameter sets on the same frames, one after the other.
@@ -815,31 +845,37 @@ int main(int argc, char** argv) {
         if (slam && scan != scan_of_head.end())
           for (float gate : {kOpen3dDepthDiff, kOurDepthDiff})
             slams.push_back(runOpen3dSlam(scan->second, bag, truth, slam_frames, gate));
-        else if (slam) std::cerr << "bench_tracking_peers: no scan of " << bag.head << " before its live recording: no dense SLAM peer\n";
+        else if (slam)
+          std::cerr << "bench_tracking_peers: no scan of " << bag.head
+                    << " before its live recording: no dense SLAM peer\n";
       } else {
         std::cerr << "bench_tracking_peers: skipping " << path << " (script " << bag.script << ", not scan or live)\n";
       }
     }
 
-    std::printf("\nOpen3D 0.16 VoxelBlockGrid on CPU:0, voxel %.3f mm, truncation %.0f voxels, first %d frames (%d warm-up)\n",
-                kVoxelM * 1000, kTruncVoxels, o3d_frames, warmup);
+    std::printf(
+        "\nOpen3D 0.16 VoxelBlockGrid on CPU:0, voxel %.3f mm, truncation %.0f voxels, first %d frames (%d warm-up)\n",
+        kVoxelM * 1000, kTruncVoxels, o3d_frames, warmup);
     std::printf("%-34s %6s %7s %11s %11s %11s %8s %9s %9s\n", "recording", "block", "threads", "integr. ms",
                 "raycast ms", "sum ms", "blocks", "hit share", "|dz| mm");
     for (const auto* figs : {&o3d[0], &o3d[1], &o3d_one_thread})
       for (const auto& f : *figs)
         std::printf("%-34s %6d %7d %11.2f %11.2f %11.2f %8zu %9.3f %9.3f%s\n", f.bag.c_str(), f.block_resolution,
                     f.threads, medianOf(f.integrate_ms), medianOf(f.raycast_ms), medianOf(f.total_ms), f.blocks,
-                    f.raycast_valid_share, f.raycast_depth_diff_mm, figs == &o3d_one_thread ? "  (not in the summary)" : "");
+                    f.raycast_valid_share, f.raycast_depth_diff_mm,
+                    figs == &o3d_one_thread ? "  (not in the summary)" : "");
     int best = 0;
-    if (!o3d[0].empty() && medianOf(pooled(o3d[1], &Open3dFigures::total_ms)) < medianOf(pooled(o3d[0], &Open3dFigures::total_ms)))
+    if (!o3d[0].empty() &&
+        medianOf(pooled(o3d[1], &Open3dFigures::total_ms)) < medianOf(pooled(o3d[0], &Open3dFigures::total_ms)))
       best = 1;
 
-    std::printf("\nOpenCV FastICPOdometry (frame to frame, each frame prepared once), depth cut at %.1f m;\n"
-                "  ours: iterations {%d,%d,%d} fine to coarse, %.0f mm, %.0f deg; opencv: OpenCV's defaults\n",
-                kDepthMaxM, icp_params.iterations[0], icp_params.iterations[1], icp_params.iterations[2],
-                icp_params.max_dist_diff_m * 1000, icp_params.angle_threshold_deg);
-    std::printf("%-28s %-8s %6s %6s %7s | %-24s | %-24s | %-24s | %9s %13s\n", "recording", "params", "frames", "failed",
-                "ms", "from truth ATE rot ovl", "self-TUM ATE rot ovl", "self-poses ATE rot ovl", "centre mm",
+    std::printf(
+        "\nOpenCV FastICPOdometry (frame to frame, each frame prepared once), depth cut at %.1f m;\n"
+        "  ours: iterations {%d,%d,%d} fine to coarse, %.0f mm, %.0f deg; opencv: OpenCV's defaults\n",
+        kDepthMaxM, icp_params.iterations[0], icp_params.iterations[1], icp_params.iterations[2],
+        icp_params.max_dist_diff_m * 1000, icp_params.angle_threshold_deg);
+    std::printf("%-28s %-8s %6s %6s %7s | %-24s | %-24s | %-24s | %9s %13s\n", "recording", "params", "frames",
+                "failed", "ms", "from truth ATE rot ovl", "self-TUM ATE rot ovl", "self-poses ATE rot ovl", "centre mm",
                 "spread mm");
     // The summary's figures: worst head, the frame fixed by the true start (no fitted offset),
     // errors over the frames the odometry did not report as failed.
@@ -867,9 +903,11 @@ int main(int argc, char** argv) {
     const IcpSummary ours_params = summarise(icp), opencv_params = summarise(icp_default),
                      scan_start = summarise(icp_scan);
 
-    std::printf("\nOpen3D tensor slam::Model (frame to model): fused on scan with its own tracking, frozen, live tracked\n");
-    std::printf("%-10s %-6s %8s %8s %10s | %9s %9s %9s %9s | %9s %9s %9s %9s\n", "head", "params", "scan fr", "scan trk",
-                "scan ATE", "live trk", "track ms", "cast ms", "sum ms", "ATE mm", "rot deg", "ovl mm", "centre");
+    std::printf(
+        "\nOpen3D tensor slam::Model (frame to model): fused on scan with its own tracking, frozen, live tracked\n");
+    std::printf("%-10s %-6s %8s %8s %10s | %9s %9s %9s %9s | %9s %9s %9s %9s\n", "head", "params", "scan fr",
+                "scan trk", "scan ATE", "live trk", "track ms", "cast ms", "sum ms", "ATE mm", "rot deg", "ovl mm",
+                "centre");
     struct SlamSummary {
       double ate = 0, rot = 0, overlay = 0, centre = 0, tracked = 1;
       std::vector<double> ms;
@@ -879,7 +917,11 @@ int main(int argc, char** argv) {
     for (const auto& f : slams) {
       SlamSummary& w = slam_by_params[f.params];
       if (w.ms.empty() && w.ate == 0) w.ok = true;
-      if (!f.error.empty()) { w.ok = false; std::printf("%-10s failed: %s\n", f.head.c_str(), f.error.c_str()); continue; }
+      if (!f.error.empty()) {
+        w.ok = false;
+        std::printf("%-10s failed: %s\n", f.head.c_str(), f.error.c_str());
+        continue;
+      }
       std::printf("%-10s %-6s %8d %8.3f %10.3f | %9.3f %9.2f %9.2f %9.2f | %9.3f %9.3f %9.3f %9.3f\n", f.head.c_str(),
                   f.params.c_str(), f.scan_frames, trackedRatio(f.scan_tracked), f.scan_accuracy.ate_rmse_mm,
                   trackedRatio(f.tracked), medianOf(f.track_ms), medianOf(f.raycast_ms), medianOf(f.total_ms),
@@ -899,8 +941,8 @@ int main(int argc, char** argv) {
     if (!o3d[0].empty())
       js << "    \"open3d_integrate_ms_median\": " << number(medianOf(pooled(o3d[best], &Open3dFigures::integrate_ms)))
          << ",\n    \"open3d_raycast_ms_median\": " << number(medianOf(pooled(o3d[best], &Open3dFigures::raycast_ms)))
-         << ",\n    \"open3d_integrate_raycast_" << (interleaved.empty() ? "" : "alone_") << "ms_median\": "
-         << number(medianOf(pooled(o3d[best], &Open3dFigures::total_ms)))
+         << ",\n    \"open3d_integrate_raycast_" << (interleaved.empty() ? "" : "alone_")
+         << "ms_median\": " << number(medianOf(pooled(o3d[best], &Open3dFigures::total_ms)))
          << ",\n    \"open3d_block_resolution\": " << (best ? 16 : 8) << ",\n";
     if (!interleaved.empty()) {
       // The comparison the summary makes (open3d_integrate_raycast_ms_median against ours): the
@@ -916,8 +958,10 @@ int main(int argc, char** argv) {
          << ",\n    \"integrate_raycast_full_image_ms_median_interleaved\": " << number(medianOf(of))
          << ",\n    \"open3d_integrate_raycast_ms_median\": " << number(medianOf(tw))
          << ",\n    \"open3d_integrate_raycast_full_image_ms_median_interleaved\": " << number(medianOf(tf)) << ",\n";
-      std::printf("\nOurs and Open3D (block 8) interleaved frame by frame, integration + ray cast, median ms:\n"
-                  "%-34s %12s %12s %12s %12s\n", "recording", "ours window", "Open3D window", "ours full", "Open3D full");
+      std::printf(
+          "\nOurs and Open3D (block 8) interleaved frame by frame, integration + ray cast, median ms:\n"
+          "%-34s %12s %12s %12s %12s\n",
+          "recording", "ours window", "Open3D window", "ours full", "Open3D full");
       for (const auto& f : interleaved)
         std::printf("%-34s %12.2f %12.2f %12.2f %12.2f\n", f.bag.c_str(), medianOf(f.ours_window_ms),
                     medianOf(f.open3d_window_ms), medianOf(f.ours_full_ms), medianOf(f.open3d_full_ms));
@@ -932,8 +976,7 @@ int main(int argc, char** argv) {
       };
       icpKeys("opencv_fasticp_", ours_params);
       icpKeys("opencv_fasticp_default_", opencv_params);
-      if (!icp_scan.empty())
-        js << "    \"opencv_fasticp_scan_start_ate_rmse_mm\": " << number(scan_start.ate) << ",\n";
+      if (!icp_scan.empty()) js << "    \"opencv_fasticp_scan_start_ate_rmse_mm\": " << number(scan_start.ate) << ",\n";
     }
     // The frame-to-model peer with Open3D's defaults; with our gate as well.
     js << "    \"frame_to_model_peer\": \"open3d_slam_model\"";
@@ -948,10 +991,11 @@ int main(int argc, char** argv) {
     }
     js << "\n";
     js << "  },\n  \"settings\": {\"voxel_size_m\": " << kVoxelM << ", \"trunc_voxel_multiplier\": " << kTruncVoxels
-       << ", \"depth_max_m\": " << kDepthMaxM << ", \"depth_scale\": " << kDepthScale << ", \"open3d_frames\": " << o3d_frames
-       << ", \"open3d_warmup_frames\": " << warmup
+       << ", \"depth_max_m\": " << kDepthMaxM << ", \"depth_scale\": " << kDepthScale
+       << ", \"open3d_frames\": " << o3d_frames << ", \"open3d_warmup_frames\": " << warmup
        << ", \"fasticp\": {\"max_dist_diff_m\": " << icp_params.max_dist_diff_m
-       << ", \"angle_threshold_deg\": " << icp_params.angle_threshold_deg << ", \"sigma_depth_m\": " << icp_params.sigma_depth_m
+       << ", \"angle_threshold_deg\": " << icp_params.angle_threshold_deg
+       << ", \"sigma_depth_m\": " << icp_params.sigma_depth_m
        << ", \"sigma_spatial_px\": " << icp_params.sigma_spatial_px << ", \"kernel_size\": " << icp_params.kernel_size
        << ", \"iterations_fine_to_coarse\": [" << icp_params.iterations[0] << ", " << icp_params.iterations[1] << ", "
        << icp_params.iterations[2] << "]}, \"load_average_1min\": [" << load_start << ", " << loadAverage() << "]},\n";
@@ -972,7 +1016,8 @@ int main(int argc, char** argv) {
     items.clear();
     for (const auto& f : icp_scan) items.push_back(json(f));
     js << "  \"opencv_fasticp_scan_start\": " << jsonList(items, "    ") << "\n}\n";
-    std::printf("\nload average (1 min) at start and end: %.2f %.2f\nwrote %s\n", load_start, loadAverage(), out.c_str());
+    std::printf("\nload average (1 min) at start and end: %.2f %.2f\nwrote %s\n", load_start, loadAverage(),
+                out.c_str());
   } catch (const std::exception& e) {
     std::cerr << "bench_tracking_peers: " << e.what() << "\n";
     return 1;

@@ -26,11 +26,11 @@ namespace {
 
 struct StartResult {
   bool started = false;
-  int start_frame = -1;            // 0-based; -1 when it never started
+  int start_frame = -1;  // 0-based; -1 when it never started
   int first_face_frame = -1;
   HeadSource source = HeadSource::None;
   int frames_after = 0, tracked_after = 0;
-  double origin_error_mm = -1;     // started model origin against the true head centre
+  double origin_error_mm = -1;  // started model origin against the true head centre
   int frames_read = 0;
 };
 
@@ -98,12 +98,15 @@ int main(int argc, char** argv) {
   std::vector<std::string> bags;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
-    if (a == "--out" && i + 1 < argc) out = argv[++i];
-    else if (a == "--frames-after" && i + 1 < argc) frames_after = std::stoi(argv[++i]);
+    if (a == "--out" && i + 1 < argc)
+      out = argv[++i];
+    else if (a == "--frames-after" && i + 1 < argc)
+      frames_after = std::stoi(argv[++i]);
     else if (!a.empty() && a[0] == '-') {
       std::cerr << "bench_tracking_start: unknown option " << a << "\n";
       return 2;
-    } else bags.push_back(a);
+    } else
+      bags.push_back(a);
   }
   if (bags.empty()) {
     std::cerr << "usage: bench_tracking_start [--out JSON] [--frames-after N] SCAN_BAG...\n";
@@ -120,7 +123,8 @@ int main(int argc, char** argv) {
       r.bag = bag;
       r.head = marvis_sim::sidecarValue(bag, "head");
       r.environment = marvis_sim::sidecarEnvironment(bag);
-      if (r.head.empty() || r.environment.empty()) throw std::runtime_error("no head or environment in the yaml of " + bag);
+      if (r.head.empty() || r.environment.empty())
+        throw std::runtime_error("no head or environment in the yaml of " + bag);
       r.now = runStart(bag, FaceSegmentationParams{}, frames_after);
       printResult(r, "default", r.now);
       r.before = runStart(bag, seed, frames_after);
@@ -141,7 +145,8 @@ int main(int argc, char** argv) {
     json << "{\n  \"summary\": {\n    \"start_success_ratio_env\": " << started / n
          << ",\n    \"face_detect_started_ratio_env\": " << by_face / n
          << ",\n    \"start_success_ratio_env_before\": " << started_before / n
-         << ",\n    \"start_success_ratio_env_depth_blob_alone\": " << started_blob / n << "\n  },\n  \"recordings\": [";
+         << ",\n    \"start_success_ratio_env_depth_blob_alone\": " << started_blob / n
+         << "\n  },\n  \"recordings\": [";
     for (std::size_t i = 0; i < recs.size(); ++i) {
       json << (i ? ",\n" : "\n") << "    {\"bag\": \"" << recs[i].bag << "\", \"head\": \"" << recs[i].head
            << "\", \"environment\": \"" << recs[i].environment << "\",\n     \"default\": ";

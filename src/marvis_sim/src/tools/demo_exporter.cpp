@@ -196,7 +196,8 @@ class DemoExporter {
       if (!(pass == 0 ? have_gt : have_est)) continue;
       const Eigen::Isometry3d& t = pass == 0 ? gt : est;
       for (int a = 0; a < 3; ++a)
-        cv::line(bgr, project(t.translation()), project(t * (0.05 * Eigen::Vector3d::Unit(a))), colours[a], pass == 0 ? 1 : 3);
+        cv::line(bgr, project(t.translation()), project(t * (0.05 * Eigen::Vector3d::Unit(a))), colours[a],
+                 pass == 0 ? 1 : 3);
     }
     if (have_est && have_gt && lookup(header.frame_id, head_frame_gt_, header.stamp, head_gt)) {
       const Eigen::Vector3d c = head_gt.translation();

@@ -79,7 +79,7 @@ struct Options {
   bool if_changed = false;
   RecordingConfig config;
   bool iso_set = false, axes_set = false;
-  double extension = -1;  // < 0: the preset's
+  double extension = -1;         // < 0: the preset's
   std::string realism = "real";  // what a Kinect beside a seated patient sees (issue 14)
 };
 
@@ -106,9 +106,18 @@ Options parse(int argc, char** argv) {
   std::map<std::string, std::string> values;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
-    if (a == "--help" || a == "-h") { std::cout << kUsage; std::exit(0); }
-    if (a == "--no-noise") { o.config.noise.enabled = false; continue; }
-    if (a == "--if-changed") { o.if_changed = true; continue; }
+    if (a == "--help" || a == "-h") {
+      std::cout << kUsage;
+      std::exit(0);
+    }
+    if (a == "--no-noise") {
+      o.config.noise.enabled = false;
+      continue;
+    }
+    if (a == "--if-changed") {
+      o.if_changed = true;
+      continue;
+    }
     if (a == "--no-body" || a == "--body" || a == "--no-auto-exposure" || a == "--auto-exposure") {
       values[a.substr(2)] = "";  // applied after the realism preset, whatever the order
       continue;
@@ -118,7 +127,11 @@ Options parse(int argc, char** argv) {
   }
   auto take = [&](const std::string& k, std::string& dst) {
     auto it = values.find(k);
-    if (it != values.end()) { dst = it->second; values.erase(it); return true; }
+    if (it != values.end()) {
+      dst = it->second;
+      values.erase(it);
+      return true;
+    }
     return false;
   };
   std::string s;
@@ -132,10 +145,15 @@ Options parse(int argc, char** argv) {
   take("trajectory", o.config.trajectory_path);
   take("script", o.config.motion.script);
   try {
-    if (take("iso", s)) { o.config.iso_value = std::stof(s); o.iso_set = true; }
+    if (take("iso", s)) {
+      o.config.iso_value = std::stof(s);
+      o.iso_set = true;
+    }
     if (take("anterior", o.config.anatomy.anterior)) o.axes_set = true;
     if (take("superior", o.config.anatomy.superior)) o.axes_set = true;
-    if (take("extend-inferior", s)) { o.extension = std::stod(s); }
+    if (take("extend-inferior", s)) {
+      o.extension = std::stod(s);
+    }
     if (take("duration", s)) o.config.motion.duration_s = std::stod(s);
     if (take("scan-seconds", s)) o.config.motion.scan_s = std::stod(s);
     if (take("seed", s)) o.config.motion.seed = std::stoull(s);
@@ -180,7 +198,8 @@ Options parse(int argc, char** argv) {
     }
     if (take("distortion", s)) {
       const std::vector<double> d = s == "none" ? std::vector<double>{0, 0} : parseList(s);
-      if (d.size() != 2 && d.size() != 4 && d.size() != 5) die("--distortion takes k1,k2 or k1,k2,p1,p2 or k1,k2,p1,p2,k3");
+      if (d.size() != 2 && d.size() != 4 && d.size() != 5)
+        die("--distortion takes k1,k2 or k1,k2,p1,p2 or k1,k2,p1,p2,k3");
       o.config.camera.D = {{0, 0, 0, 0, 0}};
       std::copy(d.begin(), d.end(), o.config.camera.D.begin());
     }
@@ -195,7 +214,8 @@ Options parse(int argc, char** argv) {
   if (!values.empty()) die("unknown option --" + values.begin()->first + "\n" + kUsage);
   if (o.out.empty()) die(std::string("--out is required\n") + kUsage);
   if (o.config.trajectory_path.empty() && !isKnownScript(o.config.motion.script))
-    die("unknown script '" + o.config.motion.script + "' (scan, live, fast, occlusion, leave, still, scan_live, scan_occlusion, distance)");
+    die("unknown script '" + o.config.motion.script +
+        "' (scan, live, fast, occlusion, leave, still, scan_live, scan_occlusion, distance)");
 
   RecordingConfig& c = o.config;
   if (o.volume.empty()) {
@@ -263,14 +283,12 @@ std::string realismText(const Options& o) {
 std::string cacheKey(const Options& o) {
   const RecordingConfig& c = o.config;
   std::ostringstream k;
-  k << "generator " << codeHash() << "\nvolume " << fileStamp(c.volume_path) << " iso " << c.iso_value
-    << " anterior " << c.anatomy.anterior << " superior " << c.anatomy.superior
-    << " extension " << c.anatomy.inferior_extension_mm
-    << "\nprobe " << fileStamp(c.environment_path) << "\nface " << fileStamp(c.face_photo_path)
-    << "\nscript " << c.motion.script << " trajectory " << fileStamp(c.trajectory_path) << " duration "
-    << c.motion.duration_s << " scan " << c.motion.scan_s << " seed " << c.motion.seed << " noise " << c.noise.enabled
-    << " distance " << c.motion.distance_m << " probe_bracket " << c.probe_bracket << " stops "
-    << c.probe_bracket_stops << "\n"
+  k << "generator " << codeHash() << "\nvolume " << fileStamp(c.volume_path) << " iso " << c.iso_value << " anterior "
+    << c.anatomy.anterior << " superior " << c.anatomy.superior << " extension " << c.anatomy.inferior_extension_mm
+    << "\nprobe " << fileStamp(c.environment_path) << "\nface " << fileStamp(c.face_photo_path) << "\nscript "
+    << c.motion.script << " trajectory " << fileStamp(c.trajectory_path) << " duration " << c.motion.duration_s
+    << " scan " << c.motion.scan_s << " seed " << c.motion.seed << " noise " << c.noise.enabled << " distance "
+    << c.motion.distance_m << " probe_bracket " << c.probe_bracket << " stops " << c.probe_bracket_stops << "\n"
     << realismText(o) << "\n";
   return k.str();
 }
@@ -301,9 +319,8 @@ geometry_msgs::TransformStamped toTransform(const Eigen::Isometry3d& T, const st
   return m;
 }
 
-sensor_msgs::CameraInfo cameraInfo(int w, int h, double fx, double fy, double cx, double cy,
-                                   const std::string& frame, const ros::Time& stamp,
-                                   const std::array<double, 5>& D = {{0, 0, 0, 0, 0}}) {
+sensor_msgs::CameraInfo cameraInfo(int w, int h, double fx, double fy, double cx, double cy, const std::string& frame,
+                                   const ros::Time& stamp, const std::array<double, 5>& D = {{0, 0, 0, 0, 0}}) {
   sensor_msgs::CameraInfo ci;
   ci.header.frame_id = frame;
   ci.header.stamp = stamp;
@@ -363,8 +380,8 @@ void writeStatic(rosbag::Bag& bag, const RecordingGenerator& gen, const ros::Tim
 // The colour camera's rectifier: the background and the occluder masks are given in the
 // rectified image, as the compositor sees the colour image.
 marvis_tracking::Rectifier colourRectifier(const LensCamera& cam) {
-  auto r = marvis_tracking::Rectifier::create(marvis_tracking::calibrationOf(
-      cameraInfo(cam.width, cam.height, cam.fx, cam.fy, cam.cx, cam.cy, "camera_rgb_optical_frame", ros::Time(), cam.D)));
+  auto r = marvis_tracking::Rectifier::create(marvis_tracking::calibrationOf(cameraInfo(
+      cam.width, cam.height, cam.fx, cam.fy, cam.cx, cam.cy, "camera_rgb_optical_frame", ros::Time(), cam.D)));
   if (!r) throw std::runtime_error("the colour camera cannot be rectified: " + r.error());
   return r.value();
 }
@@ -382,14 +399,16 @@ void writeSidecar(const std::string& path, const Options& o, const RecordingGene
   y << "# generate_recording: what this bag was made from and its fixed ground truth\n";
   y << "head: " << o.head << "\nvolume: " << c.volume_path << "\niso_value: " << c.iso_value
     << "\nscript: " << (c.trajectory_path.empty() ? c.motion.script : "file:" + c.trajectory_path)
-    << (c.motion.script == "scan_live" || c.motion.script == "scan_occlusion" ? "\nscan_seconds: " + std::to_string(c.motion.scan_s) : std::string())
+    << (c.motion.script == "scan_live" || c.motion.script == "scan_occlusion"
+            ? "\nscan_seconds: " + std::to_string(c.motion.scan_s)
+            : std::string())
     << "\nseed: " << c.motion.seed << "\nframes: " << gen.frameCount() << "\nfps: " << c.motion.fps
     << "\nenvironment: " << c.environment_path << "\nface_photo: " << c.face_photo_path
     << "\ndepth_noise: " << (c.noise.enabled ? "kinect_v1_nguyen2012" : "none")
     << "\nexposure: " << gen.lighting().exposure << "\nprobe_exposure: " << gen.probeExposure()
     << "\nprobe_bracket: " << c.probe_bracket << "\nprobe_bracket_stops: " << c.probe_bracket_stops
-    << "\ndistance_m: " << c.motion.distance_m << "\n" << realismText(o)
-    << "\nprobe_ball: {cx: " << gen.probeView().centre.x() << ", cy: " << gen.probeView().centre.y()
+    << "\ndistance_m: " << c.motion.distance_m << "\n"
+    << realismText(o) << "\nprobe_ball: {cx: " << gen.probeView().centre.x() << ", cy: " << gen.probeView().centre.y()
     << ", radius_px: " << gen.probeView().radius_px << "}\n";
   y << "# pose of the volume's physical frame (LPS, metres) in patient_head_gt, row-major 4x4\n";
   y << "head_from_volume: [";
@@ -427,7 +446,8 @@ int main(int argc, char** argv) {
     writeStatic(bag, gen, t0);
     const marvis_tracking::Rectifier rectifier = colourRectifier(o.config.camera);
     const bool occlusionScript = o.config.motion.script == "occlusion" || o.config.motion.script == "scan_occlusion";
-    const std::string stem = o.out.substr(0, o.out.size() - (o.out.size() > 4 && o.out.substr(o.out.size() - 4) == ".bag" ? 4 : 0));
+    const std::string stem =
+        o.out.substr(0, o.out.size() - (o.out.size() > 4 && o.out.substr(o.out.size() - 4) == ".bag" ? 4 : 0));
     const std::string occluder_dir = stem + "_occluder";  // one PNG per frame, of the colour image
     if (occlusionScript) ::mkdir(occluder_dir.c_str(), 0755);
     const cv::Mat background_rect = rectifier.rectifyColour(gen.background());

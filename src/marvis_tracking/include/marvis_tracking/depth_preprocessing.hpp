@@ -19,10 +19,10 @@ namespace marvis_tracking {
 using marvis::PinholeCameraf;
 
 struct BilateralParams {
-  int radius = 3;          // window (2 radius + 1)^2: 7x7 as in the seed (m = n = 3)
-  float sigma_d = 4.5f;    // spatial sigma, pixels
-  float sigma_c = 0.03f;   // range sigma, metres (30 mm)
-  bool disk = false;       // only offsets within `radius` of the centre (OpenCV's window)
+  int radius = 3;         // window (2 radius + 1)^2: 7x7 as in the seed (m = n = 3)
+  float sigma_d = 4.5f;   // spatial sigma, pixels
+  float sigma_c = 0.03f;  // range sigma, metres (30 mm)
+  bool disk = false;      // only offsets within `radius` of the centre (OpenCV's window)
 };
 
 // CV_16UC1 millimetres -> CV_32FC1 metres; 0 stays 0. Throws std::invalid_argument otherwise.

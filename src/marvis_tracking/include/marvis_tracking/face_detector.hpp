@@ -33,8 +33,7 @@ struct DetectorStage {
 };
 
 struct FaceDetectorParams {
-  std::string cascade_path =
-      "/usr/share/opencv4/haarcascades/haarcascade_frontalface_default.xml";
+  std::string cascade_path = "/usr/share/opencv4/haarcascades/haarcascade_frontalface_default.xml";
   Contrast contrast = Contrast::EqualizeHist;  // for cascade_path
   // Tried in turn, on the same window, when the stages before found nothing: alt2 on the
   // locally normalised image (a dark or side-lit face), then the default cascade on the

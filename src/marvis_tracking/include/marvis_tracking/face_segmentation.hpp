@@ -21,13 +21,13 @@ namespace marvis_tracking {
 // The head found in depth alone: a connected region of depth (split at jumps) whose top part
 // is head-sized at its depth; below it may continue into a wider body.
 struct HeadBlobParams {
-  float min_width = 0.12f;      // head width at its widest, metres
+  float min_width = 0.12f;  // head width at its widest, metres
   float max_width = 0.25f;
-  float min_height = 0.10f;     // head part from the region's top, metres ...
-  float max_height = 0.30f;     // ... ending where the region widens beyond max_width
-  float depth_jump = 0.03f;     // neighbouring pixels this far apart in depth are not connected
-  int step = 4;                 // the search runs on every step-th pixel (it needs only the outline)
-  float margin = 0.15f;         // the head box is grown by this fraction per side (the head moves)
+  float min_height = 0.10f;  // head part from the region's top, metres ...
+  float max_height = 0.30f;  // ... ending where the region widens beyond max_width
+  float depth_jump = 0.03f;  // neighbouring pixels this far apart in depth are not connected
+  int step = 4;              // the search runs on every step-th pixel (it needs only the outline)
+  float margin = 0.15f;      // the head box is grown by this fraction per side (the head moves)
 };
 
 // Where a head region came from.
@@ -53,10 +53,10 @@ struct FaceSegmentationParams {
   FaceDetectorParams detector;
   HeadBlobParams blob;
   BilateralParams bilateral;
-  float z_max = 1.3f;            // background cut, metres
+  float z_max = 1.3f;  // background cut, metres
   // The head around a face rectangle, in face widths / heights and metres of depth.
-  float head_width = 1.8f;       // head box width
-  float head_above = 0.7f;       // head box above the face's top
+  float head_width = 1.8f;  // head box width
+  float head_above = 0.7f;  // head box above the face's top
   // ... and below its bottom: negative, the box ends above it. Viola-Jones' box reaches the
   // chin, where the neck shows beside and below the jaw; the neck bends as the head turns and
   // the shoulders turn less, so that fused into the model they pull ICP toward the body's
@@ -70,18 +70,18 @@ struct FaceSegmentationParams {
   // While restricting to the head with no face yet (or none for keep_face_frames), the
   // nearest head-sized depth blob seeds the head after this many frames (-1: never).
   int blob_after_frames = 30;
-  float focal_px = 525.f;        // depth camera focal length in depth pixels (head sizes)
+  float focal_px = 525.f;  // depth camera focal length in depth pixels (head sizes)
 };
 
 // The head box around a face rectangle (both in depth pixels), clipped to the image.
 cv::Rect headBoxOfFace(const cv::Rect& face, const FaceSegmentationParams& params, cv::Size image);
 
 struct SegmentedDepth {
-  cv::Mat depth_m;                // CV_32FC1 metres, filtered; 0 = none
-  cv::Mat raw_m;                  // the same pixels before the filter (for fusion and ICP's finest level)
-  std::optional<cv::Rect> face;   // in depth pixels (this frame's or a recent one)
-  bool face_detected = false;     // found in this frame
-  cv::Rect head_roi;              // depth pixels kept when restricted (else the valid depth's bounds)
+  cv::Mat depth_m;                            // CV_32FC1 metres, filtered; 0 = none
+  cv::Mat raw_m;                              // the same pixels before the filter (for fusion and ICP's finest level)
+  std::optional<cv::Rect> face;               // in depth pixels (this frame's or a recent one)
+  bool face_detected = false;                 // found in this frame
+  cv::Rect head_roi;                          // depth pixels kept when restricted (else the valid depth's bounds)
   HeadSource head_source = HeadSource::None;  // what placed head_roi when restricted
   double detect_ms = 0, filter_ms = 0;
 };
@@ -121,14 +121,13 @@ class FaceSegmenter {
   // The head box and depth from the face rectangle (depth pixels); nothing without depth.
   std::optional<HeadRegion> headFromFace(const cv::Mat& metres, const cv::Rect& face) const;
   // Where the head lies when restricting, and what says so.
-  std::optional<HeadRegion> headRegion(const cv::Mat& metres, const std::optional<cv::Rect>& face,
-                                       HeadSource& source);
+  std::optional<HeadRegion> headRegion(const cv::Mat& metres, const std::optional<cv::Rect>& face, HeadSource& source);
 
   FaceSegmentationParams params_;
   FaceDetector detector_;
-  std::optional<cv::Rect> last_face_;  // colour pixels
-  int frames_without_face_ = 0;        // since last_face_ was found
-  int frames_since_detection_ = 0;     // frames since any face was found, searched or not
+  std::optional<cv::Rect> last_face_;      // colour pixels
+  int frames_without_face_ = 0;            // since last_face_ was found
+  int frames_since_detection_ = 0;         // frames since any face was found, searched or not
   std::optional<cv::Point2f> user_point_;  // depth pixels
 };
 

@@ -42,8 +42,8 @@ class FramePairer {
 
  private:
   // `own` is the queue of the stream `frame` belongs to, `other` the partner stream's.
-  std::optional<TimedFrame> takePartner(const TimedFrame& frame, std::deque<TimedFrame>& own,
-                                        std::int64_t& own_last_us, std::deque<TimedFrame>& other);
+  std::optional<TimedFrame> takePartner(const TimedFrame& frame, std::deque<TimedFrame>& own, std::int64_t& own_last_us,
+                                        std::deque<TimedFrame>& other);
   void dropOlderThan(std::deque<TimedFrame>& queue, std::int64_t time_us);
 
   std::int64_t tolerance_us_;

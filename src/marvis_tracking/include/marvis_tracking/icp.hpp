@@ -30,7 +30,7 @@ struct IcpParams {
   // scaled by a 10 cm lever, so that every unknown is in metres) below which the motion is
   // not determined: a plane, a sphere or a cylinder.
   float min_eigenvalue = 2e-5f;
-  float convergence = 1e-5f;              // stop when the update moves points less (metres)
+  float convergence = 1e-5f;  // stop when the update moves points less (metres)
 };
 
 // Live frame at every pyramid level (level 0 full resolution): CV_32FC3 camera-frame
@@ -46,12 +46,12 @@ LiveFrame makeLiveFrame(const cv::Mat& depth_m, const PinholeCameraf& K, int lev
 
 struct IcpResult {
   bool ok = false;
-  std::string failure;                      // why not, when !ok
+  std::string failure;  // why not, when !ok
   Eigen::Isometry3f camera_from_model = Eigen::Isometry3f::Identity();
   int inliers = 0, live_points = 0;
-  int model_points = 0;                     // live points landing on the model's view
-  int occluding_points = 0;                 // ... of them in front of its surface (a hand): not counted against it
-  float rms = 0;                            // point-to-plane RMS of the inliers, metres
+  int model_points = 0;      // live points landing on the model's view
+  int occluding_points = 0;  // ... of them in front of its surface (a hand): not counted against it
+  float rms = 0;             // point-to-plane RMS of the inliers, metres
   float min_eigenvalue = 0;
   int iterations = 0;
 };
@@ -60,8 +60,8 @@ struct IcpResult {
 // vertices and normals in the camera frame, full resolution, intrinsics K of level 0),
 // starting from the guess camera_from_model_guess.
 IcpResult alignToModel(const LiveFrame& live, const ModelView& reference, const PinholeCameraf& K,
-                       const Eigen::Isometry3f& camera_from_model_ref,
-                       const Eigen::Isometry3f& camera_from_model_guess, const IcpParams& params = {});
+                       const Eigen::Isometry3f& camera_from_model_ref, const Eigen::Isometry3f& camera_from_model_guess,
+                       const IcpParams& params = {});
 
 // |(v - q) . n| per live pixel against the model view at the same pixel (both in the camera
 // frame, at the estimated pose): CV_32FC1 metres, NaN where either is missing. For showing

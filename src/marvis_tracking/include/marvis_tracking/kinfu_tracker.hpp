@@ -29,18 +29,18 @@ struct KinfuParams {
   IcpParams icp;
   HeadPoseEstimatorParams head_pose;
   int pyramid_levels = 3;
-  float z_min = 0.2f, z_max = 1.3f;       // ray-cast depth range, metres
-  int min_start_points = 2000;            // valid head pixels needed to start the model
-  float head_centre_depth = 0.07f;        // model origin behind the first frame's face centroid, m
+  float z_min = 0.2f, z_max = 1.3f;  // ray-cast depth range, metres
+  int min_start_points = 2000;       // valid head pixels needed to start the model
+  float head_centre_depth = 0.07f;   // model origin behind the first frame's face centroid, m
   // Automatic end of reconstruction: after at least min frames, once the integrated views
   // span this much yaw about the head (0 disables; the service ends it then).
   int auto_finish_min_frames = 150;
   float auto_finish_yaw_span_deg = 0.f;
-  int auto_finish_after_frames = 0;       // ... or after this many integrated frames (0: never)
-  float rms_jump_factor = 3.f;            // ICP failed when its RMS exceeds this x the recent RMS ...
-  float rms_jump_floor = 0.0015f;         // ... and this (metres)
-  bool recovery = true;                   // head-pose recovery and relocalization when tracking
-  int view_margin_px = 40;                // model view cast around the live depth's bounds (-1: whole image)
+  int auto_finish_after_frames = 0;  // ... or after this many integrated frames (0: never)
+  float rms_jump_factor = 3.f;       // ICP failed when its RMS exceeds this x the recent RMS ...
+  float rms_jump_floor = 0.0015f;    // ... and this (metres)
+  bool recovery = true;              // head-pose recovery and relocalization when tracking
+  int view_margin_px = 40;           // model view cast around the live depth's bounds (-1: whole image)
   // Model rays are marched from this far in front of the nearest depth that the live frame or
   // the last view saw nearby (within ray_reach_px) to this far behind the farthest, and not
   // cast where neither saw anything: the head moves millimetres per frame, so the empty space
@@ -80,7 +80,7 @@ struct FrameReport {
   float visible_model_share = 1.f;  // of the frozen model's camera-facing surface, in the image
   float model_support = 1.f;        // ... of that, the share with depth at it (see min_model_support)
   IcpResult icp;
-  std::string message;       // why not tracked, or what happened
+  std::string message;  // why not tracked, or what happened
   StageTimes times;
 };
 
@@ -108,16 +108,16 @@ class KinfuTracker {
   TrackingState state() const { return state_; }
   bool hasModel() const { return started_; }
   bool frozen() const { return frozen_; }
-  const Eigen::Isometry3f& pose() const { return pose_; }   // camera_from_model of the last tracked frame
+  const Eigen::Isometry3f& pose() const { return pose_; }  // camera_from_model of the last tracked frame
   const ModelView& modelView() const { return view_; }     // the model at pose()
   // Where the tracked head lies in the image: the model view's pixels at pose(), grown by
   // `margin` px (a fast head moves some 20 px a frame); empty unless the frozen model is
   // tracked. While tracking, segmentation keeps only the depth there (trackedHeadRoi of the
   // last frame): a body, a chair and the room need no filtering, maps or ICP.
   cv::Rect trackedHeadRoi(int margin = 40) const;
-  const LiveFrame& liveFrame() const { return live_; }     // the last frame's live maps
+  const LiveFrame& liveFrame() const { return live_; }  // the last frame's live maps
   const TsdfVolume& volume() const { return volume_; }
-  const TriangleMesh& mesh() const { return mesh_; }       // after finishReconstruction / loadModel
+  const TriangleMesh& mesh() const { return mesh_; }  // after finishReconstruction / loadModel
   const PinholeCameraf& intrinsics() const { return K_; }
   int integratedFrames() const { return integrated_frames_; }
   // The yaw (deg) between the most left- and right-turned views fused so far: reconstruction's
@@ -171,8 +171,8 @@ class KinfuTracker {
   int integrated_frames_ = 0;
   float recent_rms_ = 0;
   float yaw_min_ = 1e9f, yaw_max_ = -1e9f;
-  cv::Rect view_window_;                   // where the last live depth was, grown by the margin
-  cv::Mat ray_range_;                      // where each model ray is marched (see rayRanges)
+  cv::Rect view_window_;  // where the last live depth was, grown by the margin
+  cv::Mat ray_range_;     // where each model ray is marched (see rayRanges)
 };
 
 }  // namespace marvis_tracking

@@ -15,9 +15,9 @@
 namespace marvis_tracking {
 
 struct TriangleMesh {
-  std::vector<Eigen::Vector3f> vertices;  // model frame, metres
-  std::vector<Eigen::Vector3f> normals;   // outward unit normals
-  std::vector<Eigen::Vector3i> triangles; // counter-clockwise seen from outside
+  std::vector<Eigen::Vector3f> vertices;   // model frame, metres
+  std::vector<Eigen::Vector3f> normals;    // outward unit normals
+  std::vector<Eigen::Vector3i> triangles;  // counter-clockwise seen from outside
 };
 
 // Zero level set of the TSDF where all eight corners of a cell have been observed with at
@@ -31,6 +31,6 @@ const std::vector<Eigen::Vector3i>& cubeCaseTriangles(int inside);
 Eigen::Vector2i cubeEdgeCorners(int edge);
 
 void writePly(const TriangleMesh& mesh, const std::string& path);  // binary little endian
-TriangleMesh readPly(const std::string& path);                      // what writePly writes
+TriangleMesh readPly(const std::string& path);                     // what writePly writes
 
 }  // namespace marvis_tracking

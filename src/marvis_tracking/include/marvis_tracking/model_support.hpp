@@ -45,9 +45,12 @@ ModelSupport countModelSupport(const std::vector<Eigen::Vector3f>& points, const
     const cv::Point px = project(p);
     if (!roi.contains(px)) continue;
     const float z = depth_at(px.x, px.y);
-    if (!(z > 0) || z > p.z() + tol) ++s.violated;
-    else if (z > p.z() - tol) ++s.supported;
-    else ++s.hidden;
+    if (!(z > 0) || z > p.z() + tol)
+      ++s.violated;
+    else if (z > p.z() - tol)
+      ++s.supported;
+    else
+      ++s.hidden;
   }
   return s;
 }

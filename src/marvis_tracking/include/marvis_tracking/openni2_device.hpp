@@ -20,7 +20,7 @@ struct OpenedDevice {
   DeviceEntry device;
   bool is_playback = false;
   bool depth_registered = false;  // depth is in the colour camera's frame and intrinsics
-  StreamMode colour_mode;          // the modes really running (a recording has its own)
+  StreamMode colour_mode;         // the modes really running (a recording has its own)
   StreamMode depth_mode;
   PinholeCamera colour_intrinsics;  // from the driver's field of view
   PinholeCamera depth_intrinsics;

@@ -24,10 +24,10 @@ namespace marvis_tracking {
 
 struct TsdfParams {
   Eigen::Vector3f size_m{0.70f, 0.70f, 1.40f};  // box edge lengths along model x, y, z
-  int resolution = 512;           // voxels along the shortest edge (256 for the fast option)
-  float truncation_voxels = 8.f;  // truncation distance mu in voxels (8 x 1.37 mm = 10.9 mm)
-  float max_weight = 128.f;       // running-average weight cap: old views fade slowly (<= 65535)
-  int allocation_stride = 2;      // every n-th depth pixel allocates blocks (blocks are ~8 px wide)
+  int resolution = 512;                         // voxels along the shortest edge (256 for the fast option)
+  float truncation_voxels = 8.f;                // truncation distance mu in voxels (8 x 1.37 mm = 10.9 mm)
+  float max_weight = 128.f;                     // running-average weight cap: old views fade slowly (<= 65535)
+  int allocation_stride = 2;                    // every n-th depth pixel allocates blocks (blocks are ~8 px wide)
 };
 
 // 4 bytes, as KinectFusion stores it: a fixed-point distance and an integer weight, half of
@@ -35,8 +35,8 @@ struct TsdfParams {
 // writes a block row of 8 voxels as one 32-byte vector.
 struct TsdfVoxel {
   static constexpr float kScale = 32767.f;  // distance / mu = sdf_q / kScale
-  int16_t sdf_q = 32767;  // signed distance / mu, clamped to [-1, 1], fixed point
-  uint16_t weight = 0;    // observations fused, capped at TsdfParams::max_weight; 0: never observed
+  int16_t sdf_q = 32767;                    // signed distance / mu, clamped to [-1, 1], fixed point
+  uint16_t weight = 0;                      // observations fused, capped at TsdfParams::max_weight; 0: never observed
   float sdf() const { return float(sdf_q) * (1.f / kScale); }
   static int16_t quantize(float sdf) {  // sdf in [-1, 1], rounded to the nearest step
     const float q = sdf * kScale;
@@ -76,13 +76,13 @@ struct ClippedRegion {
   bool empty() const;
 };
 
-// Algorithm 4 of the dissertation (VB-MRI's clipped model): the ray's step, and the finer one near the surface that puts
-// the zero crossing precisely where the surface meets a clipping plane.
+// Algorithm 4 of the dissertation (VB-MRI's clipped model): the ray's step, and the finer one near the surface that
+// puts the zero crossing precisely where the surface meets a clipping plane.
 struct ClippedCastParams {
-  float step_voxels = 4.f;        // away from the surface (half the truncation distance)
-  float near_surface = 0.5f;      // t_prox: |normalised distance| below which the step is finer
-  float near_step_factor = 0.25f; // w_s: the finer step, as a fraction of step_voxels
-  bool adaptive = true;           // false: the fine step everywhere (the seed's uniform comparison)
+  float step_voxels = 4.f;         // away from the surface (half the truncation distance)
+  float near_surface = 0.5f;       // t_prox: |normalised distance| below which the step is finer
+  float near_step_factor = 0.25f;  // w_s: the finer step, as a fraction of step_voxels
+  bool adaptive = true;            // false: the fine step everywhere (the seed's uniform comparison)
 };
 
 class TsdfVolume {
@@ -120,8 +120,9 @@ class TsdfVolume {
   // given `model_depth` (CV_32FC1 of K's size: this pose's rayCast depth), only where it has a
   // surface and from a truncation distance before it to half of one behind it: the tracker
   // has just cast this pose, and whole rays through the volume's box cost several times as much.
-  cv::Mat castClippedRegion(const PinholeCameraf& K, const Eigen::Isometry3f& camera_from_model, const ClippedRegion& region,
-                            const ClippedCastParams& params = {}, const cv::Mat& model_depth = cv::Mat()) const;
+  cv::Mat castClippedRegion(const PinholeCameraf& K, const Eigen::Isometry3f& camera_from_model,
+                            const ClippedRegion& region, const ClippedCastParams& params = {},
+                            const cv::Mat& model_depth = cv::Mat()) const;
 
   // Trilinear signed distance in metres at a model point; false where any of the eight
   // voxels is unobserved.
@@ -166,14 +167,14 @@ class TsdfVolume {
   TsdfParams params_;
   float voxel_size_;
   Eigen::Vector3i voxel_dims_, block_dims_;
-  Eigen::Vector3f origin_;                 // model position of the box's corner
-  std::vector<int32_t> slot_to_block_;     // -1: not allocated
+  Eigen::Vector3f origin_;              // model position of the box's corner
+  std::vector<int32_t> slot_to_block_;  // -1: not allocated
   std::vector<TsdfBlock> blocks_;
   std::vector<Eigen::Vector3i> block_coords_;
-  std::vector<uint32_t> block_seen_;       // frame stamp of the last integration that touched it
-  std::vector<int32_t> visible_;           // blocks touched by the current frame
+  std::vector<uint32_t> block_seen_;  // frame stamp of the last integration that touched it
+  std::vector<int32_t> visible_;      // blocks touched by the current frame
   uint32_t frame_ = 0;
-  Eigen::Vector3i used_min_, used_max_;    // bounds of allocated blocks (block units)
+  Eigen::Vector3i used_min_, used_max_;  // bounds of allocated blocks (block units)
 };
 
 }  // namespace marvis_tracking

@@ -29,17 +29,14 @@ std::array<double, 12> projectionMatrix(const PinholeCamera& k) {
   return {k.fx, 0, k.cx, 0, 0, k.fy, k.cy, 0, 0, 0, 1, 0};
 }
 
-Result<PinholeCamera> intrinsicsFromFov(int width, int height, double hfov_rad,
-                                           double vfov_rad) {
+Result<PinholeCamera> intrinsicsFromFov(int width, int height, double hfov_rad, double vfov_rad) {
   if (width <= 0 || height <= 0)
-    return Result<PinholeCamera>::failure("image size " + std::to_string(width) + "x" +
-                                             std::to_string(height) + " is not positive");
+    return Result<PinholeCamera>::failure("image size " + std::to_string(width) + "x" + std::to_string(height) +
+                                          " is not positive");
   if (!usableFov(hfov_rad) || !usableFov(vfov_rad))
     return Result<PinholeCamera>::failure("field of view " + std::to_string(hfov_rad) + " x " +
-                                             std::to_string(vfov_rad) +
-                                             " rad is not usable (each must lie in (0, pi))");
-  return centred(width, height, width / (2.0 * std::tan(hfov_rad / 2.0)),
-                 height / (2.0 * std::tan(vfov_rad / 2.0)));
+                                          std::to_string(vfov_rad) + " rad is not usable (each must lie in (0, pi))");
+  return centred(width, height, width / (2.0 * std::tan(hfov_rad / 2.0)), height / (2.0 * std::tan(vfov_rad / 2.0)));
 }
 
 PinholeCamera nominalKinectIntrinsics(int width, int height) {

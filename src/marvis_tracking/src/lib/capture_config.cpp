@@ -24,26 +24,23 @@ constexpr int kFrameRates[] = {15, 25, 30, 60};
 template <std::size_t N>
 std::string listSizes(const Size (&sizes)[N]) {
   std::ostringstream out;
-  for (std::size_t i = 0; i < N; ++i)
-    out << (i ? ", " : "") << sizes[i].width << 'x' << sizes[i].height;
+  for (std::size_t i = 0; i < N; ++i) out << (i ? ", " : "") << sizes[i].width << 'x' << sizes[i].height;
   return out.str();
 }
 
 template <std::size_t N>
 bool contains(const Size (&sizes)[N], const StreamMode& mode) {
-  return std::any_of(std::begin(sizes), std::end(sizes), [&](const Size& s) {
-    return s.width == mode.width && s.height == mode.height;
-  });
+  return std::any_of(std::begin(sizes), std::end(sizes),
+                     [&](const Size& s) { return s.width == mode.width && s.height == mode.height; });
 }
 
 template <std::size_t N>
-void checkMode(const char* stream, const StreamMode& mode, const Size (&sizes)[N],
-               std::vector<std::string>& errors) {
+void checkMode(const char* stream, const StreamMode& mode, const Size (&sizes)[N], std::vector<std::string>& errors) {
   std::ostringstream size;
   size << mode.width << 'x' << mode.height;
   if (!contains(sizes, mode))
-    errors.push_back(std::string(stream) + " size " + size.str() +
-                     " is not one OpenNI2 sensors offer (" + listSizes(sizes) + ")");
+    errors.push_back(std::string(stream) + " size " + size.str() + " is not one OpenNI2 sensors offer (" +
+                     listSizes(sizes) + ")");
   if (std::find(std::begin(kFrameRates), std::end(kFrameRates), mode.fps) == std::end(kFrameRates))
     errors.push_back(std::string(stream) + " frame rate " + std::to_string(mode.fps) +
                      " fps is not supported (15, 25, 30 or 60)");
@@ -57,16 +54,14 @@ void checkFrameId(const char* what, const std::string& frame_id, std::vector<std
 }
 
 // camera_info_manager accepts "", file:///abs/path and package://pkg/path.
-void checkCameraInfoUrl(const char* what, const std::string& url,
-                        std::vector<std::string>& errors) {
+void checkCameraInfoUrl(const char* what, const std::string& url, std::vector<std::string>& errors) {
   if (url.empty()) return;
   const std::string file_scheme = "file://";
   if (url.rfind(file_scheme, 0) == 0) {
     const std::string path = url.substr(file_scheme.size());
     const bool has_substitution = path.find("${") != std::string::npos;  // ${NAME}, ${ROS_HOME}
     if (!has_substitution && !std::filesystem::exists(path))
-      errors.push_back(std::string(what) + " '" + url + "': calibration file '" + path +
-                       "' does not exist");
+      errors.push_back(std::string(what) + " '" + url + "': calibration file '" + path + "' does not exist");
     return;
   }
   if (url.rfind("package://", 0) != 0)
@@ -82,23 +77,19 @@ void checkDeviceId(const std::string& device_id, std::vector<std::string>& error
     return;
   }
   if (id.value().kind == DeviceIdKind::PlaybackFile && !std::filesystem::exists(id.value().text))
-    errors.push_back("device_id '" + device_id + "': playback file '" + id.value().text +
-                     "' does not exist");
+    errors.push_back("device_id '" + device_id + "': playback file '" + id.value().text + "' does not exist");
 }
 
 void checkTiming(const CaptureConfig& c, std::vector<std::string>& errors) {
   if (!(c.retry_period_s > 0.0) || !std::isfinite(c.retry_period_s))
-    errors.push_back("retry_period " + std::to_string(c.retry_period_s) +
-                     " s must be a positive number of seconds");
+    errors.push_back("retry_period " + std::to_string(c.retry_period_s) + " s must be a positive number of seconds");
   if (!(c.frame_timeout_s > 0.0) || !std::isfinite(c.frame_timeout_s))
-    errors.push_back("frame_timeout " + std::to_string(c.frame_timeout_s) +
-                     " s must be a positive number of seconds");
+    errors.push_back("frame_timeout " + std::to_string(c.frame_timeout_s) + " s must be a positive number of seconds");
   // A tolerance of a whole frame period could pair a frame with its partner's neighbour.
   const double frame_period_s = 1.0 / std::max({c.colour.fps, c.depth.fps, 1});
   if (!(c.sync_tolerance_s >= 0.0) || c.sync_tolerance_s >= frame_period_s)
     errors.push_back("sync_tolerance " + std::to_string(c.sync_tolerance_s) +
-                     " s must be at least 0 and below one frame period (" +
-                     std::to_string(frame_period_s) + " s)");
+                     " s must be at least 0 and below one frame period (" + std::to_string(frame_period_s) + " s)");
 }
 
 }  // namespace
@@ -111,9 +102,8 @@ std::vector<std::string> CaptureConfig::validate() const {
   // Registered depth is published with the colour camera's intrinsics, so sizes must match.
   if (depth_registration && (colour.width != depth.width || colour.height != depth.height))
     errors.push_back("depth_registration needs depth and colour of the same size (depth " +
-                     std::to_string(depth.width) + 'x' + std::to_string(depth.height) +
-                     ", colour " + std::to_string(colour.width) + 'x' +
-                     std::to_string(colour.height) + ")");
+                     std::to_string(depth.width) + 'x' + std::to_string(depth.height) + ", colour " +
+                     std::to_string(colour.width) + 'x' + std::to_string(colour.height) + ")");
   checkFrameId("colour frame id", colour_frame_id, errors);
   checkFrameId("depth frame id", depth_frame_id, errors);
   checkCameraInfoUrl("rgb_camera_info_url", colour_camera_info_url, errors);

@@ -132,7 +132,7 @@ cv::Mat normalMap(const cv::Mat& vertices, int radius, float max_distance) {
       cov(1, 2) = cov(2, 1) = yz * inv - my * mz;
       Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig;
       eig.computeDirect(cov);  // closed form for 3x3: several times faster than the iterative solver
-      Eigen::Vector3d normal = eig.eigenvectors().col(0);  // smallest eigenvalue first
+      Eigen::Vector3d normal = eig.eigenvectors().col(0);                       // smallest eigenvalue first
       if (normal.dot(Eigen::Vector3d(c[0], c[1], c[2])) > 0) normal = -normal;  // face the camera
       out_row[u] = cv::Vec3f(float(normal.x()), float(normal.y()), float(normal.z()));
     }

@@ -9,19 +9,15 @@ namespace {
 bool endsWithOni(const std::string& text) {
   if (text.size() < 4) return false;
   std::string suffix = text.substr(text.size() - 4);
-  std::transform(suffix.begin(), suffix.end(), suffix.begin(),
-                 [](unsigned char c) { return std::tolower(c); });
+  std::transform(suffix.begin(), suffix.end(), suffix.begin(), [](unsigned char c) { return std::tolower(c); });
   return suffix == ".oni";
 }
 
 bool endsWith(const std::string& text, const std::string& suffix) {
-  return text.size() >= suffix.size() &&
-         text.compare(text.size() - suffix.size(), suffix.size(), suffix) == 0;
+  return text.size() >= suffix.size() && text.compare(text.size() - suffix.size(), suffix.size(), suffix) == 0;
 }
 
-std::string countDevices(std::size_t n) {
-  return std::to_string(n) + (n == 1 ? " device" : " devices") + " connected";
-}
+std::string countDevices(std::size_t n) { return std::to_string(n) + (n == 1 ? " device" : " devices") + " connected"; }
 
 // "'a', 'b'" of the chosen field of each device, for error messages.
 template <class Field>
@@ -33,19 +29,17 @@ std::string listField(const std::vector<DeviceEntry>& devices, Field field) {
 
 Result<DeviceEntry> selectByIndex(const DeviceId& id, const std::vector<DeviceEntry>& devices) {
   if (static_cast<std::size_t>(id.index) > devices.size())
-    return Result<DeviceEntry>::failure(
-        id.describe() + " was asked for, but only " + countDevices(devices.size()) + " (" +
-        listField(devices, [](const DeviceEntry& d) { return d.uri; }) + ")");
+    return Result<DeviceEntry>::failure(id.describe() + " was asked for, but only " + countDevices(devices.size()) +
+                                        " (" + listField(devices, [](const DeviceEntry& d) { return d.uri; }) + ")");
   return devices[id.index - 1];
 }
 
 Result<DeviceEntry> selectBySerial(const DeviceId& id, const std::vector<DeviceEntry>& devices) {
   for (const auto& d : devices)
     if (d.serial == id.text) return d;
-  return Result<DeviceEntry>::failure(
-      "no OpenNI2 device found with serial number '" + id.text + "' (" +
-      countDevices(devices.size()) + ", serial numbers " +
-      listField(devices, [](const DeviceEntry& d) { return d.serial; }) + ")");
+  return Result<DeviceEntry>::failure("no OpenNI2 device found with serial number '" + id.text + "' (" +
+                                      countDevices(devices.size()) + ", serial numbers " +
+                                      listField(devices, [](const DeviceEntry& d) { return d.serial; }) + ")");
 }
 
 // An exact URI wins; otherwise a unique suffix ("@2/5" for bus 2, address 5) is accepted.
@@ -59,10 +53,8 @@ Result<DeviceEntry> selectByUri(const DeviceId& id, const std::vector<DeviceEntr
   if (matches.size() == 1) return matches.front();
   if (matches.empty())
     return Result<DeviceEntry>::failure("no OpenNI2 device found with URI '" + id.text + "' (" +
-                                        countDevices(devices.size()) + ", URIs " +
-                                        listField(devices, uris) + ")");
-  return Result<DeviceEntry>::failure("URI '" + id.text + "' matches " +
-                                      std::to_string(matches.size()) + " devices (" +
+                                        countDevices(devices.size()) + ", URIs " + listField(devices, uris) + ")");
+  return Result<DeviceEntry>::failure("URI '" + id.text + "' matches " + std::to_string(matches.size()) + " devices (" +
                                       listField(matches, uris) + "); give the whole URI");
 }
 
@@ -87,9 +79,8 @@ Result<DeviceId> parseDeviceId(const std::string& device_id) {
   if (device_id.empty()) return id;  // first device
   if (device_id.front() == '#') {
     const std::string digits = device_id.substr(1);
-    const bool all_digits =
-        !digits.empty() && digits.size() < 6 &&
-        std::all_of(digits.begin(), digits.end(), [](unsigned char c) { return std::isdigit(c); });
+    const bool all_digits = !digits.empty() && digits.size() < 6 &&
+                            std::all_of(digits.begin(), digits.end(), [](unsigned char c) { return std::isdigit(c); });
     if (!all_digits || std::stoi(digits) < 1)
       return Result<DeviceId>::failure("device_id '" + device_id +
                                        "': '#' must be followed by a device number from 1, "

@@ -10,9 +10,12 @@ namespace marvis_tracking {
 
 const char* toString(Contrast contrast) {
   switch (contrast) {
-    case Contrast::None: return "none";
-    case Contrast::EqualizeHist: return "equalizeHist";
-    case Contrast::LocalNormalize: return "local normalisation";
+    case Contrast::None:
+      return "none";
+    case Contrast::EqualizeHist:
+      return "equalizeHist";
+    case Contrast::LocalNormalize:
+      return "local normalisation";
   }
   return "?";
 }
@@ -128,8 +131,7 @@ std::optional<cv::Rect> FaceDetector::detectIn(const cv::Mat& grey, const cv::Re
   // The best-supported face wins; false positives gather fewer raw detections.
   std::size_t best_index = 0;
   for (std::size_t i = 1; i < faces.size(); ++i)
-    if (votes[i] > votes[best_index] ||
-        (votes[i] == votes[best_index] && faces[i].area() > faces[best_index].area()))
+    if (votes[i] > votes[best_index] || (votes[i] == votes[best_index] && faces[i].area() > faces[best_index].area()))
       best_index = i;
   const cv::Rect* best = &faces[best_index];
   const double up = 1.0 / params_.downscale;

@@ -118,10 +118,14 @@ void checkBlobInput(const cv::Mat& depth_m, float fx, const HeadBlobParams& p) {
 
 const char* toString(HeadSource source) {
   switch (source) {
-    case HeadSource::FaceDetector: return "face detector";
-    case HeadSource::DepthBlob: return "depth blob";
-    case HeadSource::UserPoint: return "user point";
-    default: return "none";
+    case HeadSource::FaceDetector:
+      return "face detector";
+    case HeadSource::DepthBlob:
+      return "depth blob";
+    case HeadSource::UserPoint:
+      return "user point";
+    default:
+      return "none";
   }
 }
 
@@ -279,8 +283,8 @@ SegmentedDepth FaceSegmenter::process(const cv::Mat& colour, const cv::Mat& dept
   if (detect_face && !in_front.empty()) {
     const int margin = int(std::ceil(0.1 * colour.cols));  // registration and the head's motion
     const cv::Rect r = scaleRect(in_front, 1 / sx, 1 / sy);
-    face = detector_.detect(colour, is_bgr, cv::Rect(r.x - margin, r.y - margin, r.width + 2 * margin,
-                                                     r.height + 2 * margin));
+    face = detector_.detect(colour, is_bgr,
+                            cv::Rect(r.x - margin, r.y - margin, r.width + 2 * margin, r.height + 2 * margin));
   }
   // A "face" without depth in front of the cut is a picture on the wall behind the patient:
   // drop it, and search the whole image next time instead of near it.

@@ -7,15 +7,12 @@
 namespace marvis_tracking {
 namespace {
 
-std::int64_t timeOf(const TimedFrame& frame) {
-  return static_cast<std::int64_t>(frame.device_time_us);
-}
+std::int64_t timeOf(const TimedFrame& frame) { return static_cast<std::int64_t>(frame.device_time_us); }
 
 }  // namespace
 
 FramePairer::FramePairer(std::uint64_t tolerance_us, std::size_t max_waiting)
-    : tolerance_us_(static_cast<std::int64_t>(tolerance_us)),
-      max_waiting_(max_waiting > 0 ? max_waiting : 1) {}
+    : tolerance_us_(static_cast<std::int64_t>(tolerance_us)), max_waiting_(max_waiting > 0 ? max_waiting : 1) {}
 
 void FramePairer::reset() {
   waiting_depth_.clear();
@@ -48,10 +45,8 @@ void FramePairer::dropOlderThan(std::deque<TimedFrame>& queue, std::int64_t time
   }
 }
 
-std::optional<TimedFrame> FramePairer::takePartner(const TimedFrame& frame,
-                                                   std::deque<TimedFrame>& own,
-                                                   std::int64_t& own_last_us,
-                                                   std::deque<TimedFrame>& other) {
+std::optional<TimedFrame> FramePairer::takePartner(const TimedFrame& frame, std::deque<TimedFrame>& own,
+                                                   std::int64_t& own_last_us, std::deque<TimedFrame>& other) {
   const std::int64_t t = timeOf(frame);
   // Time went back: the device or a looping recording restarted; waiting frames are stale.
   if (t < own_last_us) {
@@ -65,8 +60,7 @@ std::optional<TimedFrame> FramePairer::takePartner(const TimedFrame& frame,
   std::size_t best = other.size();
   for (std::size_t i = 0; i < other.size(); ++i) {
     const std::int64_t gap = std::llabs(timeOf(other[i]) - t);
-    if (gap <= tolerance_us_ && (best == other.size() || gap < std::llabs(timeOf(other[best]) - t)))
-      best = i;
+    if (gap <= tolerance_us_ && (best == other.size() || gap < std::llabs(timeOf(other[best]) - t))) best = i;
   }
   if (best == other.size()) {
     own.push_back(frame);

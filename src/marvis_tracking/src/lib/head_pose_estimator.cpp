@@ -4,7 +4,6 @@
 #include "marvis_msgs/pinhole_camera.h"
 #include "marvis_tracking/model_support.hpp"
 
-
 #include <omp.h>
 
 #include <algorithm>
@@ -78,7 +77,9 @@ OrientedCloud evenSubset(OrientedCloud cloud, int limit) {
 }
 
 // Rotation that takes the unit normal n to +x: the local frame of a reference point.
-Eigen::Matrix3f alignToX(const Vec3& n) { return Eigen::Quaternionf::FromTwoVectors(n, Vec3::UnitX()).toRotationMatrix(); }
+Eigen::Matrix3f alignToX(const Vec3& n) {
+  return Eigen::Quaternionf::FromTwoVectors(n, Vec3::UnitX()).toRotationMatrix();
+}
 
 // Angle about x that brings the partner point into the half plane y > 0, z = 0 of the
 // reference's local frame, coded in 8 bits (256 steps of 1.4 deg).
@@ -238,14 +239,14 @@ Eigen::Vector3f HeadPoseEstimator::modelCentre() const {
   return model_->centre;
 }
 
-void HeadPoseEstimator::train(const std::vector<Eigen::Vector3f>& points,
-                              const std::vector<Eigen::Vector3f>& normals) {
-  require(points.size() == normals.size(), "train: " + std::to_string(points.size()) + " points but " +
-                                               std::to_string(normals.size()) + " normals");
+void HeadPoseEstimator::train(const std::vector<Eigen::Vector3f>& points, const std::vector<Eigen::Vector3f>& normals) {
+  require(points.size() == normals.size(),
+          "train: " + std::to_string(points.size()) + " points but " + std::to_string(normals.size()) + " normals");
   require(points.size() >= 100, "train: the model needs at least 100 points, got " + std::to_string(points.size()));
   OrientedCloud in{points, normals};
   for (std::size_t i = 0; i < in.size(); ++i) {
-    require(finite(in.points[i]) && finite(in.normals[i]), "train: point or normal " + std::to_string(i) + " is not finite");
+    require(finite(in.points[i]) && finite(in.normals[i]),
+            "train: point or normal " + std::to_string(i) + " is not finite");
     const float len = in.normals[i].norm();
     require(len > 0.5f && len < 1.5f, "train: normal " + std::to_string(i) + " is not a unit vector");
     in.normals[i] /= len;
@@ -259,8 +260,8 @@ void HeadPoseEstimator::train(const std::vector<Eigen::Vector3f>& points,
   require(m->samples.size() < (1u << 24), "train: too many model samples; increase sample_step");
   Eigen::AlignedBox3f box;
   for (const Vec3& q : m->dense.points) box.extend(q);
-  require(box.sizes().norm() < 1.0f, "train: the model spans " + std::to_string(box.sizes().norm()) +
-                                         " m; a head in metres spans well under 1 m");
+  require(box.sizes().norm() < 1.0f,
+          "train: the model spans " + std::to_string(box.sizes().norm()) + " m; a head in metres spans well under 1 m");
   for (const Vec3& q : m->dense.points) m->centre += q;
   m->centre /= float(m->dense.size());
   m->grid = buildNearestGrid(m->dense.points, p.grid_cell, p.grid_reach);
@@ -338,7 +339,6 @@ OrientedCloud gatherLive(const cv::Mat& vertices, const cv::Mat& normals, const 
   }
   return out;
 }
-
 
 // Live inliers of the model posed by model_from_camera.
 int countInliers(const OrientedCloud& live, const OrientedCloud& dense, const NearestGrid& grid,
@@ -447,7 +447,8 @@ std::optional<HeadPoseEstimate> HeadPoseEstimator::estimate(const cv::Mat& verti
   if (!model_) throw std::logic_error("HeadPoseEstimator::estimate: train() was not called");
   require(vertices.type() == CV_32FC3 && normals.type() == CV_32FC3,
           "estimate: vertex and normal maps must be CV_32FC3");
-  require(vertices.size() == normals.size() && !vertices.empty(), "estimate: vertex and normal maps differ in size or are empty");
+  require(vertices.size() == normals.size() && !vertices.empty(),
+          "estimate: vertex and normal maps differ in size or are empty");
   const cv::Rect image(0, 0, vertices.cols, vertices.rows);
   require(roi_in.area() <= 0 || (roi_in & image).area() > 0, "estimate: roi does not overlap the image");
   std::optional<HeadPoseEstimate> e;
@@ -461,8 +462,7 @@ std::optional<HeadPoseEstimate> HeadPoseEstimator::estimate(const cv::Mat& verti
     if (params_.roi_fallback && (!e || e->inlier_ratio < params_.roi_confirm_ratio)) {
       // Nothing, or a weak answer (a box beside the face): let the whole image vote too.
       auto whole = estimateIn(vertices, normals, image);
-      if (whole && (!e || whole->inlier_ratio * whole->model_support > e->inlier_ratio * e->model_support))
-        e = whole;
+      if (whole && (!e || whole->inlier_ratio * whole->model_support > e->inlier_ratio * e->model_support)) e = whole;
     }
   } else {
     e = estimateIn(vertices, normals, image);
@@ -481,8 +481,8 @@ std::vector<Hypothesis> vote(const Model& m, const HeadPoseEstimatorParams& p, c
   const int alpha_bins = m.alpha_bins, peaks = p.peaks_per_reference;
   const std::size_t n_model = m.samples.size();
   std::vector<int> references;
-  const std::size_t stride = std::max<std::size_t>(std::size_t(p.reference_stride),
-                                                   (scene.size() + p.max_references - 1) / std::size_t(p.max_references));
+  const std::size_t stride = std::max<std::size_t>(
+      std::size_t(p.reference_stride), (scene.size() + p.max_references - 1) / std::size_t(p.max_references));
   for (std::size_t r = 0; r < scene.size(); r += stride) references.push_back(int(r));
   std::vector<Hypothesis> hypotheses(references.size() * std::size_t(peaks));
   const int threads = p.threads > 0 ? p.threads : omp_get_max_threads();
@@ -508,8 +508,10 @@ std::vector<Hypothesis> vote(const Model& m, const HeadPoseEstimatorParams& p, c
           const float frac = f[d] - float(b);
           choice[d][0] = b;
           choices[d] = 1;
-          if (frac < p.spread_margin && b > 0) choice[d][choices[d]++] = b - 1;
-          else if (frac > 1 - p.spread_margin && b + 1 < q.bins(d)) choice[d][choices[d]++] = b + 1;
+          if (frac < p.spread_margin && b > 0)
+            choice[d][choices[d]++] = b - 1;
+          else if (frac > 1 - p.spread_margin && b + 1 < q.bins(d))
+            choice[d][choices[d]++] = b + 1;
         }
         for (int a = 0; a < choices[0]; ++a)
           for (int b = 0; b < choices[1]; ++b)
@@ -558,7 +560,8 @@ struct Cluster {
 
 // Clustering: greedy, strongest hypothesis first; the clusters_verified strongest clusters.
 std::vector<Cluster> cluster(const Model& m, const HeadPoseEstimatorParams& p, std::vector<Hypothesis> hypotheses) {
-  std::sort(hypotheses.begin(), hypotheses.end(), [](const Hypothesis& a, const Hypothesis& b) { return a.votes > b.votes; });
+  std::sort(hypotheses.begin(), hypotheses.end(),
+            [](const Hypothesis& a, const Hypothesis& b) { return a.votes > b.votes; });
   std::vector<Cluster> clusters;
   const float cluster_angle = p.cluster_angle_deg * kPi / 180.0f;
   for (const Hypothesis& h : hypotheses) {
@@ -594,9 +597,11 @@ std::optional<HeadPoseEstimate> refineAndVerify(const Model& m, const HeadPoseEs
   float best_score = -1;
   Eigen::Isometry3f best_model_from_camera = Eigen::Isometry3f::Identity();
   for (const Cluster& c : clusters) {
-    const Eigen::Isometry3f model_from_camera = refineIcp(coarse, m.dense, m.grid, c.best.camera_from_model.inverse(),
-                                                          p.icp_iterations, p.icp_start_distance, end_gate, p.grid_cell);
-    const int inliers = countInliers(coarse, m.dense, m.grid, model_from_camera, p.inlier_distance, point_gate, cos_inlier);
+    const Eigen::Isometry3f model_from_camera =
+        refineIcp(coarse, m.dense, m.grid, c.best.camera_from_model.inverse(), p.icp_iterations, p.icp_start_distance,
+                  end_gate, p.grid_cell);
+    const int inliers =
+        countInliers(coarse, m.dense, m.grid, model_from_camera, p.inlier_distance, point_gate, cos_inlier);
     const float support =
         modelSupport(m.samples, model_from_camera.inverse(), vertices, image, projection, p.support_tolerance);
     const float score = float(inliers) * support;
@@ -606,8 +611,8 @@ std::optional<HeadPoseEstimate> refineAndVerify(const Model& m, const HeadPoseEs
     }
   }
   if (best_score < 0) return std::nullopt;
-  best_model_from_camera = refineIcp(live, m.dense, m.grid, best_model_from_camera, p.fine_icp_iterations, end_gate,
-                                     end_gate, p.grid_cell);
+  best_model_from_camera =
+      refineIcp(live, m.dense, m.grid, best_model_from_camera, p.fine_icp_iterations, end_gate, end_gate, p.grid_cell);
   const Eigen::Isometry3f best_pose = best_model_from_camera.inverse();
   const int best_inliers =
       countInliers(live, m.dense, m.grid, best_model_from_camera, p.inlier_distance, point_gate, cos_inlier);

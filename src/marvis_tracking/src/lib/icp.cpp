@@ -29,7 +29,7 @@ struct IcpEquations : NormalEquations {
 // One association and linearisation pass of the live level against the reference view,
 // with the live points moved by A (live camera frame -> reference camera frame).
 IcpEquations accumulate(const cv::Mat& verts, const cv::Mat& norms, const ModelView& ref, const PinholeCameraf& K,
-                           const Eigen::Isometry3f& A, const Eigen::Vector3f& centre, const IcpParams& p) {
+                        const Eigen::Isometry3f& A, const Eigen::Vector3f& centre, const IcpParams& p) {
   const Eigen::Matrix3f R = A.linear();
   const Eigen::Vector3f t = A.translation();
   const float max_d2 = p.max_distance * p.max_distance;
@@ -145,7 +145,10 @@ IcpResult alignToModel(const LiveFrame& live, const ModelView& ref, const Pinhol
   for (int v = 0; v < v0.rows; ++v)
     for (int u = 0; u < v0.cols; ++u) {
       const cv::Vec3f& q = v0.at<cv::Vec3f>(v, u);
-      if (!std::isnan(q[2])) { sum += Eigen::Vector3d(q[0], q[1], q[2]); ++n; }
+      if (!std::isnan(q[2])) {
+        sum += Eigen::Vector3d(q[0], q[1], q[2]);
+        ++n;
+      }
     }
   result.live_points = live.validFinest();
   if (n == 0 || result.live_points == 0) {
@@ -158,8 +161,8 @@ IcpResult alignToModel(const LiveFrame& live, const ModelView& ref, const Pinhol
   const int levels = std::min(int(live.vertices.size()), int(p.iterations.size()));
   for (int level = levels - 1; level >= 0; --level) {
     for (int it = 0; it < p.iterations[std::size_t(level)]; ++it) {
-      const IcpEquations eq = accumulate(live.vertices[std::size_t(level)], live.normals[std::size_t(level)], ref,
-                                            K, A, centre, p);
+      const IcpEquations eq =
+          accumulate(live.vertices[std::size_t(level)], live.normals[std::size_t(level)], ref, K, A, centre, p);
       last = eq;
       ++result.iterations;
       if (eq.count < 6) {

@@ -30,9 +30,12 @@ Eigen::Matrix3f headFacingCamera() {
 
 const char* toString(TrackingState s) {
   switch (s) {
-    case TrackingState::Reconstructing: return "RECONSTRUCTING";
-    case TrackingState::Tracking: return "TRACKING";
-    case TrackingState::Lost: return "LOST";
+    case TrackingState::Reconstructing:
+      return "RECONSTRUCTING";
+    case TrackingState::Tracking:
+      return "TRACKING";
+    case TrackingState::Lost:
+      return "LOST";
   }
   return "?";
 }
@@ -140,8 +143,10 @@ cv::Mat rayRanges(const cv::Mat& live, const cv::Mat& last_view, int reach, floa
     cv::Vec2f* out = range.ptr<cv::Vec2f>(v);
     for (int u = 0; u < cols; ++u) {
       float near = 0.f;
-      if (l[u] > 0) near = l[u] - margin_seen;
-      else if (a[u] < std::numeric_limits<float>::infinity()) near = a[u] - margin;
+      if (l[u] > 0)
+        near = l[u] - margin_seen;
+      else if (a[u] < std::numeric_limits<float>::infinity())
+        near = a[u] - margin;
       if (b[u] > 0) near = std::max(near, 1e-3f);  // something nearby: cast, from the camera at worst
       out[u] = cv::Vec2f(near, b[u] + margin);
     }

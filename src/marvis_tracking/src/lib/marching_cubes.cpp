@@ -82,7 +82,10 @@ struct CubeTopology {
       for (int e : polygon) {
         const Eigen::Vector2i ab = edges[std::size_t(e)];
         const Eigen::Vector3f d = cornerPosition(ab.y()) - cornerPosition(ab.x());
-        if (in(ab.x())) outward += d; else outward -= d;
+        if (in(ab.x()))
+          outward += d;
+        else
+          outward -= d;
       }
       auto mid = [&](int e) -> Eigen::Vector3f {
         return 0.5f * (cornerPosition(edges[std::size_t(e)].x()) + cornerPosition(edges[std::size_t(e)].y()));
@@ -93,7 +96,8 @@ struct CubeTopology {
       for (std::size_t i = 1; i + 1 < polygon.size(); ++i)
         area += (mid(polygon[i]) - mid(polygon[0])).cross(mid(polygon[i + 1]) - mid(polygon[0]));
       if (area.dot(outward) < 0) std::reverse(polygon.begin(), polygon.end());
-      for (std::size_t i = 1; i + 1 < polygon.size(); ++i) triangles.emplace_back(polygon[0], polygon[i], polygon[i + 1]);
+      for (std::size_t i = 1; i + 1 < polygon.size(); ++i)
+        triangles.emplace_back(polygon[0], polygon[i], polygon[i + 1]);
     }
     return triangles;
   }
@@ -142,7 +146,8 @@ TriangleMesh extractMesh(const TsdfVolume& volume, float min_weight) {
           // truncation of 8 voxels) separates seen free space from an occluded back: no surface.
           bool steep = false;
           for (const Eigen::Vector2i& ab : topo.edges)
-            if (((inside >> ab.x()) & 1) != ((inside >> ab.y()) & 1) && std::abs(value[ab.x()] - value[ab.y()]) > max_jump)
+            if (((inside >> ab.x()) & 1) != ((inside >> ab.y()) & 1) &&
+                std::abs(value[ab.x()] - value[ab.y()]) > max_jump)
               steep = true;
           if (steep) continue;
           const auto& tris = topo.cases[std::size_t(inside)];
@@ -157,7 +162,9 @@ TriangleMesh extractMesh(const TsdfVolume& volume, float min_weight) {
                 const int axis = ab.y() - ab.x() == 1 ? 0 : ab.y() - ab.x() == 2 ? 1 : 2;
                 const Eigen::Vector3i lo = base + Eigen::Vector3i(ab.x() & 1, (ab.x() >> 1) & 1, ab.x() >> 2);
                 const uint64_t key = ((uint64_t(lo.z()) * uint64_t(dims.y()) + uint64_t(lo.y())) * uint64_t(dims.x()) +
-                                      uint64_t(lo.x())) * 3 + uint64_t(axis);
+                                      uint64_t(lo.x())) *
+                                         3 +
+                                     uint64_t(axis);
                 auto it = edge_vertex.find(key);
                 if (it == edge_vertex.end()) {
                   const float a = value[ab.x()], b = value[ab.y()];

@@ -21,8 +21,7 @@ std::string openniError() {
     if (c == '\t' || c == '\n' || c == '\r') c = ' ';
   const auto first = text.find_first_not_of(' ');
   const auto last = text.find_last_not_of(' ');
-  return first == std::string::npos ? "no detail from OpenNI2"
-                                    : text.substr(first, last - first + 1);
+  return first == std::string::npos ? "no detail from OpenNI2" : text.substr(first, last - first + 1);
 }
 
 // OpenNI2 is a process-wide library: the first user initialises it, the last shuts it down,
@@ -46,8 +45,7 @@ void releaseOpenNI() {
 std::string readSerial(openni::Device& device) {
   char serial[256] = {};
   int size = sizeof(serial) - 1;
-  if (device.getProperty(openni::DEVICE_PROPERTY_SERIAL_NUMBER, serial, &size) != openni::STATUS_OK)
-    return {};
+  if (device.getProperty(openni::DEVICE_PROPERTY_SERIAL_NUMBER, serial, &size) != openni::STATUS_OK) return {};
   return std::string(serial);
 }
 
@@ -74,15 +72,14 @@ StreamMode toStreamMode(const openni::VideoMode& mode) {
 }
 
 // The sensor's mode with this size, rate and pixel format, or an error listing what it has.
-Result<openni::VideoMode> findVideoMode(const openni::VideoStream& stream, const char* what,
-                                        const StreamMode& wanted, openni::PixelFormat format) {
+Result<openni::VideoMode> findVideoMode(const openni::VideoStream& stream, const char* what, const StreamMode& wanted,
+                                        openni::PixelFormat format) {
   const auto& modes = stream.getSensorInfo().getSupportedVideoModes();
   std::string offered;
   for (int i = 0; i < modes.getSize(); ++i) {
     const openni::VideoMode& mode = modes[i];
     if (mode.getPixelFormat() != format) continue;
-    if (mode.getResolutionX() == wanted.width && mode.getResolutionY() == wanted.height &&
-        mode.getFps() == wanted.fps)
+    if (mode.getResolutionX() == wanted.width && mode.getResolutionY() == wanted.height && mode.getFps() == wanted.fps)
       return mode;
     offered += (offered.empty() ? "" : ", ") + describeMode(mode);
   }
@@ -93,10 +90,10 @@ Result<openni::VideoMode> findVideoMode(const openni::VideoStream& stream, const
   return Result<openni::VideoMode>::failure(error.str());
 }
 
-PinholeCamera intrinsicsOf(const openni::VideoStream& stream, const StreamMode& mode,
-                              const char* what, std::vector<std::string>& warnings) {
-  auto k = intrinsicsFromFov(mode.width, mode.height, stream.getHorizontalFieldOfView(),
-                             stream.getVerticalFieldOfView());
+PinholeCamera intrinsicsOf(const openni::VideoStream& stream, const StreamMode& mode, const char* what,
+                           std::vector<std::string>& warnings) {
+  auto k =
+      intrinsicsFromFov(mode.width, mode.height, stream.getHorizontalFieldOfView(), stream.getVerticalFieldOfView());
   if (k) return k.value();
   warnings.push_back(std::string(what) + " stream reports no usable field of view (" + k.error() +
                      "); using the nominal Kinect intrinsics fx = fy = 525 at 640x480");
@@ -130,9 +127,8 @@ struct OpenNI2Device::Impl : openni::OpenNI::DeviceDisconnectedListener {
   }
 
   // A live device gets the configured mode; a recording keeps its own, which is reported.
-  Result<StreamMode> setMode(openni::VideoStream& stream, const char* what,
-                             const StreamMode& wanted, openni::PixelFormat format,
-                             std::vector<std::string>& warnings) {
+  Result<StreamMode> setMode(openni::VideoStream& stream, const char* what, const StreamMode& wanted,
+                             openni::PixelFormat format, std::vector<std::string>& warnings) {
     if (device.isFile()) {
       const openni::VideoMode mode = stream.getVideoMode();
       if (mode.getPixelFormat() != format)
@@ -140,17 +136,16 @@ struct OpenNI2Device::Impl : openni::OpenNI::DeviceDisconnectedListener {
                                            " stream is not in the needed pixel format");
       const StreamMode recorded = toStreamMode(mode);
       if (recorded.width != wanted.width || recorded.height != wanted.height)
-        warnings.push_back(std::string("the recording's ") + what + " stream is " +
-                           describeMode(mode) + ", not the configured size");
+        warnings.push_back(std::string("the recording's ") + what + " stream is " + describeMode(mode) +
+                           ", not the configured size");
       return recorded;
     }
     auto mode = findVideoMode(stream, what, wanted, format);
     if (!mode) return Result<StreamMode>::failure(mode.error());
     // Some drivers cannot switch modes at all; the one already running needs no switch.
-    if (!sameMode(stream.getVideoMode(), mode.value()) &&
-        stream.setVideoMode(mode.value()) != openni::STATUS_OK)
-      return Result<StreamMode>::failure(std::string("cannot set the ") + what + " mode " +
-                                         describeMode(mode.value()) + ": " + openniError());
+    if (!sameMode(stream.getVideoMode(), mode.value()) && stream.setVideoMode(mode.value()) != openni::STATUS_OK)
+      return Result<StreamMode>::failure(std::string("cannot set the ") + what + " mode " + describeMode(mode.value()) +
+                                         ": " + openniError());
     if (stream.getMirroringEnabled() && stream.setMirroringEnabled(false) != openni::STATUS_OK)
       warnings.push_back(std::string("cannot turn off mirroring of the ") + what + " stream");
     return wanted;
@@ -158,21 +153,18 @@ struct OpenNI2Device::Impl : openni::OpenNI::DeviceDisconnectedListener {
 
   // Returns whether depth is registered to colour now.
   bool setRegistration(bool wanted, std::vector<std::string>& warnings) {
-    const auto mode =
-        wanted ? openni::IMAGE_REGISTRATION_DEPTH_TO_COLOR : openni::IMAGE_REGISTRATION_OFF;
+    const auto mode = wanted ? openni::IMAGE_REGISTRATION_DEPTH_TO_COLOR : openni::IMAGE_REGISTRATION_OFF;
     if (device.getImageRegistrationMode() == mode) return wanted;
     std::string problem;
     if (!device.isImageRegistrationModeSupported(mode))
       problem = "the driver does not support it";
     else if (device.setImageRegistrationMode(mode) != openni::STATUS_OK)
       problem = openniError();
-    const bool registered = problem.empty() ? wanted
-                                            : device.getImageRegistrationMode() ==
-                                                  openni::IMAGE_REGISTRATION_DEPTH_TO_COLOR;
+    const bool registered =
+        problem.empty() ? wanted : device.getImageRegistrationMode() == openni::IMAGE_REGISTRATION_DEPTH_TO_COLOR;
     if (!problem.empty())
-      warnings.push_back(std::string("cannot turn depth-to-colour registration ") +
-                         (wanted ? "on" : "off") + " (" + problem + "); depth is " +
-                         (registered ? "registered" : "unregistered"));
+      warnings.push_back(std::string("cannot turn depth-to-colour registration ") + (wanted ? "on" : "off") + " (" +
+                         problem + "); depth is " + (registered ? "registered" : "unregistered"));
     return registered;
   }
 
@@ -181,11 +173,9 @@ struct OpenNI2Device::Impl : openni::OpenNI::DeviceDisconnectedListener {
     std::string error = createStream(depth, openni::SENSOR_DEPTH, "depth");
     if (error.empty()) error = createStream(colour, openni::SENSOR_COLOR, "colour");
     if (!error.empty()) return error;
-    auto depth_mode =
-        setMode(depth, "depth", config.depth, openni::PIXEL_FORMAT_DEPTH_1_MM, opened.warnings);
+    auto depth_mode = setMode(depth, "depth", config.depth, openni::PIXEL_FORMAT_DEPTH_1_MM, opened.warnings);
     if (!depth_mode) return depth_mode.error();
-    auto colour_mode =
-        setMode(colour, "colour", config.colour, openni::PIXEL_FORMAT_RGB888, opened.warnings);
+    auto colour_mode = setMode(colour, "colour", config.colour, openni::PIXEL_FORMAT_RGB888, opened.warnings);
     if (!colour_mode) return colour_mode.error();
     opened.depth_mode = depth_mode.value();
     opened.colour_mode = colour_mode.value();
@@ -194,8 +184,7 @@ struct OpenNI2Device::Impl : openni::OpenNI::DeviceDisconnectedListener {
 
   void setSync(OpenedDevice& opened) {
     if (opened.is_playback) {
-      if (device.getPlaybackControl() != nullptr)
-        device.getPlaybackControl()->setRepeatEnabled(true);
+      if (device.getPlaybackControl() != nullptr) device.getPlaybackControl()->setRepeatEnabled(true);
       return;
     }
     if (device.setDepthColorSyncEnabled(true) != openni::STATUS_OK)
@@ -222,8 +211,7 @@ struct OpenNI2Device::Impl : openni::OpenNI::DeviceDisconnectedListener {
     const auto silence = std::chrono::steady_clock::now() - last_frame_time;
     const double silent_s = std::chrono::duration<double>(silence).count();
     if (silent_s > frame_timeout_s)
-      return failedRead("no frame from device '" + uri + "' for " + std::to_string(silent_s) +
-                        " s; it seems lost");
+      return failedRead("no frame from device '" + uri + "' for " + std::to_string(silent_s) + " s; it seems lost");
     return ReadResult{};  // ReadStatus::Timeout
   }
 
@@ -232,11 +220,10 @@ struct OpenNI2Device::Impl : openni::OpenNI::DeviceDisconnectedListener {
     if (stream.readFrame(&frame) != openni::STATUS_OK || !frame.isValid())
       return failedRead("reading a frame from '" + uri + "' failed: " + openniError());
     last_frame_time = std::chrono::steady_clock::now();
-    auto image = kind == StreamKind::Depth
-                     ? depthBufferToMat(frame.getData(), frame.getDataSize(), frame.getWidth(),
-                                        frame.getHeight(), frame.getStrideInBytes())
-                     : rgbBufferToMat(frame.getData(), frame.getDataSize(), frame.getWidth(),
-                                      frame.getHeight(), frame.getStrideInBytes());
+    auto image = kind == StreamKind::Depth ? depthBufferToMat(frame.getData(), frame.getDataSize(), frame.getWidth(),
+                                                              frame.getHeight(), frame.getStrideInBytes())
+                                           : rgbBufferToMat(frame.getData(), frame.getDataSize(), frame.getWidth(),
+                                                            frame.getHeight(), frame.getStrideInBytes());
     if (!image) return failedRead(image.error());
     ReadResult result;
     result.status = ReadStatus::Frame;
@@ -262,9 +249,7 @@ struct OpenNI2Device::Impl : openni::OpenNI::DeviceDisconnectedListener {
   }
 };
 
-OpenNI2Device::OpenNI2Device() : impl_(std::make_unique<Impl>()) {
-  impl_->init_error = acquireOpenNI();
-}
+OpenNI2Device::OpenNI2Device() : impl_(std::make_unique<Impl>()) { impl_->init_error = acquireOpenNI(); }
 
 OpenNI2Device::~OpenNI2Device() {
   close();
@@ -272,14 +257,12 @@ OpenNI2Device::~OpenNI2Device() {
 }
 
 Result<std::vector<DeviceEntry>> OpenNI2Device::listDevices(bool read_serials) const {
-  if (!impl_->init_error.empty())
-    return Result<std::vector<DeviceEntry>>::failure(impl_->init_error);
+  if (!impl_->init_error.empty()) return Result<std::vector<DeviceEntry>>::failure(impl_->init_error);
   openni::Array<openni::DeviceInfo> infos;
   openni::OpenNI::enumerateDevices(&infos);
   std::vector<DeviceEntry> devices;
   for (int i = 0; i < infos.getSize(); ++i) {
-    DeviceEntry entry{infos[i].getUri(), "",
-                      std::string(infos[i].getVendor()) + " " + infos[i].getName()};
+    DeviceEntry entry{infos[i].getUri(), "", std::string(infos[i].getVendor()) + " " + infos[i].getName()};
     openni::Device probe;
     if (read_serials && probe.open(infos[i].getUri()) == openni::STATUS_OK) {
       entry.serial = readSerial(probe);
@@ -321,10 +304,8 @@ Result<OpenedDevice> OpenNI2Device::open(const CaptureConfig& config) {
   if (impl_->device.open(opened.device.uri.c_str()) != openni::STATUS_OK)
     return Result<OpenedDevice>::failure("cannot open " + what + ": " + openniError());
   impl_->uri = opened.device.uri;
-  if (opened.device.serial.empty() && !opened.is_playback)
-    opened.device.serial = readSerial(impl_->device);
-  impl_->listening =
-      openni::OpenNI::addDeviceDisconnectedListener(impl_.get()) == openni::STATUS_OK;
+  if (opened.device.serial.empty() && !opened.is_playback) opened.device.serial = readSerial(impl_->device);
+  impl_->listening = openni::OpenNI::addDeviceDisconnectedListener(impl_.get()) == openni::STATUS_OK;
 
   auto started = impl_->configureAndStart(config, opened);
   if (!started) {

@@ -11,8 +11,12 @@
 namespace marvis_tracking {
 namespace {
 
-bool hasFocalLengths(const std::array<double, 9>& K) { return K[0] > 0 && K[4] > 0 && std::isfinite(K[0] + K[4] + K[2] + K[5]); }
-bool hasFocalLengths(const std::array<double, 12>& P) { return P[0] > 0 && P[5] > 0 && std::isfinite(P[0] + P[5] + P[2] + P[6]); }
+bool hasFocalLengths(const std::array<double, 9>& K) {
+  return K[0] > 0 && K[4] > 0 && std::isfinite(K[0] + K[4] + K[2] + K[5]);
+}
+bool hasFocalLengths(const std::array<double, 12>& P) {
+  return P[0] > 0 && P[5] > 0 && std::isfinite(P[0] + P[5] + P[2] + P[6]);
+}
 bool emptyP(const std::array<double, 12>& P) {
   for (double v : P)
     if (v != 0) return false;
@@ -44,7 +48,8 @@ Result<Rectifier> Rectifier::create(const CameraCalibration& c) {
   if (c.width <= 0 || c.height <= 0)
     return R::failure("camera size " + std::to_string(c.width) + "x" + std::to_string(c.height) + " is not positive");
   if (!hasFocalLengths(c.K)) return R::failure("camera K has no usable focal length and principal point");
-  if (!emptyP(c.P) && !hasFocalLengths(c.P)) return R::failure("camera P has no usable focal length and principal point");
+  if (!emptyP(c.P) && !hasFocalLengths(c.P))
+    return R::failure("camera P has no usable focal length and principal point");
   if (!(c.D.empty() || c.D.size() == 4 || c.D.size() == 5 || c.D.size() == 8))
     return R::failure("camera D has " + std::to_string(c.D.size()) +
                       " coefficients; plumb_bob and rational_polynomial take 4, 5 or 8");
@@ -60,8 +65,8 @@ Result<Rectifier> Rectifier::create(const CameraCalibration& c) {
   const PinholeCameraf& p = r.intrinsics_;
   const cv::Matx33d P(p.fx, 0, p.cx, 0, p.fy, p.cy, 0, 0, 1);
   // No R: images are rectified, not stereo-aligned (a monocular camera's R is the identity).
-  cv::initUndistortRectifyMap(K, c.D.empty() ? cv::Mat() : cv::Mat(c.D), cv::noArray(), P,
-                              cv::Size(c.width, c.height), CV_32FC1, r.map_x_, r.map_y_);
+  cv::initUndistortRectifyMap(K, c.D.empty() ? cv::Mat() : cv::Mat(c.D), cv::noArray(), P, cv::Size(c.width, c.height),
+                              CV_32FC1, r.map_x_, r.map_y_);
   return r;
 }
 

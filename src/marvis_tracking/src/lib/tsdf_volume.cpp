@@ -13,8 +13,8 @@ namespace marvis_tracking {
 namespace {
 
 constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
-constexpr char kMagic[8] = {'M', 'V', 'T', 'S', 'D', 'F', '0', '2'};          // 16-bit voxels
-constexpr char kMagicFloat[8] = {'M', 'V', 'T', 'S', 'D', 'F', '0', '1'};     // float voxels, read only
+constexpr char kMagic[8] = {'M', 'V', 'T', 'S', 'D', 'F', '0', '2'};       // 16-bit voxels
+constexpr char kMagicFloat[8] = {'M', 'V', 'T', 'S', 'D', 'F', '0', '1'};  // float voxels, read only
 
 // Inlined into castSpan's x86-64-v3 clone too: GCC's flatten does not inline a plain function
 // into a clone built for another -march.
@@ -49,7 +49,8 @@ inline float depthAt(const cv::Mat& depth, float uf, float vf, float mu) {
   const float* r1 = depth.ptr<float>(v0 + 1);
   const float a = r0[u0], b = r0[u0 + 1], c = r1[u0], d = r1[u0 + 1];
   const float au = uf - float(u0), av = vf - float(v0);
-  if (a > 0 && b > 0 && c > 0 && d > 0 && std::max(std::max(a, b), std::max(c, d)) - std::min(std::min(a, b), std::min(c, d)) < mu)
+  if (a > 0 && b > 0 && c > 0 && d > 0 &&
+      std::max(std::max(a, b), std::max(c, d)) - std::min(std::min(a, b), std::min(c, d)) < mu)
     return (a + au * (b - a)) * (1.f - av) + (c + au * (d - c)) * av;
   const float nearest[4] = {a, b, c, d};
   return nearest[(av >= 0.5f ? 2 : 0) + (au >= 0.5f ? 1 : 0)];
@@ -290,7 +291,10 @@ std::size_t TsdfVolume::integrate(const cv::Mat& depth, const PinholeCameraf& K,
   frame.stride = int(depth.step1());
   frame.cols = depth.cols;
   frame.rows = depth.rows;
-  frame.fx = K.fx; frame.fy = K.fy; frame.cx = K.cx; frame.cy = K.cy;
+  frame.fx = K.fx;
+  frame.fy = K.fy;
+  frame.cx = K.cx;
+  frame.cy = K.cy;
   for (int r = 0; r < 3; ++r) {
     for (int c = 0; c < 3; ++c) frame.R[3 * r + c] = T.linear()(r, c);
     frame.t[r] = T.translation()[r];
@@ -390,11 +394,15 @@ PixelBounds projectedBounds(const Eigen::Vector3f (&corners_camera)[8], const Pi
   for (const Eigen::Vector3f& pc : corners_camera) {
     if (pc.z() <= 1e-3f) return {0, K.width - 1, 0, K.height - 1};
     const float u = K.fx * pc.x() / pc.z() + K.cx, v = K.fy * pc.y() / pc.z() + K.cy;
-    b.u_lo = std::min(b.u_lo, int(std::floor(u))); b.u_hi = std::max(b.u_hi, int(std::ceil(u)));
-    b.v_lo = std::min(b.v_lo, int(std::floor(v))); b.v_hi = std::max(b.v_hi, int(std::ceil(v)));
+    b.u_lo = std::min(b.u_lo, int(std::floor(u)));
+    b.u_hi = std::max(b.u_hi, int(std::ceil(u)));
+    b.v_lo = std::min(b.v_lo, int(std::floor(v)));
+    b.v_hi = std::max(b.v_hi, int(std::ceil(v)));
   }
-  b.u_lo = std::max(b.u_lo, 0); b.v_lo = std::max(b.v_lo, 0);
-  b.u_hi = std::min(b.u_hi, K.width - 1); b.v_hi = std::min(b.v_hi, K.height - 1);
+  b.u_lo = std::max(b.u_lo, 0);
+  b.v_lo = std::max(b.v_lo, 0);
+  b.u_hi = std::min(b.u_hi, K.width - 1);
+  b.v_hi = std::min(b.v_hi, K.height - 1);
   return b;
 }
 
@@ -424,11 +432,13 @@ void TsdfVolume::rayCastInto(ModelView& view, const PinholeCameraf& K, const Eig
 
   // Rays only need to cross the box of allocated blocks (model frame, grid units).
   const Eigen::Vector3f box_lo = used_min_.cast<float>() * kBlockSide - Eigen::Vector3f::Constant(0.5f);
-  const Eigen::Vector3f box_hi = (used_max_ + Eigen::Vector3i::Ones()).cast<float>() * kBlockSide - Eigen::Vector3f::Constant(0.5f);
+  const Eigen::Vector3f box_hi =
+      (used_max_ + Eigen::Vector3i::Ones()).cast<float>() * kBlockSide - Eigen::Vector3f::Constant(0.5f);
   const Eigen::Isometry3f model_from_camera = T.inverse();
   const Eigen::Matrix3f R_cm = T.linear();
   // Camera centre and per-pixel ray directions in grid units (voxel centres at integers).
-  const Eigen::Vector3f origin_g = (model_from_camera.translation() - origin_) / voxel_size_ - Eigen::Vector3f::Constant(0.5f);
+  const Eigen::Vector3f origin_g =
+      (model_from_camera.translation() - origin_) / voxel_size_ - Eigen::Vector3f::Constant(0.5f);
   const Eigen::Matrix3f R_mc = model_from_camera.linear();
 
   // The image rectangle that the box of allocated blocks projects to.
@@ -441,11 +451,14 @@ void TsdfVolume::rayCastInto(ModelView& view, const PinholeCameraf& K, const Eig
   const PixelBounds bounds = projectedBounds(corners, K);
   int u_lo = bounds.u_lo, u_hi = bounds.u_hi, v_lo = bounds.v_lo, v_hi = bounds.v_hi;
   if (!window.empty()) {
-    u_lo = std::max(u_lo, window.x); v_lo = std::max(v_lo, window.y);
-    u_hi = std::min(u_hi, window.br().x - 1); v_hi = std::min(v_hi, window.br().y - 1);
+    u_lo = std::max(u_lo, window.x);
+    v_lo = std::max(v_lo, window.y);
+    u_hi = std::min(u_hi, window.br().x - 1);
+    v_hi = std::min(v_hi, window.br().y - 1);
   }
 
-  const RayCastFrame frame{K, T, model_from_camera, R_cm, R_mc, origin_g, box_lo, box_hi, z_min, z_max, ray_range, range_area.tl()};
+  const RayCastFrame frame{K,     T,     model_from_camera, R_cm,           R_mc, origin_g, box_lo, box_hi,
+                           z_min, z_max, ray_range,         range_area.tl()};
   // Cast in square tiles: neighbouring rays sample the same voxels, and a tile's blocks stay
   // in the core's first-level cache where a whole row's do not.
   constexpr int kTile = 8;
@@ -490,7 +503,7 @@ void TsdfVolume::castSpan(const RayCastFrame& fr, int v, int u_lo, int u_hi, Mod
   for (int u = u_lo; u <= u_hi; ++u) {
     if (range_row && !(range_row[u - range_x][0] > 0)) continue;
     const Eigen::Vector3f ray_c((u - K.cx) / K.fx, (v - K.cy) / K.fy, 1.f);  // z = 1: t is depth
-    const Eigen::Vector3f dir = R_mc * ray_c / voxel_size_;                   // grid units per metre of z
+    const Eigen::Vector3f dir = R_mc * ray_c / voxel_size_;                  // grid units per metre of z
     // Slab intersection with the allocated box.
     float t0 = z_min, t1 = z_max;
     if (range_row) {
@@ -508,8 +521,8 @@ void TsdfVolume::castSpan(const RayCastFrame& fr, int v, int u_lo, int u_hi, Mod
       t1 = std::min(t1, tb);
     }
     if (t0 >= t1) continue;
-    const float dir_len = dir.norm();            // voxels per unit t
-    const float min_step = 0.5f / dir_len;       // half a voxel
+    const float dir_len = dir.norm();                 // voxels per unit t
+    const float min_step = 0.5f / dir_len;            // half a voxel
     const float free_step = 0.8f * mu_vox / dir_len;  // t per unit of s: 0.8 of the distance it promises
     const float block_skip = float(kBlockSide) / dir_len;
     float t = t0, prev_t = t0, prev_s = 1.f;
@@ -518,7 +531,8 @@ void TsdfVolume::castSpan(const RayCastFrame& fr, int v, int u_lo, int u_hi, Mod
       const Eigen::Vector3f g = origin_g + dir * t;
       {
         // Not allocated (or outside the grid): skip half a block without sampling.
-        const int bx = fastFloor(g.x() + 0.5f) >> 3, by = fastFloor(g.y() + 0.5f) >> 3, bz = fastFloor(g.z() + 0.5f) >> 3;
+        const int bx = fastFloor(g.x() + 0.5f) >> 3, by = fastFloor(g.y() + 0.5f) >> 3,
+                  bz = fastFloor(g.z() + 0.5f) >> 3;
         if (bx < 0 || by < 0 || bz < 0 || bx >= block_dims_.x() || by >= block_dims_.y() || bz >= block_dims_.z() ||
             slot_to_block_[std::size_t(blockSlot(bx, by, bz))] < 0) {
           prev_valid = false;
@@ -591,7 +605,8 @@ cv::Mat TsdfVolume::castClippedRegion(const PinholeCameraf& K, const Eigen::Isom
     throw std::invalid_argument("TsdfVolume::castClippedRegion: the camera has no size or focal length");
   if (!(p.step_voxels > 0) || !(p.near_step_factor > 0) || p.near_step_factor > 1 || !(p.near_surface >= 0))
     throw std::invalid_argument("TsdfVolume::castClippedRegion: step > 0, 0 < w_s <= 1 and t_prox >= 0 are needed");
-  if (!model_depth.empty() && (model_depth.type() != CV_32FC1 || model_depth.cols != K.width || model_depth.rows != K.height))
+  if (!model_depth.empty() &&
+      (model_depth.type() != CV_32FC1 || model_depth.cols != K.width || model_depth.rows != K.height))
     throw std::invalid_argument("TsdfVolume::castClippedRegion: the model depth must be CV_32FC1 of the camera's size");
   cv::Mat mask(K.height, K.width, CV_8UC1, cv::Scalar(0));
   if (blocks_.empty() || region.empty()) return mask;
@@ -632,7 +647,9 @@ cv::Mat TsdfVolume::castClippedRegion(const PinholeCameraf& K, const Eigen::Isom
       clipToBox(origin_g, dir, volume_centre_g, region.volume.axes, volume_half_g, t0, t1);
       if (t0 >= t1) continue;
       // A segment within the kept box (convex: both ends in it) cannot cross in the clipped region.
-      auto model_at = [&](float t) { return Eigen::Vector3f(origin_ + (origin_g + dir * t + half_voxel) * voxel_size_); };
+      auto model_at = [&](float t) {
+        return Eigen::Vector3f(origin_ + (origin_g + dir * t + half_voxel) * voxel_size_);
+      };
       if (region.kept.contains(model_at(t0)) && region.kept.contains(model_at(t1))) continue;
       float t_hit;
       if (!firstCrossing(origin_g, dir, t0, t1, p, t_hit)) continue;
@@ -720,8 +737,9 @@ TsdfVolume TsdfVolume::load(const std::string& path) {
   in.read(reinterpret_cast<char*>(&p.max_weight), sizeof(float));
   uint64_t n = 0;
   in.read(reinterpret_cast<char*>(&n), sizeof(n));
-  if (!in || p.resolution < kBlockSide || p.resolution > 4096 || !(p.size_m.minCoeff() > 0) || p.size_m.maxCoeff() > 10 ||
-      !(p.truncation_voxels >= 1 && p.truncation_voxels < 1000) || !(p.max_weight >= 1 && p.max_weight <= 65535))
+  if (!in || p.resolution < kBlockSide || p.resolution > 4096 || !(p.size_m.minCoeff() > 0) ||
+      p.size_m.maxCoeff() > 10 || !(p.truncation_voxels >= 1 && p.truncation_voxels < 1000) ||
+      !(p.max_weight >= 1 && p.max_weight <= 65535))
     throw std::runtime_error(path + ": corrupt TSDF header");
   TsdfVolume volume(p);
   if (n > std::size_t(volume.block_dims_.prod())) throw std::runtime_error(path + ": corrupt TSDF block count");

@@ -81,8 +81,8 @@ class DepthCaptureNodelet : public nodelet::Nodelet {
   void handleFrame(const ReadResult& read, FramePairer& pairer);
   void publishPair(const FramePair& pair);
   sensor_msgs::CameraInfo cameraInfoFor(camera_info_manager::CameraInfoManager& manager,
-                                        const PinholeCamera& fov_intrinsics,
-                                        const std::string& frame_id, const char* what);
+                                        const PinholeCamera& fov_intrinsics, const std::string& frame_id,
+                                        const char* what);
   void waitForRetry();
 
   CaptureConfig config_;
@@ -110,7 +110,7 @@ class DepthCaptureNodelet : public nodelet::Nodelet {
 };
 
 void DepthCaptureNodelet::onInit() {
-    marvis_msgs::keepFreedMemoryForReuse();
+  marvis_msgs::keepFreedMemoryForReuse();
   ros::NodeHandle& pnh = getPrivateNodeHandle();
   diagnostics_ = std::make_unique<marvis_msgs::StageDiagnostics>(getNodeHandle(), pnh, getName(), "capture",
                                                                  marvis_msgs::StageDiagnosticsLimits::videoStage());
@@ -133,8 +133,8 @@ void DepthCaptureNodelet::advertise() {
   depth_registered_pub_ = image_transport_->advertiseCamera("depth_registered/image_raw", 1);
   depth_pub_ = image_transport_->advertiseCamera("depth/image_raw", 1);
   // The managers also offer rgb/set_camera_info and depth/set_camera_info for calibration.
-  rgb_info_manager_ = std::make_unique<camera_info_manager::CameraInfoManager>(
-      ros::NodeHandle(nh, "rgb"), "rgb_camera", config_.colour_camera_info_url);
+  rgb_info_manager_ = std::make_unique<camera_info_manager::CameraInfoManager>(ros::NodeHandle(nh, "rgb"), "rgb_camera",
+                                                                               config_.colour_camera_info_url);
   depth_info_manager_ = std::make_unique<camera_info_manager::CameraInfoManager>(
       ros::NodeHandle(nh, "depth"), "depth_camera", config_.depth_camera_info_url);
 }
@@ -174,8 +174,7 @@ void DepthCaptureNodelet::captureLoop() {
 bool DepthCaptureNodelet::openDevice(OpenNI2Device& device, int attempt) {
   auto opened = device.open(config_);
   if (!opened) {
-    NODELET_ERROR_THROTTLE(config_.retry_period_s,
-                           "DepthCapture: %s (attempt %d, retrying every %.1f s)",
+    NODELET_ERROR_THROTTLE(config_.retry_period_s, "DepthCapture: %s (attempt %d, retrying every %.1f s)",
                            opened.error().c_str(), attempt, config_.retry_period_s);
     diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::ERROR,
                            "no device: " + opened.error() + " (attempt " + std::to_string(attempt) + ")");
@@ -184,19 +183,17 @@ bool DepthCaptureNodelet::openDevice(OpenNI2Device& device, int attempt) {
   const OpenedDevice& d = opened.value();
   for (const auto& warning : d.warnings) NODELET_WARN("DepthCapture: %s", warning.c_str());
   depth_registered_ = d.depth_registered;
-  rgb_info_ =
-      cameraInfoFor(*rgb_info_manager_, d.colour_intrinsics, config_.colour_frame_id, "colour");
+  rgb_info_ = cameraInfoFor(*rgb_info_manager_, d.colour_intrinsics, config_.colour_frame_id, "colour");
   // Registered depth lies in the colour camera, so it shares the colour camera's info.
-  depth_info_ = depth_registered_ ? rgb_info_
-                                  : cameraInfoFor(*depth_info_manager_, d.depth_intrinsics,
-                                                  config_.depth_frame_id, "depth");
+  depth_info_ = depth_registered_
+                    ? rgb_info_
+                    : cameraInfoFor(*depth_info_manager_, d.depth_intrinsics, config_.depth_frame_id, "depth");
   diagnostics_->setHardwareId(d.device.uri + " (serial " + d.device.serial + ")");
   diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::OK, "streaming " + d.device.name);
-  NODELET_INFO(
-      "DepthCapture: streaming '%s' (%s, serial '%s'): colour %dx%d@%d, depth %dx%d@%d, %s",
-      d.device.uri.c_str(), d.device.name.c_str(), d.device.serial.c_str(), d.colour_mode.width,
-      d.colour_mode.height, d.colour_mode.fps, d.depth_mode.width, d.depth_mode.height,
-      d.depth_mode.fps, depth_registered_ ? "depth registered to colour" : "depth unregistered");
+  NODELET_INFO("DepthCapture: streaming '%s' (%s, serial '%s'): colour %dx%d@%d, depth %dx%d@%d, %s",
+               d.device.uri.c_str(), d.device.name.c_str(), d.device.serial.c_str(), d.colour_mode.width,
+               d.colour_mode.height, d.colour_mode.fps, d.depth_mode.width, d.depth_mode.height, d.depth_mode.fps,
+               depth_registered_ ? "depth registered to colour" : "depth unregistered");
   return true;
 }
 
@@ -215,8 +212,7 @@ void DepthCaptureNodelet::streamUntilFailure(OpenNI2Device& device, FramePairer&
 
 void DepthCaptureNodelet::handleFrame(const ReadResult& read, FramePairer& pairer) {
   diagnostics_->input();
-  auto pair =
-      read.kind == StreamKind::Depth ? pairer.addDepth(read.frame) : pairer.addColour(read.frame);
+  auto pair = read.kind == StreamKind::Depth ? pairer.addDepth(read.frame) : pairer.addColour(read.frame);
   if (pair) publishPair(*pair);
 }
 
@@ -232,10 +228,8 @@ void DepthCaptureNodelet::publishPair(const FramePair& pair) {
   if (rgb_pub_.getNumSubscribers() > 0) {
     auto info = boost::make_shared<sensor_msgs::CameraInfo>(rgb_info_);
     info->header = header;
-    rgb_pub_.publish(
-        cv_bridge::CvImage(header, sensor_msgs::image_encodings::RGB8, pair.colour.image)
-            .toImageMsg(),
-        info);
+    rgb_pub_.publish(cv_bridge::CvImage(header, sensor_msgs::image_encodings::RGB8, pair.colour.image).toImageMsg(),
+                     info);
   }
   auto& depth_pub = depth_registered_ ? depth_registered_pub_ : depth_pub_;
   if (depth_pub.getNumSubscribers() == 0) return;
@@ -243,20 +237,17 @@ void DepthCaptureNodelet::publishPair(const FramePair& pair) {
   header.frame_id = depth_registered_ ? config_.colour_frame_id : config_.depth_frame_id;
   auto info = boost::make_shared<sensor_msgs::CameraInfo>(depth_info_);
   info->header = header;
-  depth_pub.publish(
-      cv_bridge::CvImage(header, sensor_msgs::image_encodings::TYPE_16UC1, pair.depth.image)
-          .toImageMsg(),
-      info);
+  depth_pub.publish(cv_bridge::CvImage(header, sensor_msgs::image_encodings::TYPE_16UC1, pair.depth.image).toImageMsg(),
+                    info);
 }
 
 // A calibration of another size than the stream would be wrong, so the FOV model is used then.
-sensor_msgs::CameraInfo DepthCaptureNodelet::cameraInfoFor(
-    camera_info_manager::CameraInfoManager& manager, const PinholeCamera& fov_intrinsics,
-    const std::string& frame_id, const char* what) {
+sensor_msgs::CameraInfo DepthCaptureNodelet::cameraInfoFor(camera_info_manager::CameraInfoManager& manager,
+                                                           const PinholeCamera& fov_intrinsics,
+                                                           const std::string& frame_id, const char* what) {
   if (!manager.isCalibrated()) return toCameraInfo(fov_intrinsics, frame_id);
   sensor_msgs::CameraInfo info = manager.getCameraInfo();
-  if (static_cast<int>(info.width) != fov_intrinsics.width ||
-      static_cast<int>(info.height) != fov_intrinsics.height) {
+  if (static_cast<int>(info.width) != fov_intrinsics.width || static_cast<int>(info.height) != fov_intrinsics.height) {
     NODELET_WARN(
         "DepthCapture: the %s calibration is for %ux%u, the stream is %dx%d; "
         "using intrinsics from the field of view instead",
@@ -269,8 +260,7 @@ sensor_msgs::CameraInfo DepthCaptureNodelet::cameraInfoFor(
 
 void DepthCaptureNodelet::waitForRetry() {
   std::unique_lock<std::mutex> lock(wake_mutex_);
-  wake_.wait_for(lock, std::chrono::duration<double>(config_.retry_period_s),
-                 [this] { return !running_; });
+  wake_.wait_for(lock, std::chrono::duration<double>(config_.retry_period_s), [this] { return !running_; });
 }
 
 }  // namespace marvis_tracking

@@ -84,7 +84,8 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
     const double gap_s = params.get("max_stamp_gap", 0.017);
     params.atLeast("cloud_every", cloud_every_.load(), 0);
     params.atLeast("detect_every_while_tracking", detect_every_tracking_.load(), 1);
-    params.require(gap_s >= 0 && gap_s < 1, "~max_stamp_gap must lie in [0, 1) s, not " + marvis_msgs::NodeParams::number(gap_s));
+    params.require(gap_s >= 0 && gap_s < 1,
+                   "~max_stamp_gap must lie in [0, 1) s, not " + marvis_msgs::NodeParams::number(gap_s));
     params.require(roi.empty() || (roi.size() == 4 && roi[2] > 0 && roi[3] > 0),
                    "~roi must be [x, y, width, height] in depth pixels");
     if (params.ok()) params.check([&] { segmenter_ = std::make_unique<FaceSegmenter>(p); });  // e.g. no cascade file
@@ -93,10 +94,11 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
     // read are on the parameter server, so the first callback applies them again).
     reconfigure_ = std::make_unique<dynamic_reconfigure::Server<FaceSegmentationConfig>>(config_mutex_, pnh);
     reconfigure_->setCallback([this](FaceSegmentationConfig& c, uint32_t) { onReconfigure(c); });
-    NODELET_INFO("face_segmentation: cascade %s (+%zu fallback stages), Z cut %.2f m, bilateral %dx%d sigma_d %.1f px "
-                 "sigma_c %.0f mm, depth blob after %d frames without a face",
-                 p.detector.cascade_path.c_str(), p.detector.fallbacks.size(), p.z_max, 2 * p.bilateral.radius + 1,
-                 2 * p.bilateral.radius + 1, p.bilateral.sigma_d, p.bilateral.sigma_c * 1000, p.blob_after_frames);
+    NODELET_INFO(
+        "face_segmentation: cascade %s (+%zu fallback stages), Z cut %.2f m, bilateral %dx%d sigma_d %.1f px "
+        "sigma_c %.0f mm, depth blob after %d frames without a face",
+        p.detector.cascade_path.c_str(), p.detector.fallbacks.size(), p.z_max, 2 * p.bilateral.radius + 1,
+        2 * p.bilateral.radius + 1, p.bilateral.sigma_d, p.bilateral.sigma_c * 1000, p.blob_after_frames);
     if (!roi.empty()) {
       segmenter_->setUserPoint(cv::Point2f(roi[0] + roi[2] / 2.f, roi[1] + roi[3] / 2.f));
       NODELET_INFO("face_segmentation: head seeded by the user point at the centre of ~roi (%.0f, %.0f)",
@@ -112,7 +114,8 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
         getName(),
         [this] {
           return depth_pub_.getNumSubscribers() + raw_pub_.getNumSubscribers() + info_pub_.getNumSubscribers() +
-                     roi_pub_.getNumSubscribers() + cloud_pub_.getNumSubscribers() > 0;
+                     roi_pub_.getNumSubscribers() + cloud_pub_.getNumSubscribers() >
+                 0;
         },
         [this] {
           rgb_sub_ = it_->subscribe("rgb/image_rect_color", 2, &FaceSegmentationNodelet::onRgb, this);
@@ -125,10 +128,14 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
     {
       auto hold = lazy_->hold();
       depth_pub_ = it_->advertise("marvis/segmentation/depth", 2, lazy_->imageCallback(), lazy_->imageCallback());
-      raw_pub_ = it_->advertise("marvis/segmentation/depth_unfiltered", 2, lazy_->imageCallback(), lazy_->imageCallback());
-      info_pub_ = nh.advertise<sensor_msgs::CameraInfo>("marvis/segmentation/camera_info", 2, lazy_->callback(), lazy_->callback());
-      roi_pub_ = nh.advertise<sensor_msgs::RegionOfInterest>("marvis/segmentation/face_roi", 2, lazy_->callback(), lazy_->callback());
-      cloud_pub_ = nh.advertise<sensor_msgs::PointCloud2>("marvis/segmentation/cloud", 1, lazy_->callback(), lazy_->callback());
+      raw_pub_ =
+          it_->advertise("marvis/segmentation/depth_unfiltered", 2, lazy_->imageCallback(), lazy_->imageCallback());
+      info_pub_ = nh.advertise<sensor_msgs::CameraInfo>("marvis/segmentation/camera_info", 2, lazy_->callback(),
+                                                        lazy_->callback());
+      roi_pub_ = nh.advertise<sensor_msgs::RegionOfInterest>("marvis/segmentation/face_roi", 2, lazy_->callback(),
+                                                             lazy_->callback());
+      cloud_pub_ =
+          nh.advertise<sensor_msgs::PointCloud2>("marvis/segmentation/cloud", 1, lazy_->callback(), lazy_->callback());
     }
     timing_pub_ = nh.advertise<marvis_msgs::StageTiming>("marvis/timing", 10);
     info_sub_ = nh.subscribe("depth_registered/camera_info", 2, &FaceSegmentationNodelet::onInfo, this);
@@ -179,7 +186,8 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
     if (!point.header.frame_id.empty() && point.header.frame_id != depth_header.frame_id) {
       try {
         p = tf2::transformToEigen(tf_buffer_->lookupTransform(depth_header.frame_id, point.header.frame_id,
-                                                              ros::Time(0), ros::Duration(0.1))) * p;
+                                                              ros::Time(0), ros::Duration(0.1))) *
+            p;
       } catch (const tf2::TransformException& e) {
         why = e.what();
         return false;
@@ -238,8 +246,10 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
 
   void onWatchdog(const ros::WallTimerEvent&) {
     if (frames_in_ > 0 && frames_out_ == 0)
-      NODELET_ERROR("face_segmentation: %d image pairs arrived but none was usable (see the warnings above)", frames_in_);
-    else if (frames_in_ == 0 && lazy_->active() && (rgb_sub_.getNumPublishers() > 0 || depth_sub_.getNumPublishers() > 0))
+      NODELET_ERROR("face_segmentation: %d image pairs arrived but none was usable (see the warnings above)",
+                    frames_in_);
+    else if (frames_in_ == 0 && lazy_->active() &&
+             (rgb_sub_.getNumPublishers() > 0 || depth_sub_.getNumPublishers() > 0))
       NODELET_WARN_THROTTLE(10, "face_segmentation: no paired colour and depth images yet on %s and %s",
                             rgb_sub_.getTopic().c_str(), depth_sub_.getTopic().c_str());
   }
@@ -280,7 +290,9 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
   }
 
   // Whether the n-th frame segmented searches the colour image for the face.
-  bool searchesFace(int n) const { return !tracking_ || detect_every_tracking_ <= 1 || n % detect_every_tracking_ == 0; }
+  bool searchesFace(int n) const {
+    return !tracking_ || detect_every_tracking_ <= 1 || n % detect_every_tracking_ == 0;
+  }
 
   // The image with this stamp, dropping it and every older one.
   static sensor_msgs::ImageConstPtr takeUpTo(std::map<std::uint64_t, sensor_msgs::ImageConstPtr>& waiting,
@@ -303,11 +315,13 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
       head_roi = head_roi_;
     }
     if (!info)
-      return diagnostics_->dropFrame("no camera_info received on " + ros::names::resolve("depth_registered/camera_info") +
-                  ": cannot pass on the depth");
+      return diagnostics_->dropFrame("no camera_info received on " +
+                                     ros::names::resolve("depth_registered/camera_info") +
+                                     ": cannot pass on the depth");
     if (info->width != depth->width || info->height != depth->height)
       return diagnostics_->dropFrame("depth is " + std::to_string(depth->width) + "x" + std::to_string(depth->height) +
-                  " but its camera_info says " + std::to_string(info->width) + "x" + std::to_string(info->height));
+                                     " but its camera_info says " + std::to_string(info->width) + "x" +
+                                     std::to_string(info->height));
     if (depth->encoding != enc::TYPE_16UC1 && depth->encoding != enc::TYPE_32FC1)
       return diagnostics_->dropFrame("depth encoding " + depth->encoding + " unsupported (16UC1 mm or 32FC1 m)");
     if (rgb->encoding != enc::RGB8 && rgb->encoding != enc::BGR8 && rgb->encoding != enc::MONO8)
@@ -320,7 +334,7 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
     const bool restrict = restrict_during_reconstruction_ && (reconstructing_ || lost_);
     const marvis::PinholeCamera camera = marvis_msgs::rectifiedCamera(*info);
     try {
-      std::lock_guard<std::mutex> lock(segmenter_mutex_);  // not while reconfigured
+      std::lock_guard<std::mutex> lock(segmenter_mutex_);                // not while reconfigured
       if (camera.valid()) segmenter_->setFocalLength(float(camera.fx));  // head sizes in depth pixels
       applyClickedPoint(depth->header, *info);
       const cv::Mat colour = cv_bridge::toCvShare(rgb)->image;
@@ -388,8 +402,8 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
   std::unique_ptr<FramePairer> pairer_;
   std::mutex pair_mutex_;
   std::map<std::uint64_t, sensor_msgs::ImageConstPtr> waiting_rgb_, waiting_depth_;  // by stamp (us)
-  sensor_msgs::ImageConstPtr last_rgb_;       // its size stands in for a depth frame segmented alone
-  std::set<std::uint64_t> segmented_alone_;   // depth stamps (us) whose colour partner is passed over
+  sensor_msgs::ImageConstPtr last_rgb_;      // its size stands in for a depth frame segmented alone
+  std::set<std::uint64_t> segmented_alone_;  // depth stamps (us) whose colour partner is passed over
   image_transport::Publisher depth_pub_, raw_pub_;
   ros::Publisher info_pub_, roi_pub_, cloud_pub_, timing_pub_;
   ros::Subscriber info_sub_, status_sub_, clicked_sub_, head_roi_sub_;

@@ -84,7 +84,8 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
     params.read("use_unfiltered", use_unfiltered_, true);
     params.notEmpty("parent_frame", parent_frame_);
     params.notEmpty("model_frame", model_frame_);
-    params.require(parent_frame_ != model_frame_, "~parent_frame and ~model_frame must differ (both are '" + parent_frame_ + "')");
+    params.require(parent_frame_ != model_frame_,
+                   "~parent_frame and ~model_frame must differ (both are '" + parent_frame_ + "')");
     params.atLeast("cloud_period", cloud_period_, 0);
     if (!params.accept(getName(), diagnostics_.get())) return;
 
@@ -106,7 +107,8 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
       // Fuse the unfiltered depth, track with both (see KinfuTracker::process).
       filtered_sub_.subscribe(*it_, "marvis/segmentation/depth", 2);
       unfiltered_sub_.subscribe(*it_, "marvis/segmentation/depth_unfiltered", 2);
-      sync_ = std::make_unique<message_filters::Synchronizer<SyncPolicy>>(SyncPolicy(5), filtered_sub_, unfiltered_sub_);
+      sync_ =
+          std::make_unique<message_filters::Synchronizer<SyncPolicy>>(SyncPolicy(5), filtered_sub_, unfiltered_sub_);
       sync_->registerCallback(&KinfuTrackerNodelet::onDepthPair, this);
     } else {
       depth_sub_ = it_->subscribe("marvis/segmentation/depth", 2, &KinfuTrackerNodelet::onDepth, this);
@@ -119,9 +121,10 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
     finish_srv_ = pnh.advertiseService("finish_reconstruction", &KinfuTrackerNodelet::onFinish, this);
     save_srv_ = pnh.advertiseService("save_model", &KinfuTrackerNodelet::onSave, this);
     load_srv_ = pnh.advertiseService("load_model", &KinfuTrackerNodelet::onLoad, this);
-    NODELET_INFO("kinfu_tracker: TSDF %.0fx%.0fx%.0f cm at %d voxels across, truncation %.1f voxels; publishing %s -> %s",
-                 params_.tsdf.size_m.x() * 100, params_.tsdf.size_m.y() * 100, params_.tsdf.size_m.z() * 100,
-                 params_.tsdf.resolution, params_.tsdf.truncation_voxels, parent_frame_.c_str(), model_frame_.c_str());
+    NODELET_INFO(
+        "kinfu_tracker: TSDF %.0fx%.0fx%.0f cm at %d voxels across, truncation %.1f voxels; publishing %s -> %s",
+        params_.tsdf.size_m.x() * 100, params_.tsdf.size_m.y() * 100, params_.tsdf.size_m.z() * 100,
+        params_.tsdf.resolution, params_.tsdf.truncation_voxels, parent_frame_.c_str(), model_frame_.c_str());
   }
 
   void onReconfigure(const KinfuTrackerConfig& c) {
@@ -135,8 +138,10 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
     p.auto_finish_after_frames = c.auto_finish_after_frames;
     p.recovery = c.recovery;
     try {
-      if (tracker_) tracker_->setRuntimeParams(p);
-      else KinfuTracker::checkRuntimeParams(p);  // checked before the first frame too
+      if (tracker_)
+        tracker_->setRuntimeParams(p);
+      else
+        KinfuTracker::checkRuntimeParams(p);  // checked before the first frame too
     } catch (const std::exception& e) {
       NODELET_ERROR("kinfu_tracker: %s; keeping the previous parameters", e.what());
       return;
@@ -154,7 +159,8 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
   bool ensureTracker(const sensor_msgs::CameraInfo& info, const sensor_msgs::Image& depth) {
     if (info.width != depth.width || info.height != depth.height) {
       diagnostics_->dropFrame("depth is " + std::to_string(depth.width) + "x" + std::to_string(depth.height) +
-           " but its camera_info says " + std::to_string(info.width) + "x" + std::to_string(info.height));
+                              " but its camera_info says " + std::to_string(info.width) + "x" +
+                              std::to_string(info.height));
       return false;
     }
     if (!(info.K[0] > 0) || !(info.K[4] > 0)) {
@@ -238,12 +244,14 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
     using diagnostic_msgs::DiagnosticStatus;
     diagnostics_->output(stamp);
     const bool lost = report.state == TrackingState::Lost;
-    diagnostics_->setState(lost ? DiagnosticStatus::WARN : DiagnosticStatus::OK,
-                           std::string(toString(report.state)) + (lost && !report.message.empty() ? ": " + report.message : ""));
+    diagnostics_->setState(
+        lost ? DiagnosticStatus::WARN : DiagnosticStatus::OK,
+        std::string(toString(report.state)) + (lost && !report.message.empty() ? ": " + report.message : ""));
     diagnostics_->setValue("frames fused", std::to_string(tracker_->integratedFrames()));
     diagnostics_->setValue("yaw span (deg)", marvis_msgs::StageDiagnostics::fixed(tracker_->yawSpanDeg()));
     diagnostics_->setValue("ICP RMS (mm)", marvis_msgs::StageDiagnostics::fixed(report.icp.rms * 1000, 2));
-    diagnostics_->setValue("model", tracker_->frozen() ? (model_loaded_ ? "loaded" : "reconstructed") : "reconstructing");
+    diagnostics_->setValue("model",
+                           tracker_->frozen() ? (model_loaded_ ? "loaded" : "reconstructed") : "reconstructing");
   }
 
   // Reconstruction has just ended (or a model was loaded): the registration gets the model,
@@ -271,11 +279,13 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
     cloud.header.stamp = stamp;
     cloud.header.frame_id = model_frame_;
     sensor_msgs::PointCloud2Modifier mod(cloud);
-    mod.setPointCloud2Fields(6, "x", 1, sensor_msgs::PointField::FLOAT32, "y", 1, sensor_msgs::PointField::FLOAT32, "z", 1,
-                             sensor_msgs::PointField::FLOAT32, "normal_x", 1, sensor_msgs::PointField::FLOAT32, "normal_y",
-                             1, sensor_msgs::PointField::FLOAT32, "normal_z", 1, sensor_msgs::PointField::FLOAT32);
+    mod.setPointCloud2Fields(6, "x", 1, sensor_msgs::PointField::FLOAT32, "y", 1, sensor_msgs::PointField::FLOAT32, "z",
+                             1, sensor_msgs::PointField::FLOAT32, "normal_x", 1, sensor_msgs::PointField::FLOAT32,
+                             "normal_y", 1, sensor_msgs::PointField::FLOAT32, "normal_z", 1,
+                             sensor_msgs::PointField::FLOAT32);
     // No tracker yet (a reset before the first frame) is no model either.
-    const bool have = tracker_ && tracker_->frozen() && tracker_->mesh().normals.size() == tracker_->mesh().vertices.size();
+    const bool have =
+        tracker_ && tracker_->frozen() && tracker_->mesh().normals.size() == tracker_->mesh().vertices.size();
     mod.resize(have ? tracker_->mesh().vertices.size() : 0);
     if (!have) return cloud;
     const TriangleMesh& mesh = tracker_->mesh();
@@ -299,7 +309,7 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
   void publishStatus(const std_msgs::Header& header, const FrameReport& r, double total_ms) {
     marvis_msgs::TrackingStatus s;
     s.header = header;
-    s.state = r.recovered || r.relocalized ? marvis_msgs::TrackingStatus::RECOVERED
+    s.state = r.recovered || r.relocalized               ? marvis_msgs::TrackingStatus::RECOVERED
               : r.state == TrackingState::Reconstructing ? marvis_msgs::TrackingStatus::RECONSTRUCTING
               : r.state == TrackingState::Tracking       ? marvis_msgs::TrackingStatus::TRACKING
                                                          : marvis_msgs::TrackingStatus::LOST;
@@ -324,7 +334,8 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
     std::string parent = parent_frame_;
     if (parent_frame_ != header.frame_id) {
       try {
-        parent_from_image = tf2::transformToEigen(tf_buffer_->lookupTransform(parent_frame_, header.frame_id, ros::Time(0)));
+        parent_from_image =
+            tf2::transformToEigen(tf_buffer_->lookupTransform(parent_frame_, header.frame_id, ros::Time(0)));
       } catch (const tf2::TransformException& e) {
         NODELET_WARN_THROTTLE(10, "kinfu_tracker: no tf %s -> %s (%s): publishing the head in %s instead",
                               parent_frame_.c_str(), header.frame_id.c_str(), e.what(), header.frame_id.c_str());
@@ -367,7 +378,8 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
       if (m.ns == "kept_box") kept = &m;
     }
     if (!volume || !kept || volume->header.frame_id != kept->header.frame_id) {
-      NODELET_ERROR_THROTTLE(10, "kinfu_tracker: marvis/render/clip_region needs markers volume_box and kept_box in "
+      NODELET_ERROR_THROTTLE(10,
+                             "kinfu_tracker: marvis/render/clip_region needs markers volume_box and kept_box in "
                              "one frame: no clipped mask");
       return false;
     }
@@ -447,7 +459,8 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
   sensor_msgs::PointCloud2 modelCloud(const ros::Time& stamp) const {
     std::vector<Eigen::Vector3f> points;
     if (!tracker_->mesh().vertices.empty()) {
-      for (std::size_t i = 0; i < tracker_->mesh().vertices.size(); i += 3) points.push_back(tracker_->mesh().vertices[i]);
+      for (std::size_t i = 0; i < tracker_->mesh().vertices.size(); i += 3)
+        points.push_back(tracker_->mesh().vertices[i]);
     } else {
       const cv::Mat& verts = tracker_->modelView().vertices;
       const Eigen::Isometry3f model_from_camera = tracker_->pose().inverse();

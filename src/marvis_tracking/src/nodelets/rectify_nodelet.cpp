@@ -35,8 +35,8 @@ class RectifyNodelet : public nodelet::Nodelet {
   void onInit() override {
     marvis_msgs::keepFreedMemoryForReuse();
     ros::NodeHandle& nh = getNodeHandle();
-    diagnostics_ = std::make_unique<marvis_msgs::StageDiagnostics>(nh, getPrivateNodeHandle(), getName(), "rectification",
-                                                                   marvis_msgs::StageDiagnosticsLimits::videoStage());
+    diagnostics_ = std::make_unique<marvis_msgs::StageDiagnostics>(
+        nh, getPrivateNodeHandle(), getName(), "rectification", marvis_msgs::StageDiagnosticsLimits::videoStage());
     marvis_msgs::NodeParams params(getPrivateNodeHandle());
     params.read("interpolation", interpolation_, std::string("auto"));
     params.oneOf("interpolation", interpolation_, {"auto", "nearest", "linear"});
@@ -113,16 +113,18 @@ class RectifyNodelet : public nodelet::Nodelet {
       pub_.publish(image);
       return "";
     }
-    const bool depth = image->encoding == enc::TYPE_16UC1 || image->encoding == enc::TYPE_32FC1 ||
-                       image->encoding == enc::MONO16;
+    const bool depth =
+        image->encoding == enc::TYPE_16UC1 || image->encoding == enc::TYPE_32FC1 || image->encoding == enc::MONO16;
     try {
       const cv_bridge::CvImageConstPtr in = cv_bridge::toCvShare(image);
       const bool nearest = interpolation_ == "nearest" || (interpolation_ == "auto" && depth);
       cv_bridge::CvImage out(image->header, image->encoding);
       out.image = depth && nearest ? rectifier->rectifyDepth(in->image) : rectifier->rectifyColour(in->image, nearest);
       // REP 118: a float depth image has NaN where there is none (the map's border fills 0).
-      if (image->encoding == enc::TYPE_32FC1) pub_.publish(marvis_msgs::depthToMsg(image->header, out.image));
-      else pub_.publish(out.toImageMsg());
+      if (image->encoding == enc::TYPE_32FC1)
+        pub_.publish(marvis_msgs::depthToMsg(image->header, out.image));
+      else
+        pub_.publish(out.toImageMsg());
     } catch (const std::exception& e) {
       return "image of encoding '" + image->encoding + "': " + e.what();
     }

@@ -17,8 +17,8 @@ int main(int argc, char** argv) {
     marvis_msgs::SphericalHarmonics sh;
     sh.red[0] = sh.green[0] = sh.blue[0] = 1.0f;
     sh.dominant_direction.z = 1.0;
-    std::cout << "volume " << volume.size.x() << "x" << volume.size.y() << "x" << volume.size.z()
-              << ", sh L00 " << sh.red[0] << "\n";
+    std::cout << "volume " << volume.size.x() << "x" << volume.size.y() << "x" << volume.size.z() << ", sh L00 "
+              << sh.red[0] << "\n";
     return volume.empty() ? 1 : 0;
   } catch (const std::exception& e) {
     std::cerr << "volume_lighting: " << e.what() << "\n";

@@ -27,7 +27,8 @@ Eigen::Vector3f SceneLight::octDecode(float u, float v) {
   return Eigen::Vector3f(x, y, z).normalized();
 }
 
-bool SceneLight::acceptQuadratic(const std::vector<Eigen::Vector3f>& normals, const std::vector<Eigen::Vector3f>& values) {
+bool SceneLight::acceptQuadratic(const std::vector<Eigen::Vector3f>& normals,
+                                 const std::vector<Eigen::Vector3f>& values) {
   auto terms = [](const Eigen::Vector3f& n) {
     Eigen::Matrix<double, 9, 1> t;
     t << 1, n.x(), n.y(), n.z(), n.x() * n.y(), n.y() * n.z(), n.x() * n.z(), n.x() * n.x(), n.y() * n.y();

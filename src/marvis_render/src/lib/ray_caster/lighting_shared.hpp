@@ -9,10 +9,9 @@ namespace marvis_render::ray_cast {
 // Irradiance / pi at a unit normal from the light's clamped quadratic.
 inline void diffuseQuadratic(const SceneLight& light, float x, float y, float z, float out[3]) {
   const Eigen::Vector4f* q = light.quadratic.data();
-  const Eigen::Vector4f e =
-      (q[0] + x * q[1] + y * q[2] + z * q[3] + (x * y) * q[4] + (y * z) * q[5] + (x * z) * q[6] + (x * x) * q[7] +
-       (y * y) * q[8])
-          .cwiseMax(0.0f);
+  const Eigen::Vector4f e = (q[0] + x * q[1] + y * q[2] + z * q[3] + (x * y) * q[4] + (y * z) * q[5] + (x * z) * q[6] +
+                             (x * x) * q[7] + (y * y) * q[8])
+                                .cwiseMax(0.0f);
   out[0] = e[0];
   out[1] = e[1];
   out[2] = e[2];
@@ -74,7 +73,8 @@ inline void shade(const RayCastScene& s, const FrameSetup& f, const Ray& r, Vec3
   diffuseLookup(s.light, nx, ny, nz, diffuse);
   const float nh = std::max(0.0f, nx * r.half.x + ny * r.half.y + nz * r.half.z);
   const float spec = alpha * mat.specular * f.specularAt(nh);
-  for (int c = 0; c < 3; ++c) rgb[c] = rgb[c] * (mat.ambient + mat.diffuse * diffuse[c]) + spec * s.light.dominant_colour[c];
+  for (int c = 0; c < 3; ++c)
+    rgb[c] = rgb[c] * (mat.ambient + mat.diffuse * diffuse[c]) + spec * s.light.dominant_colour[c];
   if (shading_intensity) *shading_intensity = std::clamp((diffuse[0] + diffuse[1] + diffuse[2]) / 3.0f, 0.0f, 1.0f);
 }
 

@@ -35,8 +35,10 @@ inline bool clipRay(const Ray& r, const float lo[3], const float hi[3], const st
         continue;
       }
       const float t = -at0 / rate;
-      if (rate > 0) t0 = std::max(t0, t);
-      else t1 = std::min(t1, t);
+      if (rate > 0)
+        t0 = std::max(t0, t);
+      else
+        t1 = std::min(t1, t);
     }
   return t1 > t0;
 }
@@ -160,8 +162,9 @@ void marchComposite(const RayCastScene& s, const FrameSetup& f, const Ray& r, fl
       const float f_value = have_front ? front : value;
       // A segment whose values all map to zero opacity is transparent: no 2-D lookup (the
       // table is 1 MiB, and its bilinear lookup would bleed in neighbouring bins).
-      c = s.tables.anyVisible(std::min(f_value, value), std::max(f_value, value)) ? preintLookup(s.tables, f_value, value)
-                                                                                : Eigen::Vector4f::Zero();
+      c = s.tables.anyVisible(std::min(f_value, value), std::max(f_value, value))
+              ? preintLookup(s.tables, f_value, value)
+              : Eigen::Vector4f::Zero();
     } else {
       c = tableLookup(s.tables, value);
     }
@@ -183,7 +186,7 @@ void marchComposite(const RayCastScene& s, const FrameSetup& f, const Ray& r, fl
     float rgb[3] = {c.x(), c.y(), c.z()};
     float alpha = c.w();
     if (kLit || kContext) {
-      const Vec3 g = fused                  ? Vec3{vg[1], vg[2], vg[3]}
+      const Vec3 g = fused                   ? Vec3{vg[1], vg[2], vg[3]}
                      : o.central_differences ? centralDifferenceAt<kTricubic>(s, x, y, z)
                                              : precomputedGradientAt(s, x, y, z);
       float intensity = 0;
@@ -292,7 +295,8 @@ void marchIso(const RayCastScene& s, const FrameSetup& f, const Ray& r, float t0
     (v >= iso ? hi : lo) = mid;
   }
   const float hx = r.o.x + hi * r.d.x, hy = r.o.y + hi * r.d.y, hz = r.o.z + hi * r.d.z;
-  const Vec3 g = o.central_differences ? centralDifferenceAt<kTricubic>(s, hx, hy, hz) : precomputedGradientAt(s, hx, hy, hz);
+  const Vec3 g =
+      o.central_differences ? centralDifferenceAt<kTricubic>(s, hx, hy, hz) : precomputedGradientAt(s, hx, hy, hz);
   float rgb[3] = {o.iso_colour.x(), o.iso_colour.y(), o.iso_colour.z()};
   shade(s, f, r, g, 1.0f, rgb, nullptr);
   std::copy(rgb, rgb + 3, out.rgba);

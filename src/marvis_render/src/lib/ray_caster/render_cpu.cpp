@@ -38,8 +38,8 @@ __attribute__((noinline)) void streamRow(const cv::Vec4f* rgba, const float* dep
 // see the volume. Each row is gathered here and streamed out: 6 % faster DVR, 4 % lit DVR
 // than stores into the images (interleaved A/B on the 256^3 head).
 constexpr int kTile = 32;
-inline void renderTileBody(const RayCastScene& s, const FrameSetup& f, RayKernel kernel, cv::Rect rect,
-                           cv::Rect bounds, cv::Mat& rgba_out, cv::Mat& depth_out) {
+inline void renderTileBody(const RayCastScene& s, const FrameSetup& f, RayKernel kernel, cv::Rect rect, cv::Rect bounds,
+                           cv::Mat& rgba_out, cv::Mat& depth_out) {
   alignas(64) cv::Vec4f rgba[kTile];
   alignas(64) float depth[kTile];
   PixelRay rays[kTile];
@@ -110,8 +110,7 @@ Renderer compositeRenderer(const RenderOptions& o) {
 
 Renderer chooseRenderer(const RenderOptions& o) {
   if (o.mode == RenderMode::Mip) return o.tricubic ? renderer<marchMip<true>>() : renderer<marchMip<false>>();
-  if (o.mode == RenderMode::IsoSurface)
-    return o.tricubic ? renderer<marchIso<true>>() : renderer<marchIso<false>>();
+  if (o.mode == RenderMode::IsoSurface) return o.tricubic ? renderer<marchIso<true>>() : renderer<marchIso<false>>();
   return o.tricubic ? compositeRenderer<true>(o) : compositeRenderer<false>(o);
 }
 
@@ -131,7 +130,7 @@ bool rayStartBounds(const RayCastScene& s, const FrameSetup& f, const Eigen::Mat
     for (int a = 0; a < 3 && !facing; ++a)
       facing = ((b.faces >> (2 * a)) & 1 && eye[a] < b.lo[a]) || ((b.faces >> (2 * a + 1)) & 1 && eye[a] > b.hi[a]);
     if (!facing) continue;  // every ray enters it through a face it shares with another visible cell
-    float z_min = kInf;  // no point of the cell is nearer in depth
+    float z_min = kInf;     // no point of the cell is nearer in depth
     float u0 = kInf, v0 = kInf, u1 = -kInf, v1 = -kInf;
     for (int corner = 0; corner < 8; ++corner) {
       const Eigen::Vector3f p((corner & 1) ? b.hi[0] : b.lo[0], (corner & 2) ? b.hi[1] : b.lo[1],
@@ -201,9 +200,9 @@ void RayCaster::render(const PinholeCamera& camera, const Eigen::Isometry3d& cam
   // and the ranges need not reach further.
   const bool preint = options.pre_integrated && !iso_mode && options.mode != RenderMode::Mip;
   const double voxels_per_step = options.step_mm / volume_.spacing.minCoeff();
-  const int reach = preint && transparentRuns(s.tables) > 1 ? std::clamp(int(std::ceil(voxels_per_step)) - 1, 0, 32) : 0;
-  const VisibilityKey key{tables_version_, iso_mode, iso_mode ? options.iso_value : 0.0f, options.tricubic,
-                          reach};
+  const int reach =
+      preint && transparentRuns(s.tables) > 1 ? std::clamp(int(std::ceil(voxels_per_step)) - 1, 0, 32) : 0;
+  const VisibilityKey key{tables_version_, iso_mode, iso_mode ? options.iso_value : 0.0f, options.tricubic, reach};
   if (!(key == visibility_key_)) {
     std::vector<std::uint8_t> visible(s.block_distance.size());
     for (std::size_t b = 0; b < visible.size(); ++b)
@@ -218,8 +217,10 @@ void RayCaster::render(const PinholeCamera& camera, const Eigen::Isometry3d& cam
     const float iso = options.iso_value;
     const TfTables& t = s.tables;
     const int taps = options.tricubic ? 1 : 0;  // tri-cubic taps reach one voxel further each way
-    if (iso_mode) computeVoxelVisibility(s, reach + taps, [iso](float, float hi) { return hi >= iso; });
-    else computeVoxelVisibility(s, reach + taps, [&t](float lo, float hi) { return t.anyVisible(lo, hi); });
+    if (iso_mode)
+      computeVoxelVisibility(s, reach + taps, [iso](float, float hi) { return hi >= iso; });
+    else
+      computeVoxelVisibility(s, reach + taps, [&t](float lo, float hi) { return t.anyVisible(lo, hi); });
     visibility_key_ = key;
   }
 
@@ -230,7 +231,8 @@ void RayCaster::render(const PinholeCamera& camera, const Eigen::Isometry3d& cam
   f.cy = float(camera.cy);
   f.inv_fx = float(1.0 / camera.fx);
   f.inv_fy = float(1.0 / camera.fy);
-  f.needs_half = options.mode == RenderMode::IsoSurface || options.mode == RenderMode::ContextPreserving || options.lighting;
+  f.needs_half =
+      options.mode == RenderMode::IsoSurface || options.mode == RenderMode::ContextPreserving || options.lighting;
   // index (padded) = A^-1 (R^T (t r - 1000 t_cam) - origin) + pad, with t in mm along unit r.
   const Eigen::Matrix3d A = volume_.direction * volume_.spacing.asDiagonal();
   const Eigen::Matrix3d A_inv = A.inverse();
@@ -272,7 +274,8 @@ void RayCaster::render(const PinholeCamera& camera, const Eigen::Isometry3d& cam
   out.depth.create(camera.height, camera.width, CV_32FC1);
   // Camera-frame mm of a padded index position, for the screen bounds.
   const Eigen::Matrix3f camera_from_index = (R * A).cast<float>();
-  const Eigen::Vector3f camera_offset = (R * (volume_.origin - A * Eigen::Vector3d::Constant(kPad)) + t_cam_mm).cast<float>();
+  const Eigen::Vector3f camera_offset =
+      (R * (volume_.origin - A * Eigen::Vector3d::Constant(kPad)) + t_cam_mm).cast<float>();
   const bool nothing = options.mode != RenderMode::Mip && !s.any_visible;
   const cv::Rect bounds = nothing ? cv::Rect() : screenBounds(f, camera_from_index, camera_offset);
   const Renderer renderer = chooseRenderer(options);

@@ -48,9 +48,13 @@ struct HugePageAllocator {
   }
   void deallocate(T* p, std::size_t) { std::free(p); }
   template <class U>
-  bool operator==(const HugePageAllocator<U>&) const { return true; }
+  bool operator==(const HugePageAllocator<U>&) const {
+    return true;
+  }
   template <class U>
-  bool operator!=(const HugePageAllocator<U>&) const { return false; }
+  bool operator!=(const HugePageAllocator<U>&) const {
+    return false;
+  }
 };
 template <class T>
 using HugeVector = std::vector<T, HugePageAllocator<T>>;
@@ -62,13 +66,13 @@ struct alignas(16) ValueGradient {
 };
 
 struct RayCastScene {
-  int nx = 0, ny = 0, nz = 0;             // voxels, unpadded
-  std::ptrdiff_t sy = 0, sz = 0;           // padded strides
-  HugeVector<float> data;                  // padded values
+  int nx = 0, ny = 0, nz = 0;                // voxels, unpadded
+  std::ptrdiff_t sy = 0, sz = 0;             // padded strides
+  HugeVector<float> data;                    // padded values
   HugeVector<ValueGradient> value_gradient;  // padded values and central differences
-  float gradient_max = 1;                  // largest magnitude (context-preserving normalisation)
-  int bx = 0, by = 0, bz = 0;              // blocks
-  std::vector<float> block_min, block_max; // over each block's cells, dilated by one voxel
+  float gradient_max = 1;                    // largest magnitude (context-preserving normalisation)
+  int bx = 0, by = 0, bz = 0;                // blocks
+  std::vector<float> block_min, block_max;   // over each block's cells, dilated by one voxel
   std::vector<std::uint8_t> block_distance;  // 0: visible; d: no visible block within d - 1 (Chebyshev)
   float visible_lo[3] = {0, 0, 0}, visible_hi[3] = {0, 0, 0};  // box of the visible blocks (padded index)
   bool any_visible = true;
@@ -76,8 +80,8 @@ struct RayCastScene {
   // reaches its first visible sample through one of their faces, so their distances bound
   // where rays start.
   struct ExposedCell {
-    float lo[3], hi[3];   // padded index box, within the volume's box
-    std::uint8_t faces;   // bit 2a: the low face on axis a is exposed, bit 2a + 1 the high face
+    float lo[3], hi[3];  // padded index box, within the volume's box
+    std::uint8_t faces;  // bit 2a: the low face on axis a is exposed, bit 2a + 1 the high face
   };
   std::vector<ExposedCell> exposed_cells;
   // Occupancy cells: a bit per 4^3-voxel cell of the padded grid, set where a sample in the
@@ -85,7 +89,7 @@ struct RayCastScene {
   // iso-value); their exposed faces bound where rays start.
   int cx = 0, cy = 0, cz = 0;
   struct CellRanges {
-    std::vector<float> min, max;           // over the filter taps of every sample in the cell
+    std::vector<float> min, max;  // over the filter taps of every sample in the cell
   };
   CellRanges cells_trilinear, cells_tricubic;
   std::vector<std::uint64_t> cell_visible;
@@ -95,7 +99,7 @@ struct RayCastScene {
   // set-up's early exit: DVR 14 %, lit DVR 6 % faster than the cells' bits, interleaved A/B
   // on the 256^3 head).
   HugeVector<std::uint64_t> voxel_visible;
-  std::vector<float> ray_start;            // per frame: FrameSetup::ray_start
+  std::vector<float> ray_start;  // per frame: FrameSetup::ray_start
   TfTables tables;
   SceneLight light = SceneLight::headlight();
 };
