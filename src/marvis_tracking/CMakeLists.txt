@@ -107,6 +107,9 @@ if(CATKIN_ENABLE_TESTING)
   # The depth conversions of every nodelet at the topic boundary (REP 118).
   catkin_add_gtest(test_depth_image test/test_depth_image.cpp)
   target_link_libraries(test_depth_image ${catkin_LIBRARIES} ${OpenCV_LIBS} gtest_main)
+  # Saved files survive a failed save (marvis_msgs/atomic_file.h).
+  catkin_add_gtest(test_atomic_file test/test_atomic_file.cpp)
+  target_link_libraries(test_atomic_file gtest_main)
   # camera_info -> the one camera model (marvis_msgs/camera_info.h, pinhole_camera.h).
   catkin_add_gtest(test_camera_info test/test_camera_info.cpp)
   target_link_libraries(test_camera_info ${catkin_LIBRARIES} gtest_main)

@@ -4,6 +4,8 @@
 #include "synthetic_scene.hpp"
 
 #include <gtest/gtest.h>
+
+#include <sys/stat.h>
 #include <opencv2/imgproc.hpp>
 
 #include <cstdio>
@@ -83,6 +85,13 @@ TEST(KinfuTracker, ReconstructsTracksSavesAndResumes) {
   const FrameReport resumed = restarted.process(bilateralFilterDepth(next), next);
   EXPECT_TRUE(resumed.tracked) << resumed.message;
   EXPECT_EQ(resumed.state, TrackingState::Tracking);
+  // A save that fails (its temporary file cannot be made) leaves the saved model loadable.
+  ::mkdir((prefix + ".tsdf.tmp").c_str(), 0755);
+  EXPECT_THROW(restarted.saveModel(prefix), std::runtime_error);
+  ::rmdir((prefix + ".tsdf.tmp").c_str());
+  KinfuTracker again(params, K);
+  EXPECT_NO_THROW(again.loadModel(prefix));
+  EXPECT_TRUE(again.frozen());
   std::remove((prefix + ".tsdf").c_str());
   std::remove((prefix + ".ply").c_str());
   EXPECT_THROW(restarted.loadModel(prefix), std::runtime_error);

@@ -1,5 +1,7 @@
 #include "marvis_render/registration_file.hpp"
 
+#include "marvis_msgs/atomic_file.h"
+
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -58,20 +60,7 @@ void saveRegistration(const std::string& path, const SavedRegistration& s) {
       << "model_points: " << s.model.points << "\n"
       << "model_centroid: " << list(s.model.centroid.data(), 3) << "\n"
       << "volume: " << s.volume << "\n";
-  const std::string tmp = path + ".tmp";
-  {
-    std::ofstream f(tmp, std::ios::trunc);
-    f << out.str();
-    f.flush();
-    if (!f) {
-      std::remove(tmp.c_str());
-      throw std::runtime_error("cannot write " + tmp + " (disk full or no permission?); " + path + " is unchanged");
-    }
-  }
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-    std::remove(tmp.c_str());
-    throw std::runtime_error("cannot replace " + path);
-  }
+  marvis_msgs::writeFileAtomically(path, "registration file", [&](std::ostream& f) { f << out.str(); });
 }
 
 SavedRegistration loadRegistration(const std::string& path) {

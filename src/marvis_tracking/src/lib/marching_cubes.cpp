@@ -1,5 +1,7 @@
 #include "marvis_tracking/marching_cubes.hpp"
 
+#include "marvis_msgs/atomic_file.h"
+
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -190,23 +192,22 @@ TriangleMesh extractMesh(const TsdfVolume& volume, float min_weight) {
 }
 
 void writePly(const TriangleMesh& mesh, const std::string& path) {
-  std::ofstream out(path, std::ios::binary);
-  if (!out) throw std::runtime_error("cannot write PLY file " + path);
-  out << "ply\nformat binary_little_endian 1.0\ncomment MARVIS reference model (metres, patient_head frame)\n"
-      << "element vertex " << mesh.vertices.size() << "\nproperty float x\nproperty float y\nproperty float z\n"
-      << "property float nx\nproperty float ny\nproperty float nz\n"
-      << "element face " << mesh.triangles.size() << "\nproperty list uchar int vertex_indices\nend_header\n";
-  for (std::size_t i = 0; i < mesh.vertices.size(); ++i) {
-    out.write(reinterpret_cast<const char*>(mesh.vertices[i].data()), 3 * sizeof(float));
-    const Eigen::Vector3f n = i < mesh.normals.size() ? mesh.normals[i] : Eigen::Vector3f::Zero();
-    out.write(reinterpret_cast<const char*>(n.data()), 3 * sizeof(float));
-  }
-  const unsigned char three = 3;
-  for (const Eigen::Vector3i& t : mesh.triangles) {
-    out.write(reinterpret_cast<const char*>(&three), 1);
-    out.write(reinterpret_cast<const char*>(t.data()), 3 * sizeof(int));
-  }
-  if (!out) throw std::runtime_error("failed writing PLY file " + path);
+  marvis_msgs::writeFileAtomically(path, "PLY file", [&](std::ostream& out) {
+    out << "ply\nformat binary_little_endian 1.0\ncomment MARVIS reference model (metres, patient_head frame)\n"
+        << "element vertex " << mesh.vertices.size() << "\nproperty float x\nproperty float y\nproperty float z\n"
+        << "property float nx\nproperty float ny\nproperty float nz\n"
+        << "element face " << mesh.triangles.size() << "\nproperty list uchar int vertex_indices\nend_header\n";
+    for (std::size_t i = 0; i < mesh.vertices.size(); ++i) {
+      out.write(reinterpret_cast<const char*>(mesh.vertices[i].data()), 3 * sizeof(float));
+      const Eigen::Vector3f n = i < mesh.normals.size() ? mesh.normals[i] : Eigen::Vector3f::Zero();
+      out.write(reinterpret_cast<const char*>(n.data()), 3 * sizeof(float));
+    }
+    const unsigned char three = 3;
+    for (const Eigen::Vector3i& t : mesh.triangles) {
+      out.write(reinterpret_cast<const char*>(&three), 1);
+      out.write(reinterpret_cast<const char*>(t.data()), 3 * sizeof(int));
+    }
+  });
 }
 
 TriangleMesh readPly(const std::string& path) {

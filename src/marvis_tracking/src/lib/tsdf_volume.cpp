@@ -1,5 +1,7 @@
 #include "marvis_tracking/tsdf_volume.hpp"
 
+#include "marvis_msgs/atomic_file.h"
+
 #include <omp.h>
 
 #include <algorithm>
@@ -706,20 +708,19 @@ void TsdfVolume::forEachBlock(const std::function<void(const Eigen::Vector3i&, c
 }
 
 void TsdfVolume::save(const std::string& path) const {
-  std::ofstream out(path, std::ios::binary);
-  if (!out) throw std::runtime_error("cannot write TSDF file " + path);
-  out.write(kMagic, sizeof(kMagic));
-  out.write(reinterpret_cast<const char*>(params_.size_m.data()), 3 * sizeof(float));
-  out.write(reinterpret_cast<const char*>(&params_.resolution), sizeof(int));
-  out.write(reinterpret_cast<const char*>(&params_.truncation_voxels), sizeof(float));
-  out.write(reinterpret_cast<const char*>(&params_.max_weight), sizeof(float));
-  const uint64_t n = blocks_.size();
-  out.write(reinterpret_cast<const char*>(&n), sizeof(n));
-  for (std::size_t i = 0; i < blocks_.size(); ++i) {
-    out.write(reinterpret_cast<const char*>(block_coords_[i].data()), 3 * sizeof(int));
-    out.write(reinterpret_cast<const char*>(&blocks_[i]), sizeof(TsdfBlock));
-  }
-  if (!out) throw std::runtime_error("failed writing TSDF file " + path);
+  marvis_msgs::writeFileAtomically(path, "TSDF file", [&](std::ostream& out) {
+    out.write(kMagic, sizeof(kMagic));
+    out.write(reinterpret_cast<const char*>(params_.size_m.data()), 3 * sizeof(float));
+    out.write(reinterpret_cast<const char*>(&params_.resolution), sizeof(int));
+    out.write(reinterpret_cast<const char*>(&params_.truncation_voxels), sizeof(float));
+    out.write(reinterpret_cast<const char*>(&params_.max_weight), sizeof(float));
+    const uint64_t n = blocks_.size();
+    out.write(reinterpret_cast<const char*>(&n), sizeof(n));
+    for (std::size_t i = 0; i < blocks_.size(); ++i) {
+      out.write(reinterpret_cast<const char*>(block_coords_[i].data()), 3 * sizeof(int));
+      out.write(reinterpret_cast<const char*>(&blocks_[i]), sizeof(TsdfBlock));
+    }
+  });
 }
 
 TsdfVolume TsdfVolume::load(const std::string& path) {
