@@ -60,9 +60,6 @@ class ShOutput {
 
   marvis_msgs::StageDiagnostics* diagnostics() { return diagnostics_.get(); }
 
-  // The nodelet cannot estimate at all (e.g. bad parameters): ERROR on /diagnostics.
-  void broken(const std::string& why) { diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::ERROR, why); }
-
   // No fresh estimate for the input stamped `stamp`, because of `why`.
   void fail(const ros::Time& stamp, const std::string& why) {
     if (diagnostics_->dropped(why, 2.0)) ROS_WARN("%s: %s; keeping the last good estimate", node_.c_str(), why.c_str());

@@ -57,10 +57,6 @@ class NodeParams {
   void atLeast(const std::string& name, double value, double min) {
     if (!(value >= min)) problem("~" + name + " must be at least " + number(min) + ", not " + number(value));
   }
-  void inRange(const std::string& name, double value, double lo, double hi) {
-    if (!(value >= lo && value <= hi))
-      problem("~" + name + " must lie in [" + number(lo) + ", " + number(hi) + "], not " + number(value));
-  }
   void finiteOrNan(const std::string& name, double value) {
     if (std::isinf(value)) problem("~" + name + " must be finite (or NaN for its default), not " + number(value));
   }

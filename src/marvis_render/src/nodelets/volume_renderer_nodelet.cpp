@@ -427,8 +427,7 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
       return void(diagnostics_->dropped(std::string("colour image: ") + e.what()));
     }
     const PinholeCamera camera = marvis_msgs::rectifiedCamera(*p.info);  // the rectified image's camera
-    if (camera.width != colour->image.cols || camera.height != colour->image.rows || !(camera.fx > 0) ||
-        !(camera.fy > 0)) {
+    if (camera.width != colour->image.cols || camera.height != colour->image.rows || !camera.valid()) {
       NODELET_WARN_THROTTLE(2.0,
                             "volume_renderer: camera_info (%dx%d, fx %.1f) does not match the image (%dx%d): "
                             "passed on without the volume",

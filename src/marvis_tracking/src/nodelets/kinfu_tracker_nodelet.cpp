@@ -163,12 +163,12 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
                               std::to_string(info.height));
       return false;
     }
-    if (!(info.K[0] > 0) || !(info.K[4] > 0)) {
+    // Segmentation's camera_info is the rectified one (K = P).
+    const PinholeCameraf K = marvis_msgs::rectifiedCamera(info).cast<float>();
+    if (!K.valid()) {
       diagnostics_->dropFrame("camera_info has no focal length");
       return false;
     }
-    // Segmentation's camera_info is the rectified one (K = P).
-    const PinholeCameraf K = marvis_msgs::rectifiedCamera(info).cast<float>();
     if (tracker_) {
       if (tracker_->intrinsics() == K) return true;
       NODELET_WARN("kinfu_tracker: camera intrinsics changed: the model starts again");
