@@ -28,7 +28,8 @@ HEADS := headsq chris_t1
 SCRIPTS := scan live fast occlusion leave
 FULL_BAGS := $(foreach h,$(HEADS),$(foreach s,$(SCRIPTS),bags/$(h)_$(s).bag))
 
-.PHONY: all deps build test check-install check-packaging format demo bench bench-ar bench-compositing bench-recordings recordings-env bench-tracking-start bench-tracking bench-tracking-peers bench-lighting bench-render bench-head-pose recordings recordings-test clean distclean
+FUZZ_SECONDS ?= 600
+.PHONY: all deps build test fuzz check-install check-packaging format demo bench bench-ar bench-compositing bench-recordings recordings-env bench-tracking-start bench-tracking bench-tracking-peers bench-lighting bench-render bench-head-pose recordings recordings-test clean distclean
 
 all: build
 
@@ -191,6 +192,13 @@ bench-compositing: build
 	  $(foreach h,$(HEADS),occlusion=build/bench/compositing_occlusion_$(h).json)
 	@../shared/tools/goals . 2>/dev/null || true
 
+# Fuzzing (issue 16): every input a user or a device hands us, with clang, libFuzzer, ASan and
+# UBSan, FUZZ_SECONDS each (tools/fuzz.sh; figures in build/bench/reliability.json). make test
+# replays each target's corpus (seeds and every crash once found) as a regression test.
+fuzz: deps
+	@FUZZ_SECONDS=$(FUZZ_SECONDS) tools/fuzz.sh $(FUZZ_TARGETS)
+	@../shared/tools/goals . 2>/dev/null || true
+
 bench-head-pose: build
 	@mkdir -p build/bench
 	@$(ROS) $(BIN)/marvis_sim/bench_head_pose --data $(DATA) --out build/bench/head_pose.json
@@ -203,7 +211,7 @@ format:
 	@git ls-files 'src/*.cpp' 'src/*.hpp' 'src/*.h' 'src/*.tpp' 'tests/*.cpp' 'tests/*.hpp' | xargs clang-format -i
 
 clean:
-	rm -rf catkin_ws/build catkin_ws/devel build
+	rm -rf catkin_ws/build catkin_ws/devel catkin_ws/build_fuzz catkin_ws/devel_fuzz build
 
 distclean: clean
 	rm -rf bags/*.bag bags/*.key bags/*.yaml bags/*.png bags/*.tum bags/*_occluder bags/test bags/demo bags/env bags/real

@@ -46,6 +46,12 @@ set_target_properties(marvis_lighting PROPERTIES POSITION_INDEPENDENT_CODE ON)
 target_include_directories(marvis_lighting PUBLIC include ${EIGEN3_INCLUDE_DIR})
 target_link_libraries(marvis_lighting ${OpenCV_LIBS} OpenMP::OpenMP_CXX)
 
+# Fuzz targets (marvis_msgs/fuzz_target.h): regression tests in make test, libFuzzer in make fuzz.
+marvis_add_fuzz_target(fuzz_environment_map test/fuzz/fuzz_environment_map.cpp LIBRARIES marvis_lighting
+  SEEDS ${MARVIS_SHARED_DATA}/probes)
+marvis_add_fuzz_target(fuzz_response_curve test/fuzz/fuzz_response_curve.cpp LIBRARIES marvis_lighting)
+marvis_add_fuzz_target(fuzz_sh_msg test/fuzz/fuzz_sh_msg.cpp LIBRARIES marvis_lighting ${catkin_LIBRARIES})
+
 if(CATKIN_ENABLE_TESTING)
   catkin_add_gtest(test_spherical_harmonics test/test_spherical_harmonics.cpp)
   target_compile_definitions(test_spherical_harmonics PRIVATE MARVIS_SHARED_DATA="${MARVIS_SHARED_DATA}")

@@ -14,5 +14,6 @@
   <depend>diagnostic_updater</depend>  <!-- stage_diagnostics.h -->
   <depend>image_transport</depend>  <!-- lazy_inputs.h -->
   <depend>roscpp</depend>  <!-- node_params.h, lazy_inputs.h -->
+  <depend>cv_bridge</depend>  <!-- image_msg.h -->
   <exec_depend>message_runtime</exec_depend>
 </package>

@@ -51,6 +51,22 @@ add_library(marvis_volume_io STATIC src/lib/volume_io.cpp src/lib/itk_reader.cpp
 set_target_properties(marvis_volume_io PROPERTIES POSITION_INDEPENDENT_CODE ON)
 target_include_directories(marvis_volume_io PRIVATE ${ITK_INCLUDE_DIRS} ${GDCM_INCLUDE_DIRS})
 target_link_libraries(marvis_volume_io marvis_render ${ITK_LIBRARIES} gdcmMSFF gdcmDSED gdcmCommon ${ZLIB_LIBRARIES})
+if(MARVIS_FUZZ AND CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+  # make fuzz builds with clang, but Debian's ITK headers know only GCC: copies of their
+  # compiler detection that take clang for GCC 12 (whose C++17 features clang has) are
+  # included first, and the originals' include guard keeps them out.
+  find_file(_itk_detection itk_compiler_detection.h PATHS ${ITK_INCLUDE_DIRS} NO_DEFAULT_PATH REQUIRED)
+  get_filename_component(_itk_dir "${_itk_detection}" DIRECTORY)
+  set(_shim "${CMAKE_CURRENT_BINARY_DIR}/itk_clang")
+  file(READ "${_itk_dir}/compilers/ITK_COMPILER_INFO_GNU_CXX.h" _gnu_info)
+  string(REPLACE "(__GNUC__ * 100 + __GNUC_MINOR__)" "1200" _gnu_info "${_gnu_info}")
+  file(WRITE "${_shim}/ITK_COMPILER_INFO_GNU_CXX.h" "${_gnu_info}")
+  file(READ "${_itk_detection}" _detection)
+  string(REPLACE "#  if ITK_COMPILER_IS_GNU\n" "#  if ITK_COMPILER_IS_GNU || ITK_COMPILER_IS_Clang\n" _detection "${_detection}")
+  string(REPLACE "compilers/ITK_COMPILER_INFO_GNU_CXX.h" "${_shim}/ITK_COMPILER_INFO_GNU_CXX.h" _detection "${_detection}")
+  file(WRITE "${_shim}/itk_compiler_detection.h" "${_detection}")
+  target_compile_options(marvis_volume_io PRIVATE -include "${_shim}/itk_compiler_detection.h")
+endif()
 
 # CPU ray caster: transfer functions, every rendering mode, SH lighting.
 add_library(marvis_raycast STATIC src/lib/transfer_function.cpp
@@ -105,6 +121,19 @@ target_link_libraries(marvis_render_volume marvis_raycast marvis_volume_io)
 add_executable(bench_render src/tools/bench_render.cpp)
 target_compile_definitions(bench_render PRIVATE MARVIS_RENDER_PRESETS="${CMAKE_CURRENT_SOURCE_DIR}/transfer_functions")
 target_link_libraries(bench_render marvis_vtk_reference marvis_volume_io)
+
+# Fuzz targets (marvis_msgs/fuzz_target.h): regression tests in make test, libFuzzer in make fuzz.
+set(_volumes ${MARVIS_SHARED_DATA}/volumes)
+marvis_add_fuzz_target(fuzz_volume_nifti test/fuzz/fuzz_volume_nifti.cpp LIBRARIES marvis_volume_io
+  SEEDS ${_volumes}/chris_t1.nii.gz)
+marvis_add_fuzz_target(fuzz_volume_metaimage test/fuzz/fuzz_volume_metaimage.cpp LIBRARIES marvis_volume_io
+  SEEDS ${_volumes}/HeadMRVolume.mha ${_volumes}/headsq_64x64x93_u16le.mhd)
+marvis_add_fuzz_target(fuzz_volume_nrrd test/fuzz/fuzz_volume_nrrd.cpp LIBRARIES marvis_volume_io)
+marvis_add_fuzz_target(fuzz_volume_dicom test/fuzz/fuzz_volume_dicom.cpp LIBRARIES marvis_volume_io
+  SEEDS ${_volumes}/dicom_mr_brain/brain_001.dcm ${_volumes}/dicom_mr_brain/brain_020.dcm)
+marvis_add_fuzz_target(fuzz_transfer_function test/fuzz/fuzz_transfer_function.cpp LIBRARIES marvis_raycast
+  SEEDS ${CMAKE_CURRENT_SOURCE_DIR}/transfer_functions)
+marvis_add_fuzz_target(fuzz_registration_file test/fuzz/fuzz_registration_file.cpp LIBRARIES marvis_registration)
 
 if(CATKIN_ENABLE_TESTING)
   catkin_add_gtest(test_volume_io test/test_volume_io.cpp)

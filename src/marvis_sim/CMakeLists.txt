@@ -49,6 +49,9 @@ target_link_libraries(marvis_sim_bag_frames ${catkin_LIBRARIES} ${OpenCV_LIBS})
 add_executable(generate_recording src/tools/generate_recording.cpp)
 target_link_libraries(generate_recording marvis_sim ${catkin_LIBRARIES} ${CMAKE_DL_LIBS})
 
+# Fuzz target (marvis_msgs/fuzz_target.h): a regression test in make test, libFuzzer in make fuzz.
+marvis_add_fuzz_target(fuzz_trajectory test/fuzz/fuzz_trajectory.cpp LIBRARIES marvis_sim ${catkin_LIBRARIES})
+
 if(CATKIN_ENABLE_TESTING)
   catkin_add_gtest(test_kinect_noise test/test_kinect_noise.cpp)
   target_link_libraries(test_kinect_noise marvis_sim gtest_main)

@@ -7,10 +7,11 @@ if(NOT CMAKE_BUILD_TYPE)
 endif()
 
 find_package(catkin REQUIRED COMPONENTS roscpp nodelet sensor_msgs geometry_msgs image_transport
-  camera_info_manager cv_bridge tf2 tf2_ros tf2_eigen message_filters marvis_msgs visualization_msgs diagnostic_updater std_srvs dynamic_reconfigure)
+  camera_info_manager camera_calibration_parsers cv_bridge tf2 tf2_ros tf2_eigen message_filters marvis_msgs visualization_msgs diagnostic_updater std_srvs dynamic_reconfigure)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs objdetect calib3d)
 find_package(OpenMP REQUIRED)
 find_package(Eigen3 REQUIRED)
+find_package(yaml-cpp REQUIRED)  # calibration files checked before camera_info_manager reads them
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(OPENNI2 REQUIRED libopenni2)
 
@@ -66,7 +67,7 @@ target_include_directories(marvis_tracking PRIVATE ${OPENNI2_INCLUDE_DIRS})
 set_target_properties(marvis_tracking PROPERTIES POSITION_INDEPENDENT_CODE ON)
 # Math without errno: sqrt stays one instruction, and loops that take it can be vectorised.
 target_compile_options(marvis_tracking PRIVATE -fno-math-errno)
-target_link_libraries(marvis_tracking ${OpenCV_LIBS} ${OPENNI2_LINK_LIBRARIES} OpenMP::OpenMP_CXX)
+target_link_libraries(marvis_tracking ${OpenCV_LIBS} ${OPENNI2_LINK_LIBRARIES} OpenMP::OpenMP_CXX yaml-cpp)
 
 # --- nodelets: adapt ROS topics, parameters and tf to the library -----------------------
 add_library(marvis_tracking_nodelets
@@ -79,6 +80,13 @@ target_link_libraries(marvis_tracking_nodelets marvis_tracking ${catkin_LIBRARIE
 add_dependencies(marvis_tracking_nodelets ${catkin_EXPORTED_TARGETS} ${PROJECT_NAME}_gencfg)
 
 # --- unit tests (GoogleTest, no ROS) ----------------------------------------------------
+# Fuzz targets (marvis_msgs/fuzz_target.h): regression tests in make test, libFuzzer in make fuzz.
+marvis_add_fuzz_target(fuzz_image_msg test/fuzz/fuzz_image_msg.cpp LIBRARIES ${catkin_LIBRARIES} ${OpenCV_LIBS})
+marvis_add_fuzz_target(fuzz_camera_info test/fuzz/fuzz_camera_info.cpp LIBRARIES marvis_tracking ${catkin_LIBRARIES})
+marvis_add_fuzz_target(fuzz_calibration_yaml test/fuzz/fuzz_calibration_yaml.cpp
+  LIBRARIES marvis_tracking ${catkin_LIBRARIES})
+marvis_add_fuzz_target(fuzz_tsdf_model test/fuzz/fuzz_tsdf_model.cpp LIBRARIES marvis_tracking)
+
 if(CATKIN_ENABLE_TESTING)
   catkin_add_gtest(test_depth_preprocessing test/test_depth_preprocessing.cpp)
   target_link_libraries(test_depth_preprocessing marvis_tracking gtest_main)

@@ -23,9 +23,11 @@
   <depend>diagnostic_updater</depend>  <!-- every nodelet on /diagnostics -->
   <depend>visualization_msgs</depend>
   <depend>libopenni2-dev</depend>
+  <depend>yaml-cpp</depend>  <!-- calibration files checked before camera_info_manager reads them -->
   <depend>eigen</depend>  <!-- in its exported include path -->
   <exec_depend>opencv-data</exec_depend>  <!-- the face detector's Haar cascade -->
   <depend>libopencv-dev</depend>
+  <test_depend>camera_calibration_parsers</test_depend>  <!-- the calibration files' fuzz target -->
   <test_depend>rostest</test_depend>
   <test_depend>diagnostic_msgs</test_depend>  <!-- the rostests read /diagnostics -->
   <test_depend>rosunit</test_depend>

@@ -13,6 +13,8 @@ opencv-data:
   debian: [opencv-data]
 libopenni2-dev:
   debian: [libopenni2-dev]
+yaml-cpp:
+  debian: [libyaml-cpp-dev]
 nanoflann:
   debian: [libnanoflann-dev]
 libinsighttoolkit5-dev:

@@ -1,6 +1,7 @@
 // marvis_msgs/SphericalHarmonics <-> the lighting library's coefficients and dominant light
 // (marvis_lighting/sh_conversions.h): a round trip keeps every value (to float), the header
-// and the stale flag; a message without a dominant direction lights from +z.
+// and the stale flag; a message without a dominant direction lights from +z; a direction is
+// normalised and a value that is not finite refused (found by fuzz_sh_msg).
 #include "marvis_lighting/sh_conversions.h"
 
 #include <gtest/gtest.h>
@@ -32,4 +33,18 @@ TEST(ShConversions, NoDominantDirectionLightsFromTheCamera) {
   marvis_msgs::SphericalHarmonics m;  // all zero
   const ShEstimate e = shFromMsg(m);
   EXPECT_EQ(e.dominant.direction, Eigen::Vector3d::UnitZ());
+}
+
+TEST(ShConversions, DirectionIsNormalisedAndNonFiniteValuesAreRefused) {
+  marvis_msgs::SphericalHarmonics m;
+  m.dominant_direction.x = 3, m.dominant_direction.z = 4;
+  EXPECT_NEAR((shFromMsg(m).dominant.direction - Eigen::Vector3d(0.6, 0, 0.8)).norm(), 0.0, 1e-12);
+  m.dominant_direction.x = 1e-300, m.dominant_direction.z = 0;  // its norm underflows
+  EXPECT_EQ(shFromMsg(m).dominant.direction, Eigen::Vector3d::UnitZ());
+  marvis_msgs::SphericalHarmonics nan_sh;
+  nan_sh.green[4] = std::nanf("");
+  EXPECT_THROW(shFromMsg(nan_sh), std::invalid_argument);
+  marvis_msgs::SphericalHarmonics inf_light;
+  inf_light.dominant_direction.y = INFINITY;
+  EXPECT_THROW(shFromMsg(inf_light), std::invalid_argument);
 }

@@ -2,4 +2,5 @@
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(MARVIS_OPENNI2 REQUIRED libopenni2)
 find_package(OpenMP REQUIRED)
-list(APPEND marvis_tracking_LIBRARIES ${MARVIS_OPENNI2_LINK_LIBRARIES} OpenMP::OpenMP_CXX)
+find_package(yaml-cpp REQUIRED)
+list(APPEND marvis_tracking_LIBRARIES ${MARVIS_OPENNI2_LINK_LIBRARIES} OpenMP::OpenMP_CXX yaml-cpp)

@@ -86,6 +86,32 @@ TEST(CaptureConfig, ChecksCameraInfoUrls) {
   EXPECT_TRUE(config.validate().empty());
 }
 
+// camera_calibration_parsers asserts (aborting the process) on a matrix of the wrong shape:
+// such a file is refused first, naming the matrix (found by fuzz_calibration_yaml).
+TEST(CaptureConfig, CalibrationFilesThatWouldAbortTheParserAreRefused) {
+  const std::string path = ::testing::TempDir() + "/marvis_calibration.yaml";
+  const auto write = [&](const std::string& projection) {
+    std::ofstream(path) << "image_width: 640\nimage_height: 480\ncamera_name: rgb\n"
+                        << "camera_matrix: {rows: 3, cols: 3, data: [525, 0, 319.5, 0, 525, 239.5, 0, 0, 1]}\n"
+                        << "distortion_model: plumb_bob\n"
+                        << "distortion_coefficients: {rows: 1, cols: 5, data: [0, 0, 0, 0, 0]}\n"
+                        << projection;
+  };
+  write("projection_matrix: {rows: 3, cols: 4, data: [525, 0, 319.5, 0, 0, 525, 239.5, 0, 0, 0, 1, 0]}\n");
+  EXPECT_EQ(marvis_tracking::calibrationFileProblem(path), "");
+  CaptureConfig config;
+  config.colour_camera_info_url = "file://" + path;
+  EXPECT_TRUE(config.validate().empty());
+  write("projection_matrix: {rows: 3, cols: 6, data: [525, 0, 319.5, 0, 0, 525, 239.5, 0, 0, 0, 1, 0]}\n");
+  EXPECT_NE(marvis_tracking::calibrationFileProblem(path).find("projection_matrix is 3x6, a calibration's is 3x4"),
+            std::string::npos)
+      << marvis_tracking::calibrationFileProblem(path);
+  EXPECT_TRUE(onlyErrorMentions(config, "projection_matrix is 3x6"));
+  write("projection_matrix: {rows: [3, cols: 4\n");
+  EXPECT_NE(marvis_tracking::calibrationFileProblem(path).find("cannot be read as YAML"), std::string::npos);
+  std::remove(path.c_str());
+}
+
 TEST(CaptureConfig, ChecksFrameIdsAndTiming) {
   CaptureConfig config;
   config.colour_frame_id = "/camera_rgb_optical_frame";

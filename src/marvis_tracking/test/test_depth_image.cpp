@@ -74,8 +74,20 @@ TEST(DepthImage, BadImagesAreRefusedWithTheReason) {
     marvis_msgs::depthFromMsg(short_data);
     FAIL() << "a truncated image was read";
   } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("too short"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("fewer than step x height"), std::string::npos) << e.what();
   }
+  // A header that claims a huge image is refused before anything is allocated for it.
+  sensor_msgs::Image huge = floatImage({1.f}, 1, 1);
+  huge.width = huge.height = 1u << 20;
+  huge.step = huge.width * 4;
+  try {
+    marvis_msgs::depthFromMsg(huge);
+    FAIL() << "a huge image was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("larger than"), std::string::npos) << e.what();
+  }
+  sensor_msgs::Image empty = floatImage({}, 0, 0);
+  EXPECT_THROW(marvis_msgs::depthFromMsg(empty), std::invalid_argument);
   sensor_msgs::Image short_step = floatImage({1.f, 2.f}, 2, 1);
   short_step.step = 4;
   EXPECT_THROW(marvis_msgs::depthFromMsg(short_step), std::invalid_argument);

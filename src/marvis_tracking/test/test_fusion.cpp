@@ -41,6 +41,9 @@ TEST(Tsdf, GeometryOfTheDefaultVolume) {
   EXPECT_EQ(v.voxelDims(), Eigen::Vector3i(512, 512, 1024));
   EXPECT_NEAR(v.truncation(), 8 * 0.7f / 512, 1e-6f);
   EXPECT_THROW(TsdfVolume(TsdfParams{Eigen::Vector3f(0.7f, 0.7f, 1.4f), 4}), std::invalid_argument);
+  // A box far longer than its shortest side would need a block index of gigabytes (a corrupt
+  // file's header, found by fuzz_tsdf_model): refused before allocating.
+  EXPECT_THROW(TsdfVolume(TsdfParams{Eigen::Vector3f(10.f, 10.f, 0.001f), 512}), std::invalid_argument);
 }
 
 // A fronto-parallel plane: near the optical axis the projective distance is the true one.

@@ -147,6 +147,11 @@ TEST(Rectification, BadCalibrationsAndImagesAreRefusedWithAReason) {
   c = kinectLens();
   c.width = 0;
   EXPECT_FALSE(Rectifier::create(c).ok());
+  c = kinectLens();  // a camera_info claiming a huge size: refused before its maps are allocated
+  c.width = c.height = 1 << 20;
+  r = Rectifier::create(c);
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.error().find("larger than"), std::string::npos) << r.error();
   const auto good = Rectifier::create(kinectLens());
   ASSERT_TRUE(good.ok());
   EXPECT_THROW(good.value().rectifyDepth(cv::Mat(240, 320, CV_16UC1, cv::Scalar(0))), std::invalid_argument);

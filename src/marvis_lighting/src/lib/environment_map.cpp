@@ -50,12 +50,18 @@ double EnvironmentMap::meanLuminance() const {
 }
 
 EnvironmentMap loadEnvironmentMap(const std::string& path) {
-  cv::Mat bgr = cv::imread(path, cv::IMREAD_ANYDEPTH | cv::IMREAD_COLOR);
+  cv::Mat bgr;
+  try {
+    bgr = cv::imread(path, cv::IMREAD_ANYDEPTH | cv::IMREAD_COLOR);
+  } catch (const cv::Exception& e) {  // e.g. a header claiming a size over OpenCV's limit
+    throw std::runtime_error("cannot read environment map '" + path + "': " + e.what());
+  }
   if (bgr.empty()) throw std::runtime_error("cannot read environment map '" + path + "'");
   if (bgr.depth() != CV_32F)
     throw std::runtime_error("environment map '" + path + "' is not a floating-point (HDR) image");
   if (bgr.cols != 2 * bgr.rows)
     throw std::runtime_error("environment map '" + path + "' is not a 2:1 latitude-longitude map");
+  if (!cv::checkRange(bgr)) throw std::runtime_error("environment map '" + path + "' has radiance that is not finite");
   EnvironmentMap env;
   cv::cvtColor(bgr, env.radiance, cv::COLOR_BGR2RGB);
   cv::max(env.radiance, 0.0, env.radiance);  // no negative radiance

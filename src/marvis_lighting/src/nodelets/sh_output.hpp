@@ -9,6 +9,7 @@
 
 #include <cv_bridge/cv_bridge.h>
 #include "marvis_lighting/sh_conversions.h"
+#include <marvis_msgs/image_msg.h>
 #include <marvis_msgs/SphericalHarmonics.h>
 #include <marvis_msgs/stage_diagnostics.h>
 #include <ros/ros.h>
@@ -90,8 +91,8 @@ inline cv::Mat rgbOf(const sensor_msgs::ImageConstPtr& msg, std::string& why) {
     return cv::Mat();
   }
   try {
-    return cv_bridge::toCvShare(msg, enc::RGB8)->image;
-  } catch (const cv_bridge::Exception& e) {
+    return marvis_msgs::imageFromMsg(msg, enc::RGB8);
+  } catch (const std::invalid_argument& e) {
     why = std::string("cannot read the image: ") + e.what();
     return cv::Mat();
   }

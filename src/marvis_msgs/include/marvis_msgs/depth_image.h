@@ -11,6 +11,8 @@
 
 #include <opencv2/core.hpp>
 
+#include "marvis_msgs/image_msg.h"
+
 #include <cmath>
 #include <cstring>
 #include <stdexcept>
@@ -39,18 +41,15 @@ inline sensor_msgs::ImagePtr depthToMsg(const std_msgs::Header& header, const cv
 }
 
 // A depth message (16UC1 mm or 32FC1 m) -> metres (CV_32FC1, a copy) with 0 where there is
-// none. Throws std::invalid_argument naming the problem for another encoding, a step shorter
-// than a row or data shorter than step x height.
+// none. Throws std::invalid_argument naming the problem for another encoding, or an image that
+// checkImageMsg refuses (empty or huge, a step shorter than a row, data shorter than step x
+// height).
 inline cv::Mat depthFromMsg(const sensor_msgs::Image& msg) {
   namespace enc = sensor_msgs::image_encodings;
   const bool millimetres = msg.encoding == enc::TYPE_16UC1 || msg.encoding == enc::MONO16;
   if (!millimetres && msg.encoding != enc::TYPE_32FC1)
     throw std::invalid_argument("depth encoding '" + msg.encoding + "' unsupported (16UC1 mm or 32FC1 m, REP 118)");
-  const std::size_t pixel = millimetres ? 2 : 4;
-  if (msg.step < msg.width * pixel || msg.data.size() < static_cast<std::size_t>(msg.step) * msg.height)
-    throw std::invalid_argument("depth image " + std::to_string(msg.width) + "x" + std::to_string(msg.height) +
-                                " with step " + std::to_string(msg.step) + " and " + std::to_string(msg.data.size()) +
-                                " bytes: too short");
+  checkImageMsg(msg);  // a size, step and data that agree, and no huge claim
   if (msg.is_bigendian) throw std::invalid_argument("big-endian depth images are unsupported");
   cv::Mat metres(static_cast<int>(msg.height), static_cast<int>(msg.width), CV_32FC1);
   for (int v = 0; v < metres.rows; ++v) {

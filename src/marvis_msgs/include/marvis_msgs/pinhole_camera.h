@@ -8,6 +8,8 @@
 // Matrix3f); cast() converts.
 #pragma once
 
+#include <cmath>
+
 namespace marvis {
 
 template <class T>
@@ -15,7 +17,11 @@ struct BasicPinholeCamera {
   int width = 0, height = 0;  // pixels; 0 where only the intrinsics are known
   T fx = 0, fy = 0, cx = 0, cy = 0;
 
-  bool valid() const { return fx > 0 && fy > 0; }  // the focal lengths are known
+  // The intrinsics are known: finite positive focal lengths and a finite principal point (a
+  // camera_info of infinities or NaN is not a camera; found by fuzz_camera_info).
+  bool valid() const {
+    return fx > 0 && fy > 0 && std::isfinite(fx) && std::isfinite(fy) && std::isfinite(cx) && std::isfinite(cy);
+  }
 
   // The camera of pyramid level `l`, each level halving the resolution; pixel centres stay
   // where they were (x_next = (x + 0.5) / 2 - 0.5).

@@ -22,8 +22,11 @@
 #include <fstream>
 #include <iterator>
 
+#include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 
 #include <mutex>
 #include <set>
@@ -137,6 +140,117 @@ void checkDataPresent(itk::ImageIOBase* io, const std::string& path) {
   }
 }
 
+// ITK's NIfTI reader aborts the process (vnl's assert_finite) on a header whose voxel sizes or
+// orientation are not finite, so those fields are read here first: NIfTI-1 (348-byte header,
+// floats) or NIfTI-2 (540 bytes, doubles), either byte order, gzip or plain (gzread reads both).
+void checkNiftiHeader(const std::string& path) {
+  gzFile f = gzopen(path.c_str(), "rb");
+  if (!f) fail(path, "cannot open");
+  unsigned char h[540] = {};
+  const int n = gzread(f, h, sizeof(h));
+  gzclose(f);
+  if (n < 348) fail(path, "truncated NIfTI header (" + std::to_string(std::max(n, 0)) + " bytes)");
+  int32_t sizeof_hdr;
+  std::memcpy(&sizeof_hdr, h, 4);
+  const bool swapped = sizeof_hdr != 348 && sizeof_hdr != 540;
+  if (swapped) sizeof_hdr = int32_t(__builtin_bswap32(uint32_t(sizeof_hdr)));
+  if (sizeof_hdr != 348 && sizeof_hdr != 540)
+    fail(path, "corrupt NIfTI header (sizeof_hdr " + std::to_string(sizeof_hdr) + ", not 348 or 540)");
+  if (sizeof_hdr == 540 && n < 540) fail(path, "truncated NIfTI-2 header");
+  const auto number = [&](int offset) -> double {
+    if (sizeof_hdr == 348) {
+      uint32_t bits;
+      std::memcpy(&bits, h + offset, 4);
+      if (swapped) bits = __builtin_bswap32(bits);
+      float v;
+      std::memcpy(&v, &bits, 4);
+      return v;
+    }
+    uint64_t bits;
+    std::memcpy(&bits, h + offset, 8);
+    if (swapped) bits = __builtin_bswap64(bits);
+    double v;
+    std::memcpy(&v, &bits, 8);
+    return v;
+  };
+  // pixdim[0..7]; quatern_b, c, d and qoffset_x, y, z; srow_x, srow_y, srow_z.
+  const int pixdim = sizeof_hdr == 348 ? 76 : 104, quatern = sizeof_hdr == 348 ? 256 : 352;
+  const int width = sizeof_hdr == 348 ? 4 : 8;
+  // Finite is not enough: products of huge values overflow inside ITK's orientation. 1e9 mm
+  // bounds any voxel size, offset or matrix entry of a real scan.
+  const auto plausible = [](double v) { return std::isfinite(v) && std::abs(v) <= 1e9; };
+  for (int i = 0; i < 8; ++i)
+    if (!plausible(number(pixdim + i * width))) fail(path, "NIfTI header with an absurd voxel size");
+  for (int i = 0; i < 6 + 12; ++i)
+    if (!plausible(number(quatern + i * width))) fail(path, "NIfTI header with an absurd orientation or origin");
+  // Degenerate axes: ITK normalises each axis, and 0 / 0 gives NaN (then the same abort).
+  const auto integer = [&](int offset, int bytes) -> int64_t {
+    if (bytes == 2) {
+      uint16_t v;
+      std::memcpy(&v, h + offset, 2);
+      return int16_t(swapped ? __builtin_bswap16(v) : v);
+    }
+    if (bytes == 4) {
+      uint32_t v;
+      std::memcpy(&v, h + offset, 4);
+      return int32_t(swapped ? __builtin_bswap32(v) : v);
+    }
+    uint64_t v;
+    std::memcpy(&v, h + offset, 8);
+    return int64_t(swapped ? __builtin_bswap64(v) : v);
+  };
+  const bool v1 = sizeof_hdr == 348;
+  const int64_t ndim = integer(v1 ? 40 : 16, v1 ? 2 : 8);
+  for (int64_t i = 1; i <= std::min<int64_t>(ndim, 3); ++i)
+    if (!(std::abs(number(pixdim + int(i) * width)) >= 1e-6)) fail(path, "NIfTI header with a voxel size of 0");
+  if (integer(v1 ? 254 : 348, v1 ? 2 : 4) > 0) {  // sform_code: the srow matrix places the voxels
+    double m[3][3];
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) m[r][c] = number(quatern + (6 + 4 * r + c) * width);
+    const double det = m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) -
+                       m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0]) + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
+    if (!(std::abs(det) >= 1e-18)) fail(path, "NIfTI header with a singular voxel-to-world matrix (sform)");
+  }
+}
+
+// ITK's MetaImage reader (MetaIO) loops without end on some malformed headers (a field without
+// '=' before binary bytes), so the text header is read here first: every line up to
+// ElementDataFile is "Key = Value" in printable text, and the numeric fields hold numbers.
+void checkMetaImageHeader(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) fail(path, "cannot open");
+  static const std::set<std::string> numeric = {"NDims",          "DimSize",        "ElementSpacing",
+                                                "ElementSize",    "Offset",         "Position",
+                                                "Origin",         "TransformMatrix", "Rotation",
+                                                "Orientation",    "CenterOfRotation", "HeaderSize",
+                                                "CompressedDataSize", "ElementNumberOfChannels"};
+  std::string line;
+  for (int n = 0; n < 256 && std::getline(in, line); ++n) {
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    if (line.find_first_not_of(" \t") == std::string::npos) continue;
+    for (unsigned char c : line)
+      if (c != '\t' && (c < 32 || c > 126)) fail(path, "corrupt MetaImage header (binary bytes in line " + std::to_string(n + 1) + ")");
+    const std::size_t eq = line.find('=');
+    if (eq == std::string::npos) fail(path, "corrupt MetaImage header (line " + std::to_string(n + 1) + " has no '=')");
+    const auto trim = [](std::string t) {
+      t.erase(0, t.find_first_not_of(" \t"));
+      t.erase(t.find_last_not_of(" \t") + 1);
+      return t;
+    };
+    const std::string key = trim(line.substr(0, eq)), value = trim(line.substr(eq + 1));
+    if (key == "ElementDataFile") return;
+    if (numeric.count(key)) {
+      std::istringstream values(value);
+      double v;
+      int count = 0;
+      while (values >> v) ++count;
+      if (count == 0 || !values.eof())
+        fail(path, "corrupt MetaImage header (" + key + " = '" + value + "' is not a list of numbers)");
+    }
+  }
+  fail(path, "corrupt MetaImage header (no ElementDataFile within 256 lines)");
+}
+
 // Each slice must hold all of its uncompressed pixel data; GDCM reads cut files quietly.
 void checkDicomSlice(const std::string& dir, const std::string& file) {
   gdcm::ImageReader reader;
@@ -174,20 +288,24 @@ PlainVolume readFile(const std::string& path, std::size_t max_voxels) {
   itk::ImageIOBase::Pointer io =
       itk::ImageIOFactory::CreateImageIO(path.c_str(), itk::ImageIOFactory::IOFileModeEnum::ReadMode);
   if (!io) fail(path, "not a readable volume (unsupported format or corrupt header)");
+  if (dynamic_cast<itk::NiftiImageIO*>(io.GetPointer())) checkNiftiHeader(path);
+  if (dynamic_cast<itk::MetaImageIO*>(io.GetPointer())) checkMetaImageHeader(path);
   io->SetFileName(path);
   try {
     io->ReadImageInformation();
+    if (io->GetNumberOfDimensions() < 2 || io->GetNumberOfDimensions() > 3)
+      fail(path, "not a 3-D volume (" + std::to_string(io->GetNumberOfDimensions()) + " dimensions)");
+    if (io->GetNumberOfComponents() != 1)
+      fail(path, "not a scalar volume (" + std::to_string(io->GetNumberOfComponents()) + " components)");
+    if (io->GetComponentType() == itk::IOComponentEnum::UNKNOWNCOMPONENTTYPE)
+      fail(path, "corrupt header: unknown voxel type");
+    std::array<std::size_t, 3> dims{1, 1, 1};
+    for (unsigned a = 0; a < io->GetNumberOfDimensions(); ++a) dims[a] = io->GetDimensions(a);
+    checkSize(path, dims, max_voxels);
+    checkDataPresent(io, path);
   } catch (const itk::ExceptionObject& e) {
     fail(path, "corrupt header: " + itkReason(e));
   }
-  if (io->GetNumberOfDimensions() < 2 || io->GetNumberOfDimensions() > 3)
-    fail(path, "not a 3-D volume (" + std::to_string(io->GetNumberOfDimensions()) + " dimensions)");
-  if (io->GetNumberOfComponents() != 1)
-    fail(path, "not a scalar volume (" + std::to_string(io->GetNumberOfComponents()) + " components)");
-  std::array<std::size_t, 3> dims{1, 1, 1};
-  for (unsigned a = 0; a < io->GetNumberOfDimensions(); ++a) dims[a] = io->GetDimensions(a);
-  checkSize(path, dims, max_voxels);
-  checkDataPresent(io, path);
 
   auto reader = itk::ImageFileReader<ImageType>::New();
   reader->SetFileName(path);

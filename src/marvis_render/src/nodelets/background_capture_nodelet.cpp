@@ -6,6 +6,7 @@
 #include "marvis_render/compositing.hpp"
 
 #include <cv_bridge/cv_bridge.h>
+#include <marvis_msgs/image_msg.h>
 #include <marvis_msgs/node_params.h>
 #include <marvis_msgs/stage_diagnostics.h>
 #include <image_transport/image_transport.h>
@@ -81,7 +82,7 @@ class BackgroundCaptureNodelet : public nodelet::Nodelet {
     if (!averager_) return;
     diagnostics_->input();
     try {
-      averager_->add(cv_bridge::toCvShare(msg, enc::RGB8)->image);
+      averager_->add(marvis_msgs::imageFromMsg(msg, enc::RGB8));
     } catch (const std::exception& e) {  // a wrong encoding or a size change: start again
       NODELET_ERROR("background_capture: %s; capture abandoned, call the service again", e.what());
       diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::WARN,

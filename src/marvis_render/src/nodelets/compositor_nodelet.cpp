@@ -23,6 +23,7 @@
 #include <dynamic_reconfigure/server.h>
 #include <geometry_msgs/PointStamped.h>
 #include <image_transport/image_transport.h>
+#include <marvis_msgs/image_msg.h>
 #include <marvis_msgs/lazy_inputs.h>
 #include <marvis_msgs/node_params.h>
 #include <marvis_msgs/camera_info.h>
@@ -206,11 +207,11 @@ class CompositorNodelet : public nodelet::Nodelet {
 
   void onBackground(const sensor_msgs::ImageConstPtr& msg) {
     try {
-      cv::Mat bg = cv_bridge::toCvCopy(msg, enc::RGB8)->image;
+      cv::Mat bg = marvis_msgs::imageFromMsg(msg, enc::RGB8).clone();
       std::lock_guard<std::mutex> lock(mutex_);
       background_ = bg;
       NODELET_INFO("compositor: background %dx%d received", bg.cols, bg.rows);
-    } catch (const cv_bridge::Exception& e) {
+    } catch (const std::invalid_argument& e) {
       NODELET_ERROR("compositor: background image (%s): %s", msg->encoding.c_str(), e.what());
     }
   }
@@ -341,13 +342,13 @@ class CompositorNodelet : public nodelet::Nodelet {
     const std_msgs::Header& header = colour.image->header;
     CompositingFrame frame;
     try {
-      frame.colour = cv_bridge::toCvShare(colour.image, enc::RGB8)->image;
+      frame.colour = marvis_msgs::imageFromMsg(colour.image, enc::RGB8);
       if (volume->width > 0 && volume->height > 0) {  // 0x0: the renderer had no volume for this image
-        frame.volume = cv_bridge::toCvShare(volume, enc::RGBA8)->image;
-        if (volume_depth->width > 0) frame.volume_depth = cv_bridge::toCvShare(volume_depth, enc::TYPE_32FC1)->image;
+        frame.volume = marvis_msgs::imageFromMsg(volume, enc::RGBA8);
+        if (volume_depth->width > 0) frame.volume_depth = marvis_msgs::imageFromMsg(volume_depth, enc::TYPE_32FC1);
       }
       if (live) {
-        frame.live_depth = cv_bridge::toCvShare(live)->image;
+        frame.live_depth = marvis_msgs::imageFromMsg(live);
         if (reference)
           frame.reference_depth = marvis_msgs::depthFromMsg(*reference);  // NaN (REP 118) -> 0
         else
@@ -356,7 +357,7 @@ class CompositorNodelet : public nodelet::Nodelet {
                                 "image: occluders judged against the drawn volume's depth",
                                 max_reference_age_ * 1000);
         if (live_after) {
-          frame.live_depth_after = cv_bridge::toCvShare(live_after)->image;
+          frame.live_depth_after = marvis_msgs::imageFromMsg(live_after);
           if (reference_after) frame.reference_depth_after = marvis_msgs::depthFromMsg(*reference_after);
           const double span = (live_after->header.stamp - live->header.stamp).toSec();
           frame.live_weight = span > 0 ? (header.stamp - live->header.stamp).toSec() / span : 0.0;
@@ -366,7 +367,7 @@ class CompositorNodelet : public nodelet::Nodelet {
                               "compositor: no live depth within %.0f ms of the colour image: no occlusion this frame",
                               max_stamp_gap_ * 1000);
       }
-      if (subtraction) frame.subtraction = cv_bridge::toCvShare(subtraction, enc::MONO8)->image;
+      if (subtraction) frame.subtraction = marvis_msgs::imageFromMsg(subtraction, enc::MONO8);
     } catch (const std::exception& e) {  // cv_bridge's, and depthFromMsg's std::invalid_argument
       return diagnostics_->dropFrame(e.what());
     }

@@ -14,6 +14,7 @@
 // exposed like the camera (display.hpp): its gain follows the camera image's brightness where the volume is opaque, and
 // it is gamma-encoded before blending.
 #include <marvis_lighting/sh_conversions.h>
+#include <marvis_msgs/image_msg.h>
 #include <marvis_msgs/lazy_inputs.h>
 #include <marvis_msgs/node_params.h>
 #include <marvis_msgs/camera_info.h>
@@ -237,7 +238,14 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
   }
 
   void onSh(const marvis_msgs::SphericalHarmonics::ConstPtr& msg) {
-    const marvis_lighting::ShEstimate e = marvis_lighting::shFromMsg(*msg);
+    marvis_lighting::ShEstimate e;
+    try {
+      e = marvis_lighting::shFromMsg(*msg);
+    } catch (const std::invalid_argument& error) {  // the last good light stays
+      NODELET_WARN_THROTTLE(5.0, "volume_renderer: lighting ignored: %s", error.what());
+      diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::WARN, std::string("lighting ignored: ") + error.what());
+      return;
+    }
     std::lock_guard<std::mutex> lock(light_mutex_);
     sh_ = e.sh;
     dominant_ = e.dominant;
@@ -395,17 +403,17 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
   void passOn(const Pending& p, const std::string& why) {
     NODELET_WARN_THROTTLE(5.0, "volume_renderer: augmented image without the volume: %s", why.c_str());
     diagnostics_->setState(diagnostic_msgs::DiagnosticStatus::WARN, "images without the volume: " + why);
-    cv_bridge::CvImageConstPtr colour;
+    cv::Mat colour;
     try {
-      colour = cv_bridge::toCvShare(p.image, sensor_msgs::image_encodings::RGB8);
-    } catch (const cv_bridge::Exception& e) {
+      colour = marvis_msgs::imageFromMsg(p.image, sensor_msgs::image_encodings::RGB8);
+    } catch (const std::invalid_argument& e) {
       NODELET_WARN_THROTTLE(2.0, "volume_renderer: colour image: %s", e.what());
       return void(diagnostics_->dropped(std::string("colour image: ") + e.what()));
     }
     diagnostics_->output(p.image->header.stamp);
     if (publish_augmented_)
       augmented_pub_.publish(
-          cv_bridge::CvImage(p.image->header, sensor_msgs::image_encodings::RGB8, colour->image).toImageMsg());
+          cv_bridge::CvImage(p.image->header, sensor_msgs::image_encodings::RGB8, colour).toImageMsg());
     // The compositor pairs every colour image with a volume image: a 0x0 one says "no volume".
     if (image_pub_.getNumSubscribers() > 0)
       image_pub_.publish(
@@ -419,19 +427,19 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
     const auto t0 = std::chrono::steady_clock::now();
     const ros::Time started = ros::Time::now();
     const sensor_msgs::Image& image = *p.image;
-    cv_bridge::CvImageConstPtr colour;
+    cv::Mat colour;
     try {
-      colour = cv_bridge::toCvShare(p.image, sensor_msgs::image_encodings::RGB8);
-    } catch (const cv_bridge::Exception& e) {
+      colour = marvis_msgs::imageFromMsg(p.image, sensor_msgs::image_encodings::RGB8);
+    } catch (const std::invalid_argument& e) {
       NODELET_WARN_THROTTLE(2.0, "volume_renderer: colour image: %s", e.what());
       return void(diagnostics_->dropped(std::string("colour image: ") + e.what()));
     }
     const PinholeCamera camera = marvis_msgs::rectifiedCamera(*p.info);  // the rectified image's camera
-    if (camera.width != colour->image.cols || camera.height != colour->image.rows || !camera.valid()) {
+    if (camera.width != colour.cols || camera.height != colour.rows || !camera.valid()) {
       NODELET_WARN_THROTTLE(2.0,
                             "volume_renderer: camera_info (%dx%d, fx %.1f) does not match the image (%dx%d): "
                             "passed on without the volume",
-                            camera.width, camera.height, camera.fx, colour->image.cols, colour->image.rows);
+                            camera.width, camera.height, camera.fx, colour.cols, colour.rows);
       passOn(p, "camera_info does not match the image");
       return;
     }
@@ -454,10 +462,10 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
     }
     const auto t1 = std::chrono::steady_clock::now();
     if (match_exposure_)
-      display_.gain = exposure_.update(exposureMatchingGain(result_.rgba, colour->image, display_.gamma));
+      display_.gain = exposure_.update(exposureMatchingGain(result_.rgba, colour, display_.gamma));
     cv::Mat augmented;
     if (publish_augmented_) {
-      compositeOver(result_.rgba, colour->image, display_, augmented);
+      compositeOver(result_.rgba, colour, display_, augmented);
       augmented_pub_.publish(
           cv_bridge::CvImage(image.header, sensor_msgs::image_encodings::RGB8, augmented).toImageMsg());
     }

@@ -204,8 +204,10 @@ Trajectory loadTrajectory(const std::string& path, double fps) {
     double t, x, y, z, qx, qy, qz, qw;
     if (!(s >> t >> x >> y >> z >> qx >> qy >> qz >> qw))
       throw std::runtime_error(path + ":" + std::to_string(line_no) + ": expected 'time tx ty tz qx qy qz qw'");
+    for (double v : {t, x, y, z, qx, qy, qz, qw})
+      if (!std::isfinite(v)) throw std::runtime_error(path + ":" + std::to_string(line_no) + ": a number is not finite");
     const Eigen::Quaterniond q(qw, qx, qy, qz);
-    if (q.norm() < 1e-6) throw std::runtime_error(path + ":" + std::to_string(line_no) + ": zero quaternion");
+    if (!(q.norm() >= 1e-6)) throw std::runtime_error(path + ":" + std::to_string(line_no) + ": zero quaternion");
     PoseSample ps;
     ps.time = t;
     ps.camera_from_head.linear() = q.normalized().toRotationMatrix();
@@ -217,6 +219,9 @@ Trajectory loadTrajectory(const std::string& path, double fps) {
   if (raw.empty()) throw std::runtime_error("trajectory file '" + path + "' has no poses");
   Trajectory out;
   const double t0 = raw.front().time, span = raw.back().time - t0;
+  if (!(fps > 0) || !(span * fps <= kMaxTrajectoryFrames))
+    throw std::runtime_error("trajectory file '" + path + "' spans " + std::to_string(span) + " s: more than " +
+                             std::to_string(kMaxTrajectoryFrames) + " frames at " + std::to_string(fps) + " Hz");
   std::size_t seg = 0;
   for (int i = 0; i <= int(std::floor(span * fps + 1e-9)); ++i) {
     const double t = t0 + i / fps;

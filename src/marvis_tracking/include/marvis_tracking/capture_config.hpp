@@ -33,4 +33,10 @@ struct CaptureConfig {
 // Joins validate()'s sentences into one line for a log.
 std::string joinErrors(const std::vector<std::string>& errors);
 
+// What is wrong with a calibration file (camera_calibration_parsers' YAML, as
+// camera_info_manager reads a file:// URL), or "" when it can be read. That parser asserts,
+// aborting the whole process, on a camera, rectification or projection matrix of another shape
+// than 3x3, 3x3 and 3x4: this check refuses such a file first, saying why.
+std::string calibrationFileProblem(const std::string& path);
+
 }  // namespace marvis_tracking

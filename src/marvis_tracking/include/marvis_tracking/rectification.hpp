@@ -7,6 +7,7 @@
 #include <opencv2/core.hpp>
 
 #include <array>
+#include <cstddef>
 #include <vector>
 
 #include "marvis_tracking/depth_preprocessing.hpp"
@@ -34,10 +35,13 @@ PinholeCameraf rectifiedIntrinsics(const CameraCalibration& camera);
 // True when the images need no remap: no distortion, and P's camera is K's.
 bool isRectified(const CameraCalibration& camera);
 
+// Largest camera a Rectifier accepts (64 Mpixel; its maps take 8 bytes a pixel).
+constexpr std::size_t kMaxRectifiedPixels = std::size_t(1) << 26;
+
 class Rectifier {
  public:
-  // Fails (saying why) on a size that is not positive, a K or P without focal lengths, a D
-  // that is not plumb_bob's 4, 5 or 8 coefficients or not finite.
+  // Fails (saying why) on a size that is not positive or over kMaxRectifiedPixels, a K or P
+  // without focal lengths, a D that is not plumb_bob's 4, 5 or 8 coefficients or not finite.
   static Result<Rectifier> create(const CameraCalibration& camera);
 
   // An image of the raw camera's size, seen by the rectified camera. Depth (CV_16UC1 mm or

@@ -46,6 +46,8 @@ struct TsdfVoxel {
 
 constexpr int kBlockSide = 8;
 constexpr int kBlockVoxels = kBlockSide * kBlockSide * kBlockSide;
+// Most block slots a volume's dense index may have (64 MB of index; a head's box has 0.5 M).
+constexpr std::size_t kMaxBlockSlots = std::size_t(1) << 24;
 
 struct TsdfBlock {
   TsdfVoxel voxels[kBlockVoxels];  // x fastest, then y, then z

@@ -5,6 +5,8 @@
 #include <filesystem>
 #include <sstream>
 
+#include <yaml-cpp/yaml.h>
+
 #include "marvis_tracking/device_id.hpp"
 
 namespace marvis_tracking {
@@ -62,6 +64,9 @@ void checkCameraInfoUrl(const char* what, const std::string& url, std::vector<st
     const bool has_substitution = path.find("${") != std::string::npos;  // ${NAME}, ${ROS_HOME}
     if (!has_substitution && !std::filesystem::exists(path))
       errors.push_back(std::string(what) + " '" + url + "': calibration file '" + path + "' does not exist");
+    else if (!has_substitution)
+      if (const std::string problem = calibrationFileProblem(path); !problem.empty())
+        errors.push_back(std::string(what) + " '" + url + "': " + problem);
     return;
   }
   if (url.rfind("package://", 0) != 0)
@@ -116,6 +121,33 @@ std::string joinErrors(const std::vector<std::string>& errors) {
   std::string joined;
   for (const auto& error : errors) joined += (joined.empty() ? "" : "; ") + error;
   return joined;
+}
+
+std::string calibrationFileProblem(const std::string& path) {
+  const std::string ext = std::filesystem::path(path).extension().string();
+  if (ext != ".yaml" && ext != ".yml") return "";  // camera_calibration_parsers' .ini reader has no such assert
+  try {
+    const YAML::Node root = YAML::LoadFile(path);
+    if (!root.IsMap()) return "calibration file '" + path + "' is not a YAML map of a camera's calibration";
+    const struct {
+      const char* key;
+      int rows, cols;
+    } matrices[] = {{"camera_matrix", 3, 3}, {"rectification_matrix", 3, 3}, {"projection_matrix", 3, 4}};
+    for (const auto& m : matrices) {
+      const YAML::Node node = root[m.key];
+      if (!node) continue;
+      const std::string shape = std::to_string(m.rows) + "x" + std::to_string(m.cols);
+      if (!node.IsMap() || !node["rows"] || !node["cols"])
+        return "calibration file '" + path + "': " + m.key + " needs rows, cols and data (" + shape + ")";
+      const int rows = node["rows"].as<int>(), cols = node["cols"].as<int>();
+      if (rows != m.rows || cols != m.cols)
+        return "calibration file '" + path + "': " + m.key + " is " + std::to_string(rows) + "x" +
+               std::to_string(cols) + ", a calibration's is " + shape;
+    }
+  } catch (const YAML::Exception& e) {
+    return "calibration file '" + path + "' cannot be read as YAML: " + e.what();
+  }
+  return "";
 }
 
 }  // namespace marvis_tracking

@@ -47,6 +47,9 @@ Result<Rectifier> Rectifier::create(const CameraCalibration& c) {
   using R = Result<Rectifier>;
   if (c.width <= 0 || c.height <= 0)
     return R::failure("camera size " + std::to_string(c.width) + "x" + std::to_string(c.height) + " is not positive");
+  if (std::size_t(c.width) * std::size_t(c.height) > kMaxRectifiedPixels)  // its maps would take 8 bytes a pixel
+    return R::failure("camera size " + std::to_string(c.width) + "x" + std::to_string(c.height) +
+                      " is larger than the " + std::to_string(kMaxRectifiedPixels) + " pixels accepted");
   if (!hasFocalLengths(c.K)) return R::failure("camera K has no usable focal length and principal point");
   if (!emptyP(c.P) && !hasFocalLengths(c.P))
     return R::failure("camera P has no usable focal length and principal point");

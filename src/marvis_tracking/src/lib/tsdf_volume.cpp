@@ -9,6 +9,7 @@
 #include <cstring>
 #include <fstream>
 #include <limits>
+#include <optional>
 #include <stdexcept>
 
 namespace marvis_tracking {
@@ -66,10 +67,19 @@ TsdfVolume::TsdfVolume(const TsdfParams& params) : params_(params) {
     throw std::invalid_argument(
         "TsdfVolume: resolution >= 8, positive size, truncation >= 1 voxel, max_weight in [1, 65535]");
   voxel_size_ = params.size_m.minCoeff() / params.resolution;
+  double slots = 1;
   for (int a = 0; a < 3; ++a) {
-    const int blocks = int(std::ceil(params.size_m[a] / voxel_size_ / kBlockSide - 1e-4f));
-    block_dims_[a] = blocks;
-    voxel_dims_[a] = blocks * kBlockSide;
+    const double blocks = std::ceil(double(params.size_m[a]) / voxel_size_ / kBlockSide - 1e-4);
+    slots *= blocks;
+    // The dense block index costs 4 bytes a slot: a box far longer than its shortest side at a
+    // fine resolution (a corrupt file's header) would take gigabytes.
+    if (!(slots <= double(kMaxBlockSlots)))
+      throw std::invalid_argument("TsdfVolume: a " + std::to_string(params.size_m.x()) + " x " +
+                                  std::to_string(params.size_m.y()) + " x " + std::to_string(params.size_m.z()) +
+                                  " m box at resolution " + std::to_string(params.resolution) + " needs more than " +
+                                  std::to_string(kMaxBlockSlots) + " blocks");
+    block_dims_[a] = int(blocks);
+    voxel_dims_[a] = int(blocks) * kBlockSide;
   }
   origin_ = -0.5f * voxel_dims_.cast<float>() * voxel_size_;
   slot_to_block_.assign(std::size_t(block_dims_.prod()), -1);
@@ -742,7 +752,13 @@ TsdfVolume TsdfVolume::load(const std::string& path) {
       p.size_m.maxCoeff() > 10 || !(p.truncation_voxels >= 1 && p.truncation_voxels < 1000) ||
       !(p.max_weight >= 1 && p.max_weight <= 65535))
     throw std::runtime_error(path + ": corrupt TSDF header");
-  TsdfVolume volume(p);
+  std::optional<TsdfVolume> grid;
+  try {
+    grid.emplace(p);
+  } catch (const std::invalid_argument& e) {
+    throw std::runtime_error(path + ": corrupt TSDF header (" + e.what() + ")");
+  }
+  TsdfVolume& volume = *grid;
   if (n > std::size_t(volume.block_dims_.prod())) throw std::runtime_error(path + ": corrupt TSDF block count");
   for (uint64_t i = 0; i < n; ++i) {
     Eigen::Vector3i c;
@@ -765,7 +781,7 @@ TsdfVolume TsdfVolume::load(const std::string& path) {
     }
     if (!in) throw std::runtime_error(path + ": truncated TSDF block data");
   }
-  return volume;
+  return std::move(volume);
 }
 
 }  // namespace marvis_tracking

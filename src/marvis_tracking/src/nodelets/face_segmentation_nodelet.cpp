@@ -19,6 +19,7 @@
 // gives as ~roi [x, y, width, height] in depth pixels (its centre), or, after
 // ~blob_after_frames frames without a face, by the nearest head-sized depth blob. Which
 // source placed the head is logged whenever it changes.
+#include <marvis_msgs/image_msg.h>
 #include <marvis_msgs/lazy_inputs.h>
 #include <marvis_msgs/node_params.h>
 
@@ -337,8 +338,8 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
       std::lock_guard<std::mutex> lock(segmenter_mutex_);                // not while reconfigured
       if (camera.valid()) segmenter_->setFocalLength(float(camera.fx));  // head sizes in depth pixels
       applyClickedPoint(depth->header, *info);
-      const cv::Mat colour = cv_bridge::toCvShare(rgb)->image;
-      const cv::Mat d = cv_bridge::toCvShare(depth)->image;
+      const cv::Mat colour = marvis_msgs::imageFromMsg(rgb);
+      const cv::Mat d = marvis_msgs::imageFromMsg(depth);
       const bool detect = !alone && searchesFace(frames_in_);
       // While the tracker holds the head, only the depth around it (the tracker's last box).
       seg = segmenter_->process(colour, d, restrict, rgb->encoding == enc::BGR8, detect,

@@ -16,6 +16,7 @@
 // pose is published only for frames it was tracked in: a renderer then shows nothing rather
 // than a stale placement. Services reset and finish_reconstruction (std_srvs/Trigger), save_model and load_model;
 // with ~save_model_to the model is saved when reconstruction ends (for a restart).
+#include <marvis_msgs/image_msg.h>
 #include <marvis_msgs/camera_info.h>
 #include <marvis_msgs/node_params.h>
 
@@ -191,8 +192,8 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
   }
 
   cv::Mat toMetres(const sensor_msgs::ImageConstPtr& msg) const {
-    cv::Mat depth = msg->encoding == enc::TYPE_16UC1 ? depthToMetres(cv_bridge::toCvShare(msg)->image)
-                                                     : cv_bridge::toCvShare(msg)->image.clone();
+    cv::Mat depth = msg->encoding == enc::TYPE_16UC1 ? depthToMetres(marvis_msgs::imageFromMsg(msg))
+                                                     : marvis_msgs::imageFromMsg(msg).clone();
     cutBeyond(depth, params_.z_max);  // also clears NaN
     return depth;
   }

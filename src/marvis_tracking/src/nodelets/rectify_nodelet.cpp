@@ -14,6 +14,7 @@
 #include <ros/ros.h>
 #include <sensor_msgs/image_encodings.h>
 
+#include <marvis_msgs/image_msg.h>
 #include <marvis_msgs/depth_image.h>
 #include <marvis_msgs/frame_memory.h>
 #include <marvis_msgs/lazy_inputs.h>
@@ -116,10 +117,10 @@ class RectifyNodelet : public nodelet::Nodelet {
     const bool depth =
         image->encoding == enc::TYPE_16UC1 || image->encoding == enc::TYPE_32FC1 || image->encoding == enc::MONO16;
     try {
-      const cv_bridge::CvImageConstPtr in = cv_bridge::toCvShare(image);
+      const cv::Mat in = marvis_msgs::imageFromMsg(image);
       const bool nearest = interpolation_ == "nearest" || (interpolation_ == "auto" && depth);
       cv_bridge::CvImage out(image->header, image->encoding);
-      out.image = depth && nearest ? rectifier->rectifyDepth(in->image) : rectifier->rectifyColour(in->image, nearest);
+      out.image = depth && nearest ? rectifier->rectifyDepth(in) : rectifier->rectifyColour(in, nearest);
       // REP 118: a float depth image has NaN where there is none (the map's border fills 0).
       if (image->encoding == enc::TYPE_32FC1)
         pub_.publish(marvis_msgs::depthToMsg(image->header, out.image));

@@ -1,0 +1,4 @@
+// Fuzz target: one DICOM file through readVolume (fuzz_volume.hpp).
+#include "fuzz_volume.hpp"
+
+MARVIS_FUZZ_TARGET { return marvis_render::fuzz::readVolumeFile(data, size, ".dcm"); }
