@@ -130,7 +130,7 @@ marvis_add_fuzz_target(fuzz_volume_metaimage test/fuzz/fuzz_volume_metaimage.cpp
   SEEDS ${_volumes}/HeadMRVolume.mha ${_volumes}/headsq_64x64x93_u16le.mhd)
 marvis_add_fuzz_target(fuzz_volume_nrrd test/fuzz/fuzz_volume_nrrd.cpp LIBRARIES marvis_volume_io)
 marvis_add_fuzz_target(fuzz_volume_dicom test/fuzz/fuzz_volume_dicom.cpp LIBRARIES marvis_volume_io
-  SEEDS ${_volumes}/dicom_mr_brain/brain_001.dcm ${_volumes}/dicom_mr_brain/brain_020.dcm)
+  SEEDS ${_volumes}/dicom_mr_brain/brain_002.dcm ${_volumes}/dicom_mr_brain/brain_020.dcm)
 marvis_add_fuzz_target(fuzz_transfer_function test/fuzz/fuzz_transfer_function.cpp LIBRARIES marvis_raycast
   SEEDS ${CMAKE_CURRENT_SOURCE_DIR}/transfer_functions)
 marvis_add_fuzz_target(fuzz_registration_file test/fuzz/fuzz_registration_file.cpp LIBRARIES marvis_registration)

@@ -116,7 +116,7 @@ endif()
 
 if(CATKIN_ENABLE_TESTING)
   find_package(rostest REQUIRED)
-  catkin_install_python(PROGRAMS test/check_recording.py test/check_ar_chain.py test/check_occlusion_chain.py test/check_launch_files.py test/check_bad_parameters.py DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+  catkin_install_python(PROGRAMS test/check_recording.py test/check_ar_chain.py test/check_occlusion_chain.py test/check_launch_files.py test/check_bad_parameters.py test/check_privacy.py DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
   add_rostest(test/replay_headsq.test ARGS root:=${MARVIS_ROOT})
   add_rostest(test/replay_chris_t1.test ARGS root:=${MARVIS_ROOT})
   add_rostest(test/ar_chain.test ARGS root:=${MARVIS_ROOT} data:=${MARVIS_SHARED_DATA})
@@ -125,6 +125,20 @@ if(CATKIN_ENABLE_TESTING)
   # Every launch file a user runs loads with its required arguments and names programs that exist.
   add_rostest(test/launch_files.test ARGS root:=${MARVIS_ROOT})
   add_rostest(test/bad_parameters.test)
+  # Privacy (issue 16): the chain on the shared DICOM series with patient identifiers written
+  # into a copy of it (at build time, into the devel space); none may appear in any output.
+  find_package(GDCM REQUIRED)
+  add_executable(make_identified_series test/make_identified_series.cpp)
+  target_include_directories(make_identified_series PRIVATE ${GDCM_INCLUDE_DIRS})
+  target_link_libraries(make_identified_series gdcmMSFF gdcmDSED gdcmCommon)
+  set(_identified ${CATKIN_DEVEL_PREFIX}/share/marvis_sim/test_data/identified_series)
+  add_custom_command(OUTPUT ${_identified}.stamp
+    COMMAND ${CMAKE_COMMAND} -E remove_directory ${_identified}
+    COMMAND make_identified_series ${MARVIS_SHARED_DATA}/volumes/dicom_mr_brain ${_identified} ZZPRIVACY^QXJONES MRV-PRIV-0042
+    COMMAND ${CMAKE_COMMAND} -E touch ${_identified}.stamp
+    DEPENDS make_identified_series VERBATIM)
+  add_custom_target(marvis_sim_identified_series ALL DEPENDS ${_identified}.stamp)
+  add_rostest(test/privacy_chain.test ARGS root:=${MARVIS_ROOT} series:=${_identified})
 endif()
 
 install(TARGETS generate_recording demo_exporter bench_recordings bench_face_lighting bench_head_pose bench_tracking

@@ -36,6 +36,7 @@
   <test_depend>rosgraph</test_depend>
   <test_depend>python3-numpy</test_depend>
   <test_depend>python3-opencv</test_depend>
+  <test_depend>libgdcm-dev</test_depend>  <!-- make_identified_series (the privacy test) -->
   <export>
     <nodelet plugin="${prefix}/nodelet_plugins.xml"/>
   </export>

@@ -155,6 +155,17 @@ TEST(HdrBracket, ResponseFileRoundTripsAndBadFilesAreRefused) {
   }
   EXPECT_NEAR(ResponseCurve::load(path).inverse[128][0], 128 / 255.0, 1e-6);  // one column: all channels
   EXPECT_THROW(ResponseCurve::load(path + ".missing"), std::runtime_error);
+  // Negative exposures, or a curve that never rises (found by fuzz_response_curve): refused.
+  {
+    std::ofstream out(path);
+    for (int v = 0; v < 256; ++v) out << (v - 1) / 255.0 << "\n";
+  }
+  EXPECT_THROW(ResponseCurve::load(path), std::runtime_error);
+  {
+    std::ofstream out(path);
+    for (int v = 0; v < 256; ++v) out << "0\n";
+  }
+  EXPECT_THROW(ResponseCurve::load(path), std::runtime_error);
 }
 
 TEST(HdrBracket, ABallThatMovesBetweenFramesMergesToItsRadiance) {

@@ -34,7 +34,8 @@ struct ResponseCurve {
   // bad bracket.
   static ResponseCurve calibrate(const std::vector<cv::Mat>& frames, const std::vector<double>& exposures);
   // Text file: 256 lines, each one value (all channels) or three (R G B). load throws
-  // std::runtime_error naming the file when it is missing, short, not finite or decreasing.
+  // std::runtime_error naming the file when it is missing, short, negative, not finite,
+  // decreasing or 0 throughout.
   void save(const std::string& path) const;
   static ResponseCurve load(const std::string& path);
 };

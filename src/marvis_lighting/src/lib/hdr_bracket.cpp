@@ -67,13 +67,18 @@ ResponseCurve ResponseCurve::load(const std::string& path) {
     if (x.size() != 3 || !fields.eof())
       throw std::runtime_error(bad + "; line " + std::to_string(v + 1) + " is '" + line + "'");
     for (int c = 0; c < 3; ++c) {
-      if (!std::isfinite(x[c])) throw std::runtime_error(bad + "; line " + std::to_string(v + 1) + " is not finite");
+      if (!std::isfinite(x[c]) || x[c] < 0)  // a negative exposure would merge to negative radiance
+        throw std::runtime_error(bad + "; line " + std::to_string(v + 1) + " is negative or not finite");
       if (v > 0 && x[c] < r.inverse[v - 1][c])
         throw std::runtime_error("camera response file '" + path + "' must not decrease (line " +
                                  std::to_string(v + 1) + ")");
       r.inverse[v][c] = x[c];
     }
   }
+  for (int c = 0; c < 3; ++c)
+    if (!(r.inverse[255][c] > 0))
+      throw std::runtime_error("camera response file '" + path + "' never rises above 0 (channel " +
+                               std::to_string(c) + ")");
   return r;
 }
 

@@ -17,6 +17,7 @@
 #include <gdcmImageReader.h>
 #include <gdcmReader.h>
 #include <gdcmStringFilter.h>
+#include <gdcmTrace.h>
 #include <zlib.h>
 
 #include <fstream>
@@ -45,6 +46,10 @@ void registerReaders() {
     itk::NrrdImageIOFactory::RegisterOneFactory();
     itk::MetaImageIOFactory::RegisterOneFactory();
     itk::GDCMImageIOFactory::RegisterOneFactory();
+    // GDCM warns on stderr for every odd data element: a file padded with zeros (the shared
+    // series' first slice) printed six million lines and took 19 s. Problems are thrown, not printed.
+    gdcm::Trace::WarningOff();
+    gdcm::Trace::DebugOff();
   });
 }
 
@@ -214,41 +219,65 @@ void checkNiftiHeader(const std::string& path) {
 }
 
 // ITK's MetaImage reader (MetaIO) loops without end on some malformed headers (a field without
-// '=' before binary bytes), so the text header is read here first: every line up to
-// ElementDataFile is "Key = Value" in printable text, and the numeric fields hold numbers.
+// '=' before binary bytes, NDims = 3.9e17), so the text header is read here first: every line
+// up to ElementDataFile is "Key = Value" in printable text, each key once, NDims an integer
+// from 1 to 4 before the per-axis fields, and those hold NDims numbers (NDims^2 for a matrix),
+// DimSize positive integers.
 void checkMetaImageHeader(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) fail(path, "cannot open");
-  static const std::set<std::string> numeric = {"NDims",          "DimSize",        "ElementSpacing",
-                                                "ElementSize",    "Offset",         "Position",
-                                                "Origin",         "TransformMatrix", "Rotation",
-                                                "Orientation",    "CenterOfRotation", "HeaderSize",
-                                                "CompressedDataSize", "ElementNumberOfChannels"};
+  const auto corrupt = [&](const std::string& why) { fail(path, "corrupt MetaImage header (" + why + ")"); };
+  static const std::set<std::string> per_axis = {"DimSize", "ElementSpacing", "ElementSize", "Offset",
+                                                 "Position", "Origin", "CenterOfRotation"};
+  static const std::set<std::string> matrices = {"TransformMatrix", "Rotation", "Orientation"};
+  static const std::set<std::string> scalars = {"HeaderSize", "CompressedDataSize", "ElementNumberOfChannels"};
+  const auto trim = [](std::string t) {
+    t.erase(0, t.find_first_not_of(" \t"));
+    t.erase(t.find_last_not_of(" \t") + 1);
+    return t;
+  };
+  std::set<std::string> seen;
+  int ndims = 0;
   std::string line;
-  for (int n = 0; n < 256 && std::getline(in, line); ++n) {
+  for (int n = 1; n <= 256 && std::getline(in, line); ++n) {
+    const std::string at = "line " + std::to_string(n);
     if (!line.empty() && line.back() == '\r') line.pop_back();
     if (line.find_first_not_of(" \t") == std::string::npos) continue;
     for (unsigned char c : line)
-      if (c != '\t' && (c < 32 || c > 126)) fail(path, "corrupt MetaImage header (binary bytes in line " + std::to_string(n + 1) + ")");
+      if (c != '\t' && (c < 32 || c > 126)) corrupt("binary bytes in " + at);
     const std::size_t eq = line.find('=');
-    if (eq == std::string::npos) fail(path, "corrupt MetaImage header (line " + std::to_string(n + 1) + " has no '=')");
-    const auto trim = [](std::string t) {
-      t.erase(0, t.find_first_not_of(" \t"));
-      t.erase(t.find_last_not_of(" \t") + 1);
-      return t;
-    };
+    if (eq == std::string::npos) corrupt(at + " has no '='");
     const std::string key = trim(line.substr(0, eq)), value = trim(line.substr(eq + 1));
-    if (key == "ElementDataFile") return;
-    if (numeric.count(key)) {
-      std::istringstream values(value);
-      double v;
-      int count = 0;
-      while (values >> v) ++count;
-      if (count == 0 || !values.eof())
-        fail(path, "corrupt MetaImage header (" + key + " = '" + value + "' is not a list of numbers)");
+    if (!seen.insert(key).second) corrupt(key + " given twice");
+    if (key == "ElementDataFile") {
+      if (ndims == 0) corrupt("no NDims");
+      return;
     }
+    const bool axes = per_axis.count(key) > 0, matrix = matrices.count(key) > 0, scalar = scalars.count(key) > 0;
+    if (key != "NDims" && !axes && !matrix && !scalar) continue;
+    std::istringstream values(value);
+    std::vector<double> v;
+    for (double x; values >> x;) v.push_back(x);
+    if (v.empty() || !values.eof()) corrupt(key + " = '" + value + "' is not a list of numbers");
+    for (double x : v)
+      if (!std::isfinite(x)) corrupt(key + " holds a number that is not finite");
+    if (key == "NDims") {
+      if (v.size() != 1 || v[0] != std::floor(v[0]) || v[0] < 1 || v[0] > 4) corrupt("NDims = " + value);
+      ndims = int(v[0]);
+      continue;
+    }
+    if (scalar) {
+      if (v.size() != 1 || v[0] < 0) corrupt(key + " = " + value);
+      continue;
+    }
+    if (ndims == 0) corrupt(key + " before NDims");
+    if (v.size() != std::size_t(matrix ? ndims * ndims : ndims))
+      corrupt(key + " has " + std::to_string(v.size()) + " numbers for " + std::to_string(ndims) + " dimensions");
+    if (key == "DimSize")
+      for (double x : v)
+        if (x != std::floor(x) || x < 1 || x > 2147483647.0) corrupt("DimSize = " + value);
   }
-  fail(path, "corrupt MetaImage header (no ElementDataFile within 256 lines)");
+  corrupt("no ElementDataFile within 256 lines");
 }
 
 // Each slice must hold all of its uncompressed pixel data; GDCM reads cut files quietly.

@@ -51,7 +51,7 @@ Eigen::Isometry3d interpolatePose(const Trajectory& trajectory, double t);
 
 // TUM RGB-D format: "time tx ty tz qx qy qz qw" per line, '#' comments. Loading resamples
 // to params.fps (linear / slerp) from the first to the last time.
-constexpr double kMaxTrajectoryFrames = 1e6;  // 9 h at 30 Hz: a longer span is a corrupt file
+constexpr double kMaxTrajectoryFrames = 1e5;  // 55 min at 30 Hz: a longer span is a corrupt file
 Trajectory loadTrajectory(const std::string& path, double fps);
 void saveTrajectory(const Trajectory& trajectory, const std::string& path, double time_offset = 0);
 
