@@ -131,6 +131,7 @@ if(CATKIN_ENABLE_TESTING)
   add_executable(make_identified_series test/make_identified_series.cpp)
   target_include_directories(make_identified_series PRIVATE ${GDCM_INCLUDE_DIRS})
   target_link_libraries(make_identified_series gdcmMSFF gdcmDSED gdcmCommon)
+  install(TARGETS make_identified_series RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
   set(_identified ${CATKIN_DEVEL_PREFIX}/share/marvis_sim/test_data/identified_series)
   add_custom_command(OUTPUT ${_identified}.stamp
     COMMAND ${CMAKE_COMMAND} -E remove_directory ${_identified}

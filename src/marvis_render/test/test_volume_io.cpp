@@ -227,7 +227,18 @@ TEST(VolumeIo, ClearErrorsForBadFiles) {
     if (i == 7) bytes.resize(bytes.size() / 2);
     writeFile(bad_dir + "/" + sliceName(i), bytes);
   }
-  expectLoadError(bad_dir, "truncated DICOM slice");
+  expectLoadError(bad_dir, "truncated or corrupt DICOM file");
+  // A slice whose pixel data claims 2 GB (GDCM would allocate them before reading; found by
+  // fuzz_volume_dicom): refused from the file's own length, alone and in a series.
+  std::string huge = slurp(kData + "dicom_mr_brain/" + sliceName(2));
+  const std::size_t pixels = huge.rfind(std::string("\xe0\x7f\x10\x00", 4));
+  ASSERT_NE(pixels, std::string::npos);
+  ASSERT_EQ(huge.substr(pixels + 4, 2), "OW");
+  huge.replace(pixels + 8, 4, std::string("\x00\x00\x00\x80", 4));
+  writeFile(tempPath("huge_claim.dcm"), huge);
+  expectLoadError(tempPath("huge_claim.dcm"), "(7FE0,0010) claims 2147483648 bytes");
+  writeFile(bad_dir + "/" + sliceName(7), huge);
+  expectLoadError(bad_dir, "claims 2147483648 bytes");
 }
 
 // The clipping box of a flipped, anisotropic grid in metres: its eight corners are the index

@@ -4,6 +4,7 @@
 // Usage: make_identified_series <series dir> <out dir> <patient name> <patient id>
 #include <gdcmAnonymizer.h>
 #include <gdcmReader.h>
+#include <gdcmTrace.h>
 #include <gdcmWriter.h>
 
 #include <filesystem>
@@ -16,6 +17,7 @@ int main(int argc, char** argv) {
     return 2;
   }
   namespace fs = std::filesystem;
+  gdcm::Trace::WarningOff();  // the shared series' first slice is padded with zeros: a warning for each
   const fs::path in = argv[1], out = argv[2];
   const std::string name = argv[3], id = argv[4];
   fs::create_directories(out);
@@ -27,12 +29,12 @@ int main(int argc, char** argv) {
     if (!reader.Read()) continue;  // not DICOM
     gdcm::Anonymizer tags;
     tags.SetFile(reader.GetFile());
-    tags.Replace(gdcm::Tag(0x0010, 0x0010), name.c_str());                 // Patient's Name
-    tags.Replace(gdcm::Tag(0x0010, 0x0020), id.c_str());                   // Patient ID
-    tags.Replace(gdcm::Tag(0x0010, 0x0030), "19450817");                   // Patient's Birth Date
-    tags.Replace(gdcm::Tag(0x0008, 0x0080), (name + " CLINIC").c_str());   // Institution Name
-    tags.Replace(gdcm::Tag(0x0008, 0x0090), (name + "^REFERRER").c_str()); // Referring Physician
-    tags.Replace(gdcm::Tag(0x0008, 0x1030), (id + " STUDY").c_str());      // Study Description
+    tags.Replace(gdcm::Tag(0x0010, 0x0010), name.c_str());                  // Patient's Name
+    tags.Replace(gdcm::Tag(0x0010, 0x0020), id.c_str());                    // Patient ID
+    tags.Replace(gdcm::Tag(0x0010, 0x0030), "19450817");                    // Patient's Birth Date
+    tags.Replace(gdcm::Tag(0x0008, 0x0080), (name + " CLINIC").c_str());    // Institution Name
+    tags.Replace(gdcm::Tag(0x0008, 0x0090), (name + "^REFERRER").c_str());  // Referring Physician
+    tags.Replace(gdcm::Tag(0x0008, 0x1030), (id + " STUDY").c_str());       // Study Description
     gdcm::Writer writer;
     writer.SetFile(tags.GetFile());
     writer.SetFileName((out / entry.path().filename()).c_str());

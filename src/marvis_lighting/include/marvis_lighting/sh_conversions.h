@@ -53,8 +53,8 @@ inline ShEstimate shFromMsg(const marvis_msgs::SphericalHarmonics& m) {
     throw std::invalid_argument("SH message with a dominant light that is not finite");
   const double norm = e.dominant.direction.norm();
   // Below 1e-150 the square in norm() underflows and normalising would not give a unit vector.
-  e.dominant.direction = norm > 1e-150 && std::isfinite(norm) ? Eigen::Vector3d(e.dominant.direction / norm)
-                                                              : Eigen::Vector3d::UnitZ();
+  e.dominant.direction =
+      norm > 1e-150 && std::isfinite(norm) ? Eigen::Vector3d(e.dominant.direction / norm) : Eigen::Vector3d::UnitZ();
   return e;
 }
 

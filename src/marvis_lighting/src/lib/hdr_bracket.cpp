@@ -77,8 +77,8 @@ ResponseCurve ResponseCurve::load(const std::string& path) {
   }
   for (int c = 0; c < 3; ++c)
     if (!(r.inverse[255][c] > 0))
-      throw std::runtime_error("camera response file '" + path + "' never rises above 0 (channel " +
-                               std::to_string(c) + ")");
+      throw std::runtime_error("camera response file '" + path + "' never rises above 0 (channel " + std::to_string(c) +
+                               ")");
   return r;
 }
 

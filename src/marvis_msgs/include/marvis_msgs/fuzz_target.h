@@ -89,12 +89,12 @@ class ByteReader {
 
 }  // namespace marvis::fuzz
 
-#define MARVIS_FUZZ_CHECK(condition, what)                                             \
-  do {                                                                                 \
-    if (!(condition)) {                                                                \
+#define MARVIS_FUZZ_CHECK(condition, what)                                               \
+  do {                                                                                   \
+    if (!(condition)) {                                                                  \
       std::fprintf(stderr, "fuzz check failed: %s (%s:%d)\n", what, __FILE__, __LINE__); \
-      std::abort();                                                                    \
-    }                                                                                  \
+      std::abort();                                                                      \
+    }                                                                                    \
   } while (0)
 
 #ifdef MARVIS_FUZZ_REPLAY

@@ -20,6 +20,7 @@
 #include <gdcmTrace.h>
 #include <zlib.h>
 
+#include <filesystem>
 #include <fstream>
 #include <iterator>
 
@@ -27,6 +28,7 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <cstring>
 
 #include <mutex>
@@ -213,7 +215,8 @@ void checkNiftiHeader(const std::string& path) {
     for (int r = 0; r < 3; ++r)
       for (int c = 0; c < 3; ++c) m[r][c] = number(quatern + (6 + 4 * r + c) * width);
     const double det = m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) -
-                       m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0]) + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
+                       m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0]) +
+                       m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
     if (!(std::abs(det) >= 1e-18)) fail(path, "NIfTI header with a singular voxel-to-world matrix (sform)");
   }
 }
@@ -227,8 +230,8 @@ void checkMetaImageHeader(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) fail(path, "cannot open");
   const auto corrupt = [&](const std::string& why) { fail(path, "corrupt MetaImage header (" + why + ")"); };
-  static const std::set<std::string> per_axis = {"DimSize", "ElementSpacing", "ElementSize", "Offset",
-                                                 "Position", "Origin", "CenterOfRotation"};
+  static const std::set<std::string> per_axis = {"DimSize",  "ElementSpacing", "ElementSize",     "Offset",
+                                                 "Position", "Origin",         "CenterOfRotation"};
   static const std::set<std::string> matrices = {"TransformMatrix", "Rotation", "Orientation"};
   static const std::set<std::string> scalars = {"HeaderSize", "CompressedDataSize", "ElementNumberOfChannels"};
   const auto trim = [](std::string t) {
@@ -280,6 +283,78 @@ void checkMetaImageHeader(const std::string& path) {
   corrupt("no ElementDataFile within 256 lines");
 }
 
+// GDCM allocates (and zero-fills) a data element's claimed length before reading it: a 40 KB
+// file claiming a 2.3 GB element took 2.3 GB. The elements are walked here first, in the
+// encoding the file declares (its meta group's transfer syntax), an element without a VR read
+// as implicit as GDCM reads it: a claim of more bytes than the file has left is refused.
+void checkDicomLengths(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  const std::string b((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::size_t n = b.size();
+  const auto u16 = [&](std::size_t at, bool big) {
+    const unsigned lo = (unsigned char)b[at], hi = (unsigned char)b[at + 1];
+    return big ? (lo << 8 | hi) : (hi << 8 | lo);
+  };
+  const auto u32 = [&](std::size_t at, bool big) {
+    return big ? (uint32_t(u16(at, true)) << 16 | u16(at + 2, true))
+               : (uint32_t(u16(at + 2, false)) << 16 | u16(at, false));
+  };
+  static const std::set<std::string> long_vrs = {"OB", "OD", "OF", "OL", "OV", "OW", "SQ",
+                                                 "SV", "UC", "UN", "UR", "UT", "UV"};
+  if (n < 132 || b.compare(128, 4, "DICM") != 0) return;  // no Part 10 header: GDCM decides
+  std::size_t at = 132;
+  bool explicit_vr = true, big = false, meta = true;
+  bool fragments = false;  // inside encapsulated pixel data: items are compressed bytes
+  while (at + 8 <= n) {
+    const unsigned group = u16(at, big && !meta), element = u16(at + 2, big && !meta);
+    if (meta && group != 0x0002) {  // the meta group ends: the data set's own encoding from here
+      meta = false;
+      continue;
+    }
+    uint64_t length;
+    std::size_t header;
+    if (group == 0xfffe) {  // items and delimiters: no VR
+      length = u32(at + 4, big && !meta), header = 8;
+    } else if (explicit_vr || meta) {
+      const std::string vr = b.substr(at + 4, 2);
+      if (!std::isupper((unsigned char)vr[0]) || !std::isupper((unsigned char)vr[1])) {
+        length = u32(at + 4, big && !meta), header = 8;  // no VR: GDCM reads it as implicit, so here too
+      } else if (long_vrs.count(vr)) {
+        if (at + 12 > n) return;
+        length = u32(at + 8, big && !meta), header = 12;
+      } else {
+        length = u16(at + 6, big && !meta), header = 8;
+      }
+    } else {
+      length = u32(at + 4, big), header = 8;
+    }
+    at += header;
+    if (group == 0xfffe && element == 0xe0dd) fragments = false;  // a sequence's end
+    if (length == 0xffffffffu) {                                  // undefined length: its items follow, walked in turn
+      if (group == 0x7fe0 && element == 0x0010) fragments = true;
+      continue;
+    }
+    if (group == 0xfffe && element == 0xe000 && length > n - at)
+      fail(path, "truncated or corrupt DICOM file (an item claims " + std::to_string(length) + " bytes, " +
+                     std::to_string(n - at) + " are left)");
+    if (length > n - at) {
+      char tag[16];
+      std::snprintf(tag, sizeof(tag), "(%04X,%04X)", group, element);
+      fail(path, std::string("truncated or corrupt DICOM file (element ") + tag + " claims " + std::to_string(length) +
+                     " bytes, " + std::to_string(n - at) + " are left)");
+    }
+    if (meta && group == 0x0002 && element == 0x0010) {  // Transfer Syntax UID
+      std::string ts = b.substr(at, std::size_t(length));
+      while (!ts.empty() && (ts.back() == '\0' || ts.back() == ' ')) ts.pop_back();
+      if (ts == "1.2.840.10008.1.2.1.99") return;  // deflated: not walked here
+      explicit_vr = ts != "1.2.840.10008.1.2";
+      big = ts == "1.2.840.10008.1.2.2";
+    }
+    // An item of a sequence holds elements: walked into, not over; a fragment is skipped.
+    if (!(group == 0xfffe && element == 0xe000 && !fragments)) at += std::size_t(length);
+  }
+}
+
 // Each slice must hold all of its uncompressed pixel data; GDCM reads cut files quietly.
 void checkDicomSlice(const std::string& dir, const std::string& file) {
   gdcm::ImageReader reader;
@@ -314,6 +389,7 @@ std::string seriesUidOf(const std::string& file) {
 
 PlainVolume readFile(const std::string& path, std::size_t max_voxels) {
   registerReaders();
+  checkDicomLengths(path);  // before ITK's probe: GDCMImageIO::CanReadFile parses the whole file
   itk::ImageIOBase::Pointer io =
       itk::ImageIOFactory::CreateImageIO(path.c_str(), itk::ImageIOFactory::IOFileModeEnum::ReadMode);
   if (!io) fail(path, "not a readable volume (unsupported format or corrupt header)");
@@ -349,6 +425,10 @@ PlainVolume readFile(const std::string& path, std::size_t max_voxels) {
 
 PlainVolume readDicomSeries(const std::string& dir, const std::string& series_uid, std::size_t max_voxels) {
   registerReaders();
+  // GDCM reads every file's header to list the series: each is walked first.
+  std::error_code error;
+  for (const auto& entry : std::filesystem::directory_iterator(dir, error))
+    if (entry.is_regular_file(error)) checkDicomLengths(entry.path().string());
   auto names = itk::GDCMSeriesFileNames::New();
   names->SetUseSeriesDetails(true);
   names->SetDirectory(dir);

@@ -461,8 +461,7 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
       return;
     }
     const auto t1 = std::chrono::steady_clock::now();
-    if (match_exposure_)
-      display_.gain = exposure_.update(exposureMatchingGain(result_.rgba, colour, display_.gamma));
+    if (match_exposure_) display_.gain = exposure_.update(exposureMatchingGain(result_.rgba, colour, display_.gamma));
     cv::Mat augmented;
     if (publish_augmented_) {
       compositeOver(result_.rgba, colour, display_, augmented);

@@ -13,8 +13,7 @@ MARVIS_FUZZ_TARGET {
     const SavedRegistration r = loadRegistration(file.path());
     const Placement& p = r.placement;
     MARVIS_FUZZ_CHECK(p.rotation.allFinite() && p.translation.allFinite() && p.scale.allFinite(), "finite placement");
-    MARVIS_FUZZ_CHECK((p.rotation * p.rotation.transpose() - Eigen::Matrix3d::Identity()).norm() < 1e-3,
-                      "a rotation");
+    MARVIS_FUZZ_CHECK((p.rotation * p.rotation.transpose() - Eigen::Matrix3d::Identity()).norm() < 1e-3, "a rotation");
     MARVIS_FUZZ_CHECK(p.scale.minCoeff() > 0, "positive scale");
   } catch (const std::runtime_error&) {
   } catch (const std::invalid_argument&) {

@@ -205,7 +205,8 @@ Trajectory loadTrajectory(const std::string& path, double fps) {
     if (!(s >> t >> x >> y >> z >> qx >> qy >> qz >> qw))
       throw std::runtime_error(path + ":" + std::to_string(line_no) + ": expected 'time tx ty tz qx qy qz qw'");
     for (double v : {t, x, y, z, qx, qy, qz, qw})
-      if (!std::isfinite(v)) throw std::runtime_error(path + ":" + std::to_string(line_no) + ": a number is not finite");
+      if (!std::isfinite(v))
+        throw std::runtime_error(path + ":" + std::to_string(line_no) + ": a number is not finite");
     const Eigen::Quaterniond q(qw, qx, qy, qz);
     if (!(q.norm() >= 1e-6)) throw std::runtime_error(path + ":" + std::to_string(line_no) + ": zero quaternion");
     PoseSample ps;

@@ -9,8 +9,8 @@
 
 namespace {
 
-const char* const kEncodings[] = {"rgb8",  "bgr8",  "rgba8", "bgra8", "mono8",       "mono16", "16UC1",
-                                  "32FC1", "8UC3",  "16UC3", "64FC1", "bayer_rggb8", "yuv422", "8SC1"};
+const char* const kEncodings[] = {"rgb8",  "bgr8", "rgba8", "bgra8", "mono8",       "mono16", "16UC1",
+                                  "32FC1", "8UC3", "16UC3", "64FC1", "bayer_rggb8", "yuv422", "8SC1"};
 
 sensor_msgs::ImagePtr imageFrom(marvis::fuzz::ByteReader& in) {
   auto msg = boost::make_shared<sensor_msgs::Image>();
