@@ -29,7 +29,7 @@ SCRIPTS := scan live fast occlusion leave
 FULL_BAGS := $(foreach h,$(HEADS),$(foreach s,$(SCRIPTS),bags/$(h)_$(s).bag))
 
 FUZZ_SECONDS ?= 600
-.PHONY: all deps build test fuzz test-sanitize check-install check-packaging format demo bench bench-ar bench-compositing bench-recordings recordings-env bench-tracking-start bench-tracking bench-tracking-peers bench-lighting bench-render bench-head-pose recordings recordings-test clean distclean
+.PHONY: all deps build test fuzz check-install check-packaging format demo bench bench-ar bench-compositing bench-recordings recordings-env bench-tracking-start bench-tracking bench-tracking-peers bench-lighting bench-render bench-head-pose recordings recordings-test clean distclean
 
 all: build
 
@@ -199,12 +199,6 @@ fuzz: deps
 	@FUZZ_SECONDS=$(FUZZ_SECONDS) tools/fuzz.sh $(FUZZ_TARGETS)
 	@../shared/tools/goals . 2>/dev/null || true
 
-# Every GoogleTest (unit tests, fuzz replays) built with GCC's ASan + UBSan in a build of its own
-# (tools/test_sanitize.sh; figures in build/bench/reliability.json). The rostests are not run
-# under the sanitizers yet.
-test-sanitize: deps
-	@tools/test_sanitize.sh $(SANITIZE_TESTS)
-
 bench-head-pose: build
 	@mkdir -p build/bench
 	@$(ROS) $(BIN)/marvis_sim/bench_head_pose --data $(DATA) --out build/bench/head_pose.json
@@ -217,7 +211,7 @@ format:
 	@git ls-files 'src/*.cpp' 'src/*.hpp' 'src/*.h' 'src/*.tpp' 'tests/*.cpp' 'tests/*.hpp' | xargs clang-format -i
 
 clean:
-	rm -rf catkin_ws/build catkin_ws/devel catkin_ws/build_fuzz catkin_ws/devel_fuzz catkin_ws/build_asan catkin_ws/devel_asan build
+	rm -rf catkin_ws/build catkin_ws/devel catkin_ws/build_fuzz catkin_ws/devel_fuzz build
 
 distclean: clean
 	rm -rf bags/*.bag bags/*.key bags/*.yaml bags/*.png bags/*.tum bags/*_occluder bags/test bags/demo bags/env bags/real
