@@ -6,6 +6,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <fstream>
+#include <string>
 
 using namespace marvis_lighting;
 
@@ -69,6 +71,25 @@ TEST(EnvironmentMap, LatLongRoundTripAndRealProbe) {
   EXPECT_EQ(grace.radiance.cols, 2 * grace.radiance.rows);
   EXPECT_GT(grace.meanLuminance(), 0.0);
   EXPECT_THROW(loadEnvironmentMap("/nonexistent.hdr"), std::runtime_error);
+}
+
+// A header that claims a huge map is refused before OpenCV allocates it, and a file that is not
+// a Radiance HDR is refused without trying every codec (found by fuzz_environment_map).
+TEST(EnvironmentMap, HugeClaimsAndOtherFormatsAreRefused) {
+  const auto refusal = [](const std::string& bytes) {
+    const std::string path = ::testing::TempDir() + "/marvis_env.hdr";
+    std::ofstream(path, std::ios::binary) << bytes;
+    try {
+      loadEnvironmentMap(path);
+    } catch (const std::runtime_error& e) {
+      return std::string(e.what());
+    }
+    return std::string("loaded");
+  };
+  EXPECT_NE(refusal("#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y 20000 +X 40000\n").find("claims 40000 x 20000"),
+            std::string::npos);
+  EXPECT_NE(refusal("\x89PNG\r\n\x1a\n").find("not a Radiance HDR file"), std::string::npos);
+  EXPECT_NE(refusal("#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n").find("no resolution line"), std::string::npos);
 }
 
 TEST(MirrorBall, ReflectionMappingIsExact) {

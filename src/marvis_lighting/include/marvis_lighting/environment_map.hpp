@@ -9,6 +9,7 @@
 
 #include <opencv2/core.hpp>
 
+#include <cstddef>
 #include <string>
 
 namespace marvis_lighting {
@@ -22,8 +23,12 @@ struct EnvironmentMap {
   double meanLuminance() const;
 };
 
-// Loads a Radiance .hdr (or any float image OpenCV reads) as a lat-long map; throws
-// std::runtime_error naming the file when it is missing, not a float image, or not 2:1.
+// Largest environment map accepted, in pixels (8192 x 4096).
+constexpr std::size_t kMaxEnvironmentPixels = std::size_t(1) << 25;
+
+// Loads a Radiance .hdr as a lat-long map; throws std::runtime_error naming the file when it
+// is missing, not a Radiance file, larger than kMaxEnvironmentPixels (refused from its header,
+// before anything is allocated), not 2:1, or holds radiance that is not finite.
 EnvironmentMap loadEnvironmentMap(const std::string& path);
 
 Eigen::Vector3d latLongDirection(double u, double v);

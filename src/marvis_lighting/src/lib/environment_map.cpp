@@ -5,6 +5,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <fstream>
 #include <stdexcept>
 
 namespace marvis_lighting {
@@ -49,7 +51,34 @@ double EnvironmentMap::meanLuminance() const {
   return sum / weight;
 }
 
+namespace {
+
+// A Radiance file's header, read before OpenCV decodes it: OpenCV allocates the size the
+// header claims (a 300-byte file claiming 40000 x 20000 pixels asked for 9.6 GB; found by
+// fuzz_environment_map), and it would try every other codec on a file that is not one.
+void checkRadianceHeader(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw std::runtime_error("cannot read environment map '" + path + "'");
+  std::string line;
+  if (!std::getline(in, line) || line.rfind("#?", 0) != 0)
+    throw std::runtime_error("environment map '" + path + "' is not a Radiance HDR file (no #?RADIANCE line)");
+  for (int n = 0; std::getline(in, line) && !line.empty(); ++n)
+    if (n > 128) throw std::runtime_error("environment map '" + path + "': no end to its header");
+  char a[3] = {}, b[3] = {};
+  long rows = 0, cols = 0;
+  if (!std::getline(in, line) || std::sscanf(line.c_str(), "%2s %ld %2s %ld", a, &rows, b, &cols) != 4 || rows <= 0 ||
+      cols <= 0)
+    throw std::runtime_error("environment map '" + path + "': no resolution line after its header");
+  if (double(rows) * double(cols) > double(kMaxEnvironmentPixels))
+    throw std::runtime_error("environment map '" + path + "' claims " + std::to_string(cols) + " x " +
+                             std::to_string(rows) + " pixels, more than the " + std::to_string(kMaxEnvironmentPixels) +
+                             " accepted");
+}
+
+}  // namespace
+
 EnvironmentMap loadEnvironmentMap(const std::string& path) {
+  checkRadianceHeader(path);
   cv::Mat bgr;
   try {
     bgr = cv::imread(path, cv::IMREAD_ANYDEPTH | cv::IMREAD_COLOR);

@@ -11,6 +11,7 @@
 #include <itkNiftiImageIOFactory.h>
 #include <itkMetaImageIO.h>
 #include <itkNiftiImageIO.h>
+#include <itkNrrdImageIO.h>
 #include <itkNrrdImageIOFactory.h>
 
 #include <gdcmImage.h>
@@ -25,6 +26,7 @@
 #include <iterator>
 
 #include <algorithm>
+#include <cctype>
 #include <array>
 #include <cmath>
 #include <cstdint>
@@ -52,6 +54,7 @@ void registerReaders() {
     // series' first slice) printed six million lines and took 19 s. Problems are thrown, not printed.
     gdcm::Trace::WarningOff();
     gdcm::Trace::DebugOff();
+    itk::Object::GlobalWarningDisplayOff();  // ITK's warnings (no series found, ...) likewise
   });
 }
 
@@ -385,13 +388,31 @@ std::string seriesUidOf(const std::string& file) {
   return uid;
 }
 
+// The reader a file's extension names, or null for another extension (then ITK's factory
+// probes every reader). Probing is avoided where the name says what a file is: a malformed
+// .nii handed to GDCM's probe reached an assert in GDCM that aborts (found by fuzz_volume_nifti).
+itk::ImageIOBase::Pointer ioForExtension(const std::string& path) {
+  std::string lower = path;
+  std::transform(lower.begin(), lower.end(), lower.begin(), [](unsigned char c) { return std::tolower(c); });
+  const auto ends = [&](const std::string& e) {
+    return lower.size() >= e.size() && lower.compare(lower.size() - e.size(), e.size(), e) == 0;
+  };
+  if (ends(".nii") || ends(".nii.gz")) return itk::NiftiImageIO::New().GetPointer();
+  if (ends(".mha") || ends(".mhd")) return itk::MetaImageIO::New().GetPointer();
+  if (ends(".nrrd") || ends(".nhdr")) return itk::NrrdImageIO::New().GetPointer();
+  if (ends(".dcm")) return itk::GDCMImageIO::New().GetPointer();
+  return nullptr;
+}
+
 }  // namespace
 
 PlainVolume readFile(const std::string& path, std::size_t max_voxels) {
   registerReaders();
   checkDicomLengths(path);  // before ITK's probe: GDCMImageIO::CanReadFile parses the whole file
-  itk::ImageIOBase::Pointer io =
-      itk::ImageIOFactory::CreateImageIO(path.c_str(), itk::ImageIOFactory::IOFileModeEnum::ReadMode);
+  itk::ImageIOBase::Pointer io = ioForExtension(path);
+  if (io && !io->CanReadFile(path.c_str()))
+    fail(path, std::string("not a readable volume (corrupt ") + io->GetNameOfClass() + " header)");
+  if (!io) io = itk::ImageIOFactory::CreateImageIO(path.c_str(), itk::ImageIOFactory::IOFileModeEnum::ReadMode);
   if (!io) fail(path, "not a readable volume (unsupported format or corrupt header)");
   if (dynamic_cast<itk::NiftiImageIO*>(io.GetPointer())) checkNiftiHeader(path);
   if (dynamic_cast<itk::MetaImageIO*>(io.GetPointer())) checkMetaImageHeader(path);
