@@ -29,7 +29,7 @@ SCRIPTS := scan live fast occlusion leave
 FULL_BAGS := $(foreach h,$(HEADS),$(foreach s,$(SCRIPTS),bags/$(h)_$(s).bag))
 
 FUZZ_SECONDS ?= 600
-.PHONY: all deps build test fuzz check-install check-packaging format demo bench bench-ar bench-compositing bench-recordings recordings-env bench-tracking-start bench-tracking bench-tracking-peers bench-lighting bench-render bench-head-pose recordings recordings-test clean distclean
+.PHONY: all deps build test fuzz bench-reliability check-install check-packaging format demo bench bench-ar bench-compositing bench-recordings recordings-env bench-tracking-start bench-tracking bench-tracking-peers bench-lighting bench-render bench-head-pose recordings recordings-test clean distclean
 
 all: build
 
@@ -197,6 +197,15 @@ bench-compositing: build
 # replays each target's corpus (seeds and every crash once found) as a regression test.
 fuzz: deps
 	@FUZZ_SECONDS=$(FUZZ_SECONDS) tools/fuzz.sh $(FUZZ_TARGETS)
+	@../shared/tools/goals . 2>/dev/null || true
+
+# Reliability figures that need the chain (issue 16): the privacy replay's identifier_leaks.
+bench-reliability: build recordings-test
+	@mkdir -p build/bench
+	@$(ROS) rostest marvis_sim privacy_chain.test root:=$(ROOT) \
+	  series:=$(ROOT)/catkin_ws/devel/share/marvis_sim/test_data/identified_series \
+	  report:=$(ROOT)/build/bench/reliability.json > build/logs/bench_reliability.log 2>&1 || true
+	@grep -h "check_privacy:" build/logs/bench_reliability.log | sed 's/.*check_privacy: /  privacy: /' | head -1 || true
 	@../shared/tools/goals . 2>/dev/null || true
 
 bench-head-pose: build

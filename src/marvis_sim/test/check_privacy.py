@@ -3,6 +3,7 @@
 message's bytes, /rosout's log lines and /diagnostics included), any file the run saves, or
 the run's ROS log files. The identifiers must be in the input (checked first), so the search
 cannot pass because it looks for the wrong thing."""
+import json
 import os
 import threading
 import time
@@ -106,6 +107,16 @@ class Privacy(unittest.TestCase):
         searched_logs = self.search_files(log_dir)
         rospy.loginfo("check_privacy: %d topics, %d messages, %d saved files, %d log files searched",
                       len(self.messages), sum(self.messages.values()), searched_work, searched_logs)
+        report = rospy.get_param("~report", "")
+        if report:  # make bench-reliability: the figures into reliability.json's summary
+            path = os.path.abspath(report)
+            data = json.load(open(path)) if os.path.exists(path) else {}
+            data.setdefault("privacy", {}).update({
+                "topics": len(self.messages), "messages": sum(self.messages.values()), "saved_files": searched_work,
+                "log_files": searched_logs, "found": sorted(set("%s: %s" % f for f in self.found))})
+            data.setdefault("summary", {})["identifier_leaks"] = len(set(self.found))
+            with open(path, "w") as f:
+                json.dump(data, f, indent=2, sort_keys=True)
         self.assertGreater(searched_work, 0, "the run saved nothing under %s" % self.work)
         self.assertEqual(self.found, [], "patient identifiers found: %s" % sorted(set(self.found)))
 
