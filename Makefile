@@ -206,6 +206,10 @@ bench-reliability: build recordings-test
 	  series:=$(ROOT)/catkin_ws/devel/share/marvis_sim/test_data/identified_series \
 	  report:=$(ROOT)/build/bench/reliability.json > build/logs/bench_reliability.log 2>&1 || true
 	@grep -h "check_privacy:" build/logs/bench_reliability.log | sed 's/.*check_privacy: /  privacy: /' | head -1 || true
+	@$(ROS) rostest marvis_sim faults_chain.test root:=$(ROOT) \
+	  report:=$(ROOT)/build/bench/reliability.json > build/logs/bench_faults.log 2>&1 || true
+	@python3 -c "import json; s=json.load(open('build/bench/reliability.json'))['summary']; \
+	  print('  faults: %s of %s survived' % (s.get('faults_survived'), s.get('faults_tried')))" || true
 	@../shared/tools/goals . 2>/dev/null || true
 
 bench-head-pose: build

@@ -27,6 +27,7 @@
   <arg name="snapshot_techniques" default="false" doc="with snapshot_dir: stills of every focus + context technique side by side"/>
   <arg name="cycle_techniques_every" default="0" doc="demo: the compositor changes technique every n frames, named in the image"/>
   <arg name="auto_finish_yaw_span_deg" default="60"/>
+  <arg name="tracker_standalone" default="false" doc="the tracker in its own process, respawned if it dies, resuming from the model saved to model_out"/>
   <arg name="auto_finish_after_frames" default="0"/>
   <arg name="detect_every_while_tracking" default="5" doc="face detection in every n-th frame while the head is tracked (a relocalisation hint)"/>
   <arg name="technique" default="blend" doc="focus + context: blend cam smooth_contours visible_background_ct visible_background_mri"/>
@@ -41,6 +42,7 @@
     <arg name="camera" value="$(arg camera)"/>
     <arg name="model" value="$(arg model)"/>
     <arg name="save_model_to" value="$(arg model_out)"/>
+    <arg name="tracker_standalone" value="$(arg tracker_standalone)"/>
     <arg name="auto_finish_yaw_span_deg" value="$(arg auto_finish_yaw_span_deg)"/>
     <arg name="auto_finish_after_frames" value="$(arg auto_finish_after_frames)"/>
     <arg name="detect_every_while_tracking" value="$(arg detect_every_while_tracking)"/>

@@ -16,6 +16,8 @@
   <arg name="detect_every_while_tracking" default="1" doc="face detection in every n-th frame while the tracker holds the head"/>
   <arg name="clipped_cast_adaptive" default="true" doc="marvis/reference/clipped_mask (VB-MRI): Algorithm 4's finer step only near the surface; false: everywhere"/>
 
+  <arg name="tracker_standalone" default="false" doc="the tracker in a process of its own, respawned if it dies (it resumes from this session's saved model); images then reach it serialised"/>
+
   <arg name="rectify" default="true" doc="rectify colour and depth here (rectify.launch); false: another node publishes image_rect"/>
 
   <node if="$(arg start_manager)" pkg="nodelet" type="nodelet" name="$(arg manager)" args="manager" output="screen"/>
@@ -34,8 +36,9 @@
     <param name="detect_every_while_tracking" value="$(arg detect_every_while_tracking)"/>
   </node>
 
-  <node pkg="nodelet" type="nodelet" name="kinfu_tracker" output="screen"
-        args="load marvis_tracking/KinfuTracker $(arg manager)">
+  <node pkg="nodelet" type="nodelet" name="kinfu_tracker" output="screen" respawn="$(arg tracker_standalone)"
+        args="$(eval 'standalone marvis_tracking/KinfuTracker' if arg('tracker_standalone') else 'load marvis_tracking/KinfuTracker ' + arg('manager'))">
+    <env name="OMP_WAIT_POLICY" value="PASSIVE"/>
     <param name="z_max" value="$(arg z_max)"/>
     <param name="resolution" value="$(arg resolution)"/>
     <param name="auto_finish_after_frames" value="$(arg auto_finish_after_frames)"/>

@@ -88,6 +88,26 @@ TEST(FramePairer, ARestartedClockForgetsStaleFrames) {
   EXPECT_EQ(tagOf(pair->colour), 2);
 }
 
+TEST(FramePairer, RefusesDuplicatedAndOutOfOrderFrames) {
+  FramePairer pairer(kTolerance);
+  EXPECT_FALSE(pairer.addDepth(frame(100000, 1)));
+  EXPECT_EQ(pairer.depthOrder(frame(100000, 2)), marvis_tracking::StampOrder::Stale);
+  EXPECT_EQ(pairer.depthOrder(frame(66000, 2)), marvis_tracking::StampOrder::Stale);
+  EXPECT_EQ(pairer.depthOrder(frame(133000, 2)), marvis_tracking::StampOrder::Newer);
+  EXPECT_FALSE(pairer.addDepth(frame(100000, 2)));  // the same stamp again
+  EXPECT_FALSE(pairer.addDepth(frame(66000, 3)));   // an older frame arriving late
+  EXPECT_EQ(pairer.staleCount(), 2u);
+  // The first depth frame still pairs: the stale ones neither replaced it nor reset the pairer.
+  auto pair = pairer.addColour(frame(101000, 4));
+  ASSERT_TRUE(pair);
+  EXPECT_EQ(tagOf(pair->depth), 1);
+  // A jump back by the restart gap is a restart, not a stale frame.
+  EXPECT_EQ(pairer.colourOrder(frame(0, 5)), marvis_tracking::StampOrder::Stale);
+  FramePairer short_gap(kTolerance, 4, 50000);
+  EXPECT_FALSE(short_gap.addColour(frame(100000, 6)));
+  EXPECT_EQ(short_gap.colourOrder(frame(40000, 7)), marvis_tracking::StampOrder::Restart);
+}
+
 TEST(FramePairer, PairsAStreamOfSlightlyOffsetFrames) {
   FramePairer pairer(kTolerance);
   int pairs = 0;

@@ -27,6 +27,8 @@ struct StageDiagnosticsLimits {
   double min_output_hz = 0;   // 0: no rate expected (outputs on demand)
   double max_latency_ms = 0;  // 0: no latency bound
   double stall_s = 3.0;       // inputs without any output for this long: ERROR
+  double silence_s = 0;       // > 0: no frame heard for this long after frames came: WARN (the
+                              // camera, its cable or the network stopped)
 
   // A stage fed by the 30 Hz camera: below 20 Hz the overlay lags visibly.
   static StageDiagnosticsLimits videoStage(double max_latency_ms = 0) {
@@ -64,6 +66,13 @@ class StageDiagnostics {
     ++inputs_;
     last_input_ = ros::WallTime::now();
   }
+  // A frame arrived (for silence_s; input() counts the frames the stage works on).
+  void heard() {
+    std::lock_guard<std::mutex> lock(mutex_);
+    last_heard_ = ros::WallTime::now();
+    if (silence_logged_) ROS_INFO("%s: frames arrive again", log_name_.c_str());
+    silence_logged_ = false;
+  }
   // One output of the frame captured at `stamp` (a zero stamp: no latency).
   void output(const ros::Time& stamp) {
     std::lock_guard<std::mutex> lock(mutex_);
@@ -94,6 +103,22 @@ class StageDiagnostics {
   // (a new reason at once, the same one at most every 5 s).
   void dropFrame(const std::string& why) {
     if (dropped(why)) ROS_ERROR("%s: %s; frame dropped", log_name_.c_str(), why.c_str());
+  }
+  // A fault in the input that the stage worked around (frames missing upstream, invalid pixels
+  // ignored): counted apart from its own drops, a WARN for the period, logged as dropFrame's
+  // reasons are.
+  void inputProblem(const std::string& why) {
+    bool log = false;
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      ++input_problems_, ++input_problems_total_;
+      last_input_problem_ = why;
+      const ros::WallTime now = ros::WallTime::now();
+      auto [it, fresh] = logged_.emplace(why, now);
+      log = fresh || (now - it->second).toSec() >= 5.0;
+      if (log) it->second = now;
+    }
+    if (log) ROS_WARN("%s: %s", log_name_.c_str(), why.c_str());
   }
   // The stage's own state, reported until changed (e.g. "tracking", WARN "lost").
   void setState(Level level, const std::string& message) {
@@ -140,12 +165,21 @@ class StageDiagnostics {
     // The most telling warning first: a dropped frame's reason, then a rate this stage (not its
     // input) fails to keep.
     if (dropped_ > 0) raise(DiagnosticStatus::WARN, std::to_string(dropped_) + " frames dropped: " + last_drop_);
+    if (input_problems_ > 0)
+      raise(DiagnosticStatus::WARN, std::to_string(input_problems_) + " input problems: " + last_input_problem_);
     if (!first && fed && limits_.min_output_hz > 0 && in_hz >= limits_.min_output_hz && out_hz < limits_.min_output_hz)
       raise(DiagnosticStatus::WARN, "output at " + fixed(out_hz) + " Hz, below " + fixed(limits_.min_output_hz) +
                                         " while input arrives at " + fixed(in_hz));
     const double latency_mean = latency_count_ ? latency_sum_ms_ / latency_count_ : 0;
     if (limits_.max_latency_ms > 0 && latency_count_ && latency_mean > limits_.max_latency_ms)
       raise(DiagnosticStatus::WARN, "latency " + fixed(latency_mean) + " ms, above " + fixed(limits_.max_latency_ms));
+    const double silent_s = last_heard_.isZero() ? 0 : (now - last_heard_).toSec();
+    if (limits_.silence_s > 0 && silent_s > limits_.silence_s) {
+      const std::string why = "no frame for " + fixed(silent_s) + " s (the camera, its cable or the network stopped?)";
+      raise(DiagnosticStatus::WARN, why);
+      if (!silence_logged_) ROS_WARN("%s: %s", log_name_.c_str(), why.c_str());
+      silence_logged_ = true;
+    }
     if (fed && idle_s > limits_.stall_s)
       raise(DiagnosticStatus::ERROR, "no output for " + fixed(idle_s) + " s while input arrives" +
                                          (last_drop_.empty() ? std::string() : ": " + last_drop_));
@@ -157,8 +191,13 @@ class StageDiagnostics {
     status.add("dropped this period", dropped_);
     status.add("dropped in all", dropped_total_);
     status.add("last drop", last_drop_.empty() ? std::string("none") : last_drop_);
+    if (input_problems_total_ > 0) {
+      status.add("input problems this period", input_problems_);
+      status.add("input problems in all", input_problems_total_);
+      status.add("last input problem", last_input_problem_);
+    }
     for (const auto& [key, value] : values_) status.add(key, value);
-    inputs_ = outputs_ = dropped_ = 0;
+    inputs_ = outputs_ = dropped_ = input_problems_ = 0;
     latency_max_ms_ = latency_sum_ms_ = 0;
     latency_count_ = 0;
   }
@@ -169,9 +208,11 @@ class StageDiagnostics {
   std::mutex mutex_;
   StageDiagnosticsLimits limits_;
   uint64_t inputs_ = 0, outputs_ = 0, dropped_ = 0, dropped_total_ = 0, latency_count_ = 0;
+  uint64_t input_problems_ = 0, input_problems_total_ = 0;
   double latency_max_ms_ = 0, latency_sum_ms_ = 0;
-  ros::WallTime last_input_, last_output_, last_report_;
-  std::string last_drop_, state_;
+  ros::WallTime last_input_, last_output_, last_report_, last_heard_;
+  bool silence_logged_ = false;
+  std::string last_drop_, last_input_problem_, state_;
   Level state_level_ = diagnostic_msgs::DiagnosticStatus::OK;
   std::map<std::string, std::string> values_;
   std::map<std::string, ros::WallTime> logged_;  // when each drop reason was last logged

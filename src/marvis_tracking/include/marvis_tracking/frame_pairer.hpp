@@ -1,5 +1,7 @@
 // Pairs depth and colour frames whose device timestamps lie within a tolerance; frames that
-// can no longer find a partner are dropped. Each stream must deliver its frames in time order.
+// can no longer find a partner are dropped. Each stream should deliver its frames in time order:
+// a frame not after its stream's last one (a duplicated stamp, or out of order) is refused,
+// and a jump back of more than a second is taken as the device or a recording restarting.
 #pragma once
 
 #include <cstddef>
@@ -28,16 +30,29 @@ struct CaptureAges {
 };
 CaptureAges captureAges(const FramePair& pair);
 
+// How a frame's time follows the last one of its stream.
+enum class StampOrder {
+  Newer,    // after the last one (or the first frame)
+  Stale,    // not after it, but by less than the restart gap: duplicated or out of order
+  Restart,  // back by the restart gap or more: the source started again
+};
+
 class FramePairer {
  public:
   // max_waiting bounds the frames kept per stream while the other stream is silent.
-  explicit FramePairer(std::uint64_t tolerance_us, std::size_t max_waiting = 4);
+  explicit FramePairer(std::uint64_t tolerance_us, std::size_t max_waiting = 4, std::uint64_t restart_gap_us = 1000000);
 
-  // Each returns the pair this frame completes, if any.
+  StampOrder depthOrder(const TimedFrame& frame) const { return orderAfter(last_depth_us_, frame); }
+  StampOrder colourOrder(const TimedFrame& frame) const { return orderAfter(last_colour_us_, frame); }
+
+  // Each returns the pair this frame completes, if any (none for a stale frame).
   std::optional<FramePair> addDepth(TimedFrame frame);
   std::optional<FramePair> addColour(TimedFrame frame);
 
   std::size_t droppedCount() const { return dropped_; }
+  std::size_t droppedDepthCount() const { return dropped_depth_; }  // depth frames left without colour
+  std::size_t droppedColourCount() const { return dropped_colour_; }
+  std::size_t staleCount() const { return stale_; }
   void reset();
 
  private:
@@ -45,14 +60,18 @@ class FramePairer {
   std::optional<TimedFrame> takePartner(const TimedFrame& frame, std::deque<TimedFrame>& own, std::int64_t& own_last_us,
                                         std::deque<TimedFrame>& other);
   void dropOlderThan(std::deque<TimedFrame>& queue, std::int64_t time_us);
+  void countDropped(const std::deque<TimedFrame>& queue, std::size_t n);
+  StampOrder orderAfter(std::int64_t last_us, const TimedFrame& frame) const;
 
   std::int64_t tolerance_us_;
+  std::int64_t restart_gap_us_;
   std::size_t max_waiting_;
   std::deque<TimedFrame> waiting_depth_;
   std::deque<TimedFrame> waiting_colour_;
   std::int64_t last_depth_us_ = -1;  // newest timestamp seen per stream, to notice restarts
   std::int64_t last_colour_us_ = -1;
-  std::size_t dropped_ = 0;
+  std::size_t dropped_ = 0, dropped_depth_ = 0, dropped_colour_ = 0;
+  std::size_t stale_ = 0;
 };
 
 }  // namespace marvis_tracking

@@ -137,7 +137,15 @@ class KinfuTracker {
   void setRuntimeParams(const KinfuParams& params);
   static void checkRuntimeParams(const KinfuParams& params);  // what setRuntimeParams refuses
   const KinfuParams& params() const { return params_; }
-  void loadModel(const std::string& prefix);
+  void loadModel(const std::string& prefix) { adoptModel(readModel(prefix)); }
+  // The two halves of loadModel: reading (a field and its mesh; no camera needed, so a node
+  // can read while it waits for its first frame) and taking the model up.
+  struct SavedModel {
+    TsdfVolume volume;
+    TriangleMesh mesh;
+  };
+  static SavedModel readModel(const std::string& prefix);
+  void adoptModel(SavedModel model);
 
  private:
   void start(const cv::Mat& depth_m, FrameReport& report);

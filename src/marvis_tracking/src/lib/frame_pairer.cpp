@@ -11,8 +11,16 @@ std::int64_t timeOf(const TimedFrame& frame) { return static_cast<std::int64_t>(
 
 }  // namespace
 
-FramePairer::FramePairer(std::uint64_t tolerance_us, std::size_t max_waiting)
-    : tolerance_us_(static_cast<std::int64_t>(tolerance_us)), max_waiting_(max_waiting > 0 ? max_waiting : 1) {}
+FramePairer::FramePairer(std::uint64_t tolerance_us, std::size_t max_waiting, std::uint64_t restart_gap_us)
+    : tolerance_us_(static_cast<std::int64_t>(tolerance_us)),
+      restart_gap_us_(static_cast<std::int64_t>(restart_gap_us)),
+      max_waiting_(max_waiting > 0 ? max_waiting : 1) {}
+
+StampOrder FramePairer::orderAfter(std::int64_t last_us, const TimedFrame& frame) const {
+  const std::int64_t t = timeOf(frame);
+  if (last_us < 0 || t > last_us) return StampOrder::Newer;
+  return last_us - t < restart_gap_us_ ? StampOrder::Stale : StampOrder::Restart;
+}
 
 void FramePairer::reset() {
   waiting_depth_.clear();
@@ -38,19 +46,31 @@ std::optional<FramePair> FramePairer::addColour(TimedFrame frame) {
   return FramePair{std::move(*depth), std::move(frame)};
 }
 
+void FramePairer::countDropped(const std::deque<TimedFrame>& queue, std::size_t n) {
+  dropped_ += n;
+  (&queue == &waiting_depth_ ? dropped_depth_ : dropped_colour_) += n;
+}
+
 void FramePairer::dropOlderThan(std::deque<TimedFrame>& queue, std::int64_t time_us) {
   while (!queue.empty() && timeOf(queue.front()) < time_us) {
     queue.pop_front();
-    ++dropped_;
+    countDropped(queue, 1);
   }
 }
 
 std::optional<TimedFrame> FramePairer::takePartner(const TimedFrame& frame, std::deque<TimedFrame>& own,
                                                    std::int64_t& own_last_us, std::deque<TimedFrame>& other) {
   const std::int64_t t = timeOf(frame);
-  // Time went back: the device or a looping recording restarted; waiting frames are stale.
-  if (t < own_last_us) {
-    dropped_ += own.size() + other.size();
+  const StampOrder order = orderAfter(own_last_us, frame);
+  // A second image for a time already seen, or one older: pairing it would reorder the stream.
+  if (order == StampOrder::Stale) {
+    ++stale_;
+    return std::nullopt;
+  }
+  // Time went back far: the device or a looping recording restarted; waiting frames are stale.
+  if (order == StampOrder::Restart) {
+    countDropped(own, own.size());
+    countDropped(other, other.size());
     reset();
   }
   own_last_us = t;
@@ -66,12 +86,13 @@ std::optional<TimedFrame> FramePairer::takePartner(const TimedFrame& frame, std:
     own.push_back(frame);
     if (own.size() > max_waiting_) {
       own.pop_front();
-      ++dropped_;
+      countDropped(own, 1);
     }
     return std::nullopt;
   }
   // Pairs come out in time order: whatever waits from before this pair is given up.
-  dropped_ += best + own.size();
+  countDropped(other, best);
+  countDropped(own, own.size());
   own.clear();
   TimedFrame partner = std::move(other[best]);
   other.erase(other.begin(), other.begin() + static_cast<std::ptrdiff_t>(best) + 1);

@@ -440,12 +440,16 @@ void KinfuTracker::setPoseGuess(const Eigen::Isometry3f& T) {
   if (started_) updateView(unused);
 }
 
-void KinfuTracker::loadModel(const std::string& prefix) {
-  TsdfVolume loaded = TsdfVolume::load(prefix + ".tsdf");
-  TriangleMesh mesh = extractMesh(loaded);
+KinfuTracker::SavedModel KinfuTracker::readModel(const std::string& prefix) {
+  TsdfVolume volume = TsdfVolume::load(prefix + ".tsdf");
+  TriangleMesh mesh = extractMesh(volume);
+  return SavedModel{std::move(volume), std::move(mesh)};
+}
+
+void KinfuTracker::adoptModel(SavedModel model) {
   reset();
-  volume_ = std::move(loaded);
-  mesh_ = std::move(mesh);
+  volume_ = std::move(model.volume);
+  mesh_ = std::move(model.mesh);
   started_ = true;
   freeze();
   state_ = TrackingState::Lost;  // the head's pose is unknown until relocalized

@@ -19,6 +19,9 @@
 // gives as ~roi [x, y, width, height] in depth pixels (its centre), or, after
 // ~blob_after_frames frames without a face, by the nearest head-sized depth blob. Which
 // source placed the head is logged whenever it changes.
+#include <algorithm>
+#include <deque>
+#include <vector>
 #include <marvis_msgs/image_msg.h>
 #include <marvis_msgs/lazy_inputs.h>
 #include <marvis_msgs/node_params.h>
@@ -67,8 +70,10 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
     marvis_msgs::keepFreedMemoryForReuse();
     ros::NodeHandle& nh = getNodeHandle();
     ros::NodeHandle& pnh = getPrivateNodeHandle();
-    diagnostics_ = std::make_unique<marvis_msgs::StageDiagnostics>(nh, pnh, getName(), "segmentation",
-                                                                   marvis_msgs::StageDiagnosticsLimits::videoStage());
+    // The first stage after the camera: it notices when the camera falls silent.
+    marvis_msgs::StageDiagnosticsLimits limits = marvis_msgs::StageDiagnosticsLimits::videoStage();
+    limits.silence_s = 1.0;
+    diagnostics_ = std::make_unique<marvis_msgs::StageDiagnostics>(nh, pnh, getName(), "segmentation", limits);
     marvis_msgs::NodeParams params(pnh);
     const FaceSegmentationParams p = readFaceSegmentationParams(params);
     restrict_during_reconstruction_ = params.get("restrict_during_reconstruction", true);
@@ -263,31 +268,89 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
   // face is segmented at once, alone (the colour camera exposes 12 ms later, and the chain
   // would wait for it); its colour partner, when it comes, is then passed over.
   void offer(const sensor_msgs::ImageConstPtr& image, bool is_depth) {
+    diagnostics_->heard();
     sensor_msgs::ImageConstPtr rgb, depth;
     bool alone = false;
+    StampOrder order;
+    double gap_ms = 0;
+    std::size_t unpaired_depth = 0, unpaired_colour = 0;
     {
       std::lock_guard<std::mutex> lock(pair_mutex_);
-      const std::uint64_t us = image->header.stamp.toNSec() / 1000;
-      auto& own = is_depth ? waiting_depth_ : waiting_rgb_;
-      own[us] = image;
-      while (own.size() > 8) own.erase(own.begin());  // the pairer keeps fewer: these are gone
-      if (!is_depth) last_rgb_ = image;
-      alone = is_depth && last_rgb_ && !searchesFace(frames_in_ + 1);
-      if (alone) {
-        segmented_alone_.insert(us);
-        while (segmented_alone_.size() > 16) segmented_alone_.erase(segmented_alone_.begin());
-        depth = image, rgb = last_rgb_;  // the last colour image only for its size: no detection
-      }
       TimedFrame frame;
-      frame.device_time_us = us;
-      const auto pair = is_depth ? pairer_->addDepth(frame) : pairer_->addColour(frame);
-      if (pair) {
-        const auto paired_depth = takeUpTo(waiting_depth_, pair->depth.device_time_us);
-        const auto paired_rgb = takeUpTo(waiting_rgb_, pair->colour.device_time_us);
-        if (!segmented_alone_.erase(pair->depth.device_time_us) && !alone) depth = paired_depth, rgb = paired_rgb;
+      frame.device_time_us = image->header.stamp.toNSec() / 1000;
+      order = is_depth ? pairer_->depthOrder(frame) : pairer_->colourOrder(frame);
+      if (order != StampOrder::Stale) {
+        gap_ms = streamGapMs(is_depth ? depth_gaps_ : colour_gaps_, frame.device_time_us, order);
+        const std::size_t depth_before = pairer_->droppedDepthCount();
+        const std::size_t colour_before = pairer_->droppedColourCount();
+        alone = pairUp(image, frame, is_depth, rgb, depth);
+        unpaired_depth = pairer_->droppedDepthCount() - depth_before;
+        unpaired_colour = pairer_->droppedColourCount() - colour_before;
       }
     }
+    const char* stream = is_depth ? "depth" : "colour";
+    if (gap_ms > 0)  // the reason without the gap's length, so that the log throttle holds
+      diagnostics_->inputProblem(std::string("frames missing in the ") + stream +
+                                 " stream (lost by the camera, the driver or the network)");
+    if (unpaired_depth > 0) diagnostics_->dropFrame("depth image without a colour image within ~max_stamp_gap");
+    if (unpaired_colour > 0) diagnostics_->dropFrame("colour image without a depth image within ~max_stamp_gap");
+    if (order == StampOrder::Stale) {
+      diagnostics_->input();
+      return diagnostics_->dropFrame(std::string(stream) +
+                                     " image not newer than the last one (a duplicated stamp, or out of order)");
+    }
+    if (order == StampOrder::Restart)
+      NODELET_WARN("face_segmentation: %s stamps went back by more than a second: the camera or the replay restarted",
+                   stream);
     if (rgb && depth) onImages(rgb, depth, alone);
+  }
+
+  // The stream's recent frame intervals, to notice frames lost upstream.
+  struct StreamGaps {
+    std::int64_t last_us = -1;
+    std::deque<std::int64_t> intervals_us;
+  };
+  // Under pair_mutex_: the interval since the stream's last frame (ms) if it exceeds the usual
+  // one (the median of the last 15) by 0.8 of it, i.e. a frame at least is missing; else 0.
+  static double streamGapMs(StreamGaps& g, std::uint64_t us, StampOrder order) {
+    const std::int64_t t = static_cast<std::int64_t>(us);
+    const std::int64_t interval = g.last_us < 0 || order == StampOrder::Restart ? -1 : t - g.last_us;
+    g.last_us = t;
+    if (interval <= 0) return 0;
+    double excess_ms = 0;
+    if (g.intervals_us.size() >= 5) {
+      std::vector<std::int64_t> sorted(g.intervals_us.begin(), g.intervals_us.end());
+      std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
+      const std::int64_t usual = sorted[sorted.size() / 2];
+      if (interval > usual + usual * 4 / 5) excess_ms = double(interval) * 1e-3;
+    }
+    g.intervals_us.push_back(interval);
+    if (g.intervals_us.size() > 15) g.intervals_us.pop_front();
+    return excess_ms;
+  }
+
+  // Under pair_mutex_: keeps the image and sets the pair it completes, if any; returns whether
+  // the pair is a depth frame segmented alone.
+  bool pairUp(const sensor_msgs::ImageConstPtr& image, const TimedFrame& frame, bool is_depth,
+              sensor_msgs::ImageConstPtr& rgb, sensor_msgs::ImageConstPtr& depth) {
+    const std::uint64_t us = frame.device_time_us;
+    auto& own = is_depth ? waiting_depth_ : waiting_rgb_;
+    own[us] = image;
+    while (own.size() > 8) own.erase(own.begin());  // the pairer keeps fewer: these are gone
+    if (!is_depth) last_rgb_ = image;
+    const bool alone = is_depth && last_rgb_ && !searchesFace(frames_in_ + 1);
+    if (alone) {
+      segmented_alone_.insert(us);
+      while (segmented_alone_.size() > 16) segmented_alone_.erase(segmented_alone_.begin());
+      depth = image, rgb = last_rgb_;  // the last colour image only for its size: no detection
+    }
+    const auto pair = is_depth ? pairer_->addDepth(frame) : pairer_->addColour(frame);
+    if (pair) {
+      const auto paired_depth = takeUpTo(waiting_depth_, pair->depth.device_time_us);
+      const auto paired_rgb = takeUpTo(waiting_rgb_, pair->colour.device_time_us);
+      if (!segmented_alone_.erase(pair->depth.device_time_us) && !alone) depth = paired_depth, rgb = paired_rgb;
+    }
+    return alone;
   }
 
   // Whether the n-th frame segmented searches the colour image for the face.
@@ -403,6 +466,7 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
   std::unique_ptr<FramePairer> pairer_;
   std::mutex pair_mutex_;
   std::map<std::uint64_t, sensor_msgs::ImageConstPtr> waiting_rgb_, waiting_depth_;  // by stamp (us)
+  StreamGaps depth_gaps_, colour_gaps_;
   sensor_msgs::ImageConstPtr last_rgb_;      // its size stands in for a depth frame segmented alone
   std::set<std::uint64_t> segmented_alone_;  // depth stamps (us) whose colour partner is passed over
   image_transport::Publisher depth_pub_, raw_pub_;

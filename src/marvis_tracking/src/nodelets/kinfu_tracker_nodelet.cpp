@@ -15,7 +15,9 @@
 // empty cloud when the model is cleared) and marvis/timing (StageTiming "tracking"). The head's
 // pose is published only for frames it was tracked in: a renderer then shows nothing rather
 // than a stale placement. Services reset and finish_reconstruction (std_srvs/Trigger), save_model and load_model;
-// with ~save_model_to the model is saved when reconstruction ends (for a restart).
+// with ~save_model_to the model is saved when reconstruction ends (for a restart). The model
+// saved or loaded is named in ~session_model on the parameter server, which outlives the
+// nodelet but not the master: a tracker respawned in the same session resumes from it.
 #include <marvis_msgs/image_msg.h>
 #include <marvis_msgs/camera_info.h>
 #include <marvis_msgs/node_params.h>
@@ -54,6 +56,8 @@
 
 #include <chrono>
 #include <filesystem>
+#include <functional>
+#include <future>
 #include <cmath>
 #include <memory>
 #include <mutex>
@@ -89,6 +93,10 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
                    "~parent_frame and ~model_frame must differ (both are '" + parent_frame_ + "')");
     params.atLeast("cloud_period", cloud_period_, 0);
     if (!params.accept(getName(), diagnostics_.get())) return;
+    resumeSessionModel();
+    // Read while the subscriptions connect and the first frame comes (a respawn resumes sooner).
+    if (!initial_model_.empty())
+      preloaded_ = std::async(std::launch::async, [path = initial_model_] { return KinfuTracker::readModel(path); });
 
     it_ = std::make_unique<image_transport::ImageTransport>(nh);
     ref_depth_pub_ = it_->advertise("marvis/reference/depth", 2);
@@ -126,6 +134,28 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
         "kinfu_tracker: TSDF %.0fx%.0fx%.0f cm at %d voxels across, truncation %.1f voxels; publishing %s -> %s",
         params_.tsdf.size_m.x() * 100, params_.tsdf.size_m.y() * 100, params_.tsdf.size_m.z() * 100,
         params_.tsdf.resolution, params_.tsdf.truncation_voxels, parent_frame_.c_str(), model_frame_.c_str());
+  }
+
+  // A tracker respawned after a crash finds the model this session saved or loaded and starts
+  // from it (relocalising the head) instead of reconstructing with no user action.
+  void resumeSessionModel() {
+    std::string session;
+    if (!initial_model_.empty() || !getPrivateNodeHandle().getParam("session_model", session) || session.empty())
+      return;
+    if (!std::filesystem::exists(session + ".tsdf")) {
+      NODELET_WARN("kinfu_tracker: this session's model %s.tsdf is gone: reconstructing again", session.c_str());
+      return;
+    }
+    initial_model_ = session;
+    resumed_at_ = ros::WallTime::now();
+    NODELET_WARN("kinfu_tracker: restarted: resuming from this session's model %s.tsdf", session.c_str());
+  }
+
+  void setSessionModel(const std::string& prefix) {
+    if (prefix.empty())
+      getPrivateNodeHandle().deleteParam("session_model");
+    else
+      getPrivateNodeHandle().setParam("session_model", prefix);
   }
 
   void onReconfigure(const KinfuTrackerConfig& c) {
@@ -178,7 +208,11 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
     model_published_ = model_loaded_ = false;
     if (!initial_model_.empty()) {
       std::string message;
-      loadModel(initial_model_, message);
+      if (preloaded_.valid())
+        adoptModel(
+            initial_model_, [this] { tracker_->adoptModel(preloaded_.get()); }, message);
+      else
+        loadModel(initial_model_, message);
       initial_model_.clear();
     }
     return true;
@@ -245,9 +279,12 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
     using diagnostic_msgs::DiagnosticStatus;
     diagnostics_->output(stamp);
     const bool lost = report.state == TrackingState::Lost;
-    diagnostics_->setState(
-        lost ? DiagnosticStatus::WARN : DiagnosticStatus::OK,
-        std::string(toString(report.state)) + (lost && !report.message.empty() ? ": " + report.message : ""));
+    // A restart stays visible for a while: the process died, whatever it resumed from.
+    const bool restarted = !resumed_at_.isZero() && (ros::WallTime::now() - resumed_at_).toSec() < 10.0;
+    diagnostics_->setState(lost || restarted ? DiagnosticStatus::WARN : DiagnosticStatus::OK,
+                           std::string(toString(report.state)) +
+                               (lost && !report.message.empty() ? ": " + report.message : "") +
+                               (restarted ? " (restarted: resumed from this session's model)" : ""));
     diagnostics_->setValue("frames fused", std::to_string(tracker_->integratedFrames()));
     diagnostics_->setValue("yaw span (deg)", marvis_msgs::StageDiagnostics::fixed(tracker_->yawSpanDeg()));
     diagnostics_->setValue("ICP RMS (mm)", marvis_msgs::StageDiagnostics::fixed(report.icp.rms * 1000, 2));
@@ -266,6 +303,7 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
         const std::filesystem::path folder = std::filesystem::path(save_model_to_).parent_path();
         if (!folder.empty()) std::filesystem::create_directories(folder);
         tracker_->saveModel(save_model_to_);
+        setSessionModel(save_model_to_);
         NODELET_INFO("kinfu_tracker: model saved to %s.tsdf and .ply (%.2f s)", save_model_to_.c_str(),
                      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
       } catch (const std::exception& e) {
@@ -489,6 +527,7 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
     std::lock_guard<std::mutex> lock(mutex_);
     if (tracker_) tracker_->reset();
     model_published_ = model_loaded_ = false;
+    setSessionModel("");  // a reset is a new scan: a restart must not bring the old model back
     model_pub_.publish(modelWithNormals(ros::Time::now()));  // empty: the model is gone
     res.success = true;
     res.message = "model cleared: reconstructing again";
@@ -532,6 +571,7 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
     std::lock_guard<std::mutex> lock(mutex_);
     if (!tracker_) {
       initial_model_ = req.path;  // loaded when the first frame gives the intrinsics
+      preloaded_ = {};            // not the one read at start
       res.success = true;
       res.message = "will load " + req.path + " at the first depth frame";
       return true;
@@ -541,8 +581,15 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
   }
 
   bool loadModel(const std::string& path, std::string& message) {
+    return adoptModel(
+        path, [&] { tracker_->loadModel(path); }, message);
+  }
+
+  // `load` puts the model saved at `path` into the tracker; the node then follows it.
+  bool adoptModel(const std::string& path, const std::function<void()>& load, std::string& message) {
     try {
-      tracker_->loadModel(path);
+      load();
+      setSessionModel(path);
       model_published_ = false;  // published with the next frame
       model_loaded_ = true;      // not saved again
       message = "loaded " + path + ".tsdf: " + std::to_string(tracker_->volume().allocatedBlocks()) +
@@ -559,9 +606,11 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
   KinfuParams params_;
   std::string parent_frame_, model_frame_, initial_model_, save_model_to_;
   bool model_published_ = false, model_loaded_ = false;
-  ros::Time started_;  // when the current frame's work began
+  ros::Time started_;         // when the current frame's work began
+  ros::WallTime resumed_at_;  // when a restarted tracker took up this session's model
   double cloud_period_ = 2.0;
   std::unique_ptr<KinfuTracker> tracker_;
+  std::future<KinfuTracker::SavedModel> preloaded_;  // the initial model, read at start
   std::unique_ptr<image_transport::ImageTransport> it_;
   image_transport::Subscriber depth_sub_;
   image_transport::SubscriberFilter filtered_sub_, unfiltered_sub_;

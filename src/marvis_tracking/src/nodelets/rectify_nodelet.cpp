@@ -7,6 +7,7 @@
 // camera_info's P.
 // Depth (16UC1, 32FC1) takes the nearest raw pixel, colour is interpolated (~interpolation:
 // auto, nearest or linear). A camera without distortion passes its images on uncopied.
+#include <limits>
 #include <cv_bridge/cv_bridge.h>
 #include <image_transport/camera_common.h>
 #include <image_transport/image_transport.h>
@@ -111,6 +112,11 @@ class RectifyNodelet : public nodelet::Nodelet {
     const Rectifier* rectifier = rectifierFor(*info);
     if (!rectifier) return "camera_info on " + info_topic_ + " is unusable";
     if (rectifier->identity()) {
+      try {
+        if (image->encoding == enc::TYPE_32FC1) reportNegativeDepth(marvis_msgs::imageFromMsg(image));
+      } catch (const std::exception& e) {
+        return "image of encoding '" + image->encoding + "': " + e.what();
+      }
       pub_.publish(image);
       return "";
     }
@@ -118,6 +124,7 @@ class RectifyNodelet : public nodelet::Nodelet {
         image->encoding == enc::TYPE_16UC1 || image->encoding == enc::TYPE_32FC1 || image->encoding == enc::MONO16;
     try {
       const cv::Mat in = marvis_msgs::imageFromMsg(image);
+      if (image->encoding == enc::TYPE_32FC1) reportNegativeDepth(in);
       const bool nearest = interpolation_ == "nearest" || (interpolation_ == "auto" && depth);
       cv_bridge::CvImage out(image->header, image->encoding);
       out.image = depth && nearest ? rectifier->rectifyDepth(in) : rectifier->rectifyColour(in, nearest);
@@ -130,6 +137,13 @@ class RectifyNodelet : public nodelet::Nodelet {
       return "image of encoding '" + image->encoding + "': " + e.what();
     }
     return "";
+  }
+
+  // Finite negative values are no depth under REP 118 (-Inf is "too close"): a camera's or a
+  // driver's fault the user hears of.
+  void reportNegativeDepth(const cv::Mat& depth) {
+    if (cv::countNonZero((depth < 0) & (depth >= -std::numeric_limits<float>::max())) > 0)
+      diagnostics_->inputProblem("depth holds negative values (no depth under REP 118): ignored");
   }
 
   std::string interpolation_;
