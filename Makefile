@@ -29,7 +29,7 @@ SCRIPTS := scan live fast occlusion leave
 FULL_BAGS := $(foreach h,$(HEADS),$(foreach s,$(SCRIPTS),bags/$(h)_$(s).bag))
 
 FUZZ_SECONDS ?= 600
-.PHONY: all deps build test fuzz bench-reliability check-install check-packaging format demo bench bench-ar bench-compositing bench-recordings recordings-env bench-tracking-start bench-tracking bench-tracking-peers bench-lighting bench-render bench-head-pose recordings recordings-test clean distclean
+.PHONY: all deps build test fuzz bench-reliability bench-reliability-replays bench-two-hosts soak check-install check-packaging format demo bench bench-ar bench-compositing bench-recordings recordings-env bench-tracking-start bench-tracking bench-tracking-peers bench-lighting bench-render bench-head-pose recordings recordings-test clean distclean
 
 all: build
 
@@ -200,7 +200,10 @@ fuzz: deps
 	@../shared/tools/goals . 2>/dev/null || true
 
 # Reliability figures that need the chain (issue 16): the privacy replay's identifier_leaks.
-bench-reliability: build recordings-test
+bench-reliability: build recordings-test bench-reliability-replays soak bench-two-hosts
+
+# The privacy replay and the faults' replay (each a few minutes).
+bench-reliability-replays: build recordings-test
 	@mkdir -p build/bench
 	@$(ROS) rostest marvis_sim privacy_chain.test root:=$(ROOT) \
 	  series:=$(ROOT)/catkin_ws/devel/share/marvis_sim/test_data/identified_series \
@@ -210,6 +213,26 @@ bench-reliability: build recordings-test
 	  report:=$(ROOT)/build/bench/reliability.json > build/logs/bench_faults.log 2>&1 || true
 	@python3 -c "import json; s=json.load(open('build/bench/reliability.json'))['summary']; \
 	  print('  faults: %s of %s survived' % (s.get('faults_survived'), s.get('faults_tried')))" || true
+	@../shared/tools/goals . 2>/dev/null || true
+
+# Load (issue 16, item 4): the recorded session looped through the whole graph at 30 Hz for
+# SOAK_MINUTES (60); memory, rate, latency and the log; build/bench/reliability.json.
+SOAK_MINUTES ?= 60
+soak: build recordings-test
+	@mkdir -p build/bench build/logs
+	@echo "soak: $(SOAK_MINUTES) min through the chain (log: build/logs/soak.log)"
+	@$(ROS) rostest marvis_sim soak_chain.test root:=$(ROOT) minutes:=$(SOAK_MINUTES) \
+	  report:=$(ROOT)/build/bench/reliability.json > build/logs/soak.log 2>&1 || true
+	@python3 -c "import json; s=json.load(open('build/bench/reliability.json'))['soak']; \
+	  print('  soak: %(minutes)s min, RSS growth %(rss_growth_mb)s MB, %(fps_min)s augmented images/s at least, %(errors_logged)s errors' % s)" || true
+	@../shared/tools/goals . 2>/dev/null || true
+
+# Two hosts (issue 16, item 5): the chain split over two network namespaces, 5 ms each way and
+# 1 % loss between them, against the same bench on one host; build/bench/reliability.json.
+bench-two-hosts: build
+	@for s in scan live; do $(GEN) --out bags/headsq_$${s}.bag --head headsq --script $$s --seed 1; done
+	@mkdir -p build/bench
+	@tools/two_hosts.sh $(ROOT)/build/bench/reliability.json
 	@../shared/tools/goals . 2>/dev/null || true
 
 bench-head-pose: build

@@ -35,9 +35,11 @@
   <arg name="lighting_rate" default="10" doc="SH estimates per second (the room's light changes slowly); 0: every probe image"/>
   <arg name="lighting_source" default="probe" doc="probe (a mirror ball's webcam) or face (the patient's face, no probe)"/>
   <arg name="probe_bracket" default="1" doc="> 1: the probe camera's exposure brackets of this many frames (probe_camera/bracket) instead of single images"/>
+  <arg name="tracking_side" default="true" doc="run segmentation, tracking, registration and lighting here (false: another machine does)"/>
+  <arg name="display_side" default="true" doc="run rendering and compositing here (false: another machine does)"/>
   <arg name="probe_response" default="$(env HOME)/.ros/marvis/probe_response.txt" doc="the probe camera's response curve; recovered from the first brackets and saved when missing"/>
 
-  <include file="$(find marvis_bringup)/launch/tracking.launch">
+  <include if="$(arg tracking_side)" file="$(find marvis_bringup)/launch/tracking.launch">
     <arg name="manager" value="$(arg manager)"/>
     <arg name="camera" value="$(arg camera)"/>
     <arg name="model" value="$(arg model)"/>
@@ -48,7 +50,7 @@
     <arg name="detect_every_while_tracking" value="$(arg detect_every_while_tracking)"/>
     <arg name="clipped_cast_adaptive" value="$(arg clipped_cast_adaptive)"/>
   </include>
-  <include file="$(find marvis_bringup)/launch/registration.launch">
+  <include if="$(arg tracking_side)" file="$(find marvis_bringup)/launch/registration.launch">
     <arg name="manager" value="$(arg manager)"/>
     <arg name="volume" value="$(arg volume)"/>
     <arg name="series_uid" value="$(arg series_uid)"/>
@@ -59,7 +61,7 @@
     <arg name="estimate_scale" value="$(arg estimate_scale)"/>
     <arg name="registration_file" value="$(arg registration_file)"/>
   </include>
-  <include file="$(find marvis_bringup)/launch/lighting.launch">
+  <include if="$(arg tracking_side)" file="$(find marvis_bringup)/launch/lighting.launch">
     <arg name="manager" value="$(arg manager)"/>
     <arg name="max_rate" value="$(arg lighting_rate)"/>
     <arg name="source" value="$(arg lighting_source)"/>
@@ -68,7 +70,7 @@
     <arg name="bracket_size" value="$(eval int(arg('probe_bracket')) if int(arg('probe_bracket')) > 1 else 0)"/>
     <arg name="response_curve" value="$(eval arg('probe_response') if int(arg('probe_bracket')) > 1 else '')"/>
   </include>
-  <include file="$(find marvis_bringup)/launch/render.launch">
+  <include if="$(arg display_side)" file="$(find marvis_bringup)/launch/render.launch">
     <arg name="manager" value="$(arg manager)"/>
     <arg name="camera" value="$(arg camera)"/>
     <arg name="volume" value="$(arg volume)"/>
@@ -82,7 +84,7 @@
     <arg name="clip" value="$(arg clip)"/>
     <arg name="publish_augmented" value="false"/>  <!-- the compositor does -->
   </include>
-  <include file="$(find marvis_bringup)/launch/compositing.launch">
+  <include if="$(arg display_side)" file="$(find marvis_bringup)/launch/compositing.launch">
     <arg name="manager" value="$(arg manager)"/>
     <arg name="camera" value="$(arg camera)"/>
     <arg name="technique" value="$(arg technique)"/>

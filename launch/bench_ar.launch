@@ -18,15 +18,18 @@
   <arg name="clip" default="" doc="the renderer's kept box (ar.launch); VB-MRI needs one"/>
   <arg name="clipped_cast_adaptive" default="true"/>
   <arg name="registration_study" default="true" doc="also the registration from perturbed starts"/>
+  <arg name="manager" default="marvis_manager" doc="the nodelet manager's name (unique per host when the chain is split)"/>
+  <arg name="tracking_side" default="true" doc="the sensor (ArBench), tracking, registration and lighting (false: on another host)"/>
+  <arg name="display_side" default="true" doc="rendering and compositing (false: on another host)"/>
   <arg name="score_occlusion" default="false" doc="score occlusion against the recordings' true occluder masks"/>
 
-  <node pkg="nodelet" type="nodelet" name="marvis_manager" args="manager" output="screen" required="true">
+  <node pkg="nodelet" type="nodelet" name="$(arg manager)" args="manager" output="screen" required="true">
     <param name="num_worker_threads" value="6"/>  <!-- default: one per core; stages must not queue behind each other -->
     <!-- Idle OpenMP threads sleep at once instead of spinning: the stages share two cores. -->
     <env name="OMP_WAIT_POLICY" value="PASSIVE"/>
   </node>
   <include file="$(find marvis_bringup)/launch/ar.launch">
-    <arg name="manager" value="marvis_manager"/>
+    <arg name="manager" value="$(arg manager)"/>
     <arg name="volume" value="$(arg volume)"/>
     <arg name="value_offset" value="$(arg value_offset)"/>
     <arg name="anterior" value="$(arg anterior)"/>
@@ -36,8 +39,10 @@
     <arg name="clip" value="$(arg clip)"/>
     <arg name="clipped_cast_adaptive" value="$(arg clipped_cast_adaptive)"/>
     <arg name="model_out" value="$(arg work)/model"/>
+    <arg name="tracking_side" value="$(arg tracking_side)"/>
+    <arg name="display_side" value="$(arg display_side)"/>
   </include>
-  <node pkg="nodelet" type="nodelet" name="ar_bench" args="load marvis_sim/ArBench marvis_manager" output="screen">
+  <node if="$(arg tracking_side)" pkg="nodelet" type="nodelet" name="ar_bench" args="load marvis_sim/ArBench $(arg manager)" output="screen">
     <param name="bags" value="$(arg bags)"/>
     <param name="phases" value="$(arg phases)"/>
     <param name="head" value="$(arg head)"/>

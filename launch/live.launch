@@ -33,19 +33,21 @@
   <arg name="technique" default="blend" doc="focus + context: blend cam smooth_contours visible_background_ct visible_background_mri"/>
   <arg name="background_file" default="$(env HOME)/.ros/marvis/background.png" doc="the empty room (rosservice call /marvis/background/capture), kept across restarts"/>
   <arg name="rviz" default="true"/>
-  <arg name="manager" default="marvis_manager"/>
+  <arg name="manager" default="marvis_manager" doc="the nodelet manager (give each machine its own name when the chain is split)"/>
+  <arg name="tracking_side" default="true" doc="the camera, the probe, segmentation, tracking, registration and lighting on this machine"/>
+  <arg name="display_side" default="true" doc="rendering and compositing on this machine (README: two machines)"/>
 
   <node pkg="nodelet" type="nodelet" name="$(arg manager)" args="manager" output="screen">
     <param name="num_worker_threads" value="6"/>  <!-- default: one per core; stages must not queue behind each other -->
     <!-- Idle OpenMP threads sleep at once instead of spinning: the stages share two cores. -->
     <env name="OMP_WAIT_POLICY" value="PASSIVE"/>
   </node>
-  <include file="$(find marvis_bringup)/launch/capture.launch">
+  <include if="$(arg tracking_side)" file="$(find marvis_bringup)/launch/capture.launch">
     <arg name="manager" value="/$(arg manager)"/>
     <arg name="device_id" value="$(arg device_id)"/>
     <arg name="rgb_camera_info_url" value="$(arg rgb_camera_info_url)"/>
   </include>
-  <node pkg="nodelet" type="nodelet" name="probe_camera" args="load marvis_lighting/ProbeCamera $(arg manager)" output="screen">
+  <node if="$(arg tracking_side)" pkg="nodelet" type="nodelet" name="probe_camera" args="load marvis_lighting/ProbeCamera $(arg manager)" output="screen">
     <param name="device" value="$(arg probe_device)"/>
     <param name="camera_info_url" value="$(arg probe_camera_info_url)"/>
     <param name="frame_id" value="probe_camera_optical_frame"/>
@@ -72,6 +74,8 @@
     <arg name="technique" value="$(arg technique)"/>
     <arg name="probe_bracket" value="$(arg probe_bracket)"/>
     <arg name="background_file" value="$(arg background_file)"/>
+    <arg name="tracking_side" value="$(arg tracking_side)"/>
+    <arg name="display_side" value="$(arg display_side)"/>
   </include>
   <node if="$(arg rviz)" pkg="rviz" type="rviz" name="rviz" args="-d $(find marvis_bringup)/rviz/marvis.rviz"/>
 </launch>

@@ -1,16 +1,17 @@
 # Sourced by the Makefile and tools/catkin.sh: Debian's ROS first on PATH, the workspace's
-# devel space when built (unless MARVIS_ENV_ONLY is set), and addresses ROS can resolve: on machines whose own host name
-# does not resolve (minimal roots, some containers, no /etc/hosts) roscore, roslaunch and
-# rostest fail with "Name or service not known". Unless the user set them, fall back to
-# localhost, or to 127.0.0.1 where even localhost does not resolve.
+# devel space when built (unless MARVIS_ENV_ONLY is set), and addresses on loopback.
+# ROS 1 has no authentication: anyone who reaches a node's ports can read the patient's images
+# or shut the node down. Unless the user gave ROS_IP, ROS_HOSTNAME or a master elsewhere, the
+# master and the nodes therefore talk on 127.0.0.1 only (which also works on machines whose own
+# host name does not resolve: minimal roots, some containers). README: two machines.
 export PATH=/usr/bin:/bin:/usr/sbin:/sbin:$PATH
-if [ -z "${ROS_HOSTNAME:-}" ] && [ -z "${ROS_IP:-}" ] && ! getent hosts "$(hostname)" >/dev/null 2>&1; then
-  if getent hosts localhost >/dev/null 2>&1; then
-    export ROS_HOSTNAME=localhost
-  else
-    export ROS_IP=127.0.0.1
-    export ROS_MASTER_URI=${ROS_MASTER_URI:-http://127.0.0.1:11311}
-  fi
+if [ -z "${ROS_HOSTNAME:-}" ] && [ -z "${ROS_IP:-}" ]; then
+  case "${ROS_MASTER_URI:-}" in
+    "" | http://localhost:* | http://127.*)
+      export ROS_IP=127.0.0.1
+      export ROS_MASTER_URI=${ROS_MASTER_URI:-http://127.0.0.1:11311}
+      ;;
+  esac
 fi
 _marvis_top=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 # MARVIS_ENV_ONLY=1: the addresses only, no devel space (tools/check_install.sh uses the install space).

@@ -116,13 +116,16 @@ endif()
 
 if(CATKIN_ENABLE_TESTING)
   find_package(rostest REQUIRED)
-  catkin_install_python(PROGRAMS test/check_recording.py test/check_ar_chain.py test/check_occlusion_chain.py test/check_launch_files.py test/check_bad_parameters.py test/check_privacy.py test/check_faults.py DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+  catkin_install_python(PROGRAMS test/check_recording.py test/check_ar_chain.py test/check_occlusion_chain.py test/check_launch_files.py test/check_bad_parameters.py test/check_privacy.py test/check_faults.py test/check_soak.py DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
   add_rostest(test/replay_headsq.test ARGS root:=${MARVIS_ROOT})
   add_rostest(test/replay_chris_t1.test ARGS root:=${MARVIS_ROOT})
   add_rostest(test/ar_chain.test ARGS root:=${MARVIS_ROOT} data:=${MARVIS_SHARED_DATA})
   add_rostest(test/face_lighting_chain.test ARGS root:=${MARVIS_ROOT} data:=${MARVIS_SHARED_DATA})
   add_rostest(test/occlusion_chain.test ARGS root:=${MARVIS_ROOT} data:=${MARVIS_SHARED_DATA})
   add_rostest(test/faults_chain.test ARGS root:=${MARVIS_ROOT} data:=${MARVIS_SHARED_DATA})
+  # The short soak: rate, latency and the log hold; memory still settles after a minute
+  # (make soak holds it to 5 MB over the hour).
+  add_rostest(test/soak_chain.test ARGS root:=${MARVIS_ROOT} data:=${MARVIS_SHARED_DATA} minutes:=1 max_rss_growth_mb:=20)
   # Every launch file a user runs loads with its required arguments and names programs that exist.
   add_rostest(test/launch_files.test ARGS root:=${MARVIS_ROOT})
   add_rostest(test/bad_parameters.test)

@@ -114,6 +114,41 @@ class Camera:
             base += span + PERIOD
             forward = not forward
 
+    def advertise(self):
+        self.pubs = {t: rospy.Publisher(t, Image if t in (RGB, DEPTH, PROBE) else CameraInfo, queue_size=30)
+                     for t in CAMERA}
+        self.clock = rospy.Publisher("/clock", Clock, queue_size=10)
+        self.tf_static = rospy.Publisher("/tf_static", TFMessage, queue_size=1, latch=True)
+        self.background_pub = rospy.Publisher(BACKGROUND, Image, queue_size=1, latch=True)
+
+    def play(self, until_s, messages_for):
+        """Publishes the stream and a clock in real time (after advertise()): at each message,
+        messages_for(offset, topic, message, stamp) gives what to publish instead."""
+        start_sim = rospy.Time.from_sec(self.t0)
+        wall0 = time.time() + 0.5
+        stop = threading.Event()
+
+        def clock():
+            while not stop.is_set():
+                self.clock.publish(Clock(clock=start_sim + rospy.Duration.from_sec(max(0.0, time.time() - wall0))))
+                time.sleep(0.005)
+
+        threading.Thread(target=clock, daemon=True).start()
+        self.tf_static.publish(TFMessage(transforms=self.statics))
+        if self.background is not None:
+            self.background_pub.publish(self.background)
+        try:
+            for offset, topic, msg in self.stream(until_s):
+                if offset > until_s:
+                    break
+                delay = wall0 + offset - time.time()
+                if delay > 0:
+                    time.sleep(delay)
+                for m in messages_for(offset, topic, msg, start_sim + rospy.Duration.from_sec(offset)):
+                    self.pubs[topic].publish(m)
+        finally:
+            stop.set()
+
 
 class Faults(unittest.TestCase):
     @classmethod
@@ -128,11 +163,6 @@ class Faults(unittest.TestCase):
         # of each only its stamp, read from the raw bytes.
         rospy.Subscriber("/marvis/augmented/image_raw", rospy.AnyMsg, cls.on_augmented, queue_size=10,
                          buff_size=1 << 24)
-        cls.pubs = {t: rospy.Publisher(t, Image if t in (RGB, DEPTH, PROBE) else CameraInfo, queue_size=30)
-                    for t in CAMERA}
-        cls.clock = rospy.Publisher("/clock", Clock, queue_size=10)
-        cls.tf_static = rospy.Publisher("/tf_static", TFMessage, queue_size=1, latch=True)
-        cls.background_pub = rospy.Publisher(BACKGROUND, Image, queue_size=1, latch=True)
         cls.rng = random.Random(7)
 
     # --- what the chain says -------------------------------------------------------------
@@ -250,47 +280,28 @@ class Faults(unittest.TestCase):
         return [restamped(msg)]
 
     def play(self, schedule, until_s):
-        """Publishes the camera and the clock in real time; kills the tracker when its fault
+        """Plays the camera, spoiled by the schedule's faults; kills the tracker when its fault
         begins. Returns the wall time of each fault's start and end, and the kill's record."""
-        start_sim = rospy.Time.from_sec(self.camera.t0)
-        wall0 = time.time() + 0.5
-        stop = threading.Event()
+        walls, kill, state, current = {}, {}, {}, [None]
 
-        def clock():
-            while not stop.is_set():
-                self.clock.publish(Clock(clock=start_sim + rospy.Duration.from_sec(max(0.0, time.time() - wall0))))
-                time.sleep(0.005)
+        def messages_for(offset, topic, msg, stamp):
+            fault = next((name for name, a, b in schedule if a <= offset < b), None)
+            if fault != current[0]:
+                if current[0] is not None:
+                    walls[current[0]] = (walls[current[0]][0], time.time())
+                if fault is not None:
+                    walls[fault] = (time.time(), None)
+                    rospy.loginfo("check_faults: %s for %.1f s", fault,
+                                  next(b - a for name, a, b in schedule if name == fault))
+                    if fault == "tracker_killed":
+                        kill.update(self.kill_tracker())
+                current[0] = fault
+                state.clear()
+            return self.spoil(fault, topic, msg, stamp, state)
 
-        threading.Thread(target=clock, daemon=True).start()
-        self.tf_static.publish(TFMessage(transforms=self.camera.statics))
-        if self.camera.background is not None:
-            self.background_pub.publish(self.camera.background)
-        walls, kill, state, current = {}, {}, {}, None
-        try:
-            for offset, topic, msg in self.camera.stream(until_s):
-                if offset > until_s:
-                    break
-                fault = next((name for name, a, b in schedule if a <= offset < b), None)
-                if fault != current:
-                    if current is not None:
-                        walls[current] = (walls[current][0], time.time())
-                    if fault is not None:
-                        walls[fault] = (time.time(), None)
-                        rospy.loginfo("check_faults: %s for %.1f s", fault,
-                                      next(b - a for name, a, b in schedule if name == fault))
-                        if fault == "tracker_killed":
-                            kill = self.kill_tracker()
-                    current, state = fault, {}
-                delay = wall0 + offset - time.time()
-                if delay > 0:
-                    time.sleep(delay)
-                stamp = start_sim + rospy.Duration.from_sec(offset)
-                for m in self.spoil(fault, topic, msg, stamp, state):
-                    self.pubs[topic].publish(m)
-        finally:
-            stop.set()
-        if current is not None:
-            walls[current] = (walls[current][0], time.time())
+        self.camera.play(until_s, messages_for)
+        if current[0] is not None:
+            walls[current[0]] = (walls[current[0]][0], time.time())
         return walls, kill
 
     def kill_tracker(self):
@@ -317,6 +328,7 @@ class Faults(unittest.TestCase):
         work = rospy.get_param("~work")
         recovery = rospy.get_param("~recovery_s", 3.0)
         self.camera = Camera(rospy.get_param("~bag"), rospy.get_param("~live_seconds", 3.0))
+        self.camera.advertise()
         session_s = self.camera.t1 - self.camera.t0
         settle = session_s + 5.0  # the scan, then tracking undisturbed
         schedule, t = [], settle

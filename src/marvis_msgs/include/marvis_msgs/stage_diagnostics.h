@@ -100,9 +100,14 @@ class StageDiagnostics {
     return true;
   }
   // A frame dropped because of `why`: counted, and logged as "<node>: <why>; frame dropped"
-  // (a new reason at once, the same one at most every 5 s).
-  void dropFrame(const std::string& why) {
-    if (dropped(why)) ROS_ERROR("%s: %s; frame dropped", log_name_.c_str(), why.c_str());
+  // (a new reason at once, the same one at most every 5 s): an error, or a warning for what
+  // the stream's timing caused (a frame without its partner, a stale stamp), not the stage.
+  void dropFrame(const std::string& why, bool error = true) {
+    if (!dropped(why)) return;
+    if (error)
+      ROS_ERROR("%s: %s; frame dropped", log_name_.c_str(), why.c_str());
+    else
+      ROS_WARN("%s: %s; frame dropped", log_name_.c_str(), why.c_str());
   }
   // A fault in the input that the stage worked around (frames missing upstream, invalid pixels
   // ignored): counted apart from its own drops, a WARN for the period, logged as dropFrame's

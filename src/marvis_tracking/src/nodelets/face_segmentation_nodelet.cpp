@@ -292,12 +292,12 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
     if (gap_ms > 0)  // the reason without the gap's length, so that the log throttle holds
       diagnostics_->inputProblem(std::string("frames missing in the ") + stream +
                                  " stream (lost by the camera, the driver or the network)");
-    if (unpaired_depth > 0) diagnostics_->dropFrame("depth image without a colour image within ~max_stamp_gap");
-    if (unpaired_colour > 0) diagnostics_->dropFrame("colour image without a depth image within ~max_stamp_gap");
+    if (unpaired_depth > 0) diagnostics_->dropFrame("depth image without a colour image within ~max_stamp_gap", false);
+    if (unpaired_colour > 0) diagnostics_->dropFrame("colour image without a depth image within ~max_stamp_gap", false);
     if (order == StampOrder::Stale) {
       diagnostics_->input();
-      return diagnostics_->dropFrame(std::string(stream) +
-                                     " image not newer than the last one (a duplicated stamp, or out of order)");
+      return diagnostics_->dropFrame(
+          std::string(stream) + " image not newer than the last one (a duplicated stamp, or out of order)", false);
     }
     if (order == StampOrder::Restart)
       NODELET_WARN("face_segmentation: %s stamps went back by more than a second: the camera or the replay restarted",
