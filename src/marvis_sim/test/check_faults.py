@@ -282,7 +282,7 @@ class Faults(unittest.TestCase):
     def play(self, schedule, until_s):
         """Plays the camera, spoiled by the schedule's faults; kills the tracker when its fault
         begins. Returns the wall time of each fault's start and end, and the kill's record."""
-        walls, kill, state, current = {}, {}, {}, [None]
+        walls, kill, state, current = {}, [{}], {}, [None]
 
         def messages_for(offset, topic, msg, stamp):
             fault = next((name for name, a, b in schedule if a <= offset < b), None)
@@ -294,7 +294,7 @@ class Faults(unittest.TestCase):
                     rospy.loginfo("check_faults: %s for %.1f s", fault,
                                   next(b - a for name, a, b in schedule if name == fault))
                     if fault == "tracker_killed":
-                        kill.update(self.kill_tracker())
+                        kill[0] = self.kill_tracker()  # the record its watcher completes
                 current[0] = fault
                 state.clear()
             return self.spoil(fault, topic, msg, stamp, state)
@@ -302,7 +302,7 @@ class Faults(unittest.TestCase):
         self.camera.play(until_s, messages_for)
         if current[0] is not None:
             walls[current[0]] = (walls[current[0]][0], time.time())
-        return walls, kill
+        return walls, kill[0]
 
     def kill_tracker(self):
         pid = self.tracker_pid()
@@ -359,8 +359,8 @@ class Faults(unittest.TestCase):
         rows, lines = [], []
         for name, _, expected in FAULTS:
             begin, end = walls[name]
-            if name == "tracker_killed":
-                since = kill.get("respawned", end)
+            if name == "tracker_killed":  # never respawned: never back
+                since = kill.get("respawned", float("inf"))
                 bound = 1.0
             else:
                 since, bound = end, recovery
