@@ -92,12 +92,7 @@ class StageDiagnostics {
     std::lock_guard<std::mutex> lock(mutex_);
     ++dropped_, ++dropped_total_;
     last_drop_ = why;
-    const ros::WallTime now = ros::WallTime::now();
-    if (logged_.size() > 64) logged_.clear();  // bounded: reasons with changing numbers in them
-    auto [it, fresh] = logged_.emplace(why, now);
-    if (!fresh && (now - it->second).toSec() < log_period_s) return false;
-    it->second = now;
-    return true;
+    return dueToLog(why, log_period_s);
   }
   // A frame dropped because of `why`: counted, and logged as "<node>: <why>; frame dropped"
   // (a new reason at once, the same one at most every 5 s): an error, or a warning for what
@@ -118,10 +113,7 @@ class StageDiagnostics {
       std::lock_guard<std::mutex> lock(mutex_);
       ++input_problems_, ++input_problems_total_;
       last_input_problem_ = why;
-      const ros::WallTime now = ros::WallTime::now();
-      auto [it, fresh] = logged_.emplace(why, now);
-      log = fresh || (now - it->second).toSec() >= 5.0;
-      if (log) it->second = now;
+      log = dueToLog(why, 5.0);
     }
     if (log) ROS_WARN("%s: %s", log_name_.c_str(), why.c_str());
   }
@@ -144,6 +136,17 @@ class StageDiagnostics {
   }
 
  private:
+  // Under mutex_: whether `why` is new or was last logged `period_s` ago (then noted as logged
+  // now): one throttle per reason, so that one reason does not hide another.
+  bool dueToLog(const std::string& why, double period_s) {
+    const ros::WallTime now = ros::WallTime::now();
+    if (logged_.size() > 64) logged_.clear();  // bounded: reasons with changing numbers in them
+    auto [it, fresh] = logged_.emplace(why, now);
+    if (!fresh && (now - it->second).toSec() < period_s) return false;
+    it->second = now;
+    return true;
+  }
+
   // diagnostic_updater drops the first character of the name it is given (the leading '/' of a
   // node's name); a nodelet loaded by the manager's load_nodelet service may have none.
   static std::string absoluteName(const std::string& name) {
