@@ -21,9 +21,19 @@ for path in sorted(pathlib.Path(sys.argv[1]).rglob("*.xml")):
         print(f"unreadable test result: {path}", file=sys.stderr)
         continue
     for case in root.iter("testcase"):
-        if case.find("failure") is not None or case.find("error") is not None:
+        problem = case.find("failure") if case.find("failure") is not None else case.find("error")
+        if problem is not None:
             failed += 1
             print(f"FAILED: {path.parent.name}/{path.name}: {case.get('classname')}.{case.get('name')}", file=sys.stderr)
+            # Why, as the test said it: the assertion's last line and the test's own figures
+            # (rostest scripts print a line that starts with their name), so a CI log explains itself.
+            why = (problem.get("message") or problem.text or "").strip().splitlines()
+            for line in why[-3:]:
+                print(f"    {line[:300]}", file=sys.stderr)
+            out = root.find("system-out")
+            for line in (out.text or "").splitlines() if out is not None else []:
+                if line.startswith("check_"):
+                    print(f"    {line[:300]}", file=sys.stderr)
         elif case.find("skipped") is not None or case.get("status") == "notrun":
             skipped += 1
         else:

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """rostest of the whole graph under load (issue 16, item 4): check_faults.py's camera plays the
 recorded session (the scan, then its live part back and forth) at 30 Hz for ~minutes, with no
-fault. Every 10 s it samples the chain's resident memory (every process of the graph but this
+fault. Every 10 s (~sample_s) it samples the chain's resident memory (every process of the graph but this
 one), the augmented images' rate and their latency (arrival minus when their colour frame was
 published), and it keeps every error the chain logs. After the warm-up, memory must stay flat
 (its fitted growth over the run), rate and latency must not decay (the last third against the
@@ -23,7 +23,6 @@ from rosgraph_msgs.msg import Log
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from check_faults import CHAIN_NODES, RGB, Camera, stamp_of  # noqa: E402
 
-SAMPLE_S = 10.0
 
 
 def rss_mb(pid):
@@ -85,20 +84,21 @@ class Soak(unittest.TestCase):
         time.sleep(rospy.get_param("~start_delay", 6.0))
         session_s = camera.t1 - camera.t0
         until_s = session_s + 60.0 * minutes
+        sample_s = rospy.get_param("~sample_s", 10.0)
         samples, done = [], threading.Event()
 
         def sample():
             pids = self.chain_pids()
             start = time.time()
-            while not done.wait(SAMPLE_S):
+            while not done.wait(sample_s):
                 now = time.time()
                 with self.lock:
-                    window = [lat for w, lat in self.arrivals if now - SAMPLE_S <= w < now]
+                    window = [lat for w, lat in self.arrivals if now - sample_s <= w < now]
                 rss = {n: rss_mb(p) for n, p in pids.items()}
                 lat = [v for v in window if v is not None]
                 samples.append({"t_s": round(now - start, 1), "rss_mb": round(sum(v for v in rss.values() if v), 1),
                                 "rss_mb_by_node": {n: round(v, 1) for n, v in rss.items() if v},
-                                "fps": round(len(window) / SAMPLE_S, 2),
+                                "fps": round(len(window) / sample_s, 2),
                                 "latency_ms_p95": round(float(np.percentile(lat, 95)), 1) if lat else None})
 
         def messages_for(offset, topic, msg, stamp):
@@ -129,9 +129,11 @@ class Soak(unittest.TestCase):
         third = max(1, len(steady) // 3)
         first, last = steady[:third], steady[-third:]
         fps_first, fps_last = np.mean([s["fps"] for s in first]), np.mean([s["fps"] for s in last])
-        lat_first = np.mean([s["latency_ms_p95"] for s in first if s["latency_ms_p95"] is not None] or [np.nan])
-        lat_last = np.mean([s["latency_ms_p95"] for s in last if s["latency_ms_p95"] is not None] or [np.nan])
+        # The median window: one window holding the allocator's periodic trim (frame_memory.h) is not a trend.
+        lat_first = np.median([s["latency_ms_p95"] for s in first if s["latency_ms_p95"] is not None] or [np.nan])
+        lat_last = np.median([s["latency_ms_p95"] for s in last if s["latency_ms_p95"] is not None] or [np.nan])
         result = {"minutes": round((time.time() - t_start - session_s) / 60.0, 2), "warm_up_s": warm_up_s,
+                  "sample_s": sample_s,
                   "rss_growth_mb": round(growth_mb, 2), "rss_mb_first": float(rss[0]), "rss_mb_last": float(rss[-1]),
                   "fps_min": min(s["fps"] for s in steady), "fps_first_third": round(float(fps_first), 2),
                   "fps_last_third": round(float(fps_last), 2),
