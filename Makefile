@@ -29,7 +29,7 @@ SCRIPTS := scan live fast occlusion leave
 FULL_BAGS := $(foreach h,$(HEADS),$(foreach s,$(SCRIPTS),bags/$(h)_$(s).bag))
 
 FUZZ_SECONDS ?= 600
-.PHONY: all deps build test fuzz bench-reliability bench-reliability-replays bench-two-hosts soak check-install check-packaging format demo bench bench-ar bench-compositing bench-recordings recordings-env bench-tracking-start bench-tracking bench-tracking-peers bench-lighting bench-render bench-head-pose recordings recordings-test clean distclean
+.PHONY: all deps build test test-sanitize fuzz bench-reliability bench-reliability-replays bench-two-hosts soak check-install check-packaging format demo bench bench-ar bench-compositing bench-recordings recordings-env bench-tracking-start bench-tracking bench-tracking-peers bench-lighting bench-render bench-head-pose recordings recordings-test clean distclean
 
 all: build
 
@@ -195,12 +195,21 @@ bench-compositing: build
 # Fuzzing (issue 16): every input a user or a device hands us, with clang, libFuzzer, ASan and
 # UBSan, FUZZ_SECONDS each (tools/fuzz.sh; figures in build/bench/reliability.json). make test
 # replays each target's corpus (seeds and every crash once found) as a regression test.
+# The whole test suite on a workspace built with sanitizers (issue 16, item 2; tools/sanitize.sh):
+# SANITIZER=asan (AddressSanitizer + UndefinedBehaviorSanitizer + LeakSanitizer) or tsan, in
+# build/sanitize/<kind>/; sanitizer_errors into build/bench/reliability.json. Not part of make test.
+SANITIZER ?= asan
+test-sanitize: build recordings-test
+	@tools/sanitize.sh $(SANITIZER)
+
 fuzz: deps
 	@FUZZ_SECONDS=$(FUZZ_SECONDS) tools/fuzz.sh $(FUZZ_TARGETS)
 	@../shared/tools/goals . 2>/dev/null || true
 
-# Reliability figures that need the chain (issue 16): the privacy replay's identifier_leaks.
+# Reliability figures (issue 16): the privacy and fault replays, the hour's soak, two hosts and the
+# suite under ASan + UBSan (sanitizer_errors; its tests' failures are listed, not fatal here).
 bench-reliability: build recordings-test bench-reliability-replays soak bench-two-hosts
+	@tools/sanitize.sh asan || true
 
 # The privacy replay and the faults' replay (each a few minutes).
 bench-reliability-replays: build recordings-test

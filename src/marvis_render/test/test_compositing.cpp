@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 #include <opencv2/imgproc.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 
@@ -82,9 +83,11 @@ TEST(Compositing, SmoothContoursPeakAtTheDiscsContourAndVanishAwayFromIt) {
   for (const cv::Point2d dir : {cv::Point2d(1, 0), cv::Point2d(-1, 0), cv::Point2d(0, 1), cv::Point2d(0, -1)}) {
     const cv::Point at(int(W / 2 + dir.x * (r - 0.5)), int(H / 2 + dir.y * (r - 0.5)));
     EXPECT_NEAR(alpha.at<float>(at), 0.95, 0.08) << at;
-    // Four effective sigmas inside and outside: nothing.
+    // Four effective sigmas inside and outside (or the image's edge, which is nearer vertically:
+    // ASan found the test reading a row below the image): nothing.
     const cv::Point in(int(W / 2 + dir.x * (r - 4 * sigma_eff)), int(H / 2 + dir.y * (r - 4 * sigma_eff)));
-    const cv::Point out(int(W / 2 + dir.x * (r + 4 * sigma_eff)), int(H / 2 + dir.y * (r + 4 * sigma_eff)));
+    const cv::Point out(std::clamp(int(W / 2 + dir.x * (r + 4 * sigma_eff)), 0, W - 1),
+                        std::clamp(int(H / 2 + dir.y * (r + 4 * sigma_eff)), 0, H - 1));
     EXPECT_LT(alpha.at<float>(in), 0.01) << in;
     EXPECT_LT(alpha.at<float>(out), 0.01) << out;
   }

@@ -48,8 +48,9 @@ TEST(CameraTfLayout, FramesAndOffsetsOfRgbdLaunch) {
 
 TEST(CameraTfLayout, OpticalFramesLookAlongTheLinksX) {
   // REP 103: optical z (forward) = body x, optical x (right) = body -y, optical y (down) = body -z.
+  const auto layout = cameraTfLayout();  // held: a reference into a temporary one dangled (ASan)
   for (const std::string optical : {"camera_rgb_optical_frame", "camera_depth_optical_frame"}) {
-    const auto& q = find(cameraTfLayout(), optical).rotation_xyzw;
+    const auto& q = find(layout, optical).rotation_xyzw;
     expectNear(rotate(q, {0, 0, 1}), {1, 0, 0});
     expectNear(rotate(q, {1, 0, 0}), {0, -1, 0});
     expectNear(rotate(q, {0, 1, 0}), {0, 0, -1});
