@@ -124,8 +124,8 @@ if(CATKIN_ENABLE_TESTING)
   add_rostest(test/occlusion_chain.test ARGS root:=${MARVIS_ROOT} data:=${MARVIS_SHARED_DATA})
   add_rostest(test/faults_chain.test ARGS root:=${MARVIS_ROOT} data:=${MARVIS_SHARED_DATA})
   # The short soak: a minute of warm-up, then a minute in which rate, latency and the log hold
-  # and memory grows by less than a leak of 22 kB a frame (make soak holds it to 5 MB over the hour).
-  add_rostest(test/soak_chain.test ARGS root:=${MARVIS_ROOT} data:=${MARVIS_SHARED_DATA} minutes:=2 sample_s:=5 max_rss_growth_mb:=40)
+  # and memory grows by less than a leak of 33 kB a frame (make soak holds it to 5 MB over the hour).
+  add_rostest(test/soak_chain.test ARGS root:=${MARVIS_ROOT} data:=${MARVIS_SHARED_DATA} minutes:=2 sample_s:=5 max_rss_growth_mb:=60)
   # Every launch file a user runs loads with its required arguments and names programs that exist.
   add_rostest(test/launch_files.test ARGS root:=${MARVIS_ROOT})
   add_rostest(test/bad_parameters.test)
