@@ -192,9 +192,6 @@ bench-compositing: build
 	  $(foreach h,$(HEADS),occlusion=build/bench/compositing_occlusion_$(h).json)
 	@../shared/tools/goals . 2>/dev/null || true
 
-# Fuzzing (issue 16): every input a user or a device hands us, with clang, libFuzzer, ASan and
-# UBSan, FUZZ_SECONDS each (tools/fuzz.sh; figures in build/bench/reliability.json). make test
-# replays each target's corpus (seeds and every crash once found) as a regression test.
 # The whole test suite on a workspace built with sanitizers (issue 16, item 2; tools/sanitize.sh):
 # SANITIZER=asan (AddressSanitizer + UndefinedBehaviorSanitizer + LeakSanitizer) or tsan, in
 # build/sanitize/<kind>/; sanitizer_errors into build/bench/reliability.json. Not part of make test.
@@ -202,6 +199,9 @@ SANITIZER ?= asan
 test-sanitize: build recordings-test
 	@tools/sanitize.sh $(SANITIZER)
 
+# Fuzzing (issue 16): every input a user or a device hands us, with clang, libFuzzer, ASan and
+# UBSan, FUZZ_SECONDS each (tools/fuzz.sh; figures in build/bench/reliability.json). make test
+# replays each target's corpus (seeds and every crash once found) as a regression test.
 fuzz: deps
 	@FUZZ_SECONDS=$(FUZZ_SECONDS) tools/fuzz.sh $(FUZZ_TARGETS)
 	@../shared/tools/goals . 2>/dev/null || true

@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Reads what a sanitized test run left (tools/sanitize.sh): the sanitizer's report files, one
-per process that hit an error, and the tests' JUnit results. (tools/sanitize.sh) Prints each report's first lines
+per process that hit an error, and the tests' JUnit results. Prints each report's first lines
 (the error and the frames of ours in its stack), the tests that failed, a closing line, and
 writes sanitizer_errors into build/bench/reliability.json's summary. Exits 1 when a report was
 written or a test failed."""
@@ -10,7 +10,9 @@ import os
 import pathlib
 import re
 import sys
-import xml.etree.ElementTree as ET
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import junit_results  # noqa: E402
 
 # The error line of each sanitizer's report.
 ERROR = re.compile(r"(ERROR: (Address|Leak|Thread)Sanitizer: .*|WARNING: ThreadSanitizer: .*|runtime error: .*)")
@@ -44,22 +46,6 @@ def read_reports(folder):
     return errors
 
 
-def read_results(folder):
-    passed, failed = 0, []
-    for path in sorted(pathlib.Path(folder).rglob("*.xml")):
-        try:
-            root = ET.parse(path).getroot()
-        except ET.ParseError:
-            failed.append(f"{path.parent.name}/{path.name} (unreadable)")
-            continue
-        for case in root.iter("testcase"):
-            if case.find("failure") is not None or case.find("error") is not None:
-                failed.append(f"{path.parent.name}/{path.name}: {case.get('classname')}.{case.get('name')}")
-            elif case.find("skipped") is None:
-                passed += 1
-    return passed, failed
-
-
 def main():
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--kind", required=True)
@@ -72,7 +58,8 @@ def main():
     reports = read_reports(args.reports)
     errors = [r for r in reports if r["counts"]]
     outside = [r for r in reports if not r["counts"]]
-    passed, failed = read_results(args.results)
+    passed, failed, _ = junit_results.read(args.results)
+    failed = [name for name, _ in failed]
     for r in errors:
         print(f"{args.kind} report {r['file']}: {r['error']}")
         for frame in r["ours"] or r["top"]:
