@@ -29,12 +29,14 @@ def main():
         text = open(log, errors='replace').read() if os.path.exists(log) else ''
         execs = [int(x) for x in re.findall(r'stat::number_of_executed_units:\s*(\d+)', text)]
         rss = [int(x) for x in re.findall(r'stat::peak_rss_mb:\s*(\d+)', text)]
+        # libFuzzer's own rate: a target that stopped at a crash ran less than the time given.
+        rate = [int(x) for x in re.findall(r'stat::average_exec_per_sec:\s*(\d+)', text)]
         crash_dir = os.path.join(a.logs, 'crashes', t)
         crashes = sorted(os.listdir(crash_dir)) if os.path.isdir(crash_dir) else []
         rows[t] = {
             'executions': execs[-1] if execs else 0,
-            'seconds': a.seconds,
-            'executions_per_s': round((execs[-1] if execs else 0) / a.seconds, 1),
+            'seconds_given': a.seconds,
+            'executions_per_s': rate[-1] if rate else 0,
             'peak_rss_mb': rss[-1] if rss else None,
             'crash_inputs': crashes,
         }

@@ -47,7 +47,10 @@ target_include_directories(marvis_render PUBLIC include ${EIGEN3_INCLUDE_DIR})
 
 
 # The volume reader, ITK's (DICOM series, NIfTI, NRRD, MetaImage); ITK stays in these two .cpp.
-add_library(marvis_volume_io STATIC src/lib/volume_io.cpp src/lib/itk_reader.cpp)
+add_library(marvis_volume_io STATIC src/lib/volume_io.cpp src/lib/itk_reader.cpp src/lib/volume_stream.cpp)
+# Where isolated reads find the reader program: this build's devel space, then its install space.
+set_source_files_properties(src/lib/volume_io.cpp PROPERTIES COMPILE_DEFINITIONS
+  "MARVIS_VOLUME_READER_DEVEL=\"${CATKIN_DEVEL_PREFIX}/${CATKIN_PACKAGE_BIN_DESTINATION}/marvis_volume_reader\";MARVIS_VOLUME_READER_INSTALL=\"${CMAKE_INSTALL_PREFIX}/${CATKIN_PACKAGE_BIN_DESTINATION}/marvis_volume_reader\"")
 set_target_properties(marvis_volume_io PROPERTIES POSITION_INDEPENDENT_CODE ON)
 target_include_directories(marvis_volume_io PRIVATE ${ITK_INCLUDE_DIRS} ${GDCM_INCLUDE_DIRS})
 target_link_libraries(marvis_volume_io marvis_render ${ITK_LIBRARIES} gdcmMSFF gdcmDSED gdcmCommon ${ZLIB_LIBRARIES})
@@ -109,8 +112,14 @@ target_link_libraries(marvis_registration_nodelet marvis_registration marvis_ray
 add_dependencies(marvis_registration_nodelet ${catkin_EXPORTED_TARGETS})
 install(TARGETS marvis_registration_nodelet LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})
 install(TARGETS marvis_render_nodelets LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})
+add_dependencies(marvis_render_nodelets marvis_volume_reader)
+add_dependencies(marvis_registration_nodelet marvis_volume_reader)
 install(FILES nodelet_plugins.xml DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
 install(DIRECTORY transfer_functions DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
+
+# The child process of isolated volume reads (volume_io.hpp); whatever reads volumes needs it.
+add_executable(marvis_volume_reader src/tools/volume_reader.cpp)
+target_link_libraries(marvis_volume_reader marvis_volume_io)
 
 # Offline tool: volume + mode + preset + pose + size -> PNG.
 add_executable(marvis_render_volume src/tools/render_volume.cpp)
@@ -137,8 +146,10 @@ marvis_add_fuzz_target(fuzz_registration_file test/fuzz/fuzz_registration_file.c
 
 if(CATKIN_ENABLE_TESTING)
   catkin_add_gtest(test_volume_io test/test_volume_io.cpp)
-  target_compile_definitions(test_volume_io PRIVATE MARVIS_SHARED_DATA="${MARVIS_SHARED_DATA}")
+  target_compile_definitions(test_volume_io PRIVATE MARVIS_SHARED_DATA="${MARVIS_SHARED_DATA}"
+    MARVIS_FUZZ_CORPUS="${CMAKE_CURRENT_SOURCE_DIR}/test/fuzz/corpus")
   target_link_libraries(test_volume_io marvis_volume_io gtest_main)
+  add_dependencies(test_volume_io marvis_volume_reader)
   catkin_add_gtest(test_iso_surface test/test_iso_surface.cpp)
   target_link_libraries(test_iso_surface marvis_render gtest_main)
   catkin_add_gtest(test_ray_caster test/test_ray_caster.cpp)
@@ -165,7 +176,7 @@ if(CATKIN_ENABLE_TESTING)
 endif()
 
 install(TARGETS marvis_render marvis_volume_io marvis_raycast marvis_registration marvis_compositing marvis_render_volume
-  bench_render
+  bench_render marvis_volume_reader
   RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION}
   ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})

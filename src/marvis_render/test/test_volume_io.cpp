@@ -7,6 +7,8 @@
 #include <sys/stat.h>
 
 #include <algorithm>
+#include <chrono>
+#include <cstdlib>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -239,6 +241,74 @@ TEST(VolumeIo, ClearErrorsForBadFiles) {
   expectLoadError(tempPath("huge_claim.dcm"), "(7FE0,0010) claims 2147483648 bytes");
   writeFile(bad_dir + "/" + sliceName(7), huge);
   expectLoadError(bad_dir, "claims 2147483648 bytes");
+}
+
+// Two files that crashed Debian's libraries (found by make fuzz): a DICOM meta header with an
+// element of undefined length (GDCM asserts) and a MetaImage whose data file begins with
+// "LIST" but is no list (MetaIO frees a pointer it never allocated). Both are refused first.
+TEST(VolumeIo, RefusesWhatCrashedGdcmAndMetaIo) {
+  const std::string corpus = std::string(MARVIS_FUZZ_CORPUS) + "/";
+  const std::string dicom = tempPath("meta_undefined.dcm"), meta = tempPath("bad_list.mha");
+  writeFile(dicom, slurp(corpus + "fuzz_volume_dicom/regression-crash-b3822fc7f260d3b5a20fab3a52c7067dab950641"));
+  writeFile(meta, slurp(corpus + "fuzz_volume_metaimage/regression-crash-40ff438cc6528605d199fac5934a670b190d799b"));
+  VolumeReadOptions here;
+  here.isolated = false;
+  for (const VolumeReadOptions& options : {VolumeReadOptions{}, here}) {
+    expectLoadError(dicom, "group 0002 has an undefined length", options);
+    expectLoadError(meta, "is neither LIST nor a file name", options);
+  }
+  // A well-formed LIST whose second slice is missing: MetaIO's crash again, refused first.
+  writeFile(tempPath("slice0.raw"), std::string(4, '\0'));
+  writeFile(tempPath("list.mhd"),
+            "ObjectType = Image\nNDims = 3\nDimSize = 2 2 2\nElementType = MET_UCHAR\n"
+            "ElementDataFile = LIST 2D\nvolume_io_slice0.raw\nvolume_io_slice1.raw\n");
+  expectLoadError(tempPath("list.mhd"), "volume_io_slice1.raw does not exist", here);
+  writeFile(tempPath("slice1.raw"), std::string(4, '\1'));
+  const Volume listed = readVolume(tempPath("list.mhd"));
+  EXPECT_EQ(listed.size, Eigen::Vector3i(2, 2, 2));
+  EXPECT_EQ(listed.at(1, 1, 1), 1.0f);
+}
+
+// The volume is parsed in a child process (marvis_volume_reader) and arrives intact.
+TEST(VolumeIo, ReadsInAChildProcess) {
+  ASSERT_FALSE(volumeReaderProgram().empty()) << "this build's marvis_volume_reader is missing";
+  VolumeReadOptions here;
+  here.isolated = false;
+  const std::string path = kData + "headsq_64x64x93_u16le.mhd";
+  const Volume child = readVolume(path), local = readVolume(path, here);
+  EXPECT_EQ(child.size, local.size);
+  EXPECT_EQ(child.spacing, local.spacing);
+  EXPECT_EQ(child.origin, local.origin);
+  EXPECT_EQ(child.direction, local.direction);
+  EXPECT_EQ(child.description, local.description);
+  EXPECT_TRUE(child.data == local.data);
+  // Its errors are the reader's own.
+  expectLoadError(tempPath("missing.mha"), "no such file");
+  expectLoadError(kData + "chris_t1.nii.gz", "absurdly large", withMaxVoxels(1000000));
+}
+
+// Whatever the child does, the caller gets an error naming the file and goes on: a crash, an
+// exit without an answer, a cut answer, and a reader that never finishes.
+TEST(VolumeIo, AReaderThatCrashesOrHangsIsAnError) {
+  const std::string path = kData + "headsq_64x64x93_u16le.mhd";
+  const auto withReader = [&](const std::string& name, const std::string& script, const std::string& fragment,
+                              double timeout_s = 60) {
+    const std::string program = tempPath(name);
+    writeFile(program, "#!/bin/sh\n" + script + "\n");
+    ::chmod(program.c_str(), 0755);
+    ::setenv("MARVIS_VOLUME_READER", program.c_str(), 1);
+    VolumeReadOptions options;
+    options.timeout_s = timeout_s;
+    expectLoadError(path, fragment, options);
+    ::unsetenv("MARVIS_VOLUME_READER");
+  };
+  withReader("segv.sh", "kill -SEGV $$", "the volume reader crashed on it (signal 11");
+  withReader("abort.sh", "kill -ABRT $$", "crashed on it (signal 6");
+  withReader("silent.sh", "exit 3", "stopped without an answer (exit status 3)");
+  withReader("cut.sh", "printf 'V\\001\\000' >&3; exit 0", "stopped without an answer (exit status 0)");
+  const auto start = std::chrono::steady_clock::now();
+  withReader("hang.sh", "exec sleep 30", "not read within 1 s", 1.0);
+  EXPECT_LT(std::chrono::steady_clock::now() - start, std::chrono::seconds(10)) << "the hung reader was stopped";
 }
 
 // The clipping box of a flipped, anisotropic grid in metres: its eight corners are the index

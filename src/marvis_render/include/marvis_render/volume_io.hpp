@@ -7,9 +7,9 @@
 // compile and bundle their own Eigen.
 //
 // Errors (missing, truncated, corrupt, unsupported, absurdly large, a directory without a
-// DICOM series, an unknown series UID) throw VolumeReadError naming the path and the
-// problem; nothing is printed. No DICOM field other than the geometry is read into the
-// result, so nothing patient-identifying reaches logs.
+// DICOM series, an unknown series UID, a reader that crashed or hung on the file) throw VolumeReadError naming the path
+// and the problem; nothing is printed. No DICOM field other than the geometry is read into the result, so nothing
+// patient-identifying reaches logs.
 #pragma once
 
 #include "marvis_render/volume.hpp"
@@ -33,9 +33,19 @@ struct VolumeReadOptions {
   // series with the most slices. The error for an unknown UID lists the directory's series.
   std::string series_uid;
   std::size_t max_voxels = kMaxVoxels;  // larger volumes are refused before allocating
+  // A file from outside is parsed in a child process (marvis_volume_reader), so that a crash
+  // or an endless loop in ITK, GDCM or MetaIO on a malformed file is a VolumeReadError here,
+  // not the end of the node. false parses in this process (the fuzz targets, which look for
+  // exactly those crashes); so does a build whose reader program cannot be found.
+  bool isolated = true;
+  double timeout_s = 600;  // the child is stopped after this long
 };
 
 // A directory is read as a DICOM series; a file by its content (ITK's readers probe it).
 Volume readVolume(const std::string& path, const VolumeReadOptions& options = {});
+
+// The reader program that isolated reads run: $MARVIS_VOLUME_READER, else this build's
+// (devel space, then install space); empty when none exists.
+std::string volumeReaderProgram();
 
 }  // namespace marvis_render

@@ -224,6 +224,36 @@ void checkNiftiHeader(const std::string& path) {
   }
 }
 
+// MetaIO frees a pointer it never allocated when a slice file named in the header cannot be
+// opened, and reads any value that begins with "LIST" as a list. So the data files are looked
+// at first: LOCAL; one file; or "LIST" (or "LIST 2D") followed by one file per line, each of
+// which must exist. File-name patterns ("slice%03d.raw 1 93 1") are refused.
+void checkMetaImageDataFiles(const std::string& path, const std::string& value, std::istream& rest) {
+  const auto corrupt = [&](const std::string& why) { fail(path, "corrupt MetaImage header (" + why + ")"); };
+  const auto require = [&](const std::string& name) {
+    const std::string file = name[0] == '/' ? name : folderOf(path) + name;
+    std::error_code error;
+    if (!std::filesystem::is_regular_file(file, error)) corrupt("its data file " + file + " does not exist");
+  };
+  if (value == "LOCAL") return;
+  if (value.empty()) corrupt("ElementDataFile is empty");
+  if (value.find('%') != std::string::npos)
+    corrupt("ElementDataFile = '" + value + "': file-name patterns are not supported; list the files (LIST)");
+  if (value.rfind("LIST", 0) != 0) return require(value);
+  if (value != "LIST" && value != "LIST 1D" && value != "LIST 2D" && value != "LIST 3D")
+    corrupt("ElementDataFile = '" + value + "' is neither LIST nor a file name");
+  int files = 0;
+  for (std::string line; std::getline(rest, line);) {
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    line.erase(0, line.find_first_not_of(" \t"));
+    line.erase(line.find_last_not_of(" \t") + 1);
+    if (line.empty()) continue;
+    if (++files > 65536) corrupt("more than 65536 files in its LIST");
+    require(line);
+  }
+  if (files == 0) corrupt("ElementDataFile = LIST names no file");
+}
+
 // ITK's MetaImage reader (MetaIO) loops without end on some malformed headers (a field without
 // '=' before binary bytes, NDims = 3.9e17), so the text header is read here first: every line
 // up to ElementDataFile is "Key = Value" in printable text, each key once, NDims an integer
@@ -257,6 +287,7 @@ void checkMetaImageHeader(const std::string& path) {
     if (!seen.insert(key).second) corrupt(key + " given twice");
     if (key == "ElementDataFile") {
       if (ndims == 0) corrupt("no NDims");
+      checkMetaImageDataFiles(path, value, in);
       return;
     }
     const bool axes = per_axis.count(key) > 0, matrix = matrices.count(key) > 0, scalar = scalars.count(key) > 0;
@@ -333,7 +364,9 @@ void checkDicomLengths(const std::string& path) {
     }
     at += header;
     if (group == 0xfffe && element == 0xe0dd) fragments = false;  // a sequence's end
-    if (length == 0xffffffffu) {                                  // undefined length: its items follow, walked in turn
+    if (length == 0xffffffffu && meta)  // GDCM asserts on one; the standard requires explicit lengths here
+      fail(path, "corrupt DICOM file meta information (an element of group 0002 has an undefined length)");
+    if (length == 0xffffffffu) {  // undefined length: its items follow, walked in turn
       if (group == 0x7fe0 && element == 0x0010) fragments = true;
       continue;
     }

@@ -17,6 +17,7 @@ inline int readVolumeFile(const uint8_t* data, std::size_t size, const char* ext
   const marvis::fuzz::InputFile file(data, size, extension);
   VolumeReadOptions options;
   options.max_voxels = kFuzzMaxVoxels;
+  options.isolated = false;  // the libraries' crashes are what is looked for, so in this process
   try {
     const Volume v = readVolume(file.path(), options);
     MARVIS_FUZZ_CHECK(v.size.minCoeff() > 0, "a read volume has voxels along every axis");
