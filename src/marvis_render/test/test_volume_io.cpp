@@ -258,6 +258,7 @@ TEST(VolumeIo, RefusesWhatCrashedGdcmAndMetaIo) {
     expectLoadError(meta, "is neither LIST nor a file name", options);
   }
   // A well-formed LIST whose second slice is missing: MetaIO's crash again, refused first.
+  std::remove(tempPath("slice1.raw").c_str());  // an earlier run's
   writeFile(tempPath("slice0.raw"), std::string(4, '\0'));
   writeFile(tempPath("list.mhd"),
             "ObjectType = Image\nNDims = 3\nDimSize = 2 2 2\nElementType = MET_UCHAR\n"

@@ -202,6 +202,36 @@ TEST(KinfuTracker, AModelMostlyWithoutDepthAtItIsLost) {
   EXPECT_TRUE(back.tracked) << back.message;
 }
 
+// After a loss the model is tracked again only by a fit whose geometry determines the pose
+// (min_reacquire_eigenvalue): the head's own surface does, and with the bar set higher than
+// any surface reaches, the same frame is refused and the pose stays where it was lost.
+TEST(KinfuTracker, AfterALossOnlyAWellDeterminedFitIsTrackedAgain) {
+  const PinholeCameraf K{640, 480, 525, 525, 320, 240};
+  const Sdf head = headLike();
+  const cv::Mat d0 = renderDepth(head, K, facingAtYaw(1.5f));
+  const cv::Mat nothing(K.height, K.width, CV_32FC1, cv::Scalar(0));
+  for (const float bar : {KinfuParams{}.min_reacquire_eigenvalue, 10.f}) {
+    KinfuParams params;
+    params.recovery = false;
+    params.min_reacquire_eigenvalue = bar;
+    KinfuTracker tracker(params, K);
+    reconstructAndFreeze(tracker, head, K);
+    ASSERT_TRUE(tracker.process(bilateralFilterDepth(d0), d0).tracked);
+    ASSERT_EQ(tracker.process(nothing, nothing).state, TrackingState::Lost);  // the head has gone
+    const Eigen::Isometry3f lost_at = tracker.pose();
+    const FrameReport back = tracker.process(bilateralFilterDepth(d0), d0);
+    EXPECT_GT(back.icp.min_eigenvalue, KinfuParams{}.min_reacquire_eigenvalue) << "the head determines its pose";
+    if (bar < 1.f) {
+      EXPECT_TRUE(back.tracked) << back.message;
+    } else {
+      EXPECT_FALSE(back.tracked);
+      EXPECT_EQ(back.state, TrackingState::Lost);
+      EXPECT_NE(back.message.find("not well determined"), std::string::npos) << back.message;
+      EXPECT_TRUE(tracker.pose().isApprox(lost_at)) << "the pose stays where it was lost";
+    }
+  }
+}
+
 TEST(KinfuTracker, RuntimeParametersChangeAndBadOnesAreRefused) {
   KinfuParams p;
   p.tsdf.resolution = 64;  // small: this test needs no model

@@ -64,6 +64,12 @@ struct KinfuParams {
   // surface seen through empty space cannot. 0 disables.
   float min_model_support = 0.5f;
   float model_support_tolerance = 0.015f;  // metres
+  // After a loss, the frozen model is tracked again only by a well-determined fit: the smallest
+  // eigenvalue of ICP's normalised system (icp.hpp) at least this. A head coming back into
+  // view is fitted at first onto what enters before it, a shoulder or the chair back, with a
+  // small residual, 80 % support and 0.001-0.002 here, against 0.011-0.02 for the head itself
+  // on the recordings. Such a fit leaves the pose where it was lost. 0 disables.
+  float min_reacquire_eigenvalue = 0.005f;
 };
 
 struct StageTimes {
@@ -152,6 +158,7 @@ class KinfuTracker {
   bool trackIcp(const LiveFrame& live, const ModelView& ref, const Eigen::Isometry3f& ref_pose,
                 const Eigen::Isometry3f& guess, FrameReport& report);
   bool recoverWithHeadPose(const LiveFrame& live, FrameReport& report);
+  bool reacquires(bool was_lost, const Eigen::Isometry3f& last_pose, FrameReport& report);
   void integrateAndView(const cv::Mat& depth_m, FrameReport& report);  // depth_m: what is fused
   void updateView(FrameReport& report);
   // The model seen at camera_from_model: splatted when frozen (and enabled), else ray cast,

@@ -280,6 +280,21 @@ bool KinfuTracker::recoverWithHeadPose(const LiveFrame& live, FrameReport& repor
   return ok;
 }
 
+// A fit of the frozen model after a loss is taken only when it is well determined; otherwise
+// the pose goes back to where it was lost (min_reacquire_eigenvalue).
+bool KinfuTracker::reacquires(bool was_lost, const Eigen::Isometry3f& last_pose, FrameReport& report) {
+  if (!was_lost || !frozen_ || !(params_.min_reacquire_eigenvalue > 0) ||
+      report.icp.min_eigenvalue >= params_.min_reacquire_eigenvalue)
+    return true;
+  pose_ = last_pose;
+  report.icp.ok = false;
+  report.icp.failure = "not tracked again yet: the fit is not well determined (smallest eigenvalue " +
+                       std::to_string(report.icp.min_eigenvalue) + ", at least " +
+                       std::to_string(params_.min_reacquire_eigenvalue) +
+                       " wanted; a shoulder or the chair fits as well as the head)";
+  return false;
+}
+
 FrameReport KinfuTracker::process(const cv::Mat& depth, const cv::Mat& raw) {
   if (depth.type() != CV_32FC1) throw std::invalid_argument("KinfuTracker: expected CV_32FC1 depth in metres");
   if (!raw.empty() && (raw.type() != CV_32FC1 || raw.size() != depth.size()))
@@ -322,8 +337,8 @@ FrameReport KinfuTracker::process(const cv::Mat& depth, const cv::Mat& raw) {
 
   const bool was_lost = state_ == TrackingState::Lost;
   const Eigen::Isometry3f last_pose = pose_;
-  bool ok = trackIcp(live, view_, pose_, pose_, report);
-  if (!ok && recoverWithHeadPose(live, report)) {
+  bool ok = trackIcp(live, view_, pose_, pose_, report) && reacquires(was_lost, last_pose, report);
+  if (!ok && recoverWithHeadPose(live, report) && reacquires(was_lost, last_pose, report)) {
     ok = true;
     (was_lost ? report.relocalized : report.recovered) = true;
   }
