@@ -108,6 +108,17 @@ std::string folderOf(const std::string& path) {
   return slash == std::string::npos ? std::string() : path.substr(0, slash + 1);
 }
 
+// A data file named in a header: absolute, or beside the header.
+std::string besideHeader(const std::string& header, const std::string& name) {
+  return name[0] == '/' ? name : folderOf(header) + name;
+}
+
+std::string trimmed(std::string t) {
+  t.erase(0, t.find_first_not_of(" \t"));
+  t.erase(t.find_last_not_of(" \t") + 1);
+  return t;
+}
+
 // Decompressed length of a gzip file, or of a plain file (gzread passes those through).
 std::uintmax_t inflatedSize(const std::string& path) {
   gzFile f = gzopen(path.c_str(), "rb");
@@ -138,7 +149,7 @@ void checkDataPresent(itk::ImageIOBase* io, const std::string& path) {
       const std::uintmax_t size = fileSize(path);
       require(size > std::uintmax_t(m->HeaderSize()) ? size - m->HeaderSize() : 0, "the file");
     } else if (data.find('%') == std::string::npos && data.rfind("LIST", 0) != 0) {
-      const std::string file = data[0] == '/' ? data : folderOf(path) + data;
+      const std::string file = besideHeader(path, data);
       require(fileSize(file), file);
     }
   } else if (dynamic_cast<itk::NiftiImageIO*>(io)) {
@@ -231,7 +242,7 @@ void checkNiftiHeader(const std::string& path) {
 void checkMetaImageDataFiles(const std::string& path, const std::string& value, std::istream& rest) {
   const auto corrupt = [&](const std::string& why) { fail(path, "corrupt MetaImage header (" + why + ")"); };
   const auto require = [&](const std::string& name) {
-    const std::string file = name[0] == '/' ? name : folderOf(path) + name;
+    const std::string file = besideHeader(path, name);
     std::error_code error;
     if (!std::filesystem::is_regular_file(file, error)) corrupt("its data file " + file + " does not exist");
   };
@@ -245,8 +256,7 @@ void checkMetaImageDataFiles(const std::string& path, const std::string& value, 
   int files = 0;
   for (std::string line; std::getline(rest, line);) {
     if (!line.empty() && line.back() == '\r') line.pop_back();
-    line.erase(0, line.find_first_not_of(" \t"));
-    line.erase(line.find_last_not_of(" \t") + 1);
+    line = trimmed(line);
     if (line.empty()) continue;
     if (++files > 65536) corrupt("more than 65536 files in its LIST");
     require(line);
@@ -267,11 +277,6 @@ void checkMetaImageHeader(const std::string& path) {
                                                  "Position", "Origin",         "CenterOfRotation"};
   static const std::set<std::string> matrices = {"TransformMatrix", "Rotation", "Orientation"};
   static const std::set<std::string> scalars = {"HeaderSize", "CompressedDataSize", "ElementNumberOfChannels"};
-  const auto trim = [](std::string t) {
-    t.erase(0, t.find_first_not_of(" \t"));
-    t.erase(t.find_last_not_of(" \t") + 1);
-    return t;
-  };
   std::set<std::string> seen;
   int ndims = 0;
   std::string line;
@@ -283,7 +288,7 @@ void checkMetaImageHeader(const std::string& path) {
       if (c != '\t' && (c < 32 || c > 126)) corrupt("binary bytes in " + at);
     const std::size_t eq = line.find('=');
     if (eq == std::string::npos) corrupt(at + " has no '='");
-    const std::string key = trim(line.substr(0, eq)), value = trim(line.substr(eq + 1));
+    const std::string key = trimmed(line.substr(0, eq)), value = trimmed(line.substr(eq + 1));
     if (!seen.insert(key).second) corrupt(key + " given twice");
     if (key == "ElementDataFile") {
       if (ndims == 0) corrupt("no NDims");

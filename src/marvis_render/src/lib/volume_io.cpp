@@ -42,8 +42,6 @@ Volume toVolume(itk_reader::PlainVolume&& p, const std::string& path) {
   return v;
 }
 
-}  // namespace
-
 // The file parsed here, in this process.
 Volume readInProcess(const std::string& path, const VolumeReadOptions& options) {
   struct stat st {};
@@ -62,8 +60,6 @@ Volume readInProcess(const std::string& path, const VolumeReadOptions& options) 
     fail(path, "out of memory while reading");
   }
 }
-
-namespace {
 
 bool executable(const std::string& file) { return !file.empty() && ::access(file.c_str(), X_OK) == 0; }
 
