@@ -39,6 +39,8 @@
   <node pkg="nodelet" type="nodelet" name="kinfu_tracker" output="screen" respawn="$(arg tracker_standalone)"
         args="$(eval 'standalone marvis_tracking/KinfuTracker' if arg('tracker_standalone') else 'load marvis_tracking/KinfuTracker ' + arg('manager'))">
     <env name="OMP_WAIT_POLICY" value="PASSIVE"/>
+    <!-- the camera's whole depth: a fit is judged where the camera saw, not where segmentation cut -->
+    <remap from="depth_registered/image_rect" to="$(arg camera)/depth_registered/image_rect"/>
     <param name="z_max" value="$(arg z_max)"/>
     <param name="resolution" value="$(arg resolution)"/>
     <param name="auto_finish_after_frames" value="$(arg auto_finish_after_frames)"/>

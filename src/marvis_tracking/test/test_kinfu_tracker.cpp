@@ -202,6 +202,66 @@ TEST(KinfuTracker, AModelMostlyWithoutDepthAtItIsLost) {
   EXPECT_TRUE(back.tracked) << back.message;
 }
 
+// Given the camera's whole depth, the model is contradicted only where the camera saw beyond
+// it: depth the segmentation removed, or that never came back (a hand nearer than the
+// sensor's range), leaves a correct pose tracked; a wall seen through the model does not.
+TEST(KinfuTracker, WithTheCameraDepthOnlySurfaceSeenThroughCountsAgainstTheModel) {
+  const PinholeCameraf K{640, 480, 525, 525, 320, 240};
+  const Sdf head = headLike();
+  const cv::Mat d0 = renderDepth(head, K, facingAtYaw(1.5f));
+  const cv::Rect head_px = cv::boundingRect(d0 > 0);
+  const cv::Rect below(0, head_px.y + head_px.height / 3, K.width, K.height - head_px.y - head_px.height / 3);
+  cv::Mat segmented = d0.clone();  // the top third of the head kept
+  segmented(below).setTo(0.f);
+  cv::Mat wall = d0.clone();  // where the lower head was, the camera saw a wall 2.2 m away
+  wall(below).setTo(2.2f);
+  struct Case {
+    const char* what;
+    cv::Mat camera;
+    bool tracked;
+  };
+  for (const Case& c :
+       {Case{"segmentation removed the rest", d0, true}, Case{"no depth came back from the rest", segmented, true},
+        Case{"a wall seen through the rest", wall, false}}) {
+    KinfuParams params;
+    params.recovery = false;
+    KinfuTracker tracker(params, K);
+    reconstructAndFreeze(tracker, head, K);
+    ASSERT_TRUE(tracker.process(bilateralFilterDepth(d0), d0, d0).tracked) << c.what;
+    const FrameReport r = tracker.process(bilateralFilterDepth(segmented), segmented, c.camera);
+    EXPECT_EQ(r.tracked, c.tracked) << c.what << ": " << r.message;
+    if (c.tracked)
+      EXPECT_GT(r.model_support, 0.9f) << c.what;
+    else
+      EXPECT_LT(r.model_support, params.min_model_support) << c.what;
+  }
+  KinfuTracker tracker(KinfuParams{}, K);
+  EXPECT_THROW(tracker.process(d0, d0, cv::Mat(240, 320, CV_32FC1, cv::Scalar(0))), std::invalid_argument);
+}
+
+// A fit that moves the head further in one frame than a head moves is refused
+// (max_icp_step_deg, _m): here the bar is set below the head's 1 deg turn.
+TEST(KinfuTracker, AnImplausibleStepInOneFrameIsAFailedFit) {
+  const PinholeCameraf K{640, 480, 525, 525, 320, 240};
+  const Sdf head = headLike();
+  const cv::Mat d0 = renderDepth(head, K, facingAtYaw(1.5f)), d1 = renderDepth(head, K, facingAtYaw(2.5f));
+  for (const float bar : {KinfuParams{}.max_icp_step_deg, 0.5f}) {
+    KinfuParams params;
+    params.recovery = false;
+    params.max_icp_step_deg = bar;
+    KinfuTracker tracker(params, K);
+    reconstructAndFreeze(tracker, head, K);
+    ASSERT_TRUE(tracker.process(bilateralFilterDepth(d0), d0).tracked);
+    const FrameReport r = tracker.process(bilateralFilterDepth(d1), d1);
+    if (bar > 1.f) {
+      EXPECT_TRUE(r.tracked) << r.message;
+    } else {
+      EXPECT_FALSE(r.tracked);
+      EXPECT_NE(r.icp.failure.find("implausible step"), std::string::npos) << r.icp.failure;
+    }
+  }
+}
+
 // After a loss the model is tracked again only by a fit whose geometry determines the pose
 // (min_reacquire_eigenvalue): the head's own surface does, and with the bar set higher than
 // any surface reaches, the same frame is refused and the pose stays where it was lost.

@@ -1,6 +1,7 @@
 // Rectification of a distorted camera: a point seen through a Kinect v1 lens lands, after
 // rectify, where the ideal pinhole camera of P projects it, also at the image corners where
-// the distortion moves it most; depth takes the nearest raw pixel, and no depth is made up.
+// the distortion moves it most; depth on one surface is interpolated onto each rectified ray,
+// across a step it takes the nearest raw pixel, and no depth is made up.
 #include "marvis_tracking/rectification.hpp"
 
 #include <gtest/gtest.h>
@@ -80,7 +81,7 @@ TEST(Rectification, PointsLandWherePinholeProjectsThemIncludingCorners) {
   }
 }
 
-TEST(Rectification, DepthTakesTheNearestRawPixelAndInventsNone) {
+TEST(Rectification, DepthAcrossAStepTakesTheNearestRawPixelAndInventsNone) {
   const CameraCalibration c = kinectLens();
   // Raw depth that encodes its own column and row: 16UC1 = 1000 + column, and a float map
   // with a hole (NaN) and a wall step.
@@ -116,6 +117,37 @@ TEST(Rectification, DepthTakesTheNearestRawPixelAndInventsNone) {
     }
   EXPECT_EQ(invented, 0);
   EXPECT_GT(outside_nan, 0);  // the hole, and float depth outside the raw image is NaN (REP 118)
+}
+
+// A slanted plane seen through the lens: each rectified pixel's depth is the plane's along that
+// pixel's own ray (the nearest raw pixel's would be up to half a pixel off: 0.3 mm here).
+TEST(Rectification, DepthOfASmoothSurfaceLiesOnTheRectifiedRay) {
+  const CameraCalibration c = kinectLens();
+  const cv::Matx33d K(c.K.data());
+  // z = 0.75 + 0.5 x: the plane's depth along the ray (x, y, 1).
+  auto planeDepth = [](double x, double y) { return 0.75 / (1.0 - 0.5 * x) + 0 * y; };
+  cv::Mat raw(c.height, c.width, CV_32FC1);
+  std::vector<cv::Point2d> pixels, rays;
+  for (int v = 0; v < c.height; ++v)
+    for (int u = 0; u < c.width; ++u) pixels.emplace_back(u, v);
+  cv::undistortPoints(pixels, rays, K, c.D);
+  for (std::size_t i = 0; i < pixels.size(); ++i)
+    raw.at<float>(int(pixels[i].y), int(pixels[i].x)) = float(planeDepth(rays[i].x, rays[i].y));
+  const auto rectifier = Rectifier::create(c);
+  ASSERT_TRUE(rectifier.ok());
+  const cv::Mat rect = rectifier.value().rectifyDepth(raw);
+  double worst = 0;
+  int compared = 0;
+  for (int v = 20; v < c.height - 20; v += 7)
+    for (int u = 20; u < c.width - 20; u += 7) {
+      const float d = rect.at<float>(v, u);
+      ASSERT_TRUE(std::isfinite(d)) << "no depth at " << u << "," << v;
+      const double truth = planeDepth((u - c.P[2]) / c.P[0], (v - c.P[6]) / c.P[5]);
+      worst = std::max(worst, std::abs(d - truth));
+      ++compared;
+    }
+  EXPECT_GT(compared, 4000);
+  EXPECT_LT(worst * 1000, 0.02) << "mm off the plane";
 }
 
 TEST(Rectification, UndistortedCameraPassesImagesUnchanged) {

@@ -39,8 +39,13 @@ struct KinfuParams {
   int auto_finish_after_frames = 0;  // ... or after this many integrated frames (0: never)
   float rms_jump_factor = 3.f;       // ICP failed when its RMS exceeds this x the recent RMS ...
   float rms_jump_floor = 0.0015f;    // ... and this (metres)
-  bool recovery = true;              // head-pose recovery and relocalization when tracking
-  int view_margin_px = 40;           // model view cast around the live depth's bounds (-1: whole image)
+  // ICP failed when it moved the pose from its guess by more than this in one frame: a head
+  // does not turn 20 deg or move 10 cm in 33 ms, but ICP on a head at the image's edge can
+  // slide 40 deg along it with a small residual. 0 disables either.
+  float max_icp_step_deg = 20.f;
+  float max_icp_step_m = 0.10f;
+  bool recovery = true;     // head-pose recovery and relocalization when tracking
+  int view_margin_px = 40;  // model view cast around the live depth's bounds (-1: whole image)
   // Model rays are marched from this far in front of the nearest depth that the live frame or
   // the last view saw nearby (within ray_reach_px) to this far behind the farthest, and not
   // cast where neither saw anything: the head moves millimetres per frame, so the empty space
@@ -61,7 +66,10 @@ struct KinfuParams {
   // depth (a hand) counts neither way while tracked, and for the model when relocalising, so
   // that a hand before the face does not keep the head lost. ICP's inliers count live points
   // on the model, which a wrong pose can find on a shoulder or a chair back; the model's own
-  // surface seen through empty space cannot. 0 disables.
+  // surface seen through empty space cannot. Given the camera's whole depth (process's
+  // camera_depth_m), surface is contradicted only where the camera saw beyond it: where it
+  // has no depth the segmentation removed it or nothing came back (a hand nearer than the
+  // sensor's range, a dark or grazing patch). Without it, no depth counts against. 0 disables.
   float min_model_support = 0.5f;
   float model_support_tolerance = 0.015f;  // metres
   // After a loss, the frozen model is tracked again only by a well-determined fit: the smallest
@@ -103,8 +111,11 @@ class KinfuTracker {
   // reconstruction restricted to the head) and, when available, the same before the
   // bilateral filter: KinectFusion fuses the raw depth (the TSDF's averaging removes the
   // noise without the filter's view-dependent blur); ICP uses the filtered depth.
-  // Throws std::invalid_argument on a wrong type or size.
-  FrameReport process(const cv::Mat& depth_m, const cv::Mat& raw_depth_m = cv::Mat());
+  // camera_depth_m, when given: the camera's whole depth image before segmentation and the
+  // background cut (CV_32FC1 metres, 0 or NaN = none), to judge a frozen model's fit by
+  // (min_model_support). Throws std::invalid_argument on a wrong type or size.
+  FrameReport process(const cv::Mat& depth_m, const cv::Mat& raw_depth_m = cv::Mat(),
+                      const cv::Mat& camera_depth_m = cv::Mat());
 
   // Freezes the model, extracts its mesh and trains the head-pose estimator on it.
   // False (with a reason) when there is no model yet.
@@ -167,8 +178,11 @@ class KinfuTracker {
   bool splatsModel() const;  // frozen, splatting enabled and a mesh to splat
   // Share of the frozen surface's camera-facing points that camera_from_model puts in the image.
   float visibleModelShare(const Eigen::Isometry3f& camera_from_model) const;
-  // Share of the frozen surface's camera-facing points in the image that have depth at them.
-  float modelSupport(const Eigen::Isometry3f& camera_from_model, const cv::Mat& depth, bool hidden_as_supported) const;
+  // Share of the frozen surface's camera-facing points in the image that have depth at them:
+  // of the camera's whole depth when it is given (where it has none, unknown), else of the
+  // segmented depth (where it has none, against).
+  float modelSupport(const Eigen::Isometry3f& camera_from_model, const cv::Mat& depth, const cv::Mat& camera_depth,
+                     bool hidden_as_supported) const;
   void freeze();
   bool coversEnoughViews() const;
 

@@ -45,9 +45,10 @@ class Rectifier {
   static Result<Rectifier> create(const CameraCalibration& camera);
 
   // An image of the raw camera's size, seen by the rectified camera. Depth (CV_16UC1 mm or
-  // CV_32FC1 m) takes the nearest raw pixel: interpolating would invent depths between a head
-  // and the wall behind it. Where no raw pixel maps, depth is 0 (16UC1) or NaN (32FC1, REP
-  // 118). Colour is interpolated bilinearly (nearest: for labels), black outside. Throws
+  // CV_32FC1 m) is interpolated bilinearly where the four raw pixels around a ray lie on one
+  // surface (within 3 % of each other), and takes the nearest raw pixel elsewhere:
+  // interpolating there would invent depths between a head and the wall behind it. Where no
+  // raw pixel maps, depth is 0 (16UC1) or NaN (32FC1, REP 118). Colour is interpolated bilinearly (nearest: for labels), black outside. Throws
   // std::invalid_argument on another size.
   cv::Mat rectifyDepth(const cv::Mat& depth) const;
   cv::Mat rectifyColour(const cv::Mat& image, bool nearest = false) const;

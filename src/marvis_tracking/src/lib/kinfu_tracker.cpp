@@ -177,16 +177,19 @@ float KinfuTracker::visibleModelShare(const Eigen::Isometry3f& T) const {
   return facing ? float(inside) / float(facing) : 0.f;
 }
 
-float KinfuTracker::modelSupport(const Eigen::Isometry3f& T, const cv::Mat& depth, bool hidden_as_supported) const {
+float KinfuTracker::modelSupport(const Eigen::Isometry3f& T, const cv::Mat& depth, const cv::Mat& camera_depth,
+                                 bool hidden_as_supported) const {
   ModelSupportParams params;
   params.tolerance = params_.model_support_tolerance;
   params.stride = 8;  // a sample of the surface is enough for a share
+  const cv::Mat& judged = camera_depth.empty() ? depth : camera_depth;
+  params.missing_violates = camera_depth.empty();
   const ModelSupport s = countModelSupport(
-      surface_points_, surface_normals_, T, cv::Rect(0, 0, depth.cols, depth.rows), params,
+      surface_points_, surface_normals_, T, cv::Rect(0, 0, judged.cols, judged.rows), params,
       [&](const Eigen::Vector3f& p) {
         return cv::Point(int(K_.fx * p.x() / p.z() + K_.cx), int(K_.fy * p.y() / p.z() + K_.cy));
       },
-      [&](int u, int v) { return depth.at<float>(v, u); });
+      [&](int u, int v) { return judged.at<float>(v, u); });
   return s.ratio(hidden_as_supported);
 }
 
@@ -250,6 +253,18 @@ bool KinfuTracker::trackIcp(const LiveFrame& live, const ModelView& ref, const E
     report.icp.failure = "residual jump (" + std::to_string(report.icp.rms * 1000) + " mm RMS against " +
                          std::to_string(recent_rms_ * 1000) + " mm)";
   }
+  if (report.icp.ok) {
+    // The model's origin is the head's centre: its move is the head's, without the lever of a turn.
+    const Eigen::Isometry3f& fit = report.icp.camera_from_model;
+    const float step_deg = Eigen::AngleAxisf(fit.linear() * guess.linear().transpose()).angle() * 180.f / float(M_PI);
+    const float step_m = (fit.translation() - guess.translation()).norm();
+    if ((params_.max_icp_step_deg > 0 && step_deg > params_.max_icp_step_deg) ||
+        (params_.max_icp_step_m > 0 && step_m > params_.max_icp_step_m)) {
+      report.icp.ok = false;
+      report.icp.failure = "implausible step (" + std::to_string(step_deg) + " deg, " + std::to_string(step_m * 1000) +
+                           " mm in one frame)";
+    }
+  }
   if (!report.icp.ok) return false;
   recent_rms_ = recent_rms_ > 0 ? 0.9f * recent_rms_ + 0.1f * report.icp.rms : report.icp.rms;
   pose_ = report.icp.camera_from_model;
@@ -295,10 +310,12 @@ bool KinfuTracker::reacquires(bool was_lost, const Eigen::Isometry3f& last_pose,
   return false;
 }
 
-FrameReport KinfuTracker::process(const cv::Mat& depth, const cv::Mat& raw) {
+FrameReport KinfuTracker::process(const cv::Mat& depth, const cv::Mat& raw, const cv::Mat& camera_depth) {
   if (depth.type() != CV_32FC1) throw std::invalid_argument("KinfuTracker: expected CV_32FC1 depth in metres");
   if (!raw.empty() && (raw.type() != CV_32FC1 || raw.size() != depth.size()))
     throw std::invalid_argument("KinfuTracker: unfiltered depth differs from the filtered depth in size or type");
+  if (!camera_depth.empty() && (camera_depth.type() != CV_32FC1 || camera_depth.size() != depth.size()))
+    throw std::invalid_argument("KinfuTracker: the camera's depth differs from the segmented depth in size or type");
   const cv::Mat& fused = raw.empty() ? depth : raw;
   // Where the model view is needed (part of its time): rays are marched near what the live frame or
   // the last view saw (ray casting only), within the live head's rectangle.
@@ -343,7 +360,7 @@ FrameReport KinfuTracker::process(const cv::Mat& depth, const cv::Mat& raw) {
     (was_lost ? report.relocalized : report.recovered) = true;
   }
   if (ok && frozen_ && params_.min_model_support > 0 && !surface_points_.empty()) {
-    report.model_support = modelSupport(pose_, depth, was_lost);
+    report.model_support = modelSupport(pose_, depth, camera_depth, was_lost);
     if (report.model_support < params_.min_model_support) {
       pose_ = last_pose;  // a wrong fit: the view stays at the last good pose
       state_ = TrackingState::Lost;

@@ -3,10 +3,13 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 #include <stdexcept>
 #include <string>
+#include <type_traits>
 
 namespace marvis_tracking {
 namespace {
@@ -84,11 +87,68 @@ cv::Mat Rectifier::remap(const cv::Mat& image, int interpolation, const cv::Scal
   return out;
 }
 
+namespace {
+
+// One rectified depth pixel from the raw image at (x, y): bilinear between the four raw
+// pixels around it when all hold depth within kSmoothDepthShare of each other (one surface),
+// the nearest raw pixel otherwise. Taking the nearest everywhere puts each depth up to half a
+// pixel off its ray, a fixed pattern over the image that fusion does not average away (the
+// model of a Kinect v1 lens was 0.6 mm worse in median for it).
+constexpr float kSmoothDepthShare = 0.03f;
+
+template <typename T>
+bool hasDepth(T d) {
+  if constexpr (std::is_floating_point_v<T>) return d > 0 && std::isfinite(d);
+  return d > 0;
+}
+
+template <typename T>
+T sampleDepth(const cv::Mat& raw, float x, float y, T none) {
+  if (!(x >= -0.5f && y >= -0.5f && x < raw.cols - 0.5f && y < raw.rows - 0.5f)) return none;
+  const int xn = std::min(int(std::lround(x)), raw.cols - 1), yn = std::min(int(std::lround(y)), raw.rows - 1);
+  const T nearest = raw.at<T>(yn, xn);
+  const int x0 = int(std::floor(x)), y0 = int(std::floor(y));
+  if (x0 < 0 || y0 < 0 || x0 + 1 >= raw.cols || y0 + 1 >= raw.rows) return nearest;
+  const T d00 = raw.at<T>(y0, x0), d01 = raw.at<T>(y0, x0 + 1), d10 = raw.at<T>(y0 + 1, x0),
+          d11 = raw.at<T>(y0 + 1, x0 + 1);
+  if (!(hasDepth(d00) && hasDepth(d01) && hasDepth(d10) && hasDepth(d11))) return nearest;
+  const float lo = float(std::min(std::min(d00, d01), std::min(d10, d11)));
+  const float hi = float(std::max(std::max(d00, d01), std::max(d10, d11)));
+  if (hi - lo > kSmoothDepthShare * lo) return nearest;
+  const float ax = x - float(x0), ay = y - float(y0);
+  const float top = float(d00) + ax * (float(d01) - float(d00));
+  const float bottom = float(d10) + ax * (float(d11) - float(d10));
+  const float d = top + ay * (bottom - top);
+  if constexpr (std::is_floating_point_v<T>) return T(d);
+  return T(std::lround(d));
+}
+
+template <typename T>
+void rectifyDepthInto(const cv::Mat& raw, const cv::Mat& map_x, const cv::Mat& map_y, T none, cv::Mat& out) {
+  for (int v = 0; v < out.rows; ++v) {
+    const float* mx = map_x.ptr<float>(v);
+    const float* my = map_y.ptr<float>(v);
+    T* o = out.ptr<T>(v);
+    for (int u = 0; u < out.cols; ++u) o[u] = sampleDepth<T>(raw, mx[u], my[u], none);
+  }
+}
+
+}  // namespace
+
 cv::Mat Rectifier::rectifyDepth(const cv::Mat& depth) const {
   if (depth.type() != CV_16UC1 && depth.type() != CV_32FC1)
     throw std::invalid_argument("depth must be CV_16UC1 (mm) or CV_32FC1 (m)");
-  const double none = depth.type() == CV_32FC1 ? std::numeric_limits<double>::quiet_NaN() : 0.0;
-  return remap(depth, cv::INTER_NEAREST, cv::Scalar::all(none));
+  if (depth.cols != camera_.width || depth.rows != camera_.height)
+    throw std::invalid_argument("depth is " + std::to_string(depth.cols) + "x" + std::to_string(depth.rows) +
+                                " but its camera is " + std::to_string(camera_.width) + "x" +
+                                std::to_string(camera_.height));
+  if (identity_) return depth;
+  cv::Mat out(depth.size(), depth.type());
+  if (depth.type() == CV_32FC1)
+    rectifyDepthInto<float>(depth, map_x_, map_y_, std::numeric_limits<float>::quiet_NaN(), out);
+  else
+    rectifyDepthInto<uint16_t>(depth, map_x_, map_y_, uint16_t(0), out);
+  return out;
 }
 
 cv::Mat Rectifier::rectifyColour(const cv::Mat& image, bool nearest) const {

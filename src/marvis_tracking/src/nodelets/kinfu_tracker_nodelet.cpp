@@ -2,7 +2,10 @@
 // (the work lives in the ROS-free KinfuTracker).
 //
 // Subscribes marvis/segmentation/depth (32FC1 m or 16UC1 mm) with, paired by stamp,
-// marvis/segmentation/depth_unfiltered (~use_unfiltered, default true), and
+// marvis/segmentation/depth_unfiltered (~use_unfiltered, default true) and the camera's whole
+// depth_registered/image_rect (~judge_with_camera_depth, default true; the frame of the same
+// stamp, when one came: a fit is then contradicted only where the camera saw beyond the
+// model, not where the segmentation removed depth, KinfuParams::min_model_support), and
 // marvis/segmentation/camera_info. Publishes tf ~parent_frame -> ~model_frame
 // (camera_depth_optical_frame -> patient_head by default) and the same pose as
 // marvis/tracking/head_pose (PoseStamped), marvis/tracking/status (with the reconstruction's
@@ -55,6 +58,7 @@
 #include <marvis_msgs/TrackingStatus.h>
 
 #include <chrono>
+#include <deque>
 #include <filesystem>
 #include <functional>
 #include <future>
@@ -87,6 +91,7 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
     params.read("model_path", initial_model_, std::string());
     params.read("save_model_to", save_model_to_, std::string());
     params.read("use_unfiltered", use_unfiltered_, true);
+    params.read("judge_with_camera_depth", judge_with_camera_depth_, true);
     params.notEmpty("parent_frame", parent_frame_);
     params.notEmpty("model_frame", model_frame_);
     params.require(parent_frame_ != model_frame_,
@@ -122,6 +127,8 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
     } else {
       depth_sub_ = it_->subscribe("marvis/segmentation/depth", 2, &KinfuTrackerNodelet::onDepth, this);
     }
+    if (judge_with_camera_depth_)
+      camera_depth_sub_ = it_->subscribe("depth_registered/image_rect", 5, &KinfuTrackerNodelet::onCameraDepth, this);
     // The parameters that may change while running (cfg/KinfuTracker.cfg; the values just read
     // are on the parameter server, so the first callback applies them again).
     reconfigure_ = std::make_unique<dynamic_reconfigure::Server<KinfuTrackerConfig>>(config_mutex_, pnh);
@@ -232,27 +239,61 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
     return depth;
   }
 
+  // The camera's depth as it came, in metres (no background cut: the wall it saw counts).
+  static cv::Mat cameraMetres(const sensor_msgs::ImageConstPtr& msg) {
+    if (msg->encoding == enc::TYPE_16UC1) return depthToMetres(marvis_msgs::imageFromMsg(msg));
+    cv::Mat m = marvis_msgs::imageFromMsg(msg).clone();
+    cv::patchNaNs(m, 0.0);
+    return m;
+  }
+
+  // The camera's last frames: it comes before its segmentation, which finds its own here by stamp.
+  void onCameraDepth(const sensor_msgs::ImageConstPtr& msg) {
+    std::lock_guard<std::mutex> lock(camera_depth_mutex_);
+    camera_depth_.push_back(msg);
+    if (camera_depth_.size() > 8) camera_depth_.pop_front();
+  }
+
+  sensor_msgs::ImageConstPtr cameraDepthAt(const ros::Time& stamp) {
+    std::lock_guard<std::mutex> lock(camera_depth_mutex_);
+    for (const auto& m : camera_depth_)
+      if (m->header.stamp == stamp) return m;
+    return nullptr;
+  }
+
   void onDepthPair(const sensor_msgs::ImageConstPtr& msg, const sensor_msgs::ImageConstPtr& unfiltered) {
+    const sensor_msgs::ImageConstPtr camera = judge_with_camera_depth_ ? cameraDepthAt(msg->header.stamp) : nullptr;
+    if (judge_with_camera_depth_ && !camera)
+      NODELET_WARN_THROTTLE(10,
+                            "kinfu_tracker: no camera depth on %s with the segmented depth's stamp: the fit is "
+                            "judged on the segmented depth alone",
+                            camera_depth_sub_.getTopic().c_str());
     std::lock_guard<std::mutex> lock(mutex_);
     diagnostics_->input();
     if (!info_) return diagnostics_->dropFrame("no camera_info received on " + info_sub_.getTopic() + ": cannot track");
-    for (const auto& m : {msg, unfiltered})
+    for (const auto& m : {msg, unfiltered, camera})
       if (m && m->encoding != enc::TYPE_32FC1 && m->encoding != enc::TYPE_16UC1)
         return diagnostics_->dropFrame("depth encoding " + m->encoding + " unsupported (32FC1 m or 16UC1 mm)");
     if (unfiltered && (unfiltered->width != msg->width || unfiltered->height != msg->height))
       return diagnostics_->dropFrame("filtered and unfiltered depth differ in size");
+    if (camera && (camera->width != msg->width || camera->height != msg->height))
+      return diagnostics_->dropFrame("the camera's depth (" + std::to_string(camera->width) + "x" +
+                                     std::to_string(camera->height) + ") and the segmented depth (" +
+                                     std::to_string(msg->width) + "x" + std::to_string(msg->height) +
+                                     ") differ in size");
     if (!ensureTracker(*info_, *msg)) return;
-    cv::Mat depth, raw;
+    cv::Mat depth, raw, whole;
     try {
       depth = toMetres(msg);
       if (unfiltered) raw = toMetres(unfiltered);
+      if (camera) whole = cameraMetres(camera);
     } catch (const std::exception& e) {
       return diagnostics_->dropFrame(e.what());
     }
     const auto t0 = std::chrono::steady_clock::now();
     started_ = ros::Time::now();
     const TrackingState before = tracker_->state();
-    const FrameReport report = tracker_->process(depth, raw);
+    const FrameReport report = tracker_->process(depth, raw, whole);
     const double total_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     if (report.state != before || report.recovered || report.relocalized)
       NODELET_INFO("kinfu_tracker: %s -> %s%s%s%s", toString(before), toString(report.state),
@@ -615,7 +656,10 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
   image_transport::Subscriber depth_sub_;
   image_transport::SubscriberFilter filtered_sub_, unfiltered_sub_;
   std::unique_ptr<message_filters::Synchronizer<SyncPolicy>> sync_;
-  bool use_unfiltered_ = true;
+  image_transport::Subscriber camera_depth_sub_;
+  std::mutex camera_depth_mutex_;
+  std::deque<sensor_msgs::ImageConstPtr> camera_depth_;  // the last few, for their stamps
+  bool use_unfiltered_ = true, judge_with_camera_depth_ = true;
   image_transport::Publisher ref_depth_pub_, clipped_mask_pub_;
   ros::Subscriber clip_region_sub_;
   visualization_msgs::MarkerArrayConstPtr clip_region_;
