@@ -57,6 +57,7 @@
 #include <marvis_msgs/stage_timing.h>
 #include <marvis_msgs/TrackingStatus.h>
 
+#include <atomic>
 #include <chrono>
 #include <deque>
 #include <filesystem>
@@ -128,7 +129,7 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
       depth_sub_ = it_->subscribe("marvis/segmentation/depth", 2, &KinfuTrackerNodelet::onDepth, this);
     }
     if (judge_with_camera_depth_)
-      camera_depth_sub_ = it_->subscribe("depth_registered/image_rect", 5, &KinfuTrackerNodelet::onCameraDepth, this);
+      camera_depth_sub_ = it_->subscribe("depth_registered/image_rect", 10, &KinfuTrackerNodelet::onCameraDepth, this);
     // The parameters that may change while running (cfg/KinfuTracker.cfg; the values just read
     // are on the parameter server, so the first callback applies them again).
     reconfigure_ = std::make_unique<dynamic_reconfigure::Server<KinfuTrackerConfig>>(config_mutex_, pnh);
@@ -251,7 +252,7 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
   void onCameraDepth(const sensor_msgs::ImageConstPtr& msg) {
     std::lock_guard<std::mutex> lock(camera_depth_mutex_);
     camera_depth_.push_back(msg);
-    if (camera_depth_.size() > 8) camera_depth_.pop_front();
+    if (camera_depth_.size() > 15) camera_depth_.pop_front();  // half a second
   }
 
   sensor_msgs::ImageConstPtr cameraDepthAt(const ros::Time& stamp) {
@@ -263,6 +264,7 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
 
   void onDepthPair(const sensor_msgs::ImageConstPtr& msg, const sensor_msgs::ImageConstPtr& unfiltered) {
     const sensor_msgs::ImageConstPtr camera = judge_with_camera_depth_ ? cameraDepthAt(msg->header.stamp) : nullptr;
+    if (judge_with_camera_depth_ && !camera) ++frames_without_camera_depth_;
     if (judge_with_camera_depth_ && !camera)
       NODELET_WARN_THROTTLE(10,
                             "kinfu_tracker: no camera depth on %s with the segmented depth's stamp: the fit is "
@@ -303,8 +305,12 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
     else if (!report.tracked)
       NODELET_WARN_THROTTLE(2, "kinfu_tracker: frame not tracked: %s", report.message.c_str());
     if (++frames_ % 300 == 0)
-      NODELET_INFO("kinfu_tracker: %d frames, %s, %d integrated, ICP %.2f mm RMS, %.1f ms/frame", frames_,
-                   toString(report.state), tracker_->integratedFrames(), report.icp.rms * 1000, total_ms);
+      NODELET_INFO(
+          "kinfu_tracker: %d frames, %s, %d integrated, ICP %.2f mm RMS, %.1f ms/frame%s", frames_,
+          toString(report.state), tracker_->integratedFrames(), report.icp.rms * 1000, total_ms,
+          frames_without_camera_depth_
+              ? (", " + std::to_string(frames_without_camera_depth_.load()) + " without the camera's depth").c_str()
+              : "");
     publishStatus(msg->header, report, total_ms);
     publishHeadRoi();
     if (report.tracked) {
@@ -660,6 +666,7 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
   std::mutex camera_depth_mutex_;
   std::deque<sensor_msgs::ImageConstPtr> camera_depth_;  // the last few, for their stamps
   bool use_unfiltered_ = true, judge_with_camera_depth_ = true;
+  std::atomic<int> frames_without_camera_depth_{0};
   image_transport::Publisher ref_depth_pub_, clipped_mask_pub_;
   ros::Subscriber clip_region_sub_;
   visualization_msgs::MarkerArrayConstPtr clip_region_;
