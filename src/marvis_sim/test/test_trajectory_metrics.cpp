@@ -141,6 +141,29 @@ TEST(TrajectoryMetrics, PoseAlignmentFindsTheOffsetWhenTheHeadBarelyMoves) {
   EXPECT_GT(positionSpreadMm(scan_est)(1), 20.0);
 }
 
+// Each frame's rotation off by up to 0.5 deg about the head's centre, nothing else: the fit at
+// the head finds the offset's translation to a fraction of a millimetre; the fit on camera
+// positions, 0.7 m from that centre, puts it millimetres off.
+TEST(TrajectoryMetrics, TheFitAtTheHeadIsNotLeveredByRotationNoise) {
+  const Poses gt = groundTruth(60);
+  Poses est;
+  for (std::size_t i = 0; i < gt.size(); ++i) {
+    const double s = double(i) / gt.size();
+    Eigen::Isometry3d turn = Eigen::Isometry3d::Identity();  // about the model's origin
+    turn.linear() =
+        Eigen::AngleAxisd(0.5 * M_PI / 180.0 * std::sin(9 * s + 1), Eigen::Vector3d(0.3, 1, 0.2).normalized())
+            .toRotationMatrix();
+    est.push_back(gt[i] * kGtFromEst * turn);
+  }
+  const Eigen::Isometry3d at_head = alignHeadFramesAtHead(est, gt), at_camera = alignHeadFrames(est, gt);
+  const double head_mm = 1000 * (at_head.translation() - kGtFromEst.translation()).norm();
+  const double camera_mm = 1000 * (at_camera.translation() - kGtFromEst.translation()).norm();
+  EXPECT_LT(head_mm, 0.05);
+  EXPECT_GT(camera_mm, 10 * head_mm);
+  EXPECT_LT((alignHeadFramesAtHead(perfectEstimate(gt), gt).matrix() - kGtFromEst.matrix()).norm(), 1e-9);
+  EXPECT_THROW(alignHeadFramesAtHead(Poses(2, gt[0]), Poses(2, gt[0])), std::invalid_argument);
+}
+
 TEST(TrajectoryMetrics, InvalidFramesAreSkipped) {
   const Poses gt = groundTruth(20);
   Poses est = perfectEstimate(gt);

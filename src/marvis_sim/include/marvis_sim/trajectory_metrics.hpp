@@ -33,6 +33,15 @@ Eigen::Isometry3d alignHeadFrames(const Poses& camera_from_est, const Poses& cam
 Eigen::Isometry3d alignHeadFramesByPoses(const Poses& camera_from_est, const Poses& camera_from_gt,
                                          const std::vector<bool>& valid = {});
 
+// The same offset fitted at the head instead of at the camera: the mean over frames of each
+// frame's own offset gt_from_est[i] = camera_from_gt[i]^-1 * camera_from_est[i] (the rotation's
+// chordal mean, then the mean of where the model's origin, the head's centre, lands). The two
+// fits above place camera positions 0.75 m away, so each frame's rotation error moves them by
+// its angle times that lever, and the fitted offset with them; here it moves the head's centre
+// by nothing. Same checks as alignHeadFrames.
+Eigen::Isometry3d alignHeadFramesAtHead(const Poses& camera_from_est, const Poses& camera_from_gt,
+                                        const std::vector<bool>& valid = {});
+
 // RMS spread (mm) of the estimate's camera positions in its head frame along their three
 // principal axes, largest first: when the second is small (a few mm: positions nearly on a
 // line) the position-only alignment cannot fix the rotation about that line.

@@ -233,6 +233,10 @@ HeadResult benchHead(const std::string& head_name, const std::string& data, cons
   // absorb a constant bias and is reported beside it only as a diagnostic (*_self_aligned).
   // Frames the tracker declared lost are left out of the errors and counted in the ratios.
   const Eigen::Isometry3d& offset = scan_offset;
+  // Diagnostic: the same one alignment, fitted on the scan at the head instead of at its camera
+  // positions, whose 0.75 m lever turns each frame's rotation error into millimetres at the
+  // head (alignHeadFramesAtHead; *_scan_head_fit; the summary keeps the position fit).
+  const Eigen::Isometry3d scan_head_offset = marvis_sim::alignHeadFramesAtHead(scan.est, scan.gt, scan.tracked);
   std::map<std::string, std::vector<bool>> within3mm;  // per script and frame
   for (const auto& [name, s] : seqs) {
     const std::vector<double> overlay = marvis_sim::overlayErrorsMm(s.est, s.gt, offset, skin, s.tracked);
@@ -247,6 +251,10 @@ HeadResult benchHead(const std::string& head_name, const std::string& data, cons
     F[name + "_ate_rmse_mm"] = marvis_sim::ateRmseMm(s.est, s.gt, offset, s.tracked);
     F[name + "_rot_rmse_deg"] = marvis_sim::rotationRmseDeg(s.est, s.gt, offset, s.tracked);
     F[name + "_overlay_rms_mm"] = marvis_sim::rmsOf(overlay);
+    const std::vector<double> at_head = marvis_sim::overlayErrorsMm(s.est, s.gt, scan_head_offset, skin, s.tracked);
+    F[name + "_overlay_rms_mm_scan_head_fit"] = marvis_sim::rmsOf(at_head);
+    F[name + "_tracked_3mm_ratio_scan_head_fit"] =
+        double(std::count_if(at_head.begin(), at_head.end(), [](double e) { return e <= 3.0; })) / at_head.size();
     if (s.lost_frames + 3 <= int(s.tracked.size())) {
       const Eigen::Isometry3d self = marvis_sim::alignHeadFrames(s.est, s.gt, s.tracked);
       F[name + "_ate_rmse_mm_self_aligned"] = marvis_sim::ateRmseMm(s.est, s.gt, self, s.tracked);
@@ -407,7 +415,7 @@ Summary scriptSummary(const std::vector<HeadResult>& heads, const std::string& b
   summary.push_back({"scan_ate_rmse_mm_max", jsonNumber(worst(heads, "scan_ate_rmse_mm", true))});
   std::stringstream list(g_scripts);
   for (std::string sc; std::getline(list, sc, ',');) {
-    for (const char* k : {"_ate_rmse_mm", "_rot_rmse_deg", "_overlay_rms_mm"})
+    for (const char* k : {"_ate_rmse_mm", "_rot_rmse_deg", "_overlay_rms_mm", "_overlay_rms_mm_scan_head_fit"})
       summary.push_back({sc + k + "_max", jsonNumber(worst(heads, sc + k, true))});
     for (const char* k : {"_tracked_ratio", "_tracked_3mm_ratio"})
       summary.push_back({sc + k + "_min", jsonNumber(worst(heads, sc + k, false))});
@@ -489,6 +497,10 @@ int main(int argc, char** argv) {
         {"integrate_raycast_ms_median", integrate_raycast},
         {"integrate_raycast_ms_median_in_tracker",
          jsonNumber(worst(heads, "integrate_raycast_ms_median_first60", true))},
+        // Diagnostics, not goals: the same scan's one alignment fitted at the head.
+        {"live_overlay_rms_mm_max_scan_head_fit", jsonNumber(worst(heads, "live_overlay_rms_mm_scan_head_fit", true))},
+        {"fast_tracked_ratio_min_scan_head_fit",
+         jsonNumber(worst(heads, "fast_tracked_3mm_ratio_scan_head_fit", false))},
     };
     // The peers' figures (same frames, bench_tracking_peers) and the start under every
     // environment (bench_tracking_start), as they wrote them.
