@@ -169,7 +169,7 @@ class KinfuTracker {
   bool trackIcp(const LiveFrame& live, const ModelView& ref, const Eigen::Isometry3f& ref_pose,
                 const Eigen::Isometry3f& guess, FrameReport& report);
   bool recoverWithHeadPose(const LiveFrame& live, FrameReport& report);
-  bool reacquires(bool was_lost, const Eigen::Isometry3f& last_pose, FrameReport& report);
+  bool reacquires(bool was_lost, const Eigen::Isometry3f& last_pose, float last_rms, FrameReport& report);
   void integrateAndView(const cv::Mat& depth_m, FrameReport& report);  // depth_m: what is fused
   void updateView(FrameReport& report);
   // The model seen at camera_from_model: splatted when frozen (and enabled), else ray cast,

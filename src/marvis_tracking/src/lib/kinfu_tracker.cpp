@@ -297,11 +297,12 @@ bool KinfuTracker::recoverWithHeadPose(const LiveFrame& live, FrameReport& repor
 
 // A fit of the frozen model after a loss is taken only when it is well determined; otherwise
 // the pose goes back to where it was lost (min_reacquire_eigenvalue).
-bool KinfuTracker::reacquires(bool was_lost, const Eigen::Isometry3f& last_pose, FrameReport& report) {
+bool KinfuTracker::reacquires(bool was_lost, const Eigen::Isometry3f& last_pose, float last_rms, FrameReport& report) {
   if (!was_lost || !frozen_ || !(params_.min_reacquire_eigenvalue > 0) ||
       report.icp.min_eigenvalue >= params_.min_reacquire_eigenvalue)
     return true;
   pose_ = last_pose;
+  recent_rms_ = last_rms;  // a refused fit is no reference for the residual jump test
   report.icp.ok = false;
   report.icp.failure = "not tracked again yet: the fit is not well determined (smallest eigenvalue " +
                        std::to_string(report.icp.min_eigenvalue) + ", at least " +
@@ -354,8 +355,9 @@ FrameReport KinfuTracker::process(const cv::Mat& depth, const cv::Mat& raw, cons
 
   const bool was_lost = state_ == TrackingState::Lost;
   const Eigen::Isometry3f last_pose = pose_;
-  bool ok = trackIcp(live, view_, pose_, pose_, report) && reacquires(was_lost, last_pose, report);
-  if (!ok && recoverWithHeadPose(live, report) && reacquires(was_lost, last_pose, report)) {
+  const float last_rms = recent_rms_;
+  bool ok = trackIcp(live, view_, pose_, pose_, report) && reacquires(was_lost, last_pose, last_rms, report);
+  if (!ok && recoverWithHeadPose(live, report) && reacquires(was_lost, last_pose, last_rms, report)) {
     ok = true;
     (was_lost ? report.relocalized : report.recovered) = true;
   }
@@ -363,6 +365,7 @@ FrameReport KinfuTracker::process(const cv::Mat& depth, const cv::Mat& raw, cons
     report.model_support = modelSupport(pose_, depth, camera_depth, was_lost);
     if (report.model_support < params_.min_model_support) {
       pose_ = last_pose;  // a wrong fit: the view stays at the last good pose
+      recent_rms_ = last_rms;
       state_ = TrackingState::Lost;
       report.tracked = report.recovered = report.relocalized = false;
       report.message = "the model is not where the depth is: " + std::to_string(int(report.model_support * 100)) +
