@@ -262,6 +262,34 @@ TEST(KinfuTracker, AnImplausibleStepInOneFrameIsAFailedFit) {
   }
 }
 
+// The window segmentation keeps while tracking follows the head's motion: tight while it holds
+// still, wider after a step, 40 px when there is no step yet.
+TEST(KinfuTracker, TheTrackedWindowGrowsWithTheHeadsStep) {
+  const PinholeCameraf K{640, 480, 525, 525, 320, 240};
+  const Sdf head = headLike();
+  KinfuParams params;
+  params.recovery = false;
+  KinfuTracker tracker(params, K);
+  reconstructAndFreeze(tracker, head, K);
+  const Eigen::Isometry3f still = facingAtYaw(1.5f);
+  const cv::Mat d0 = renderDepth(head, K, still);
+  auto marginOf = [&](const cv::Rect& r) {
+    const cv::Rect seen = cv::boundingRect(tracker.modelView().depth > 0);
+    return (r.width - seen.width) / 2;
+  };
+  ASSERT_TRUE(tracker.process(bilateralFilterDepth(d0), d0).tracked);
+  ASSERT_TRUE(tracker.process(bilateralFilterDepth(d0), d0).tracked);
+  const int held = marginOf(tracker.trackedHeadRoi());
+  EXPECT_GE(held, 12);
+  EXPECT_LE(held, 14) << "the head held still";
+  Eigen::Isometry3f moved = still;
+  moved.translation().x() += 0.012f;  // 8.4 px at 0.75 m
+  const cv::Mat d1 = renderDepth(head, K, moved);
+  ASSERT_TRUE(tracker.process(bilateralFilterDepth(d1), d1).tracked);
+  EXPECT_NEAR(marginOf(tracker.trackedHeadRoi()), 12 + 2 * 8.4, 2.0);
+  EXPECT_EQ(marginOf(tracker.trackedHeadRoi(40)), 40);
+}
+
 // After a loss the model is tracked again only by a fit whose geometry determines the pose
 // (min_reacquire_eigenvalue): the head's own surface does, and with the bar set higher than
 // any surface reaches, the same frame is refused and the pose stays where it was lost.

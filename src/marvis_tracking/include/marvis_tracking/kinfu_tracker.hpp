@@ -128,10 +128,13 @@ class KinfuTracker {
   const Eigen::Isometry3f& pose() const { return pose_; }  // camera_from_model of the last tracked frame
   const ModelView& modelView() const { return view_; }     // the model at pose()
   // Where the tracked head lies in the image: the model view's pixels at pose(), grown by
-  // `margin` px (a fast head moves some 20 px a frame); empty unless the frozen model is
-  // tracked. While tracking, segmentation keeps only the depth there (trackedHeadRoi of the
-  // last frame): a body, a chair and the room need no filtering, maps or ICP.
-  cv::Rect trackedHeadRoi(int margin = 40) const;
+  // `margin` px; empty unless the frozen model is tracked. While tracking, segmentation keeps
+  // only the depth there (trackedHeadRoi of the last frame): a body, a chair and the room need
+  // no filtering, maps or ICP. Without a margin it follows the head's motion: 12 px and twice
+  // the head centre's step in the image over the last two tracked frames (a head leaving the
+  // view moves some 20 px a frame), at most 60; 40 px after a loss.
+  cv::Rect trackedHeadRoi() const;
+  cv::Rect trackedHeadRoi(int margin) const;
   const LiveFrame& liveFrame() const { return live_; }  // the last frame's live maps
   const TsdfVolume& volume() const { return volume_; }
   const TriangleMesh& mesh() const { return mesh_; }  // after finishReconstruction / loadModel
@@ -170,6 +173,8 @@ class KinfuTracker {
                 const Eigen::Isometry3f& guess, FrameReport& report);
   bool recoverWithHeadPose(const LiveFrame& live, FrameReport& report);
   bool reacquires(bool was_lost, const Eigen::Isometry3f& last_pose, float last_rms, FrameReport& report);
+  // Pixels the head's centre moved between the last two tracked frames; -1 when unknown.
+  float head_step_px_ = -1.f;
   void integrateAndView(const cv::Mat& depth_m, FrameReport& report);  // depth_m: what is fused
   void updateView(FrameReport& report);
   // The model seen at camera_from_model: splatted when frozen (and enabled), else ray cast,

@@ -59,6 +59,7 @@ void KinfuTracker::reset() {
   surface_normals_.clear();
   integrated_frames_ = 0;
   recent_rms_ = 0;
+  head_step_px_ = -1.f;
   yaw_min_ = 1e9f;
   yaw_max_ = -1e9f;
 }
@@ -191,6 +192,11 @@ float KinfuTracker::modelSupport(const Eigen::Isometry3f& T, const cv::Mat& dept
       },
       [&](int u, int v) { return judged.at<float>(v, u); });
   return s.ratio(hidden_as_supported);
+}
+
+cv::Rect KinfuTracker::trackedHeadRoi() const {
+  const int margin = head_step_px_ < 0 ? 40 : std::min(60, 12 + int(std::ceil(2.f * head_step_px_)));
+  return trackedHeadRoi(margin);
 }
 
 cv::Rect KinfuTracker::trackedHeadRoi(int margin) const {
@@ -397,12 +403,18 @@ FrameReport KinfuTracker::process(const cv::Mat& depth, const cv::Mat& raw, cons
                finishReconstruction())
         report.message = "reconstruction finished after " + std::to_string(integrated_frames_) + " frames";
     } else {
+      const bool followed = state_ == TrackingState::Tracking && !was_lost;
       state_ = TrackingState::Tracking;
+      const auto pixelOf = [&](const Eigen::Vector3f& p) {
+        return Eigen::Vector2f(K_.fx * p.x() / p.z() + K_.cx, K_.fy * p.y() / p.z() + K_.cy);
+      };
+      head_step_px_ = followed ? (pixelOf(pose_.translation()) - pixelOf(last_pose.translation())).norm() : -1.f;
       updateView(report);
     }
   } else {
     report.message = report.icp.failure;
     state_ = TrackingState::Lost;  // the model view stays at the last good pose
+    head_step_px_ = -1.f;
   }
   report.state = state_;
   return report;
