@@ -79,21 +79,15 @@ Eigen::Isometry3d alignHeadFramesByPoses(const Poses& camera_from_est, const Pos
 
 Eigen::Isometry3d alignHeadFramesAtHead(const Poses& camera_from_est, const Poses& camera_from_gt,
                                         const std::vector<bool>& valid) {
-  checkInputs(camera_from_est, camera_from_gt, valid);
-  Eigen::Matrix3d rotations = Eigen::Matrix3d::Zero();
+  // The rotation is the pose fit's (the same mean of R_gt^T R_est); only the translation differs.
+  Eigen::Isometry3d gt_from_est = alignHeadFramesByPoses(camera_from_est, camera_from_gt, valid);
   Eigen::Vector3d origins = Eigen::Vector3d::Zero();
   std::size_t n = 0;
-  for (std::size_t i = 0; i < camera_from_est.size(); ++i) {
-    if (!isValid(valid, i)) continue;
-    const Eigen::Isometry3d gt_from_est = camera_from_gt[i].inverse() * camera_from_est[i];
-    rotations += gt_from_est.linear();
-    origins += gt_from_est.translation();
-    ++n;
-  }
-  if (n < 3)
-    throw std::invalid_argument("trajectory alignment needs at least 3 valid frames, got " + std::to_string(n));
-  Eigen::Isometry3d gt_from_est = Eigen::Isometry3d::Identity();
-  gt_from_est.linear() = marvis_render::nearestRotation(rotations);
+  for (std::size_t i = 0; i < camera_from_est.size(); ++i)
+    if (isValid(valid, i)) {
+      origins += (camera_from_gt[i].inverse() * camera_from_est[i]).translation();
+      ++n;
+    }
   gt_from_est.translation() = origins / double(n);
   return gt_from_est;
 }

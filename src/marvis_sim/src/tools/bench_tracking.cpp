@@ -80,7 +80,8 @@ Sequence run(KinfuTracker& tracker, FaceSegmenter& segmenter, const std::string&
     // While tracking, only the depth around the head the last frame was tracked at.
     const SegmentedDepth seg = segmenter.process(f.rgb, f.depth_mm, restrict, false, true, tracker.trackedHeadRoi());
     // The camera's whole depth too, to judge the frozen model's fit by (as the nodelet has it).
-    const FrameReport r = tracker.process(seg.depth_m, seg.raw_m, marvis_tracking::depthToMetres(f.depth_mm));
+    const cv::Mat camera_m = reconstructing ? cv::Mat() : marvis_tracking::depthToMetres(f.depth_mm);
+    const FrameReport r = tracker.process(seg.depth_m, seg.raw_m, camera_m);
     const double path_ms =
         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - path_start).count();
     s.est.push_back(tracker.pose().cast<double>());

@@ -48,8 +48,8 @@ class Rectifier {
   // CV_32FC1 m) is interpolated bilinearly where the four raw pixels around a ray lie on one
   // surface (within 3 % of each other), and takes the nearest raw pixel elsewhere:
   // interpolating there would invent depths between a head and the wall behind it. Where no
-  // raw pixel maps, depth is 0 (16UC1) or NaN (32FC1, REP 118). Colour is interpolated bilinearly (nearest: for labels), black outside. Throws
-  // std::invalid_argument on another size.
+  // raw pixel maps, depth is 0 (16UC1) or NaN (32FC1, REP 118). Colour is interpolated
+  // bilinearly (nearest: for labels), black outside. Throws std::invalid_argument on another size.
   cv::Mat rectifyDepth(const cv::Mat& depth) const;
   cv::Mat rectifyColour(const cv::Mat& image, bool nearest = false) const;
 
@@ -58,6 +58,7 @@ class Rectifier {
   const CameraCalibration& camera() const { return camera_; }
 
  private:
+  void checkSize(const cv::Mat& image, const char* what) const;  // throws on another size
   cv::Mat remap(const cv::Mat& image, int interpolation, const cv::Scalar& outside) const;
 
   CameraCalibration camera_;

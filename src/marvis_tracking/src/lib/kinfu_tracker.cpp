@@ -26,6 +26,11 @@ Eigen::Matrix3f headFacingCamera() {
   return R;
 }
 
+// Where the camera images camera-frame point p (pixels).
+Eigen::Vector2f pixelOf(const PinholeCameraf& K, const Eigen::Vector3f& p) {
+  return {K.fx * p.x() / p.z() + K.cx, K.fy * p.y() / p.z() + K.cy};
+}
+
 }  // namespace
 
 const char* toString(TrackingState s) {
@@ -172,8 +177,8 @@ float KinfuTracker::visibleModelShare(const Eigen::Isometry3f& T) const {
     const Eigen::Vector3f p = T * surface_points_[i];
     if (p.z() <= 0 || (T.linear() * surface_normals_[i]).dot(p) >= 0) continue;
     ++facing;
-    const float u = K_.fx * p.x() / p.z() + K_.cx, v = K_.fy * p.y() / p.z() + K_.cy;
-    inside += u >= 0 && v >= 0 && u < float(K_.width) && v < float(K_.height);
+    const Eigen::Vector2f px = pixelOf(K_, p);
+    inside += px.x() >= 0 && px.y() >= 0 && px.x() < float(K_.width) && px.y() < float(K_.height);
   }
   return facing ? float(inside) / float(facing) : 0.f;
 }
@@ -188,7 +193,8 @@ float KinfuTracker::modelSupport(const Eigen::Isometry3f& T, const cv::Mat& dept
   const ModelSupport s = countModelSupport(
       surface_points_, surface_normals_, T, cv::Rect(0, 0, judged.cols, judged.rows), params,
       [&](const Eigen::Vector3f& p) {
-        return cv::Point(int(K_.fx * p.x() / p.z() + K_.cx), int(K_.fy * p.y() / p.z() + K_.cy));
+        const Eigen::Vector2f px = pixelOf(K_, p);
+        return cv::Point(int(px.x()), int(px.y()));
       },
       [&](int u, int v) { return judged.at<float>(v, u); });
   return s.ratio(hidden_as_supported);
@@ -405,10 +411,8 @@ FrameReport KinfuTracker::process(const cv::Mat& depth, const cv::Mat& raw, cons
     } else {
       const bool followed = state_ == TrackingState::Tracking && !was_lost;
       state_ = TrackingState::Tracking;
-      const auto pixelOf = [&](const Eigen::Vector3f& p) {
-        return Eigen::Vector2f(K_.fx * p.x() / p.z() + K_.cx, K_.fy * p.y() / p.z() + K_.cy);
-      };
-      head_step_px_ = followed ? (pixelOf(pose_.translation()) - pixelOf(last_pose.translation())).norm() : -1.f;
+      head_step_px_ =
+          followed ? (pixelOf(K_, pose_.translation()) - pixelOf(K_, last_pose.translation())).norm() : -1.f;
       updateView(report);
     }
   } else {

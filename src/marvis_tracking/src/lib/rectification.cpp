@@ -76,11 +76,15 @@ Result<Rectifier> Rectifier::create(const CameraCalibration& c) {
   return r;
 }
 
-cv::Mat Rectifier::remap(const cv::Mat& image, int interpolation, const cv::Scalar& outside) const {
+void Rectifier::checkSize(const cv::Mat& image, const char* what) const {
   if (image.cols != camera_.width || image.rows != camera_.height)
-    throw std::invalid_argument("image is " + std::to_string(image.cols) + "x" + std::to_string(image.rows) +
-                                " but its camera is " + std::to_string(camera_.width) + "x" +
-                                std::to_string(camera_.height));
+    throw std::invalid_argument(std::string(what) + " is " + std::to_string(image.cols) + "x" +
+                                std::to_string(image.rows) + " but its camera is " + std::to_string(camera_.width) +
+                                "x" + std::to_string(camera_.height));
+}
+
+cv::Mat Rectifier::remap(const cv::Mat& image, int interpolation, const cv::Scalar& outside) const {
+  checkSize(image, "image");
   if (identity_) return image;
   cv::Mat out;
   cv::remap(image, out, map_x_, map_y_, interpolation, cv::BORDER_CONSTANT, outside);
@@ -138,10 +142,7 @@ void rectifyDepthInto(const cv::Mat& raw, const cv::Mat& map_x, const cv::Mat& m
 cv::Mat Rectifier::rectifyDepth(const cv::Mat& depth) const {
   if (depth.type() != CV_16UC1 && depth.type() != CV_32FC1)
     throw std::invalid_argument("depth must be CV_16UC1 (mm) or CV_32FC1 (m)");
-  if (depth.cols != camera_.width || depth.rows != camera_.height)
-    throw std::invalid_argument("depth is " + std::to_string(depth.cols) + "x" + std::to_string(depth.rows) +
-                                " but its camera is " + std::to_string(camera_.width) + "x" +
-                                std::to_string(camera_.height));
+  checkSize(depth, "depth");
   if (identity_) return depth;
   cv::Mat out(depth.size(), depth.type());
   if (depth.type() == CV_32FC1)

@@ -233,19 +233,16 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
     clip_region_ = msg;
   }
 
-  cv::Mat toMetres(const sensor_msgs::ImageConstPtr& msg) const {
+  // Metres with 0 for none, cut beyond z_max unless `cut` is false (the camera's own depth: the
+  // wall it saw counts there).
+  cv::Mat toMetres(const sensor_msgs::ImageConstPtr& msg, bool cut = true) const {
     cv::Mat depth = msg->encoding == enc::TYPE_16UC1 ? depthToMetres(marvis_msgs::imageFromMsg(msg))
                                                      : marvis_msgs::imageFromMsg(msg).clone();
-    cutBeyond(depth, params_.z_max);  // also clears NaN
+    if (cut)
+      cutBeyond(depth, params_.z_max);  // also clears NaN
+    else
+      cv::patchNaNs(depth, 0.0);
     return depth;
-  }
-
-  // The camera's depth as it came, in metres (no background cut: the wall it saw counts).
-  static cv::Mat cameraMetres(const sensor_msgs::ImageConstPtr& msg) {
-    if (msg->encoding == enc::TYPE_16UC1) return depthToMetres(marvis_msgs::imageFromMsg(msg));
-    cv::Mat m = marvis_msgs::imageFromMsg(msg).clone();
-    cv::patchNaNs(m, 0.0);
-    return m;
   }
 
   // The camera's last frames: it comes before its segmentation, which finds its own here by stamp.
@@ -264,12 +261,13 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
 
   void onDepthPair(const sensor_msgs::ImageConstPtr& msg, const sensor_msgs::ImageConstPtr& unfiltered) {
     const sensor_msgs::ImageConstPtr camera = judge_with_camera_depth_ ? cameraDepthAt(msg->header.stamp) : nullptr;
-    if (judge_with_camera_depth_ && !camera) ++frames_without_camera_depth_;
-    if (judge_with_camera_depth_ && !camera)
+    if (judge_with_camera_depth_ && !camera) {
+      ++frames_without_camera_depth_;
       NODELET_WARN_THROTTLE(10,
                             "kinfu_tracker: no camera depth on %s with the segmented depth's stamp: the fit is "
                             "judged on the segmented depth alone",
                             camera_depth_sub_.getTopic().c_str());
+    }
     std::lock_guard<std::mutex> lock(mutex_);
     diagnostics_->input();
     if (!info_) return diagnostics_->dropFrame("no camera_info received on " + info_sub_.getTopic() + ": cannot track");
@@ -288,7 +286,7 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
     try {
       depth = toMetres(msg);
       if (unfiltered) raw = toMetres(unfiltered);
-      if (camera) whole = cameraMetres(camera);
+      if (camera && tracker_->frozen()) whole = toMetres(camera, false);  // only a frozen model's fit is judged
     } catch (const std::exception& e) {
       return diagnostics_->dropFrame(e.what());
     }
