@@ -10,6 +10,7 @@
 #include <gtest/gtest.h>
 #include <opencv2/photo.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -224,6 +225,41 @@ TEST(HdrBracket, FindsHowFarTheSceneMovedBetweenExposures) {
   EXPECT_EQ(bracketShift(expose(first, 1e3), 1e3, expose(second, 1e-6), 1e-6, ResponseCurve::fromGamma(),
                          cv::Rect(20, 20, 160, 120)),
             cv::Point2d(0, 0));
+}
+
+TEST(HdrBracket, FindsTheMoveBetweenNoisyExposuresFarApart) {
+  // As a probe webcam brackets: 4.5 stops apart, read noise 0.4 % of full scale, 8 bits. The
+  // frames share only the top of the longer one's range, where the shorter one is dark and
+  // noisy; gradients taken from it had found half of this move.
+  auto scene = [](double x, double y) {
+    return float(0.05 * std::pow(10.0, 1.6 * std::exp(-(std::pow(x - 90, 2) + std::pow(y - 75, 2)) / 900.0) +
+                                           0.5 * std::sin(x / 11.0) * std::cos(y / 13.0)));
+  };
+  const cv::Point2d moved(1.3, -0.9);
+  const double ratio = std::pow(2.0, -4.5);
+  std::mt19937 rng(3);
+  std::normal_distribution<double> noise(0.0, 0.004);
+  cv::Mat longer(160, 200, CV_8UC3), shorter(160, 200, CV_8UC3);
+  auto webcam = [&](double exposure) {
+    const double v = std::clamp(exposure + noise(rng), 0.0, 1.0);
+    return cv::Vec3b::all(cv::saturate_cast<uchar>(std::lround(255 * std::pow(v, 1 / 2.2))));
+  };
+  for (int y = 0; y < 160; ++y)
+    for (int x = 0; x < 200; ++x) {
+      longer.at<cv::Vec3b>(y, x) = webcam(scene(x, y));
+      shorter.at<cv::Vec3b>(y, x) = webcam(ratio * scene(x - moved.x, y - moved.y));
+    }
+  int shared = 0;
+  const cv::Point2d found =
+      bracketShift(longer, 1.0, shorter, ratio, ResponseCurve::fromGamma(), cv::Rect(10, 10, 180, 140), &shared);
+  EXPECT_GT(shared, 500);
+  EXPECT_NEAR(found.x, moved.x, 0.1);
+  EXPECT_NEAR(found.y, moved.y, 0.1);
+  // Either order of the frames: the move from the first to the second.
+  const cv::Point2d back =
+      bracketShift(shorter, ratio, longer, 1.0, ResponseCurve::fromGamma(), cv::Rect(10, 10, 180, 140));
+  EXPECT_NEAR(back.x, -moved.x, 0.1);
+  EXPECT_NEAR(back.y, -moved.y, 0.1);
 }
 
 TEST(HdrBracket, BadBracketsAreRefusedWithAReason) {

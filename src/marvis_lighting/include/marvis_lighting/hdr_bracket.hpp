@@ -59,10 +59,11 @@ cv::Mat mergeBracketCrop(const std::vector<cv::Mat>& frames, const std::vector<d
                          const std::vector<Circle>& balls, const ResponseCurve& response, int w);
 
 // How far the scene moved from frame `from` to frame `to` of a bracket (pixels, to minus
-// from), within `roi`: the log radiance of the pixels both frames expose well, matched by
-// Lucas-Kanade (translation only). A dark frame shows no outline of the ball, but the brighter
-// reflections it shares with the next longer exposure place it. Zero when they share too
-// little; `shared` (if given) says how many pixels were matched.
+// from), within `roi`: the radiance of the longer exposure, where it is unclipped and the
+// shorter one reads it, matched by inverse-compositional Lucas-Kanade (translation only, linear
+// radiance, the longer frame's gradients). A dark frame shows no outline of the ball, but the
+// brighter reflections it shares with the next longer exposure place it. Zero when they share
+// too little or the answer runs beyond 3 px; `shared` (if given) says how many pixels matched.
 cv::Point2d bracketShift(const cv::Mat& from, double from_exposure, const cv::Mat& to, double to_exposure,
                          const ResponseCurve& response, const cv::Rect& roi, int* shared = nullptr);
 

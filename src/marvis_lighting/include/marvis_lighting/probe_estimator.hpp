@@ -10,6 +10,7 @@
 
 #include <optional>
 #include <string>
+#include <vector>
 
 namespace marvis_lighting {
 
@@ -34,7 +35,8 @@ struct ProbeEstimatorParams {
 struct ProbeEstimate {
   ShCoefficients sh;  // in the probe camera's optical frame
   DominantLight light;
-  Circle ball;
+  Circle ball;                        // for a bracket, the frames' mean
+  std::vector<Circle> bracket_balls;  // for a bracket, where each frame showed the ball
 };
 
 class ProbeEstimator {

@@ -204,57 +204,97 @@ cv::Mat mergeBracketCrop(const std::vector<cv::Mat>& frames, const std::vector<d
   return cropBall(divide(num, den), Circle{ref.x - ref_roi.x, ref.y - ref_roi.y, ref.radius}, w);
 }
 
+namespace {
+
+// Radiance (grey: the mean of the channels' linear values over the exposure) of `frame` over
+// `roi`, and where it is clear of clipping: no channel above 235, nor next to such a pixel.
+void greyRadiance(const cv::Mat& frame, double exposure, const ResponseCurve& response, const cv::Rect& roi,
+                  cv::Mat& radiance, cv::Mat& unclipped) {
+  radiance.create(roi.size(), CV_32F);
+  cv::Mat clipped(roi.size(), CV_8U);
+  const float inv_t = float(1.0 / exposure) / 3;
+  for (int y = 0; y < roi.height; ++y) {
+    const cv::Vec3b* in = frame.ptr<cv::Vec3b>(roi.y + y) + roi.x;
+    for (int x = 0; x < roi.width; ++x) {
+      const cv::Vec3b& z = in[x];
+      radiance.at<float>(y, x) =
+          (response.inverse[z[0]][0] + response.inverse[z[1]][1] + response.inverse[z[2]][2]) * inv_t;
+      clipped.at<uchar>(y, x) = std::max({z[0], z[1], z[2]}) > 235 ? 255 : 0;
+    }
+  }
+  cv::dilate(clipped, clipped, cv::Mat());
+  unclipped = clipped == 0;
+}
+
+}  // namespace
+
 cv::Point2d bracketShift(const cv::Mat& from, double from_exposure, const cv::Mat& to, double to_exposure,
                          const ResponseCurve& response, const cv::Rect& roi_in, int* shared) {
   if (shared) *shared = 0;
+  // The longer exposure is the template: its gradients carry little noise where the shorter frame
+  // reads the same radiance (a noisy gradient biases Lucas-Kanade towards no motion: the shorter
+  // frame's gradients had found a third to nine tenths of a 1.6 px move).
+  if (to_exposure > from_exposure) return -bracketShift(to, to_exposure, from, from_exposure, response, roi_in, shared);
   const cv::Rect roi = roi_in & cv::Rect(0, 0, std::min(from.cols, to.cols), std::min(from.rows, to.rows));
   if (roi.width < 8 || roi.height < 8) return {0, 0};
-  // Grey log radiance, and where it can be trusted: clear of clipping and well above the noise
-  // (8-bit 40-235 in the green channel).
-  auto logRadiance = [&](const cv::Mat& frame, double exposure, cv::Mat& out, cv::Mat& valid) {
-    out.create(roi.size(), CV_32F);
-    valid.create(roi.size(), CV_8U);
-    for (int y = 0; y < roi.height; ++y) {
-      const cv::Vec3b* in = frame.ptr<cv::Vec3b>(roi.y + y) + roi.x;
-      for (int x = 0; x < roi.width; ++x) {
-        const int z = in[x][1];
-        out.at<float>(y, x) = float(std::log(std::max(response.inverse[z][1], 1e-9f) / exposure));
-        valid.at<uchar>(y, x) = z >= 40 && z <= 235 ? 255 : 0;
-      }
-    }
+  cv::Mat tmpl, tmpl_ok, moving, moving_ok;
+  greyRadiance(from, from_exposure, response, roi, tmpl, tmpl_ok);
+  greyRadiance(to, to_exposure, response, roi, moving, moving_ok);
+  // Template pixels that say something: unclipped, with unclipped neighbours for the gradient,
+  // and bright enough that the shorter frame reads them (kReadable of full scale, about half a
+  // webcam's read noise: the residual is linear, so its noise averages out, and where the
+  // shorter frame reads nearly black the template's gradient, and so its weight, is small).
+  // Chosen on the template alone: selecting on the noisy frame too (as in log radiance) biases.
+  constexpr float kReadable = 0.002f;
+  constexpr double kMaxShift = 3.0;  // px
+  const float min_radiance = float(kReadable / to_exposure);
+  struct Sample {
+    int x, y;
+    float value, gx, gy;
   };
-  cv::Mat a, a_valid, b, b_valid;
-  logRadiance(from, from_exposure, a, a_valid);
-  logRadiance(to, to_exposure, b, b_valid);
-  cv::Mat gx, gy;
-  cv::Sobel(b, gx, CV_32F, 1, 0, 3, 1.0 / 8);
-  cv::Sobel(b, gy, CV_32F, 0, 1, 3, 1.0 / 8);
-  cv::Point2d d(0, 0);  // to(p + d) = from(p)
-  cv::Mat b_moved, gx_moved, gy_moved, valid_moved;
-  for (int iteration = 0; iteration < 10; ++iteration) {
-    const cv::Matx23d shift(1, 0, d.x, 0, 1, d.y);
-    cv::warpAffine(b, b_moved, shift, roi.size(), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP, cv::BORDER_REPLICATE);
-    cv::warpAffine(gx, gx_moved, shift, roi.size(), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP, cv::BORDER_REPLICATE);
-    cv::warpAffine(gy, gy_moved, shift, roi.size(), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP, cv::BORDER_REPLICATE);
-    cv::warpAffine(b_valid, valid_moved, shift, roi.size(), cv::INTER_NEAREST | cv::WARP_INVERSE_MAP);
-    double sxx = 0, sxy = 0, syy = 0, sxe = 0, sye = 0;
-    int n = 0;
-    for (int y = 1; y < roi.height - 1; ++y)
-      for (int x = 1; x < roi.width - 1; ++x) {
-        if (!a_valid.at<uchar>(y, x) || !valid_moved.at<uchar>(y, x)) continue;
-        const double ix = gx_moved.at<float>(y, x), iy = gy_moved.at<float>(y, x);
-        const double e = a.at<float>(y, x) - b_moved.at<float>(y, x);
-        sxx += ix * ix, sxy += ix * iy, syy += iy * iy, sxe += ix * e, sye += iy * e;
-        ++n;
-      }
-    const double det = sxx * syy - sxy * sxy;
-    if (n < 200 || det <= 1e-12 * (sxx + syy) * (sxx + syy)) return {0, 0};
+  std::vector<Sample> samples;
+  for (int y = 1; y < roi.height - 1; ++y)
+    for (int x = 1; x < roi.width - 1; ++x) {
+      if (!tmpl_ok.at<uchar>(y, x) || !tmpl_ok.at<uchar>(y, x - 1) || !tmpl_ok.at<uchar>(y, x + 1) ||
+          !tmpl_ok.at<uchar>(y - 1, x) || !tmpl_ok.at<uchar>(y + 1, x) || tmpl.at<float>(y, x) < min_radiance)
+        continue;
+      samples.push_back({x, y, tmpl.at<float>(y, x), 0.5f * (tmpl.at<float>(y, x + 1) - tmpl.at<float>(y, x - 1)),
+                         0.5f * (tmpl.at<float>(y + 1, x) - tmpl.at<float>(y - 1, x))});
+    }
+  if (samples.size() < 100) return {0, 0};
+  double sxx = 0, sxy = 0, syy = 0;
+  for (const Sample& s : samples) sxx += s.gx * s.gx, sxy += s.gx * s.gy, syy += s.gy * s.gy;
+  const double det = sxx * syy - sxy * sxy;
+  if (det <= 1e-6 * (sxx + syy) * (sxx + syy)) return {0, 0};  // no texture, or edges of one direction
+  // to(p + d) = from(p); each step solves the template's normal equations (inverse compositional).
+  cv::Point2d d(0, 0);
+  int used = 0;
+  for (int iteration = 0; iteration < 20; ++iteration) {
+    double sxe = 0, sye = 0;
+    used = 0;
+    for (const Sample& s : samples) {
+      const double u = s.x + d.x, v = s.y + d.y;
+      const int x0 = int(std::floor(u)), y0 = int(std::floor(v));
+      if (x0 < 0 || y0 < 0 || x0 + 1 >= roi.width || y0 + 1 >= roi.height) continue;
+      if (!moving_ok.at<uchar>(y0, x0) || !moving_ok.at<uchar>(y0, x0 + 1) || !moving_ok.at<uchar>(y0 + 1, x0) ||
+          !moving_ok.at<uchar>(y0 + 1, x0 + 1))
+        continue;
+      const double fx = u - x0, fy = v - y0;
+      const double m = (1 - fy) * ((1 - fx) * moving.at<float>(y0, x0) + fx * moving.at<float>(y0, x0 + 1)) +
+                       fy * ((1 - fx) * moving.at<float>(y0 + 1, x0) + fx * moving.at<float>(y0 + 1, x0 + 1));
+      const double e = s.value - m;
+      sxe += s.gx * e, sye += s.gy * e;
+      ++used;
+    }
+    if (used < 100) return {0, 0};
     const cv::Point2d step((syy * sxe - sxy * sye) / det, (sxx * sye - sxy * sxe) / det);
     d += step;
-    if (shared) *shared = n;
-    if (std::hypot(d.x, d.y) > 0.1 * std::min(roi.width, roi.height)) return {0, 0};  // lost
-    if (std::hypot(step.x, step.y) < 0.01) break;
+    // Without a pyramid, Lucas-Kanade converges within about the width of the template's edges;
+    // a move beyond kMaxShift is a wrong solution (on a few hundred pixels it had run 8 px off).
+    if (std::hypot(d.x, d.y) > kMaxShift) return {0, 0};
+    if (std::hypot(step.x, step.y) < 0.005) break;
   }
+  if (shared) *shared = used;
   return d;
 }
 

@@ -134,7 +134,9 @@ std::optional<ProbeEstimate> ProbeEstimator::updateBracket(const std::vector<cv:
     return std::nullopt;
   }
   const cv::Mat radiance = mergeBracketCrop(frames, exposures, balls, response_, params_.w);
-  return finish(estimateShLinear(radiance, table), mean_ball);
+  ProbeEstimate estimate = finish(estimateShLinear(radiance, table), mean_ball);
+  estimate.bracket_balls = balls;
+  return estimate;
 }
 
 cv::Mat renderShadedSphere(const ProbeEstimate& e, int size, double exposure) {

@@ -27,6 +27,7 @@
 #include <fstream>
 #include <functional>
 #include <iostream>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -263,6 +264,13 @@ double median(std::vector<double> v) {
   return v[v.size() / 2];
 }
 
+std::string jsonList(const std::vector<double>& v) {
+  std::ostringstream out;
+  out << "[";
+  for (std::size_t i = 0; i < v.size(); ++i) out << (i ? ", " : "") << v[i];
+  return out.str() + "]";
+}
+
 double msSince(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
@@ -300,6 +308,8 @@ struct BracketRow {
   // Where the rest is lost: merged at the true outlines, and also with the true response.
   double ara_true_outline = 0, ara_true_outline_response = 0;
   double merge_ms = 0, estimate_ms = 0;  // the merge; the projection after it
+  // Where the estimator placed the ball in each frame (longest exposure first) against the truth.
+  std::vector<double> centre_err_px, radius_err_px;
 };
 
 // Brackets of a ray-traced probe: frame k exposed metered / 2^(4.5 k), the ball moving by about
@@ -354,6 +364,11 @@ std::vector<BracketRow> bracketStudy(const std::string& data, const Eigen::Matri
         continue;
       }
       const std::vector<Circle> true_balls(outlines.begin(), outlines.begin() + n);
+      for (int k = 0; k < n; ++k) {
+        const Circle &found = est->bracket_balls[k], &truth_k = true_balls[k];
+        row.centre_err_px.push_back(std::hypot(found.x - truth_k.x, found.y - truth_k.y));
+        row.radius_err_px.push_back(found.radius - truth_k.radius);
+      }
       Circle mean_ball{0, 0, 0};
       for (const Circle& b : true_balls)
         mean_ball.x += b.x / n, mean_ball.y += b.y / n, mean_ball.radius += b.radius / n;
@@ -480,15 +495,17 @@ int main(int argc, char** argv) {
                 expected_ball.x(), expected_ball.y(), expected_ball.z(), table_ms);
     std::printf(
         "\nexposure brackets (8-bit, noise %.3f, %.1f stops apart, ball moving ~1 px per frame; response "
-        "recovered once, max error %.1f %% over 20..250)\n%-8s %9s %10s %14s %14s %16s %10s %12s\n",
+        "recovered once, max error %.1f %% over 20..250)\n%-8s %9s %10s %14s %14s %16s %10s %12s  %s\n",
         kProbeNoise, kBracketStops, 100 * response_error, "probe", "exposures", "ARA", "light dir err", "true outline",
-        "+true response", "merge ms", "estimate ms");
+        "+true response", "merge ms", "estimate ms", "centre error per frame (px)");
     double ara_b3 = 1, ara_b5 = 1, dir_b3 = 0;
     std::vector<double> b3_estimate_ms, b3_merge_ms;
     for (const BracketRow& r : bracket_rows) {
-      std::printf("%-8s %9d %9.2f%% %13.1f° %13.2f%% %15.2f%% %10.2f %12.3f%s\n", r.env.c_str(), r.frames, 100 * r.ara,
-                  r.dir_err_deg, 100 * r.ara_true_outline, 100 * r.ara_true_outline_response, r.merge_ms, r.estimate_ms,
-                  r.ok ? "" : "  (refused)");
+      std::string placed;
+      for (double e : r.centre_err_px) placed += " " + std::to_string(e).substr(0, 4);
+      std::printf("%-8s %9d %9.2f%% %13.1f° %13.2f%% %15.2f%% %10.2f %12.3f %s%s\n", r.env.c_str(), r.frames,
+                  100 * r.ara, r.dir_err_deg, 100 * r.ara_true_outline, 100 * r.ara_true_outline_response, r.merge_ms,
+                  r.estimate_ms, placed.c_str(), r.ok ? "" : "  (refused)");
       if (r.frames == 3) {
         ara_b3 = std::min(ara_b3, r.ok ? r.ara : 0.0);
         dir_b3 = std::max(dir_b3, r.ok ? r.dir_err_deg : 180.0);
@@ -528,7 +545,9 @@ int main(int argc, char** argv) {
            << ", \"estimated\": " << (r.ok ? "true" : "false") << ", \"ara\": " << r.ara
            << ", \"dominant_dir_err_deg\": " << r.dir_err_deg << ", \"ara_true_outline\": " << r.ara_true_outline
            << ", \"ara_true_outline_true_response\": " << r.ara_true_outline_response
-           << ", \"merge_ms\": " << r.merge_ms << ", \"estimate_ms\": " << r.estimate_ms << "}";
+           << ", \"merge_ms\": " << r.merge_ms << ", \"estimate_ms\": " << r.estimate_ms
+           << ", \"centre_error_px\": " << jsonList(r.centre_err_px)
+           << ", \"radius_error_px\": " << jsonList(r.radius_err_px) << "}";
     }
     json << "\n  ]";
     json << "\n}\n";
