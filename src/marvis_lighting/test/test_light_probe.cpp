@@ -143,6 +143,32 @@ TEST(BallDetector, FindsTheBallInADerivedWebcamImage) {
   EXPECT_THROW(fresh.detect(cv::Mat(10, 10, CV_16UC1)), std::invalid_argument);
 }
 
+TEST(BallDetector, OutlineIsTheOuterStepWhereTheRimIsFaint) {
+  // A ball whose rim, on its lower half, reflects something barely brighter than the wall for
+  // its outermost 1.5 px, with a bright reflection inside: two steps, the outer one the edge. On
+  // its upper half a clean edge. 8-bit gamma 2.2, each pixel the mean of 16 x 16 samples.
+  const double cx = 100.3, cy = 90.6, radius = 60.0;
+  auto linear = [&](double x, double y) {
+    const double r = std::hypot(x - cx, y - cy);
+    if (r > radius) return 0.018;                  // the wall
+    if (y > cy && r > radius - 1.5) return 0.045;  // the faint rim
+    return 0.8;
+  };
+  cv::Mat image(180, 200, CV_8UC3);
+  for (int y = 0; y < image.rows; ++y)
+    for (int x = 0; x < image.cols; ++x) {
+      double sum = 0;
+      for (int j = 0; j < 16; ++j)
+        for (int i = 0; i < 16; ++i) sum += linear(x - 0.5 + (i + 0.5) / 16, y - 0.5 + (j + 0.5) / 16);
+      image.at<cv::Vec3b>(y, x) =
+          cv::Vec3b::all(cv::saturate_cast<uchar>(std::lround(255 * std::pow(sum / 256, 1 / 2.2))));
+    }
+  const Circle found = fitOutline(image, Circle{cx + 1, cy - 1, radius - 2});
+  EXPECT_NEAR(found.x, cx, 0.15);
+  EXPECT_NEAR(found.y, cy, 0.15);
+  EXPECT_NEAR(found.radius, radius, 0.15);
+}
+
 TEST(BallDetector, CropFeedsTheTablesTheRightPixels) {
   // Crop of a rendered ball at the exact circle equals rendering the crop directly.
   const EnvironmentMap wells = loadEnvironmentMap(std::string(MARVIS_SHARED_DATA) + "/probes/wells.hdr");

@@ -123,17 +123,31 @@ std::optional<double> outermostStep(const cv::Mat& image, const Eigen::Vector2d&
   // may lie a pixel beyond); the channel that differs most; its half-way crossing.
   // Too faint a step is where the ball's content first differs, not its edge: no point.
   if (cv::norm(profile[first - 2 * kPixel] - bg, cv::NORM_INF) < 3 * tolerance) return std::nullopt;
-  const cv::Vec3d inside = linear[first - 2 * kPixel], bg_linear = linear[n - 1];
-  int c = 0;
-  for (int k = 1; k < image.channels(); ++k)
-    if (std::abs(inside[k] - bg_linear[k]) > std::abs(inside[c] - bg_linear[c])) c = k;
-  const double half = 0.5 * (inside[c] + bg_linear[c]);
-  for (int i = std::min(first + kPixel, n - 1); i > first - 2 * kPixel; --i) {
-    const double a = linear[i - 1][c] - half, b = linear[i][c] - half;
-    if (a == b || (a > 0) == (b > 0) && b != 0) continue;
-    return r0 + (i - 1 + a / (a - b)) * kStep;
-  }
-  return r0 + first * kStep;
+  const cv::Vec3d bg_linear = linear[n - 1];
+  // The half-way crossing between the background and the ball's value `depth` samples inside
+  // `first`, in the channel that differs most there.
+  auto crossing = [&](int depth) -> double {
+    const cv::Vec3d inside = linear[first - depth];
+    int c = 0;
+    for (int k = 1; k < image.channels(); ++k)
+      if (std::abs(inside[k] - bg_linear[k]) > std::abs(inside[c] - bg_linear[c])) c = k;
+    const double half = 0.5 * (inside[c] + bg_linear[c]);
+    for (int i = std::min(first + kPixel, n - 1); i > first - depth; --i) {
+      const double a = linear[i - 1][c] - half, b = linear[i][c] - half;
+      if (a == b || (a > 0) == (b > 0) && b != 0) continue;
+      return i - 1 + a / (a - b);
+    }
+    return first;
+  };
+  // Where the rim reflects something close to the background, the ball's edge is a faint step,
+  // and a bright reflection just inside it a second step: measured against the value two pixels
+  // in, the half-way crossing falls on that inner step (1-2 px inside on most of uffizi's rays,
+  // its outline 0.7 px short). So it is also taken against the value 3/4 px in: when that
+  // crossing lies more than a pixel further out, the outer step is the edge. On a clean edge the
+  // two agree within a pixel (the nearer value may still be in the edge's pixel) and the deeper
+  // one is kept. A faint band narrower than about a pixel still reads as one step.
+  const double far = crossing(2 * kPixel), near = crossing(3);
+  return r0 + (near - far > kPixel ? near : far) * kStep;
 }
 
 // Algebraic (Kasa) least-squares circle.
