@@ -39,10 +39,11 @@ class BallDetector {
 // The ball's outline near `guess` (an 8-bit grey or RGB image): on 256 rays from its
 // centre, the outermost step within inner..outer radii in any channel, to a fraction of a
 // pixel, fitted with a circle (outliers dropped). The edge is where the ball covers half a
-// pixel, in linear values (the image's encoding `gamma`). Returns `guess` when too few rays
-// find it.
+// pixel, in linear values (the image's encoding `gamma`). Each ray's sample is the mean over
+// `across` pixels each side of it (a first, coarse pass can take fewer). Returns `guess` when
+// too few rays find it.
 Circle fitOutline(const cv::Mat& image, const Circle& guess, double gamma = 2.2, double inner = 0.7,
-                  double outer = 1.35);
+                  double outer = 1.35, int across = 3);
 // Least-squares circle through the strong edge points within `band` pixels of `guess`.
 Circle refineCircle(const cv::Mat& grey, const Circle& guess, double band = 4.0);
 

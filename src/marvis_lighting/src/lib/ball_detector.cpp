@@ -56,24 +56,28 @@ std::optional<Circle> BallDetector::detect(const cv::Mat& image) {
     found = houghIn(grey, cv::Rect(0, 0, grey.cols, grey.rows), params_.min_radius_frac * side,
                     params_.max_radius_frac * side);
   // Twice: the second pass casts its rays from the corrected centre, over a narrower band.
-  if (found) found = fitOutline(image, fitOutline(image, *found, params_.gamma), params_.gamma, 0.9, 1.12);
+  if (found)
+    found = fitOutline(image, fitOutline(image, *found, params_.gamma, 0.7, 1.35, 1), params_.gamma, 0.9, 1.12);
   last_ = found;
   return found;
 }
 
 namespace {
 
-// Bilinear sample of every channel of an 8-bit image (up to 3 channels), through `lut`.
-cv::Vec3d bilinear(const cv::Mat& image, double x, double y, const std::array<double, 256>& lut) {
+// Bilinear sample of every channel of an 8-bit image (up to 3 channels), added to `value` and,
+// through `lut`, to `linear`.
+void addBilinear(const cv::Mat& image, double x, double y, const std::array<double, 256>& lut, cv::Vec3d& value,
+                 cv::Vec3d& linear) {
   const int x0 = int(std::floor(x)), y0 = int(std::floor(y)), cn = image.channels();
   const double fx = x - x0, fy = y - y0;
-  cv::Vec3d out(0, 0, 0);
+  const double w00 = (1 - fx) * (1 - fy), w10 = fx * (1 - fy), w01 = (1 - fx) * fy, w11 = fx * fy;
+  const uchar* row0 = image.ptr<uchar>(y0) + x0 * cn;
+  const uchar* row1 = image.ptr<uchar>(y0 + 1) + x0 * cn;
   for (int c = 0; c < cn; ++c) {
-    auto at = [&](int xi, int yi) { return lut[image.ptr<uchar>(yi)[xi * cn + c]]; };
-    out[c] = (1 - fy) * ((1 - fx) * at(x0, y0) + fx * at(x0 + 1, y0)) +
-             fy * ((1 - fx) * at(x0, y0 + 1) + fx * at(x0 + 1, y0 + 1));
+    const uchar a = row0[c], b = row0[cn + c], d = row1[c], e = row1[cn + c];
+    value[c] += w00 * a + w10 * b + w01 * d + w11 * e;
+    linear[c] += w00 * lut[a] + w10 * lut[b] + w01 * lut[d] + w11 * lut[e];
   }
-  return out;
 }
 
 // Where the ray from `centre` along `dir` leaves the ball, between radii r0 and r1, to a
@@ -83,30 +87,27 @@ cv::Vec3d bilinear(const cv::Mat& image, double x, double y, const std::array<do
 // grey and differ in colour), placed where the ball covers half the pixel: the half-way
 // crossing, in linear values, between the background and the ball just inside.
 std::optional<double> outermostStep(const cv::Mat& image, const Eigen::Vector2d& centre, const Eigen::Vector2d& dir,
-                                    double r0, double r1, const std::array<double, 256>& to_linear) {
+                                    double r0, double r1, const std::array<double, 256>& to_linear, int across_px) {
   constexpr double kStep = 0.25;
   constexpr int kPixel = 4;  // samples per pixel
-  static const std::array<double, 256> identity = [] {
-    std::array<double, 256> t{};
-    for (int v = 0; v < 256; ++v) t[v] = v;
-    return t;
-  }();
   const int n = int((r1 - r0) / kStep) + 1;
   std::vector<cv::Vec3d> profile(n), linear(n);
   // Each sample is the mean of a short tangential line across the ray: sensor noise averages
   // out (noise 0.4 % of full scale had moved the outline by 5 px; a radial blur moves the
-  // half-way point outwards), while the curved edge moves by only offset^2 / 2r (0.005 px at
-  // 1 px and r = 100).
+  // half-way point outwards), while the curved edge moves by only offset^2 / 2r (0.04 px at
+  // 3 px and r = 112). Seven samples rather than three: the test for a second step inside the
+  // rim compares crossings a pixel apart, and with three, noise decided it on a probe webcam's
+  // frames (uffizi's outline 0.56 px short in a bracket's longest exposure, 0.12 px with seven).
   const Eigen::Vector2d across(-dir.y(), dir.x());
-  constexpr int kAcross = 1;  // samples each side, 1 px apart
   for (int i = 0; i < n; ++i) {
     profile[i] = linear[i] = cv::Vec3d(0, 0, 0);
-    for (int j = -kAcross; j <= kAcross; ++j) {
+    for (int j = -across_px; j <= across_px; ++j) {
       const Eigen::Vector2d p = centre + (r0 + i * kStep) * dir + double(j) * across;
       if (p.x() < 0 || p.y() < 0 || p.x() >= image.cols - 1 || p.y() >= image.rows - 1) return std::nullopt;
-      profile[i] += bilinear(image, p.x(), p.y(), identity) / double(2 * kAcross + 1);
-      linear[i] += bilinear(image, p.x(), p.y(), to_linear) / double(2 * kAcross + 1);
+      addBilinear(image, p.x(), p.y(), to_linear, profile[i], linear[i]);
     }
+    profile[i] /= double(2 * across_px + 1);
+    linear[i] /= double(2 * across_px + 1);
   }
   // Background: mean and spread of the outer sixth of the ray.
   const int outer = n - n / 6;
@@ -167,7 +168,7 @@ Circle kasaFit(const std::vector<Eigen::Vector2d>& pts) {
 
 }  // namespace
 
-Circle fitOutline(const cv::Mat& image, const Circle& guess, double gamma, double inner, double outer) {
+Circle fitOutline(const cv::Mat& image, const Circle& guess, double gamma, double inner, double outer, int across) {
   if (image.depth() != CV_8U || image.channels() > 3)
     throw std::invalid_argument("fitOutline: expected 8-bit, 1-3 channels");
   std::array<double, 256> to_linear;
@@ -179,7 +180,7 @@ Circle fitOutline(const cv::Mat& image, const Circle& guess, double gamma, doubl
   const Eigen::Vector2d centre(guess.x, guess.y);
   for (int k = 0; k < kRays; ++k) {
     const Eigen::Vector2d dir(std::cos(2 * M_PI * k / kRays), std::sin(2 * M_PI * k / kRays));
-    if (const auto r = outermostStep(image, centre, dir, inner * guess.radius, outer * guess.radius, to_linear))
+    if (const auto r = outermostStep(image, centre, dir, inner * guess.radius, outer * guess.radius, to_linear, across))
       pts.push_back(centre + *r * dir);
   }
   if (pts.size() < kRays / 4) return guess;
