@@ -70,6 +70,23 @@ double ara(const Sh9& e, const Sh9& t) {
   return sum / 9;
 }
 
+// Irradiance at a unit normal from grey radiance SH (Ramamoorthi & Hanrahan's cosine lobe per
+// band: pi, 2 pi / 3, pi / 4), with this file's basis.
+double irradianceOf(const Sh9& radiance, const Eigen::Vector3d& n) {
+  const double lobe[9] = {M_PI,     2 * M_PI / 3, 2 * M_PI / 3, 2 * M_PI / 3, M_PI / 4,
+                          M_PI / 4, M_PI / 4,     M_PI / 4,     M_PI / 4};
+  const Sh9 y = basis(n);
+  double e = 0;
+  for (int i = 0; i < 9; ++i) e += lobe[i] * radiance[i] * y[i];
+  return e;
+}
+
+Sh9 greyOf(const marvis_lighting::ShCoefficients& sh) {
+  Sh9 grey;
+  for (int k = 0; k < 9; ++k) grey[k] = 0.2126 * sh.rgb[k].x() + 0.7152 * sh.rgb[k].y() + 0.0722 * sh.rgb[k].z();
+  return grey;
+}
+
 double angleDeg(const Sh9& a, const Sh9& b) {
   const Eigen::Vector3d u(a[3], a[1], a[2]), v(b[3], b[1], b[2]);
   return std::acos(std::clamp(u.normalized().dot(v.normalized()), -1.0, 1.0)) * 180 / M_PI;
@@ -108,6 +125,8 @@ struct Result {
   std::string bag, head, environment;
   int estimates = 0;
   double ara_median = std::nan(""), dir_err_median = std::nan(""), ms_median = std::nan("");
+  // The same pixels shaded with the true SH and the albedo prior: the fit's own error.
+  double ceiling_ara_median = std::nan(""), ceiling_dir_err_median = std::nan("");
 };
 
 Result run(const std::string& bag, int finish_after, int every, double band2_ridge) {
@@ -127,7 +146,7 @@ Result run(const std::string& bag, int finish_after, int every, double band2_rid
   marvis_sim::RgbdFrame f;
   marvis_tracking::FaceSegmenter segmenter{marvis_tracking::FaceSegmentationParams{}};
   std::unique_ptr<marvis_tracking::KinfuTracker> tracker;
-  std::vector<double> aras, errors, ms;
+  std::vector<double> aras, errors, ms, ceiling_aras, ceiling_errors;
   int tracked_since_finish = 0;
   for (int i = 0; reader.next(f); ++i) {
     if (!tracker) {
@@ -146,16 +165,26 @@ Result run(const std::string& bag, int finish_after, int every, double band2_rid
     const auto t0 = std::chrono::steady_clock::now();
     const cv::Mat normals = marvis_lighting::normalsFromDepth(tracker->modelView().depth, f.fx, f.fy, f.cx, f.cy);
     std::string why;
-    const auto sh = marvis_lighting::estimateShFromFace(
-        marvis_lighting::faceSamples(f.rgb, normals, cv::Mat(), f.fx, f.fy, f.cx, f.cy, params), params, why);
+    const auto samples = marvis_lighting::faceSamples(f.rgb, normals, cv::Mat(), f.fx, f.fy, f.cx, f.cy, params);
+    const auto sh = marvis_lighting::estimateShFromFace(samples, params, why);
     ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
     if (!sh) continue;
-    Sh9 grey;
-    for (int k = 0; k < 9; ++k) grey[k] = 0.2126 * sh->rgb[k].x() + 0.7152 * sh->rgb[k].y() + 0.0722 * sh->rgb[k].z();
-    aras.push_back(ara(grey, truth));
-    errors.push_back(angleDeg(grey, truth));
+    aras.push_back(ara(greyOf(*sh), truth));
+    errors.push_back(angleDeg(greyOf(*sh), truth));
+    // The ceiling: the same pixels, shaded here with the true SH at the model's normals and the
+    // albedo prior (Lambertian, clamped at 0), estimated again. What it misses is the fit's own.
+    auto shaded = samples;
+    for (auto& smp : shaded)
+      smp.rgb = (params.exposure * params.albedo * std::max(0.0, irradianceOf(truth, smp.normal.cast<double>())) / M_PI)
+                    .cast<float>();
+    if (const auto ceiling = marvis_lighting::estimateShFromFace(shaded, params, why)) {
+      ceiling_aras.push_back(ara(greyOf(*ceiling), truth));
+      ceiling_errors.push_back(angleDeg(greyOf(*ceiling), truth));
+    }
   }
   res.estimates = int(aras.size());
+  res.ceiling_ara_median = median(ceiling_aras);
+  res.ceiling_dir_err_median = median(ceiling_errors);
   res.ara_median = median(aras);
   res.dir_err_median = median(errors);
   res.ms_median = median(ms);
@@ -172,8 +201,8 @@ void mergeSummary(const std::string& path, const std::string& keys) {
   const std::size_t at = s.find("\"summary\": {");
   if (at == std::string::npos) return;
   // Drop the keys of an earlier merge, then add these after the brace.
-  for (const char* key :
-       {"ara_w128_face_min", "dominant_dir_err_deg_face_max", "face_ms_median", "face_estimates_min"}) {
+  for (const char* key : {"ara_w128_face_min", "dominant_dir_err_deg_face_max", "face_ms_median", "face_estimates_min",
+                          "ara_w128_face_ceiling_min", "dominant_dir_err_deg_face_ceiling_max"}) {
     const std::size_t k = s.find(std::string("\"") + key + "\"");
     if (k == std::string::npos) continue;
     const std::size_t end = s.find_first_of(",}", k);
@@ -214,24 +243,31 @@ int main(int argc, char** argv) {
   }
   try {
     std::vector<Result> results;
-    double ara_min = 1, dir_max = 0;
+    double ara_min = 1, dir_max = 0, ceiling_ara_min = 1, ceiling_dir_max = 0;
     int estimates_min = 1 << 30;
     std::vector<double> ms;
-    std::printf("%-9s %-7s %9s %10s %14s %8s\n", "head", "env", "estimates", "ARA", "light dir err", "ms");
+    std::printf("%-9s %-7s %9s %10s %14s %8s   %s\n", "head", "env", "estimates", "ARA", "light dir err", "ms",
+                "ceiling: ARA / dir err (true SH shading at the model's normals)");
     for (const std::string& bag : bags) {
       const Result r = run(bag, finish_after, every, band2_ridge);
-      std::printf("%-9s %-7s %9d %9.1f%% %13.1f° %8.2f\n", r.head.c_str(), r.environment.c_str(), r.estimates,
-                  100 * r.ara_median, r.dir_err_median, r.ms_median);
+      std::printf("%-9s %-7s %9d %9.1f%% %13.1f° %8.2f   %.1f%% / %.1f°\n", r.head.c_str(), r.environment.c_str(),
+                  r.estimates, 100 * r.ara_median, r.dir_err_median, r.ms_median, 100 * r.ceiling_ara_median,
+                  r.ceiling_dir_err_median);
       std::fflush(stdout);
       ara_min = std::min(ara_min, r.estimates ? r.ara_median : -1e9);
       dir_max = std::max(dir_max, r.estimates ? r.dir_err_median : 180.0);
       estimates_min = std::min(estimates_min, r.estimates);
+      ceiling_ara_min = std::min(ceiling_ara_min, std::isfinite(r.ceiling_ara_median) ? r.ceiling_ara_median : -1e9);
+      ceiling_dir_max =
+          std::max(ceiling_dir_max, std::isfinite(r.ceiling_dir_err_median) ? r.ceiling_dir_err_median : 180.0);
       if (std::isfinite(r.ms_median)) ms.push_back(r.ms_median);
       results.push_back(r);
     }
     std::ostringstream keys;
     keys << "\"ara_w128_face_min\": " << num(ara_min) << ", \"dominant_dir_err_deg_face_max\": " << num(dir_max)
-         << ", \"face_ms_median\": " << num(median(ms)) << ", \"face_estimates_min\": " << estimates_min;
+         << ", \"face_ms_median\": " << num(median(ms)) << ", \"face_estimates_min\": " << estimates_min
+         << ", \"ara_w128_face_ceiling_min\": " << num(ceiling_ara_min)
+         << ", \"dominant_dir_err_deg_face_ceiling_max\": " << num(ceiling_dir_max);
     std::ofstream json(out);
     if (!json) throw std::runtime_error("cannot write " + out);
     json << "{\n  \"summary\": {" << keys.str() << "},\n  \"recordings\": [";
@@ -240,7 +276,9 @@ int main(int argc, char** argv) {
            << "\", \"environment\": \"" << results[i].environment << "\", \"estimates\": " << results[i].estimates
            << ", \"ara_median\": " << num(results[i].ara_median)
            << ", \"dominant_dir_err_deg_median\": " << num(results[i].dir_err_median)
-           << ", \"ms_median\": " << num(results[i].ms_median) << "}";
+           << ", \"ms_median\": " << num(results[i].ms_median)
+           << ", \"ceiling_ara_median\": " << num(results[i].ceiling_ara_median)
+           << ", \"ceiling_dominant_dir_err_deg_median\": " << num(results[i].ceiling_dir_err_median) << "}";
     json << "\n  ]\n}\n";
     json.close();
     mergeSummary(merge, keys.str());
