@@ -52,6 +52,9 @@ inline float bracketWeight(int value) { return std::clamp((254 - value) / 24.0f,
 // exposures, or a frame count other than `expected` (when > 0: a missing exposure).
 std::string checkBracket(const std::vector<cv::Mat>& frames, const std::vector<double>& exposures, int expected = 0);
 
+// The mean of the balls a bracket's frames show (centre and radius): the geometry it is merged in.
+Circle meanBall(const std::vector<Circle>& balls);
+
 // The radiance (CV_32FC3, w x w, cropBall's pixel convention) of the ball in a bracket whose
 // frame k shows it at balls[k], cropped at the balls' mean. A pixel clipped in every frame keeps the shortest
 // exposure's (lower-bound) value, one black in every frame the longest exposure's.

@@ -169,6 +169,13 @@ cv::Rect squareAround(const Circle& b, int margin, const cv::Size& image) {
 
 }  // namespace
 
+Circle meanBall(const std::vector<Circle>& balls) {
+  Circle mean{0, 0, 0};
+  for (const Circle& b : balls)
+    mean.x += b.x / balls.size(), mean.y += b.y / balls.size(), mean.radius += b.radius / balls.size();
+  return mean;
+}
+
 cv::Mat mergeBracketCrop(const std::vector<cv::Mat>& frames, const std::vector<double>& exposures,
                          const std::vector<Circle>& balls, const ResponseCurve& response, int w) {
   const std::string why = checkBracket(frames, exposures);
@@ -178,9 +185,7 @@ cv::Mat mergeBracketCrop(const std::vector<cv::Mat>& frames, const std::vector<d
   // Merged per camera pixel (a crop pixel's footprint mixes pixels one frame clips and
   // another does not), in the geometry of the bracket's mean ball: each frame's weights and
   // weighted radiance are moved there (bilinear; exact for a ball that did not move).
-  Circle ref{0, 0, 0};
-  for (const Circle& b : balls)
-    ref.x += b.x / balls.size(), ref.y += b.y / balls.size(), ref.radius += b.radius / balls.size();
+  const Circle ref = meanBall(balls);
   const cv::Rect ref_roi = squareAround(ref, 2, frames[0].size());
   if (ref_roi.empty()) throw std::invalid_argument("mergeBracketCrop: the ball is outside the frames");
   cv::Mat num = cv::Mat::zeros(ref_roi.size(), CV_32FC3), den = cv::Mat::zeros(ref_roi.size(), CV_32FC3);
@@ -246,7 +251,8 @@ cv::Point2d bracketShift(const cv::Mat& from, double from_exposure, const cv::Ma
   // shorter frame reads nearly black the template's gradient, and so its weight, is small).
   // Chosen on the template alone: selecting on the noisy frame too (as in log radiance) biases.
   constexpr float kReadable = 0.002f;
-  constexpr double kMaxShift = 3.0;  // px
+  constexpr double kMaxShift = 3.0;        // px
+  constexpr std::size_t kMinShared = 100;  // pixels
   const float min_radiance = float(kReadable / to_exposure);
   struct Sample {
     int x, y;
@@ -261,14 +267,14 @@ cv::Point2d bracketShift(const cv::Mat& from, double from_exposure, const cv::Ma
       samples.push_back({x, y, tmpl.at<float>(y, x), 0.5f * (tmpl.at<float>(y, x + 1) - tmpl.at<float>(y, x - 1)),
                          0.5f * (tmpl.at<float>(y + 1, x) - tmpl.at<float>(y - 1, x))});
     }
-  if (samples.size() < 100) return {0, 0};
+  if (samples.size() < kMinShared) return {0, 0};
   double sxx = 0, sxy = 0, syy = 0;
   for (const Sample& s : samples) sxx += s.gx * s.gx, sxy += s.gx * s.gy, syy += s.gy * s.gy;
   const double det = sxx * syy - sxy * sxy;
   if (det <= 1e-6 * (sxx + syy) * (sxx + syy)) return {0, 0};  // no texture, or edges of one direction
   // to(p + d) = from(p); each step solves the template's normal equations (inverse compositional).
   cv::Point2d d(0, 0);
-  int used = 0;
+  std::size_t used = 0;
   for (int iteration = 0; iteration < 20; ++iteration) {
     double sxe = 0, sye = 0;
     used = 0;
@@ -286,7 +292,7 @@ cv::Point2d bracketShift(const cv::Mat& from, double from_exposure, const cv::Ma
       sxe += s.gx * e, sye += s.gy * e;
       ++used;
     }
-    if (used < 100) return {0, 0};
+    if (used < kMinShared) return {0, 0};
     const cv::Point2d step((syy * sxe - sxy * sye) / det, (sxx * sye - sxy * sxe) / det);
     d += step;
     // Without a pyramid, Lucas-Kanade converges within about the width of the template's edges;
@@ -294,7 +300,7 @@ cv::Point2d bracketShift(const cv::Mat& from, double from_exposure, const cv::Ma
     if (std::hypot(d.x, d.y) > kMaxShift) return {0, 0};
     if (std::hypot(step.x, step.y) < 0.005) break;
   }
-  if (shared) *shared = used;
+  if (shared) *shared = int(used);
   return d;
 }
 

@@ -114,12 +114,7 @@ std::optional<ProbeEstimate> ProbeEstimator::updateBracket(const std::vector<cv:
                                            exposures[order[n]], response_, around);
     balls[order[n]] = Circle{previous.x + moved.x, previous.y + moved.y, previous.radius};
   }
-  Circle mean_ball{0, 0, 0};
-  for (const Circle& b : balls) {
-    mean_ball.x += b.x / frames.size();
-    mean_ball.y += b.y / frames.size();
-    mean_ball.radius += b.radius / frames.size();
-  }
+  const Circle mean_ball = meanBall(balls);
   const ProbeTable& table = tableFor(mean_ball);
   double saturated = 0, mean = 0;
   exposureStats(cropBall(frames[shortest], balls[shortest], params_.w), table, saturated, mean);

@@ -369,10 +369,7 @@ std::vector<BracketRow> bracketStudy(const std::string& data, const Eigen::Matri
         row.centre_err_px.push_back(std::hypot(found.x - truth_k.x, found.y - truth_k.y));
         row.radius_err_px.push_back(found.radius - truth_k.radius);
       }
-      Circle mean_ball{0, 0, 0};
-      for (const Circle& b : true_balls)
-        mean_ball.x += b.x / n, mean_ball.y += b.y / n, mean_ball.radius += b.radius / n;
-      const ProbeTable& table = estimator.tableFor(mean_ball);
+      const ProbeTable& table = estimator.tableFor(meanBall(true_balls));
       row.ara_true_outline = independentAra(
           toSh9(estimateShLinear(mergeBracketCrop(bracket, times, true_balls, response, 128), table)), truth);
       row.ara_true_outline_response =
@@ -502,7 +499,8 @@ int main(int argc, char** argv) {
     std::vector<double> b3_estimate_ms, b3_merge_ms;
     for (const BracketRow& r : bracket_rows) {
       std::string placed;
-      for (double e : r.centre_err_px) placed += " " + std::to_string(e).substr(0, 4);
+      char px[16];
+      for (double e : r.centre_err_px) placed += (std::snprintf(px, sizeof px, " %.2f", e), px);
       std::printf("%-8s %9d %9.2f%% %13.1f° %13.2f%% %15.2f%% %10.2f %12.3f %s%s\n", r.env.c_str(), r.frames,
                   100 * r.ara, r.dir_err_deg, 100 * r.ara_true_outline, 100 * r.ara_true_outline_response, r.merge_ms,
                   r.estimate_ms, placed.c_str(), r.ok ? "" : "  (refused)");
