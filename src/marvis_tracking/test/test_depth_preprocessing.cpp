@@ -1,6 +1,7 @@
 #include "marvis_tracking/depth_preprocessing.hpp"
 
 #include <Eigen/Core>
+#include <Eigen/Eigenvalues>
 #include <gtest/gtest.h>
 #include <opencv2/imgproc.hpp>
 
@@ -155,4 +156,32 @@ TEST(DepthPreprocessing, NormalsOfASphere) {
     }
   EXPECT_GT(checked, 250);  // every 7th pixel of the cap facing the camera
   EXPECT_LT(worst_deg, 1.0);
+}
+
+TEST(DepthPreprocessing, SmallestEigenvectorAgreesWithEigensSolver) {
+  // Covariances of noisy patches, flat to strongly curved (second eigenvalue down to twice the
+  // smallest), in any orientation: the eigenvector of the smallest eigenvalue to 0.01 deg.
+  std::mt19937 rng(7);
+  std::normal_distribution<float> gauss(0.f, 1.f);
+  std::uniform_real_distribution<float> ratio(0.f, 0.5f);
+  double worst_deg = 0;
+  for (int i = 0; i < 2000; ++i) {
+    const Eigen::Matrix3f Q =
+        Eigen::Quaternionf(gauss(rng), gauss(rng), gauss(rng), gauss(rng)).normalized().toRotationMatrix();
+    const float l2 = 1e-5f, l1 = l2 * (0.3f + ratio(rng)), l0 = l1 * ratio(rng);
+    const Eigen::Matrix3f C = Q * Eigen::Vector3f(l0, l1, l2).asDiagonal() * Q.transpose();
+    const float c[6] = {C(0, 0), C(0, 1), C(0, 2), C(1, 1), C(1, 2), C(2, 2)};
+    float n[3];
+    ASSERT_TRUE(smallestEigenvector(c, n)) << i;
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> exact(C.cast<double>());
+    // The angle from the cross product: acos near 1 would read float rounding as 0.02 deg.
+    const Eigen::Vector3d e = exact.eigenvectors().col(0), m(n[0], n[1], n[2]);
+    worst_deg = std::max(worst_deg, std::atan2(e.cross(m).norm(), std::abs(e.dot(m))) * 180 / M_PI);
+  }
+  EXPECT_LT(worst_deg, 0.01);
+  // Points on a line (two eigenvalues ~0) or none at all: no normal.
+  const float line[6] = {1e-5f, 0, 0, 0, 0, 0}, zero[6] = {0, 0, 0, 0, 0, 0};
+  float n[3];
+  EXPECT_FALSE(smallestEigenvector(line, n));
+  EXPECT_FALSE(smallestEigenvector(zero, n));
 }

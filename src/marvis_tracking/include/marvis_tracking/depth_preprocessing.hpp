@@ -36,10 +36,18 @@ void cutBeyond(cv::Mat& depth_m, float z_max);
 
 // V(u, v) = D(u, v) K^-1 [u v 1]^T.
 cv::Mat vertexMap(const cv::Mat& depth_m, const PinholeCameraf& K);
+void vertexMap(const cv::Mat& depth_m, const PinholeCameraf& K, cv::Mat& out);  // into out's memory if it fits
 
 // Unit normals facing the camera, from the covariance of the valid vertices within
 // `radius` pixels and `max_distance` metres of each vertex (at least 5 of them).
 cv::Mat normalMap(const cv::Mat& vertices, int radius = 2, float max_distance = 0.02f);
+void normalMap(const cv::Mat& vertices, cv::Mat& out, int radius = 2, float max_distance = 0.02f);
+
+// The unit eigenvector of the smallest eigenvalue of a symmetric positive semi-definite 3x3
+// matrix c = {xx, xy, xz, yy, yz, zz} whose other two eigenvalues are well above it (a surface
+// patch's covariance), to 1e-4 rad; false when the two smallest are both ~0 (collinear points).
+// The adjugate raised to the 16th power: a fraction of a closed-form solver's time (its cubic's trig).
+bool smallestEigenvector(const float c[6], float n[3]);
 
 // Level 0 is the input; each next level halves the size, averaging the 2x2 block's pixels
 // that lie within 3 sigma_c of the block's first valid pixel (no blur across edges).

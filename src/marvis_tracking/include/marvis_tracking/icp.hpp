@@ -43,6 +43,9 @@ struct LiveFrame {
 // Builds the live pyramid from a filtered depth map (CV_32FC1 metres): depth pyramid,
 // vertex maps, covariance normals.
 LiveFrame makeLiveFrame(const cv::Mat& depth_m, const PinholeCameraf& K, int levels = 3);
+// The same into `frame`'s maps, reusing their memory: a tracker's frames are all one size, and
+// fresh maps (10 MB a frame) cost page faults every frame.
+void makeLiveFrame(const cv::Mat& depth_m, const PinholeCameraf& K, int levels, LiveFrame& frame);
 
 struct IcpResult {
   bool ok = false;

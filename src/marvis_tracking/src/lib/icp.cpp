@@ -47,9 +47,11 @@ IcpEquations accumulate(const cv::Mat& verts, const cv::Mat& norms, const ModelV
         if (std::isnan(nr[u][2]) || std::isnan(vr[u][2])) continue;
         const Eigen::Vector3f pl = R * Eigen::Vector3f(vr[u][0], vr[u][1], vr[u][2]) + t;
         if (pl.z() <= 0) continue;
-        const int x = int(std::lround(K.fx * pl.x() / pl.z() + K.cx));
-        const int y = int(std::lround(K.fy * pl.y() / pl.z() + K.cy));
-        if (x < 0 || y < 0 || x >= ref.vertices.cols || y >= ref.vertices.rows) continue;
+        // The nearest pixel, rounded without libm's lround (a call per point; the range test
+        // first also keeps the conversion defined).
+        const float fx = K.fx * pl.x() / pl.z() + K.cx, fy = K.fy * pl.y() / pl.z() + K.cy;
+        if (!(fx >= -0.5f && fy >= -0.5f && fx < ref.vertices.cols - 0.5f && fy < ref.vertices.rows - 0.5f)) continue;
+        const int x = int(fx + 0.5f), y = int(fy + 0.5f);
         const cv::Vec3f& qv = ref.vertices.ptr<cv::Vec3f>(y)[x];
         const cv::Vec3f& qn = ref.normals.ptr<cv::Vec3f>(y)[x];
         if (std::isnan(qn[2])) continue;
@@ -122,12 +124,18 @@ int LiveFrame::validFinest() const {
 
 LiveFrame makeLiveFrame(const cv::Mat& depth, const PinholeCameraf& K, int levels) {
   LiveFrame f;
-  const std::vector<cv::Mat> pyramid = depthPyramid(depth, levels);
-  for (int l = 0; l < levels; ++l) {
-    f.vertices.push_back(vertexMap(pyramid[std::size_t(l)], K.level(l)));
-    f.normals.push_back(normalMap(f.vertices.back(), l == 0 ? 2 : 1, 0.02f));
-  }
+  makeLiveFrame(depth, K, levels, f);
   return f;
+}
+
+void makeLiveFrame(const cv::Mat& depth, const PinholeCameraf& K, int levels, LiveFrame& f) {
+  const std::vector<cv::Mat> pyramid = depthPyramid(depth, levels);
+  f.vertices.resize(std::size_t(levels));
+  f.normals.resize(std::size_t(levels));
+  for (std::size_t l = 0; l < std::size_t(levels); ++l) {
+    vertexMap(pyramid[l], K.level(int(l)), f.vertices[l]);
+    normalMap(f.vertices[l], f.normals[l], l == 0 ? 2 : 1, 0.02f);
+  }
 }
 
 IcpResult alignToModel(const LiveFrame& live, const ModelView& ref, const PinholeCameraf& K,

@@ -361,7 +361,7 @@ FrameReport KinfuTracker::process(const cv::Mat& depth, const cv::Mat& raw, cons
     return report;
   }
   const auto t0 = Clock::now();
-  live_ = makeLiveFrame(depth, K_, params_.pyramid_levels);
+  makeLiveFrame(depth, K_, params_.pyramid_levels, live_);
   const LiveFrame& live = live_;
   report.times.maps_ms = msSince(t0);
 

@@ -109,9 +109,10 @@ bool hasDepth(T d) {
 template <typename T>
 T sampleDepth(const cv::Mat& raw, float x, float y, T none) {
   if (!(x >= -0.5f && y >= -0.5f && x < raw.cols - 0.5f && y < raw.rows - 0.5f)) return none;
-  const int xn = std::min(int(std::lround(x)), raw.cols - 1), yn = std::min(int(std::lround(y)), raw.rows - 1);
+  // Rounded and floored without libm calls (five per pixel were a third of the time); x, y >= -0.5.
+  const int xn = std::min(int(x + 0.5f), raw.cols - 1), yn = std::min(int(y + 0.5f), raw.rows - 1);
   const T nearest = raw.at<T>(yn, xn);
-  const int x0 = int(std::floor(x)), y0 = int(std::floor(y));
+  const int x0 = int(x) - (x < 0), y0 = int(y) - (y < 0);
   if (x0 < 0 || y0 < 0 || x0 + 1 >= raw.cols || y0 + 1 >= raw.rows) return nearest;
   const T d00 = raw.at<T>(y0, x0), d01 = raw.at<T>(y0, x0 + 1), d10 = raw.at<T>(y0 + 1, x0),
           d11 = raw.at<T>(y0 + 1, x0 + 1);
@@ -124,7 +125,7 @@ T sampleDepth(const cv::Mat& raw, float x, float y, T none) {
   const float bottom = float(d10) + ax * (float(d11) - float(d10));
   const float d = top + ay * (bottom - top);
   if constexpr (std::is_floating_point_v<T>) return T(d);
-  return T(std::lround(d));
+  return T(d + 0.5f);  // d > 0: rounds as lround does
 }
 
 template <typename T>
