@@ -275,6 +275,12 @@ HeadResult benchHead(const std::string& head_name, const std::string& data, cons
     for (const auto& [name, s] : seqs)
       std::cout << "  " << head_name << " " << name << ": tracked " << F[name + "_tracked_ratio"] << ", within 3 mm "
                 << F[name + "_tracked_3mm_ratio"] << ", overlay RMS " << F[name + "_overlay_rms_mm"] << " mm\n";
+    if (const auto live = seqs.find("live"); live != seqs.end()) {  // where a speed-up shows
+      std::cout << "  " << head_name << " live, median ms:";
+      for (const char* stage : {"detect", "filter", "maps", "icp", "raycast", "live_tracking", "live_path"})
+        std::cout << " " << stage << " " << median(live->second.ms.at(stage));
+      std::cout << "\n";
+    }
     return result;
   }
   const Sequence& live = seqs["live"];
