@@ -6,6 +6,7 @@ one), the augmented images' rate and their latency (arrival minus when their col
 published), and it keeps every error the chain logs. After the warm-up, memory must stay flat
 (its fitted growth over the run), rate and latency must not decay (the last third against the
 first), and no error may be logged. make soak runs it for an hour; make test for a minute."""
+import collections
 import json
 import os
 import sys
@@ -41,7 +42,9 @@ class Soak(unittest.TestCase):
     def setUpClass(cls):
         rospy.init_node("check_soak")
         cls.lock = threading.Lock()
-        cls.errors, cls.arrivals, cls.published = [], [], {}
+        # arrivals: only the current sampling window's, pruned by the sampler, so that an hour's
+        # run neither grows the harness nor lengthens the scan it makes under the lock.
+        cls.errors, cls.arrivals, cls.published = [], collections.deque(), {}
         rospy.Subscriber("/rosout", Log, cls.on_log, queue_size=500)
         # The augmented images, as a viewer takes them (the chain composes only for one); of
         # each only its stamp, read from the raw bytes.
@@ -93,7 +96,9 @@ class Soak(unittest.TestCase):
             while not done.wait(sample_s):
                 now = time.time()
                 with self.lock:
-                    window = [lat for w, lat in self.arrivals if now - sample_s <= w < now]
+                    while self.arrivals and self.arrivals[0][0] < now - sample_s:
+                        self.arrivals.popleft()
+                    window = [lat for w, lat in self.arrivals if w < now]
                 rss = {n: rss_mb(p) for n, p in pids.items()}
                 lat = [v for v in window if v is not None]
                 samples.append({"t_s": round(now - start, 1), "rss_mb": round(sum(v for v in rss.values() if v), 1),
