@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 #include <opencv2/imgproc.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 
@@ -48,6 +49,48 @@ TEST(DepthPreprocessing, BilateralSmoothsNoiseButKeepsEdgesAndHoles) {
   EXPECT_NEAR(f.at<float>(30, 39), 0.7f, 0.003f);
   EXPECT_NEAR(f.at<float>(30, 40), 0.9f, 0.003f);
   EXPECT_EQ(f.at<float>(30, 20), 0.0f);
+}
+
+// The filter's own exp() and row-wise sums against the definition, summed in double with
+// std::exp: holes, NaN, a step far beyond sigma_c and the image's borders included.
+TEST(DepthPreprocessing, BilateralAgreesWithTheDirectSum) {
+  cv::Mat depth(37, 53, CV_32FC1);
+  std::mt19937 rng(5);
+  std::normal_distribution<float> noise(0.f, 0.01f);
+  std::uniform_real_distribution<float> uniform(0.f, 1.f);
+  for (int v = 0; v < depth.rows; ++v)
+    for (int u = 0; u < depth.cols; ++u) {
+      const float p = uniform(rng);
+      depth.at<float>(v, u) = p < 0.1f ? 0.f : p < 0.15f ? std::nanf("") : (u < 20 ? 0.7f : 1.1f) + noise(rng);
+    }
+  for (const bool disk : {false, true}) {
+    BilateralParams p;
+    p.disk = disk;
+    const cv::Mat ours = bilateralFilterDepth(depth, p);
+    double worst = 0;
+    for (int v = 0; v < depth.rows; ++v)
+      for (int u = 0; u < depth.cols; ++u) {
+        const float z = depth.at<float>(v, u);
+        if (!(z > 0)) {
+          EXPECT_EQ(ours.at<float>(v, u), 0.f) << v << "," << u;
+          continue;
+        }
+        double sum = 0, weight = 0;
+        for (int dv = -p.radius; dv <= p.radius; ++dv)
+          for (int du = -p.radius; du <= p.radius; ++du) {
+            const int y = v + dv, x = u + du;
+            if (y < 0 || x < 0 || y >= depth.rows || x >= depth.cols || (disk && du * du + dv * dv > 9)) continue;
+            const double zn = depth.at<float>(y, x);
+            if (!(zn > 0)) continue;
+            const double w = std::exp(-(du * du + dv * dv) / (2.0 * p.sigma_d * p.sigma_d) -
+                                      (zn - z) * (zn - z) / (2.0 * p.sigma_c * p.sigma_c));
+            sum += w * zn;
+            weight += w;
+          }
+        worst = std::max(worst, std::abs(ours.at<float>(v, u) - sum / weight));
+      }
+    EXPECT_LT(worst, 1e-6) << "disk " << disk;  // 1 um
+  }
 }
 
 TEST(DepthPreprocessing, CutRemovesTheBackground) {
