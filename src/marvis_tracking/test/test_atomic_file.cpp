@@ -7,6 +7,7 @@
 
 #include <sys/stat.h>
 
+#include <filesystem>
 #include <fstream>
 #include <iterator>
 
@@ -61,4 +62,15 @@ TEST(AtomicFile, NoTemporaryFileLeavesThePreviousFile) {
   EXPECT_EQ(slurp(path), "good model");
   ::rmdir((path + ".tmp").c_str());
   std::remove(path.c_str());
+}
+
+// A model saved into a folder not made yet (model_out:=/new/folder/model): the folder is made.
+// A fresh machine's first run had saved nothing this way.
+TEST(AtomicFile, MakesAFolderNamedForTheFirstTime) {
+  const std::string folder = ::testing::TempDir() + "marvis_atomic_new/a/b";
+  std::filesystem::remove_all(::testing::TempDir() + "marvis_atomic_new");
+  const std::string path = folder + "/model.tsdf";
+  marvis_msgs::writeFileAtomically(path, "test file", [](std::ostream& out) { out << "model"; });
+  EXPECT_EQ(slurp(path), "model");
+  std::filesystem::remove_all(::testing::TempDir() + "marvis_atomic_new");
 }

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <functional>
 #include <stdexcept>
@@ -17,6 +18,10 @@ namespace marvis_msgs {
 inline void writeFileAtomically(const std::string& path, const std::string& what,
                                 const std::function<void(std::ostream&)>& write) {
   const std::string tmp = path + ".tmp";
+  // A folder named for the first time (model_out:=/new/folder/model) is made, as a user expects.
+  const std::filesystem::path folder = std::filesystem::path(path).parent_path();
+  std::error_code ignored;  // a folder that cannot be made shows as the write's error below
+  if (!folder.empty()) std::filesystem::create_directories(folder, ignored);
   {
     std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
     if (!out)

@@ -45,6 +45,7 @@
 #include <chrono>
 #include <condition_variable>
 #include <deque>
+#include <filesystem>
 #include <mutex>
 #include <thread>
 
@@ -98,6 +99,13 @@ class CompositorNodelet : public nodelet::Nodelet {
     params.positive("max_reference_age", max_reference_age_);
     params.atLeast("snapshot_every", snapshot_every_, 0);
     params.atLeast("cycle_every", cycle_every_, 0);
+    if (!snapshot_dir_.empty()) {  // a folder named for the first time is made
+      std::error_code error;
+      std::filesystem::create_directories(snapshot_dir_, error);
+      if (error)
+        NODELET_ERROR("compositor: cannot make the snapshot folder %s (%s): no snapshots", snapshot_dir_.c_str(),
+                      error.message().c_str());
+    }
     if (!params.accept(getName(), diagnostics_.get())) return;
     tf_listener_ = std::make_unique<tf2_ros::TransformListener>(tf_buffer_);
     it_ = std::make_unique<image_transport::ImageTransport>(nh);
