@@ -99,7 +99,8 @@ target_link_libraries(bench_head_pose marvis_sim ${catkin_LIBRARIES})
 
 # The tracking benchmark (issue 3): our tracker on the recordings against the ground truth.
 add_executable(bench_tracking src/tools/bench_tracking.cpp)
-target_link_libraries(bench_tracking marvis_sim marvis_sim_bag_frames ${catkin_LIBRARIES})
+# opencv_rgbd (libopencv-contrib-dev): FastICPOdometry, timed beside ours on the same frames.
+target_link_libraries(bench_tracking marvis_sim marvis_sim_bag_frames opencv_rgbd ${catkin_LIBRARIES})
 # Issue 14: does reconstruction start under every lighting environment (face, depth blob)?
 add_executable(bench_tracking_start src/tools/bench_tracking_start.cpp)
 target_link_libraries(bench_tracking_start marvis_sim marvis_sim_bag_frames ${catkin_LIBRARIES})

@@ -25,7 +25,7 @@
   <depend>tf2_eigen</depend>
   <depend>nodelet</depend>
   <depend>pluginlib</depend>
-  <build_depend>libopencv-contrib-dev</build_depend>  <!-- FastICPOdometry (opencv_rgbd), a peer in bench_tracking_peers -->
+  <build_depend>libopencv-contrib-dev</build_depend>  <!-- FastICPOdometry (opencv_rgbd), a peer in bench_tracking and bench_tracking_peers -->
   <build_depend>libopen3d-dev</build_depend>  <!-- Open3D, a peer in bench_tracking_peers -->
   <test_depend>rostest</test_depend>
   <test_depend>diagnostic_msgs</test_depend>  <!-- the rostests read /diagnostics -->

@@ -6,9 +6,11 @@
 // and left out of the errors. Per-stage times and the whole per-frame path (face detection and
 // segmentation included), ATE and rotation RMSE against the ground truth, the overlay error on
 // the true skin, the model's surface error against the true iso-surface, the fraction of
-// frames within 3 mm and the frames needed to relocalize. The peers' summary
-// (bench_tracking_peers, same frames) and the start under every environment
-// (bench_tracking_start) are merged in.
+// frames within 3 mm and the frames needed to relocalize. OpenCV's FastICPOdometry is timed
+// beside ours on each `live` frame (FastIcpTimer): the summary's times of it are those. The
+// peers' summary (bench_tracking_peers, same frames: their accuracy, and their times from that
+// process as *_separate_process) and the start under every environment (bench_tracking_start)
+// are merged in.
 //
 // Usage: bench_tracking --data ../shared/data --bags bags --out build/bench/tracking.json
 //                       [--peers build/bench/tracking_peers.json] [--heads headsq,chris_t1]
@@ -28,7 +30,10 @@
 #include "marvis_tracking/face_segmentation.hpp"
 #include "marvis_tracking/kinfu_tracker.hpp"
 
+#include "fast_icp_peer.hpp"
+
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <memory>
 #include <cmath>
@@ -60,8 +65,43 @@ struct Sequence {
 
 double median(std::vector<double> v) { return marvis_sim::medianOf(std::move(v)); }
 
+// OpenCV's FastICPOdometry, with OpenCV's defaults and with our gates, timed on each frame of
+// `live` beside ours in this process, alternating which goes first: the time to compare ours
+// with, free of a host whose speed changes between runs. It is given the head as
+// bench_tracking_peers gives it (its HeadFrames: the head box and depth band, found untimed by a
+// segmenter of its own) and timed as there: the frame's pyramids built once, then the ICP
+// against the previous frame. Its accuracy is bench_tracking_peers' to score.
+struct FastIcpTimer {
+  std::array<marvis_sim::FastIcpParams, 2> params{marvis_sim::openCvDefaultFastIcpParams(),
+                                                  marvis_sim::FastIcpParams{}};
+  std::array<cv::Ptr<cv::rgbd::FastICPOdometry>, 2> icp;
+  std::array<cv::Ptr<cv::rgbd::OdometryFrame>, 2> previous;
+  std::array<std::vector<double>, 2> ms;  // per frame after the first: defaults, ours
+  FaceSegmenter head;
+  bool focal_set = false;
+
+  void step(const marvis_sim::RgbdFrame& f) {
+    if (!focal_set) head.setFocalLength(float(f.fx)), focal_set = true;
+    cv::Mat depth_mm = f.depth_mm.clone();
+    depth_mm.setTo(0, head.process(f.rgb, f.depth_mm, true).raw_m <= 0);
+    const cv::Mat depth_m = marvis_sim::depthMetresWithin(depth_mm, 1.3);
+    for (std::size_t k = 0; k < icp.size(); ++k) {
+      if (!icp[k]) icp[k] = marvis_sim::makeFastIcp(params[k], cv::Matx33d(f.fx, 0, f.cx, 0, f.fy, f.cy, 0, 0, 1));
+      cv::Ptr<cv::rgbd::OdometryFrame> current = cv::rgbd::OdometryFrame::create(cv::Mat(), depth_m.clone());
+      const auto t0 = std::chrono::steady_clock::now();
+      icp[k]->prepareFrameCache(current, cv::rgbd::OdometryFrame::CACHE_ALL);
+      if (previous[k]) {
+        cv::Mat Rt;
+        icp[k]->compute(previous[k], current, Rt);
+        ms[k].push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+      }
+      previous[k] = current;
+    }
+  }
+};
+
 Sequence run(KinfuTracker& tracker, FaceSegmenter& segmenter, const std::string& bag, const std::string& name,
-             int max_frames = 0) {
+             FastIcpTimer* fasticp = nullptr, int max_frames = 0) {
   Sequence s;
   s.name = name;
   marvis_sim::BagFrameReader reader(bag);
@@ -76,6 +116,8 @@ Sequence run(KinfuTracker& tracker, FaceSegmenter& segmenter, const std::string&
     const bool restrict = reconstructing || tracker.state() == marvis_tracking::TrackingState::Lost;
     // The whole per-frame path as the nodelets run it: face detection and segmentation,
     // then filtering, maps, ICP, the model view (and fusion while reconstructing).
+    const bool time_peer = fasticp && !reconstructing;
+    if (time_peer && n % 2) fasticp->step(f);  // the peer first on odd frames, ours first on even
     const auto path_start = std::chrono::steady_clock::now();
     // While tracking, only the depth around the head the last frame was tracked at.
     const SegmentedDepth seg = segmenter.process(f.rgb, f.depth_mm, restrict, false, true, tracker.trackedHeadRoi());
@@ -84,6 +126,7 @@ Sequence run(KinfuTracker& tracker, FaceSegmenter& segmenter, const std::string&
     const FrameReport r = tracker.process(seg.depth_m, seg.raw_m, camera_m);
     const double path_ms =
         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - path_start).count();
+    if (time_peer && n % 2 == 0) fasticp->step(f);
     s.est.push_back(tracker.pose().cast<double>());
     s.gt.push_back(f.camera_from_head_gt);
     s.tracked.push_back(r.tracked);
@@ -153,6 +196,7 @@ std::string jsonNumber(double v) {
 struct HeadResult {
   std::string head;
   std::map<std::string, double> figures;
+  std::array<std::vector<double>, 2> fasticp_ms;  // FastIcpTimer's, on `live`
 };
 
 HeadResult benchHead(const std::string& head_name, const std::string& data, const std::string& bags,
@@ -218,10 +262,18 @@ HeadResult benchHead(const std::string& head_name, const std::string& data, cons
     return t;
   };
   std::map<std::string, Sequence> seqs;
+  FastIcpTimer fasticp;
   for (const char* script : {"live", "fast", "occlusion", "leave"}) {
     if (!g_scripts.empty() && g_scripts.find(script) == std::string::npos) continue;
     auto t = fromModel(true);
-    seqs[script] = run(*t, segmenter, bags + "/" + head_name + "_" + script + ".bag", script);
+    const bool live = std::string(script) == "live";
+    seqs[script] =
+        run(*t, segmenter, bags + "/" + head_name + "_" + script + ".bag", script, live ? &fasticp : nullptr);
+  }
+  result.fasticp_ms = fasticp.ms;
+  if (!fasticp.ms[0].empty()) {
+    F["live_fasticp_default_ms_median_interleaved"] = median(fasticp.ms[0]);
+    F["live_fasticp_ms_median_interleaved"] = median(fasticp.ms[1]);
   }
   if (seqs.count("fast")) {
     // Without recovery the first frame still needs a pose: the one relocalized above.
@@ -279,6 +331,9 @@ HeadResult benchHead(const std::string& head_name, const std::string& data, cons
       std::cout << "  " << head_name << " live, median ms:";
       for (const char* stage : {"detect", "filter", "maps", "icp", "raycast", "live_tracking", "live_path"})
         std::cout << " " << stage << " " << median(live->second.ms.at(stage));
+      if (!fasticp.ms[0].empty())
+        std::cout << "; FastICPOdometry beside it " << median(fasticp.ms[0]) << " (OpenCV's defaults), "
+                  << median(fasticp.ms[1]) << " (ours)";
       std::cout << "\n";
     }
     return result;
@@ -509,12 +564,29 @@ int main(int argc, char** argv) {
         {"fast_tracked_ratio_min_scan_head_fit",
          jsonNumber(worst(heads, "fast_tracked_3mm_ratio_scan_head_fit", false))},
     };
+    // FastICPOdometry's time as measured here, beside ours on the same frames (both heads'
+    // frames pooled, as bench_tracking_peers pools them); the accuracy stays the peers' bench's.
+    std::array<std::vector<double>, 2> pooled;
+    for (const HeadResult& h : heads)
+      for (std::size_t k = 0; k < pooled.size(); ++k)
+        pooled[k].insert(pooled[k].end(), h.fasticp_ms[k].begin(), h.fasticp_ms[k].end());
+    if (!pooled[0].empty()) {
+      summary.push_back({"opencv_fasticp_default_ms_median", jsonNumber(median(pooled[0]))});
+      summary.push_back({"opencv_fasticp_ms_median", jsonNumber(median(pooled[1]))});
+      summary.push_back({"opencv_fasticp_timing", jsonText("interleaved with ours, same frames, this process")});
+    }
     // The peers' figures (same frames, bench_tracking_peers) and the start under every
-    // environment (bench_tracking_start), as they wrote them.
+    // environment (bench_tracking_start), as they wrote them; a time also measured here is
+    // kept beside it as the other process's.
     for (const auto& summary_of : {peer_summary, readSummary(start)})
-      for (const auto& item : summary_of)
-        if (std::none_of(summary.begin(), summary.end(), [&](const auto& s) { return s.first == item.first; }))
+      for (const auto& item : summary_of) {
+        const bool here =
+            std::any_of(summary.begin(), summary.end(), [&](const auto& s) { return s.first == item.first; });
+        if (!here)
           summary.push_back(item);
+        else if (item.first.rfind("opencv_fasticp", 0) == 0)
+          summary.push_back({item.first + "_separate_process", item.second});
+      }
     writeJson(out, summary, heads);
     std::cout << "tracking summary:\n";
     for (const auto& [k, v] : summary) std::cout << "  " << k << " = " << v << "\n";

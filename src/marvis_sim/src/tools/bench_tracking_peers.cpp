@@ -22,6 +22,8 @@
 #include "marvis_tracking/kinfu_tracker.hpp"
 #include "marvis_tracking/tsdf_volume.hpp"
 
+#include "fast_icp_peer.hpp"
+
 #include <omp.h>
 #include <open3d/core/Tensor.h>
 #include <open3d/t/geometry/Image.h>
@@ -251,39 +253,7 @@ double trackedRatio(const std::vector<bool>& tracked) {
   return tracked.empty() ? 0.0 : double(std::count(tracked.begin(), tracked.end(), true)) / tracked.size();
 }
 
-// FastICPOdometry's parameters. OpenCV's defaults (70 mm, 30 deg, its own iteration counts)
-// are run as OpenCV ships them; ours tighten the correspondence gates for a head at 0.7 m
-// moving a few mm per frame (the gates our ICP uses: 10 mm, 20 deg).
-struct IcpParams {
-  std::string name = "ours";
-  bool opencv_defaults = false;  // construct with the camera matrix alone
-  double max_dist_diff_m = 0.01;
-  double angle_threshold_deg = 20;
-  double sigma_depth_m = 0.04, sigma_spatial_px = 4.5;
-  int kernel_size = 7;
-  std::vector<int> iterations = {10, 5, 4};  // finest level first
-};
-
-// FastICPOdometry that builds each frame's point and normal pyramids once. OpenCV's
-// compute() calls prepareFrameCache on both frames, and FastICPOdometry's rebuilds them every
-// time, so a frame would be prepared as the current frame, then again as the previous one.
-class PreparedOnceFastIcp : public cv::rgbd::FastICPOdometry {
- public:
-  using cv::rgbd::FastICPOdometry::FastICPOdometry;
-  cv::Size prepareFrameCache(cv::Ptr<cv::rgbd::OdometryFrame>& frame, int cache_type) const override {
-    const std::size_t levels = getIterationCounts().total();
-    if (!frame->depth.empty() && frame->pyramidCloud.size() == levels && frame->pyramidNormals.size() == levels)
-      return frame->depth.size();
-    return cv::rgbd::FastICPOdometry::prepareFrameCache(frame, cache_type);
-  }
-};
-
-cv::Ptr<cv::rgbd::FastICPOdometry> makeFastIcp(const IcpParams& p, const cv::Matx33d& K) {
-  if (p.opencv_defaults) return cv::makePtr<PreparedOnceFastIcp>(cv::Mat(K));
-  return cv::makePtr<PreparedOnceFastIcp>(cv::Mat(K), float(p.max_dist_diff_m),
-                                          float(p.angle_threshold_deg * CV_PI / 180.0), float(p.sigma_depth_m),
-                                          float(p.sigma_spatial_px), p.kernel_size, p.iterations);
-}
+using IcpParams = FastIcpParams;
 
 struct IcpFigures {
   std::string bag, head, params;
@@ -300,16 +270,7 @@ struct IcpFigures {
   std::size_t skin_points = 0;
 };
 
-// Metres with everything beyond the cut removed (0 = no reading), as FastICPOdometry wants.
-cv::Mat headDepthMetres(const cv::Mat& depth_mm) {
-  cv::Mat m(depth_mm.size(), CV_32FC1);
-  for (int y = 0; y < depth_mm.rows; ++y)
-    for (int x = 0; x < depth_mm.cols; ++x) {
-      const float z = depth_mm.at<std::uint16_t>(y, x) * 0.001f;
-      m.at<float>(y, x) = z <= kDepthMaxM ? z : 0.0f;
-    }
-  return m;
-}
+cv::Mat headDepthMetres(const cv::Mat& depth_mm) { return depthMetresWithin(depth_mm, kDepthMaxM); }
 
 Eigen::Isometry3d toIsometry(const cv::Mat& Rt) {
   Eigen::Matrix4d m;
@@ -758,9 +719,7 @@ int main(int argc, char** argv) {
   std::string out = "build/bench/tracking_peers.json", data = "../shared/data";
   int o3d_frames = 60, warmup = 5, icp_frames = 0, icp_scan_frames = 60, slam_frames = 0;
   bool slam = true, interleave = false;
-  IcpParams icp_params, icp_defaults;
-  icp_defaults.name = "opencv";
-  icp_defaults.opencv_defaults = true;
+  IcpParams icp_params, icp_defaults = openCvDefaultFastIcpParams();
   std::vector<std::string> bags;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
