@@ -82,9 +82,8 @@ struct FastIcpTimer {
 
   void step(const marvis_sim::RgbdFrame& f) {
     if (!focal_set) head.setFocalLength(float(f.fx)), focal_set = true;
-    cv::Mat depth_mm = f.depth_mm.clone();
-    depth_mm.setTo(0, head.process(f.rgb, f.depth_mm, true).raw_m <= 0);
-    const cv::Mat depth_m = marvis_sim::depthMetresWithin(depth_mm, 1.3);
+    const cv::Mat depth_m =
+        marvis_sim::depthMetresWithin(marvis_sim::headOnlyDepthMm(head, f.rgb, f.depth_mm), marvis_sim::kPeerDepthMaxM);
     for (std::size_t k = 0; k < icp.size(); ++k) {
       if (!icp[k]) icp[k] = marvis_sim::makeFastIcp(params[k], cv::Matx33d(f.fx, 0, f.cx, 0, f.fy, f.cy, 0, 0, 1));
       cv::Ptr<cv::rgbd::OdometryFrame> current = cv::rgbd::OdometryFrame::create(cv::Mat(), depth_m.clone());

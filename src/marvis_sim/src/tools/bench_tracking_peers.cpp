@@ -57,7 +57,7 @@ namespace {
 const marvis_tracking::TsdfParams kOurTsdf;
 const double kVoxelM = double(kOurTsdf.size_m.minCoeff()) / kOurTsdf.resolution;
 const double kTruncVoxels = kOurTsdf.truncation_voxels;
-constexpr double kDepthMaxM = 1.3;
+constexpr double kDepthMaxM = kPeerDepthMaxM;
 constexpr double kDepthScale = 1000.0;
 
 using Clock = std::chrono::steady_clock;
@@ -127,8 +127,7 @@ class HeadFrames {
   bool next(RgbdFrame& f) {
     if (!reader_.next(f)) return false;
     if (!focal_set_) segmenter_.setFocalLength(float(f.fx)), focal_set_ = true;
-    const marvis_tracking::SegmentedDepth seg = segmenter_.process(f.rgb, f.depth_mm, true);
-    f.depth_mm.setTo(0, seg.raw_m <= 0);
+    f.depth_mm = headOnlyDepthMm(segmenter_, f.rgb, f.depth_mm);
     return true;
   }
 

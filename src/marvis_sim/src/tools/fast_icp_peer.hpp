@@ -3,6 +3,8 @@
 // bench_tracking times it beside ours in one process, frame by frame.
 #pragma once
 
+#include "marvis_tracking/face_segmentation.hpp"
+
 #include <opencv2/core.hpp>
 #include <opencv2/rgbd.hpp>
 
@@ -11,6 +13,17 @@
 #include <vector>
 
 namespace marvis_sim {
+
+constexpr double kPeerDepthMaxM = 1.3;  // the seed's background cut: beyond it is not the head
+
+// A frame's depth (mm) kept only where our segmentation keeps the head while the model is
+// built (the face's head box and depth band): the peers track the head ours is given, not a
+// body or a chair that does not turn with it.
+inline cv::Mat headOnlyDepthMm(marvis_tracking::FaceSegmenter& segmenter, const cv::Mat& rgb, const cv::Mat& depth_mm) {
+  cv::Mat head = depth_mm.clone();
+  head.setTo(0, segmenter.process(rgb, depth_mm, true).raw_m <= 0);
+  return head;
+}
 
 // FastICPOdometry's parameters. OpenCV's defaults (70 mm, 30 deg, its own iteration counts)
 // are run as OpenCV ships them; ours tighten the correspondence gates for a head at 0.7 m
