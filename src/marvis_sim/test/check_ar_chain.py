@@ -81,6 +81,10 @@ class ArChain(unittest.TestCase):
         def on_diagnostics(m):
             with cls.lock:
                 for st in m.status:
+                    # diagnostic_updater's placeholder when a task is added ("Node starting up",
+                    # OK, no values) is not a report: counting it let a slow start pass for one.
+                    if not st.values and st.message == "Node starting up":
+                        continue
                     cls.diag_levels.setdefault(st.name, set()).add(st.level)
                     cls.diag_last[st.name] = st
 
