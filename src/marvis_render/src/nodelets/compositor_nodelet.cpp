@@ -291,8 +291,8 @@ class CompositorNodelet : public nodelet::Nodelet {
     return best;
   }
 
-  // Composes, in stamp order, every colour image whose volume image and volume depth have
-  // arrived; on its own thread, so that no subscriber callback waits (and drops images).
+  // Composes the newest colour image whose volume image and volume depth have arrived (every
+  // one while it keeps up with the camera); on its own thread, so that no subscriber callback waits (and drops images).
   void composeLoop() {
     while (true) {
       Colour colour;
@@ -302,20 +302,27 @@ class CompositorNodelet : public nodelet::Nodelet {
       std::optional<Eigen::Vector3d> focus_in_head;
       {
         std::unique_lock<std::mutex> lock(mutex_);
+        auto ready = [&](const Colour& c) {
+          const ros::Time t = c.image->header.stamp;
+          auto same = [&](const sensor_msgs::ImageConstPtr& m) { return m->header.stamp == t; };
+          return std::any_of(volume_.begin(), volume_.end(), same) &&
+                 std::any_of(volume_depth_.begin(), volume_depth_.end(), same);
+        };
         auto it = colour_.end();
-        arrived_.wait(lock, [&] {
-          for (it = colour_.begin(); it != colour_.end(); ++it) {
-            const ros::Time t = it->image->header.stamp;
-            auto same = [&](const sensor_msgs::ImageConstPtr& m) { return m->header.stamp == t; };
-            if (std::any_of(volume_.begin(), volume_.end(), same) &&
-                std::any_of(volume_depth_.begin(), volume_depth_.end(), same))
-              break;
-          }
-          return stopping_ || it != colour_.end();
+        arrived_.wait(lock, [&] {  // the newest ready one: older ones would only add latency
+          for (it = colour_.end(); it != colour_.begin();)
+            if (ready(*--it)) return true;
+          it = colour_.end();
+          return stopping_;
         });
         if (stopping_) return;
         colour = *it;
+        const long superseded = std::count_if(colour_.begin(), it, ready);
         colour_.erase(colour_.begin(), it + 1);
+        for (long i = 0; i < superseded; ++i)
+          if (diagnostics_->dropped("superseded by a newer frame (compositing slower than the camera)"))
+            NODELET_WARN("compositor: compositing is slower than the camera: the newest frame is composed, older "
+                         "ones are skipped");
         const ros::Time t = colour.image->header.stamp;
         with.volume = takeExact(volume_, t);
         with.volume_depth = takeExact(volume_depth_, t);

@@ -375,12 +375,29 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
     return Readiness::Wait;
   }
 
+  // Caller holds queue_mutex_. How many pending images a newer one supersedes: those before
+  // the newest that can be placed now. Rendering them first would only add their render time
+  // to the latency of every later frame (a live overlay shows the newest pose, never a backlog).
+  std::size_t superseded() {
+    Eigen::Isometry3d placement;
+    for (std::size_t i = pending_.size(); i-- > 1;)
+      if (placementFor(pending_[i].image->header, placement)) return i;
+    return 0;
+  }
+
   void renderLoop() {
     std::unique_lock<std::mutex> lock(queue_mutex_);
     while (!stopping_) {
       if (pending_.empty()) {
         queue_cv_.wait(lock);
         continue;
+      }
+      if (const std::size_t skipped = superseded()) {
+        pending_.erase(pending_.begin(), pending_.begin() + long(skipped));
+        for (std::size_t i = 0; i < skipped; ++i)
+          if (diagnostics_->dropped("superseded by a newer frame (rendering slower than the camera)"))
+            NODELET_WARN("volume_renderer: rendering is slower than the camera: the newest placed frame is "
+                         "rendered, older ones are skipped");
       }
       std::string why;
       const Readiness r = readiness(pending_.front(), why);
