@@ -51,7 +51,10 @@
 #include <marvis_msgs/TrackingStatus.h>
 
 #include <atomic>
+#include <condition_variable>
+#include <optional>
 #include <set>
+#include <thread>
 #include <chrono>
 #include <map>
 #include <memory>
@@ -66,6 +69,17 @@ namespace marvis_tracking {
 namespace enc = sensor_msgs::image_encodings;
 
 class FaceSegmentationNodelet : public nodelet::Nodelet {
+ public:
+  ~FaceSegmentationNodelet() override {
+    {
+      std::lock_guard<std::mutex> lock(work_mutex_);
+      stopping_ = true;
+    }
+    work_cv_.notify_all();
+    if (worker_.joinable()) worker_.join();
+  }
+
+ private:
   void onInit() override {
     marvis_msgs::keepFreedMemoryForReuse();
     ros::NodeHandle& nh = getNodeHandle();
@@ -148,6 +162,7 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
     status_sub_ = nh.subscribe("marvis/tracking/status", 2, &FaceSegmentationNodelet::onStatus, this);
     head_roi_sub_ = nh.subscribe("marvis/tracking/head_roi", 2, &FaceSegmentationNodelet::onHeadRoi, this);
     pairer_ = std::make_unique<FramePairer>(std::uint64_t(gap_s * 1e6));
+    worker_ = std::thread([this] { segmentLoop(); });
     lazy_->update();
     watchdog_ = nh.createWallTimer(ros::WallDuration(3.0), &FaceSegmentationNodelet::onWatchdog, this);
   }
@@ -253,7 +268,7 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
   void onWatchdog(const ros::WallTimerEvent&) {
     if (frames_in_ > 0 && frames_out_ == 0)
       NODELET_ERROR("face_segmentation: %d image pairs arrived but none was usable (see the warnings above)",
-                    frames_in_);
+                    frames_in_.load());
     else if (frames_in_ == 0 && lazy_->active() &&
              (rgb_sub_.getNumPublishers() > 0 || depth_sub_.getNumPublishers() > 0))
       NODELET_WARN_THROTTLE(10, "face_segmentation: no paired colour and depth images yet on %s and %s",
@@ -302,7 +317,43 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
     if (order == StampOrder::Restart)
       NODELET_WARN("face_segmentation: %s stamps went back by more than a second: the camera or the replay restarted",
                    stream);
-    if (rgb && depth) onImages(rgb, depth, alone);
+    if (rgb && depth) hand({rgb, depth, alone});
+  }
+
+  // A pair to segment, from the image callbacks to the segmenting thread.
+  struct Pair {
+    sensor_msgs::ImageConstPtr rgb, depth;
+    bool alone = false;
+  };
+
+  // The callbacks only pair images and hand them over, so that their queues never overflow
+  // while a frame is segmented: a frame missing in a stream was lost upstream. When the
+  // segmentation is slower than the camera, the newest pair waits and an unsegmented older one
+  // is skipped (counted), so that latency does not build up.
+  void hand(Pair pair) {
+    bool skipped = false;
+    {
+      std::lock_guard<std::mutex> lock(work_mutex_);
+      skipped = next_.has_value();
+      next_ = std::move(pair);
+    }
+    work_cv_.notify_one();
+    if (skipped && diagnostics_->dropped("superseded by a newer frame (segmentation slower than the camera)"))
+      NODELET_WARN("face_segmentation: segmentation is slower than the camera: the newest frame is segmented, "
+                   "older ones are skipped");
+  }
+
+  void segmentLoop() {
+    std::unique_lock<std::mutex> lock(work_mutex_);
+    while (true) {
+      work_cv_.wait(lock, [this] { return stopping_ || next_.has_value(); });
+      if (stopping_) return;
+      Pair pair = std::move(*next_);
+      next_.reset();
+      lock.unlock();
+      onImages(pair.rgb, pair.depth, pair.alone);
+      lock.lock();
+    }
   }
 
   // The stream's recent frame intervals, to notice frames lost upstream.
@@ -415,11 +466,13 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
     diagnostics_->output(depth->header.stamp);
     diagnostics_->setValue("face", seg.face_detected ? "found" : "not found");
     diagnostics_->setValue("head region", toString(seg.head_source));
-    depth_pub_.publish(marvis_msgs::depthToMsg(depth->header, seg.depth_m));  // REP 118: NaN for none
-    raw_pub_.publish(marvis_msgs::depthToMsg(depth->header, seg.raw_m));
+    // The camera_info first: a subscriber that just connected (a respawned tracker) then has
+    // it when the depth comes, instead of dropping the first frame for the want of it.
     sensor_msgs::CameraInfo info_out = marvis_msgs::rectifiedCameraInfo(*info);
     info_out.header = depth->header;
     info_pub_.publish(info_out);
+    depth_pub_.publish(marvis_msgs::depthToMsg(depth->header, seg.depth_m));  // REP 118: NaN for none
+    raw_pub_.publish(marvis_msgs::depthToMsg(depth->header, seg.raw_m));
     sensor_msgs::RegionOfInterest roi;
     if (seg.face) {
       roi.x_offset = seg.face->x;
@@ -435,7 +488,7 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
     if (cloud_every_ > 0 && frames_out_ % cloud_every_ == 0 && cloud_pub_.getNumSubscribers() > 0)
       cloud_pub_.publish(cloudOf(seg.depth_m, *info, depth->header));
     if (frames_out_ == 1 || frames_out_ % 300 == 0)
-      NODELET_INFO("face_segmentation: %d frames, face %s, detection %.1f ms, filter %.1f ms", frames_out_,
+      NODELET_INFO("face_segmentation: %d frames, face %s, detection %.1f ms, filter %.1f ms", frames_out_.load(),
                    seg.face_detected ? "found" : "not found", seg.detect_ms, seg.filter_ms);
   }
 
@@ -488,7 +541,12 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
   std::atomic<bool> reconstructing_{true}, tracking_{false}, lost_{false};
   std::atomic<int> detect_every_tracking_{1};
   std::atomic<int> cloud_every_{5};
-  int frames_in_ = 0, frames_out_ = 0;
+  std::atomic<int> frames_in_{0}, frames_out_{0};
+  std::mutex work_mutex_;
+  std::condition_variable work_cv_;
+  std::optional<Pair> next_;  // the newest pair not yet segmented
+  bool stopping_ = false;
+  std::thread worker_;                             // segmentLoop(); joined in the destructor
   std::unique_ptr<marvis_msgs::LazyInputs> lazy_;  // uses the publishers and subscribers above
 };
 

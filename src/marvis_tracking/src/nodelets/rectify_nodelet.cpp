@@ -49,8 +49,11 @@ class RectifyNodelet : public nodelet::Nodelet {
     lazy_ = std::make_unique<marvis_msgs::LazyInputs>(
         getName(), [this] { return pub_.getNumSubscribers() > 0; },
         [this] {
-          sub_ = it_->subscribe("image", 2, &RectifyNodelet::onImage, this);
-          info_sub_ = getNodeHandle().subscribe(info_topic_, 2, &RectifyNodelet::onInfo, this);
+          // The first stage after the camera, and a cheap one: a queue that rides out a few
+          // frames' scheduling stall on a loaded host, so that a frame missing downstream was
+          // lost by the camera or the network (what face_segmentation reports), not here.
+          sub_ = it_->subscribe("image", 5, &RectifyNodelet::onImage, this);
+          info_sub_ = getNodeHandle().subscribe(info_topic_, 5, &RectifyNodelet::onInfo, this);
         },
         [this] {
           sub_.shutdown();
