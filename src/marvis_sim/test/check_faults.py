@@ -128,10 +128,10 @@ class Camera:
         wall0 = time.time() + 0.5
         stop = threading.Event()
 
-        def clock():
+        def clock():  # at 100 Hz, as rosbag play --clock: every node of the graph hears each tick
             while not stop.is_set():
                 self.clock.publish(Clock(clock=start_sim + rospy.Duration.from_sec(max(0.0, time.time() - wall0))))
-                time.sleep(0.005)
+                time.sleep(0.01)
 
         threading.Thread(target=clock, daemon=True).start()
         self.tf_static.publish(TFMessage(transforms=self.statics))
