@@ -99,27 +99,43 @@ std::optional<double> outermostStep(const cv::Mat& image, const Eigen::Vector2d&
   // rim compares crossings a pixel apart, and with three, noise decided it on a probe webcam's
   // frames (uffizi's outline 0.56 px short in a bracket's longest exposure, 0.12 px with seven).
   const Eigen::Vector2d across(-dir.y(), dir.x());
-  for (int i = 0; i < n; ++i) {
+  auto at = [&](int i, int j) { return Eigen::Vector2d(centre + (r0 + i * kStep) * dir + double(j) * across); };
+  auto outside = [&](const Eigen::Vector2d& p) {
+    return p.x() < 0 || p.y() < 0 || p.x() >= image.cols - 1 || p.y() >= image.rows - 1;
+  };
+  // The samples cover a convex strip: it lies in the image when its four corners do. The ray
+  // is then sampled from the outside in, only as far as the edge needs (about half of it).
+  if (outside(at(0, -across_px)) || outside(at(0, across_px)) || outside(at(n - 1, -across_px)) ||
+      outside(at(n - 1, across_px)))
+    return std::nullopt;
+  auto sample = [&](int i) {
     profile[i] = linear[i] = cv::Vec3d(0, 0, 0);
     for (int j = -across_px; j <= across_px; ++j) {
-      const Eigen::Vector2d p = centre + (r0 + i * kStep) * dir + double(j) * across;
-      if (p.x() < 0 || p.y() < 0 || p.x() >= image.cols - 1 || p.y() >= image.rows - 1) return std::nullopt;
+      const Eigen::Vector2d p = at(i, j);
+      if (outside(p)) return false;
       addBilinear(image, p.x(), p.y(), to_linear, profile[i], linear[i]);
     }
     profile[i] /= double(2 * across_px + 1);
     linear[i] /= double(2 * across_px + 1);
-  }
+    return true;
+  };
   // Background: mean and spread of the outer sixth of the ray.
   const int outer = n - n / 6;
+  for (int i = n - 1; i >= outer; --i)
+    if (!sample(i)) return std::nullopt;
   cv::Vec3d bg(0, 0, 0);
   for (int i = outer; i < n; ++i) bg += profile[i] / double(n - outer);
   double spread = 0;
   for (int i = outer; i < n; ++i) spread = std::max(spread, cv::norm(profile[i] - bg, cv::NORM_INF));
   const double tolerance = std::max(2.0, 1.5 * spread);  // levels
   int first = -1;                                        // outermost sample that is not background
-  for (int i = outer - 1; i >= 0 && first < 0; --i)
+  for (int i = outer - 1; i >= 0 && first < 0; --i) {
+    if (!sample(i)) return std::nullopt;
     if (cv::norm(profile[i] - bg, cv::NORM_INF) > tolerance) first = i;
+  }
   if (first < 2 * kPixel) return std::nullopt;
+  for (int i = first - 1; i >= first - 2 * kPixel; --i)  // the ball's values just inside the edge
+    if (!sample(i)) return std::nullopt;
   // The ball's value two pixels inside (clear of the pixel the edge crosses, which `first`
   // may lie a pixel beyond); the channel that differs most; its half-way crossing.
   // Too faint a step is where the ball's content first differs, not its edge: no point.
