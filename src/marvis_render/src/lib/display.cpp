@@ -66,10 +66,17 @@ cv::Mat toDisplayRgba8(const cv::Mat& rgba, const DisplayMapping& m) {
   check(rgba, nullptr, m);
   const Encoder& encode = encoderFor(m.gamma);
   cv::Mat out(rgba.size(), CV_8UC4);
+  // Most of the image is empty (the volume covers the head): its pixel once.
+  const uchar black = cv::saturate_cast<uchar>(encode(0.0f));
+  const cv::Vec4b empty(black, black, black, 0);
   for (int v = 0; v < rgba.rows; ++v) {
     const cv::Vec4f* a = rgba.ptr<cv::Vec4f>(v);
     cv::Vec4b* o = out.ptr<cv::Vec4b>(v);
     for (int u = 0; u < rgba.cols; ++u) {
+      if (a[u][3] <= 1e-6f && a[u][0] == 0 && a[u][1] == 0 && a[u][2] == 0) {
+        o[u] = empty;
+        continue;
+      }
       const float alpha = std::min(1.0f, a[u][3]);
       const float k = alpha > 1e-6f ? m.gain / alpha : 0.0f;
       o[u] = cv::Vec4b(cv::saturate_cast<uchar>(encode(a[u][0] * k)), cv::saturate_cast<uchar>(encode(a[u][1] * k)),
