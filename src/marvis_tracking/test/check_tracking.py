@@ -98,9 +98,20 @@ class BadInput(unittest.TestCase):
             rgb.publish(image_msg(colour, "rgb8", stamp))
             depth.publish(image_msg(d, encoding, stamp))
 
-        # No camera_info yet.
+        # The tracker without camera_info: first, before segmentation passes any frame on
+        # (with its own camera_info, which it publishes ahead of the depth).
+        nan = np.full((480, 640), np.nan, np.float32)
+        self.assertTrue(c.wait(lambda: seg_raw.get_num_connections() > 0, 20), "the tracker did not subscribe")
+        for _ in range(10):  # the tracker pairs both depths by stamp: again until both connections carry
+            stamp = rospy.Time.now()
+            seg_depth.publish(image_msg(nan, "32FC1", stamp))
+            seg_raw.publish(image_msg(nan, "32FC1", stamp))
+            if c.wait(lambda: c.logged("kinfu_tracker: no camera_info"), 1.0):
+                break
+        self.assertTrue(c.logged("kinfu_tracker: no camera_info"), c.logs[-5:])
+        # The camera's images without camera_info (the rectifiers say so).
         pair(grey, flat)
-        self.assertTrue(c.wait(lambda: c.logged("no camera_info")), c.logs[-5:])
+        self.assertTrue(c.wait(lambda: c.logged("rectify_depth: no camera_info")), c.logs[-5:])
         # camera_info of another size.
         info.publish(info_msg(320, 240, rospy.Time.now()))
         time.sleep(0.3)
@@ -119,12 +130,7 @@ class BadInput(unittest.TestCase):
         pair(grey, flat)
         self.assertTrue(c.wait(lambda: len(c.seg) > 0), "face_segmentation stopped publishing")
 
-        # The tracker: no camera_info, then NaN and zero depth (no head: it waits, and lives).
-        nan = np.full((480, 640), np.nan, np.float32)
-        stamp = rospy.Time.now()
-        seg_depth.publish(image_msg(nan, "32FC1", stamp))
-        seg_raw.publish(image_msg(nan, "32FC1", stamp))
-        self.assertTrue(c.wait(lambda: c.logged("kinfu_tracker: no camera_info")), c.logs[-5:])
+        # The tracker: NaN and zero depth (no head: it waits, and lives).
         seg_info.publish(info_msg(640, 480, rospy.Time.now()))
         time.sleep(0.3)
         for d in (nan, np.zeros((480, 640), np.float32)):
