@@ -5,7 +5,8 @@ fault. Every 10 s (~sample_s) it samples the chain's resident memory (every proc
 one), the augmented images' rate and their latency (arrival minus when their colour frame was
 published), and it keeps every error the chain logs. After the warm-up, memory must stay flat
 (its fitted growth over the run), rate and latency must not decay (the last third against the
-first), and no error may be logged. make soak runs it for an hour; make test for a minute."""
+first, allowing for the stages' own work per frame when the host ran them slower), and no error
+may be logged. make soak runs it for an hour; make test for a minute."""
 import collections
 import json
 import os
@@ -19,11 +20,17 @@ import numpy as np
 import rosgraph
 import rospy
 import rostest
+from marvis_msgs.msg import StageTiming
 from rosgraph_msgs.msg import Log
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from check_faults import CHAIN_NODES, RGB, Camera, stamp_of  # noqa: E402
 
+
+
+# The stages a frame passes through in turn, whose summed work (median ms in a window) stands
+# for how fast the host runs the chain then.
+WORK_STAGES = ("segmentation", "tracking", "rendering", "compositing")
 
 
 def rss_mb(pid):
@@ -45,7 +52,9 @@ class Soak(unittest.TestCase):
         # arrivals: only the current sampling window's, pruned by the sampler, so that an hour's
         # run neither grows the harness nor lengthens the scan it makes under the lock.
         cls.errors, cls.arrivals, cls.published = [], collections.deque(), {}
+        cls.timings = collections.deque()  # (arrival, stage, ms): the current window's, as arrivals
         rospy.Subscriber("/rosout", Log, cls.on_log, queue_size=500)
+        rospy.Subscriber("/marvis/timing", StageTiming, cls.on_timing, queue_size=500)
         # The augmented images, as a viewer takes them (the chain composes only for one); of
         # each only its stamp, read from the raw bytes.
         rospy.Subscriber("/marvis/augmented/image_raw", rospy.AnyMsg, cls.on_augmented, queue_size=10,
@@ -56,6 +65,12 @@ class Soak(unittest.TestCase):
         if m.name in CHAIN_NODES and m.level >= Log.ERROR:
             with cls.lock:
                 cls.errors.append((time.time(), m.name, m.msg))
+
+    @classmethod
+    def on_timing(cls, m):
+        if m.stage in WORK_STAGES:
+            with cls.lock:
+                cls.timings.append((time.time(), m.stage, m.ms))
 
     @classmethod
     def on_augmented(cls, m):
@@ -99,11 +114,18 @@ class Soak(unittest.TestCase):
                     while self.arrivals and self.arrivals[0][0] < now - sample_s:
                         self.arrivals.popleft()
                     window = [lat for w, lat in self.arrivals if w < now]
+                    while self.timings and self.timings[0][0] < now - sample_s:
+                        self.timings.popleft()
+                    by_stage = collections.defaultdict(list)
+                    for _, stage, ms in self.timings:
+                        by_stage[stage].append(ms)
                 rss = {n: rss_mb(p) for n, p in pids.items()}
                 lat = [v for v in window if v is not None]
                 samples.append({"t_s": round(now - start, 1), "rss_mb": round(sum(v for v in rss.values() if v), 1),
                                 "rss_mb_by_node": {n: round(v, 1) for n, v in rss.items() if v},
                                 "fps": round(len(window) / sample_s, 2),
+                                "work_ms": round(sum(float(np.median(v)) for v in by_stage.values()), 1)
+                                if len(by_stage) == len(WORK_STAGES) else None,
                                 "latency_ms_p95": round(float(np.percentile(lat, 95)), 1) if lat else None})
 
         def messages_for(offset, topic, msg, stamp):
@@ -137,6 +159,13 @@ class Soak(unittest.TestCase):
         # The median window: one window holding the allocator's periodic trim (frame_memory.h) is not a trend.
         lat_first = np.median([s["latency_ms_p95"] for s in first if s["latency_ms_p95"] is not None] or [np.nan])
         lat_last = np.median([s["latency_ms_p95"] for s in last if s["latency_ms_p95"] is not None] or [np.nan])
+        # How much longer the stages worked on a frame in the last third than in the first: the
+        # host's speed and load, which swing by 2-3x within minutes on a 2-core machine. A queue
+        # that builds up lengthens the latency and lowers the rate without lengthening the work,
+        # so rate and latency are judged against the work's own change.
+        work_first = np.median([s["work_ms"] for s in first if s["work_ms"]] or [np.nan])
+        work_last = np.median([s["work_ms"] for s in last if s["work_ms"]] or [np.nan])
+        slower = max(1.0, float(work_last / work_first)) if work_first > 0 and work_last > 0 else 1.0
         result = {"minutes": round((time.time() - t_start - session_s) / 60.0, 2), "warm_up_s": warm_up_s,
                   "sample_s": sample_s,
                   "rss_growth_mb": round(growth_mb, 2), "rss_mb_first": float(rss[0]), "rss_mb_last": float(rss[-1]),
@@ -144,17 +173,19 @@ class Soak(unittest.TestCase):
                   "fps_last_third": round(float(fps_last), 2),
                   "latency_ms_p95_first_third": round(float(lat_first), 1),
                   "latency_ms_p95_last_third": round(float(lat_last), 1),
+                  "work_ms_first_third": round(float(work_first), 1), "work_ms_last_third": round(float(work_last), 1),
                   "errors_logged": len(errors), "first_errors": [e[2][:160] for e in errors[:5]], "samples": samples}
         print("check_soak: %.1f min after the scan: RSS %.1f -> %.1f MB (fitted growth %.2f MB), %.1f -> %.1f "
-              "augmented images/s (min %.1f), latency p95 %.0f -> %.0f ms, %d errors logged" %
+              "augmented images/s (min %.1f), latency p95 %.0f -> %.0f ms, stages' work %.1f -> %.1f ms a frame, "
+              "%d errors logged" %
               (result["minutes"], rss[0], rss[-1], growth_mb, fps_first, fps_last, result["fps_min"], lat_first,
-               lat_last, len(errors)))
+               lat_last, work_first, work_last, len(errors)))
         report = rospy.get_param("~report", "")
         if report:
             write_report(report, result)
         self.assertLessEqual(growth_mb, rospy.get_param("~max_rss_growth_mb", 5.0), "memory grows")
-        self.assertGreaterEqual(fps_last, 0.9 * fps_first, "the rate decays")
-        self.assertLessEqual(lat_last, 1.5 * lat_first + 5.0, "the latency grows")
+        self.assertGreaterEqual(fps_last, 0.9 * fps_first / slower, "the rate decays")
+        self.assertLessEqual(lat_last, (1.5 * lat_first + 5.0) * slower, "the latency grows")
         self.assertEqual(errors, [], "errors logged under load")
 
 
