@@ -73,11 +73,17 @@ target_link_libraries(marvis_tracking ${OpenCV_LIBS} ${OPENNI2_LINK_LIBRARIES} O
 add_library(marvis_tracking_nodelets
   src/nodelets/depth_capture_nodelet.cpp
   src/nodelets/face_segmentation_nodelet.cpp
-  src/nodelets/kinfu_tracker_nodelet.cpp
   src/nodelets/rectify_nodelet.cpp
 )
 target_link_libraries(marvis_tracking_nodelets marvis_tracking ${catkin_LIBRARIES})
 add_dependencies(marvis_tracking_nodelets ${catkin_EXPORTED_TARGETS} ${PROJECT_NAME}_gencfg)
+# The tracker alone, with only the libraries it calls (--as-needed): respawned in its own
+# process it must track again within 1 s, and cv_bridge's imgcodecs (GDAL and a hundred more
+# libraries) took 0.1-0.3 s of that to load.
+add_library(marvis_kinfu_tracker_nodelet src/nodelets/kinfu_tracker_nodelet.cpp)
+target_link_options(marvis_kinfu_tracker_nodelet PRIVATE -Wl,--as-needed)
+target_link_libraries(marvis_kinfu_tracker_nodelet marvis_tracking ${catkin_LIBRARIES})
+add_dependencies(marvis_kinfu_tracker_nodelet ${catkin_EXPORTED_TARGETS} ${PROJECT_NAME}_gencfg)
 
 # --- unit tests (GoogleTest, no ROS) ----------------------------------------------------
 # Fuzz targets (marvis_msgs/fuzz_target.h): regression tests in make test, libFuzzer in make fuzz.
@@ -129,12 +135,12 @@ if(CATKIN_ENABLE_TESTING)
 
   # The nodelet in a manager, no camera attached (python3 test script, see the .test file).
   find_package(rostest REQUIRED)
-  add_rostest(test/depth_capture_no_device.test DEPENDENCIES marvis_tracking_nodelets)
-  add_rostest(test/tracking_bad_input.test ARGS root:=${MARVIS_ROOT} DEPENDENCIES marvis_tracking_nodelets)
-  add_rostest(test/tracking_replay.test ARGS root:=${MARVIS_ROOT} DEPENDENCIES marvis_tracking_nodelets)
+  add_rostest(test/depth_capture_no_device.test DEPENDENCIES marvis_tracking_nodelets marvis_kinfu_tracker_nodelet)
+  add_rostest(test/tracking_bad_input.test ARGS root:=${MARVIS_ROOT} DEPENDENCIES marvis_tracking_nodelets marvis_kinfu_tracker_nodelet)
+  add_rostest(test/tracking_replay.test ARGS root:=${MARVIS_ROOT} DEPENDENCIES marvis_tracking_nodelets marvis_kinfu_tracker_nodelet)
 endif()
 
-install(TARGETS marvis_tracking marvis_tracking_nodelets
+install(TARGETS marvis_tracking marvis_tracking_nodelets marvis_kinfu_tracker_nodelet
   ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})
 install(DIRECTORY include/ DESTINATION ${CATKIN_GLOBAL_INCLUDE_DESTINATION})

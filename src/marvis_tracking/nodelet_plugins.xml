@@ -1,3 +1,4 @@
+<class_libraries>
 <library path="lib/libmarvis_tracking_nodelets">
   <class name="marvis_tracking/DepthCapture" type="marvis_tracking::DepthCaptureNodelet"
          base_class_type="nodelet::Nodelet">
@@ -22,6 +23,11 @@
       publishes marvis/segmentation/depth (32FC1), its camera_info, face_roi and cloud.
     </description>
   </class>
+</library>
+<!-- The tracker in a library of its own, linked with only what it uses: respawned in a process
+     of its own (tracker_standalone), it then starts without cv_bridge's imgcodecs (GDAL and
+     a hundred libraries more, 0.1-0.3 s of its 1 s to track again). -->
+<library path="lib/libmarvis_kinfu_tracker_nodelet">
   <class name="marvis_tracking/KinfuTracker" type="marvis_tracking::KinfuTrackerNodelet"
          base_class_type="nodelet::Nodelet">
     <description>
@@ -32,3 +38,4 @@
     </description>
   </class>
 </library>
+</class_libraries>

@@ -31,7 +31,6 @@
 #include <marvis_tracking/KinfuTrackerConfig.h>
 #include <dynamic_reconfigure/server.h>
 #include <marvis_msgs/stage_diagnostics.h>
-#include <cv_bridge/cv_bridge.h>
 #include <geometry_msgs/PoseStamped.h>
 #include <geometry_msgs/TransformStamped.h>
 #include <image_transport/image_transport.h>
@@ -64,6 +63,7 @@
 #include <functional>
 #include <future>
 #include <cmath>
+#include <cstring>
 #include <memory>
 #include <mutex>
 #include <pluginlib/class_list_macros.hpp>
@@ -233,11 +233,37 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
     clip_region_ = msg;
   }
 
+  // The message's 16UC1 or 32FC1 pixels, checked (checkImageMsg) and shared, as cv_bridge's
+  // toCvShare would give them; without cv_bridge, whose imgcodecs this library does not load.
+  static cv::Mat sharedDepth(const sensor_msgs::Image& msg) {
+    marvis_msgs::checkImageMsg(msg);
+    if (msg.encoding != enc::TYPE_16UC1 && msg.encoding != enc::TYPE_32FC1)
+      throw std::invalid_argument("depth encoding " + msg.encoding + " unsupported (32FC1 m or 16UC1 mm)");
+    if (msg.is_bigendian) throw std::invalid_argument("big-endian depth images are unsupported");
+    return cv::Mat(int(msg.height), int(msg.width), msg.encoding == enc::TYPE_16UC1 ? CV_16UC1 : CV_32FC1,
+                   const_cast<uint8_t*>(msg.data.data()), msg.step);
+  }
+
+  // A CV_8UC1 image as a mono8 message (what cv_bridge's toImageMsg makes of it).
+  static sensor_msgs::ImagePtr mono8Msg(const std_msgs::Header& header, const cv::Mat& image) {
+    cv::Mat mask = image;
+    if (mask.type() != CV_8UC1) image.convertTo(mask, CV_8U);
+    auto msg = boost::make_shared<sensor_msgs::Image>();
+    msg->header = header;
+    msg->height = uint32_t(mask.rows);
+    msg->width = uint32_t(mask.cols);
+    msg->encoding = enc::MONO8;
+    msg->is_bigendian = false;
+    msg->step = uint32_t(mask.cols);
+    msg->data.resize(std::size_t(mask.rows) * mask.cols);
+    for (int v = 0; v < mask.rows; ++v) std::memcpy(&msg->data[std::size_t(v) * mask.cols], mask.ptr(v), mask.cols);
+    return msg;
+  }
+
   // Metres with 0 for none, cut beyond z_max unless `cut` is false (the camera's own depth: the
   // wall it saw counts there).
   cv::Mat toMetres(const sensor_msgs::ImageConstPtr& msg, bool cut = true) const {
-    cv::Mat depth = msg->encoding == enc::TYPE_16UC1 ? depthToMetres(marvis_msgs::imageFromMsg(msg))
-                                                     : marvis_msgs::imageFromMsg(msg).clone();
+    cv::Mat depth = msg->encoding == enc::TYPE_16UC1 ? depthToMetres(sharedDepth(*msg)) : sharedDepth(*msg).clone();
     if (cut)
       cutBeyond(depth, params_.z_max);  // also clears NaN
     else
@@ -509,7 +535,7 @@ class KinfuTrackerNodelet : public nodelet::Nodelet {
       return;
     }
     const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-    clipped_mask_pub_.publish(cv_bridge::CvImage(header, enc::MONO8, mask).toImageMsg());
+    clipped_mask_pub_.publish(mono8Msg(header, mask));
     timing_pub_.publish(marvis_msgs::stageTiming(header, "clipped_model_cast", started, ms));
   }
 
