@@ -2,6 +2,7 @@
 """rostest of the whole chain on a replayed session: augmented images for the colour frames,
 the volume registered automatically and drawn where the head is, no node given ground truth,
 and every float depth image after REP 118 (NaN for no depth)."""
+import struct
 import threading
 import time
 import unittest
@@ -50,10 +51,25 @@ class ArChain(unittest.TestCase):
                     store[m.header.stamp] = m
             return f
 
-        rospy.Subscriber("/camera/rgb/image_raw", Image, keep(cls.colour), queue_size=300)
-        rospy.Subscriber("/marvis/augmented/image_raw", Image, keep(cls.augmented), queue_size=300)
-        rospy.Subscriber("/marvis/render/volume_image", Image, keep(cls.volume), queue_size=300)
-        rospy.Subscriber("/camera/rgb/camera_info", CameraInfo, lambda m: cls.info.append(m), queue_size=1)
+        def keep_stamp(store):  # of an augmented image only its stamp, read from the raw bytes
+            def f(m):
+                _, secs, nsecs = struct.unpack_from("<III", m._buff, 0)
+                with cls.lock:
+                    store[rospy.Time(secs, nsecs)] = True
+            return f
+
+        def on_info(m):  # the colour frames, by their camera_info (same stamps, a few hundred bytes)
+            with cls.lock:
+                cls.colour[m.header.stamp] = True
+                cls.info[:] = [m]
+
+        # Only the volume images are read whole, at once (rospy's 64 kB default buffer reads
+        # ~1 MB in 16 passes): this one Python process also taking every colour and augmented
+        # image kept as few as 3 of the renderer's volume images on this 2-core machine.
+        rospy.Subscriber("/camera/rgb/camera_info", CameraInfo, on_info, queue_size=300)
+        rospy.Subscriber("/marvis/augmented/image_raw", rospy.AnyMsg, keep_stamp(cls.augmented), queue_size=300,
+                         buff_size=1 << 24)
+        rospy.Subscriber("/marvis/render/volume_image", Image, keep(cls.volume), queue_size=300, buff_size=1 << 24)
         rospy.Subscriber("/marvis/registration/status", RegistrationStatus, lambda m: cls.status.append(m), queue_size=5)
         # A few images with depth in them from each float depth topic, then unsubscribed (these
         # images are large; the chain's timing must not suffer from this subscriber).
@@ -140,7 +156,9 @@ class ArChain(unittest.TestCase):
         self.assertGreater(len(errors), 20, "too few frames with the volume placed: %d" % len(errors))
         rms_mm = 1000 * float(np.sqrt(np.mean(np.square(errors))))
         print("ar_chain: %d augmented of %d colour frames, %d with the volume, placement %.2f mm RMS, "
-              "opaque at the head in %d of %d volume images" % (len(shared), len(colour), len(errors), rms_mm, changed, looked))
+              "opaque at the head in %d of %d volume images (%d received, %d of them empty)" %
+              (len(shared), len(colour), len(errors), rms_mm, changed, looked, len(volume),
+               sum(m.width == 0 for m in volume.values())))
         self.assertLess(rms_mm, 5.0)  # loose: bench-ar holds the 1 mm goal
         self.assertGreater(looked, 20, "too few volume images: %d" % looked)
         self.assertGreater(changed, 0.9 * looked, "the volume was not drawn at the head (%d of %d)" % (changed, looked))
