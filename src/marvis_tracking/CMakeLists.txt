@@ -81,7 +81,7 @@ add_dependencies(marvis_tracking_nodelets ${catkin_EXPORTED_TARGETS} ${PROJECT_N
 # process it must track again within 1 s, and cv_bridge's imgcodecs (GDAL and a hundred more
 # libraries) took 0.1-0.3 s of that to load.
 add_library(marvis_kinfu_tracker_nodelet src/nodelets/kinfu_tracker_nodelet.cpp)
-target_link_options(marvis_kinfu_tracker_nodelet PRIVATE -Wl,--as-needed)
+set_property(TARGET marvis_kinfu_tracker_nodelet APPEND_STRING PROPERTY LINK_FLAGS " -Wl,--as-needed")
 target_link_libraries(marvis_kinfu_tracker_nodelet marvis_tracking ${catkin_LIBRARIES})
 add_dependencies(marvis_kinfu_tracker_nodelet ${catkin_EXPORTED_TARGETS} ${PROJECT_NAME}_gencfg)
 

@@ -31,8 +31,10 @@ class OcclusionChain(unittest.TestCase):
                     store[m.header.stamp] = m
             return f
 
+        # Whole images read at once (rospy's 64 kB default buffer takes a 1 MB image in 16 passes;
+        # with four image topics this one Python process kept as few as 2 usable frames).
         for name, topic in topics.items():
-            rospy.Subscriber(topic, Image, keep(cls.stores[name]), queue_size=400)
+            rospy.Subscriber(topic, Image, keep(cls.stores[name]), queue_size=400, buff_size=1 << 24)
 
     def test_the_hand_shows_the_real_image(self):
         deadline = time.time() + rospy.get_param("~bag_seconds") + 80
