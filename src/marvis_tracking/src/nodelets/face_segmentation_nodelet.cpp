@@ -159,7 +159,7 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
     }
     timing_pub_ = nh.advertise<marvis_msgs::StageTiming>("marvis/timing", 10);
     info_sub_ = nh.subscribe("depth_registered/camera_info", 2, &FaceSegmentationNodelet::onInfo, this);
-    status_sub_ = nh.subscribe("marvis/tracking/status", 10, &FaceSegmentationNodelet::onStatus, this);
+    status_sub_ = nh.subscribe("marvis/tracking/status", 2, &FaceSegmentationNodelet::onStatus, this);
     head_roi_sub_ = nh.subscribe("marvis/tracking/head_roi", 2, &FaceSegmentationNodelet::onHeadRoi, this);
     pairer_ = std::make_unique<FramePairer>(std::uint64_t(gap_s * 1e6));
     worker_ = std::thread([this] { segmentLoop(); });
@@ -263,24 +263,6 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
     reconstructing_ = s->state == marvis_msgs::TrackingStatus::RECONSTRUCTING;
     tracking_ = s->state == marvis_msgs::TrackingStatus::TRACKING;
     lost_ = s->state == marvis_msgs::TrackingStatus::LOST;
-    {
-      std::lock_guard<std::mutex> lock(work_mutex_);
-      tracker_heard_ = ros::WallTime::now();
-      while (!unconsumed_.empty() && unconsumed_.front().stamp <= s->header.stamp) unconsumed_.pop_front();
-    }
-    work_cv_.notify_one();
-  }
-
-  // Under work_mutex_: whether the tracker (heard within the last second) still has two of our
-  // frames to work on. Segmenting a third would be wasted: it would be superseded before the
-  // tracker took it, and its CPU is the tracker's (the reconstruction fused at 10-15 Hz instead
-  // of ~20 Hz while segmentation ran ahead at 28 Hz). A frame unanswered for 0.3 s (dropped by
-  // the tracker) no longer counts.
-  bool trackerBusy() {
-    const ros::WallTime now = ros::WallTime::now();
-    if (tracker_heard_.isZero() || (now - tracker_heard_).toSec() > 1.0) return false;
-    while (!unconsumed_.empty() && (now - unconsumed_.front().sent).toSec() > 0.3) unconsumed_.pop_front();
-    return unconsumed_.size() >= 2;
   }
 
   void onWatchdog(const ros::WallTimerEvent&) {
@@ -366,10 +348,6 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
     while (true) {
       work_cv_.wait(lock, [this] { return stopping_ || next_.has_value(); });
       if (stopping_) return;
-      if (trackerBusy()) {  // the newest pair waits (a newer one replaces it) for the tracker
-        work_cv_.wait_for(lock, std::chrono::milliseconds(5));
-        continue;
-      }
       Pair pair = std::move(*next_);
       next_.reset();
       lock.unlock();
@@ -493,11 +471,6 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
     sensor_msgs::CameraInfo info_out = marvis_msgs::rectifiedCameraInfo(*info);
     info_out.header = depth->header;
     info_pub_.publish(info_out);
-    {
-      std::lock_guard<std::mutex> lock(work_mutex_);
-      unconsumed_.push_back({depth->header.stamp, ros::WallTime::now()});
-      while (unconsumed_.size() > 8) unconsumed_.pop_front();
-    }
     depth_pub_.publish(marvis_msgs::depthToMsg(depth->header, seg.depth_m));  // REP 118: NaN for none
     raw_pub_.publish(marvis_msgs::depthToMsg(depth->header, seg.raw_m));
     sensor_msgs::RegionOfInterest roi;
@@ -572,12 +545,6 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
   std::mutex work_mutex_;
   std::condition_variable work_cv_;
   std::optional<Pair> next_;  // the newest pair not yet segmented
-  struct Sent {
-    ros::Time stamp;
-    ros::WallTime sent;
-  };
-  std::deque<Sent> unconsumed_;  // frames published that the tracker has not reported on yet
-  ros::WallTime tracker_heard_;  // its last status
   bool stopping_ = false;
   std::thread worker_;                             // segmentLoop(); joined in the destructor
   std::unique_ptr<marvis_msgs::LazyInputs> lazy_;  // uses the publishers and subscribers above
