@@ -292,7 +292,8 @@ class CompositorNodelet : public nodelet::Nodelet {
   }
 
   // Composes the newest colour image whose volume image and volume depth have arrived (every
-  // one while it keeps up with the camera); on its own thread, so that no subscriber callback waits (and drops images).
+  // one while it keeps up with the camera); on its own thread, so that no subscriber callback
+  // waits (and drops images).
   void composeLoop() {
     while (true) {
       Colour colour;
