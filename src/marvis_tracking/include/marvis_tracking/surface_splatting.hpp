@@ -22,5 +22,9 @@ namespace marvis_tracking {
 ModelView splatSurface(const std::vector<Eigen::Vector3f>& points, const std::vector<Eigen::Vector3f>& normals,
                        const PinholeCameraf& K, const Eigen::Isometry3f& camera_from_model, float z_min, float z_max,
                        const cv::Rect& window = cv::Rect());
+// The same into `view`, reusing its maps when they have the intrinsics' size.
+void splatSurface(const std::vector<Eigen::Vector3f>& points, const std::vector<Eigen::Vector3f>& normals,
+                  const PinholeCameraf& K, const Eigen::Isometry3f& camera_from_model, float z_min, float z_max,
+                  const cv::Rect& window, ModelView& view);
 
 }  // namespace marvis_tracking

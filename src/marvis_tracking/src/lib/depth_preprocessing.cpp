@@ -2,7 +2,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <limits>
+#include <memory>
 #include <stdexcept>
 
 namespace marvis_tracking {
@@ -23,29 +26,59 @@ cv::Mat depthToMetres(const cv::Mat& mm) {
   return m;
 }
 
-// exp(-a) for a >= 0 from a table, linear in between (relative error < 2e-6); 0 beyond a = 16,
-// where the weight is 1e-7 of the centre's. The range weight's expf, 49 a pixel, was half the
-// filter's time.
-class NegExpTable {
- public:
-  NegExpTable() {
-    for (int i = 0; i <= kSize; ++i) table_[i] = std::exp(-float(i) / kPerUnit);
-  }
-  float operator()(float a) const {
-    const float x = a * kPerUnit;
-    if (!(x < float(kSize))) return 0.f;
-    const int i = int(x);
-    return table_[i] + (x - float(i)) * (table_[i + 1] - table_[i]);
-  }
+namespace {
 
- private:
-  static constexpr int kPerUnit = 256, kSize = 16 * kPerUnit;
-  float table_[kSize + 1];
-};
+// exp(-a) for a >= 0 (NaN counts as large), to 2e-7 relative: 2^(-a log2 e) split into an
+// integer power of two, built in the exponent bits, and 2^f, |f| <= 1/2, from its Taylor
+// series. No branch and no table, so that the loops calling it vectorise: a table's gathers
+// and the per-neighbour branches kept the filter scalar.
+inline float negExp(float a) {
+  const float x = -1.44269504f * (a < 80.f ? a : 80.f);  // in [-115.5, 0]
+  const int i = int(x - 0.5f);                             // rounds x to the nearest integer (x <= 0)
+  const float y = (x - float(i)) * 0.693147181f;           // f ln 2, |y| <= 0.347
+  const float p =
+      1.f + y * (1.f + y * (0.5f + y * (1.f / 6 + y * (1.f / 24 + y * (1.f / 120 + y * (1.f / 720))))));
+  const std::int32_t bits = (i + 127) << 23;  // 2^i, i >= -116: a normal float
+  float scale;
+  std::memcpy(&scale, &bits, sizeof scale);
+  return p * scale;
+}
+
+// One output row of the bilateral filter. The window's offsets are the outer loops and the
+// row the inner one, so that each offset's weights are computed across the row in SIMD lanes;
+// only the columns between the row's first and last valid pixel are worked on.
+void bilateralRow(const cv::Mat& depth, int v, const float* spatial, int r, float inv_range, float* sum,
+                  float* weight, float* dst) {
+  const float* centre = depth.ptr<float>(v);
+  int first = 0, last = depth.cols - 1;
+  while (first <= last && !(centre[first] > 0)) ++first;
+  while (last >= first && !(centre[last] > 0)) --last;
+  if (first > last) return;
+  std::fill(sum + first, sum + last + 1, 0.f);
+  std::fill(weight + first, weight + last + 1, 0.f);
+  const int width = 2 * r + 1;
+  for (int y = std::max(0, v - r); y <= std::min(depth.rows - 1, v + r); ++y) {
+    const float* row = depth.ptr<float>(y);
+    for (int du = -r; du <= r; ++du) {
+      const float ws = spatial[(y - v + r) * width + du + r];
+      if (ws == 0) continue;  // outside the disk
+      const int u0 = std::max(first, -du), u1 = std::min(last + 1, depth.cols - du);
+      for (int u = u0; u < u1; ++u) {
+        const float zn = row[u + du], d = zn - centre[u];
+        const float w = ws * negExp(d * d * inv_range);
+        const float kept = zn > 0 ? w : 0.f;  // a missing or NaN neighbour does not count
+        sum[u] += kept * (zn > 0 ? zn : 0.f);
+        weight[u] += kept;
+      }
+    }
+  }
+  for (int u = first; u <= last; ++u) dst[u] = centre[u] > 0 ? sum[u] / weight[u] : 0.f;
+}
+
+}  // namespace
 
 cv::Mat bilateralFilterDepth(const cv::Mat& depth, const BilateralParams& p) {
   requireDepth(depth, "bilateralFilterDepth");
-  static const NegExpTable neg_exp;
   cv::Mat out(depth.size(), CV_32FC1, cv::Scalar(0));
   const int r = p.radius, width = 2 * r + 1;
   // Spatial weights once per call: exp(-(du^2 + dv^2) / (2 sigma_d^2)).
@@ -55,29 +88,12 @@ cv::Mat bilateralFilterDepth(const cv::Mat& depth, const BilateralParams& p) {
       spatial[std::size_t((dv + r) * width + du + r)] =
           p.disk && du * du + dv * dv > r * r ? 0.f : std::exp(-(du * du + dv * dv) / (2 * p.sigma_d * p.sigma_d));
   const float inv_range = 1.0f / (2 * p.sigma_c * p.sigma_c);
-#pragma omp parallel for schedule(static)
-  for (int v = 0; v < depth.rows; ++v) {
-    const float* centre_row = depth.ptr<float>(v);
-    float* dst = out.ptr<float>(v);
-    const int y0 = std::max(0, v - r), y1 = std::min(depth.rows - 1, v + r);
-    for (int u = 0; u < depth.cols; ++u) {
-      const float z = centre_row[u];
-      if (!(z > 0)) continue;
-      const int x0 = std::max(0, u - r), x1 = std::min(depth.cols - 1, u + r);
-      float sum = 0, weight = 0;
-      for (int y = y0; y <= y1; ++y) {
-        const float* row = depth.ptr<float>(y);
-        const float* w_row = spatial.data() + (y - v + r) * width + r;  // at du = 0
-        for (int x = x0; x <= x1; ++x) {
-          const float zn = row[x];
-          if (!(zn > 0)) continue;
-          const float w = w_row[x - u] * neg_exp((zn - z) * (zn - z) * inv_range);
-          sum += w * zn;
-          weight += w;
-        }
-      }
-      dst[u] = sum / weight;
-    }
+#pragma omp parallel
+  {
+    std::vector<float> sum(std::size_t(depth.cols)), weight(std::size_t(depth.cols));
+#pragma omp for schedule(static)
+    for (int v = 0; v < depth.rows; ++v)
+      bilateralRow(depth, v, spatial.data(), r, inv_range, sum.data(), weight.data(), out.ptr<float>(v));
   }
   return out;
 }
@@ -149,53 +165,97 @@ cv::Mat normalMap(const cv::Mat& vertices, int radius, float max_distance) {
   return out;
 }
 
+namespace {
+
+// The sums of one normal-map row: per column, the valid neighbours' count and the sums of
+// their offsets from the centre vertex and of the offsets' products (six: symmetric).
+struct NeighbourSums {
+  // new[], not a vector: a vector's storage may be null, and pointers that may be null kept
+  // the vectoriser off the loops.
+  explicit NeighbourSums(int cols) : planes(new float[std::size_t(16) * std::size_t(cols)]), cols(cols) {}
+  float* plane(int k) { return planes.get() + std::size_t(k) * std::size_t(cols); }
+  std::unique_ptr<float[]> planes;  // x y z of the row read, n sx sy sz xx xy xz yy yz zz, x y z of the centres
+  int cols;
+};
+
+// Adds the window's neighbours in one row, at horizontal offsets -radius..radius, to the sums
+// of the centres in columns [first, last]. Offsets are the outer loop and columns the inner one,
+// and a neighbour out of reach adds zeros: the same sums, in the same order, as a loop that
+// skips it, but in SIMD lanes. Separate restrict arguments: GCC vectorises this loop only so.
+void accumulateNeighbours(const float* __restrict qx, const float* __restrict qy, const float* __restrict qz,
+                          const float* __restrict cx, const float* __restrict cy, const float* __restrict cz,
+                          float* __restrict n, float* __restrict sx, float* __restrict sy, float* __restrict sz,
+                          float* __restrict xx, float* __restrict xy, float* __restrict xz, float* __restrict yy,
+                          float* __restrict yz, float* __restrict zz, int first, int last, int radius, int cols,
+                          float max_d2) {
+  for (int du = -radius; du <= radius; ++du) {
+    const int u0 = std::max(first, -du), u1 = std::min(last + 1, cols - du);
+    for (int u = u0; u < u1; ++u) {
+      const float dx0 = qx[u + du] - cx[u], dy0 = qy[u + du] - cy[u], dz0 = qz[u + du] - cz[u];
+      const bool near = dx0 * dx0 + dy0 * dy0 + dz0 * dz0 <= max_d2;  // NaN fails the test too
+      const float dx = near ? dx0 : 0.f, dy = near ? dy0 : 0.f, dz = near ? dz0 : 0.f;
+      n[u] += near ? 1.f : 0.f;
+      sx[u] += dx;
+      sy[u] += dy;
+      sz[u] += dz;
+      xx[u] += dx * dx;
+      xy[u] += dx * dy;
+      xz[u] += dx * dz;
+      yy[u] += dy * dy;
+      yz[u] += dy * dz;
+      zz[u] += dz * dz;
+    }
+  }
+}
+
+void normalRow(const cv::Mat& vertices, int v, int radius, float max_d2, NeighbourSums& s, cv::Vec3f* out_row) {
+  const cv::Vec3f* centre_row = vertices.ptr<cv::Vec3f>(v);
+  int first = 0, last = vertices.cols - 1;
+  while (first <= last && std::isnan(centre_row[first][2])) ++first;
+  while (last >= first && std::isnan(centre_row[last][2])) --last;
+  if (first > last) return;
+  for (int k = 3; k < 13; ++k) std::fill(s.plane(k) + first, s.plane(k) + last + 1, 0.f);
+  for (int u = first; u <= last; ++u)
+    s.plane(13)[u] = centre_row[u][0], s.plane(14)[u] = centre_row[u][1], s.plane(15)[u] = centre_row[u][2];
+  const int cols = vertices.cols;
+  float *qx = s.plane(0), *qy = s.plane(1), *qz = s.plane(2);
+  for (int y = std::max(0, v - radius); y <= std::min(vertices.rows - 1, v + radius); ++y) {
+    const cv::Vec3f* row = vertices.ptr<cv::Vec3f>(y);
+    for (int u = std::max(0, first - radius); u <= std::min(cols - 1, last + radius); ++u)
+      qx[u] = row[u][0], qy[u] = row[u][1], qz[u] = row[u][2];
+    accumulateNeighbours(qx, qy, qz, s.plane(13), s.plane(14), s.plane(15), s.plane(3), s.plane(4), s.plane(5),
+                         s.plane(6), s.plane(7), s.plane(8), s.plane(9), s.plane(10), s.plane(11), s.plane(12), first,
+                         last, radius, cols, max_d2);
+  }
+  const float *n = s.plane(3), *sx = s.plane(4), *sy = s.plane(5), *sz = s.plane(6), *xx = s.plane(7),
+              *xy = s.plane(8), *xz = s.plane(9), *yy = s.plane(10), *yz = s.plane(11), *zz = s.plane(12);
+  for (int u = first; u <= last; ++u) {
+    const cv::Vec3f& c = centre_row[u];
+    if (std::isnan(c[2]) || n[u] < 5) continue;
+    // Covariance about the mean (offsets of at most max_distance, so float keeps it to ~1e-12 m^2).
+    const float inv = 1.f / n[u], mx = sx[u] * inv, my = sy[u] * inv, mz = sz[u] * inv;
+    const float cov[6] = {xx[u] * inv - mx * mx, xy[u] * inv - mx * my, xz[u] * inv - mx * mz,
+                          yy[u] * inv - my * my, yz[u] * inv - my * mz, zz[u] * inv - mz * mz};
+    float normal[3];
+    if (!smallestEigenvector(cov, normal)) continue;
+    if (normal[0] * c[0] + normal[1] * c[1] + normal[2] * c[2] > 0)  // face the camera
+      normal[0] = -normal[0], normal[1] = -normal[1], normal[2] = -normal[2];
+    out_row[u] = cv::Vec3f(normal[0], normal[1], normal[2]);
+  }
+}
+
+}  // namespace
+
 void normalMap(const cv::Mat& vertices, cv::Mat& out, int radius, float max_distance) {
   if (vertices.type() != CV_32FC3) throw std::invalid_argument("normalMap: expected CV_32FC3 vertices");
   out.create(vertices.size(), CV_32FC3);
   out.setTo(cv::Scalar::all(kNaN));
   const float max_d2 = max_distance * max_distance;
-#pragma omp parallel for schedule(dynamic, 8)
-  for (int v = 0; v < vertices.rows; ++v) {
-    const int y0 = std::max(0, v - radius), y1 = std::min(vertices.rows - 1, v + radius);
-    const cv::Vec3f* centre_row = vertices.ptr<cv::Vec3f>(v);
-    cv::Vec3f* out_row = out.ptr<cv::Vec3f>(v);
-    for (int u = 0; u < vertices.cols; ++u) {
-      const cv::Vec3f& c = centre_row[u];
-      if (std::isnan(c[2])) continue;
-      // Mean and covariance of the neighbours, about the centre vertex (offsets of at most
-      // max_distance, so float keeps the covariance to ~1e-12 m^2); symmetric: six sums.
-      float sx = 0, sy = 0, sz = 0, xx = 0, xy = 0, xz = 0, yy = 0, yz = 0, zz = 0;
-      int n = 0;
-      const int x0 = std::max(0, u - radius), x1 = std::min(vertices.cols - 1, u + radius);
-      for (int y = y0; y <= y1; ++y) {
-        const cv::Vec3f* row = vertices.ptr<cv::Vec3f>(y);
-        for (int x = x0; x <= x1; ++x) {
-          const cv::Vec3f& q = row[x];
-          const float dx = q[0] - c[0], dy = q[1] - c[1], dz = q[2] - c[2];
-          // NaN fails the test too.
-          if (!(dx * dx + dy * dy + dz * dz <= max_d2)) continue;
-          sx += dx;
-          sy += dy;
-          sz += dz;
-          xx += dx * dx;
-          xy += dx * dy;
-          xz += dx * dz;
-          yy += dy * dy;
-          yz += dy * dz;
-          zz += dz * dz;
-          ++n;
-        }
-      }
-      if (n < 5) continue;
-      const float inv = 1.f / float(n), mx = sx * inv, my = sy * inv, mz = sz * inv;
-      const float cov[6] = {xx * inv - mx * mx, xy * inv - mx * my, xz * inv - mx * mz,
-                            yy * inv - my * my, yz * inv - my * mz, zz * inv - mz * mz};
-      float normal[3];
-      if (!smallestEigenvector(cov, normal)) continue;
-      if (normal[0] * c[0] + normal[1] * c[1] + normal[2] * c[2] > 0)  // face the camera
-        normal[0] = -normal[0], normal[1] = -normal[1], normal[2] = -normal[2];
-      out_row[u] = cv::Vec3f(normal[0], normal[1], normal[2]);
-    }
+#pragma omp parallel
+  {
+    NeighbourSums sums(vertices.cols);
+#pragma omp for schedule(dynamic, 8)
+    for (int v = 0; v < vertices.rows; ++v) normalRow(vertices, v, radius, max_d2, sums, out.ptr<cv::Vec3f>(v));
   }
 }
 

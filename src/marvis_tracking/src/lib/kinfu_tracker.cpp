@@ -164,7 +164,7 @@ bool KinfuTracker::splatsModel() const { return frozen_ && params_.splat_frozen_
 
 void KinfuTracker::modelViewAt(const Eigen::Isometry3f& T, bool with_ray_ranges, ModelView& view) const {
   if (splatsModel())
-    view = splatSurface(surface_points_, surface_normals_, K_, T, params_.z_min, params_.z_max, view_window_);
+    splatSurface(surface_points_, surface_normals_, K_, T, params_.z_min, params_.z_max, view_window_, view);
   else
     volume_.rayCastInto(view, K_, T, params_.z_min, params_.z_max, view_window_,
                         with_ray_ranges ? ray_range_ : cv::Mat());
