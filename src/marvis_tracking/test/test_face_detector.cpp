@@ -122,3 +122,29 @@ TEST(FaceDetector, RejectsABadFallbackCascade) {
   bad.normalize_sigma = 0;
   EXPECT_THROW({ FaceDetector d(bad); }, std::invalid_argument);
 }
+
+// While the head is tracked, a face found in the frame before is searched at about its size
+// only (size_range_followed).
+// It is found again at its size; after a sudden zoom by 1.45 (a gap in the stream) its box
+// grows towards the new size within a few frames instead of being lost.
+TEST(FaceDetector, FollowsAFaceAtItsSizeAndCatchesUpWithAZoom) {
+  const cv::Mat photo = cv::imread(std::string(MARVIS_SHARED_DATA) + "/faces/astronaut.png");
+  ASSERT_FALSE(photo.empty());
+  FaceDetector detector;
+  ASSERT_LT(detector.params().size_range_followed, detector.params().size_range);
+  const auto first = detector.detect(photo, true);
+  ASSERT_TRUE(first.has_value());
+  const auto again = detector.detect(photo, true, cv::Rect(), true);
+  ASSERT_TRUE(again.has_value());
+  EXPECT_NEAR(again->width, first->width, 0.1 * first->width);
+  const cv::Point2f centre(first->x + first->width / 2.f, first->y + first->height / 2.f);
+  cv::Mat zoomed;
+  cv::warpAffine(photo, zoomed, cv::getRotationMatrix2D(centre, 0, 1.45), photo.size());
+  int widest = 0;
+  for (int frame = 0; frame < 5; ++frame)
+    if (const auto f = detector.detect(zoomed, true, cv::Rect(), true)) widest = std::max(widest, f->width);
+  EXPECT_GT(widest, 1.2 * first->width);
+  FaceDetectorParams bad;
+  bad.size_range_followed = 0.5;
+  EXPECT_THROW({ FaceDetector d(bad); }, std::invalid_argument);
+}

@@ -59,7 +59,7 @@ struct Sequence {
   std::string name;
   Poses est, gt;
   std::vector<bool> tracked;
-  int recovered = 0, relocalized = 0, lost_frames = 0;
+  int recovered = 0, relocalized = 0, lost_frames = 0, faces_found = 0;
   std::map<std::string, std::vector<double>> ms;  // per stage, per frame
 };
 
@@ -150,6 +150,7 @@ Sequence run(KinfuTracker& tracker, FaceSegmenter& segmenter, const std::string&
     s.recovered += r.recovered;
     s.relocalized += r.relocalized;
     s.lost_frames += !r.tracked;
+    s.faces_found += seg.face_detected;
     s.ms["detect"].push_back(seg.detect_ms);
     s.ms["filter"].push_back(seg.filter_ms);
     s.ms["maps"].push_back(r.times.maps_ms);
@@ -164,7 +165,7 @@ Sequence run(KinfuTracker& tracker, FaceSegmenter& segmenter, const std::string&
     if (r.integrated) s.ms["integrate_raycast"].push_back(r.times.integrate_ms + r.times.raycast_ms);
   }
   std::cout << "  " << name << ": " << n << " frames, " << s.lost_frames << " untracked, " << s.recovered
-            << " recovered, " << s.relocalized << " relocalized\n";
+            << " recovered, " << s.relocalized << " relocalized, face found in " << s.faces_found << "\n";
   return s;
 }
 

@@ -48,8 +48,13 @@ struct FaceDetectorParams {
   int min_neighbors = 4;         // cascade grouping threshold (of cascade_path)
   int min_face_px = 40;          // smallest face side in full-resolution pixels
   double search_margin = 0.5;    // search window = last face grown by this fraction per side
-  // Near the last face only faces of 1/size_range to size_range times its side are searched.
+  // Near the last face only faces of 1/size_range to size_range times its side are searched;
+  // size_range_followed while the head is tracked and the face was found in the frame before
+  // (it changes size by a few per cent between frames; the cascade's smallest scales are most
+  // of the search's cost). Not while the model is built: the turning head's boxes then
+  // change size quickly, and the head region follows the box.
   double size_range = 1.6;
+  double size_range_followed = 1.25;
   // While the last face is missed (a profile view while scanning), the whole image is
   // searched only every full_search_period-th frame, for up to forget_after frames.
   int full_search_period = 5;
@@ -64,8 +69,10 @@ class FaceDetector {
   // Returns the best-supported face in full-resolution pixel coordinates, or nothing.
   // Accepts 8-bit grey, RGB or BGR images (is_bgr tells the channel order). A non-empty
   // search_region limits the whole-image searches to it (e.g. where depth lies in front of
-  // the background cut); the search near the last face is unaffected.
-  std::optional<cv::Rect> detect(const cv::Mat& image, bool is_bgr = false, const cv::Rect& search_region = cv::Rect());
+  // the background cut); the search near the last face is unaffected. head_tracked: the
+  // tracker holds the head (see size_range_followed).
+  std::optional<cv::Rect> detect(const cv::Mat& image, bool is_bgr = false, const cv::Rect& search_region = cv::Rect(),
+                                 bool head_tracked = false);
 
   // Forget the last face, so that the next call searches the whole image.
   void reset() {

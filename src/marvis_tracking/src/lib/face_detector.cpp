@@ -21,6 +21,8 @@ const char* toString(Contrast contrast) {
 }
 
 FaceDetector::FaceDetector(const FaceDetectorParams& params) : params_(params) {
+  if (!(params_.size_range >= 1.0) || !(params_.size_range_followed >= 1.0))
+    throw std::invalid_argument("face detector: size_range and size_range_followed must be at least 1");
   if (params_.downscale <= 0.0 || params_.downscale > 1.0)
     throw std::invalid_argument("face detector: downscale must lie in (0, 1]");
   if (!(params_.normalize_sigma > 0)) throw std::invalid_argument("face detector: normalize_sigma must be positive");
@@ -38,7 +40,8 @@ FaceDetector::FaceDetector(const FaceDetectorParams& params) : params_(params) {
   }
 }
 
-std::optional<cv::Rect> FaceDetector::detect(const cv::Mat& image, bool is_bgr, const cv::Rect& search_region) {
+std::optional<cv::Rect> FaceDetector::detect(const cv::Mat& image, bool is_bgr, const cv::Rect& search_region,
+                                             bool head_tracked) {
   if (image.empty()) return std::nullopt;
   cv::Mat grey;
   if (image.channels() == 1)
@@ -60,11 +63,12 @@ std::optional<cv::Rect> FaceDetector::detect(const cv::Mat& image, bool is_bgr, 
     const int mx = static_cast<int>(f.width * params_.search_margin);
     const int my = static_cast<int>(f.height * params_.search_margin);
     const int side = std::max(f.width, f.height);
+    const double range = head_tracked && misses_ == 0 ? params_.size_range_followed : params_.size_range;
     // While the face stays missed (a profile view) only that stage is tried here; the other
     // stages get their turn in the periodic whole-image search.
     face = detectIn(grey, cv::Rect(f.x - mx, f.y - my, f.width + 2 * mx, f.height + 2 * my) & image_rect,
-                    static_cast<int>(side / params_.size_range), static_cast<int>(side * params_.size_range),
-                    std::size_t(last_stage_), misses_ > 0 ? 1 : stages_.size());
+                    static_cast<int>(side / range), static_cast<int>(side * range), std::size_t(last_stage_),
+                    misses_ > 0 ? 1 : stages_.size());
   }
   // The whole image, the seed's cascade first: without a last face, or now and then while
   // it is missed.

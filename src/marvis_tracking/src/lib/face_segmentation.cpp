@@ -283,8 +283,10 @@ SegmentedDepth FaceSegmenter::process(const cv::Mat& colour, const cv::Mat& dept
   if (detect_face && !in_front.empty()) {
     const int margin = int(std::ceil(0.1 * colour.cols));  // registration and the head's motion
     const cv::Rect r = scaleRect(in_front, 1 / sx, 1 / sy);
+    // keep_only: the tracker holds the head, so the face keeps its size between frames.
     face = detector_.detect(colour, is_bgr,
-                            cv::Rect(r.x - margin, r.y - margin, r.width + 2 * margin, r.height + 2 * margin));
+                            cv::Rect(r.x - margin, r.y - margin, r.width + 2 * margin, r.height + 2 * margin),
+                            !restrict_to_head && !keep_only.empty());
   }
   // A "face" without depth in front of the cut is a picture on the wall behind the patient:
   // drop it, and search the whole image next time instead of near it.
