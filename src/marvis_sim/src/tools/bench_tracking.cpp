@@ -60,6 +60,7 @@ struct Sequence {
   Poses est, gt;
   std::vector<bool> tracked;
   int recovered = 0, relocalized = 0, lost_frames = 0, faces_found = 0;
+  std::vector<double> icp_iterations;  // per frame, all pyramid levels
   std::map<std::string, std::vector<double>> ms;  // per stage, per frame
 };
 
@@ -151,6 +152,7 @@ Sequence run(KinfuTracker& tracker, FaceSegmenter& segmenter, const std::string&
     s.relocalized += r.relocalized;
     s.lost_frames += !r.tracked;
     s.faces_found += seg.face_detected;
+    s.icp_iterations.push_back(r.icp.iterations);
     s.ms["detect"].push_back(seg.detect_ms);
     s.ms["filter"].push_back(seg.filter_ms);
     s.ms["maps"].push_back(r.times.maps_ms);
@@ -165,7 +167,8 @@ Sequence run(KinfuTracker& tracker, FaceSegmenter& segmenter, const std::string&
     if (r.integrated) s.ms["integrate_raycast"].push_back(r.times.integrate_ms + r.times.raycast_ms);
   }
   std::cout << "  " << name << ": " << n << " frames, " << s.lost_frames << " untracked, " << s.recovered
-            << " recovered, " << s.relocalized << " relocalized, face found in " << s.faces_found << "\n";
+            << " recovered, " << s.relocalized << " relocalized, face found in " << s.faces_found << ", ICP iterations median "
+            << (s.icp_iterations.empty() ? 0.0 : median(s.icp_iterations)) << "\n";
   return s;
 }
 

@@ -116,6 +116,7 @@ cv::Mat vertexMap(const cv::Mat& depth, const PinholeCameraf& K) {
 void vertexMap(const cv::Mat& depth, const PinholeCameraf& K, cv::Mat& out) {
   requireDepth(depth, "vertexMap");
   out.create(depth.size(), CV_32FC3);
+#pragma omp parallel for schedule(static)
   for (int v = 0; v < depth.rows; ++v) {
     const float* d = depth.ptr<float>(v);
     cv::Vec3f* dst = out.ptr<cv::Vec3f>(v);
@@ -265,6 +266,7 @@ std::vector<cv::Mat> depthPyramid(const cv::Mat& depth, int levels, float sigma_
   for (int l = 1; l < levels; ++l) {
     const cv::Mat& src = pyramid.back();
     cv::Mat dst(src.rows / 2, src.cols / 2, CV_32FC1, cv::Scalar(0));
+#pragma omp parallel for schedule(static)
     for (int v = 0; v < dst.rows; ++v)
       for (int u = 0; u < dst.cols; ++u) {
         float ref = 0, sum = 0;
