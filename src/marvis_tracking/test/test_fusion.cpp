@@ -11,6 +11,7 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <utility>
 
 using namespace marvis_tracking;
 using namespace marvis_tracking::test;
@@ -344,6 +345,40 @@ TEST(SurfaceSplatting, AgreesWithTheRayCast) {
     return x[x.size() / 2];
   };
   EXPECT_LT(median(splat_deg), median(cast_deg) + 0.5f) << "ray cast " << median(cast_deg) << " deg";
+}
+
+// A view reused from frame to frame (the tracker's) is cleared where the last producer wrote,
+// the last splat or a ray cast: it equals a fresh splat, whatever windows came before.
+TEST(SurfaceSplatting, AReusedViewEqualsAFreshOne) {
+  const PinholeCameraf K{640, 480, 525, 525, 320, 240};
+  const TsdfVolume volume = fuseViews(sphere(Eigen::Vector3f::Zero(), 0.1f), K,
+                                      {Eigen::Isometry3f(Eigen::Translation3f(0, 0, 0.6f))});
+  const TriangleMesh mesh = extractMesh(volume);
+  const Eigen::Isometry3f here(Eigen::Translation3f(0.03f, 0.f, 0.6f)), there(Eigen::Translation3f(-0.04f, 0.02f, 0.62f));
+  auto same = [](const ModelView& a, const ModelView& b) {
+    cv::Mat diff;
+    cv::compare(a.depth, b.depth, diff, cv::CMP_NE);
+    if (cv::countNonZero(diff)) return false;
+    for (const auto& [x, y] : {std::pair<const cv::Mat&, const cv::Mat&>(a.vertices, b.vertices),
+                               std::pair<const cv::Mat&, const cv::Mat&>(a.normals, b.normals)}) {
+      for (int v = 0; v < x.rows; ++v)
+        for (int u = 0; u < x.cols; ++u)
+          for (int c = 0; c < 3; ++c) {
+            const float p = x.at<cv::Vec3f>(v, u)[c], q = y.at<cv::Vec3f>(v, u)[c];
+            if (!(p == q || (std::isnan(p) && std::isnan(q)))) return false;
+          }
+    }
+    return true;
+  };
+  ModelView reused;
+  volume.rayCastInto(reused, K, there, 0.2f, 1.3f, cv::Rect(), cv::Mat());  // the whole image written
+  const cv::Rect windows[] = {cv::Rect(100, 80, 300, 300), cv::Rect(250, 150, 200, 150), cv::Rect()};
+  for (const cv::Rect& w : windows) {
+    splatSurface(mesh.vertices, mesh.normals, K, here, 0.2f, 1.3f, w, reused);
+    EXPECT_TRUE(same(reused, splatSurface(mesh.vertices, mesh.normals, K, here, 0.2f, 1.3f, w)))
+        << "window " << w.x << "," << w.y << " " << w.width << "x" << w.height;
+    splatSurface(mesh.vertices, mesh.normals, K, there, 0.2f, 1.3f, cv::Rect(0, 0, 640, 240), reused);
+  }
 }
 
 TEST(Icp, RecoversAKnownMotion) {

@@ -59,6 +59,9 @@ struct IntegrationFrame;  // tsdf_volume.cpp
 // (NaN where the ray misses) and CV_32FC1 depth z in metres (0 where it misses).
 struct ModelView {
   cv::Mat vertices, normals, depth;
+  // Every pixel outside it is empty, so that a producer reusing the maps need clear only it;
+  // an empty rectangle: not known.
+  cv::Rect written;
 };
 
 // A box with its own axes: centre, unit axes (columns) and half edge lengths, metres.

@@ -31,18 +31,24 @@ void splatSurface(const std::vector<Eigen::Vector3f>& points, const std::vector<
                   const cv::Rect& window, ModelView& view) {
   if (points.size() != normals.size()) throw std::invalid_argument("splatSurface: points and normals differ in number");
   constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
-  // Into the view's own memory when it has the size: fresh maps each frame cost page faults.
+  // Into the view's own memory when it has the size (fresh maps each frame cost page faults),
+  // clearing only what the last producer wrote.
+  const cv::Rect image(0, 0, K.width, K.height);
+  const bool reused = view.vertices.size() == image.size() && view.vertices.type() == CV_32FC3 &&
+                      view.normals.size() == image.size() && view.normals.type() == CV_32FC3 &&
+                      view.depth.size() == image.size() && view.depth.type() == CV_32FC1;
+  const cv::Rect stale = reused && !view.written.empty() ? (view.written & image) : image;
   view.vertices.create(K.height, K.width, CV_32FC3);
   view.normals.create(K.height, K.width, CV_32FC3);
   view.depth.create(K.height, K.width, CV_32FC1);
 #pragma omp parallel for schedule(static)
-  for (int v = 0; v < K.height; ++v) {
-    std::fill_n(view.vertices.ptr<float>(v), 3 * K.width, kNaN);
-    std::fill_n(view.normals.ptr<float>(v), 3 * K.width, kNaN);
-    std::fill_n(view.depth.ptr<float>(v), K.width, 0.f);
+  for (int v = stale.y; v < stale.br().y; ++v) {
+    std::fill_n(view.vertices.ptr<float>(v) + 3 * stale.x, 3 * stale.width, kNaN);
+    std::fill_n(view.normals.ptr<float>(v) + 3 * stale.x, 3 * stale.width, kNaN);
+    std::fill_n(view.depth.ptr<float>(v) + stale.x, stale.width, 0.f);
   }
-  const cv::Rect image(0, 0, K.width, K.height);
   const cv::Rect area = window.empty() ? image : (window & image);
+  view.written = area;  // empty: nothing written, and the next call clears everything
   if (area.empty()) return;
 
   const Eigen::Matrix3f R = T.linear();

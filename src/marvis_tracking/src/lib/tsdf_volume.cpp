@@ -435,6 +435,7 @@ void TsdfVolume::rayCastInto(ModelView& view, const PinholeCameraf& K, const Eig
   reuseOrCreate(view.vertices, K.height, K.width, CV_32FC3);
   reuseOrCreate(view.normals, K.height, K.width, CV_32FC3);
   reuseOrCreate(view.depth, K.height, K.width, CV_32FC1);
+  view.written = image;  // cleared and written whole below
   if (blocks_.empty()) {
     view.vertices.setTo(cv::Scalar::all(kNaN));
     view.normals.setTo(cv::Scalar::all(kNaN));
