@@ -39,6 +39,7 @@ IcpEquations accumulate(const cv::Mat& verts, const cv::Mat& norms, const ModelV
 #pragma omp parallel
   {
     IcpEquations local;
+    PartialSums block;
 #pragma omp for schedule(static) nowait
     for (int v = 0; v < rows; ++v) {
       const cv::Vec3f* vr = verts.ptr<cv::Vec3f>(v);
@@ -66,9 +67,10 @@ IcpEquations accumulate(const cv::Mat& verts, const cv::Mat& norms, const ModelV
         if (nl.dot(n) < min_cos) continue;
         const Eigen::Vector3f lever = (pl - centre).cross(n) / kLever;
         const float J[6] = {lever.x(), lever.y(), lever.z(), n.x(), n.y(), n.z()};
-        local.add(J, d.dot(n));
+        block.add(J, d.dot(n), local);
       }
     }
+    block.foldInto(local);
 #pragma omp critical
     total.merge(local);
   }

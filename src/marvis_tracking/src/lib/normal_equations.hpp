@@ -50,4 +50,36 @@ struct NormalEquations {
   }
 };
 
+// Sums of up to kPoints pairs in float, then folded into the double equations: the per-pair
+// products in single precision, which the per-pair double work took a fifth of ICP's
+// accumulation for (2e-8 relative on the sums of real frames).
+struct PartialSums {
+  static constexpr int kPoints = 64;
+  float H[21] = {};  // upper triangle, row by row
+  float g[6] = {};
+  float sum_r2 = 0;
+  int count = 0;
+
+  // Adds a pair; folds into `into` when the block is full.
+  void add(const float J[6], float r, NormalEquations& into) {
+    int k = 0;
+    for (int i = 0; i < 6; ++i) {
+      for (int j = i; j < 6; ++j) H[k++] += J[i] * J[j];
+      g[i] += J[i] * r;
+    }
+    sum_r2 += r * r;
+    if (++count == kPoints) foldInto(into);
+  }
+  void foldInto(NormalEquations& into) {
+    int k = 0;
+    for (int i = 0; i < 6; ++i) {
+      for (int j = i; j < 6; ++j) into.H[i][j] += H[k++];
+      into.g[i] += g[i];
+    }
+    into.sum_r2 += sum_r2;
+    into.count += count;
+    *this = PartialSums();
+  }
+};
+
 }  // namespace marvis_tracking
