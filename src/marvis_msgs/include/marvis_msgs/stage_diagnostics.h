@@ -104,6 +104,22 @@ class StageDiagnostics {
     else
       ROS_WARN("%s: %s; frame dropped", log_name_.c_str(), why.c_str());
   }
+  // `count` older frames skipped for the newest one because `work` (e.g. "rendering") is
+  // slower than the camera: counted as drops, and a warning at most every 5 s.
+  void superseded(std::size_t count, const std::string& work) {
+    if (count == 0) return;
+    const std::string why = "superseded by a newer frame (" + work + " slower than the camera)";
+    bool log = false;
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      dropped_ += count, dropped_total_ += count;
+      last_drop_ = why;
+      log = dueToLog(why, 5.0);
+    }
+    if (log)
+      ROS_WARN("%s: %s is slower than the camera: the newest frame is worked on, older ones are skipped",
+               log_name_.c_str(), work.c_str());
+  }
   // A fault in the input that the stage worked around (frames missing upstream, invalid pixels
   // ignored): counted apart from its own drops, a WARN for the period, logged as dropFrame's
   // reasons are.

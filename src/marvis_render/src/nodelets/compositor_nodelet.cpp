@@ -320,10 +320,7 @@ class CompositorNodelet : public nodelet::Nodelet {
         colour = *it;
         const long superseded = std::count_if(colour_.begin(), it, ready);
         colour_.erase(colour_.begin(), it + 1);
-        for (long i = 0; i < superseded; ++i)
-          if (diagnostics_->dropped("superseded by a newer frame (compositing slower than the camera)"))
-            NODELET_WARN("compositor: compositing is slower than the camera: the newest frame is composed, older "
-                         "ones are skipped");
+        diagnostics_->superseded(std::size_t(superseded), "compositing");
         const ros::Time t = colour.image->header.stamp;
         with.volume = takeExact(volume_, t);
         with.volume_depth = takeExact(volume_depth_, t);

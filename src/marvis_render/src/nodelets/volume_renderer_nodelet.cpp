@@ -394,10 +394,7 @@ class VolumeRendererNodelet : public nodelet::Nodelet {
       }
       if (const std::size_t skipped = superseded()) {
         pending_.erase(pending_.begin(), pending_.begin() + long(skipped));
-        for (std::size_t i = 0; i < skipped; ++i)
-          if (diagnostics_->dropped("superseded by a newer frame (rendering slower than the camera)"))
-            NODELET_WARN("volume_renderer: rendering is slower than the camera: the newest placed frame is "
-                         "rendered, older ones are skipped");
+        diagnostics_->superseded(skipped, "rendering");
       }
       std::string why;
       const Readiness r = readiness(pending_.front(), why);

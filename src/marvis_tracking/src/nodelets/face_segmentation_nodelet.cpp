@@ -338,9 +338,7 @@ class FaceSegmentationNodelet : public nodelet::Nodelet {
       next_ = std::move(pair);
     }
     work_cv_.notify_one();
-    if (skipped && diagnostics_->dropped("superseded by a newer frame (segmentation slower than the camera)"))
-      NODELET_WARN("face_segmentation: segmentation is slower than the camera: the newest frame is segmented, "
-                   "older ones are skipped");
+    diagnostics_->superseded(skipped ? 1 : 0, "segmentation");
   }
 
   void segmentLoop() {
