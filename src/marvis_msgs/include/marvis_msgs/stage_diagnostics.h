@@ -88,9 +88,9 @@ class StageDiagnostics {
   // A frame dropped because of `why`. Returns whether to log it now: a new reason at once, the
   // same one at most every `log_period_s` (a throttle per reason, not per call site, so
   // that one reason does not hide another).
-  bool dropped(const std::string& why, double log_period_s = 5.0) {
+  bool dropped(const std::string& why, double log_period_s = 5.0, std::size_t count = 1) {
     std::lock_guard<std::mutex> lock(mutex_);
-    ++dropped_, ++dropped_total_;
+    dropped_ += count, dropped_total_ += count;
     last_drop_ = why;
     return dueToLog(why, log_period_s);
   }
@@ -107,16 +107,7 @@ class StageDiagnostics {
   // `count` older frames skipped for the newest one because `work` (e.g. "rendering") is
   // slower than the camera: counted as drops, and a warning at most every 5 s.
   void superseded(std::size_t count, const std::string& work) {
-    if (count == 0) return;
-    const std::string why = "superseded by a newer frame (" + work + " slower than the camera)";
-    bool log = false;
-    {
-      std::lock_guard<std::mutex> lock(mutex_);
-      dropped_ += count, dropped_total_ += count;
-      last_drop_ = why;
-      log = dueToLog(why, 5.0);
-    }
-    if (log)
+    if (count > 0 && dropped("superseded by a newer frame (" + work + " slower than the camera)", 5.0, count))
       ROS_WARN("%s: %s is slower than the camera: the newest frame is worked on, older ones are skipped",
                log_name_.c_str(), work.c_str());
   }

@@ -64,6 +64,11 @@ struct ModelView {
   cv::Rect written;
 };
 
+// Gives the view's maps rows x cols, in their own memory when it fits and no other cv::Mat
+// shares it (a holder of a copy keeps its pixels); true when all three kept their memory, so
+// that what `written` says of their contents still holds.
+bool reuseViewMaps(ModelView& view, int rows, int cols);
+
 // A box with its own axes: centre, unit axes (columns) and half edge lengths, metres.
 struct OrientedBox {
   Eigen::Vector3f centre = Eigen::Vector3f::Zero(), half = Eigen::Vector3f::Zero();

@@ -7,6 +7,7 @@
 #include <limits>
 #include <memory>
 #include <stdexcept>
+#include <utility>
 
 namespace marvis_tracking {
 namespace {
@@ -44,15 +45,23 @@ inline float negExp(float a) {
   return p * scale;
 }
 
+// The first and last column of a row where `valid` holds (first > last: none): the row
+// kernels work only between them.
+template <typename Pixel, typename Valid>
+std::pair<int, int> validSpan(const Pixel* row, int cols, Valid valid) {
+  int first = 0, last = cols - 1;
+  while (first <= last && !valid(row[first])) ++first;
+  while (last >= first && !valid(row[last])) --last;
+  return {first, last};
+}
+
 // One output row of the bilateral filter. The window's offsets are the outer loops and the
 // row the inner one, so that each offset's weights are computed across the row in SIMD lanes;
 // only the columns between the row's first and last valid pixel are worked on.
 void bilateralRow(const cv::Mat& depth, int v, const float* spatial, int r, float inv_range, float* sum,
                   float* weight, float* dst) {
   const float* centre = depth.ptr<float>(v);
-  int first = 0, last = depth.cols - 1;
-  while (first <= last && !(centre[first] > 0)) ++first;
-  while (last >= first && !(centre[last] > 0)) --last;
+  const auto [first, last] = validSpan(centre, depth.cols, [](float z) { return z > 0; });
   if (first > last) return;
   std::fill(sum + first, sum + last + 1, 0.f);
   std::fill(weight + first, weight + last + 1, 0.f);
@@ -173,9 +182,11 @@ namespace {
 struct NeighbourSums {
   // new[], not a vector: a vector's storage may be null, and pointers that may be null kept
   // the vectoriser off the loops.
-  explicit NeighbourSums(int cols) : planes(new float[std::size_t(16) * std::size_t(cols)]), cols(cols) {}
-  float* plane(int k) { return planes.get() + std::size_t(k) * std::size_t(cols); }
-  std::unique_ptr<float[]> planes;  // x y z of the row read, n sx sy sz xx xy xz yy yz zz, x y z of the centres
+  // The row read (q), the sums, the centres (c): one plane of `cols` floats each.
+  enum Plane { kQx, kQy, kQz, kN, kSx, kSy, kSz, kXx, kXy, kXz, kYy, kYz, kZz, kCx, kCy, kCz, kPlanes };
+  explicit NeighbourSums(int cols) : planes(new float[std::size_t(kPlanes) * std::size_t(cols)]), cols(cols) {}
+  float* plane(Plane k) { return planes.get() + std::size_t(k) * std::size_t(cols); }
+  std::unique_ptr<float[]> planes;
   int cols;
 };
 
@@ -211,25 +222,26 @@ void accumulateNeighbours(const float* __restrict qx, const float* __restrict qy
 
 void normalRow(const cv::Mat& vertices, int v, int radius, float max_d2, NeighbourSums& s, cv::Vec3f* out_row) {
   const cv::Vec3f* centre_row = vertices.ptr<cv::Vec3f>(v);
-  int first = 0, last = vertices.cols - 1;
-  while (first <= last && std::isnan(centre_row[first][2])) ++first;
-  while (last >= first && std::isnan(centre_row[last][2])) --last;
+  const auto [first, last] =
+      validSpan(centre_row, vertices.cols, [](const cv::Vec3f& c) { return !std::isnan(c[2]); });
   if (first > last) return;
-  for (int k = 3; k < 13; ++k) std::fill(s.plane(k) + first, s.plane(k) + last + 1, 0.f);
-  for (int u = first; u <= last; ++u)
-    s.plane(13)[u] = centre_row[u][0], s.plane(14)[u] = centre_row[u][1], s.plane(15)[u] = centre_row[u][2];
+  using S = NeighbourSums;
+  for (int k = S::kN; k <= S::kZz; ++k) std::fill_n(s.plane(S::Plane(k)) + first, last - first + 1, 0.f);
+  float *cx = s.plane(S::kCx), *cy = s.plane(S::kCy), *cz = s.plane(S::kCz);
+  for (int u = first; u <= last; ++u) cx[u] = centre_row[u][0], cy[u] = centre_row[u][1], cz[u] = centre_row[u][2];
   const int cols = vertices.cols;
-  float *qx = s.plane(0), *qy = s.plane(1), *qz = s.plane(2);
+  float *qx = s.plane(S::kQx), *qy = s.plane(S::kQy), *qz = s.plane(S::kQz);
   for (int y = std::max(0, v - radius); y <= std::min(vertices.rows - 1, v + radius); ++y) {
     const cv::Vec3f* row = vertices.ptr<cv::Vec3f>(y);
     for (int u = std::max(0, first - radius); u <= std::min(cols - 1, last + radius); ++u)
       qx[u] = row[u][0], qy[u] = row[u][1], qz[u] = row[u][2];
-    accumulateNeighbours(qx, qy, qz, s.plane(13), s.plane(14), s.plane(15), s.plane(3), s.plane(4), s.plane(5),
-                         s.plane(6), s.plane(7), s.plane(8), s.plane(9), s.plane(10), s.plane(11), s.plane(12), first,
-                         last, radius, cols, max_d2);
+    accumulateNeighbours(qx, qy, qz, cx, cy, cz, s.plane(S::kN), s.plane(S::kSx), s.plane(S::kSy), s.plane(S::kSz),
+                         s.plane(S::kXx), s.plane(S::kXy), s.plane(S::kXz), s.plane(S::kYy), s.plane(S::kYz),
+                         s.plane(S::kZz), first, last, radius, cols, max_d2);
   }
-  const float *n = s.plane(3), *sx = s.plane(4), *sy = s.plane(5), *sz = s.plane(6), *xx = s.plane(7),
-              *xy = s.plane(8), *xz = s.plane(9), *yy = s.plane(10), *yz = s.plane(11), *zz = s.plane(12);
+  const float *n = s.plane(S::kN), *sx = s.plane(S::kSx), *sy = s.plane(S::kSy), *sz = s.plane(S::kSz),
+              *xx = s.plane(S::kXx), *xy = s.plane(S::kXy), *xz = s.plane(S::kXz), *yy = s.plane(S::kYy),
+              *yz = s.plane(S::kYz), *zz = s.plane(S::kZz);
   for (int u = first; u <= last; ++u) {
     const cv::Vec3f& c = centre_row[u];
     if (std::isnan(c[2]) || n[u] < 5) continue;

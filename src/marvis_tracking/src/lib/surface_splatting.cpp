@@ -34,13 +34,8 @@ void splatSurface(const std::vector<Eigen::Vector3f>& points, const std::vector<
   // Into the view's own memory when it has the size (fresh maps each frame cost page faults),
   // clearing only what the last producer wrote.
   const cv::Rect image(0, 0, K.width, K.height);
-  const bool reused = view.vertices.size() == image.size() && view.vertices.type() == CV_32FC3 &&
-                      view.normals.size() == image.size() && view.normals.type() == CV_32FC3 &&
-                      view.depth.size() == image.size() && view.depth.type() == CV_32FC1;
+  const bool reused = reuseViewMaps(view, K.height, K.width);
   const cv::Rect stale = reused && !view.written.empty() ? (view.written & image) : image;
-  view.vertices.create(K.height, K.width, CV_32FC3);
-  view.normals.create(K.height, K.width, CV_32FC3);
-  view.depth.create(K.height, K.width, CV_32FC1);
 #pragma omp parallel for schedule(static)
   for (int v = stale.y; v < stale.br().y; ++v) {
     std::fill_n(view.vertices.ptr<float>(v) + 3 * stale.x, 3 * stale.width, kNaN);

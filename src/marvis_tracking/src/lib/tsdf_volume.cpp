@@ -418,11 +418,21 @@ PixelBounds projectedBounds(const Eigen::Vector3f (&corners_camera)[8], const Pi
   return b;
 }
 
-void reuseOrCreate(cv::Mat& m, int rows, int cols, int type) {
+// Whether m kept its memory.
+bool reuseOrCreate(cv::Mat& m, int rows, int cols, int type) {
   if (m.u && m.u->refcount > 1) m.release();  // shared: leave the other holder its copy
+  const uchar* before = m.data;
   m.create(rows, cols, type);
+  return before && m.data == before;
 }
 }  // namespace
+
+bool reuseViewMaps(ModelView& view, int rows, int cols) {
+  const bool vertices = reuseOrCreate(view.vertices, rows, cols, CV_32FC3);
+  const bool normals = reuseOrCreate(view.normals, rows, cols, CV_32FC3);
+  const bool depth = reuseOrCreate(view.depth, rows, cols, CV_32FC1);
+  return vertices && normals && depth;
+}
 
 void TsdfVolume::rayCastInto(ModelView& view, const PinholeCameraf& K, const Eigen::Isometry3f& T, float z_min,
                              float z_max, const cv::Rect& window, const cv::Mat& ray_range) const {
@@ -432,9 +442,7 @@ void TsdfVolume::rayCastInto(ModelView& view, const PinholeCameraf& K, const Eig
     throw std::invalid_argument("TsdfVolume::rayCast: ray_range must be CV_32FC2 of the window's size");
   if (!window.empty() && (window & image) != window)
     throw std::invalid_argument("TsdfVolume::rayCast: the window leaves the image");
-  reuseOrCreate(view.vertices, K.height, K.width, CV_32FC3);
-  reuseOrCreate(view.normals, K.height, K.width, CV_32FC3);
-  reuseOrCreate(view.depth, K.height, K.width, CV_32FC1);
+  reuseViewMaps(view, K.height, K.width);
   view.written = image;  // cleared and written whole below
   if (blocks_.empty()) {
     view.vertices.setTo(cv::Scalar::all(kNaN));
