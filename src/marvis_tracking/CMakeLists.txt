@@ -68,9 +68,11 @@ set_target_properties(marvis_tracking PROPERTIES POSITION_INDEPENDENT_CODE ON)
 # Math without errno: sqrt stays one instruction, and loops that take it can be vectorised.
 target_compile_options(marvis_tracking PRIVATE -fno-math-errno)
 # The per-pixel filters select with comparisons (a missing neighbour counts 0); without FP
-# traps GCC may turn those selects into SIMD blends. Only this file: the recording generator
-# links other objects of the library, and its cache key hashes its binary.
-set_source_files_properties(src/lib/depth_preprocessing.cpp PROPERTIES COMPILE_OPTIONS -fno-trapping-math)
+# traps GCC may turn those selects into SIMD blends, and without errno (which nothing here
+# reads) a square root is one instruction instead of a branch to libm. Only this file: the
+# recording generator links other objects of the library, and its cache key hashes its binary.
+set_source_files_properties(src/lib/depth_preprocessing.cpp PROPERTIES COMPILE_OPTIONS
+                            "-fno-trapping-math;-fno-math-errno")
 target_link_libraries(marvis_tracking ${OpenCV_LIBS} ${OPENNI2_LINK_LIBRARIES} OpenMP::OpenMP_CXX yaml-cpp)
 
 # --- nodelets: adapt ROS topics, parameters and tf to the library -----------------------

@@ -136,37 +136,43 @@ void vertexMap(const cv::Mat& depth, const PinholeCameraf& K, cv::Mat& out) {
   }
 }
 
-bool smallestEigenvector(const float c[6], float n[3]) {
+namespace {
+// smallestEigenvector's arithmetic without branches (selects), so that it runs in SIMD lanes
+// over a row; the same operations in the same order, so the same bits as one call at a time.
+inline bool smallestEigenvectorKernel(float c0, float c1, float c2, float c3, float c4, float c5, float& nx,
+                                      float& ny, float& nz) {
   // Scaled to unit trace, so that the products below neither underflow nor depend on units.
-  const float trace = c[0] + c[3] + c[5];
-  if (!(trace > 0)) return false;
-  const float s = 1.f / trace;
-  const float xx = c[0] * s, xy = c[1] * s, xz = c[2] * s, yy = c[3] * s, yz = c[4] * s, zz = c[5] * s;
+  const float trace = c0 + c3 + c5;
+  const bool positive = trace > 0;
+  const float s = 1.f / (positive ? trace : 1.f);
+  const float xx = c0 * s, xy = c1 * s, xz = c2 * s, yy = c3 * s, yz = c4 * s, zz = c5 * s;
   // adj(C) = l1 l2 e0 e0' + l0 l2 e1 e1' + l0 l1 e2 e2', where a surface patch has l0 << l1 <= l2.
-  float m[6] = {yy * zz - yz * yz, xz * yz - xy * zz, xy * yz - xz * yy,
-                xx * zz - xz * xz, xy * xz - xx * yz, xx * yy - xy * xy};  // 00 01 02 11 12 22
-  if (!(std::max({m[0], m[3], m[5]}) > 1e-6f)) return false;               // collinear points: l1 ~ 0 too
+  float m0 = yy * zz - yz * yz, m1 = xz * yz - xy * zz, m2 = xy * yz - xz * yy, m3 = xx * zz - xz * xz,
+        m4 = xy * xz - xx * yz, m5 = xx * yy - xy * xy;  // 00 01 02 11 12 22
+  const bool spread = (m0 > 1e-6f) | (m3 > 1e-6f) | (m5 > 1e-6f);  // else collinear points: l1 ~ 0 too
   // Squared four times (adj^16, rescaled to unit trace each time): e1 and e2 shrink against
-  // e0 by (l0 / l1)^16, 1.5e-5 even where l0 is half of l1. Fixed work, no branches.
+  // e0 by (l0 / l1)^16, 1.5e-5 even where l0 is half of l1. Fixed work.
+#pragma GCC unroll 4
   for (int k = 0; k < 4; ++k) {
-    const float a = m[0], b = m[1], c2 = m[2], d = m[3], e = m[4], f = m[5];
-    const float q[6] = {a * a + b * b + c2 * c2, a * b + b * d + c2 * e, a * c2 + b * e + c2 * f,
-                        b * b + d * d + e * e,   b * c2 + d * e + e * f, c2 * c2 + e * e + f * f};
-    const float inv = 1.f / (q[0] + q[3] + q[5]);
-    for (int i = 0; i < 6; ++i) m[i] = q[i] * inv;
+    const float q0 = m0 * m0 + m1 * m1 + m2 * m2, q1 = m0 * m1 + m1 * m3 + m2 * m4, q2 = m0 * m2 + m1 * m4 + m2 * m5,
+                q3 = m1 * m1 + m3 * m3 + m4 * m4, q4 = m1 * m2 + m3 * m4 + m4 * m5, q5 = m2 * m2 + m4 * m4 + m5 * m5;
+    const float inv = 1.f / (q0 + q3 + q5);
+    m0 = q0 * inv, m1 = q1 * inv, m2 = q2 * inv, m3 = q3 * inv, m4 = q4 * inv, m5 = q5 * inv;
   }
   // Now ~ e0 e0': its column with the largest diagonal is e0, scaled.
-  float x, y, z;
-  if (m[0] >= m[3] && m[0] >= m[5]) {
-    x = m[0], y = m[1], z = m[2];
-  } else if (m[3] >= m[5]) {
-    x = m[1], y = m[3], z = m[4];
-  } else {
-    x = m[2], y = m[4], z = m[5];
-  }
+  const bool first = (m0 >= m3) & (m0 >= m5), second = !first & (m3 >= m5);
+  const float x = first ? m0 : second ? m1 : m2;
+  const float y = first ? m1 : second ? m3 : m4;
+  const float z = first ? m2 : second ? m4 : m5;
   const float inv = 1.f / std::sqrt(x * x + y * y + z * z);
-  n[0] = x * inv, n[1] = y * inv, n[2] = z * inv;
-  return std::isfinite(n[0] + n[1] + n[2]);
+  nx = x * inv, ny = y * inv, nz = z * inv;
+  const float sum = nx + ny + nz;
+  return positive & spread & (sum - sum == 0.f);  // finite: inf - inf and NaN are not 0
+}
+}  // namespace
+
+bool smallestEigenvector(const float c[6], float n[3]) {
+  return smallestEigenvectorKernel(c[0], c[1], c[2], c[3], c[4], c[5], n[0], n[1], n[2]);
 }
 
 cv::Mat normalMap(const cv::Mat& vertices, int radius, float max_distance) {
@@ -182,8 +188,8 @@ namespace {
 struct NeighbourSums {
   // new[], not a vector: a vector's storage may be null, and pointers that may be null kept
   // the vectoriser off the loops.
-  // The row read (q), the sums, the centres (c): one plane of `cols` floats each.
-  enum Plane { kQx, kQy, kQz, kN, kSx, kSy, kSz, kXx, kXy, kXz, kYy, kYz, kZz, kCx, kCy, kCz, kPlanes };
+  // The row read (q), the sums, the centres (c), the normals found (e) and whether each holds.
+  enum Plane { kQx, kQy, kQz, kN, kSx, kSy, kSz, kXx, kXy, kXz, kYy, kYz, kZz, kCx, kCy, kCz, kEx, kEy, kEz, kOk, kPlanes };
   explicit NeighbourSums(int cols) : planes(new float[std::size_t(kPlanes) * std::size_t(cols)]), cols(cols) {}
   float* plane(Plane k) { return planes.get() + std::size_t(k) * std::size_t(cols); }
   std::unique_ptr<float[]> planes;
@@ -220,6 +226,26 @@ void accumulateNeighbours(const float* __restrict qx, const float* __restrict qy
   }
 }
 
+// Per column of a row, the covariance of the neighbours about their mean and its smallest
+// eigenvector, in SIMD lanes (ok: 1 where it holds). Where fewer than 5 neighbours count, the
+// lanes compute garbage that the caller ignores.
+void rowNormals(const float* __restrict n, const float* __restrict sx, const float* __restrict sy,
+                const float* __restrict sz, const float* __restrict xx, const float* __restrict xy,
+                const float* __restrict xz, const float* __restrict yy, const float* __restrict yz,
+                const float* __restrict zz, float* __restrict ex, float* __restrict ey, float* __restrict ez,
+                float* __restrict ok, int first, int last) {
+  for (int u = first; u <= last; ++u) {
+    // Covariance about the mean (offsets of at most max_distance, so float keeps it to ~1e-12 m^2).
+    const float inv = 1.f / n[u], mx = sx[u] * inv, my = sy[u] * inv, mz = sz[u] * inv;
+    float nx, ny, nz;
+    const bool holds =
+        smallestEigenvectorKernel(xx[u] * inv - mx * mx, xy[u] * inv - mx * my, xz[u] * inv - mx * mz,
+                                  yy[u] * inv - my * my, yz[u] * inv - my * mz, zz[u] * inv - mz * mz, nx, ny, nz);
+    ex[u] = nx, ey[u] = ny, ez[u] = nz;
+    ok[u] = holds ? 1.f : 0.f;
+  }
+}
+
 void normalRow(const cv::Mat& vertices, int v, int radius, float max_d2, NeighbourSums& s, cv::Vec3f* out_row) {
   const cv::Vec3f* centre_row = vertices.ptr<cv::Vec3f>(v);
   const auto [first, last] =
@@ -242,15 +268,12 @@ void normalRow(const cv::Mat& vertices, int v, int radius, float max_d2, Neighbo
   const float *n = s.plane(S::kN), *sx = s.plane(S::kSx), *sy = s.plane(S::kSy), *sz = s.plane(S::kSz),
               *xx = s.plane(S::kXx), *xy = s.plane(S::kXy), *xz = s.plane(S::kXz), *yy = s.plane(S::kYy),
               *yz = s.plane(S::kYz), *zz = s.plane(S::kZz);
+  float *ex = s.plane(S::kEx), *ey = s.plane(S::kEy), *ez = s.plane(S::kEz), *ok = s.plane(S::kOk);
+  rowNormals(n, sx, sy, sz, xx, xy, xz, yy, yz, zz, ex, ey, ez, ok, first, last);
   for (int u = first; u <= last; ++u) {
     const cv::Vec3f& c = centre_row[u];
-    if (std::isnan(c[2]) || n[u] < 5) continue;
-    // Covariance about the mean (offsets of at most max_distance, so float keeps it to ~1e-12 m^2).
-    const float inv = 1.f / n[u], mx = sx[u] * inv, my = sy[u] * inv, mz = sz[u] * inv;
-    const float cov[6] = {xx[u] * inv - mx * mx, xy[u] * inv - mx * my, xz[u] * inv - mx * mz,
-                          yy[u] * inv - my * my, yz[u] * inv - my * mz, zz[u] * inv - mz * mz};
-    float normal[3];
-    if (!smallestEigenvector(cov, normal)) continue;
+    if (std::isnan(c[2]) || n[u] < 5 || !(ok[u] > 0)) continue;
+    float normal[3] = {ex[u], ey[u], ez[u]};
     if (normal[0] * c[0] + normal[1] * c[1] + normal[2] * c[2] > 0)  // face the camera
       normal[0] = -normal[0], normal[1] = -normal[1], normal[2] = -normal[2];
     out_row[u] = cv::Vec3f(normal[0], normal[1], normal[2]);
