@@ -111,8 +111,8 @@ void cutBeyond(cv::Mat& depth, float z_max) {
   requireDepth(depth, "cutBeyond");
   for (int v = 0; v < depth.rows; ++v) {
     float* row = depth.ptr<float>(v);
-    for (int u = 0; u < depth.cols; ++u)
-      if (!(row[u] <= z_max)) row[u] = 0;  // also clears NaN
+    // A select and a store to every pixel, not a store to some: that loop runs in SIMD lanes.
+    for (int u = 0; u < depth.cols; ++u) row[u] = row[u] <= z_max ? row[u] : 0.f;  // also clears NaN
   }
 }
 

@@ -307,9 +307,12 @@ SegmentedDepth FaceSegmenter::process(const cv::Mat& colour, const cv::Mat& dept
   if (last_face_) out.face = scaleRect(*last_face_, sx, sy) & cv::Rect(0, 0, depth.cols, depth.rows);
 
   t0 = Clock::now();
+  cv::Rect holds_depth(0, 0, metres.cols, metres.rows);  // no pixel outside it holds depth
   if (restrict_to_head) {
     cv::Mat kept(metres.size(), CV_32FC1, cv::Scalar(0));
+    holds_depth = cv::Rect();
     if (const auto head = headRegion(metres, out.face, out.head_source)) {
+      holds_depth = head->roi & cv::Rect(0, 0, metres.cols, metres.rows);
       out.head_roi = head->roi;
       const float lo = head->z - params_.depth_in_front, hi = head->z + params_.depth_behind;
       for (int v = out.head_roi.y; v < out.head_roi.br().y; ++v) {
@@ -325,8 +328,14 @@ SegmentedDepth FaceSegmenter::process(const cv::Mat& colour, const cv::Mat& dept
     const cv::Rect area = keep_only & cv::Rect(0, 0, metres.cols, metres.rows);
     metres(area).copyTo(kept(area));
     metres = kept;
+    holds_depth = area;
   }
-  const cv::Rect bounds = cv::boundingRect(metres > 0);  // the pixels that hold depth
+  // The pixels that hold depth, searched only where some may.
+  cv::Rect bounds;
+  if (!holds_depth.empty()) {
+    bounds = cv::boundingRect(metres(holds_depth) > 0);
+    if (!bounds.empty()) bounds += holds_depth.tl();
+  }
   if (!restrict_to_head) out.head_roi = bounds;
   out.raw_m = metres;
   out.depth_m = cv::Mat(metres.size(), CV_32FC1, cv::Scalar(0));
