@@ -6,6 +6,7 @@
 #include "synthetic_scene.hpp"
 
 #include <gtest/gtest.h>
+#include <omp.h>
 
 #include <algorithm>
 #include <cmath>
@@ -347,6 +348,23 @@ TEST(SurfaceSplatting, AgreesWithTheRayCast) {
   EXPECT_LT(median(splat_deg), median(cast_deg) + 0.5f) << "ray cast " << median(cast_deg) << " deg";
 }
 
+// Whether two model views hold the same bits (NaN where the other has NaN).
+bool sameView(const ModelView& a, const ModelView& b) {
+  cv::Mat diff;
+  cv::compare(a.depth, b.depth, diff, cv::CMP_NE);
+  if (cv::countNonZero(diff)) return false;
+  for (const auto& [x, y] : {std::pair<const cv::Mat&, const cv::Mat&>(a.vertices, b.vertices),
+                             std::pair<const cv::Mat&, const cv::Mat&>(a.normals, b.normals)}) {
+    for (int v = 0; v < x.rows; ++v)
+      for (int u = 0; u < x.cols; ++u)
+        for (int c = 0; c < 3; ++c) {
+          const float p = x.at<cv::Vec3f>(v, u)[c], q = y.at<cv::Vec3f>(v, u)[c];
+          if (!(p == q || (std::isnan(p) && std::isnan(q)))) return false;
+        }
+  }
+  return true;
+}
+
 // A view reused from frame to frame (the tracker's) is cleared where the last producer wrote,
 // the last splat or a ray cast: it equals a fresh splat, whatever windows came before.
 TEST(SurfaceSplatting, AReusedViewEqualsAFreshOne) {
@@ -355,30 +373,36 @@ TEST(SurfaceSplatting, AReusedViewEqualsAFreshOne) {
                                       {Eigen::Isometry3f(Eigen::Translation3f(0, 0, 0.6f))});
   const TriangleMesh mesh = extractMesh(volume);
   const Eigen::Isometry3f here(Eigen::Translation3f(0.03f, 0.f, 0.6f)), there(Eigen::Translation3f(-0.04f, 0.02f, 0.62f));
-  auto same = [](const ModelView& a, const ModelView& b) {
-    cv::Mat diff;
-    cv::compare(a.depth, b.depth, diff, cv::CMP_NE);
-    if (cv::countNonZero(diff)) return false;
-    for (const auto& [x, y] : {std::pair<const cv::Mat&, const cv::Mat&>(a.vertices, b.vertices),
-                               std::pair<const cv::Mat&, const cv::Mat&>(a.normals, b.normals)}) {
-      for (int v = 0; v < x.rows; ++v)
-        for (int u = 0; u < x.cols; ++u)
-          for (int c = 0; c < 3; ++c) {
-            const float p = x.at<cv::Vec3f>(v, u)[c], q = y.at<cv::Vec3f>(v, u)[c];
-            if (!(p == q || (std::isnan(p) && std::isnan(q)))) return false;
-          }
-    }
-    return true;
-  };
   ModelView reused;
   volume.rayCastInto(reused, K, there, 0.2f, 1.3f, cv::Rect(), cv::Mat());  // the whole image written
   const cv::Rect windows[] = {cv::Rect(100, 80, 300, 300), cv::Rect(250, 150, 200, 150), cv::Rect()};
   for (const cv::Rect& w : windows) {
     splatSurface(mesh.vertices, mesh.normals, K, here, 0.2f, 1.3f, w, reused);
-    EXPECT_TRUE(same(reused, splatSurface(mesh.vertices, mesh.normals, K, here, 0.2f, 1.3f, w)))
+    EXPECT_TRUE(sameView(reused, splatSurface(mesh.vertices, mesh.normals, K, here, 0.2f, 1.3f, w)))
         << "window " << w.x << "," << w.y << " " << w.width << "x" << w.height;
     splatSurface(mesh.vertices, mesh.normals, K, there, 0.2f, 1.3f, cv::Rect(0, 0, 640, 240), reused);
   }
+}
+
+// The depth test runs in bands of rows, one per thread: whatever the number of threads, each
+// pixel goes to the same point (the nearest, the first of equals), as in one loop.
+TEST(SurfaceSplatting, TheSameOnAnyNumberOfThreads) {
+  const PinholeCameraf K{640, 480, 525, 525, 320, 240};
+  const Eigen::Isometry3f T0 = facing();
+  const TsdfVolume volume =
+      fuseViews(headLike(), K, {T0, T0 * pose(0, 0, 25, Eigen::Vector3f::Zero()), T0 * pose(0, 0, -25, Eigen::Vector3f::Zero())});
+  const TriangleMesh mesh = extractMesh(volume);
+  const Eigen::Isometry3f T = T0 * pose(3, 10, 0, Eigen::Vector3f(0.01f, 0.f, 0.f));
+  const int threads = omp_get_max_threads();
+  omp_set_num_threads(1);
+  const ModelView one = splatSurface(mesh.vertices, mesh.normals, K, T, 0.2f, 1.3f, cv::Rect(120, 60, 400, 360));
+  ASSERT_GT(cv::countNonZero(one.depth), 10000);
+  for (int n : {2, 3, 7}) {
+    omp_set_num_threads(n);
+    EXPECT_TRUE(sameView(one, splatSurface(mesh.vertices, mesh.normals, K, T, 0.2f, 1.3f, cv::Rect(120, 60, 400, 360))))
+        << n << " threads";
+  }
+  omp_set_num_threads(threads);
 }
 
 TEST(Icp, RecoversAKnownMotion) {

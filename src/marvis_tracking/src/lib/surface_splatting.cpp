@@ -1,6 +1,7 @@
 #include "marvis_tracking/surface_splatting.hpp"
 
 #include <algorithm>
+#include <omp.h>
 #include <limits>
 #include <vector>
 #include <stdexcept>
@@ -73,21 +74,29 @@ void splatSurface(const std::vector<Eigen::Vector3f>& points, const std::vector<
     if (!(uf >= x_lo - 1 && uf <= x_hi && vf >= y_lo - 1 && vf <= y_hi)) continue;
     l = Landing{int(uf), int(vf), pc.z()};
   }
-  // Depth test into the depth map itself (0: empty), remembering which point won a pixel.
+  // Depth test into the depth map itself (0: empty), remembering which point won a pixel. Each
+  // thread takes a band of the window's rows and reads every landing in the points' order, so
+  // each pixel is tested by one thread, in the order one loop would test it.
   winner.resize(std::size_t(K.width) * std::size_t(K.height));
-  for (int y = y_lo; y <= y_hi; ++y)  // only the window's pixels are read
-    std::fill_n(winner.data() + std::size_t(y) * std::size_t(K.width) + x_lo, x_hi - x_lo + 1, -1);
-  for (int i = 0; i < n; ++i) {
-    const Landing& l = landings[std::size_t(i)];
-    if (l.z == 0) continue;  // culled
-    for (int y = std::max(l.v0, y_lo); y <= std::min(l.v0 + 1, y_hi); ++y) {
-      float* depth = view.depth.ptr<float>(y);
-      int* win = winner.data() + std::size_t(y) * std::size_t(K.width);
-      for (int x = std::max(l.u0, x_lo); x <= std::min(l.u0 + 1, x_hi); ++x)
-        if (depth[x] == 0 || l.z < depth[x]) {
-          depth[x] = l.z;
-          win[x] = i;
-        }
+#pragma omp parallel
+  {
+    const int threads = omp_get_num_threads(), rows = y_hi - y_lo + 1;
+    const int band_lo = y_lo + rows * omp_get_thread_num() / threads;
+    const int band_hi = y_lo + rows * (omp_get_thread_num() + 1) / threads - 1;
+    for (int y = band_lo; y <= band_hi; ++y)  // only the window's pixels are read
+      std::fill_n(winner.data() + std::size_t(y) * std::size_t(K.width) + x_lo, x_hi - x_lo + 1, -1);
+    for (int i = 0; i < n; ++i) {
+      const Landing& l = landings[std::size_t(i)];
+      if (l.z == 0 || l.v0 + 1 < band_lo || l.v0 > band_hi) continue;  // culled, or another band's
+      for (int y = std::max(l.v0, band_lo); y <= std::min(l.v0 + 1, band_hi); ++y) {
+        float* depth = view.depth.ptr<float>(y);
+        int* win = winner.data() + std::size_t(y) * std::size_t(K.width);
+        for (int x = std::max(l.u0, x_lo); x <= std::min(l.u0 + 1, x_hi); ++x)
+          if (depth[x] == 0 || l.z < depth[x]) {
+            depth[x] = l.z;
+            win[x] = i;
+          }
+      }
     }
   }
 #pragma omp parallel for schedule(static)
