@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <random>
 
 using namespace marvis_tracking;
@@ -102,6 +103,25 @@ TEST(DepthPreprocessing, CutRemovesTheBackground) {
   EXPECT_EQ(depth.at<float>(0, 0), 0.8f);
   EXPECT_EQ(depth.at<float>(0, 1), 0.0f);
   EXPECT_EQ(depth.at<float>(0, 2), 0.0f);
+}
+
+// depthBounds is cv::boundingRect of the pixels with depth: on random blobs (NaN, negative and
+// zero are none), a single pixel at each corner, and an image with no depth.
+TEST(DepthPreprocessing, DepthBoundsAreThoseOfThePixelsWithDepth) {
+  std::mt19937 rng(7);
+  std::uniform_int_distribution<int> x(0, 639), y(0, 479), side(1, 120);
+  const float none[] = {0.f, -1.f, std::numeric_limits<float>::quiet_NaN()};
+  for (int trial = 0; trial < 20; ++trial) {
+    cv::Mat d(480, 640, CV_32FC1, cv::Scalar(none[trial % 3]));
+    for (int k = 0; k < trial % 4; ++k) cv::rectangle(d, cv::Rect(x(rng), y(rng), side(rng), side(rng)), cv::Scalar(0.8), -1);
+    EXPECT_EQ(depthBounds(d), cv::boundingRect(d > 0)) << "trial " << trial;
+  }
+  for (const cv::Point corner : {cv::Point(0, 0), cv::Point(639, 0), cv::Point(0, 479), cv::Point(639, 479)}) {
+    cv::Mat d(480, 640, CV_32FC1, cv::Scalar(0));
+    d.at<float>(corner) = 1.f;
+    EXPECT_EQ(depthBounds(d), cv::Rect(corner.x, corner.y, 1, 1));
+  }
+  EXPECT_TRUE(depthBounds(cv::Mat(480, 640, CV_32FC1, cv::Scalar(0))).empty());
 }
 
 TEST(DepthPreprocessing, VerticesAndNormalsOfATiltedPlane) {

@@ -405,6 +405,43 @@ TEST(SurfaceSplatting, TheSameOnAnyNumberOfThreads) {
   omp_set_num_threads(threads);
 }
 
+// The live points of a frame are its pixels with a vertex and a normal, row by row: collected
+// within the depth's box (makeLiveFrame) they are those of the whole map, and ICP given maps
+// alone (points collected there) finds the same pose bit for bit.
+TEST(Icp, LivePointsAreThePixelsWithAVertexAndANormal) {
+  const PinholeCameraf K{640, 480, 525, 525, 320, 240};
+  const Sdf head = headLike();
+  const Eigen::Isometry3f T0 = facing();
+  const LiveFrame live = makeLiveFrame(renderDepth(head, K, T0 * pose(0, 10, 0, Eigen::Vector3f::Zero())), K);
+  ASSERT_EQ(live.points.size(), live.vertices.size());
+  for (std::size_t l = 0; l < live.vertices.size(); ++l) {
+    const cv::Mat &vm = live.vertices[l], &nm = live.normals[l];
+    LivePoints whole;
+    collectLivePoints(vm, nm, cv::Rect(0, 0, vm.cols, vm.rows), whole);
+    ASSERT_EQ(whole.vertices.size(), live.points[l].vertices.size()) << "level " << l;
+    EXPECT_EQ(whole.row_start, live.points[l].row_start);
+    std::size_t k = 0;
+    for (int v = 0; v < vm.rows; ++v)
+      for (int u = 0; u < vm.cols; ++u)
+        if (!std::isnan(nm.at<cv::Vec3f>(v, u)[2])) {
+          ASSERT_LT(k, whole.vertices.size());
+          EXPECT_EQ(whole.vertices[k], vm.at<cv::Vec3f>(v, u));
+          EXPECT_EQ(whole.normals[k++], nm.at<cv::Vec3f>(v, u));
+        }
+    EXPECT_EQ(k, whole.vertices.size());
+  }
+  EXPECT_GT(live.points[0].vertices.size(), 5000u);
+  const TsdfVolume volume = fuseViews(head, K, {T0});
+  const ModelView ref = volume.rayCast(K, T0);
+  LiveFrame maps_only;
+  maps_only.vertices = live.vertices;
+  maps_only.normals = live.normals;
+  const IcpResult a = alignToModel(live, ref, K, T0, T0), b = alignToModel(maps_only, ref, K, T0, T0);
+  ASSERT_TRUE(a.ok) << a.failure;
+  EXPECT_TRUE(a.camera_from_model.matrix() == b.camera_from_model.matrix());
+  EXPECT_EQ(a.inliers, b.inliers);
+}
+
 TEST(Icp, RecoversAKnownMotion) {
   const PinholeCameraf K{640, 480, 525, 525, 320, 240};
   const Sdf head = headLike();

@@ -34,6 +34,11 @@ cv::Mat bilateralFilterDepth(const cv::Mat& depth_m, const BilateralParams& para
 // Sets depth beyond z_max (metres) to 0: the background cut (default 1.3 m in the seed).
 void cutBeyond(cv::Mat& depth_m, float z_max);
 
+// The smallest rectangle holding every pixel with depth (> 0) of a CV_32FC1 map; empty when
+// none has. Faster than cv::boundingRect(depth > 0): no mask, and rows without depth are
+// passed in SIMD lanes.
+cv::Rect depthBounds(const cv::Mat& depth_m);
+
 // V(u, v) = D(u, v) K^-1 [u v 1]^T.
 cv::Mat vertexMap(const cv::Mat& depth_m, const PinholeCameraf& K);
 void vertexMap(const cv::Mat& depth_m, const PinholeCameraf& K, cv::Mat& out);  // into out's memory if it fits

@@ -35,8 +35,19 @@ struct IcpParams {
 
 // Live frame at every pyramid level (level 0 full resolution): CV_32FC3 camera-frame
 // vertices and normals, NaN where undefined.
+// One level's pixels that hold a vertex and a normal, row by row: ICP's passes read these
+// instead of scanning the whole map for them (the head fills a tenth of the image).
+struct LivePoints {
+  std::vector<cv::Vec3f> vertices, normals;
+  std::vector<int> row_start;  // row v's points: [row_start[v], row_start[v + 1])
+};
+// Collects `out` from a level's maps (CV_32FC3) within `area` (no pixel outside it holds a
+// vertex; empty: none does), reusing its memory.
+void collectLivePoints(const cv::Mat& vertices, const cv::Mat& normals, const cv::Rect& area, LivePoints& out);
+
 struct LiveFrame {
   std::vector<cv::Mat> vertices, normals;
+  std::vector<LivePoints> points;  // per level, from the maps (makeLiveFrame fills them)
   int validFinest() const;
 };
 

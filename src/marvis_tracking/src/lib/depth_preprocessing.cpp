@@ -116,6 +116,23 @@ void cutBeyond(cv::Mat& depth, float z_max) {
   }
 }
 
+cv::Rect depthBounds(const cv::Mat& depth) {
+  requireDepth(depth, "depthBounds");
+  int x0 = depth.cols, x1 = -1, y0 = depth.rows, y1 = -1;
+  for (int v = 0; v < depth.rows; ++v) {
+    const float* row = depth.ptr<float>(v);
+    int holding = 0;
+    for (int u = 0; u < depth.cols; ++u) holding += row[u] > 0 ? 1 : 0;
+    if (!holding) continue;
+    y0 = std::min(y0, v), y1 = v;
+    int first = 0, last = depth.cols - 1;
+    while (!(row[first] > 0)) ++first;
+    while (!(row[last] > 0)) --last;
+    x0 = std::min(x0, first), x1 = std::max(x1, last);
+  }
+  return x1 < 0 ? cv::Rect() : cv::Rect(x0, y0, x1 - x0 + 1, y1 - y0 + 1);
+}
+
 cv::Mat vertexMap(const cv::Mat& depth, const PinholeCameraf& K) {
   cv::Mat out;
   vertexMap(depth, K, out);

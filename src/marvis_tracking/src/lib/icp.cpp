@@ -28,25 +28,25 @@ struct IcpEquations : NormalEquations {
 
 // One association and linearisation pass of the live level against the reference view,
 // with the live points moved by A (live camera frame -> reference camera frame).
-IcpEquations accumulate(const cv::Mat& verts, const cv::Mat& norms, const ModelView& ref, const PinholeCameraf& K,
+IcpEquations accumulate(const LivePoints& live, const ModelView& ref, const PinholeCameraf& K,
                         const Eigen::Isometry3f& A, const Eigen::Vector3f& centre, const IcpParams& p) {
   const Eigen::Matrix3f R = A.linear();
   const Eigen::Vector3f t = A.translation();
   const float max_d2 = p.max_distance * p.max_distance;
   const float min_cos = std::cos(p.max_angle_deg * float(M_PI) / 180.f);
-  const int rows = verts.rows, cols = verts.cols;
+  const int rows = int(live.row_start.size()) - 1;
   IcpEquations total;
 #pragma omp parallel
   {
     IcpEquations local;
     PartialSums block;
+    // By rows, as over the maps: each thread sums the same points in the same order.
 #pragma omp for schedule(static) nowait
     for (int v = 0; v < rows; ++v) {
-      const cv::Vec3f* vr = verts.ptr<cv::Vec3f>(v);
-      const cv::Vec3f* nr = norms.ptr<cv::Vec3f>(v);
-      for (int u = 0; u < cols; ++u) {
-        if (std::isnan(nr[u][2]) || std::isnan(vr[u][2])) continue;
-        const Eigen::Vector3f pl = R * Eigen::Vector3f(vr[u][0], vr[u][1], vr[u][2]) + t;
+      for (int k = live.row_start[std::size_t(v)]; k < live.row_start[std::size_t(v) + 1]; ++k) {
+        const cv::Vec3f& vl = live.vertices[std::size_t(k)];
+        const cv::Vec3f& nlv = live.normals[std::size_t(k)];
+        const Eigen::Vector3f pl = R * Eigen::Vector3f(vl[0], vl[1], vl[2]) + t;
         if (pl.z() <= 0) continue;
         // The nearest pixel, rounded without libm's lround (a call per point; the range test
         // first also keeps the conversion defined).
@@ -63,7 +63,7 @@ IcpEquations accumulate(const cv::Mat& verts, const cv::Mat& norms, const ModelV
           local.in_front += pl.z() < q.z() - p.max_distance;
           continue;
         }
-        const Eigen::Vector3f nl = R * Eigen::Vector3f(nr[u][0], nr[u][1], nr[u][2]);
+        const Eigen::Vector3f nl = R * Eigen::Vector3f(nlv[0], nlv[1], nlv[2]);
         if (nl.dot(n) < min_cos) continue;
         const Eigen::Vector3f lever = (pl - centre).cross(n) / kLever;
         const float J[6] = {lever.x(), lever.y(), lever.z(), n.x(), n.y(), n.z()};
@@ -114,8 +114,42 @@ cv::Mat pointToPlaneResiduals(const cv::Mat& live, const ModelView& view) {
   return out;
 }
 
+void collectLivePoints(const cv::Mat& vertices, const cv::Mat& normals, const cv::Rect& area, LivePoints& out) {
+  if (vertices.type() != CV_32FC3 || normals.type() != CV_32FC3 || vertices.size() != normals.size())
+    throw std::invalid_argument("collectLivePoints: vertex and normal maps must be CV_32FC3 of one size");
+  const cv::Rect scan = area & cv::Rect(0, 0, vertices.cols, vertices.rows);
+  out.row_start.assign(std::size_t(vertices.rows) + 1, 0);
+  // Counted per row in parallel, then placed per row in parallel after a prefix sum.
+  auto holds = [](const cv::Vec3f& vertex, const cv::Vec3f& normal) {
+    return !std::isnan(normal[2]) && !std::isnan(vertex[2]);
+  };
+#pragma omp parallel for schedule(static)
+  for (int v = scan.y; v < scan.br().y; ++v) {
+    const cv::Vec3f* vr = vertices.ptr<cv::Vec3f>(v);
+    const cv::Vec3f* nr = normals.ptr<cv::Vec3f>(v);
+    int n = 0;
+    for (int u = scan.x; u < scan.br().x; ++u) n += holds(vr[u], nr[u]);
+    out.row_start[std::size_t(v) + 1] = n;
+  }
+  for (int v = 0; v < vertices.rows; ++v) out.row_start[std::size_t(v) + 1] += out.row_start[std::size_t(v)];
+  out.vertices.resize(std::size_t(out.row_start.back()));
+  out.normals.resize(std::size_t(out.row_start.back()));
+#pragma omp parallel for schedule(static)
+  for (int v = scan.y; v < scan.br().y; ++v) {
+    const cv::Vec3f* vr = vertices.ptr<cv::Vec3f>(v);
+    const cv::Vec3f* nr = normals.ptr<cv::Vec3f>(v);
+    std::size_t k = std::size_t(out.row_start[std::size_t(v)]);
+    for (int u = scan.x; u < scan.br().x; ++u)
+      if (holds(vr[u], nr[u])) {
+        out.vertices[k] = vr[u];
+        out.normals[k++] = nr[u];
+      }
+  }
+}
+
 int LiveFrame::validFinest() const {
   if (vertices.empty()) return 0;
+  if (!points.empty()) return int(points[0].vertices.size());  // a normal is only where a vertex is
   int n = 0;
   for (int v = 0; v < normals[0].rows; ++v) {
     const cv::Vec3f* row = normals[0].ptr<cv::Vec3f>(v);
@@ -134,9 +168,12 @@ void makeLiveFrame(const cv::Mat& depth, const PinholeCameraf& K, int levels, Li
   const std::vector<cv::Mat> pyramid = depthPyramid(depth, levels);
   f.vertices.resize(std::size_t(levels));
   f.normals.resize(std::size_t(levels));
+  f.points.resize(std::size_t(levels));
   for (std::size_t l = 0; l < std::size_t(levels); ++l) {
     vertexMap(pyramid[l], K.level(int(l)), f.vertices[l]);
     normalMap(f.vertices[l], f.normals[l], l == 0 ? 2 : 1, 0.02f);
+    // Only where the level has depth (a vertex needs it): the head's box, not the image.
+    collectLivePoints(f.vertices[l], f.normals[l], depthBounds(pyramid[l]), f.points[l]);
   }
 }
 
@@ -147,6 +184,19 @@ IcpResult alignToModel(const LiveFrame& live, const ModelView& ref, const Pinhol
     result.failure = "no live frame or reference view of the intrinsics' size";
     return result;
   }
+  if (live.normals.size() != live.vertices.size()) {
+    result.failure = "live frame: as many normal maps as vertex maps are needed";
+    return result;
+  }
+  // The points of each level (makeLiveFrame's, or collected here from maps made otherwise).
+  std::vector<LivePoints> collected;
+  if (live.points.size() != live.vertices.size()) {
+    collected.resize(live.vertices.size());
+    for (std::size_t l = 0; l < live.vertices.size(); ++l)
+      collectLivePoints(live.vertices[l], live.normals[l], cv::Rect(0, 0, live.vertices[l].cols, live.vertices[l].rows),
+                        collected[l]);
+  }
+  const std::vector<LivePoints>& points = collected.empty() ? live.points : collected;
   Eigen::Isometry3f A = orthonormalized(T_ref * T_guess.inverse());
   // Rotation centre: the live points' centroid in the reference frame (conditioning only).
   Eigen::Vector3d sum = Eigen::Vector3d::Zero();
@@ -160,7 +210,7 @@ IcpResult alignToModel(const LiveFrame& live, const ModelView& ref, const Pinhol
         ++n;
       }
     }
-  result.live_points = live.validFinest();
+  result.live_points = int(points[0].vertices.size());
   if (n == 0 || result.live_points == 0) {
     result.failure = "no valid live depth";
     return result;
@@ -171,8 +221,7 @@ IcpResult alignToModel(const LiveFrame& live, const ModelView& ref, const Pinhol
   const int levels = std::min(int(live.vertices.size()), int(p.iterations.size()));
   for (int level = levels - 1; level >= 0; --level) {
     for (int it = 0; it < p.iterations[std::size_t(level)]; ++it) {
-      const IcpEquations eq =
-          accumulate(live.vertices[std::size_t(level)], live.normals[std::size_t(level)], ref, K, A, centre, p);
+      const IcpEquations eq = accumulate(points[std::size_t(level)], ref, K, A, centre, p);
       last = eq;
       ++result.iterations;
       if (eq.count < 6) {
