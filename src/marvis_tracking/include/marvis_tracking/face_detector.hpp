@@ -55,6 +55,9 @@ struct FaceDetectorParams {
   // change size quickly, and the head region follows the box.
   double size_range = 1.6;
   double size_range_followed = 1.25;
+  // ... and the search window grows the last face by this fraction per side (a tracked face
+  // moves a few pixels between frames; a miss goes back to search_margin).
+  double search_margin_followed = 0.25;
   // While the last face is missed (a profile view while scanning), the whole image is
   // searched only every full_search_period-th frame, for up to forget_after frames.
   int full_search_period = 5;

@@ -23,6 +23,8 @@ const char* toString(Contrast contrast) {
 FaceDetector::FaceDetector(const FaceDetectorParams& params) : params_(params) {
   if (!(params_.size_range >= 1.0) || !(params_.size_range_followed >= 1.0))
     throw std::invalid_argument("face detector: size_range and size_range_followed must be at least 1");
+  if (!(params_.search_margin >= 0) || !(params_.search_margin_followed >= 0))
+    throw std::invalid_argument("face detector: search_margin and search_margin_followed must not be negative");
   if (params_.downscale <= 0.0 || params_.downscale > 1.0)
     throw std::invalid_argument("face detector: downscale must lie in (0, 1]");
   if (!(params_.normalize_sigma > 0)) throw std::invalid_argument("face detector: normalize_sigma must be positive");
@@ -60,10 +62,12 @@ std::optional<cv::Rect> FaceDetector::detect(const cv::Mat& image, bool is_bgr, 
     // Near the last face, at about its size, first with the stage that found it: a fraction
     // of the full search's cost.
     const cv::Rect& f = *last_face_;
-    const int mx = static_cast<int>(f.width * params_.search_margin);
-    const int my = static_cast<int>(f.height * params_.search_margin);
+    const bool followed = head_tracked && misses_ == 0;
+    const double margin = followed ? params_.search_margin_followed : params_.search_margin;
+    const int mx = static_cast<int>(f.width * margin);
+    const int my = static_cast<int>(f.height * margin);
     const int side = std::max(f.width, f.height);
-    const double range = head_tracked && misses_ == 0 ? params_.size_range_followed : params_.size_range;
+    const double range = followed ? params_.size_range_followed : params_.size_range;
     // While the face stays missed (a profile view) only that stage is tried here; the other
     // stages get their turn in the periodic whole-image search.
     face = detectIn(grey, cv::Rect(f.x - mx, f.y - my, f.width + 2 * mx, f.height + 2 * my) & image_rect,
