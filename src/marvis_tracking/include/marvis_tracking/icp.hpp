@@ -33,8 +33,6 @@ struct IcpParams {
   float convergence = 1e-5f;  // stop when the update moves points less (metres)
 };
 
-// Live frame at every pyramid level (level 0 full resolution): CV_32FC3 camera-frame
-// vertices and normals, NaN where undefined.
 // One level's pixels that hold a vertex and a normal, row by row: ICP's passes read these
 // instead of scanning the whole map for them (the head fills a tenth of the image).
 struct LivePoints {
@@ -45,10 +43,12 @@ struct LivePoints {
 // vertex; empty: none does), reusing its memory.
 void collectLivePoints(const cv::Mat& vertices, const cv::Mat& normals, const cv::Rect& area, LivePoints& out);
 
+// Live frame at every pyramid level (level 0 full resolution): CV_32FC3 camera-frame
+// vertices and normals, NaN where undefined, and the points that have both.
 struct LiveFrame {
   std::vector<cv::Mat> vertices, normals;
   std::vector<LivePoints> points;  // per level, from the maps (makeLiveFrame fills them)
-  int validFinest() const;
+  int validFinest() const;         // points with a vertex and a normal at level 0
 };
 
 // Builds the live pyramid from a filtered depth map (CV_32FC1 metres): depth pyramid,

@@ -125,9 +125,7 @@ cv::Rect depthBounds(const cv::Mat& depth) {
     for (int u = 0; u < depth.cols; ++u) holding += row[u] > 0 ? 1 : 0;
     if (!holding) continue;
     y0 = std::min(y0, v), y1 = v;
-    int first = 0, last = depth.cols - 1;
-    while (!(row[first] > 0)) ++first;
-    while (!(row[last] > 0)) --last;
+    const auto [first, last] = validSpan(row, depth.cols, [](float z) { return z > 0; });
     x0 = std::min(x0, first), x1 = std::max(x1, last);
   }
   return x1 < 0 ? cv::Rect() : cv::Rect(x0, y0, x1 - x0 + 1, y1 - y0 + 1);

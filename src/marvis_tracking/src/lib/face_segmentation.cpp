@@ -278,7 +278,7 @@ SegmentedDepth FaceSegmenter::process(const cv::Mat& colour, const cv::Mat& dept
   t0 = Clock::now();
   // A face counts only where depth lies in front of the cut (below), so the whole-image
   // searches need cover only that: a fraction of the image, and the fallback stages' cost.
-  const cv::Rect in_front = cv::boundingRect(metres > 0);
+  const cv::Rect in_front = depthBounds(metres);
   std::optional<cv::Rect> face;
   if (detect_face && !in_front.empty()) {
     const int margin = int(std::ceil(0.1 * colour.cols));  // registration and the head's motion
@@ -307,12 +307,9 @@ SegmentedDepth FaceSegmenter::process(const cv::Mat& colour, const cv::Mat& dept
   if (last_face_) out.face = scaleRect(*last_face_, sx, sy) & cv::Rect(0, 0, depth.cols, depth.rows);
 
   t0 = Clock::now();
-  cv::Rect holds_depth(0, 0, metres.cols, metres.rows);  // no pixel outside it holds depth
   if (restrict_to_head) {
     cv::Mat kept(metres.size(), CV_32FC1, cv::Scalar(0));
-    holds_depth = cv::Rect();
     if (const auto head = headRegion(metres, out.face, out.head_source)) {
-      holds_depth = head->roi & cv::Rect(0, 0, metres.cols, metres.rows);
       out.head_roi = head->roi;
       const float lo = head->z - params_.depth_in_front, hi = head->z + params_.depth_behind;
       for (int v = out.head_roi.y; v < out.head_roi.br().y; ++v) {
@@ -328,14 +325,8 @@ SegmentedDepth FaceSegmenter::process(const cv::Mat& colour, const cv::Mat& dept
     const cv::Rect area = keep_only & cv::Rect(0, 0, metres.cols, metres.rows);
     metres(area).copyTo(kept(area));
     metres = kept;
-    holds_depth = area;
   }
-  // The pixels that hold depth, searched only where some may.
-  cv::Rect bounds;
-  if (!holds_depth.empty()) {
-    bounds = cv::boundingRect(metres(holds_depth) > 0);
-    if (!bounds.empty()) bounds += holds_depth.tl();
-  }
+  const cv::Rect bounds = depthBounds(metres);  // the pixels that hold depth
   if (!restrict_to_head) out.head_roi = bounds;
   out.raw_m = metres;
   out.depth_m = cv::Mat(metres.size(), CV_32FC1, cv::Scalar(0));

@@ -147,16 +147,7 @@ void collectLivePoints(const cv::Mat& vertices, const cv::Mat& normals, const cv
   }
 }
 
-int LiveFrame::validFinest() const {
-  if (vertices.empty()) return 0;
-  if (!points.empty()) return int(points[0].vertices.size());  // a normal is only where a vertex is
-  int n = 0;
-  for (int v = 0; v < normals[0].rows; ++v) {
-    const cv::Vec3f* row = normals[0].ptr<cv::Vec3f>(v);
-    for (int u = 0; u < normals[0].cols; ++u) n += !std::isnan(row[u][2]);
-  }
-  return n;
-}
+int LiveFrame::validFinest() const { return points.empty() ? 0 : int(points[0].vertices.size()); }
 
 LiveFrame makeLiveFrame(const cv::Mat& depth, const PinholeCameraf& K, int levels) {
   LiveFrame f;

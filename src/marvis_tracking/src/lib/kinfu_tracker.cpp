@@ -1,4 +1,5 @@
 #include "marvis_tracking/kinfu_tracker.hpp"
+#include "marvis_tracking/depth_preprocessing.hpp"
 #include "marvis_tracking/model_support.hpp"
 #include "marvis_tracking/surface_splatting.hpp"
 
@@ -207,7 +208,7 @@ cv::Rect KinfuTracker::trackedHeadRoi() const {
 
 cv::Rect KinfuTracker::trackedHeadRoi(int margin) const {
   if (!frozen_ || state_ != TrackingState::Tracking || view_.depth.empty()) return {};
-  const cv::Rect seen = cv::boundingRect(view_.depth > 0);
+  const cv::Rect seen = depthBounds(view_.depth);
   if (seen.empty()) return {};
   return cv::Rect(seen.x - margin, seen.y - margin, seen.width + 2 * margin, seen.height + 2 * margin) &
          cv::Rect(0, 0, view_.depth.cols, view_.depth.rows);
@@ -335,7 +336,7 @@ FrameReport KinfuTracker::process(const cv::Mat& depth, const cv::Mat& raw, cons
   const auto t_view = Clock::now();
   view_window_ = cv::Rect();
   if (params_.view_margin_px >= 0) {
-    const cv::Rect live = cv::boundingRect(depth > 0);
+    const cv::Rect live = depthBounds(depth);
     const int m = params_.view_margin_px;
     if (!live.empty())
       view_window_ = cv::Rect(live.x - m, live.y - m, live.width + 2 * m, live.height + 2 * m) &
