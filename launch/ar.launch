@@ -35,6 +35,7 @@
   <arg name="lighting_rate" default="10" doc="SH estimates per second (the room's light changes slowly); 0: every probe image"/>
   <arg name="lighting_source" default="probe" doc="probe (a mirror ball's webcam) or face (the patient's face, no probe)"/>
   <arg name="probe_bracket" default="1" doc="> 1: the probe camera's exposure brackets of this many frames (probe_camera/bracket) instead of single images"/>
+  <arg name="depth_pattern" default="" doc="the depth sensor's fixed error per pixel (calibrate_depth_pattern's file, from a recording of a flat wall); empty: none"/>
   <arg name="tracking_side" default="true" doc="run segmentation, tracking, registration and lighting here (false: another machine does)"/>
   <arg name="display_side" default="true" doc="run rendering and compositing here (false: another machine does)"/>
   <arg name="probe_response" default="$(env HOME)/.ros/marvis/probe_response.txt" doc="the probe camera's response curve; recovered from the first brackets and saved when missing"/>
@@ -49,6 +50,7 @@
     <arg name="auto_finish_after_frames" value="$(arg auto_finish_after_frames)"/>
     <arg name="detect_every_while_tracking" value="$(arg detect_every_while_tracking)"/>
     <arg name="clipped_cast_adaptive" value="$(arg clipped_cast_adaptive)"/>
+    <arg name="depth_pattern" value="$(arg depth_pattern)"/>
   </include>
   <include if="$(arg tracking_side)" file="$(find marvis_bringup)/launch/registration.launch">
     <arg name="manager" value="$(arg manager)"/>

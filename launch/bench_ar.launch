@@ -22,6 +22,7 @@
   <arg name="tracking_side" default="true" doc="the sensor (ArBench), tracking, registration and lighting (false: on another host)"/>
   <arg name="display_side" default="true" doc="rendering and compositing (false: on another host)"/>
   <arg name="score_occlusion" default="false" doc="score occlusion against the recordings' true occluder masks"/>
+  <arg name="depth_pattern" default="" doc="the sensor's fixed depth error per pixel (calibrate_depth_pattern's file); empty: none"/>
 
   <node pkg="nodelet" type="nodelet" name="$(arg manager)" args="manager" output="screen" required="true">
     <param name="num_worker_threads" value="6"/>  <!-- default: one per core; stages must not queue behind each other -->
@@ -41,6 +42,7 @@
     <arg name="model_out" value="$(arg work)/model"/>
     <arg name="tracking_side" value="$(arg tracking_side)"/>
     <arg name="display_side" value="$(arg display_side)"/>
+    <arg name="depth_pattern" value="$(arg depth_pattern)"/>
   </include>
   <node if="$(arg tracking_side)" pkg="nodelet" type="nodelet" name="ar_bench" args="load marvis_sim/ArBench $(arg manager)" output="screen">
     <param name="bags" value="$(arg bags)"/>

@@ -12,6 +12,7 @@
   <arg name="superior" default="-z" doc="headsq: the crown toward low z"/>
   <arg name="rviz" default="false"/>
   <arg name="clip" default="" doc="the volume's kept box (ar.launch): the visible-background techniques show what is clipped away"/>
+  <arg name="depth_pattern" default="" doc="the recording's sensor's fixed depth error (calibrate_depth_pattern's file); empty: none"/>
 
   <include file="$(find marvis_bringup)/launch/replay.launch">
     <arg name="bag" value="$(arg bag)"/>
@@ -34,6 +35,7 @@
     <arg name="snapshot_dir" value="$(arg out)"/>
     <arg name="snapshot_techniques" value="true"/>
     <arg name="clip" value="$(arg clip)"/>
+    <arg name="depth_pattern" value="$(arg depth_pattern)"/>
     <arg name="cycle_techniques_every" value="60"/>  <!-- recording.avi shows each technique for 2 s in turn -->
   </include>
 

@@ -14,6 +14,7 @@
   <arg name="camera" default="camera"/>
   <arg name="device_id" default="#1" doc="OpenNI2 device: '#N', a serial number, a URI or an .oni file"/>
   <arg name="rgb_camera_info_url" default=""/>
+  <arg name="depth_pattern" default="" doc="the Kinect's fixed depth error per pixel: calibrate_depth_pattern's file from a recording of a flat wall (README); empty: none"/>
   <arg name="probe_device" default="0" doc="the probe webcam: V4L2 index, /dev/videoN or a video file"/>
   <arg name="probe_camera_info_url" default=""/>
   <arg name="probe_pose" default="0 0.25 0 0 0 0" doc="x y z yaw pitch roll of probe_camera_link in camera_link (m, rad)"/>
@@ -60,6 +61,7 @@
   <include file="$(find marvis_bringup)/launch/ar.launch">
     <arg name="manager" value="$(arg manager)"/>
     <arg name="camera" value="$(arg camera)"/>
+    <arg name="depth_pattern" value="$(arg depth_pattern)"/>
     <arg name="volume" value="$(arg volume)"/>
     <arg name="series_uid" value="$(arg series_uid)"/>
     <arg name="value_offset" value="$(arg value_offset)"/>

@@ -9,6 +9,7 @@
   <arg name="camera" default="camera" doc="namespace of the RGB-D topics"/>
   <arg name="color" default="true"/>
   <arg name="depth" default="true"/>
+  <arg name="depth_pattern" default="" doc="the depth sensor's fixed error per pixel (calibrate_depth_pattern's file), taken off each raw depth image; empty: none"/>
 
   <node if="$(arg color)" pkg="nodelet" type="nodelet" name="rectify_color" output="screen"
         args="load marvis_tracking/Rectify $(arg manager)">
@@ -19,5 +20,6 @@
         args="load marvis_tracking/Rectify $(arg manager)">
     <remap from="image" to="$(arg camera)/depth_registered/image_raw"/>
     <remap from="image_rect" to="$(arg camera)/depth_registered/image_rect"/>
+    <param name="depth_pattern" value="$(arg depth_pattern)"/>
   </node>
 </launch>

@@ -19,12 +19,14 @@
   <arg name="tracker_standalone" default="false" doc="the tracker in a process of its own, respawned if it dies (it resumes from this session's saved model); images then reach it serialised"/>
 
   <arg name="rectify" default="true" doc="rectify colour and depth here (rectify.launch); false: another node publishes image_rect"/>
+  <arg name="depth_pattern" default="" doc="the depth sensor's fixed error per pixel (calibrate_depth_pattern's file), removed before rectification; empty: none"/>
 
   <node if="$(arg start_manager)" pkg="nodelet" type="nodelet" name="$(arg manager)" args="manager" output="screen"/>
 
   <include if="$(arg rectify)" file="$(find marvis_bringup)/launch/rectify.launch">
     <arg name="manager" value="$(arg manager)"/>
     <arg name="camera" value="$(arg camera)"/>
+    <arg name="depth_pattern" value="$(arg depth_pattern)"/>
   </include>
 
   <node pkg="nodelet" type="nodelet" name="face_segmentation" output="screen"

@@ -7,7 +7,7 @@ if(NOT CMAKE_BUILD_TYPE)
 endif()
 
 find_package(catkin REQUIRED COMPONENTS roscpp nodelet sensor_msgs geometry_msgs image_transport
-  camera_info_manager camera_calibration_parsers cv_bridge tf2 tf2_ros tf2_eigen message_filters marvis_msgs visualization_msgs diagnostic_updater std_srvs dynamic_reconfigure)
+  camera_info_manager camera_calibration_parsers cv_bridge rosbag tf2 tf2_ros tf2_eigen message_filters marvis_msgs visualization_msgs diagnostic_updater std_srvs dynamic_reconfigure)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs objdetect calib3d)
 find_package(OpenMP REQUIRED)
 find_package(Eigen3 REQUIRED)
@@ -56,6 +56,7 @@ add_library(marvis_tracking STATIC
   src/lib/device_id.cpp
   src/lib/camera_intrinsics.cpp
   src/lib/rectification.cpp
+  src/lib/depth_pattern.cpp
   src/lib/camera_tf_layout.cpp
   src/lib/frame_pairer.cpp
   src/lib/frame_conversion.cpp
@@ -91,6 +92,11 @@ set_property(TARGET marvis_kinfu_tracker_nodelet APPEND_STRING PROPERTY LINK_FLA
 target_link_libraries(marvis_kinfu_tracker_nodelet marvis_tracking ${catkin_LIBRARIES})
 add_dependencies(marvis_kinfu_tracker_nodelet ${catkin_EXPORTED_TARGETS} ${PROJECT_NAME}_gencfg)
 
+# --- tools ------------------------------------------------------------------------------
+# The depth sensor's fixed pattern from a recording of a flat wall (depth_pattern.hpp).
+add_executable(calibrate_depth_pattern src/tools/calibrate_depth_pattern.cpp)
+target_link_libraries(calibrate_depth_pattern marvis_tracking ${catkin_LIBRARIES})
+
 # --- unit tests (GoogleTest, no ROS) ----------------------------------------------------
 # Fuzz targets (marvis_msgs/fuzz_target.h): regression tests in make test, libFuzzer in make fuzz.
 marvis_add_fuzz_target(fuzz_image_msg test/fuzz/fuzz_image_msg.cpp LIBRARIES ${catkin_LIBRARIES} ${OpenCV_LIBS})
@@ -98,10 +104,13 @@ marvis_add_fuzz_target(fuzz_camera_info test/fuzz/fuzz_camera_info.cpp LIBRARIES
 marvis_add_fuzz_target(fuzz_calibration_yaml test/fuzz/fuzz_calibration_yaml.cpp
   LIBRARIES marvis_tracking ${catkin_LIBRARIES})
 marvis_add_fuzz_target(fuzz_tsdf_model test/fuzz/fuzz_tsdf_model.cpp LIBRARIES marvis_tracking)
+marvis_add_fuzz_target(fuzz_depth_pattern test/fuzz/fuzz_depth_pattern.cpp LIBRARIES marvis_tracking)
 
 if(CATKIN_ENABLE_TESTING)
   catkin_add_gtest(test_depth_preprocessing test/test_depth_preprocessing.cpp)
   target_link_libraries(test_depth_preprocessing marvis_tracking gtest_main)
+  catkin_add_gtest(test_depth_pattern test/test_depth_pattern.cpp)
+  target_link_libraries(test_depth_pattern marvis_tracking gtest_main)
   catkin_add_gtest(test_fusion test/test_fusion.cpp)
   target_link_libraries(test_fusion marvis_tracking gtest_main)
   catkin_add_gtest(test_kinfu_tracker test/test_kinfu_tracker.cpp)
@@ -146,6 +155,7 @@ if(CATKIN_ENABLE_TESTING)
   add_rostest(test/tracking_replay.test ARGS root:=${MARVIS_ROOT} DEPENDENCIES marvis_tracking_nodelets marvis_kinfu_tracker_nodelet)
 endif()
 
+install(TARGETS calibrate_depth_pattern RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
 install(TARGETS marvis_tracking marvis_tracking_nodelets marvis_kinfu_tracker_nodelet
   ARCHIVE DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION}
   LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})

@@ -13,6 +13,7 @@
   <depend>image_transport</depend>
   <depend>camera_info_manager</depend>
   <depend>cv_bridge</depend>
+  <depend>rosbag</depend>  <!-- calibrate_depth_pattern reads a recording; replay.launch -->
   <depend>tf2</depend>
   <depend>tf2_ros</depend>
   <depend>tf2_eigen</depend>
@@ -34,7 +35,6 @@
   <test_depend>rospy</test_depend>
   <test_depend>rosnode</test_depend>
   <test_depend>rosgraph_msgs</test_depend>
-  <test_depend>rosbag</test_depend>  <!-- replay.launch -->
   <test_depend>python3-numpy</test_depend>
   <export>
     <nodelet plugin="${prefix}/nodelet_plugins.xml"/>

@@ -7,6 +7,8 @@
 // camera_info's P.
 // Depth (16UC1, 32FC1) takes the nearest raw pixel, colour is interpolated (~interpolation:
 // auto, nearest or linear). A camera without distortion passes its images on uncopied.
+// ~depth_pattern (a file of calibrate_depth_pattern; "" none): the depth sensor's fixed error
+// per pixel, taken off each raw depth image before it is rectified (depth_pattern.hpp).
 #include <limits>
 #include <cv_bridge/cv_bridge.h>
 #include <image_transport/camera_common.h>
@@ -28,6 +30,7 @@
 #include <pluginlib/class_list_macros.hpp>
 
 #include "marvis_tracking/camera_calibration_msg.hpp"
+#include "marvis_tracking/depth_pattern.hpp"
 
 namespace marvis_tracking {
 
@@ -42,7 +45,20 @@ class RectifyNodelet : public nodelet::Nodelet {
     marvis_msgs::NodeParams params(getPrivateNodeHandle());
     params.read("interpolation", interpolation_, std::string("auto"));
     params.oneOf("interpolation", interpolation_, {"auto", "nearest", "linear"});
+    std::string pattern_path;
+    params.read("depth_pattern", pattern_path, std::string());
     if (!params.accept(getName(), diagnostics_.get())) return;
+    if (!pattern_path.empty()) {
+      auto loaded = loadDepthPattern(pattern_path);
+      if (loaded) {
+        pattern_ = loaded.value();
+        NODELET_INFO("rectify: depth pattern %s (%dx%d, %d walls, %.2f-%.2f m) taken off every depth image",
+                     pattern_path.c_str(), pattern_.width, pattern_.height, pattern_.walls, pattern_.z_min_m,
+                     pattern_.z_max_m);
+      } else {
+        NODELET_ERROR("rectify: %s; depth passes without its pattern removed", loaded.error().c_str());
+      }
+    }
     it_ = std::make_unique<image_transport::ImageTransport>(nh);
     image_topic_ = nh.resolveName("image");
     info_topic_ = image_transport::getCameraInfoTopic(image_topic_);
@@ -114,7 +130,10 @@ class RectifyNodelet : public nodelet::Nodelet {
              " but its camera_info says " + std::to_string(info->width) + "x" + std::to_string(info->height);
     const Rectifier* rectifier = rectifierFor(*info);
     if (!rectifier) return "camera_info on " + info_topic_ + " is unusable";
-    if (rectifier->identity()) {
+    const bool depth =
+        image->encoding == enc::TYPE_16UC1 || image->encoding == enc::TYPE_32FC1 || image->encoding == enc::MONO16;
+    const bool remove_pattern = depth && !pattern_.empty();
+    if (rectifier->identity() && !remove_pattern) {
       try {
         if (image->encoding == enc::TYPE_32FC1) reportNegativeDepth(marvis_msgs::imageFromMsg(image));
       } catch (const std::exception& e) {
@@ -123,10 +142,9 @@ class RectifyNodelet : public nodelet::Nodelet {
       pub_.publish(image);
       return "";
     }
-    const bool depth =
-        image->encoding == enc::TYPE_16UC1 || image->encoding == enc::TYPE_32FC1 || image->encoding == enc::MONO16;
     try {
-      const cv::Mat in = marvis_msgs::imageFromMsg(image);
+      cv::Mat in = marvis_msgs::imageFromMsg(image);
+      if (remove_pattern) in = withoutPattern(in);
       if (image->encoding == enc::TYPE_32FC1) reportNegativeDepth(in);
       const bool nearest = interpolation_ == "nearest" || (interpolation_ == "auto" && depth);
       cv_bridge::CvImage out(image->header, image->encoding);
@@ -140,6 +158,17 @@ class RectifyNodelet : public nodelet::Nodelet {
       return "image of encoding '" + image->encoding + "': " + e.what();
     }
     return "";
+  }
+
+  // The raw depth without the sensor's fixed pattern; of another size than the pattern's, the
+  // image passes as it is and the user hears why (nothing is dropped for it).
+  cv::Mat withoutPattern(const cv::Mat& raw) {
+    try {
+      return removeDepthPattern(pattern_, raw);
+    } catch (const std::invalid_argument& e) {
+      diagnostics_->inputProblem(std::string(e.what()) + ": depth passes without its pattern removed");
+      return raw;
+    }
   }
 
   // Finite negative values are no depth under REP 118 (-Inf is "too close"): a camera's or a
@@ -161,6 +190,7 @@ class RectifyNodelet : public nodelet::Nodelet {
   std::unique_ptr<marvis_msgs::StageDiagnostics> diagnostics_;
   std::optional<Rectifier> rectifier_;
   std::optional<CameraCalibration> failed_;
+  DepthPattern pattern_;  // empty: none
 };
 
 }  // namespace marvis_tracking
