@@ -28,8 +28,14 @@ HEADS := headsq chris_t1
 SCRIPTS := scan live fast occlusion leave
 FULL_BAGS := $(foreach h,$(HEADS),$(foreach s,$(SCRIPTS),bags/$(h)_$(s).bag))
 
+# The depth sensor's fixed error per pixel (issue 14): every recording of seed 1 is one
+# simulated Kinect, calibrated once from its recording of a flat wall, as a user calibrates
+# theirs (README: Calibrating the depth sensor). Remade when the wall recording is.
+WALL_BAG := bags/calibration/wall_seed1.bag
+DEPTH_PATTERN := bags/calibration/kinect_seed1.depthpattern
+
 FUZZ_SECONDS ?= 600
-.PHONY: all deps build test test-sanitize fuzz bench-reliability bench-reliability-replays bench-two-hosts soak check-install check-packaging format demo bench bench-ar bench-compositing bench-recordings recordings-env bench-tracking-start bench-tracking bench-tracking-peers bench-lighting bench-render bench-head-pose recordings recordings-test clean distclean
+.PHONY: depth-pattern all deps build test test-sanitize fuzz bench-reliability bench-reliability-replays bench-two-hosts soak check-install check-packaging format demo bench bench-ar bench-compositing bench-recordings recordings-env bench-tracking-start bench-tracking bench-tracking-peers bench-lighting bench-render bench-head-pose recordings recordings-test clean distclean
 
 all: build
 
@@ -52,6 +58,12 @@ recordings-test: build
 	@$(GEN) --out bags/test/headsq_scan_occlusion_15s.bag --head headsq --script scan_occlusion --scan-seconds 5 --duration 15 --seed 7
 	@$(GEN) --out bags/test/headsq_probe_bracket_3s.bag --head headsq --script still --duration 3 --seed 7 \
 	  --probe $(DATA)/probes/grace.hdr --probe-bracket 3
+
+depth-pattern: build
+	@mkdir -p bags/calibration
+	@$(GEN) --out $(WALL_BAG) --script wall --seed 1
+	@if [ ! -f $(DEPTH_PATTERN) ] || [ $(WALL_BAG) -nt $(DEPTH_PATTERN) ]; then \
+	  $(ROS) $(BIN)/marvis_tracking/calibrate_depth_pattern --bag $(WALL_BAG) --out $(DEPTH_PATTERN); fi
 
 recordings: build
 	@for h in $(HEADS); do for s in $(SCRIPTS); do \
@@ -79,15 +91,15 @@ check-install: build recordings-test
 check-packaging: deps
 	@/usr/bin/python3 tools/check_packaging.py deps lint
 
-demo: build
+demo: build depth-pattern
 	@mkdir -p bags/demo
 	@$(GEN) --out $(DEMO_BAG) --head headsq --script scan_live --scan-seconds 7.5 --duration 16 --seed 1
 	@rm -rf build/demo; mkdir -p build/demo
-	@$(ROS) roslaunch --skip-log-check marvis_bringup demo.launch bag:=$(ROOT)/$(DEMO_BAG) out:=$(ROOT)/build/demo volume:=$(DATA)/volumes/headsq_64x64x93_u16le.mhd clip:="$(VB_CLIP)" 2>&1 | tools/quiet_build.sh --launch
+	@$(ROS) roslaunch --skip-log-check marvis_bringup demo.launch bag:=$(ROOT)/$(DEMO_BAG) out:=$(ROOT)/build/demo depth_pattern:=$(ROOT)/$(DEPTH_PATTERN) volume:=$(DATA)/volumes/headsq_64x64x93_u16le.mhd clip:="$(VB_CLIP)" 2>&1 | tools/quiet_build.sh --launch
 	@# The same chain on a scan and then a hand passing in front of the face: build/demo/occlusion.
 	@$(GEN) --out $(DEMO_OCCLUSION_BAG) --head headsq --script scan_occlusion --scan-seconds 7.5 --duration 17.5 --seed 1
 	@mkdir -p build/demo/occlusion
-	@$(ROS) roslaunch --skip-log-check marvis_bringup demo.launch bag:=$(ROOT)/$(DEMO_OCCLUSION_BAG) out:=$(ROOT)/build/demo/occlusion volume:=$(DATA)/volumes/headsq_64x64x93_u16le.mhd clip:="$(VB_CLIP)" 2>&1 | tools/quiet_build.sh --launch
+	@$(ROS) roslaunch --skip-log-check marvis_bringup demo.launch bag:=$(ROOT)/$(DEMO_OCCLUSION_BAG) out:=$(ROOT)/build/demo/occlusion depth_pattern:=$(ROOT)/$(DEPTH_PATTERN) volume:=$(DATA)/volumes/headsq_64x64x93_u16le.mhd clip:="$(VB_CLIP)" 2>&1 | tools/quiet_build.sh --launch
 	@$(ROS) src/marvis_render/scripts/render_gallery.sh $(BIN)/marvis_render/marvis_render_volume $(DATA) build/demo/render
 	@echo "demo outputs in $(ROOT)/build/demo:"; ls -1 build/demo | sed 's/^/  /'
 
@@ -117,17 +129,18 @@ bench-tracking-start: build recordings-env
 	@mkdir -p build/bench
 	@$(ROS) $(BIN)/marvis_sim/bench_tracking_start --out build/bench/tracking_start.json $(ENV_BAGS)
 
-bench-tracking-peers: build
+bench-tracking-peers: build depth-pattern
 	@for h in $(HEADS); do for s in scan live; do $(GEN) --out bags/$${h}_$${s}.bag --head $$h --script $$s --seed 1; done; done
 	@mkdir -p build/bench
-	@$(ROS) $(BIN)/marvis_sim/bench_tracking_peers --data $(DATA) --out build/bench/tracking_peers.json bags/headsq_scan.bag bags/chris_t1_scan.bag bags/headsq_live.bag bags/chris_t1_live.bag
+	@$(ROS) $(BIN)/marvis_sim/bench_tracking_peers --data $(DATA) --depth-pattern $(DEPTH_PATTERN) --out build/bench/tracking_peers.json bags/headsq_scan.bag bags/chris_t1_scan.bag bags/headsq_live.bag bags/chris_t1_live.bag
 	@../shared/tools/goals . 2>/dev/null || true
 
 # Ours on every script of both heads (reconstruct on scan, then each script from the saved
 # model), after the peers on the same frames and the start under every environment:
 # tracking.json merges their summaries.
-bench-tracking: bench-tracking-peers bench-tracking-start recordings
+bench-tracking: bench-tracking-peers bench-tracking-start recordings depth-pattern
 	@$(ROS) $(BIN)/marvis_sim/bench_tracking --data $(DATA) --bags bags --out build/bench/tracking.json \
+	  --depth-pattern $(DEPTH_PATTERN) \
 	  --peers build/bench/tracking_peers.json --start build/bench/tracking_start.json
 	@../shared/tools/goals . 2>/dev/null || true
 
@@ -152,11 +165,11 @@ define bench_ar_head
 	@echo "bench-ar: $(1): the scan, then live, at 30 Hz through the chain (log: build/logs/bench_ar_$(1).log)"
 	@$(ROS) roslaunch --skip-log-check marvis_bringup bench_ar.launch head:=$(1) data:=$(DATA) \
 	  bags:="$(ROOT)/bags/$(1)_scan.bag $(ROOT)/bags/$(1)_live.bag" out:=$(ROOT)/build/bench/ar_$(1).json \
-	  work:=$(ROOT)/build/bench/ar_$(1) $(AR_$(1)) > build/logs/bench_ar_$(1).log 2>&1 || true
+	  work:=$(ROOT)/build/bench/ar_$(1) depth_pattern:=$(ROOT)/$(DEPTH_PATTERN) $(AR_$(1)) > build/logs/bench_ar_$(1).log 2>&1 || true
 	@grep -h "ar_bench: wrote" build/logs/bench_ar_$(1).log | sed 's/.*ar_bench: /  /' || echo "  bench-ar: $(1) wrote nothing (see the log)"
 
 endef
-bench-ar: build
+bench-ar: build depth-pattern
 	@for h in $(HEADS); do for s in scan live; do $(GEN) --out bags/$${h}_$${s}.bag --head $$h --script $$s --seed 1; done; done
 	@mkdir -p build/bench
 	$(foreach h,$(HEADS),$(call bench_ar_head,$(h)))
@@ -177,10 +190,10 @@ define bench_compositing_run
 	@$(ROS) roslaunch --skip-log-check marvis_bringup bench_ar.launch head:=$(1) data:=$(DATA) registration_study:=false \
 	  bags:="$(ROOT)/bags/$(1)_scan.bag $(ROOT)/bags/$(1)_$(3).bag" phases:="scan $(3)" technique:=$(4) \
 	  score_occlusion:=$(if $(filter occlusion,$(3)),true,false) out:=$(ROOT)/build/bench/compositing_$(2).json \
-	  work:=$(ROOT)/build/bench/compositing_$(2) $(AR_$(1)) $(5) > build/logs/bench_compositing_$(2).log 2>&1 || true
+	  work:=$(ROOT)/build/bench/compositing_$(2) depth_pattern:=$(ROOT)/$(DEPTH_PATTERN) $(AR_$(1)) $(5) > build/logs/bench_compositing_$(2).log 2>&1 || true
 
 endef
-bench-compositing: build
+bench-compositing: build depth-pattern
 	@for h in $(HEADS); do for s in scan live occlusion; do $(GEN) --out bags/$${h}_$${s}.bag --head $$h --script $$s --seed 1; done; done
 	@mkdir -p build/bench
 	$(foreach t,$(TECHNIQUES),$(call bench_compositing_run,headsq,$(t),live,$(t)))

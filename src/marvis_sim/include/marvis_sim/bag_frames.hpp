@@ -3,6 +3,7 @@
 // ground-truth head pose, paired by their header stamps.
 #pragma once
 
+#include "marvis_tracking/depth_pattern.hpp"
 #include "marvis_tracking/depth_preprocessing.hpp"
 
 #include <Eigen/Geometry>
@@ -64,7 +65,10 @@ class BagFrameReader {
  public:
   // Throws std::runtime_error (naming the bag and what is wrong) when the bag cannot be
   // opened or has no colour, depth or depth camera_info messages.
-  explicit BagFrameReader(const std::string& bag_path, const BagTopics& topics = {}, bool rectify = true);
+  // depth_pattern: the sensor's fixed depth error, taken off each raw depth image before it
+  // is rectified, as the graph's Rectify nodelet does with its ~depth_pattern (none: empty).
+  explicit BagFrameReader(const std::string& bag_path, const BagTopics& topics = {}, bool rectify = true,
+                          const marvis_tracking::DepthPattern& depth_pattern = {});
   ~BagFrameReader();
   BagFrameReader(const BagFrameReader&) = delete;
   BagFrameReader& operator=(const BagFrameReader&) = delete;

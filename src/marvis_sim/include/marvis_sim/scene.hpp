@@ -139,6 +139,19 @@ class SceneRenderer {
   bool has_body_ = false;
 };
 
+// A flat wall filling the view, as a user records it to calibrate the depth sensor's fixed
+// pattern (marvis_tracking/depth_pattern.hpp): `distance_m` along the optical axis, its
+// normal turned `tilt_x_rad` about the camera's x axis and `tilt_y_rad` about its y axis.
+struct WallView {
+  double distance_m = 0.75, tilt_x_rad = 0, tilt_y_rad = 0;
+};
+// The calibration script at time t of `duration_s`: the wall from 0.5 m to 1.1 m and back,
+// tilted by up to 14 deg about both axes.
+WallView wallCalibrationView(double t_s, double duration_s);
+// The wall's exact range through the lens (CV_32FC1 m, NaN where a ray misses it) and the
+// cosine of each ray's incidence (CV_32FC1): KinectNoiseModel::apply's inputs.
+void renderWall(const LensCamera& camera, const WallView& wall, cv::Mat& depth_m, cv::Mat& cos_incidence);
+
 // Linear sensor value -> 8-bit sRGB-like (gamma 2.2) with clipping.
 std::uint8_t encodeGamma(double linear);
 

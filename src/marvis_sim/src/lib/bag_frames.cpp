@@ -91,6 +91,7 @@ struct BagFrameReader::Impl {
 
   std::map<StampNs, StampNs> frame_of_colour;  // colour stamps paired with another depth stamp
   bool rectify = true;
+  marvis_tracking::DepthPattern depth_pattern;
   std::optional<marvis_tracking::Rectifier> rectifier;  // of the last camera_info
 
   // As the graph's Rectify nodelets do: the images in the pinhole camera of P.
@@ -188,7 +189,11 @@ struct BagFrameReader::Impl {
                                " and camera_info " + std::to_string(f.width) + "x" + std::to_string(f.height) +
                                " differ (depth must be registered to colour)");
     const marvis_tracking::Rectifier& r = rectifierFor(*p.info, where);
-    f.depth_mm = r.rectifyDepth(f.depth_mm);
+    try {
+      f.depth_mm = r.rectifyDepth(marvis_tracking::removeDepthPattern(depth_pattern, f.depth_mm));
+    } catch (const std::invalid_argument& e) {
+      throw std::runtime_error(where + e.what());
+    }
     f.rgb = r.rectifyColour(f.rgb);
     f.fx = r.intrinsics().fx, f.fy = r.intrinsics().fy, f.cx = r.intrinsics().cx, f.cy = r.intrinsics().cy;
     if (p.pose) {
@@ -199,10 +204,12 @@ struct BagFrameReader::Impl {
   }
 };
 
-BagFrameReader::BagFrameReader(const std::string& bag_path, const BagTopics& topics, bool rectify)
+BagFrameReader::BagFrameReader(const std::string& bag_path, const BagTopics& topics, bool rectify,
+                               const marvis_tracking::DepthPattern& depth_pattern)
     : impl_(std::make_unique<Impl>()) {
   impl_->path = bag_path;
   impl_->rectify = rectify;
+  impl_->depth_pattern = depth_pattern;
   impl_->topics = topics;
   try {
     impl_->bag.open(bag_path, rosbag::bagmode::Read);

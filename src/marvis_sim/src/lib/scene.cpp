@@ -367,4 +367,30 @@ cv::Mat SceneRenderer::background() const {
   return rgb;
 }
 
+WallView wallCalibrationView(double t, double duration) {
+  const double phase = 2 * M_PI * t / std::max(1e-6, duration);
+  WallView w;
+  w.distance_m = 0.8 - 0.3 * std::cos(phase);
+  w.tilt_x_rad = 0.25 * std::sin(3 * phase);
+  w.tilt_y_rad = 0.25 * std::sin(2 * phase + 0.5);
+  return w;
+}
+
+void renderWall(const LensCamera& camera, const WallView& wall, cv::Mat& depth_m, cv::Mat& cos_incidence) {
+  const Eigen::Vector3d normal = (Eigen::AngleAxisd(wall.tilt_x_rad, Eigen::Vector3d::UnitX()) *
+                                  Eigen::AngleAxisd(wall.tilt_y_rad, Eigen::Vector3d::UnitY()) * Eigen::Vector3d(0, 0, -1));
+  const double offset = normal.dot(Eigen::Vector3d(0, 0, wall.distance_m));  // normal . X on the wall
+  depth_m.create(camera.height, camera.width, CV_32FC1);
+  cos_incidence.create(camera.height, camera.width, CV_32FC1);
+  for (int v = 0; v < camera.height; ++v)
+    for (int u = 0; u < camera.width; ++u) {
+      const Eigen::Vector3d ray = camera.ray(u, v);  // z = 1: its parameter is the range
+      const double along = normal.dot(ray);
+      const double z = along != 0 ? offset / along : -1;
+      const bool hit = std::isfinite(z) && z > 0;
+      depth_m.at<float>(v, u) = hit ? float(z) : NAN;
+      cos_incidence.at<float>(v, u) = hit ? float(std::abs(along) / ray.norm()) : 0.0f;
+    }
+}
+
 }  // namespace marvis_sim

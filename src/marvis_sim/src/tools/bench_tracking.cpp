@@ -20,6 +20,8 @@
 //                       [--scripts occlusion,leave]  only these after the scan: their figures, no JSON
 //        bench_tracking --scan-only HEAD [--bags bags]   reconstruction stages only (A/B timing),
 //                                              writes no JSON
+//                       [--depth-pattern FILE]  the sensor's fixed depth error taken off
+//                                              every raw depth image (calibrate_depth_pattern)
 //        bench_tracking --icp-check BAG        diagnostics: ICP from the previous true pose
 //                                              against a model fused with the true poses
 #include "marvis_render/volume_io.hpp"
@@ -51,6 +53,9 @@ using marvis_sim::Poses;
 namespace {
 
 int g_verbose_frames = 0;  // print the first n frames' reports of each sequence
+// The sensor's fixed depth error (--depth-pattern, calibrate_depth_pattern), taken off every
+// raw depth image as the graph's Rectify nodelet does; empty: none.
+marvis_tracking::DepthPattern g_depth_pattern;
 std::string g_scripts;     // --scripts a,b: only these after the scan (A/B runs; JSON only with --out)
 // The stages timed while reconstructing on `scan` (medians reported per stage).
 constexpr const char* kScanStages[] = {"detect", "filter", "maps", "icp", "integrate", "raycast", "reconstruction"};
@@ -104,7 +109,7 @@ Sequence run(KinfuTracker& tracker, FaceSegmenter& segmenter, const std::string&
              FastIcpTimer* fasticp = nullptr, int max_frames = 0) {
   Sequence s;
   s.name = name;
-  marvis_sim::BagFrameReader reader(bag);
+  marvis_sim::BagFrameReader reader(bag, {}, true, g_depth_pattern);
   marvis_sim::RgbdFrame f;
   segmenter.reset();
   int n = 0;
@@ -214,7 +219,7 @@ HeadResult benchHead(const std::string& head_name, const std::string& data, cons
   const std::vector<Eigen::Vector3d> skin = marvis_sim::frontSkinPoints(head, scanned, 3000);
   std::cout << head_name << ": " << skin.size() << " front skin points\n";
 
-  marvis_sim::BagFrameReader probe(bags + "/" + head_name + "_scan.bag");
+  marvis_sim::BagFrameReader probe(bags + "/" + head_name + "_scan.bag", {}, true, g_depth_pattern);
   marvis_sim::RgbdFrame first;
   if (!probe.next(first)) throw std::runtime_error("empty scan recording for " + head_name);
   const PinholeCameraf K = marvis_sim::intrinsicsOf(first);
@@ -361,7 +366,7 @@ HeadResult benchHead(const std::string& head_name, const std::string& data, cons
 
 // Diagnostics: the model fused with the true poses, ICP from the previous true pose.
 void icpCheck(const std::string& bag, int frames) {
-  marvis_sim::BagFrameReader reader(bag);
+  marvis_sim::BagFrameReader reader(bag, {}, true, g_depth_pattern);
   marvis_sim::RgbdFrame f;
   FaceSegmenter seg;
   std::unique_ptr<TsdfVolume> volume;
@@ -434,7 +439,7 @@ std::string jsonText(const std::string& s) { return "\"" + s + "\""; }
 // Reconstruction on `scan` alone: stage medians and the summary's integrate + ray cast figure.
 int scanOnly(const std::string& head_name, const std::string& bags) {
   const std::string bag = bags + "/" + head_name + "_scan.bag";
-  marvis_sim::BagFrameReader probe(bag);
+  marvis_sim::BagFrameReader probe(bag, {}, true, g_depth_pattern);
   marvis_sim::RgbdFrame first;
   if (!probe.next(first)) throw std::runtime_error("empty scan recording " + bag);
   FaceSegmenter segmenter;
@@ -496,7 +501,7 @@ int main(int argc, char** argv) {
   if (argc % 2 == 0) {
     std::cerr << "usage: bench_tracking [--data DIR] [--bags DIR] [--out JSON] [--peers JSON] [--start JSON]\n"
                  "  [--heads a,b] [--scripts live,fast (A/B: these scripts only)] [--verbose-frames N]\n"
-                 "  [--scan-only HEAD] [--icp-check BAG]\n";
+                 "  [--scan-only HEAD] [--icp-check BAG] [--depth-pattern FILE]\n";
     return 2;
   }
   for (int i = 1; i + 1 < argc; i += 2) {
@@ -522,7 +527,16 @@ int main(int argc, char** argv) {
       return 0;
     } else if (a == "--scan-only")
       scan_only = argv[i + 1];
-    else {
+    else if (a == "--depth-pattern") {
+      auto loaded = marvis_tracking::loadDepthPattern(argv[i + 1]);
+      if (!loaded) {
+        std::cerr << "bench_tracking: " << loaded.error() << "\n";
+        return 2;
+      }
+      g_depth_pattern = loaded.value();
+      std::cout << "bench_tracking: depth pattern " << argv[i + 1] << " (" << g_depth_pattern.walls << " walls, "
+                << g_depth_pattern.z_min_m << "-" << g_depth_pattern.z_max_m << " m) taken off every depth image\n";
+    } else {
       std::cerr << "bench_tracking: unknown option " << a << "\n";
       return 2;
     }
@@ -546,6 +560,7 @@ int main(int argc, char** argv) {
     // Values as JSON text: numbers, and the way later scripts are aligned.
     Summary summary = {
         {"alignment", jsonText("scan")},
+        {"depth_pattern", jsonText(g_depth_pattern.empty() ? "none" : "removed, calibrated on a wall recording")},
         {"live_ate_rmse_mm_max", jsonNumber(worst(heads, "live_ate_rmse_mm", true))},
         {"live_rot_rmse_deg_max", jsonNumber(worst(heads, "live_rot_rmse_deg", true))},
         {"live_overlay_rms_mm_max", jsonNumber(worst(heads, "live_overlay_rms_mm", true))},

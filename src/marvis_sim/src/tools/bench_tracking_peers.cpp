@@ -51,6 +51,10 @@ using namespace marvis_sim;
 
 namespace {
 
+// The sensor's fixed depth error (--depth-pattern), taken off every raw depth image as for
+// ours (bench_tracking --depth-pattern): the peers get the same frames. Empty: none.
+marvis_tracking::DepthPattern g_depth_pattern;
+
 // The reference model's settings, taken from marvis_tracking::TsdfParams so that the peers
 // follow ours (0.7 m over 512 voxels = 1.367 mm, truncation 8 voxels); depth beyond 1.3 m
 // (the seed's background cut) is not the head.
@@ -123,7 +127,7 @@ open3d::t::geometry::Image toO3dImage(const cv::Mat& image) {
 // that ours is given, not a body or a chair (--realism real) that does not turn with it.
 class HeadFrames {
  public:
-  explicit HeadFrames(const std::string& bag) : reader_(bag) {}
+  explicit HeadFrames(const std::string& bag) : reader_(bag, {}, true, g_depth_pattern) {}
   bool next(RgbdFrame& f) {
     if (!reader_.next(f)) return false;
     if (!focal_set_) segmenter_.setFocalLength(float(f.fx)), focal_set_ = true;
@@ -599,7 +603,7 @@ SlamFigures runOpen3dSlam(const BagInfo& scan, const BagInfo& live, const TrueHe
   fig.params = depth_diff == kOpen3dDepthDiff ? "open3d" : "ours";
   const std::vector<Eigen::Vector3d> skin = frontSkinPoints(*truth.model, truth.scanned, 3000);
   try {
-    BagFrameReader first_reader(scan.path);
+    BagFrameReader first_reader(scan.path, {}, true, g_depth_pattern);
     RgbdFrame first;
     if (!first_reader.next(first)) throw std::runtime_error(scan.path + " is empty");
     const o3d::core::Device cpu("CPU:0");
@@ -613,7 +617,7 @@ SlamFigures runOpen3dSlam(const BagInfo& scan, const BagInfo& live, const TrueHe
     const Eigen::Isometry3d gt_from_est = alignHeadFrames(scan_est, scan_gt, fig.scan_tracked);
     fig.scan_accuracy = accuracy(scan_est, scan_gt, gt_from_est, skin, fig.scan_tracked);
     // The live pass starts at the true first pose, in the peer's model frame.
-    BagFrameReader live_reader(live.path);
+    BagFrameReader live_reader(live.path, {}, true, g_depth_pattern);
     RgbdFrame live_first;
     if (!live_reader.next(live_first)) throw std::runtime_error(live.path + " is empty");
     const Eigen::Isometry3d camera_from_est = live_first.camera_from_head_gt * gt_from_est;
@@ -752,6 +756,14 @@ int main(int argc, char** argv) {
       slam = false;
     else if (a == "--interleaved")
       interleave = true;
+    else if (a == "--depth-pattern" && i + 1 < argc) {
+      auto loaded = marvis_tracking::loadDepthPattern(argv[++i]);
+      if (!loaded) {
+        std::cerr << "bench_tracking_peers: " << loaded.error() << "\n";
+        return 2;
+      }
+      g_depth_pattern = loaded.value();
+    }
     else if (!a.empty() && a[0] == '-') {
       bags.clear();
       break;
@@ -764,6 +776,7 @@ int main(int argc, char** argv) {
                  "                            [--icp-max-dist-mm D (10)] [--icp-angle-deg A (20)]\n"
                  "                            [--icp-iterations FINE,MID,COARSE (10,5,4)]\n"
                  "                            [--slam-frames N (0 = all)] [--no-slam] [--interleaved]\n"
+                 "                            [--depth-pattern FILE (calibrate_depth_pattern's)]\n"
                  "                            SCAN_OR_LIVE_BAG...\n";
     return 2;
   }

@@ -44,7 +44,11 @@ const char* kUsage = R"(usage: generate_recording --out BAG [options]
   --anterior AXIS --superior AXIS   anatomy of a custom volume, e.g. -y +z
   --extend-inferior MM continue a head cut off below by a tapered extrusion (preset's)
   --script NAME        scan | live | fast | occlusion | leave | still | scan_live | scan_occlusion | distance
-                       (distance: the head from 0.5 m to 1.2 m and back, 20 s)  [live]
+                       | wall                                                     [live]
+                       (distance: the head from 0.5 m to 1.2 m and back, 20 s; wall: no head,
+                       a flat wall from 0.5 m to 1.1 m and back, tilting, 12 s, depth and
+                       camera_info only: the sensor's depth pattern calibration,
+                       calibrate_depth_pattern; one seed is one sensor, one pattern)
   --distance M         the head's mean distance from the camera, 0.4-3.5      [0.75]
   --scan-seconds S     scan_live, scan_occlusion: length of the scan before the rest  [7.5]
   --trajectory FILE    TUM trajectory (time tx ty tz qx qy qz qw) instead of a script
@@ -213,9 +217,9 @@ Options parse(int argc, char** argv) {
   o.config.noise.pattern_seed = o.config.motion.seed;
   if (!values.empty()) die("unknown option --" + values.begin()->first + "\n" + kUsage);
   if (o.out.empty()) die(std::string("--out is required\n") + kUsage);
-  if (o.config.trajectory_path.empty() && !isKnownScript(o.config.motion.script))
+  if (o.config.trajectory_path.empty() && !isKnownScript(o.config.motion.script) && o.config.motion.script != "wall")
     die("unknown script '" + o.config.motion.script +
-        "' (scan, live, fast, occlusion, leave, still, scan_live, scan_occlusion, distance)");
+        "' (scan, live, fast, occlusion, leave, still, scan_live, scan_occlusion, distance, wall)");
 
   RecordingConfig& c = o.config;
   if (o.volume.empty()) {
@@ -422,6 +426,33 @@ void writeSidecar(const std::string& path, const Options& o, const RecordingGene
   y << "]\n";
 }
 
+// The wall script: what a user records to calibrate the depth sensor's fixed pattern (the
+// same sensor, noise and pattern as every recording of this seed), depth and camera_info alone.
+void writeWallRecording(const Options& o, const ros::Time& t0) {
+  const RecordingConfig& c = o.config;
+  const LensCamera& cam = c.camera;
+  const double duration = c.motion.duration_s > 0 ? c.motion.duration_s : 12.0;
+  const int frames = std::max(1, int(std::lround(duration * c.motion.fps)));
+  const cv::Mat pattern = fixedNoisePattern(cv::Size(cam.width, cam.height), c.noise);
+  rosbag::Bag bag;
+  bag.open(o.out, rosbag::bagmode::Write);
+  bag.setCompression(rosbag::compression::LZ4);
+  const std::string frame = "camera_rgb_optical_frame";
+  cv::Mat clean, cos_incidence;
+  for (int i = 0; i < frames; ++i) {
+    const double t = i / c.motion.fps;
+    renderWall(cam, wallCalibrationView(t, duration), clean, cos_incidence);
+    KinectNoiseModel noise(c.noise, c.motion.seed * 1000003ULL + std::uint64_t(i) * 7919ULL + 1, pattern);
+    const ros::Time stamp = t0 + ros::Duration(t);
+    bag.write("/camera/depth_registered/image_raw", stamp, image(noise.apply(clean, cos_incidence), "16UC1", frame, stamp));
+    bag.write("/camera/depth_registered/camera_info", stamp,
+              cameraInfo(cam.width, cam.height, cam.fx, cam.fy, cam.cx, cam.cy, frame, stamp, cam.D));
+    if ((i + 1) % 60 == 0 || i + 1 == frames)
+      std::cout << "generate_recording: " << o.out << ": wall frame " << i + 1 << "/" << frames << "\n" << std::flush;
+  }
+  bag.close();
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -436,8 +467,15 @@ int main(int argc, char** argv) {
       return 0;
     }
     const auto start = std::chrono::steady_clock::now();
-    RecordingGenerator gen(o.config);
     std::remove(key_path.c_str());  // an interrupted run must not look finished
+    if (o.config.motion.script == "wall") {
+      writeWallRecording(o, ros::Time(1700000000, 0));
+      std::ofstream(key_path) << key;
+      std::printf("generate_recording: wrote %s (a flat wall, %.1f s to make)\n", o.out.c_str(),
+                  std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
+      return 0;
+    }
+    RecordingGenerator gen(o.config);
 
     rosbag::Bag bag;
     bag.open(o.out, rosbag::bagmode::Write);
