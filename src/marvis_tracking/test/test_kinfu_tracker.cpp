@@ -341,3 +341,39 @@ TEST(KinfuTracker, RuntimeParametersChangeAndBadOnesAreRefused) {
   }
   EXPECT_FLOAT_EQ(tracker.params().icp.max_distance, 0.02f);
 }
+
+namespace {
+// The lowest point of the tracker's model, in the scene's frame (z up), after reconstructing
+// from a first view of the head alone (cut flat below the chin at z = -0.06, as the
+// segmentation's head box ends there) and then views that also hold a neck below it.
+float lowestModelPoint(const KinfuParams& params) {
+  const PinholeCameraf K{640, 480, 525, 525, 320, 240};
+  const Sdf head = headLike();
+  const Sdf head_alone = [head](const Eigen::Vector3f& p) { return std::max(head(p), -0.06f - p.z()); };
+  const Sdf neck = [](const Eigen::Vector3f& p) {
+    const float radial = Eigen::Vector2f(p.x() + 0.01f, p.y()).norm() - 0.05f;
+    return std::max(radial, std::max(p.z() + 0.03f, -0.3f - p.z()));  // from z = -0.3 m up into the head
+  };
+  const Sdf with_neck = [head, neck](const Eigen::Vector3f& p) { return std::min(head(p), neck(p)); };
+  KinfuTracker tracker(params, K);
+  Eigen::Isometry3f last;
+  for (int k = 0; k < 6; ++k) {
+    last = facingAtYaw(0.3f * k);
+    const cv::Mat depth = renderDepth(k == 0 ? head_alone : with_neck, K, last);
+    EXPECT_TRUE(tracker.process(bilateralFilterDepth(depth), depth).tracked) << k;
+  }
+  EXPECT_TRUE(tracker.finishReconstruction());
+  const Eigen::Isometry3f scene_from_model = last.inverse() * tracker.pose();
+  float lowest = 1.f;
+  for (const Eigen::Vector3f& v : tracker.mesh().vertices) lowest = std::min(lowest, (scene_from_model * v).z());
+  return lowest;
+}
+}  // namespace
+
+TEST(KinfuTracker, NothingBelowTheFirstViewsHeadIsFused) {
+  KinfuParams params;
+  params.recovery = false;
+  EXPECT_GT(lowestModelPoint(params), -0.065f);  // the first view's lowest head points, less a voxel or two
+  params.neck_cut_m = -1;                        // no cut: the neck is in the model
+  EXPECT_LT(lowestModelPoint(params), -0.15f);
+}

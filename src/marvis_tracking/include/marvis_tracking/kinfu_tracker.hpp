@@ -32,6 +32,11 @@ struct KinfuParams {
   float z_min = 0.2f, z_max = 1.3f;  // ray-cast depth range, metres
   int min_start_points = 2000;       // valid head pixels needed to start the model
   float head_centre_depth = 0.07f;   // model origin behind the first frame's face centroid, m
+  // The neck and shoulders do not turn with the head: fused, they blur the model's lower edge
+  // and pull ICP. Nothing lower along the head's up axis than this below the first frame's
+  // lowest head points (their 2nd percentile: the segmentation's head box ends at the chin
+  // there) is fused; the cut turns with the head. < 0: no cut.
+  float neck_cut_m = 0.0f;
   // Automatic end of reconstruction: after at least min frames, once the integrated views
   // span this much yaw about the head (0 disables; the service ends it then).
   int auto_finish_min_frames = 150;
@@ -176,6 +181,7 @@ class KinfuTracker {
   // Pixels the head's centre moved between the last two tracked frames; -1 when unknown.
   float head_step_px_ = -1.f;
   void integrateAndView(const cv::Mat& depth_m, FrameReport& report);  // depth_m: what is fused
+  const cv::Mat& aboveNeckCut(const cv::Mat& depth_m);
   void updateView(FrameReport& report);
   // The model seen at camera_from_model: splatted when frozen (and enabled), else ray cast,
   // within the ray ranges when `with_ray_ranges`.
@@ -205,6 +211,8 @@ class KinfuTracker {
   int integrated_frames_ = 0;
   float recent_rms_ = 0;
   float yaw_min_ = 1e9f, yaw_max_ = -1e9f;
+  float fuse_min_up_m_ = -std::numeric_limits<float>::infinity();  // model z below which nothing is fused
+  cv::Mat fused_;         // the depth fused, when the neck cut takes pixels off
   cv::Rect view_window_;  // where the last live depth was, grown by the margin
   cv::Mat ray_range_;     // where each model ray is marched (see rayRanges)
 };

@@ -68,6 +68,7 @@ void KinfuTracker::reset() {
   head_step_px_ = -1.f;
   yaw_min_ = 1e9f;
   yaw_max_ = -1e9f;
+  fuse_min_up_m_ = -std::numeric_limits<float>::infinity();
 }
 
 namespace {
@@ -220,8 +221,31 @@ void KinfuTracker::updateView(FrameReport& report) {
   report.times.raycast_ms += msSince(t0);
 }
 
-void KinfuTracker::integrateAndView(const cv::Mat& depth, FrameReport& report) {
+// The depth without what lies below the neck cut (model z < fuse_min_up_m_), in fused_.
+const cv::Mat& KinfuTracker::aboveNeckCut(const cv::Mat& depth) {
+  if (!std::isfinite(fuse_min_up_m_)) return depth;
+  // Model z of the camera point p: row 2 of model_from_camera = (R^T p - R^T t).z.
+  const Eigen::Matrix3f R = pose_.linear();
+  const Eigen::Vector3f up = R.transpose().row(2).transpose();
+  const float up0 = -up.dot(pose_.translation());
+  depth.copyTo(fused_);
+  const cv::Rect box = depthBounds(depth);
+  for (int v = box.y; v < box.y + box.height; ++v) {
+    float* row = fused_.ptr<float>(v);
+    const float yr = (float(v) - K_.cy) / K_.fy;
+    for (int u = box.x; u < box.x + box.width; ++u) {
+      const float z = row[u];
+      if (!(z > 0)) continue;
+      const Eigen::Vector3f p(((float(u) - K_.cx) / K_.fx) * z, yr * z, z);
+      if (up.dot(p) + up0 < fuse_min_up_m_) row[u] = 0.f;
+    }
+  }
+  return fused_;
+}
+
+void KinfuTracker::integrateAndView(const cv::Mat& depth_in, FrameReport& report) {
   const auto t0 = Clock::now();
+  const cv::Mat& depth = aboveNeckCut(depth_in);
   volume_.integrate(depth, K_, pose_);
   report.times.integrate_ms += msSince(t0);
   report.integrated = true;
@@ -249,6 +273,19 @@ void KinfuTracker::start(const cv::Mat& depth, FrameReport& report) {
   }
   pose_.linear() = headFacingCamera();
   pose_.translation() = (sum / n).cast<float>() + Eigen::Vector3f(0, 0, params_.head_centre_depth);
+  if (params_.neck_cut_m >= 0) {
+    // The head's lowest points in this first view, in the model frame (z up).
+    const Eigen::Vector3f up = pose_.linear().transpose().row(2).transpose();
+    const float up0 = -up.dot(pose_.translation());
+    std::vector<float> heights;
+    heights.reserve(std::size_t(n));
+    for (int v = 0; v < depth.rows; ++v)
+      for (int u = 0; u < depth.cols; ++u)
+        if (const float z = depth.at<float>(v, u); z > 0)
+          heights.push_back(up.dot(Eigen::Vector3f((u - K_.cx) * z / K_.fx, (v - K_.cy) * z / K_.fy, z)) + up0);
+    std::nth_element(heights.begin(), heights.begin() + heights.size() / 50, heights.end());
+    fuse_min_up_m_ = heights[heights.size() / 50] - params_.neck_cut_m;
+  }
   started_ = true;
   report.tracked = true;
   report.message = "model started";
