@@ -129,6 +129,11 @@ class BadInput(unittest.TestCase):
         # A good pair still comes through afterwards.
         pair(grey, flat)
         self.assertTrue(c.wait(lambda: len(c.seg) > 0), "face_segmentation stopped publishing")
+        # The depth pattern given (tracking_bad_input.test) is another camera's: the depth
+        # passes without it (it came through above), and the user hears why.
+        self.assertTrue(c.wait(lambda: c.logged("depth passes without its pattern removed")), c.logs[-5:])
+        self.assertTrue(c.wait(lambda: c.diagnosed("/rectify_depth", DiagnosticStatus.WARN, "pattern"), 5),
+                        [(s.name, s.level, s.message) for a in c.diagnostics for s in a.status if s.level > 0])
 
         # The tracker: NaN and zero depth (no head: it waits, and lives).
         seg_info.publish(info_msg(640, 480, rospy.Time.now()))

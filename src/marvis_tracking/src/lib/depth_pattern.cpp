@@ -22,21 +22,26 @@ float DepthPattern::errorAt(int x, int y, float z_m) const {
 
 namespace {
 
-template <typename Depth, typename ToMetres, typename FromMetres>
-void removeRows(const DepthPattern& p, const cv::Mat& in, cv::Mat& out, ToMetres metres, FromMetres store) {
-  for (int y = 0; y < in.rows; ++y) {
-    const Depth* src = in.ptr<Depth>(y);
-    Depth* dst = out.ptr<Depth>(y);
-    const float* offset = p.offset_m.ptr<float>(y);
-    const float* slope = p.slope.ptr<float>(y);
-    for (int x = 0; x < in.cols; ++x) {
-      const float z = metres(src[x]);
-      if (!(z > 0)) {  // no reading (0 or NaN) stays none
-        dst[x] = src[x];
-        continue;
-      }
-      dst[x] = store(z - (offset[x] + slope[x] * std::clamp(z, p.z_min_m, p.z_max_m)));
-    }
+// Branch-free rows (selects, no libm call), so that GCC runs them across SIMD lanes: the
+// Rectify nodelet takes the pattern off every frame.
+void removeRowMm(const uint16_t* src, uint16_t* dst, const float* offset, const float* slope, int n, float z_min,
+                 float z_max) {
+  for (int x = 0; x < n; ++x) {
+    const float z = float(src[x]) * 0.001f;
+    const float zc = std::min(std::max(z, z_min), z_max);
+    const float mm = (z - (offset[x] + slope[x] * zc)) * 1000.0f + 0.5f;
+    const int v = int(std::min(std::max(mm, 1.0f), 65535.0f));
+    dst[x] = src[x] ? uint16_t(v) : uint16_t(0);  // no reading stays none
+  }
+}
+
+void removeRowM(const float* src, float* dst, const float* offset, const float* slope, int n, float z_min,
+                float z_max) {
+  for (int x = 0; x < n; ++x) {
+    const float z = src[x];
+    const float zc = std::min(std::max(z, z_min), z_max);
+    const float corrected = z - (offset[x] + slope[x] * zc);
+    dst[x] = z > 0 ? corrected : z;  // no reading (0, NaN) stays none
   }
 }
 
@@ -48,15 +53,16 @@ cv::Mat removeDepthPattern(const DepthPattern& p, const cv::Mat& raw) {
     throw std::invalid_argument("depth is " + std::to_string(raw.cols) + "x" + std::to_string(raw.rows) +
                                 " but its depth pattern was calibrated at " + std::to_string(p.width) + "x" +
                                 std::to_string(p.height));
-  cv::Mat out(raw.size(), raw.type());
-  if (raw.type() == CV_16UC1) {
-    removeRows<uint16_t>(
-        p, raw, out, [](uint16_t mm) { return mm * 0.001f; },
-        [](float z) { return uint16_t(std::clamp(std::lround(z * 1000.0f), 1L, 65535L)); });
-  } else if (raw.type() == CV_32FC1) {
-    removeRows<float>(p, raw, out, [](float z) { return z; }, [](float z) { return z; });
-  } else {
+  if (raw.type() != CV_16UC1 && raw.type() != CV_32FC1)
     throw std::invalid_argument("depth must be CV_16UC1 (mm) or CV_32FC1 (m) to remove its pattern");
+  cv::Mat out(raw.size(), raw.type());
+  for (int y = 0; y < raw.rows; ++y) {
+    const float* offset = p.offset_m.ptr<float>(y);
+    const float* slope = p.slope.ptr<float>(y);
+    if (raw.type() == CV_16UC1)
+      removeRowMm(raw.ptr<uint16_t>(y), out.ptr<uint16_t>(y), offset, slope, raw.cols, p.z_min_m, p.z_max_m);
+    else
+      removeRowM(raw.ptr<float>(y), out.ptr<float>(y), offset, slope, raw.cols, p.z_min_m, p.z_max_m);
   }
   return out;
 }
