@@ -1,6 +1,8 @@
 // The realistic recordings (--realism real): body and chair, lens distortion, colour at
-// another instant than depth, auto-exposure, and the distance script.
+// another instant than depth, auto-exposure, the distance script, and the fixed depth pattern
+// calibrated from the wall script.
 #include "marvis_sim/recording.hpp"
+#include "marvis_tracking/depth_pattern.hpp"
 
 #include <gtest/gtest.h>
 #include <opencv2/calib3d.hpp>
@@ -216,4 +218,54 @@ TEST(Realism, TheDistanceScriptGoesFromHalfAMetreToOnePointTwo) {
   p.script = "live";
   p.distance_m = 1.1;
   EXPECT_NEAR(makeTrajectory(p)[0].camera_from_head.translation().z(), 1.1, 1e-12);
+}
+
+// The simulated Kinect's fixed pattern is what calibrate_depth_pattern recovers from the
+// sensor's wall script: a test of the calibration on the simulator's own noise (quantised
+// disparity, lateral jitter, a lens) against the pattern the simulator adds. Each view's
+// plane absorbs the pattern's mean and tilt, so both are compared after removing their own
+// best plane over the image.
+TEST(Realism, TheSensorsFixedPatternIsCalibratedFromItsWall) {
+  RecordingConfig c;
+  applyRealism("real", c);
+  LensCamera cam = c.camera;  // the Kinect lens, at a quarter of the pixels
+  cam.width = 160, cam.height = 120, cam.fx = cam.fy = 131.25, cam.cx = 80, cam.cy = 60;
+  c.noise.pattern_seed = 3;
+  const cv::Mat pattern = fixedNoisePattern(cv::Size(cam.width, cam.height), c.noise);
+  marvis_tracking::CameraCalibration calibration;
+  calibration.width = cam.width, calibration.height = cam.height;
+  calibration.K = {cam.fx, 0, cam.cx, 0, cam.fy, cam.cy, 0, 0, 1};
+  calibration.D.assign(cam.D.begin(), cam.D.end());
+  auto calibrator = marvis_tracking::DepthPatternCalibrator::create(calibration).value();
+  cv::Mat clean, cos_incidence;
+  constexpr int kViews = 360;  // as make depth-pattern records
+  for (int i = 0; i < kViews; ++i) {
+    renderWall(cam, wallCalibrationView(i / 30.0, kViews / 30.0), clean, cos_incidence);
+    KinectNoiseModel noise(c.noise, 1000 + i, pattern);
+    const auto fit = calibrator.add(noise.apply(clean, cos_incidence));
+    ASSERT_TRUE(fit.ok()) << i << ": " << fit.error();
+  }
+  const marvis_tracking::DepthPattern estimate = calibrator.finish(20).value();
+  // At 0.8 m: the simulator's error per pixel, and the calibration's.
+  const double z = 0.8, sigma = gaussianAxialSigma(z, c.noise);
+  cv::Mat truth(cam.height, cam.width, CV_64FC1), found(cam.height, cam.width, CV_64FC1);
+  for (int y = 0; y < cam.height; ++y)
+    for (int x = 0; x < cam.width; ++x) {
+      truth.at<double>(y, x) = sigma * pattern.at<float>(y, x);
+      found.at<double>(y, x) = estimate.errorAt(x, y, float(z));
+    }
+  auto withoutPlane = [&](const cv::Mat& m) {  // least squares a + b x + c y, taken off
+    cv::Mat A(int(m.total()), 3, CV_64FC1), b = m.reshape(1, int(m.total())), coef;
+    for (int i = 0; i < A.rows; ++i)
+      A.at<double>(i, 0) = 1, A.at<double>(i, 1) = i % m.cols, A.at<double>(i, 2) = i / m.cols;
+    cv::solve(A, b, coef, cv::DECOMP_SVD);
+    return cv::Mat(b - A * coef);
+  };
+  const cv::Mat t = withoutPlane(truth), f = withoutPlane(found);
+  const double truth_rms = cv::norm(t) / std::sqrt(double(t.total()));
+  const double miss_rms = cv::norm(t - f) / std::sqrt(double(t.total()));
+  EXPECT_GT(truth_rms, 0.0006);  // the pattern is there: 0.6 sigma or so
+  EXPECT_LT(miss_rms, 0.2 * truth_rms) << "pattern " << truth_rms * 1000 << " mm RMS, missed by " << miss_rms * 1000;
+  RecordProperty("pattern_um", int(truth_rms * 1e6));
+  RecordProperty("missed_um", int(miss_rms * 1e6));
 }
