@@ -165,25 +165,30 @@ cv::Vec2f undistortedRay(const CameraCalibration& c, double u, double v) {
   const double xd = (u - c.K[2]) / c.K[0], yd = (v - c.K[5]) / c.K[4];
   auto coefficient = [&](std::size_t i) { return i < c.D.size() ? c.D[i] : 0.0; };
   const double k1 = coefficient(0), k2 = coefficient(1), p1 = coefficient(2), p2 = coefficient(3), k3 = coefficient(4);
+  struct Residual {
+    double r2, radial, ex, ey;  // ex, ey: the ray distorted minus the pixel's coordinates
+  };
+  auto residual = [&](double x, double y) {
+    const double r2 = x * x + y * y, radial = 1 + r2 * (k1 + r2 * (k2 + r2 * k3));
+    return Residual{r2, radial, x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x) - xd,
+                    y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y - yd};
+  };
   double x = xd, y = yd;
   for (int i = 0; i < 30; ++i) {
-    const double r2 = x * x + y * y, radial = 1 + r2 * (k1 + r2 * (k2 + r2 * k3));
-    const double dradial = k1 + r2 * (2 * k2 + 3 * k3 * r2);  // d radial / d r2
-    const double fx = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x) - xd;
-    const double fy = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y - yd;
-    if (std::abs(fx) + std::abs(fy) < 1e-12) return {float(x), float(y)};
-    const double a = radial + 2 * x * x * dradial + 2 * p1 * y + 6 * p2 * x;  // d fx / dx
-    const double b = 2 * x * y * dradial + 2 * p1 * x + 2 * p2 * y;           // d fx / dy = d fy / dx
-    const double d = radial + 2 * y * y * dradial + 6 * p1 * y + 2 * p2 * x;  // d fy / dy
+    const Residual f = residual(x, y);
+    if (std::abs(f.ex) + std::abs(f.ey) < 1e-12) return {float(x), float(y)};
+    const double r2 = f.r2, radial = f.radial;
+    const double dradial = k1 + r2 * (2 * k2 + 3 * k3 * r2);                  // d radial / d r2
+    const double a = radial + 2 * x * x * dradial + 2 * p1 * y + 6 * p2 * x;  // d ex / dx
+    const double b = 2 * x * y * dradial + 2 * p1 * x + 2 * p2 * y;           // d ex / dy = d ey / dx
+    const double d = radial + 2 * y * y * dradial + 6 * p1 * y + 2 * p2 * x;  // d ey / dy
     const double det = a * d - b * b;
     if (!(std::abs(det) > 1e-12)) break;
-    x -= (d * fx - b * fy) / det;
-    y -= (a * fy - b * fx) / det;
+    x -= (d * f.ex - b * f.ey) / det;
+    y -= (a * f.ey - b * f.ex) / det;
   }
-  const double r2 = x * x + y * y, radial = 1 + r2 * (k1 + r2 * (k2 + r2 * k3));
-  const double ex = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x) - xd;
-  const double ey = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y - yd;
-  if (std::abs(ex) + std::abs(ey) < 1e-9 && std::isfinite(x + y)) return {float(x), float(y)};
+  const Residual f = residual(x, y);
+  if (std::abs(f.ex) + std::abs(f.ey) < 1e-9 && std::isfinite(x + y)) return {float(x), float(y)};
   return {NAN, NAN};
 }
 
@@ -248,15 +253,17 @@ Result<WallFit> DepthPatternCalibrator::add(const cv::Mat& raw) {
     z = raw;
   else
     return R::failure("wall depth must be CV_16UC1 (mm) or CV_32FC1 (m)");
-  cv::Mat use(z.size(), CV_8UC1);
+  // A reading: a finite positive range on a calibrated ray.
+  cv::Mat readable(z.size(), CV_8UC1);
   long readings = 0;
   for (int y = 0; y < z.rows; ++y)
     for (int x = 0; x < z.cols; ++x) {
       const float d = z.at<float>(y, x);
       const bool ok = std::isfinite(d) && d > 0 && std::isfinite(rays_.at<cv::Vec2f>(y, x)[0]);
-      use.at<uint8_t>(y, x) = ok;
+      readable.at<uint8_t>(y, x) = ok;
       readings += ok;
     }
+  cv::Mat use = readable.clone();
   const long pixels = long(z.total());
   if (readings < pixels / 2)
     return R::failure("only " + std::to_string(100 * readings / pixels) +
@@ -273,9 +280,9 @@ Result<WallFit> DepthPatternCalibrator::add(const cv::Mat& raw) {
     abs_errors.reserve(std::size_t(readings));
     for (int y = 0; y < z.rows; ++y)
       for (int x = 0; x < z.cols; ++x) {
+        if (!readable.at<uint8_t>(y, x)) continue;
         const float d = z.at<float>(y, x);
         const cv::Vec2f r = rays_.at<cv::Vec2f>(y, x);
-        if (!(d > 0) || !std::isfinite(r[0])) continue;
         const double along = plane.normal.dot(Eigen::Vector3d(r[0], r[1], 1.0));
         const float e = along > 1e-6 ? float(d - plane.offset / along) : std::numeric_limits<float>::infinity();
         error.at<float>(y, x) = e;
@@ -287,9 +294,8 @@ Result<WallFit> DepthPatternCalibrator::add(const cv::Mat& raw) {
     double sum2 = 0;
     for (int y = 0; y < z.rows; ++y)
       for (int x = 0; x < z.cols; ++x) {
-        const float d = z.at<float>(y, x);
         const float e = error.at<float>(y, x);
-        const bool in = d > 0 && std::isfinite(rays_.at<cv::Vec2f>(y, x)[0]) && std::abs(e) <= bound;
+        const bool in = readable.at<uint8_t>(y, x) && std::abs(e) <= bound;
         use.at<uint8_t>(y, x) = in;
         if (in) kept++, sum2 += double(e) * e;
       }

@@ -221,13 +221,27 @@ void KinfuTracker::updateView(FrameReport& report) {
   report.times.raycast_ms += msSince(t0);
 }
 
+namespace {
+
+// Height in the model frame (its z, up) of a point in the camera frame of camera_from_model:
+// row 2 of model_from_camera, (R^T p - R^T t).z = up . p + offset.
+struct ModelHeight {
+  Eigen::Vector3f up;
+  float offset;
+  float of(const Eigen::Vector3f& p) const { return up.dot(p) + offset; }
+};
+
+ModelHeight modelHeight(const Eigen::Isometry3f& camera_from_model) {
+  const Eigen::Vector3f up = camera_from_model.linear().transpose().row(2).transpose();
+  return {up, -up.dot(camera_from_model.translation())};
+}
+
+}  // namespace
+
 // The depth without what lies below the neck cut (model z < fuse_min_up_m_), in fused_.
 const cv::Mat& KinfuTracker::aboveNeckCut(const cv::Mat& depth) {
   if (!std::isfinite(fuse_min_up_m_)) return depth;
-  // Model z of the camera point p: row 2 of model_from_camera = (R^T p - R^T t).z.
-  const Eigen::Matrix3f R = pose_.linear();
-  const Eigen::Vector3f up = R.transpose().row(2).transpose();
-  const float up0 = -up.dot(pose_.translation());
+  const ModelHeight height = modelHeight(pose_);
   depth.copyTo(fused_);
   const cv::Rect box = depthBounds(depth);
   for (int v = box.y; v < box.y + box.height; ++v) {
@@ -237,7 +251,7 @@ const cv::Mat& KinfuTracker::aboveNeckCut(const cv::Mat& depth) {
       const float z = row[u];
       if (!(z > 0)) continue;
       const Eigen::Vector3f p(((float(u) - K_.cx) / K_.fx) * z, yr * z, z);
-      if (up.dot(p) + up0 < fuse_min_up_m_) row[u] = 0.f;
+      if (height.of(p) < fuse_min_up_m_) row[u] = 0.f;
     }
   }
   return fused_;
@@ -259,30 +273,32 @@ void KinfuTracker::integrateAndView(const cv::Mat& depth_in, FrameReport& report
 }
 
 void KinfuTracker::start(const cv::Mat& depth, FrameReport& report) {
+  // One pass: the points' mean places the model; their heights along its up axis (the
+  // rotation is fixed before the centre is known) find the head's lowest points.
+  const Eigen::Matrix3f facing = headFacingCamera();
+  const Eigen::Vector3f up = facing.transpose().row(2).transpose();
   Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  std::vector<float> heights;  // up . p; the model's offset is added once the centre is known
+  if (params_.neck_cut_m >= 0) heights.reserve(depth.total());
   int n = 0;
   for (int v = 0; v < depth.rows; ++v)
     for (int u = 0; u < depth.cols; ++u)
       if (const float z = depth.at<float>(v, u); z > 0) {
-        sum += Eigen::Vector3d((u - K_.cx) * z / K_.fx, (v - K_.cy) * z / K_.fy, z);
+        const Eigen::Vector3f p((u - K_.cx) * z / K_.fx, (v - K_.cy) * z / K_.fy, z);
+        sum += p.cast<double>();
+        if (params_.neck_cut_m >= 0) heights.push_back(up.dot(p));
         ++n;
       }
   if (n < params_.min_start_points) {
     report.message = "waiting for the head: " + std::to_string(n) + " valid depth pixels";
     return;
   }
-  pose_.linear() = headFacingCamera();
+  pose_.linear() = facing;
   pose_.translation() = (sum / n).cast<float>() + Eigen::Vector3f(0, 0, params_.head_centre_depth);
   if (params_.neck_cut_m >= 0) {
     // The head's lowest points in this first view, in the model frame (z up).
-    const Eigen::Vector3f up = pose_.linear().transpose().row(2).transpose();
-    const float up0 = -up.dot(pose_.translation());
-    std::vector<float> heights;
-    heights.reserve(std::size_t(n));
-    for (int v = 0; v < depth.rows; ++v)
-      for (int u = 0; u < depth.cols; ++u)
-        if (const float z = depth.at<float>(v, u); z > 0)
-          heights.push_back(up.dot(Eigen::Vector3f((u - K_.cx) * z / K_.fx, (v - K_.cy) * z / K_.fy, z)) + up0);
+    const float offset = modelHeight(pose_).offset;
+    for (float& h : heights) h += offset;
     std::nth_element(heights.begin(), heights.begin() + heights.size() / 50, heights.end());
     fuse_min_up_m_ = heights[heights.size() / 50] - params_.neck_cut_m;
   }

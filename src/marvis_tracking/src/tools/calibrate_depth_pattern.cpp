@@ -7,7 +7,8 @@
 #include "marvis_tracking/camera_calibration_msg.hpp"
 #include "marvis_tracking/depth_pattern.hpp"
 
-#include <cv_bridge/cv_bridge.h>
+#include <marvis_msgs/image_msg.h>
+
 #include <rosbag/bag.h>
 #include <rosbag/view.h>
 #include <sensor_msgs/CameraInfo.h>
@@ -90,7 +91,7 @@ int main(int argc, char** argv) {
       namespace enc = sensor_msgs::image_encodings;
       if (msg->encoding != enc::TYPE_16UC1 && msg->encoding != enc::TYPE_32FC1)
         throw std::runtime_error("encoding " + msg->encoding + " (16UC1 mm or 32FC1 m)");
-      depth = cv_bridge::toCvShare(msg)->image;
+      depth = marvis_msgs::imageFromMsg(msg);  // size, step and data checked before reading
     } catch (const std::exception& e) {
       ++refused;
       std::cerr << "calibrate_depth_pattern: image " << images << " skipped: " << e.what() << "\n";
