@@ -384,6 +384,36 @@ TEST(SurfaceSplatting, AReusedViewEqualsAFreshOne) {
   }
 }
 
+// The ray cast clears only what the last producer wrote and what it casts: into a reused view,
+// after a whole-image cast, a splat, other windows and a cast that misses the model, it gives
+// what a fresh view gets.
+TEST(Tsdf, ARayCastIntoAReusedViewEqualsAFreshOne) {
+  const PinholeCameraf K{640, 480, 525, 525, 320, 240};
+  const TsdfVolume volume = fuseViews(sphere(Eigen::Vector3f::Zero(), 0.1f), K,
+                                      {Eigen::Isometry3f(Eigen::Translation3f(0, 0, 0.6f))});
+  const TriangleMesh mesh = extractMesh(volume);
+  const Eigen::Isometry3f here(Eigen::Translation3f(0.03f, 0.f, 0.6f)), there(Eigen::Translation3f(-0.04f, 0.02f, 0.62f));
+  const Eigen::Isometry3f away(Eigen::Translation3f(2.f, 0.f, 0.6f));  // the model outside the image
+  auto fresh = [&](const Eigen::Isometry3f& T, const cv::Rect& w) {
+    ModelView v;
+    volume.rayCastInto(v, K, T, 0.2f, 1.3f, w, cv::Mat());
+    return v;
+  };
+  ModelView reused;
+  volume.rayCastInto(reused, K, there, 0.2f, 1.3f, cv::Rect(), cv::Mat());
+  const cv::Rect windows[] = {cv::Rect(100, 80, 300, 300), cv::Rect(250, 150, 200, 150), cv::Rect(0, 0, 640, 240),
+                              cv::Rect()};
+  for (const cv::Rect& w : windows) {
+    volume.rayCastInto(reused, K, here, 0.2f, 1.3f, w, cv::Mat());
+    EXPECT_TRUE(sameView(reused, fresh(here, w))) << "window " << w.x << "," << w.y << " " << w.width << "x" << w.height;
+    volume.rayCastInto(reused, K, away, 0.2f, 1.3f, w, cv::Mat());
+    EXPECT_TRUE(sameView(reused, fresh(away, w)));
+    EXPECT_EQ(cv::countNonZero(reused.depth), 0);
+    splatSurface(mesh.vertices, mesh.normals, K, there, 0.2f, 1.3f, cv::Rect(0, 200, 640, 280), reused);
+    volume.rayCastInto(reused, K, there, 0.2f, 1.3f, cv::Rect(300, 0, 340, 480), cv::Mat());
+  }
+}
+
 // The depth test runs in bands of rows, one per thread: whatever the number of threads, each
 // pixel goes to the same point (the nearest, the first of equals), as in one loop.
 TEST(SurfaceSplatting, TheSameOnAnyNumberOfThreads) {

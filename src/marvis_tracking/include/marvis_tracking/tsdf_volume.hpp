@@ -68,6 +68,8 @@ struct ModelView {
 // shares it (a holder of a copy keeps its pixels); true when all three kept their memory, so
 // that what `written` says of their contents still holds.
 bool reuseViewMaps(ModelView& view, int rows, int cols);
+// Empties the view's maps within area (NaN vertices and normals, depth 0), rows in parallel.
+void clearViewMaps(ModelView& view, const cv::Rect& area);
 
 // A box with its own axes: centre, unit axes (columns) and half edge lengths, metres.
 struct OrientedBox {

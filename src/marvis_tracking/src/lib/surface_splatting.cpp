@@ -31,18 +31,12 @@ void splatSurface(const std::vector<Eigen::Vector3f>& points, const std::vector<
                   const PinholeCameraf& K, const Eigen::Isometry3f& T, float z_min, float z_max,
                   const cv::Rect& window, ModelView& view) {
   if (points.size() != normals.size()) throw std::invalid_argument("splatSurface: points and normals differ in number");
-  constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
   // Into the view's own memory when it has the size (fresh maps each frame cost page faults),
   // clearing only what the last producer wrote.
   const cv::Rect image(0, 0, K.width, K.height);
   const bool reused = reuseViewMaps(view, K.height, K.width);
   const cv::Rect stale = reused && !view.written.empty() ? (view.written & image) : image;
-#pragma omp parallel for schedule(static)
-  for (int v = stale.y; v < stale.br().y; ++v) {
-    std::fill_n(view.vertices.ptr<float>(v) + 3 * stale.x, 3 * stale.width, kNaN);
-    std::fill_n(view.normals.ptr<float>(v) + 3 * stale.x, 3 * stale.width, kNaN);
-    std::fill_n(view.depth.ptr<float>(v) + stale.x, stale.width, 0.f);
-  }
+  clearViewMaps(view, stale);
   const cv::Rect area = window.empty() ? image : (window & image);
   view.written = area;  // empty: nothing written, and the next call clears everything
   if (area.empty()) return;

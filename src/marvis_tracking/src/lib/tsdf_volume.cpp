@@ -427,6 +427,19 @@ bool reuseOrCreate(cv::Mat& m, int rows, int cols, int type) {
 }
 }  // namespace
 
+namespace {
+void clearViewRow(ModelView& view, int v, int x, int width) {
+  std::fill_n(view.vertices.ptr<float>(v) + 3 * x, 3 * width, std::numeric_limits<float>::quiet_NaN());
+  std::fill_n(view.normals.ptr<float>(v) + 3 * x, 3 * width, std::numeric_limits<float>::quiet_NaN());
+  std::fill_n(view.depth.ptr<float>(v) + x, width, 0.f);
+}
+}  // namespace
+
+void clearViewMaps(ModelView& view, const cv::Rect& area) {
+#pragma omp parallel for schedule(static)
+  for (int v = area.y; v < area.br().y; ++v) clearViewRow(view, v, area.x, area.width);
+}
+
 bool reuseViewMaps(ModelView& view, int rows, int cols) {
   const bool vertices = reuseOrCreate(view.vertices, rows, cols, CV_32FC3);
   const bool normals = reuseOrCreate(view.normals, rows, cols, CV_32FC3);
@@ -442,12 +455,14 @@ void TsdfVolume::rayCastInto(ModelView& view, const PinholeCameraf& K, const Eig
     throw std::invalid_argument("TsdfVolume::rayCast: ray_range must be CV_32FC2 of the window's size");
   if (!window.empty() && (window & image) != window)
     throw std::invalid_argument("TsdfVolume::rayCast: the window leaves the image");
-  reuseViewMaps(view, K.height, K.width);
-  view.written = image;  // cleared and written whole below
+  // Into the view's own memory when it has the size, clearing only what the last producer
+  // wrote and what this cast may write (640x480 maps are 8.6 MB: clearing them whole cost as
+  // much as casting a head's window).
+  const bool reused = reuseViewMaps(view, K.height, K.width);
+  const cv::Rect stale = reused && !view.written.empty() ? (view.written & image) : image;
   if (blocks_.empty()) {
-    view.vertices.setTo(cv::Scalar::all(kNaN));
-    view.normals.setTo(cv::Scalar::all(kNaN));
-    view.depth.setTo(cv::Scalar(0));
+    clearViewMaps(view, stale);
+    view.written = cv::Rect();  // not known: the next producer clears the whole image
     return;
   }
 
@@ -478,6 +493,8 @@ void TsdfVolume::rayCastInto(ModelView& view, const PinholeCameraf& K, const Eig
     v_hi = std::min(v_hi, window.br().y - 1);
   }
 
+  const cv::Rect cast = u_lo <= u_hi && v_lo <= v_hi ? cv::Rect(u_lo, v_lo, u_hi - u_lo + 1, v_hi - v_lo + 1) : cv::Rect();
+  const cv::Rect to_clear = cast.empty() ? stale : stale.empty() ? cast : (stale | cast);
   const RayCastFrame frame{K,     T,     model_from_camera, R_cm,           R_mc, origin_g, box_lo, box_hi,
                            z_min, z_max, ray_range,         range_area.tl()};
   // Cast in square tiles: neighbouring rays sample the same voxels, and a tile's blocks stay
@@ -487,11 +504,7 @@ void TsdfVolume::rayCastInto(ModelView& view, const PinholeCameraf& K, const Eig
 #pragma omp parallel
   {
 #pragma omp for schedule(static)
-    for (int v = 0; v < K.height; ++v) {
-      std::fill_n(view.vertices.ptr<float>(v), 3 * K.width, kNaN);
-      std::fill_n(view.normals.ptr<float>(v), 3 * K.width, kNaN);
-      std::fill_n(view.depth.ptr<float>(v), K.width, 0.f);
-    }
+    for (int v = to_clear.y; v < to_clear.br().y; ++v) clearViewRow(view, v, to_clear.x, to_clear.width);
 #pragma omp for schedule(dynamic, 2)
     for (int tile = 0; tile < tiles_x * tiles_y; ++tile) {
       const int u0 = u_lo + (tile % tiles_x) * kTile, v0 = v_lo + (tile / tiles_x) * kTile;
@@ -499,6 +512,7 @@ void TsdfVolume::rayCastInto(ModelView& view, const PinholeCameraf& K, const Eig
         castSpan(frame, v, u0, std::min(u0 + kTile - 1, u_hi), view);
     }
   }
+  view.written = cast;  // nothing beyond it: cleared now or before
 }
 
 // Pixels u_lo..u_hi of image row v, for rayCast. Compiled for baseline x86-64 and for
