@@ -3,7 +3,8 @@
 //  - Open3D 0.16 (Debian), tensor VoxelBlockGrid on CPU:0: integration of the depth at the
 //    ground-truth poses and ray casting of depth, vertices and normals, per frame, over the
 //    first --o3d-frames frames of each `scan` recording (after --warmup frames); both block
-//    resolutions 8 and 16, the faster one (integrate + ray cast) goes into the summary.
+//    resolutions 8 and 16 (Open3D alone). The summary's comparison with ours runs both in this
+//    process, interleaved frame by frame, over the same image region (runInterleaved).
 //  - OpenCV 4.6 contrib cv::rgbd::FastICPOdometry (KinFu's frame-to-frame ICP) on each `live`
 //    recording, depth cut at 1.3 m and restricted to the head (HeadFrames), each frame's
 //    pyramids built once: with OpenCV's default parameters and with ours, one after the other
@@ -12,7 +13,7 @@
 //    issue measured it before, FastICPOdometry on the first --icp-scan-frames frames of each scan.
 //  - Open3D's tensor slam::Model, the frame-to-model peer (see runOpen3dSlam).
 // Usage: bench_tracking_peers [--data DIR] [--out JSON] [--o3d-frames N] [--icp-frames N]
-//                             [--icp-scan-frames N] [--slam-frames N] [--no-slam] [--interleaved] BAG...
+//                             [--icp-scan-frames N] [--slam-frames N] [--no-slam] [--no-interleaved] BAG...
 // Each bag's sidecar (<bag>.yaml) names its head and script; a head's scan comes before its live.
 #include "marvis_render/volume_io.hpp"
 #include "marvis_sim/bag_frames.hpp"
@@ -356,6 +357,20 @@ struct InterleavedFigures {
   std::vector<double> ours_window_ms, ours_full_ms, open3d_window_ms, open3d_full_ms;
 };
 
+// The window grown to a width and height in multiples of 8 pixels (shifted back where it would
+// leave the image, whose sides are). Open3D 0.16's RayCast reads its range map, made at 1/8 of
+// the image by integer division, at (x / 8, y / 8): in a window of another size its last
+// rows of pixels read past the map's end, and a ray given a garbage range marches for minutes.
+cv::Rect inEights(cv::Rect window, const cv::Size& image) {
+  auto grow = [](int& start, int& length, int limit) {
+    length = std::min((length + 7) / 8 * 8, limit / 8 * 8);
+    start = std::max(0, std::min(start, limit - length));
+  };
+  grow(window.x, window.width, image.width);
+  grow(window.y, window.height, image.height);
+  return window;
+}
+
 InterleavedFigures runInterleaved(const BagInfo& bag, const DepthFrames& frames, int block_resolution, int warmup) {
   namespace o3d = open3d;
   InterleavedFigures fig;
@@ -379,8 +394,9 @@ InterleavedFigures runInterleaved(const BagInfo& bag, const DepthFrames& frames,
   for (int i = 0; i < fig.frames; ++i) {
     const cv::Mat depth_m = headDepthMetres(frames.depth_mm[std::size_t(i)]);
     const cv::Rect live = cv::boundingRect(depth_m > 0);
-    const cv::Rect window =
-        cv::Rect(live.x - 40, live.y - 40, live.width + 80, live.height + 80) & cv::Rect(0, 0, K.width, K.height);
+    const cv::Rect window = inEights(
+        cv::Rect(live.x - 40, live.y - 40, live.width + 80, live.height + 80) & cv::Rect(0, 0, K.width, K.height),
+        cv::Size(K.width, K.height));
     const Eigen::Isometry3f T = frames.camera_from_head[std::size_t(i)].cast<float>();
     const o3d::core::Tensor T_o3d = toTensor(frames.camera_from_head[std::size_t(i)].matrix());
     double ours_integrate = 0, ours_window = 0, ours_full = 0, o3d_integrate = 0, o3d_window = 0, o3d_full = 0;
@@ -721,7 +737,7 @@ std::vector<double> pooled(const std::vector<Open3dFigures>& figs, std::vector<d
 int main(int argc, char** argv) {
   std::string out = "build/bench/tracking_peers.json", data = "../shared/data";
   int o3d_frames = 60, warmup = 5, icp_frames = 0, icp_scan_frames = 60, slam_frames = 0;
-  bool slam = true, interleave = false;
+  bool slam = true, interleave = true;
   IcpParams icp_params, icp_defaults = openCvDefaultFastIcpParams();
   std::vector<std::string> bags;
   for (int i = 1; i < argc; ++i) {
@@ -754,8 +770,10 @@ int main(int argc, char** argv) {
       slam_frames = std::stoi(argv[++i]);
     else if (a == "--no-slam")
       slam = false;
-    else if (a == "--interleaved")
+    else if (a == "--interleaved")  // the default; kept for the commands written before
       interleave = true;
+    else if (a == "--no-interleaved")
+      interleave = false;
     else if (a == "--depth-pattern" && i + 1 < argc) {
       auto loaded = marvis_tracking::loadDepthPattern(argv[++i]);
       if (!loaded) {
@@ -775,7 +793,7 @@ int main(int argc, char** argv) {
                  "                            [--icp-frames N (0 = all)] [--icp-scan-frames N (60, 0 = none)]\n"
                  "                            [--icp-max-dist-mm D (10)] [--icp-angle-deg A (20)]\n"
                  "                            [--icp-iterations FINE,MID,COARSE (10,5,4)]\n"
-                 "                            [--slam-frames N (0 = all)] [--no-slam] [--interleaved]\n"
+                 "                            [--slam-frames N (0 = all)] [--no-slam] [--no-interleaved]\n"
                  "                            [--depth-pattern FILE (calibrate_depth_pattern's)]\n"
                  "                            SCAN_OR_LIVE_BAG...\n";
     return 2;
@@ -795,8 +813,7 @@ int main(int argc, char** argv) {
       if (bag.script == "scan") {
         const DepthFrames frames = readDepthFrames(path, o3d_frames);
         for (int r = 0; r < 2; ++r) o3d[r].push_back(runOpen3d(bag, frames, r ? 16 : 8, warmup));
-        // Opt-in: on chris_t1's scan Open3D's ray cast here slows down without end after some
-        // frames (seen, not yet understood); headsq's first frames run normally.
+        // The summary's comparison: ours and Open3D in this process, frame by frame.
         if (interleave) interleaved.push_back(runInterleaved(bag, frames, 8, warmup));
         // One thread as well: OpenMP's spinning threads are slowed down many times over when
         // other work shares the cores, a single thread is not (details only).
