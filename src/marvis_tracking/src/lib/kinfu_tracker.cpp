@@ -278,7 +278,7 @@ void KinfuTracker::start(const cv::Mat& depth, FrameReport& report) {
   const Eigen::Matrix3f facing = headFacingCamera();
   const Eigen::Vector3f up = facing.transpose().row(2).transpose();
   Eigen::Vector3d sum = Eigen::Vector3d::Zero();
-  std::vector<float> heights;  // up . p; the model's offset is added once the centre is known
+  std::vector<float> heights;  // up . p; the model's offset, known with the centre, added after
   if (params_.neck_cut_m >= 0) heights.reserve(depth.total());
   int n = 0;
   for (int v = 0; v < depth.rows; ++v)
@@ -297,10 +297,9 @@ void KinfuTracker::start(const cv::Mat& depth, FrameReport& report) {
   pose_.translation() = (sum / n).cast<float>() + Eigen::Vector3f(0, 0, params_.head_centre_depth);
   if (params_.neck_cut_m >= 0) {
     // The head's lowest points in this first view, in the model frame (z up).
-    const float offset = modelHeight(pose_).offset;
-    for (float& h : heights) h += offset;
+    // Adding the offset keeps the order, so it goes onto the chosen height alone.
     std::nth_element(heights.begin(), heights.begin() + heights.size() / 50, heights.end());
-    fuse_min_up_m_ = heights[heights.size() / 50] - params_.neck_cut_m;
+    fuse_min_up_m_ = (heights[heights.size() / 50] + modelHeight(pose_).offset) - params_.neck_cut_m;
   }
   started_ = true;
   report.tracked = true;
