@@ -414,6 +414,52 @@ TEST(Tsdf, ARayCastIntoAReusedViewEqualsAFreshOne) {
   }
 }
 
+// The normal is the central difference of the interpolated field one voxel either side along
+// each axis: where all six samples are observed it is their normalised difference, elsewhere
+// there is none. Checked on a cap seen once (its rim and the unseen back are unobserved), at
+// points that straddle blocks.
+TEST(Tsdf, NormalIsTheCentralDifferenceOfTheField) {
+  const PinholeCameraf K{640, 480, 525, 525, 320, 240};
+  const TsdfVolume volume = fuseViews(sphere(Eigen::Vector3f::Zero(), 0.1f), K,
+                                      {Eigen::Isometry3f(Eigen::Translation3f(0, 0, 0.6f))});
+  const float h = volume.voxelSize();
+  int with_normal = 0, without = 0;
+  unsigned seed = 7;
+  auto uniform = [&seed]() {
+    seed = seed * 1664525u + 1013904223u;
+    return float(seed >> 8) / float(1u << 24);
+  };
+  for (int n = 0; n < 20000; ++n) {
+    // Near the sphere, in front (observed) and around the rim and behind it (partly or not).
+    const Eigen::Vector3f dir = Eigen::Vector3f(uniform() - 0.5f, uniform() - 0.5f, -uniform()).normalized();
+    const Eigen::Vector3f p = dir * (0.1f + (uniform() - 0.5f) * 0.02f);
+    float grad[3];
+    bool all_observed = true;
+    for (int a = 0; a < 3; ++a) {
+      Eigen::Vector3f d = Eigen::Vector3f::Zero();
+      d[a] = h;
+      float s1, s2;
+      all_observed = volume.distanceAt(p + d, s1) && volume.distanceAt(p - d, s2) && all_observed;
+      grad[a] = s1 - s2;
+    }
+    Eigen::Vector3f normal;
+    const bool got = volume.normalAt(p, normal);
+    if (!all_observed) {
+      ASSERT_FALSE(got) << p.transpose();
+      ++without;
+      continue;
+    }
+    const Eigen::Vector3f difference(grad[0], grad[1], grad[2]);
+    if (difference.norm() < 1e-5f) continue;  // beyond the truncation the field is flat: no normal
+    ASSERT_TRUE(got) << p.transpose();
+    ++with_normal;
+    const Eigen::Vector3f expected = difference.normalized();
+    ASSERT_GT(expected.dot(normal), 1.f - 1e-5f) << p.transpose();
+  }
+  EXPECT_GT(with_normal, 5000);
+  EXPECT_GT(without, 1000);
+}
+
 // The depth test runs in bands of rows, one per thread: whatever the number of threads, each
 // pixel goes to the same point (the nearest, the first of equals), as in one loop.
 TEST(SurfaceSplatting, TheSameOnAnyNumberOfThreads) {
