@@ -248,3 +248,72 @@ TEST(DepthPreprocessing, SmallestEigenvectorAgreesWithEigensSolver) {
   EXPECT_FALSE(smallestEigenvector(line, n));
   EXPECT_FALSE(smallestEigenvector(zero, n));
 }
+
+// eraseAtEdges against known answers: a disc loses a ring as wide as the radius (the disc's
+// mask eroded by a square), a step loses the radius on either side of its jump and its own
+// pixels, a gentle slope and the image's border lose nothing, a NaN is a hole.
+TEST(DepthPreprocessing, EdgesAreErasedByTheRadius) {
+  cv::Mat disc(120, 160, CV_32FC1, cv::Scalar(0));
+  cv::circle(disc, cv::Point(80, 60), 40, cv::Scalar(0.8), -1);
+  cv::Mat out;
+  eraseAtEdges(disc, 2, 0.02f, out);
+  cv::Mat kept;
+  cv::erode(disc > 0, kept, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(5, 5)));
+  EXPECT_EQ(cv::countNonZero((out > 0) != kept), 0);
+  EXPECT_EQ(cv::countNonZero(out != disc & kept), 0);  // what is kept keeps its depth
+
+  cv::Mat step(60, 80, CV_32FC1);
+  for (int v = 0; v < step.rows; ++v)
+    for (int u = 0; u < step.cols; ++u) step.at<float>(v, u) = u < 40 ? 0.6f + 0.0005f * u : 0.9f;
+  step.at<float>(30, 10) = std::numeric_limits<float>::quiet_NaN();
+  eraseAtEdges(step, 2, 0.02f, out);
+  for (int v = 0; v < step.rows; ++v)
+    for (int u = 0; u < step.cols; ++u) {
+      const bool near_step = u >= 37 && u <= 42;  // the jump's pixels 39 and 40, and 2 either side
+      const bool near_nan = std::abs(v - 30) <= 2 && std::abs(u - 10) <= 2;
+      if (near_step || near_nan)
+        EXPECT_EQ(out.at<float>(v, u), 0.f) << u << "," << v;
+      else
+        EXPECT_EQ(out.at<float>(v, u), step.at<float>(v, u)) << u << "," << v;
+    }
+  EXPECT_THROW(eraseAtEdges(cv::Mat(4, 4, CV_16UC1), 2, 0.02f, out), std::invalid_argument);
+}
+
+// ... and against a direct per-pixel definition on random blobs at random depths, touching
+// the image's border, with holes inside, for radii 0 to 3.
+TEST(DepthPreprocessing, EdgesAgreeWithTheirDefinition) {
+  std::mt19937 rng(11);
+  std::uniform_int_distribution<int> x(-10, 100), y(-10, 70), side(1, 40);
+  std::uniform_real_distribution<float> z(0.5f, 1.2f);
+  const float jump = 0.02f;
+  for (int trial = 0; trial < 24; ++trial) {
+    cv::Mat d(64, 96, CV_32FC1, cv::Scalar(0));
+    for (int k = 0; k < 1 + trial % 5; ++k) cv::rectangle(d, cv::Rect(x(rng), y(rng), side(rng), side(rng)), cv::Scalar(z(rng)), -1);
+    for (int k = 0; k < trial % 3; ++k) d.at<float>(y(rng) & 63, x(rng) & 63) = std::numeric_limits<float>::quiet_NaN();
+    const int radius = trial % 4;
+    auto depth = [&](int u, int v) { return d.at<float>(std::clamp(v, 0, d.rows - 1), std::clamp(u, 0, d.cols - 1)); };
+    auto isEdge = [&](int u, int v) {
+      const float c = depth(u, v);
+      if (!(c > 0)) return true;
+      for (int dv = -1; dv <= 1; ++dv)
+        for (int du = -1; du <= 1; ++du) {
+          const float n = depth(u + du, v + dv);
+          if (n > 0 && std::abs(n - c) > jump) return true;
+        }
+      return false;
+    };
+    cv::Mat out;
+    eraseAtEdges(d, radius, jump, out);
+    for (int v = 0; v < d.rows; ++v)
+      for (int u = 0; u < d.cols; ++u) {
+        bool near = false;
+        for (int dv = -radius; dv <= radius; ++dv)
+          for (int du = -radius; du <= radius; ++du) {
+            const int uu = u + du, vv = v + dv;
+            if (uu >= 0 && vv >= 0 && uu < d.cols && vv < d.rows && isEdge(uu, vv)) near = true;
+          }
+        const float expected = near ? 0.f : d.at<float>(v, u);
+        ASSERT_EQ(out.at<float>(v, u), expected) << "trial " << trial << " at " << u << "," << v;
+      }
+  }
+}

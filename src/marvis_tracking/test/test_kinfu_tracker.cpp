@@ -48,7 +48,10 @@ TEST(KinfuTracker, ReconstructsTracksSavesAndResumes) {
     const Eigen::Isometry3f de = tracker.pose() * first_est.inverse(), dt = T * first_true.inverse();
     const Eigen::Vector3f c = first_true.translation();
     EXPECT_LT(((de * c) - (dt * c)).norm(), 1e-3f) << k;  // loose: the filter biases ICP (see the note in README)
-    EXPECT_LT(rotationErrorDeg(de, dt), 0.1f) << k;
+    // 0.1 deg with every pixel fused; the edge margin takes the silhouettes' band off the
+    // first views' model (0.11-0.13 deg here on noise-free views, while on the recordings,
+    // whose silhouettes the sensor widens, it lowers the scan's error).
+    EXPECT_LT(rotationErrorDeg(de, dt), 0.15f) << k;
   }
   std::string why;
   ASSERT_TRUE(tracker.finishReconstruction(&why)) << why;
@@ -376,4 +379,39 @@ TEST(KinfuTracker, NothingBelowTheFirstViewsHeadIsFused) {
   EXPECT_GT(lowestModelPoint(params), -0.065f);  // the first view's lowest head points, less a voxel or two
   params.neck_cut_m = -1;                        // no cut: the neck is in the model
   EXPECT_LT(lowestModelPoint(params), -0.15f);
+}
+
+namespace {
+// RMS distance (metres) of the tracker's model to the true surface, after reconstructing a
+// head from views whose silhouettes the sensor widened by 2 px: each pixel beside the head
+// reports the depth of the head's edge next to it.
+float modelRmsWithWidenedSilhouettes(const KinfuParams& params) {
+  const PinholeCameraf K{640, 480, 525, 525, 320, 240};
+  const Sdf head = headLike();
+  KinfuTracker tracker(params, K);
+  Eigen::Isometry3f last;
+  for (int k = 0; k < 8; ++k) {
+    last = facingAtYaw(0.25f * k);
+    const cv::Mat depth = renderDepth(head, K, last);
+    cv::Mat widened;
+    cv::dilate(depth, widened, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(5, 5)));
+    depth.copyTo(widened, depth > 0);
+    EXPECT_TRUE(tracker.process(bilateralFilterDepth(widened), widened).tracked) << k;
+  }
+  EXPECT_TRUE(tracker.finishReconstruction());
+  const Eigen::Isometry3f scene_from_model = last.inverse() * tracker.pose();
+  double sum = 0;
+  for (const Eigen::Vector3f& v : tracker.mesh().vertices) sum += std::pow(head(scene_from_model * v), 2);
+  return float(std::sqrt(sum / std::max<std::size_t>(1, tracker.mesh().vertices.size())));
+}
+}  // namespace
+
+// Widened silhouettes inflate a model where it is seen edge-on; the margin keeps them out.
+TEST(KinfuTracker, WidenedSilhouettesAreNotFused) {
+  KinfuParams params;
+  params.recovery = false;
+  const float with_margin = modelRmsWithWidenedSilhouettes(params);
+  params.fuse_edge_margin_px = 0;
+  const float without = modelRmsWithWidenedSilhouettes(params);
+  EXPECT_LT(with_margin, 0.5f * without) << with_margin << " against " << without;
 }

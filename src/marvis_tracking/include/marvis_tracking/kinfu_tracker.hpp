@@ -37,6 +37,12 @@ struct KinfuParams {
   // lowest head points (their 2nd percentile: the segmentation's head box ends at the chin
   // there) is fused; the cut turns with the head. < 0: no cut.
   float neck_cut_m = 0.0f;
+  // Nothing within this many pixels of a silhouette or of a depth jump of fuse_edge_jump_m is
+  // fused (eraseAtEdges): the sensor widens silhouettes, and the pixels it adds would inflate
+  // the model where the head is seen edge-on (in a scan, the back and the top); other views
+  // see those parts face-on. ICP still gets every pixel. 0: fuse them all.
+  int fuse_edge_margin_px = 2;
+  float fuse_edge_jump_m = 0.02f;
   // Automatic end of reconstruction: after at least min frames, once the integrated views
   // span this much yaw about the head (0 disables; the service ends it then).
   int auto_finish_min_frames = 150;
@@ -181,7 +187,7 @@ class KinfuTracker {
   // Pixels the head's centre moved between the last two tracked frames; -1 when unknown.
   float head_step_px_ = -1.f;
   void integrateAndView(const cv::Mat& depth_m, FrameReport& report);  // depth_m: what is fused
-  const cv::Mat& aboveNeckCut(const cv::Mat& depth_m);
+  const cv::Mat& fusedDepth(const cv::Mat& depth_m);
   void updateView(FrameReport& report);
   // The model seen at camera_from_model: splatted when frozen (and enabled), else ray cast,
   // within the ray ranges when `with_ray_ranges`.
@@ -212,7 +218,7 @@ class KinfuTracker {
   float recent_rms_ = 0;
   float yaw_min_ = 1e9f, yaw_max_ = -1e9f;
   float fuse_min_up_m_ = -std::numeric_limits<float>::infinity();  // model z below which nothing is fused
-  cv::Mat fused_;         // the depth fused, when the neck cut takes pixels off
+  cv::Mat fused_;         // the depth fused, when edges or the neck cut take pixels off
   cv::Rect view_window_;  // where the last live depth was, grown by the margin
   cv::Mat ray_range_;     // where each model ray is marched (see rayRanges)
 };

@@ -116,6 +116,58 @@ void cutBeyond(cv::Mat& depth, float z_max) {
   }
 }
 
+void eraseAtEdges(const cv::Mat& depth, int radius, float jump_m, cv::Mat& out) {
+  requireDepth(depth, "eraseAtEdges");
+  if (out.data == depth.data) throw std::invalid_argument("eraseAtEdges: out must not share the depth's memory");
+  const int rows = depth.rows, cols = depth.cols;
+  out.create(rows, cols, CV_32FC1);
+  out.setTo(0);
+  radius = std::max(radius, 0);
+  // Only around the pixels with depth: anything farther from them is a hole, and its edges
+  // are more than the radius from any depth.
+  const cv::Rect box = depthBounds(depth);
+  if (box.empty()) return;
+  const cv::Rect roi = cv::Rect(box.x - radius - 1, box.y - radius - 1, box.width + 2 * radius + 2,
+                                box.height + 2 * radius + 2) & cv::Rect(0, 0, cols, rows);
+  // Per pixel, how many columns away (capped at radius + 1) the nearest edge of its row lies;
+  // a pixel stays if no row within the radius has one that near.
+  const int far = radius + 1;
+  cv::Mat row_gap(roi.height, roi.width, CV_8UC1);
+  for (int v = roi.y; v < roi.y + roi.height; ++v) {
+    const float* up = depth.ptr<float>(std::max(v - 1, 0));
+    const float* at = depth.ptr<float>(v);
+    const float* down = depth.ptr<float>(std::min(v + 1, rows - 1));
+    uint8_t* gap = row_gap.ptr<uint8_t>(v - roi.y) - roi.x;  // gap[u] is pixel (u, v)'s
+    int since = far;  // columns since the last edge, left to right
+    for (int u = roi.x; u < roi.x + roi.width; ++u) {
+      const float z = at[u];
+      bool edge = !(z > 0);
+      for (int du = -1; du <= 1 && !edge; ++du) {
+        const int n = std::clamp(u + du, 0, cols - 1);
+        for (const float zn : {up[n], at[n], down[n]})
+          if (zn > 0 && std::abs(zn - z) > jump_m) edge = true;  // a hole is an edge itself
+      }
+      since = edge ? 0 : std::min(since + 1, far);
+      gap[u] = uint8_t(since);
+    }
+    since = far;
+    for (int u = roi.x + roi.width - 1; u >= roi.x; --u) {  // and right to left
+      since = gap[u] == 0 ? 0 : std::min(since + 1, far);
+      gap[u] = uint8_t(std::min(int(gap[u]), since));
+    }
+  }
+  for (int v = box.y; v < box.y + box.height; ++v) {
+    const float* at = depth.ptr<float>(v);
+    float* o = out.ptr<float>(v);
+    const int r0 = std::max(v - radius, roi.y), r1 = std::min(v + radius, roi.y + roi.height - 1);
+    for (int u = box.x; u < box.x + box.width; ++u) {
+      int nearest = far;
+      for (int r = r0; r <= r1; ++r) nearest = std::min(nearest, int(row_gap.ptr<uint8_t>(r - roi.y)[u - roi.x]));
+      o[u] = nearest > radius && at[u] > 0 ? at[u] : 0.f;
+    }
+  }
+}
+
 cv::Rect depthBounds(const cv::Mat& depth) {
   requireDepth(depth, "depthBounds");
   int x0 = depth.cols, x1 = -1, y0 = depth.rows, y1 = -1;

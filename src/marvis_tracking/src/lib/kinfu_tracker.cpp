@@ -238,12 +238,18 @@ ModelHeight modelHeight(const Eigen::Isometry3f& camera_from_model) {
 
 }  // namespace
 
-// The depth without what lies below the neck cut (model z < fuse_min_up_m_), in fused_.
-const cv::Mat& KinfuTracker::aboveNeckCut(const cv::Mat& depth) {
-  if (!std::isfinite(fuse_min_up_m_)) return depth;
+// What is fused of a frame's depth: all of it but the pixels at its edges and what lies below
+// the neck cut (model z < fuse_min_up_m_); in fused_ when anything is taken off.
+const cv::Mat& KinfuTracker::fusedDepth(const cv::Mat& depth) {
+  const bool at_edges = params_.fuse_edge_margin_px > 0, below_cut = std::isfinite(fuse_min_up_m_);
+  if (!at_edges && !below_cut) return depth;
+  if (at_edges)
+    eraseAtEdges(depth, params_.fuse_edge_margin_px, params_.fuse_edge_jump_m, fused_);
+  else
+    depth.copyTo(fused_);
+  if (!below_cut) return fused_;
   const ModelHeight height = modelHeight(pose_);
-  depth.copyTo(fused_);
-  const cv::Rect box = depthBounds(depth);
+  const cv::Rect box = depthBounds(fused_);
   for (int v = box.y; v < box.y + box.height; ++v) {
     float* row = fused_.ptr<float>(v);
     const float yr = (float(v) - K_.cy) / K_.fy;
@@ -259,7 +265,7 @@ const cv::Mat& KinfuTracker::aboveNeckCut(const cv::Mat& depth) {
 
 void KinfuTracker::integrateAndView(const cv::Mat& depth_in, FrameReport& report) {
   const auto t0 = Clock::now();
-  const cv::Mat& depth = aboveNeckCut(depth_in);
+  const cv::Mat& depth = fusedDepth(depth_in);
   volume_.integrate(depth, K_, pose_);
   report.times.integrate_ms += msSince(t0);
   report.integrated = true;
