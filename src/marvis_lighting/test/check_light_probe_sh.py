@@ -167,10 +167,13 @@ class Face(unittest.TestCase):
             angles.append(math.degrees(math.acos(np.clip(np.dot(truth, est / np.linalg.norm(est)), -1, 1))))
         rospy.loginfo("face lighting: %d fresh estimates; dominant light %.1f deg (median of the last 8) from the room's %s: %s",
                       len(fresh), np.median(angles), truth, ["%.0f" % a for a in angles])
-        # 40 deg: a sanity bound, not the goal (15 deg). The reference model is the head
+        # 45 deg: a sanity bound, not the goal (15 deg). The reference model is the head
         # alone since the tracker's neck cut; its normals put the light 29-31 deg off here (four
         # runs on a quiet host, 30.4 in CI), where the model with neck and shoulders gave 12-14.
-        self.assertLess(np.median(angles), 40.0, "dominant light %s deg off" % angles)
+        # Since the tracker fuses nothing at silhouettes, 36-38 deg (three runs; 27.6 without):
+        # this 8 s recording's short scan sees the face's sides only edge-on. On full scans
+        # (bench_face_lighting) the margin moved the direction by 1.3 deg at most.
+        self.assertLess(np.median(angles), 45.0, "dominant light %s deg off" % angles)
 
 
 if __name__ == "__main__":
