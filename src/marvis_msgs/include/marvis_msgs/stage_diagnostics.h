@@ -173,8 +173,13 @@ class StageDiagnostics {
 
     Level level = DiagnosticStatus::OK;
     std::string message = state_.empty() ? "running" : state_;
+    // The worst level's reasons, all of them: a period with a dropped frame and an input
+    // problem says both, so that neither hides the other from a monitor.
     auto raise = [&](Level l, const std::string& why) {
-      if (l > level) level = l, message = why;
+      if (l > level)
+        level = l, message = why;
+      else if (l == level && l > DiagnosticStatus::OK && !why.empty())
+        message += "; " + why;
     };
     raise(state_level_, state_);
     // The most telling warning first: a dropped frame's reason, then a rate this stage (not its
