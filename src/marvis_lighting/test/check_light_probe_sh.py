@@ -143,7 +143,7 @@ class Replay(unittest.TestCase):
 
 class Face(unittest.TestCase):
     """face_lighting in the chain on a replayed scan-then-live recording: once the head is
-    tracked, fresh estimates whose dominant light lies within 40 deg of the room's."""
+    tracked, fresh estimates whose dominant light lies within 45 deg of the room's."""
 
     def test_lighting_from_the_face(self):
         bag = rospy.get_param("~bag")

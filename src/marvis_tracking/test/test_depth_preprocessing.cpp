@@ -277,6 +277,7 @@ TEST(DepthPreprocessing, EdgesAreErasedByTheRadius) {
         EXPECT_EQ(out.at<float>(v, u), step.at<float>(v, u)) << u << "," << v;
     }
   EXPECT_THROW(eraseAtEdges(cv::Mat(4, 4, CV_16UC1), 2, 0.02f, out), std::invalid_argument);
+  EXPECT_THROW(eraseAtEdges(step, 255, 0.02f, out), std::invalid_argument);  // beyond a byte's gaps
 }
 
 // ... and against a direct per-pixel definition on random blobs at random depths, touching

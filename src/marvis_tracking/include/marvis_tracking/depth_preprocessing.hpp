@@ -34,12 +34,13 @@ cv::Mat bilateralFilterDepth(const cv::Mat& depth_m, const BilateralParams& para
 // Sets depth beyond z_max (metres) to 0: the background cut (default 1.3 m in the seed).
 void cutBeyond(cv::Mat& depth_m, float z_max);
 
-// The depth less every pixel within radius_px (a square) of an edge, into `out`. Edges are
-// the pixels without depth and those with a neighbour (3 x 3) more than jump_m nearer or
-// farther than themselves. A structured-light sensor widens silhouettes (its correlation window, its lateral
-// noise): the pixels just beyond an edge report the edge's depth. Fused, they inflate a model
-// wherever it is seen edge-on. Pixels beyond the image's border are no edge; radius_px 0
-// takes off the jumps' own pixels alone. NaN and negative depth become 0.
+// The depth less every pixel within radius_px (a square, at most 254) of an edge, into `out`.
+// Edges are the pixels without depth and those with a neighbour (3 x 3) more than jump_m
+// nearer or farther than themselves. A structured-light sensor widens silhouettes (its
+// correlation window, its lateral noise): the pixels just beyond an edge report the edge's
+// depth. Fused, they inflate a model wherever it is seen edge-on. Pixels beyond the image's
+// border are no edge; radius_px 0 takes off the jumps' own pixels alone. NaN and negative
+// depth become 0.
 void eraseAtEdges(const cv::Mat& depth_m, int radius_px, float jump_m, cv::Mat& out);
 
 // The smallest rectangle holding every pixel with depth (> 0) of a CV_32FC1 map; empty when

@@ -119,10 +119,11 @@ void cutBeyond(cv::Mat& depth, float z_max) {
 void eraseAtEdges(const cv::Mat& depth, int radius, float jump_m, cv::Mat& out) {
   requireDepth(depth, "eraseAtEdges");
   if (out.data == depth.data) throw std::invalid_argument("eraseAtEdges: out must not share the depth's memory");
+  if (radius > 254) throw std::invalid_argument("eraseAtEdges: radius_px above 254");  // gaps are bytes
+  radius = std::max(radius, 0);
   const int rows = depth.rows, cols = depth.cols;
   out.create(rows, cols, CV_32FC1);
   out.setTo(0);
-  radius = std::max(radius, 0);
   // Only around the pixels with depth: anything farther from them is a hole, and its edges
   // are more than the radius from any depth.
   const cv::Rect box = depthBounds(depth);
@@ -156,15 +157,17 @@ void eraseAtEdges(const cv::Mat& depth, int radius, float jump_m, cv::Mat& out) 
       gap[u] = uint8_t(std::min(int(gap[u]), since));
     }
   }
+  std::vector<uint8_t> nearest(std::size_t(box.width));  // over the rows within the radius
   for (int v = box.y; v < box.y + box.height; ++v) {
-    const float* at = depth.ptr<float>(v);
-    float* o = out.ptr<float>(v);
+    std::fill(nearest.begin(), nearest.end(), uint8_t(far));
     const int r0 = std::max(v - radius, roi.y), r1 = std::min(v + radius, roi.y + roi.height - 1);
-    for (int u = box.x; u < box.x + box.width; ++u) {
-      int nearest = far;
-      for (int r = r0; r <= r1; ++r) nearest = std::min(nearest, int(row_gap.ptr<uint8_t>(r - roi.y)[u - roi.x]));
-      o[u] = nearest > radius && at[u] > 0 ? at[u] : 0.f;
+    for (int r = r0; r <= r1; ++r) {
+      const uint8_t* gap = row_gap.ptr<uint8_t>(r - roi.y) + (box.x - roi.x);
+      for (int i = 0; i < box.width; ++i) nearest[std::size_t(i)] = std::min(nearest[std::size_t(i)], gap[i]);
     }
+    const float* at = depth.ptr<float>(v) + box.x;
+    float* o = out.ptr<float>(v) + box.x;
+    for (int i = 0; i < box.width; ++i) o[i] = nearest[std::size_t(i)] > radius && at[i] > 0 ? at[i] : 0.f;
   }
 }
 
